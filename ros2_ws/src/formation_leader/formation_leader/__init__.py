@@ -1,0 +1,1 @@
+"""Formation graph and virtual-leader trajectories."""

@@ -1,0 +1,82 @@
+"""Shared command-line plumbing: scenario arguments, one-line errors with exit code 2, progress.
+
+Every command (`scripts/simulate.py`, later the launcher and the analysis) takes a SCENARIO name
+or path with ``--controller``/``--duration`` overrides, prints progress on stderr and, with
+``--json``, exactly one JSON object on stdout.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from typing import Any, Callable
+
+from iasbrr_control.ihsmc import CONTROLLERS
+
+from .scenario import Scenario, ScenarioError, load_scenario
+
+__all__ = ["add_scenario_arguments", "scenario_from_args", "run_main", "Progress", "dump_json"]
+
+
+def add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("scenario", help="name of a shipped scenario or path to a YAML file")
+    parser.add_argument("--controller", choices=CONTROLLERS, help="override the controller")
+    parser.add_argument("--duration", type=float, help="override the duration [s]")
+    parser.add_argument("--out", help="folder for the time series and figures")
+    parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
+
+
+def scenario_from_args(args: argparse.Namespace) -> Scenario:
+    overrides: dict[str, Any] = {}
+    if args.controller:
+        overrides["controller"] = {"name": args.controller}
+    if args.duration is not None:
+        if not (math.isfinite(args.duration) and args.duration > 0):
+            raise ScenarioError(f"--duration: must be a positive number, got {args.duration}")
+        overrides["duration"] = args.duration
+    return load_scenario(args.scenario, overrides)
+
+
+def run_main(main: Callable[[], int]) -> None:
+    """Run a command; a `ScenarioError` becomes one line on stderr and exit code 2."""
+    try:
+        code = main()
+    except ScenarioError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        code = 2
+    except KeyboardInterrupt:
+        code = 130
+    sys.exit(code)
+
+
+class Progress:
+    """Prints ``sim time / duration, real-time factor`` on stderr, on one updating line."""
+
+    def __init__(self, duration: float, dt: float, enabled: bool = True) -> None:
+        self.duration, self.dt, self.enabled = duration, dt, enabled and sys.stderr.isatty()
+        self.enabled_plain = enabled and not sys.stderr.isatty()
+
+    def __call__(self, k: int, steps: int, wall: float) -> None:
+        sim = k * self.dt
+        rtf = sim / wall if wall > 0 else float("inf")
+        line = f"t = {sim:7.2f} / {self.duration:.2f} s   real-time factor {rtf:7.1f}x"
+        if self.enabled:
+            print("\r" + line, end="" if k < steps else "\n", file=sys.stderr, flush=True)
+        elif self.enabled_plain and (k >= steps or int(sim) % 10 == 0):
+            print(line, file=sys.stderr, flush=True)
+
+
+def dump_json(obj: dict[str, Any]) -> str:
+    """JSON with infinities as null (JSON has none)."""
+    def clean(v: Any) -> Any:
+        if isinstance(v, float) and not math.isfinite(v):
+            return None
+        if isinstance(v, dict):
+            return {k: clean(x) for k, x in v.items()}
+        if isinstance(v, list):
+            return [clean(x) for x in v]
+        return v
+    return json.dumps(clean(obj), indent=2)

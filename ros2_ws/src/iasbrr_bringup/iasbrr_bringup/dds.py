@@ -1,0 +1,162 @@
+"""DDS environment hygiene: keep ROS 2 traffic on this host, one domain per run.
+
+ROS-free on purpose (no rclpy, no *_msgs): tests, scripts and CI use it to
+build the environment *before* any ROS process starts.
+
+Why ``ROS_AUTOMATIC_DISCOVERY_RANGE=SYSTEM_DEFAULT`` and not ``LOCALHOST``:
+with ``LOCALHOST`` Jazzy's rmw_fastrtps appends its own unrestricted UDPv4
+transport to the XML profile's transports, so every process also opens sender
+sockets on 0.0.0.0 and on each non-loopback address. ``SYSTEM_DEFAULT`` makes
+the rmw leave transports and discovery to the Fast DDS profile
+(config/fastdds_localhost.xml), which allows only SHM and UDPv4 on 127.0.0.1
+with unicast discovery. The profile is therefore mandatory: localhost_env()
+raises if it cannot be found (a missing profile with SYSTEM_DEFAULT would mean
+Fast DDS defaults: all interfaces plus multicast).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import socket
+import tempfile
+import time
+from collections.abc import Mapping
+from pathlib import Path
+
+PACKAGE = 'iasbrr_bringup'
+PROFILE_NAME = 'fastdds_localhost.xml'
+
+# Domain ids 10..101: 0 (the default) and the low ids people use by hand are
+# avoided, and with the RTPS port formula (7400 + 250*id + ...) every id <= 101
+# keeps DDS ports below Linux' ephemeral range (32768-60999), so a random
+# ephemeral socket can never sit on a port a participant needs.
+DOMAIN_ID_MIN = 10
+DOMAIN_ID_MAX = 101
+
+# Variables that would override or fight the profile; removed from the env.
+_CONFLICTING = (
+    'ROS_LOCALHOST_ONLY',        # deprecated in Jazzy, replaced by the range
+    'ROS_STATIC_PEERS',
+    'ROS_DISCOVERY_SERVER',
+    'ROS_SUPER_CLIENT',
+    'FASTDDS_BUILTIN_TRANSPORTS',
+    'CYCLONEDDS_URI',
+)
+_PROFILE_VARS = ('FASTRTPS_DEFAULT_PROFILES_FILE', 'FASTDDS_DEFAULT_PROFILES_FILE')
+
+_held_locks: dict[int, int] = {}  # domain id -> fd of the lock file we hold
+
+
+def _candidate_profile_paths() -> list[Path]:
+    here = Path(__file__).resolve().parent
+    cands = [here.parent / 'config' / PROFILE_NAME]  # source tree / develop mode
+    # Installed layout: <prefix>/lib/pythonX.Y/site-packages/iasbrr_bringup/dds.py
+    # next to <prefix>/share/iasbrr_bringup/config/.
+    for parent in here.parents:
+        cands.append(parent / 'share' / PACKAGE / 'config' / PROFILE_NAME)
+    for prefix in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep):
+        if prefix:
+            cands.append(Path(prefix) / 'share' / PACKAGE / 'config' / PROFILE_NAME)
+    return cands
+
+
+def fastdds_profile_path() -> Path:
+    """Path of the loopback-only Fast DDS profile (source tree or installed share)."""
+    for cand in _candidate_profile_paths():
+        if cand.is_file():
+            return cand
+    return Path(__file__).resolve().parent.parent / 'config' / PROFILE_NAME
+
+
+def _span() -> int:
+    return DOMAIN_ID_MAX - DOMAIN_ID_MIN + 1
+
+
+def _port_free(domain_id: int) -> bool:
+    """True if participant 0's discovery port of this domain is free on 127.0.0.1."""
+    port = 7400 + 250 * domain_id + 10
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        try:
+            s.bind(('127.0.0.1', port))
+        except OSError:
+            return False
+    return True
+
+
+def _try_lock(domain_id: int) -> bool:
+    """Hold an exclusive lock on a per-domain file for the rest of this process."""
+    if domain_id in _held_locks:
+        return True
+    import fcntl  # POSIX only; imported lazily
+
+    path = Path(tempfile.gettempdir()) / f'iasbrr_ros_domain_{domain_id}.lock'
+    fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o666)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        os.close(fd)
+        return False
+    os.ftruncate(fd, 0)
+    os.write(fd, f'{os.getpid()}\n'.encode())
+    _held_locks[domain_id] = fd
+    return True
+
+
+def unique_domain_id(seed: str | None = None) -> int:
+    """A ROS domain id in [DOMAIN_ID_MIN, DOMAIN_ID_MAX].
+
+    With ``seed``: a pure function of the seed (no locks, no probing).
+    Without: starts from a pid+time hash and takes the first id whose lock file
+    (``$TMPDIR/iasbrr_ros_domain_<id>.lock``, held until this process exits) is
+    free and whose discovery port is unused, so concurrent test sessions on one
+    host never share a domain.
+    """
+    if seed is not None:
+        digest = hashlib.sha256(seed.encode()).digest()
+        return DOMAIN_ID_MIN + int.from_bytes(digest[:8], 'big') % _span()
+    digest = hashlib.sha256(f'{os.getpid()}:{time.time_ns()}'.encode()).digest()
+    start = int.from_bytes(digest[:8], 'big') % _span()
+    for k in range(_span()):
+        dom = DOMAIN_ID_MIN + (start + k) % _span()
+        if _port_free(dom) and _try_lock(dom):
+            return dom
+    return DOMAIN_ID_MIN + start  # everything busy: best effort
+
+
+def localhost_env(
+    domain_id: int | None = None,
+    base: Mapping[str, str] | None = None,
+    wide_discovery: bool = False,
+) -> dict[str, str]:
+    """Copy of ``base`` (default os.environ) set up for host-local ROS 2 traffic.
+
+    ``wide_discovery=True`` gives plain Jazzy SUBNET discovery without the
+    profile (for talking to other machines on purpose).
+    """
+    env = dict(os.environ if base is None else base)
+    for key in _CONFLICTING + _PROFILE_VARS:
+        env.pop(key, None)
+    if domain_id is None:
+        domain_id = unique_domain_id()
+    env['ROS_DOMAIN_ID'] = str(int(domain_id))
+    env['RMW_IMPLEMENTATION'] = 'rmw_fastrtps_cpp'
+    if wide_discovery:
+        env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'SUBNET'
+        return env
+    profile = fastdds_profile_path()
+    if not profile.is_file():
+        raise FileNotFoundError(f'Fast DDS profile not found: {profile}')
+    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'SYSTEM_DEFAULT'  # see module docstring
+    for key in _PROFILE_VARS:
+        env[key] = str(profile)
+    return env
+
+
+def apply_localhost_env(domain_id: int | None = None, wide_discovery: bool = False) -> dict[str, str]:
+    """Apply localhost_env() to os.environ in place; returns the resulting dict."""
+    env = localhost_env(domain_id, wide_discovery=wide_discovery)
+    for key in _CONFLICTING + _PROFILE_VARS:
+        os.environ.pop(key, None)
+    os.environ.update(env)
+    return env

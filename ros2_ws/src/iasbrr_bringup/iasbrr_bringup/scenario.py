@@ -1,0 +1,379 @@
+"""Scenario files: one YAML describes a whole run, parsed into typed, validated dataclasses.
+
+A scenario holds the robots and their initial states, the communication graph, the formation
+offsets, the plant preset and its uncertainties, the controller and its gains, the ORFBLs sizes,
+the leader's trajectory, the obstacles and potential field, the duration and the step sizes.
+Every problem is reported as one `ScenarioError` naming the offending key (``controller.gains.k4:
+must be a positive finite number``); unknown keys are errors, so typos never pass silently.
+Shipped scenarios live in ``iasbrr_bringup/config/scenarios`` and are found by name.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from formation_leader.graph import CommunicationGraph, GraphError
+from formation_leader.trajectory import Trajectory, trajectory_from_dict, triangle_offsets
+from iasbrr_control.ihsmc import CONTROLLERS, IhsmcGains
+from iasbrr_control.orfbls import LearningRates, OrfblsConfig
+from iasbrr_sim.model import PLANE_X, PLANE_Y, RobotParams, preset
+from iasbrr_sim.plant import TARGET_BALL, TARGET_BODY, Disturbance, Friction, Uncertainty
+from obstacle_field.potential import FieldConfig, Obstacle, obstacles_from_list
+
+__all__ = ["ScenarioError", "Scenario", "ControllerConfig", "load_scenario", "parse_scenario",
+           "shipped_scenarios", "scenario_dir", "FILEVERSION"]
+
+FILEVERSION = 1
+SOLVE_FORMS = ("distributed", "centralised")
+PLANES = {"x": PLANE_X, "y": PLANE_Y}
+TARGETS = {"ball": TARGET_BALL, "body": TARGET_BODY}
+
+
+class ScenarioError(ValueError):
+    """A scenario that cannot be run; the message starts with the dotted key at fault."""
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    name: str                     # one of iasbrr_control.ihsmc.CONTROLLERS
+    solve: str                    # "distributed" or "centralised"
+    gains: IhsmcGains
+    orfbls: OrfblsConfig
+
+    @property
+    def learns(self) -> bool:
+        return self.name == "orfbls_ihsmc"
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str
+    seed: int
+    duration: float               # [s]
+    control_rate: float           # [Hz]
+    plant_substeps: int
+    fall_limit: float             # |theta| that counts as a fall and stops the run [rad]
+    robot_names: tuple[str, ...]
+    initial_states: np.ndarray    # (n, 2, 4) [x, theta, v, omega] per plane
+    offsets: np.ndarray           # (n, 2) formation offsets f_i [m]
+    graph: CommunicationGraph
+    trajectory: Trajectory
+    nominal: RobotParams
+    uncertainty: Uncertainty
+    sensor_noise: np.ndarray      # (4,) std of [x, theta, v, omega] measurement noise
+    controller: ControllerConfig
+    field: FieldConfig | None
+    obstacles: tuple[Obstacle, ...]
+
+    @property
+    def n(self) -> int:
+        return len(self.robot_names)
+
+    @property
+    def dt(self) -> float:
+        return 1.0 / self.control_rate
+
+    @property
+    def steps(self) -> int:
+        return int(round(self.duration * self.control_rate))
+
+
+def scenario_dir() -> Path:
+    """Folder of the shipped scenarios (source tree or installed share directory)."""
+    here = Path(__file__).resolve().parent.parent / "config" / "scenarios"
+    if here.is_dir():
+        return here
+    from ament_index_python.packages import get_package_share_directory  # installed layout
+    return Path(get_package_share_directory("iasbrr_bringup")) / "config" / "scenarios"
+
+
+def shipped_scenarios() -> list[str]:
+    return sorted(p.stem for p in scenario_dir().glob("*.yaml"))
+
+
+# --------------------------------------------------------------------------- strict reading
+
+class _Node:
+    """A mapping being read, remembering its dotted path and which keys were used."""
+
+    def __init__(self, data: Any, path: str) -> None:
+        if not isinstance(data, dict):
+            raise ScenarioError(f"{path or 'scenario'}: expected a mapping, got "
+                                f"{type(data).__name__}")
+        self.data, self.path, self.used = data, path, set()
+
+    def key(self, name: str) -> str:
+        return f"{self.path}.{name}" if self.path else name
+
+    def raw(self, name: str, default: Any = ..., required: bool = False) -> Any:
+        self.used.add(name)
+        if name in self.data:
+            return self.data[name]
+        if required or default is ...:
+            raise ScenarioError(f"{self.key(name)}: missing")
+        return default
+
+    def number(self, name: str, default: Any = ..., *, positive: bool = False,
+               nonneg: bool = False, integer: bool = False) -> float:
+        value = self.raw(name, default)
+        return _number(value, self.key(name), positive=positive, nonneg=nonneg,
+                       integer=integer)
+
+    def string(self, name: str, default: Any = ..., choices: tuple[str, ...] | None = None) -> str:
+        value = self.raw(name, default)
+        if not isinstance(value, str):
+            raise ScenarioError(f"{self.key(name)}: expected a string, got {value!r}")
+        if choices is not None and value not in choices:
+            raise ScenarioError(f"{self.key(name)}: unknown value {value!r}; choose one of "
+                                f"{', '.join(choices)}")
+        return value
+
+    def child(self, name: str, default: Any = ...) -> "_Node":
+        return _Node(self.raw(name, default), self.key(name))
+
+    def vector(self, name: str, length: int, default: Any = ...) -> np.ndarray:
+        value = self.raw(name, default)
+        return _vector(value, self.key(name), length)
+
+    def finish(self) -> None:
+        unknown = sorted(set(self.data) - self.used, key=str)
+        if unknown:
+            raise ScenarioError(f"{self.key(str(unknown[0]))}: unknown key")
+
+
+def _number(value: Any, key: str, *, positive=False, nonneg=False, integer=False) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ScenarioError(f"{key}: expected a number, got {value!r}")
+    if not math.isfinite(value):
+        raise ScenarioError(f"{key}: must be finite, got {value!r}")
+    if integer and value != int(value):
+        raise ScenarioError(f"{key}: expected an integer, got {value!r}")
+    if positive and value <= 0:
+        raise ScenarioError(f"{key}: must be positive, got {value!r}")
+    if nonneg and value < 0:
+        raise ScenarioError(f"{key}: must be non-negative, got {value!r}")
+    return int(value) if integer else float(value)
+
+
+def _vector(value: Any, key: str, length: int) -> np.ndarray:
+    if not isinstance(value, (list, tuple)) or len(value) != length:
+        raise ScenarioError(f"{key}: expected a list of {length} numbers, got {value!r}")
+    return np.array([_number(v, f"{key}[{i}]") for i, v in enumerate(value)])
+
+
+def _dataclass_from(node: _Node, cls: type, skip: tuple[str, ...] = (), **extra: Any) -> Any:
+    """Build a flat numeric/string dataclass from a node, keys named after its fields."""
+    kwargs = dict(extra)
+    for f in fields(cls):
+        if f.name in skip or f.name not in node.data:
+            continue
+        value = node.raw(f.name)
+        if isinstance(value, list):
+            value = tuple(_number(v, f"{node.key(f.name)}[{i}]") for i, v in enumerate(value))
+        elif not isinstance(value, str):
+            value = _number(value, node.key(f.name), integer=isinstance(value, int)
+                            and not isinstance(value, bool))
+        kwargs[f.name] = value
+    node.finish()
+    try:
+        return cls(**kwargs)
+    except (ValueError, TypeError) as exc:
+        raise ScenarioError(_prefixed(node.path, exc)) from None
+
+
+def _prefixed(path: str, exc: Exception) -> str:
+    """Core validators name the field; put the scenario path in front unless they did."""
+    text = str(exc)
+    return text if text.startswith(path) else f"{path}.{text}" if path else text
+
+
+# --------------------------------------------------------------------------- sections
+
+def _plant(node: _Node, names: tuple[str, ...]) -> tuple[RobotParams, Uncertainty, np.ndarray]:
+    try:
+        nominal = preset(node.string("preset", "kugle"))
+    except ValueError as exc:
+        raise ScenarioError(str(exc)) from None
+    unc = node.child("uncertainty", {})
+    friction = _dataclass_from(unc.child("friction", {}), Friction)
+    disturbances = []
+    for k, d in enumerate(unc.raw("disturbances", [])):
+        dn = _Node(d, f"{unc.key('disturbances')}[{k}]")
+        robot = dn.string("robot")
+        if robot not in names:
+            raise ScenarioError(f"{dn.key('robot')}: unknown robot {robot!r}")
+        disturbances.append(Disturbance(
+            robot=names.index(robot), plane=PLANES[dn.string("plane", choices=tuple(PLANES))],
+            target=TARGETS[dn.string("target", "body", choices=tuple(TARGETS))],
+            start=dn.number("start", nonneg=True), duration=dn.number("duration", positive=True),
+            torque=dn.number("torque")))
+        dn.finish()
+    variations = {name: unc.number(name, 0.0) for name in
+                  ("body_mass", "ball_mass", "com_height", "body_inertia")}
+    for name, value in variations.items():
+        if value <= -1.0:
+            raise ScenarioError(f"{unc.key(name)}: a relative variation must be > -1 "
+                                f"(the quantity would vanish), got {value!r}")
+    uncertainty = Uncertainty(friction=friction, gyro_momentum=unc.number("gyro_momentum", 0.0),
+                              disturbances=tuple(disturbances), **variations)
+    unc.finish()
+    noise = node.child("sensor_noise", {})
+    sensor_noise = np.array([noise.number(k, 0.0, nonneg=True)
+                             for k in ("x", "theta", "v", "omega")])
+    noise.finish()
+    node.finish()
+    return nominal, uncertainty, sensor_noise
+
+
+def _robots(entries: Any) -> tuple[tuple[str, ...], np.ndarray]:
+    if not isinstance(entries, list) or not entries:
+        raise ScenarioError("robots: expected a non-empty list of robots")
+    names, states = [], []
+    for k, entry in enumerate(entries):
+        node = _Node(entry, f"robots[{k}]")
+        name = node.string("name")
+        if not name.isidentifier():
+            raise ScenarioError(f"{node.key('name')}: {name!r} is not a valid ROS name "
+                                "(letters, digits, underscores)")
+        if name in names:
+            raise ScenarioError(f"{node.key('name')}: duplicate robot name {name!r}")
+        names.append(name)
+        init = node.child("initial", {})
+        state = np.zeros((2, 4))
+        state[:, 0] = init.vector("position", 2)
+        state[:, 1] = init.vector("tilt", 2, [0.0, 0.0])
+        state[:, 2] = init.vector("velocity", 2, [0.0, 0.0])
+        state[:, 3] = init.vector("tilt_rate", 2, [0.0, 0.0])
+        init.finish()
+        node.finish()
+        states.append(state)
+    return tuple(names), np.array(states)
+
+
+def _formation(node: _Node, names: tuple[str, ...]) -> np.ndarray:
+    kind = node.string("shape", "triangle", choices=("triangle", "offsets"))
+    if kind == "triangle":
+        offsets = triangle_offsets(len(names), side=node.number("side", 1.0, positive=True),
+                                   heading=node.number("heading", 0.0))
+    else:
+        table = node.child("offsets")
+        offsets = np.array([table.vector(name, 2) for name in names])
+        table.finish()
+    node.finish()
+    return np.asarray(offsets, dtype=float)
+
+
+def _graph(node: _Node, names: tuple[str, ...]) -> CommunicationGraph:
+    edges = node.raw("edges", [])
+    if not isinstance(edges, list) or not all(isinstance(e, list) and len(e) in (2, 3)
+                                              for e in edges):
+        raise ScenarioError("graph.edges: expected a list of [source, target] or "
+                            "[source, target, weight]")
+    pinned = node.raw("pinned")
+    if not isinstance(pinned, (list, dict)):
+        raise ScenarioError("graph.pinned: expected a list of robot names or a mapping "
+                            "name: weight")
+    node.finish()
+    try:
+        return CommunicationGraph.from_edges(names, [tuple(e) for e in edges], pinned)
+    except (GraphError, TypeError) as exc:
+        raise ScenarioError(f"graph: {exc}") from None
+
+
+def _controller(node: _Node) -> ControllerConfig:
+    name = node.string("name", "orfbls_ihsmc", choices=CONTROLLERS)
+    solve = node.string("solve", "distributed", choices=SOLVE_FORMS)
+    gains = _dataclass_from(node.child("gains", {}), IhsmcGains)
+    onode = node.child("orfbls", {})
+    rates = _dataclass_from(onode.child("learning_rates", {}), LearningRates)
+    orfbls = _dataclass_from(onode, OrfblsConfig, skip=("learning_rates",),
+                             learning_rates=rates)
+    node.finish()
+    return ControllerConfig(name=name, solve=solve, gains=gains, orfbls=orfbls)
+
+
+def _obstacles(node: _Node, formation_radius: float) -> tuple[FieldConfig | None, tuple]:
+    entries = node.raw("list", [])
+    try:
+        obstacles = tuple(obstacles_from_list(entries))
+    except (ValueError, TypeError) as exc:
+        raise ScenarioError(_prefixed("obstacles.list", exc)) from None
+    field_node = node.child("field", {})
+    field_cfg = _dataclass_from(field_node, FieldConfig, skip=("leader_margin",),
+                                leader_margin=formation_radius)
+    node.finish()
+    return field_cfg, obstacles
+
+
+# --------------------------------------------------------------------------- entry points
+
+def parse_scenario(data: Any, name: str = "scenario") -> Scenario:
+    """Validate a scenario given as plain data (what ``yaml.safe_load`` returns)."""
+    root = _Node(data, "")
+    version = root.number("fileversion", integer=True)
+    if version != FILEVERSION:
+        raise ScenarioError(f"fileversion: this version reads fileversion {FILEVERSION}, "
+                            f"got {version}")
+    names, initial = _robots(root.raw("robots"))
+    nominal, uncertainty, noise = _plant(root.child("plant", {}), names)
+    offsets = _formation(root.child("formation", {}), names)
+    graph = _graph(root.child("graph"), names)
+    try:
+        trajectory = trajectory_from_dict(root.raw("trajectory"))
+    except (ValueError, TypeError) as exc:
+        raise ScenarioError(_prefixed("trajectory", exc)) from None
+    controller = _controller(root.child("controller", {}))
+    radius = float(np.max(np.linalg.norm(offsets, axis=1)))
+    if "obstacles" in root.data:
+        field_cfg, obstacles = _obstacles(root.child("obstacles"), radius)
+    else:
+        field_cfg, obstacles = None, ()
+    control_rate = root.number("control_rate", 1000.0, positive=True)
+    duration = root.number("duration", positive=True)
+    if duration * control_rate < 1:
+        raise ScenarioError("duration: shorter than one control period")
+    substeps = root.number("plant_substeps", 2, positive=True, integer=True)
+    scenario = Scenario(
+        name=root.string("name", name), seed=root.number("seed", 0, nonneg=True, integer=True),
+        duration=duration, control_rate=control_rate, plant_substeps=substeps,
+        fall_limit=root.number("fall_limit", 0.5, positive=True), robot_names=names,
+        initial_states=initial, offsets=offsets, graph=graph, trajectory=trajectory,
+        nominal=nominal, uncertainty=uncertainty, sensor_noise=noise, controller=controller,
+        field=field_cfg, obstacles=obstacles)
+    root.finish()
+    if scenario.fall_limit >= math.pi / 2:
+        raise ScenarioError("fall_limit: must be below pi/2 rad (the body would lie on the "
+                            "ground)")
+    return scenario
+
+
+def load_scenario(spec: str | Path, overrides: dict[str, Any] | None = None) -> Scenario:
+    """Load a shipped scenario by name or a YAML file by path; ``overrides`` patch top-level
+    sections (``{"controller": {"name": "ihsmc"}}`` merges into ``controller``)."""
+    path = Path(spec)
+    if not path.suffix and not path.exists():
+        path = scenario_dir() / f"{spec}.yaml"
+        if not path.exists():
+            raise ScenarioError(f"scenario: no shipped scenario named {spec!r}; shipped: "
+                                f"{', '.join(shipped_scenarios())}")
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise ScenarioError(f"scenario: cannot read {path}: {exc.strerror}") from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise ScenarioError(f"scenario: {path} is not valid YAML: "
+                            f"{str(exc).splitlines()[0]}") from None
+    for key, patch in (overrides or {}).items():
+        if isinstance(patch, dict) and isinstance(data, dict):
+            data[key] = {**(data.get(key) or {}), **patch}
+        elif isinstance(data, dict):
+            data[key] = patch
+    return parse_scenario(data, name=path.stem)

@@ -1,0 +1,1 @@
+"""ORFBLs learning system and IHSMC formation controller."""

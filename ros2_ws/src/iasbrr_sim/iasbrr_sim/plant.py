@@ -1,0 +1,154 @@
+"""The simulated true plant: uncertain robots, gyro coupling, disturbances, RK4 integration.
+
+The controller knows the nominal model (`model.preset`); the plant simulated here differs from it
+by body/ball mass, COM height and inertia variations, viscous plus smoothed Coulomb friction, an
+optional gyro-stabiliser flywheel and external disturbance torques: the paper's "unknown
+frictions, mass variations and model uncertainties" (Sec. I, V), which the learning term has to
+absorb as the lumped uncertainty xi.
+
+Gyro stabiliser (anchors Sec. 1.8; its orientation on the paper's robot is not given): a flywheel
+spinning about the body z axis with angular momentum ``h`` [N m s] exerts on the body
+``-omega_body x h``. With ``omega_body = (-theta_y', theta_x', 0)`` for small tilts this is a
+generalised torque ``-h theta_y'`` on ``theta_x`` and ``+h theta_x'`` on ``theta_y``: gyroscopic,
+it does no work and couples the two planes that the controller treats as independent.
+
+Robots do not interact physically, so integrating the team at once and integrating each robot on
+its own give bit-identical results: the ROS plant node uses the same kernels on one robot.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import numba
+import numpy as np
+
+from .model import N_STATE, PLANE_X, STATE_OMEGA, STATE_V, RobotParams, planar_accel
+
+__all__ = ["Friction", "Disturbance", "Uncertainty", "true_params", "disturbance_array",
+           "disturbance_torques", "team_derivative", "team_rk4", "PlantWorkspace"]
+
+TARGET_BALL = 0
+TARGET_BODY = 1
+
+
+@dataclass(frozen=True)
+class Friction:
+    """Friction of the true plant (the nominal model has none)."""
+
+    b_m: float = 0.0    # motor viscous [N m s/rad]
+    b_k: float = 0.0    # ball-ground viscous [N m s/rad]
+    b_b: float = 0.0    # body viscous [N m s/rad]
+    c_m: float = 0.0    # motor Coulomb [N m]
+    c_k: float = 0.0    # ball-ground Coulomb [N m]
+    coulomb_eps: float = 1e-2   # smoothing rate [rad/s]
+
+
+@dataclass(frozen=True)
+class Disturbance:
+    """A torque pulse ``torque`` [N m] on one robot's ball or body, in one plane."""
+
+    robot: int
+    plane: int          # PLANE_X or PLANE_Y
+    target: int         # TARGET_BALL or TARGET_BODY
+    start: float        # [s]
+    duration: float     # [s]
+    torque: float       # [N m]
+
+
+@dataclass(frozen=True)
+class Uncertainty:
+    """How the true plant differs from the nominal one (relative variations are fractions)."""
+
+    body_mass: float = 0.0
+    ball_mass: float = 0.0
+    com_height: float = 0.0
+    body_inertia: float = 0.0
+    friction: Friction = field(default_factory=Friction)
+    gyro_momentum: float = 0.0      # h = J_f Omega [N m s]
+    disturbances: tuple[Disturbance, ...] = ()
+
+
+def true_params(nominal: RobotParams, unc: Uncertainty) -> RobotParams:
+    """The robot the simulator integrates, given the nominal robot and the uncertainty."""
+    f = unc.friction
+    planes = tuple(
+        replace(p, M_b=p.M_b * (1.0 + unc.body_mass), M_k=p.M_k * (1.0 + unc.ball_mass),
+                J_k=p.J_k * (1.0 + unc.ball_mass), l=p.l * (1.0 + unc.com_height),
+                J_b=p.J_b * (1.0 + unc.body_inertia), b_m=f.b_m, b_k=f.b_k, b_b=f.b_b,
+                c_m=f.c_m, c_k=f.c_k, coulomb_eps=f.coulomb_eps)
+        for p in nominal.planes)
+    return replace(nominal, planes=planes)
+
+
+def disturbance_array(disturbances: tuple[Disturbance, ...]) -> np.ndarray:
+    """Rows ``[robot, plane, target, start, end, torque]`` for `disturbance_torques`."""
+    rows = [[d.robot, d.plane, d.target, d.start, d.start + d.duration, d.torque]
+            for d in disturbances]
+    return np.array(rows, dtype=np.float64).reshape(-1, 6)
+
+
+@numba.njit(cache=True)
+def disturbance_torques(t, pulses, robot_offset, out):
+    """External torques at time ``t``: ``out[r, plane, target]`` for robots ``robot_offset..``.
+
+    ``out`` has shape (n, 2, 2); pulses are active on ``start <= t < end``.
+    """
+    out[:] = 0.0
+    n = out.shape[0]
+    for k in range(pulses.shape[0]):
+        r = int(pulses[k, 0]) - robot_offset
+        if 0 <= r < n and pulses[k, 3] <= t < pulses[k, 4]:
+            out[r, int(pulses[k, 1]), int(pulses[k, 2])] += pulses[k, 5]
+
+
+@numba.njit(cache=True)
+def team_derivative(params, gyro, state, u, tau_ext, out):
+    """Time derivative of the team state.
+
+    params (n, 2, N_PARAM), gyro (n,), state (n, 2, 4), u (n, 2), tau_ext (n, 2, 2) indexed
+    ``[robot, plane, TARGET_BALL|TARGET_BODY]``; writes ``out`` (n, 2, 4).
+    """
+    for r in range(state.shape[0]):
+        for p in range(2):
+            other = 1 - p
+            # Gyroscopic torque on this plane's tilt from the other plane's tilt rate.
+            sign = -1.0 if p == PLANE_X else 1.0
+            tau_gyro = sign * gyro[r] * state[r, other, STATE_OMEGA]
+            P = params[r, p]
+            tau_phi = tau_ext[r, p, TARGET_BALL]
+            tau_theta = tau_ext[r, p, TARGET_BODY] + tau_gyro
+            x_dd, theta_dd = planar_accel(P, state[r, p], u[r, p], tau_phi, tau_theta)
+            out[r, p, 0] = state[r, p, STATE_V]
+            out[r, p, 1] = state[r, p, STATE_OMEGA]
+            out[r, p, 2] = x_dd
+            out[r, p, 3] = theta_dd
+
+
+@numba.njit(cache=True)
+def team_rk4(params, gyro, state, u, tau_ext, dt, n_sub, k1, k2, k3, k4, tmp):
+    """Advance ``state`` in place by ``dt`` with ``n_sub`` classic RK4 sub-steps, ``u`` held."""
+    h = dt / n_sub
+    for _ in range(n_sub):
+        team_derivative(params, gyro, state, u, tau_ext, k1)
+        tmp[:] = state + 0.5 * h * k1
+        team_derivative(params, gyro, tmp, u, tau_ext, k2)
+        tmp[:] = state + 0.5 * h * k2
+        team_derivative(params, gyro, tmp, u, tau_ext, k3)
+        tmp[:] = state + h * k3
+        team_derivative(params, gyro, tmp, u, tau_ext, k4)
+        state += (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
+class PlantWorkspace:
+    """Preallocated RK4 buffers for a team of ``n`` robots."""
+
+    def __init__(self, n: int) -> None:
+        shape = (n, 2, N_STATE)
+        self.k1, self.k2, self.k3, self.k4, self.tmp = (np.zeros(shape) for _ in range(5))
+        self.tau_ext = np.zeros((n, 2, 2))
+
+    def step(self, params, gyro, state, u, dt, n_sub) -> None:
+        team_rk4(params, gyro, state, u, self.tau_ext, dt, n_sub,
+                 self.k1, self.k2, self.k3, self.k4, self.tmp)
+

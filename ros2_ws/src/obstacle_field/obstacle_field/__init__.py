@@ -1,0 +1,1 @@
+"""Obstacle potential field."""

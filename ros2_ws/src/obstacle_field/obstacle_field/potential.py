@@ -1,0 +1,637 @@
+"""Repulsive potential field (paper eqs. 38-42) with bounded, smooth reference shifts.
+
+Paper model
+-----------
+For a robot at ``q`` and a clearance ``rho`` (distance between the surfaces)
+with safe radius ``rho0`` (eqs. 39-40)::
+
+    U = 1/2 K (1/rho - 1/rho0)^2   if rho <= rho0,   else 0
+
+and the desired position is shifted by ``u_co = -grad U`` (eqs. 41-42,
+``P_doa = P_d + u_co``).  With ``rho = |q - c| - radius`` and
+``n = (q - c)/|q - c|`` (unit vector from the obstacle centre to the robot,
+pointing away from the obstacle)::
+
+    -grad U = K (1/rho - 1/rho0) (1/rho^2) n
+
+Because the shift is added to a position, ``K`` carries m^4 and the "force"
+is a length [m]: it is a trajectory-shaping gain, not a physical force.
+
+Deviations from the paper, on purpose:
+
+* The paper's direction factor ``(q_i - q_obs)/rho`` is a unit vector only if
+  ``rho`` is the centre distance, while ``rho`` is defined as the distance to
+  the obstacle; here the unit vector ``n`` is used, which makes the shift
+  exactly ``-grad U`` for the clearance ``rho``.
+* The sum in the paper's ``u_ca`` runs over ``j = 1..n``; ``j = i`` is excluded
+  (as in eq. 39).
+* ``rho`` is floored at ``rho_min > 0`` (finite shift when touching or
+  penetrating), the raw shift is clipped to ``max_shift`` and then smoothed by
+  a critically damped second-order filter, so the modified reference and its
+  first two derivatives (needed by the controller as ``v*`` and ``a*``) are
+  continuous and bounded.  The paper adds the raw, discontinuous-in-slope
+  ``u_co`` directly.
+
+Modified reference
+------------------
+After :func:`field_step`, ``robot_filters[i] = [c_i, c_i_dot, c_i_ddot]`` and
+``leader_filter = [c_L, c_L_dot, c_L_ddot]``; the modified reference of
+robot ``i`` is ``x_i* = (x_L + c_L) + f_i + c_i`` with velocity
+``v_L + c_L_dot + c_i_dot`` and acceleration ``a_L + c_L_ddot + c_i_ddot``
+(constant offsets ``f_i``).
+
+All functions decorated with ``numba.njit`` take float64 arrays and run in the
+1 kHz simulation loop; :func:`field_step` is the single implementation shared
+by the in-process simulation and the obstacle ROS node.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, fields
+
+import numba
+import numpy as np
+
+STRATEGY_FORMATION = 0
+STRATEGY_INDEPENDENT = 1
+STRATEGIES = {"formation": STRATEGY_FORMATION, "independent": STRATEGY_INDEPENDENT}
+
+# Layout of the parameter vector produced by FieldConfig.as_array().
+P_K_OA = 0
+P_K_CA = 1
+P_RHO0_OA = 2
+P_RHO0_CA = 3
+P_RHO_MIN = 4
+P_MAX_SHIFT = 5
+P_ROBOT_RADIUS = 6
+P_FILTER_OMEGA = 7
+P_MAX_RATE = 8
+P_MAX_ACCEL = 9
+P_LEADER_MARGIN = 10
+N_PARAMS = 11
+
+
+# ------------------------------------------------------------ numba kernels
+@numba.njit(cache=True)
+def _add_pair_shift(dx, dy, radius, K, rho0, rho_min, fallback_x, out):
+    """Add the shift of one repulsor to ``out``; return its potential.
+
+    ``(dx, dy) = q - c`` [m], clearance ``rho = |q - c| - radius``.  For
+    coincident centres the direction is ``(fallback_x, 0)``.
+    """
+    dist = math.sqrt(dx * dx + dy * dy)
+    rho = dist - radius
+    if rho > rho0:
+        return 0.0
+    if dist > 0.0:
+        nx = dx / dist
+        ny = dy / dist
+    else:
+        nx = fallback_x
+        ny = 0.0
+    r = max(rho, rho_min)
+    g = 1.0 / r - 1.0 / rho0
+    mag = K * g / (r * r)  # eqs. (41)-(42): K (1/rho - 1/rho0) / rho^2
+    out[0] += mag * nx
+    out[1] += mag * ny
+    return 0.5 * K * g * g  # eqs. (39)-(40)
+
+
+@numba.njit(cache=True)
+def repulsive_shift(q, centres, radii, K, rho0, rho_min, out):
+    """Summed obstacle shift ``-grad U_oa`` at ``q`` (eqs. 40-41).
+
+    Parameters
+    ----------
+    q : float64 array, shape (2,)
+        Position of the repelled point [m].
+    centres : float64 array, shape (k, 2)
+        Obstacle centres [m].
+    radii : float64 array, shape (k,)
+        Obstacle radius plus robot radius (plus any margin) [m]; the clearance
+        is ``rho = |q - c| - radii``.
+    K : float
+        Gain [m^4].
+    rho0 : float
+        Safe radius [m]; no shift for ``rho > rho0``.
+    rho_min : float
+        Floor of ``rho`` [m], ``0 < rho_min < rho0``.
+    out : float64 array, shape (2,)
+        Overwritten with the shift [m], pointing away from the obstacles.
+        If ``q`` coincides with a centre, that obstacle pushes along +x.
+
+    Returns
+    -------
+    float
+        Potential ``U_oa`` [m^2] (with the floored ``rho``).
+    """
+    if not 0.0 < rho_min < rho0:
+        raise ValueError("repulsive_shift: need 0 < rho_min < rho0")
+    out[0] = 0.0
+    out[1] = 0.0
+    U = 0.0
+    for k in range(centres.shape[0]):
+        U += _add_pair_shift(q[0] - centres[k, 0], q[1] - centres[k, 1], radii[k], K, rho0, rho_min, 1.0, out)
+    return U
+
+
+@numba.njit(cache=True)
+def robot_robot_shift(i, positions, robot_radius, K_ca, rho0_ca, rho_min, out):
+    """Inter-robot shift ``-grad U_ca`` of robot ``i`` (eq. 39, ``j != i``).
+
+    Parameters
+    ----------
+    i : int
+        Index of the repelled robot.
+    positions : float64 array, shape (n, 2)
+        Robot positions [m].
+    robot_radius : float
+        Body radius [m]; clearance ``rho = |q_i - q_j| - 2 robot_radius``.
+    K_ca : float
+        Gain [m^4].
+    rho0_ca : float
+        Safe radius [m].
+    rho_min : float
+        Floor of ``rho`` [m], ``0 < rho_min < rho0_ca``.
+    out : float64 array, shape (2,)
+        Overwritten with the shift [m].  For coincident robots the
+        direction is +x for ``i > j`` and -x for ``i < j`` (antisymmetric).
+
+    Returns
+    -------
+    float
+        Potential ``U_ca`` of robot ``i`` [m^2].
+    """
+    if not 0.0 < rho_min < rho0_ca:
+        raise ValueError("robot_robot_shift: need 0 < rho_min < rho0_ca")
+    out[0] = 0.0
+    out[1] = 0.0
+    U = 0.0
+    for j in range(positions.shape[0]):
+        if j == i:
+            continue
+        fallback = 1.0 if i > j else -1.0
+        U += _add_pair_shift(
+            positions[i, 0] - positions[j, 0],
+            positions[i, 1] - positions[j, 1],
+            2.0 * robot_radius, K_ca, rho0_ca, rho_min, fallback, out,
+        )
+    return U
+
+
+@numba.njit(cache=True)
+def clip_norm(vec2, max_norm):
+    """Scale ``vec2`` (shape (2,)) in place so that ``|vec2| <= max_norm``.
+
+    Returns the norm before clipping.
+    """
+    norm = math.sqrt(vec2[0] * vec2[0] + vec2[1] * vec2[1])
+    if norm > max_norm:
+        scale = max_norm / norm
+        vec2[0] *= scale
+        vec2[1] *= scale
+    return norm
+
+
+@numba.njit(cache=True)
+def filter_step(state, u, omega, dt, max_rate, max_accel):
+    """Advance the critically damped shift filter by ``dt`` (in place).
+
+    Per axis ``c_ddot = omega^2 (u - c) - 2 omega c_dot`` with ``u`` held
+    constant over the step.  With ``e = c - u`` the exact solution for the
+    double pole ``-omega`` is::
+
+        e(dt)     = (e0 + (e0_dot + omega e0) dt) exp(-omega dt)
+        e_dot(dt) = (e0_dot - omega (e0_dot + omega e0) dt) exp(-omega dt)
+
+    so the update is step-size consistent (one step of ``dt`` equals two of
+    ``dt/2`` for constant ``u``) and unconditionally stable.
+
+    Optional clamps (pass ``inf`` to disable), applied after the exact
+    update, make the step no longer exact:
+
+    * ``max_accel``: the velocity change over the step is limited to
+      ``max_accel * dt`` (norm), then ``c`` is re-integrated with the
+      trapezoidal rule;
+    * ``max_rate``: ``|c_dot|`` (norm) is limited to ``max_rate``, ``c``
+      re-integrated likewise;
+    * the reported ``c_ddot`` is finally clipped to ``max_accel`` (norm).
+
+    Parameters
+    ----------
+    state : float64 array, shape (3, 2)
+        Rows ``[c, c_dot, c_ddot]`` [m, m/s, m/s^2]; updated in place, the
+        last row becomes the ODE acceleration at the new time.
+    u : float64 array, shape (2,)
+        Input (raw shift) [m].
+    omega : float
+        Natural frequency [rad/s], > 0.
+    dt : float
+        Step [s], >= 0.
+    max_rate : float
+        Bound on ``|c_dot|`` [m/s].
+    max_accel : float
+        Bound on ``|c_ddot|`` [m/s^2].
+    """
+    decay = math.exp(-omega * dt)
+    c0x = state[0, 0]
+    c0y = state[0, 1]
+    v0x = state[1, 0]
+    v0y = state[1, 1]
+    ex = c0x - u[0]
+    ey = c0y - u[1]
+    bx = v0x + omega * ex
+    by = v0y + omega * ey
+    cx = u[0] + (ex + bx * dt) * decay
+    cy = u[1] + (ey + by * dt) * decay
+    vx = (v0x - omega * bx * dt) * decay
+    vy = (v0y - omega * by * dt) * decay
+    dvx = vx - v0x
+    dvy = vy - v0y
+    dv = math.sqrt(dvx * dvx + dvy * dvy)
+    if dv > max_accel * dt:
+        scale = max_accel * dt / dv
+        vx = v0x + dvx * scale
+        vy = v0y + dvy * scale
+        cx = c0x + 0.5 * (v0x + vx) * dt
+        cy = c0y + 0.5 * (v0y + vy) * dt
+    speed = math.sqrt(vx * vx + vy * vy)
+    if speed > max_rate:
+        scale = max_rate / speed
+        vx *= scale
+        vy *= scale
+        cx = c0x + 0.5 * (v0x + vx) * dt
+        cy = c0y + 0.5 * (v0y + vy) * dt
+    ax = omega * omega * (u[0] - cx) - 2.0 * omega * vx
+    ay = omega * omega * (u[1] - cy) - 2.0 * omega * vy
+    accel = math.sqrt(ax * ax + ay * ay)
+    if accel > max_accel:
+        ax *= max_accel / accel
+        ay *= max_accel / accel
+    state[0, 0] = cx
+    state[0, 1] = cy
+    state[1, 0] = vx
+    state[1, 1] = vy
+    state[2, 0] = ax
+    state[2, 1] = ay
+
+
+@numba.njit(cache=True)
+def field_step(strategy_code, leader_pos, robot_positions, obstacle_centres, obstacle_radii, params, dt,
+               robot_filters, leader_filter, robot_raw_out, leader_raw_out):
+    """One team-level avoidance step: raw shifts (clipped) and filter updates.
+
+    Parameters
+    ----------
+    strategy_code : int
+        :data:`STRATEGY_FORMATION` -- obstacles act on the virtual leader
+        only (the paper's second simulation: detection at the virtual leader,
+        the formation shifts as a whole), evaluated at the modified leader
+        reference ``leader_pos + c_L`` with clearance
+        ``|q - c| - (radius + robot_radius + leader_margin)``; robots get
+        only the inter-robot shift.
+        :data:`STRATEGY_INDEPENDENT` -- obstacles and the inter-robot shift
+        act on each robot at its own position; the leader filter is held at
+        zero.
+    leader_pos : float64 array, shape (2,)
+        Nominal virtual-leader position ``x_L(t)`` [m].
+    robot_positions : float64 array, shape (n, 2)
+        Measured robot positions [m].
+    obstacle_centres : float64 array, shape (k, 2)
+        Obstacle centres at the current time [m].
+    obstacle_radii : float64 array, shape (k,)
+        Physical obstacle radii [m] (the robot radius is added here).
+    params : float64 array, shape (N_PARAMS,)
+        From :meth:`FieldConfig.as_array`.
+    dt : float
+        Step [s].
+    robot_filters : float64 array, shape (n, 3, 2)
+        Per-robot filter states ``[c_i, c_i_dot, c_i_ddot]``, updated in place.
+    leader_filter : float64 array, shape (3, 2)
+        Leader filter state ``[c_L, c_L_dot, c_L_ddot]``, updated in place.
+    robot_raw_out : float64 array, shape (n, 2)
+        Overwritten with each robot's clipped raw shift [m].
+    leader_raw_out : float64 array, shape (2,)
+        Overwritten with the leader's clipped raw shift [m].
+    """
+    if strategy_code != STRATEGY_FORMATION and strategy_code != STRATEGY_INDEPENDENT:
+        raise ValueError("field_step: unknown strategy code")
+    K_oa = params[P_K_OA]
+    K_ca = params[P_K_CA]
+    rho0_oa = params[P_RHO0_OA]
+    rho0_ca = params[P_RHO0_CA]
+    rho_min = params[P_RHO_MIN]
+    max_shift = params[P_MAX_SHIFT]
+    robot_radius = params[P_ROBOT_RADIUS]
+    omega = params[P_FILTER_OMEGA]
+    max_rate = params[P_MAX_RATE]
+    max_accel = params[P_MAX_ACCEL]
+    leader_margin = params[P_LEADER_MARGIN]
+    tmp = np.empty(2)
+    radii = obstacle_radii + robot_radius
+    for i in range(robot_positions.shape[0]):
+        raw = robot_raw_out[i]
+        robot_robot_shift(i, robot_positions, robot_radius, K_ca, rho0_ca, rho_min, raw)  # eq. (39)
+        if strategy_code == STRATEGY_INDEPENDENT:
+            repulsive_shift(robot_positions[i], obstacle_centres, radii, K_oa, rho0_oa, rho_min, tmp)  # eq. (40)
+            raw[0] += tmp[0]
+            raw[1] += tmp[1]
+        clip_norm(raw, max_shift)
+        filter_step(robot_filters[i], raw, omega, dt, max_rate, max_accel)
+    if strategy_code == STRATEGY_FORMATION:
+        tmp[0] = leader_pos[0] + leader_filter[0, 0]
+        tmp[1] = leader_pos[1] + leader_filter[0, 1]
+        repulsive_shift(tmp, obstacle_centres, radii + leader_margin, K_oa, rho0_oa, rho_min, leader_raw_out)
+        clip_norm(leader_raw_out, max_shift)
+        filter_step(leader_filter, leader_raw_out, omega, dt, max_rate, max_accel)
+    else:
+        leader_raw_out[:] = 0.0
+        leader_filter[:, :] = 0.0
+
+
+# ------------------------------------------------------------- validation
+def _number(value, key: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ValueError(f"{key}: expected a number, got {value!r}")
+    value = float(value)
+    if math.isnan(value):
+        raise ValueError(f"{key}: must not be NaN")
+    return value
+
+
+def _finite(value, key: str) -> float:
+    value = _number(value, key)
+    if not math.isfinite(value):
+        raise ValueError(f"{key}: must be finite, got {value}")
+    return value
+
+
+def _positive(value, key: str, allow_inf: bool = False) -> float:
+    value = _number(value, key) if allow_inf else _finite(value, key)
+    if value <= 0.0:
+        raise ValueError(f"{key}: must be > 0, got {value}")
+    return value
+
+
+def _non_negative(value, key: str) -> float:
+    value = _finite(value, key)
+    if value < 0.0:
+        raise ValueError(f"{key}: must be >= 0, got {value}")
+    return value
+
+
+def _vec2(value, key: str) -> tuple[float, float]:
+    if isinstance(value, (str, bytes)) or not isinstance(value, (Sequence, np.ndarray)) or len(value) != 2:
+        raise ValueError(f"{key}: expected 2 numbers [x, y], got {value!r}")
+    return (_finite(value[0], f"{key}[0]"), _finite(value[1], f"{key}[1]"))
+
+
+def _checked_keys(d, allowed: Sequence[str], required: Sequence[str], where: str) -> None:
+    if not isinstance(d, Mapping):
+        raise ValueError(f"{where}: expected a mapping, got {type(d).__name__}")
+    for key in d:
+        if key not in allowed:
+            raise ValueError(f"{where}.{key}: unknown key (allowed: {', '.join(allowed)})")
+    for key in required:
+        if key not in d:
+            raise ValueError(f"{where}.{key}: missing")
+
+
+# ------------------------------------------------------------- obstacles
+def _set(instance, key: str, value) -> None:
+    """Normalise a field of a frozen dataclass in ``__post_init__``."""
+    object.__setattr__(instance, key, value)
+
+
+MOTIONS = ("static", "linear", "circle")
+
+
+@dataclass(frozen=True)
+class Obstacle:
+    """A disc obstacle in the XY plane.
+
+    Parameters
+    ----------
+    name : str
+        Unique name.
+    position : (float, float)
+        Centre at ``t = 0`` [m].
+    radius : float
+        Radius [m], >= 0 (0 = point obstacle).
+    velocity : (float, float)
+        Constant velocity [m/s]; only for ``motion="linear"``:
+        ``c(t) = position + velocity t``.
+    motion : {"static", "linear", "circle"}
+        Motion model.
+    circle_center : (float, float) or None
+        Centre of the circular path [m] (required for ``"circle"``).
+    circle_radius : float or None
+        Radius of the circular path [m]; if None, ``|position - circle_center|``.
+        ``position`` fixes the initial phase
+        ``phi0 = atan2(position - circle_center)``:
+        ``c(t) = circle_center + circle_radius [cos, sin](phi0 + angular_speed t)``.
+    angular_speed : float or None
+        Angular speed of the circular path [rad/s], CCW positive (required
+        for ``"circle"``).
+    """
+
+    name: str
+    position: tuple[float, float]
+    radius: float
+    velocity: tuple[float, float] = (0.0, 0.0)
+    motion: str = "static"
+    circle_center: tuple[float, float] | None = None
+    circle_radius: float | None = None
+    angular_speed: float | None = None
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.name, str) or not self.name:
+            raise ValueError(f"name: expected a non-empty string, got {self.name!r}")
+        _set(self, "position", _vec2(self.position, "position"))
+        _set(self, "radius", _non_negative(self.radius, "radius"))
+        _set(self, "velocity", _vec2(self.velocity, "velocity"))
+        if self.motion not in MOTIONS:
+            raise ValueError(f"motion: unknown {self.motion!r} (allowed: {', '.join(MOTIONS)})")
+        if self.motion != "linear" and self.velocity != (0.0, 0.0):
+            raise ValueError(f"velocity: only allowed with motion 'linear', not {self.motion!r}")
+        circle_keys = ("circle_center", "circle_radius", "angular_speed")
+        if self.motion != "circle":
+            for key in circle_keys:
+                if getattr(self, key) is not None:
+                    raise ValueError(f"{key}: only allowed with motion 'circle', not {self.motion!r}")
+            return
+        for key in ("circle_center", "angular_speed"):
+            if getattr(self, key) is None:
+                raise ValueError(f"{key}: missing (required for motion 'circle')")
+        _set(self, "circle_center", _vec2(self.circle_center, "circle_center"))
+        _set(self, "angular_speed", _finite(self.angular_speed, "angular_speed"))
+        arm = math.hypot(self.position[0] - self.circle_center[0], self.position[1] - self.circle_center[1])
+        if arm == 0.0:
+            raise ValueError("position: must differ from circle_center (it sets the initial phase)")
+        if self.circle_radius is None:
+            _set(self, "circle_radius", arm)
+        else:
+            _set(self, "circle_radius", _positive(self.circle_radius, "circle_radius"))
+
+    def positions(self, t) -> np.ndarray:
+        """Centre at time ``t`` [s]: shape (2,) for a scalar, (N, 2) for shape (N,)."""
+        arr = np.asarray(t, dtype=np.float64)
+        if arr.ndim > 1:
+            raise ValueError(f"t: expected a scalar or a 1-D array, got shape {arr.shape}")
+        ts = np.atleast_1d(arr)
+        p = np.asarray(self.position)
+        if self.motion == "static":
+            out = np.broadcast_to(p, (ts.size, 2)).copy()
+        elif self.motion == "linear":
+            out = p[None, :] + ts[:, None] * np.asarray(self.velocity)[None, :]
+        else:
+            centre = np.asarray(self.circle_center)
+            phi = math.atan2(p[1] - centre[1], p[0] - centre[0]) + self.angular_speed * ts
+            out = centre[None, :] + self.circle_radius * np.stack((np.cos(phi), np.sin(phi)), axis=1)
+        return out[0] if arr.ndim == 0 else out
+
+
+def obstacles_from_list(items, where: str = "obstacles") -> tuple[Obstacle, ...]:
+    """Build obstacles from a list of mappings with the :class:`Obstacle` fields.
+
+    ``name`` defaults to ``"obstacle_<k>"``; ``position`` and ``radius`` are
+    required.
+
+    Raises
+    ------
+    ValueError
+        Naming the entry and key, e.g. ``"obstacles[1].radius: missing"``.
+    """
+    if isinstance(items, (str, bytes, Mapping)) or not isinstance(items, Sequence):
+        raise ValueError(f"{where}: expected a list of mappings, got {type(items).__name__}")
+    allowed = [f.name for f in fields(Obstacle)]
+    result: list[Obstacle] = []
+    for k, item in enumerate(items):
+        here = f"{where}[{k}]"
+        _checked_keys(item, allowed, ["position", "radius"], here)
+        spec = dict(item)
+        spec.setdefault("name", f"obstacle_{k}")
+        if any(o.name == spec["name"] for o in result):
+            raise ValueError(f"{here}.name: duplicate {spec['name']!r}")
+        try:
+            result.append(Obstacle(**spec))
+        except ValueError as exc:
+            raise ValueError(f"{here}.{exc}") from None
+    return tuple(result)
+
+
+def pack_obstacles(obstacles: Sequence[Obstacle], t: float) -> tuple[np.ndarray, np.ndarray]:
+    """Centres (k, 2) [m] at scalar time ``t`` [s] and radii (k,) [m] for :func:`field_step`."""
+    centres = np.empty((len(obstacles), 2))
+    for k, obstacle in enumerate(obstacles):
+        centres[k] = obstacle.positions(float(t))
+    return centres, np.array([o.radius for o in obstacles], dtype=np.float64)
+
+
+# ----------------------------------------------------------------- config
+def _gain_for(shift: float, rho: float, rho0: float) -> float:
+    """Gain K [m^4] giving a shift of ``shift`` [m] at clearance ``rho``."""
+    return shift * rho * rho / (1.0 / rho - 1.0 / rho0)
+
+
+@dataclass(frozen=True)
+class FieldConfig:
+    """Parameters of the avoidance field (SI units).
+
+    Defaults are chosen for ball robots with a ~0.13 m ball and ~0.2 m body
+    radius (paper gives no values): ``robot_radius = 0.25`` m; obstacle safe
+    radius ``rho0_oa = 0.6`` m with ``K_oa`` such that the shift is 0.3 m at
+    ``rho = rho0_oa/2``; inter-robot safe radius ``rho0_ca = 0.3`` m (with
+    0.3 m shift at ``rho0_ca/2``) so that formations with spacing above
+    ``2 robot_radius + rho0_ca = 0.8`` m (e.g. the 1 m triangle) do not push
+    themselves apart permanently (see :attr:`ca_free_spacing`).
+
+    Parameters
+    ----------
+    K_oa, K_ca : float
+        Obstacle / inter-robot gains [m^4] (eqs. 39-40), > 0.
+    rho0_oa, rho0_ca : float
+        Safe radii [m], > 0.
+    rho_min : float
+        Clearance floor [m], ``0 < rho_min < min(rho0_oa, rho0_ca)``.
+    max_shift : float
+        Bound on the norm of each raw shift [m].
+    robot_radius : float
+        Robot body radius [m].
+    filter_omega : float
+        Natural frequency of the shift filter [rad/s].
+    max_rate, max_accel : float
+        Bounds on the filtered shift rate [m/s] and acceleration [m/s^2];
+        ``inf`` disables a bound.
+    strategy : {"formation", "independent"}
+        See :func:`field_step`.
+    leader_margin : float
+        Added to the obstacle radii seen by the virtual leader in the
+        "formation" strategy [m]; the caller sets it to the formation radius
+        ``max_i |f_i|`` so that the nearest robot, not the centroid, keeps the
+        clearance.
+    """
+
+    K_oa: float = _gain_for(0.3, 0.3, 0.6)
+    K_ca: float = _gain_for(0.3, 0.15, 0.3)
+    rho0_oa: float = 0.6
+    rho0_ca: float = 0.3
+    rho_min: float = 0.05
+    max_shift: float = 1.0
+    robot_radius: float = 0.25
+    filter_omega: float = 2.0
+    max_rate: float = 1.0
+    max_accel: float = 2.0
+    strategy: str = "formation"
+    leader_margin: float = 0.0
+
+    def __post_init__(self) -> None:
+        for key in ("K_oa", "K_ca", "rho0_oa", "rho0_ca", "rho_min", "max_shift", "robot_radius", "filter_omega"):
+            _set(self, key, _positive(getattr(self, key), key))
+        for key in ("max_rate", "max_accel"):
+            _set(self, key, _positive(getattr(self, key), key, allow_inf=True))
+        _set(self, "leader_margin", _non_negative(self.leader_margin, "leader_margin"))
+        if self.rho_min >= min(self.rho0_oa, self.rho0_ca):
+            raise ValueError(
+                f"rho_min: must be < rho0_oa and rho0_ca, got {self.rho_min} "
+                f"(rho0_oa={self.rho0_oa}, rho0_ca={self.rho0_ca})"
+            )
+        if self.strategy not in STRATEGIES:
+            raise ValueError(f"strategy: unknown {self.strategy!r} (allowed: {', '.join(STRATEGIES)})")
+
+    @classmethod
+    def from_dict(cls, d: Mapping, where: str = "field") -> FieldConfig:
+        """Build from a mapping of field names (all optional); errors name ``where.key``."""
+        _checked_keys(d, [f.name for f in fields(cls)], [], where)
+        try:
+            return cls(**d)
+        except ValueError as exc:
+            raise ValueError(f"{where}.{exc}") from None
+
+    @property
+    def strategy_code(self) -> int:
+        """:data:`STRATEGY_FORMATION` or :data:`STRATEGY_INDEPENDENT`."""
+        return STRATEGIES[self.strategy]
+
+    @property
+    def ca_free_spacing(self) -> float:
+        """Centre distance [m] above which two robots do not repel: ``2 robot_radius + rho0_ca``."""
+        return 2.0 * self.robot_radius + self.rho0_ca
+
+    def as_array(self) -> np.ndarray:
+        """Parameter vector (float64, shape (N_PARAMS,)) in the ``P_*`` layout."""
+        params = np.empty(N_PARAMS)
+        params[P_K_OA] = self.K_oa
+        params[P_K_CA] = self.K_ca
+        params[P_RHO0_OA] = self.rho0_oa
+        params[P_RHO0_CA] = self.rho0_ca
+        params[P_RHO_MIN] = self.rho_min
+        params[P_MAX_SHIFT] = self.max_shift
+        params[P_ROBOT_RADIUS] = self.robot_radius
+        params[P_FILTER_OMEGA] = self.filter_omega
+        params[P_MAX_RATE] = self.max_rate
+        params[P_MAX_ACCEL] = self.max_accel
+        params[P_LEADER_MARGIN] = self.leader_margin
+        return params
