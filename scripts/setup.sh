@@ -66,6 +66,8 @@ for p in "${PKGS[@]}"; do
     [ -f "$d/$p/__init__.py" ] || { echo "setup.sh: error: missing $d/$p/__init__.py" >&2; rm -f "$TMP"; exit 1; }
     echo "$d" >> "$TMP"
 done
+# A .pth line starting with "import" runs at interpreter start: a numba cache keyed by the sources.
+echo "import iasbrr_bringup.numba_cache as _c; _c.configure()" >> "$TMP"
 if ! cmp -s "$TMP" "$PTH" 2>/dev/null; then
     mv "$TMP" "$PTH"
     echo "setup.sh: wrote $PTH"

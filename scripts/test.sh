@@ -26,4 +26,10 @@ PY
 unset ROS_LOCALHOST_ONLY ROS_STATIC_PEERS ROS_DISCOVERY_SERVER || true
 
 cd "$ROOT"
-exec "$VPY" -m pytest -q -rs -c "$ROOT/pytest.ini" "$ROOT/tests" "$@"
+# Default target is the whole tests/ dir; if the caller names test paths
+# (e.g. tests/test_dds_env.py or tests/x.py::test_y), run just those.
+TARGET=("$ROOT/tests")
+for a in "$@"; do
+    if [[ "$a" != -* ]] && { [ -e "${a%%::*}" ]; }; then TARGET=(); break; fi
+done
+exec "$VPY" -m pytest -q -rs -c "$ROOT/pytest.ini" "${TARGET[@]}" "$@"

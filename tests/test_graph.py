@@ -113,6 +113,7 @@ def test_graph_is_immutable_and_comparable():
         (("robot_1", "robot_1"), [], ["robot_1"], "duplicate robot names: robot_1"),
         (NAMES3, [("robot_1", "robot_9")], ["robot_1"], "unknown robot 'robot_9'"),
         (NAMES3, [], ["robot_9"], "pinned: unknown robot 'robot_9'"),
+        (NAMES3, [], "robot_1", "pinned: expected a mapping or a list"),
         (NAMES3, [("robot_1", "robot_2", -1.0)], ["robot_1"], "robot_1 -> robot_2: weight must be finite and > 0"),
         (NAMES3, [("robot_1", "robot_2", 0.0)], ["robot_1"], "robot_1 -> robot_2: weight"),
         (NAMES3, [("robot_1", "robot_2"), ("robot_1", "robot_2")], ["robot_1"], "duplicate edge"),

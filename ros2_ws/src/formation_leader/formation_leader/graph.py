@@ -204,6 +204,8 @@ class CommunicationGraph:
                 raise GraphError(f"{label}: weight must be finite and > 0, got {weight}")
             seen_edges.add((source, target))
             A[index[target], index[source]] = weight
+        if isinstance(pinned, str):
+            raise GraphError(f"pinned: expected a mapping or a list of robot names, got {pinned!r}")
         b = np.zeros(n)
         items = pinned.items() if isinstance(pinned, Mapping) else ((name, 1.0) for name in pinned)
         for name, weight in items:

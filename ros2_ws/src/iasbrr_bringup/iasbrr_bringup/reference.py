@@ -123,11 +123,15 @@ def _run_chunk(k0, k1, dt, n_sub, fall_limit, centralised, learn, st, s_true, s_
     raw_l = np.empty(2)
     for k in range(k0, k1):
         t = k * dt
-        meas[:] = st + noise[k - k0]
-        leader[:] = leader_ref[k]
+        nk = noise[k - k0]
         for i in range(n):
-            offsets[i, 0] = f_static[i]
-            offsets[i, 1:] = 0.0
+            for p in range(2):
+                offsets[i, 0, p] = f_static[i, p]
+                offsets[i, 1, p] = 0.0
+                offsets[i, 2, p] = 0.0
+                for j in range(4):
+                    meas[i, p, j] = st[i, p, j] + nk[i, p, j]
+        leader[:] = leader_ref[k]
         if field_strategy >= 0:
             for i in range(n):
                 positions[i, 0] = meas[i, 0, STATE_X]

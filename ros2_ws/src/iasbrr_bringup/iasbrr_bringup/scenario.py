@@ -298,15 +298,16 @@ def _controller(node: _Node) -> ControllerConfig:
     return ControllerConfig(name=name, solve=solve, gains=gains, orfbls=orfbls)
 
 
-def _obstacles(node: _Node, formation_radius: float) -> tuple[FieldConfig | None, tuple]:
+def _obstacles(node: _Node, formation_radius: float,
+               robot_radius: float) -> tuple[FieldConfig | None, tuple]:
     entries = node.raw("list", [])
     try:
-        obstacles = tuple(obstacles_from_list(entries))
+        obstacles = tuple(obstacles_from_list(entries, where="obstacles.list"))
     except (ValueError, TypeError) as exc:
-        raise ScenarioError(_prefixed("obstacles.list", exc)) from None
+        raise ScenarioError(str(exc)) from None
     field_node = node.child("field", {})
     field_cfg = _dataclass_from(field_node, FieldConfig, skip=("leader_margin",),
-                                leader_margin=formation_radius)
+                                leader_margin=formation_radius, robot_radius=robot_radius)
     node.finish()
     return field_cfg, obstacles
 
@@ -331,7 +332,7 @@ def parse_scenario(data: Any, name: str = "scenario") -> Scenario:
     controller = _controller(root.child("controller", {}))
     radius = float(np.max(np.linalg.norm(offsets, axis=1)))
     if "obstacles" in root.data:
-        field_cfg, obstacles = _obstacles(root.child("obstacles"), radius)
+        field_cfg, obstacles = _obstacles(root.child("obstacles"), radius, nominal.body_radius)
     else:
         field_cfg, obstacles = None, ()
     control_rate = root.number("control_rate", 1000.0, positive=True)

@@ -576,11 +576,11 @@ def orfbls_output_and_grad(p, x, y_prev, dims, grad):
             # (dy/dtau_q) * tau_q = w_q (dz_q f_q - sum_r dz_r f_r w_r)
             e = w * (dz * f - acc)
             for i in range(m):
-                sg = p[off_sigma + base + i]
+                inv = 1.0 / p[off_sigma + base + i]
                 diff = x[i] - p[off_c + base + i]
-                t = e * 2.0 * diff / (sg * sg)
+                t = 2.0 * e * diff * inv * inv
                 grad[off_c + base + i] = t
-                grad[off_sigma + base + i] = t * diff / sg
+                grad[off_sigma + base + i] = t * diff * inv
     return y
 
 

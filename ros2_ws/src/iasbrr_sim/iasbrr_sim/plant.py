@@ -126,18 +126,30 @@ def team_derivative(params, gyro, state, u, tau_ext, out):
 
 
 @numba.njit(cache=True)
+def _axpy(out, base, h, k):
+    for r in range(base.shape[0]):
+        for p in range(2):
+            for j in range(N_STATE):
+                out[r, p, j] = base[r, p, j] + h * k[r, p, j]
+
+
+@numba.njit(cache=True)
 def team_rk4(params, gyro, state, u, tau_ext, dt, n_sub, k1, k2, k3, k4, tmp):
     """Advance ``state`` in place by ``dt`` with ``n_sub`` classic RK4 sub-steps, ``u`` held."""
     h = dt / n_sub
     for _ in range(n_sub):
         team_derivative(params, gyro, state, u, tau_ext, k1)
-        tmp[:] = state + 0.5 * h * k1
+        _axpy(tmp, state, 0.5 * h, k1)
         team_derivative(params, gyro, tmp, u, tau_ext, k2)
-        tmp[:] = state + 0.5 * h * k2
+        _axpy(tmp, state, 0.5 * h, k2)
         team_derivative(params, gyro, tmp, u, tau_ext, k3)
-        tmp[:] = state + h * k3
+        _axpy(tmp, state, h, k3)
         team_derivative(params, gyro, tmp, u, tau_ext, k4)
-        state += (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        for r in range(state.shape[0]):
+            for p in range(2):
+                for j in range(N_STATE):
+                    state[r, p, j] += (h / 6.0) * (k1[r, p, j] + 2.0 * k2[r, p, j]
+                                                   + 2.0 * k3[r, p, j] + k4[r, p, j])
 
 
 class PlantWorkspace:

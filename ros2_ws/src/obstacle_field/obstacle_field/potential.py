@@ -547,6 +547,10 @@ class FieldConfig:
     0.3 m shift at ``rho0_ca/2``) so that formations with spacing above
     ``2 robot_radius + rho0_ca = 0.8`` m (e.g. the 1 m triangle) do not push
     themselves apart permanently (see :attr:`ca_free_spacing`).
+    ``max_shift = 1.5`` m: in the "formation" strategy the leader-level shift
+    must reach about obstacle radius + robot radius + formation radius; with
+    1.0 m a 1 m triangle driving at 0.3 m/s past a 0.3 m obstacle 0.15 m off
+    its path penetrates by 0.09 m, with 1.5 m it keeps 0.24 m clearance.
 
     Parameters
     ----------
@@ -579,7 +583,7 @@ class FieldConfig:
     rho0_oa: float = 0.6
     rho0_ca: float = 0.3
     rho_min: float = 0.05
-    max_shift: float = 1.0
+    max_shift: float = 1.5
     robot_radius: float = 0.25
     filter_omega: float = 2.0
     max_rate: float = 1.0

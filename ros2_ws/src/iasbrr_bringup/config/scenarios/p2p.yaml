@@ -4,7 +4,7 @@
 fileversion: 1
 name: p2p
 seed: 0
-duration: 20.0          # [s]
+duration: 25.0          # [s]
 control_rate: 1000.0    # [Hz]
 plant_substeps: 2       # RK4 sub-steps per control period
 fall_limit: 0.5         # |theta| that counts as a fall [rad]
@@ -23,7 +23,7 @@ graph:                  # robot_2 and robot_3 receive robot_1's state; robot_1 h
   edges: [[robot_1, robot_2], [robot_1, robot_3]]
   pinned: [robot_1]
 
-trajectory: {type: p2p, start: [0.0, 0.0], goal: [3.0, 2.0], t0: 1.0, T: 8.0}
+trajectory: {type: p2p, start: [0.0, 0.0], goal: [3.0, 2.0], t0: 1.0, T: 12.0}
 
 plant:
   preset: kugle
