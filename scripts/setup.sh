@@ -67,7 +67,7 @@ for p in "${PKGS[@]}"; do
     echo "$d" >> "$TMP"
 done
 # A .pth line starting with "import" runs at interpreter start: a numba cache keyed by the sources.
-echo "import iasbrr_bringup.numba_cache as _c; _c.configure()" >> "$TMP"
+echo "import runpy; runpy.run_path('$ROOT/scripts/numba_cache_env.py')" >> "$TMP"
 if ! cmp -s "$TMP" "$PTH" 2>/dev/null; then
     mv "$TMP" "$PTH"
     echo "setup.sh: wrote $PTH"

@@ -5,7 +5,9 @@ control period ``k`` does, in this order (the ROS nodes follow the same order):
 
 1. measure every robot's state (true state plus seeded sensor noise);
 2. evaluate the leader's reference at ``t_k`` and, with obstacles, the potential-field shifts
-   from the measured positions (`obstacle_field.potential.field_step`);
+   (`obstacle_field.potential.field_step`), computed from the measured positions, leader
+   reference and obstacle positions of period ``k-1`` (zero at ``k = 0``): the obstacle node
+   works one period behind, off the critical path of the distributed lockstep loop;
 3. every controller computes ``u_k`` (`iasbrr_control.ihsmc`), saturated per motor;
 4. the plant integrates ``[t_k, t_k+1)`` with ``u_k`` held (`iasbrr_sim.plant.team_rk4`).
 
@@ -24,11 +26,12 @@ import numba
 import numpy as np
 
 from iasbrr_control.ihsmc import (DIAG_NAMES, N_DIAG, ihsmc_team_centralised,
-                                  ihsmc_team_distributed)
-from iasbrr_control.orfbls import init_params, rates_vector
+                                  ihsmc_team_distributed, initial_orfbls_params)
+from iasbrr_control.orfbls import rates_vector
 from iasbrr_sim.model import STATE_THETA, STATE_X
 from iasbrr_sim.omniwheel import Omniwheels, saturate_planar
-from iasbrr_sim.plant import disturbance_array, disturbance_torques, team_rk4, true_params
+from iasbrr_sim.plant import (disturbance_array, disturbance_torques, measurement_noise,
+                              noise_generator, team_rk4, true_params)
 from obstacle_field.potential import STRATEGIES, field_step
 
 from .metrics import summarise
@@ -81,10 +84,7 @@ def build_setup(sc: Scenario) -> TeamSetup:
     robot_true = true_params(sc.nominal, sc.uncertainty)
     drive = Omniwheels(sc.nominal.planes[0].r_k, sc.nominal.planes[0].r_w, sc.nominal.alpha)
     orf = sc.controller.orfbls
-    # One generator per robot and plane, seeded from the scenario seed: the controller node of
-    # robot i draws the same parameters as the in-process run.
-    orf_p = np.array([[init_params(orf, np.random.default_rng([sc.seed, i, p]))
-                       for p in range(2)] for i in range(n)])
+    orf_p = np.array([initial_orfbls_params(orf, sc.seed, i) for i in range(n)])
     has_field = sc.field is not None
     return TeamSetup(
         true_params=np.repeat(robot_true.as_array()[None], n, axis=0),
@@ -105,7 +105,7 @@ def build_setup(sc: Scenario) -> TeamSetup:
 def _run_chunk(k0, k1, dt, n_sub, fall_limit, centralised, learn, st, s_true, s_nom, gyro,
                p2m, tau_max, gains, A, b, S, f_static, leader_ref, obstacles, obs_radii,
                field_strategy, field_params, pulses, noise, orf_p, orf_y, orf_rates, leakage,
-               sigma_min, input_scale, dims, v_prev, robot_filters, leader_filter,
+               sigma_min, input_scale, dims, v_prev, positions, robot_filters, leader_filter,
                log_state, log_u, log_motor, log_diag, log_ref, log_target, log_leader):
     """Advance the team from step k0 to k1; returns the first step not done (a fall stops)."""
     n = st.shape[0]
@@ -118,7 +118,6 @@ def _run_chunk(k0, k1, dt, n_sub, fall_limit, centralised, learn, st, s_true, s_
     tau_ext = np.zeros((n, 2, 2))
     k1b, k2b, k3b, k4b, tmp = (np.empty_like(st), np.empty_like(st), np.empty_like(st),
                                np.empty_like(st), np.empty_like(st))
-    positions = np.empty((n, 2))
     raw = np.empty((n, 2))
     raw_l = np.empty(2)
     for k in range(k0, k1):
@@ -133,11 +132,13 @@ def _run_chunk(k0, k1, dt, n_sub, fall_limit, centralised, learn, st, s_true, s_
                     meas[i, p, j] = st[i, p, j] + nk[i, p, j]
         leader[:] = leader_ref[k]
         if field_strategy >= 0:
+            if k > 0:       # the field reacts to the previous period's measurements
+                field_step(field_strategy, leader_ref[k - 1, 0], positions, obstacles[k - 1],
+                           obs_radii, field_params, dt, robot_filters, leader_filter, raw,
+                           raw_l)
             for i in range(n):
                 positions[i, 0] = meas[i, 0, STATE_X]
                 positions[i, 1] = meas[i, 1, STATE_X]
-            field_step(field_strategy, leader_ref[k, 0], positions, obstacles[k], obs_radii,
-                       field_params, dt, robot_filters, leader_filter, raw, raw_l)
             leader += leader_filter
             for i in range(n):
                 offsets[i] += robot_filters[i]
@@ -170,14 +171,6 @@ def _run_chunk(k0, k1, dt, n_sub, fall_limit, centralised, learn, st, s_true, s_
     return k1
 
 
-def _noise(rngs, std, count, n):
-    out = np.zeros((count, n, 2, 4))
-    if np.any(std > 0):
-        for i, rng in enumerate(rngs):
-            out[:, i] = rng.standard_normal((count, 2, 4)) * std
-    return out
-
-
 def simulate(sc: Scenario, *, progress: Callable[[int, int, float], None] | None = None,
              chunk_s: float = 1.0) -> RunResult:
     """Run a scenario in one process; ``progress(k, steps, wall_s)`` is called per chunk."""
@@ -201,16 +194,18 @@ def simulate(sc: Scenario, *, progress: Callable[[int, int, float], None] | None
     orf_p = setup.orf_p.copy()
     orf_y = np.zeros((n, 2))
     v_prev = np.zeros((n, 2))
+    positions = np.zeros((n, 2))          # last period's measured positions, for the field
     robot_filters = np.zeros((n, 3, 2))
     leader_filter = np.zeros((3, 2))
-    noise_rngs = [np.random.default_rng([sc.seed, i, 99]) for i in range(n)]
+    noise_rngs = [noise_generator(sc.seed, i) for i in range(n)]
     orf = sc.controller.orfbls
     chunk = max(1, int(round(chunk_s / dt)))
     start = time.perf_counter()
     k, done = 0, 0
     while k < N:
         k_end = min(N, k + chunk)
-        noise = _noise(noise_rngs, sc.sensor_noise, k_end - k, n)
+        noise = np.ascontiguousarray(np.stack(
+            [measurement_noise(rng, sc.sensor_noise, k_end - k) for rng in noise_rngs], axis=1))
         done = _run_chunk(
             k, k_end, dt, sc.plant_substeps, sc.fall_limit,
             sc.controller.solve == "centralised", sc.controller.learns, st,
@@ -218,8 +213,8 @@ def simulate(sc: Scenario, *, progress: Callable[[int, int, float], None] | None
             setup.tau_max, setup.gains, sc.graph.A, sc.graph.b, sc.graph.S, sc.offsets,
             leader_ref, obstacles, setup.obstacle_radii, setup.field_strategy,
             setup.field_params, setup.pulses, noise, orf_p, orf_y, setup.orf_rates,
-            orf.leakage, orf.sigma_min, setup.input_scale, setup.dims, v_prev, robot_filters,
-            leader_filter, log_state, log_u, log_motor, log_diag, log_ref, log_target,
+            orf.leakage, orf.sigma_min, setup.input_scale, setup.dims, v_prev, positions,
+            robot_filters, leader_filter, log_state, log_u, log_motor, log_diag, log_ref, log_target,
             log_leader)
         if progress is not None:
             progress(done, N, time.perf_counter() - start)

@@ -22,7 +22,7 @@ from formation_leader.graph import CommunicationGraph, GraphError
 from formation_leader.trajectory import Trajectory, trajectory_from_dict, triangle_offsets
 from iasbrr_control.ihsmc import CONTROLLERS, IhsmcGains
 from iasbrr_control.orfbls import LearningRates, OrfblsConfig
-from iasbrr_sim.model import PLANE_X, PLANE_Y, RobotParams, preset
+from iasbrr_sim.model import PLANE_X, PLANE_Y, RobotParams, planar_bg, preset
 from iasbrr_sim.plant import TARGET_BALL, TARGET_BODY, Disturbance, Friction, Uncertainty
 from obstacle_field.potential import FieldConfig, Obstacle, obstacles_from_list
 
@@ -30,6 +30,9 @@ __all__ = ["ScenarioError", "Scenario", "ControllerConfig", "load_scenario", "pa
            "shipped_scenarios", "scenario_dir", "FILEVERSION"]
 
 FILEVERSION = 1
+GAMMA_MIN_FRACTION = 0.2          # |Gamma_i| must exceed this fraction of |b_theta|
+LOG_BYTES_PER_ROBOT_STEP = 8 * (8 + 2 + 3 + 2 * 13 + 4)   # what the reference run logs
+MAX_LOG_BYTES = 8 * 2**30
 SOLVE_FORMS = ("distributed", "centralised")
 PLANES = {"x": PLANE_X, "y": PLANE_Y}
 TARGETS = {"ball": TARGET_BALL, "body": TARGET_BODY}
@@ -64,6 +67,7 @@ class Scenario:
     offsets: np.ndarray           # (n, 2) formation offsets f_i [m]
     graph: CommunicationGraph
     trajectory: Trajectory
+    nominal_name: str
     nominal: RobotParams
     uncertainty: Uncertainty
     sensor_noise: np.ndarray      # (4,) std of [x, theta, v, omega] measurement noise
@@ -195,15 +199,26 @@ def _prefixed(path: str, exc: Exception) -> str:
 
 # --------------------------------------------------------------------------- sections
 
-def _plant(node: _Node, names: tuple[str, ...]) -> tuple[RobotParams, Uncertainty, np.ndarray]:
+def _plant(node: _Node, names: tuple[str, ...]) -> tuple[str, RobotParams, Uncertainty, np.ndarray]:
+    preset_name = node.string("preset", "kugle")
     try:
-        nominal = preset(node.string("preset", "kugle"))
+        nominal = preset(preset_name)
     except ValueError as exc:
         raise ScenarioError(str(exc)) from None
     unc = node.child("uncertainty", {})
-    friction = _dataclass_from(unc.child("friction", {}), Friction)
+    # Friction is a plain dataclass (the plant checks it only when building the true robot):
+    # validate every coefficient here so a bad value names its key instead of failing later.
+    fnode = unc.child("friction", {})
+    friction = Friction(**{f.name: fnode.number(f.name, f.default, nonneg=True,
+                                                positive=f.name == "coulomb_eps")
+                           for f in fields(Friction)})
+    fnode.finish()
+    entries = unc.raw("disturbances", [])
+    if not isinstance(entries, list):
+        raise ScenarioError(f"{unc.key('disturbances')}: expected a list of disturbances, "
+                            f"got {entries!r}")
     disturbances = []
-    for k, d in enumerate(unc.raw("disturbances", [])):
+    for k, d in enumerate(entries):
         dn = _Node(d, f"{unc.key('disturbances')}[{k}]")
         robot = dn.string("robot")
         if robot not in names:
@@ -228,7 +243,7 @@ def _plant(node: _Node, names: tuple[str, ...]) -> tuple[RobotParams, Uncertaint
                              for k in ("x", "theta", "v", "omega")])
     noise.finish()
     node.finish()
-    return nominal, uncertainty, sensor_noise
+    return preset_name, nominal, uncertainty, sensor_noise
 
 
 def _robots(entries: Any) -> tuple[tuple[str, ...], np.ndarray]:
@@ -312,6 +327,25 @@ def _obstacles(node: _Node, formation_radius: float,
     return field_cfg, obstacles
 
 
+def _check_gamma(sc: Scenario) -> None:
+    """Refuse gains and graphs for which the control denominator of eqs. (29)-(31) nearly
+    vanishes at upright: ``Gamma_i = k3 s_ii b_x + b_theta`` (anchors Sec. 2.4)."""
+    k3 = sc.controller.gains.k3
+    signs = (1.0,) if sc.controller.gains.sign_policy == "fixed" else (1.0, -1.0)
+    S = sc.graph.S
+    for i, name in enumerate(sc.robot_names):
+        for plane in sc.nominal.planes:
+            b_th, _, b_x, _ = planar_bg(plane.as_array(), 0.0, 0.0, 0.0)
+            for sign in signs:
+                gamma = sign * k3 * S[i, i] * b_x + b_th
+                if abs(gamma) < GAMMA_MIN_FRACTION * abs(b_th):
+                    raise ScenarioError(
+                        f"controller.gains.k3: Gamma = k3 s_ii b_x + b_theta = {gamma:.3f} for "
+                        f"{name} (s_ii = {S[i, i]:g}) is nearly zero on the {sc.nominal_name} "
+                        f"plant, so the control law divides by ~0; lower k3 or the weights "
+                        f"into {name}")
+
+
 # --------------------------------------------------------------------------- entry points
 
 def parse_scenario(data: Any, name: str = "scenario") -> Scenario:
@@ -322,7 +356,7 @@ def parse_scenario(data: Any, name: str = "scenario") -> Scenario:
         raise ScenarioError(f"fileversion: this version reads fileversion {FILEVERSION}, "
                             f"got {version}")
     names, initial = _robots(root.raw("robots"))
-    nominal, uncertainty, noise = _plant(root.child("plant", {}), names)
+    nominal_name, nominal, uncertainty, noise = _plant(root.child("plant", {}), names)
     offsets = _formation(root.child("formation", {}), names)
     graph = _graph(root.child("graph"), names)
     try:
@@ -345,9 +379,15 @@ def parse_scenario(data: Any, name: str = "scenario") -> Scenario:
         duration=duration, control_rate=control_rate, plant_substeps=substeps,
         fall_limit=root.number("fall_limit", 0.5, positive=True), robot_names=names,
         initial_states=initial, offsets=offsets, graph=graph, trajectory=trajectory,
-        nominal=nominal, uncertainty=uncertainty, sensor_noise=noise, controller=controller,
+        nominal_name=nominal_name, nominal=nominal, uncertainty=uncertainty, sensor_noise=noise, controller=controller,
         field=field_cfg, obstacles=obstacles)
     root.finish()
+    _check_gamma(scenario)
+    log_bytes = scenario.steps * scenario.n * LOG_BYTES_PER_ROBOT_STEP
+    if log_bytes > MAX_LOG_BYTES:
+        raise ScenarioError(f"duration: {duration:g} s at {control_rate:g} Hz would log "
+                            f"{log_bytes / 2**30:.1f} GiB for {scenario.n} robots (limit "
+                            f"{MAX_LOG_BYTES / 2**30:.0f} GiB)")
     if scenario.fall_limit >= math.pi / 2:
         raise ScenarioError("fall_limit: must be below pi/2 rad (the body would lie on the "
                             "ground)")

@@ -42,9 +42,9 @@ import numpy as np
 from iasbrr_sim.model import N_STATE, STATE_OMEGA, STATE_THETA, STATE_V, STATE_X, planar_bg
 from iasbrr_sim.omniwheel import saturate_planar
 
-from .orfbls import orfbls_step
+from .orfbls import OrfblsConfig, init_params, orfbls_step
 
-__all__ = ["IhsmcGains", "SIGN_POLICIES", "DIAG_NAMES", "N_DIAG", "CONTROLLERS",
+__all__ = ["IhsmcGains", "initial_orfbls_params", "SIGN_POLICIES", "DIAG_NAMES", "N_DIAG", "CONTROLLERS",
            "ihsmc_robot", "ihsmc_team_distributed", "ihsmc_team_centralised"]
 
 SIGN_POLICIES = {"fixed": 0, "switching": 1}
@@ -86,6 +86,13 @@ class IhsmcGains:
     def as_array(self) -> np.ndarray:
         return np.array([self.k1, self.k2, self.k3, self.k4, self.k5, self.sgn_width,
                          SIGN_POLICIES[self.sign_policy]], dtype=np.float64)
+
+
+def initial_orfbls_params(config: OrfblsConfig, seed: int, robot: int) -> np.ndarray:
+    """Initial ORFBLs parameters of one robot, shape (2, n_params): one seeded generator per
+    robot and plane, so a controller node draws what the in-process run draws."""
+    return np.array([init_params(config, np.random.default_rng([seed, robot, plane]))
+                     for plane in range(2)])
 
 
 @numba.njit(cache=True)

@@ -26,7 +26,8 @@ import numpy as np
 from .model import N_STATE, PLANE_X, STATE_OMEGA, STATE_V, RobotParams, planar_accel
 
 __all__ = ["Friction", "Disturbance", "Uncertainty", "true_params", "disturbance_array",
-           "disturbance_torques", "team_derivative", "team_rk4", "PlantWorkspace"]
+           "disturbance_torques", "team_derivative", "team_rk4", "noise_generator",
+           "measurement_noise", "PlantWorkspace"]
 
 TARGET_BALL = 0
 TARGET_BODY = 1
@@ -150,6 +151,21 @@ def team_rk4(params, gyro, state, u, tau_ext, dt, n_sub, k1, k2, k3, k4, tmp):
                 for j in range(N_STATE):
                     state[r, p, j] += (h / 6.0) * (k1[r, p, j] + 2.0 * k2[r, p, j]
                                                    + 2.0 * k3[r, p, j] + k4[r, p, j])
+
+
+def noise_generator(seed: int, robot: int) -> np.random.Generator:
+    """The sensor-noise generator of one robot (the plant node and the in-process run agree)."""
+    return np.random.default_rng([seed, robot, 99])
+
+
+def measurement_noise(rng: np.random.Generator, std: np.ndarray, steps: int) -> np.ndarray:
+    """Noise of ``steps`` periods, shape (steps, 2, 4); draws nothing when ``std`` is all zero.
+
+    Drawing k periods at once or one at a time gives the same numbers.
+    """
+    if not np.any(std > 0):
+        return np.zeros((steps, 2, N_STATE))
+    return rng.standard_normal((steps, 2, N_STATE)) * std
 
 
 class PlantWorkspace:
