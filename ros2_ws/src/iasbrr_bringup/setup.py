@@ -25,6 +25,7 @@ setup(
         'console_scripts': [
             # one line per node, e.g.
             # 'plant_node = iasbrr_sim.plant_node:main',
+            'recorder_node = iasbrr_bringup.recorder_node:main',
         ],
     },
 )

@@ -9,6 +9,7 @@
 
   <exec_depend>iasbrr_sim</exec_depend>
   <exec_depend>formation_leader</exec_depend>
+  <exec_depend>iasbrr_interfaces</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>

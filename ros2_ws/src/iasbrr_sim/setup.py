@@ -18,8 +18,7 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            # one line per node, e.g.
-            # 'plant_node = iasbrr_sim.plant_node:main',
+            'plant_node = iasbrr_sim.plant_node:main',
         ],
     },
 )

@@ -7,6 +7,7 @@
   <maintainer email="dev@iasbrr.invalid">IASBRR developers</maintainer>
   <license>Apache-2.0</license>
 
+  <exec_depend>iasbrr_interfaces</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>

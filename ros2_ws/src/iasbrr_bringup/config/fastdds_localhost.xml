@@ -62,6 +62,15 @@
           <transport_id>iasbrr_udp_loopback</transport_id>
         </userTransports>
         <builtin>
+          <!-- Nodes of a run start within a second or two of each other: announce often at
+               first so that every pair discovers the other in well under a second, instead of
+               waiting for the 3 s periodic announcement after missing the first ones. -->
+          <discovery_config>
+            <initialAnnouncements>
+              <count>40</count>
+              <period><sec>0</sec><nanosec>100000000</nanosec></period>
+            </initialAnnouncements>
+          </discovery_config>
           <metatrafficUnicastLocatorList>
             <locator>
               <udpv4>
@@ -89,5 +98,20 @@
         </defaultUnicastLocatorList>
       </rtps>
     </participant>
+    <!-- Lockstep runs wait on every sample: a sample that needs repair must not wait for the
+         default 3 s heartbeat. Writers announce every 20 ms and answer NACKs at once. -->
+    <data_writer profile_name="iasbrr_writer" is_default_profile="true">
+      <times>
+        <initialHeartbeatDelay><sec>0</sec><nanosec>1000000</nanosec></initialHeartbeatDelay>
+        <heartbeatPeriod><sec>0</sec><nanosec>20000000</nanosec></heartbeatPeriod>
+        <nackResponseDelay><sec>0</sec><nanosec>0</nanosec></nackResponseDelay>
+      </times>
+    </data_writer>
+    <data_reader profile_name="iasbrr_reader" is_default_profile="true">
+      <times>
+        <initialAcknackDelay><sec>0</sec><nanosec>1000000</nanosec></initialAcknackDelay>
+        <heartbeatResponseDelay><sec>0</sec><nanosec>0</nanosec></heartbeatResponseDelay>
+      </times>
+    </data_reader>
   </profiles>
 </dds>

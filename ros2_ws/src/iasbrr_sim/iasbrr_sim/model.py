@@ -42,7 +42,7 @@ import numpy as np
 __all__ = [
     "PLANE_X", "PLANE_Y", "STATE_X", "STATE_THETA", "STATE_V", "STATE_OMEGA", "N_STATE",
     "PlanarParams", "RobotParams", "PRESETS", "preset", "planar_accel", "planar_bg",
-    "planar_energy", "sat_smooth",
+    "planar_energy", "sat_smooth", "state_to_message", "state_from_message",
 ]
 
 PLANE_X = 0
@@ -219,3 +219,19 @@ def planar_energy(P: np.ndarray, x_state: np.ndarray) -> float:
                + 0.5 * P[P_JB] * omega ** 2 + 0.5 * P[P_MB] * com_vel @ com_vel
                + 0.5 * P[P_JW] * psi_dot ** 2)
     return float(kinetic + P[P_MB] * P[P_G] * P[P_L] * np.cos(theta))
+
+
+def state_to_message(state: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A robot state (2, 4) as the position and velocity vectors of its ``/<robot>/state``
+    message (layout ``iasbrr_interfaces.topics.STATE_NAMES``: x, y, tilt_x, tilt_y)."""
+    position = np.concatenate([state[:, STATE_X], state[:, STATE_THETA]])
+    velocity = np.concatenate([state[:, STATE_V], state[:, STATE_OMEGA]])
+    return position, velocity
+
+
+def state_from_message(position, velocity) -> np.ndarray:
+    """Inverse of `state_to_message`."""
+    state = np.empty((2, N_STATE))
+    state[:, STATE_X], state[:, STATE_THETA] = position[:2], position[2:4]
+    state[:, STATE_V], state[:, STATE_OMEGA] = velocity[:2], velocity[2:4]
+    return state

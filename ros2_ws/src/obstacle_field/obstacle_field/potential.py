@@ -550,7 +550,13 @@ class FieldConfig:
     ``max_shift = 1.5`` m: in the "formation" strategy the leader-level shift
     must reach about obstacle radius + robot radius + formation radius; with
     1.0 m a 1 m triangle driving at 0.3 m/s past a 0.3 m obstacle 0.15 m off
-    its path penetrates by 0.09 m, with 1.5 m it keeps 0.24 m clearance.
+    its path penetrates by 0.09 m, with 1.5 m it keeps 0.23 m clearance.
+    Shift filter ``filter_omega = 1.5`` rad/s, ``max_rate = 0.4`` m/s,
+    ``max_accel = 0.3`` m/s^2: the controller (theta* = 0) tracks reference
+    accelerations of a few tenths of m/s^2, ~1-2 m/s^2 make the robots fall.
+    The shipped ``*_obstacles`` scenarios also widen the obstacle field
+    (``rho0_oa = 0.65`` m, 1.0 m shift at ``rho0_oa/2``) so that this gentle
+    shift starts early enough.
 
     Parameters
     ----------
@@ -585,9 +591,9 @@ class FieldConfig:
     rho_min: float = 0.05
     max_shift: float = 1.5
     robot_radius: float = 0.25
-    filter_omega: float = 2.0
-    max_rate: float = 1.0
-    max_accel: float = 2.0
+    filter_omega: float = 1.5
+    max_rate: float = 0.4
+    max_accel: float = 0.3
     strategy: str = "formation"
     leader_margin: float = 0.0
 

@@ -4,7 +4,7 @@
 fileversion: 1
 name: line_obstacles
 seed: 0
-duration: 20.0          # [s]
+duration: 40.0          # [s], the team is back in formation after the cart has passed
 control_rate: 1000.0    # [Hz]
 plant_substeps: 2       # RK4 sub-steps per control period
 fall_limit: 0.5         # |theta| that counts as a fall [rad]
@@ -43,7 +43,15 @@ controller:
   orfbls: {n_inputs: 4, n_subsystems: 5, n_rules: 3, n_enhancement: 5, seed: 0}
 
 obstacles:              # the paper's second simulation: avoidance with the formation kept
-  field: {strategy: formation, filter_omega: 1.0, max_rate: 0.4, max_accel: 0.4}  # detection at the leader
+  field:                # detection at the virtual leader: its shift moves the whole triangle
+    strategy: formation
+    rho0_oa: 0.65       # safe radius [m]; leader clearance counts obstacle + robot + formation radius
+    K_oa: 0.0687        # gain [m^4]: 1.0 m shift at clearance rho0_oa/2
+    filter_omega: 1.5   # shift filter natural frequency [rad/s]
+    max_rate: 0.4       # bound on the shift rate [m/s]
+    max_accel: 0.3      # bound on the shift acceleration [m/s^2]: robots tolerate a few tenths
   list:
-    - {name: pillar, position: [2.1, 1.2], radius: 0.3}                        # static [m]
-    - {name: cart, position: [5.0, -1.0], radius: 0.25, motion: linear, velocity: [0.0, 0.12]}
+    - {name: pillar, position: [2.46, 1.789], radius: 0.3}    # static [m], 0.5 m left of the path at 3 m
+    - {name: cart, position: [8.083, -0.513], radius: 0.25, motion: linear, velocity: [-0.0894, 0.1789]}
+                       # 0.2 m/s across the path (right to left), crossing it at 7 m ~3 s before
+                       # the leader (t ~ 20 s); > 4 m away by the end

@@ -43,6 +43,12 @@ controller:
   orfbls: {n_inputs: 4, n_subsystems: 5, n_rules: 3, n_enhancement: 5, seed: 0}
 
 obstacles:              # the paper's second simulation: avoidance with the formation kept
-  field: {strategy: formation, filter_omega: 1.0, max_rate: 0.4, max_accel: 0.4}  # detection at the leader
+  field:                # detection at the virtual leader: its shift moves the whole triangle
+    strategy: formation
+    rho0_oa: 0.65       # safe radius [m]; leader clearance counts obstacle + robot + formation radius
+    K_oa: 0.0687        # gain [m^4]: 1.0 m shift at clearance rho0_oa/2
+    filter_omega: 1.5   # shift filter natural frequency [rad/s]
+    max_rate: 0.4       # bound on the shift rate [m/s]
+    max_accel: 0.3      # bound on the shift acceleration [m/s^2]: robots tolerate a few tenths
   list:
-    - {name: pillar, position: [1.35, 1.05], radius: 0.3}                      # static [m]
+    - {name: pillar, position: [1.223, 1.416], radius: 0.3}   # static [m], 0.5 m left of the path mid-way, in robot_2's lane

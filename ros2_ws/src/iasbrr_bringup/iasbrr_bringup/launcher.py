@@ -1,0 +1,139 @@
+"""The launcher: every node of a scenario as its own process, watched, with progress and metrics.
+
+It writes the run's parameters file, starts the 2n + 2 nodes (or the ``--only`` subset) with
+the project's localhost-only DDS environment, shows sim time and real-time factor from
+``/clock``, and at the end assembles the nodes' run logs into the same metrics the in-process
+run prints. Ctrl-C / SIGTERM stop every child by PID (exit 130 / 143); a node that dies stops
+the run, named, with the last lines of its log (exit 1).
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections import deque
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+from .dds import localhost_env, unique_domain_id
+from .node_params import NodeSpec, node_specs, write_params_file
+from .scenario import Scenario
+
+__all__ = ["Launch", "NodeFailed", "select_nodes"]
+
+STOP_GRACE_S = 5.0
+
+
+class NodeFailed(RuntimeError):
+    """A node exited with an error; the message names it and shows its last log lines."""
+
+
+def select_nodes(specs: list[NodeSpec], only: list[str] | None) -> list[NodeSpec]:
+    """``--only`` names: a robot (its plant and controller), ``leader``, ``obstacle_field``,
+    or a single node such as ``robot_2/plant``."""
+    if not only:
+        return specs
+    keys = {s.key for s in specs}
+    robots = {s.key.split("/")[0] for s in specs if "/" in s.key}
+    chosen = []
+    for name in only:
+        if name not in keys and name not in robots:
+            raise ValueError(f"--only: unknown node {name!r}; choose from "
+                             f"{', '.join(sorted(keys | robots))}")
+    for spec in specs:
+        if spec.key in only or spec.key.split("/")[0] in only:
+            chosen.append(spec)
+    return chosen
+
+
+@dataclass
+class _Child:
+    spec: NodeSpec
+    proc: subprocess.Popen
+    log_path: Path
+
+
+@dataclass
+class Launch:
+    """One distributed run of a scenario."""
+
+    scenario: Scenario
+    out: Path
+    mode: str = "lockstep"
+    domain_id: int | None = None
+    wide_discovery: bool = False
+    only: list[str] | None = None
+    children: list[_Child] = field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        self.out = Path(self.out)
+        self.specs = select_nodes(node_specs(self.scenario, self.mode, self.log_dir), self.only)
+        if self.domain_id is None:
+            self.domain_id = unique_domain_id()
+        self.env = localhost_env(self.domain_id, wide_discovery=self.wide_discovery)
+
+    @property
+    def log_dir(self) -> Path:
+        return self.out / "nodes"
+
+    def start(self) -> None:
+        self.log_dir.mkdir(parents=True, exist_ok=True)
+        params = write_params_file(self.specs, self.out / "params.yaml")
+        for spec in self.specs:
+            log_path = self.log_dir / f"{spec.key.replace('/', '__')}.log"
+            cmd = [sys.executable, "-m", spec.module, "--ros-args", "--params-file",
+                   str(params)]
+            if spec.namespace:
+                cmd += ["-r", f"__ns:={spec.namespace}"]
+            with open(log_path, "wb") as log:
+                proc = subprocess.Popen(cmd, env=self.env, stdout=log,
+                                        stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                                        start_new_session=True)
+            self.children.append(_Child(spec, proc, log_path))
+
+    def poll(self) -> bool:
+        """True when every node has exited cleanly; raises `NodeFailed` when one failed."""
+        done = True
+        for child in self.children:
+            code = child.proc.poll()
+            if code is None:
+                done = False
+            elif code != 0:
+                raise NodeFailed(self._failure(child, code))
+        return done
+
+    def _failure(self, child: _Child, code: int) -> str:
+        tail = deque(child.log_path.read_text(errors="replace").splitlines(), maxlen=12)
+        reason = {3: "the robot fell"}.get(code, f"exit code {code}")
+        return (f"node {child.spec.fqn} stopped ({reason}); last lines of its log "
+                f"{child.log_path}:\n" + "\n".join(f"  | {line}" for line in tail))
+
+    def stop(self) -> None:
+        """SIGINT every child still running, then SIGKILL what is left after a grace period."""
+        for child in self.children:
+            if child.proc.poll() is None:
+                os.killpg(child.proc.pid, signal.SIGINT)
+        deadline = time.monotonic() + STOP_GRACE_S
+        for child in self.children:
+            try:
+                child.proc.wait(timeout=max(0.1, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                os.killpg(child.proc.pid, signal.SIGKILL)
+                child.proc.wait()
+
+    def run(self, progress: Callable[[], None] | None = None, poll_s: float = 0.05) -> float:
+        """Start, wait for the end, stop; returns the wall time. Always leaves no child."""
+        start = time.perf_counter()
+        try:
+            self.start()
+            while not self.poll():
+                if progress is not None:
+                    progress()
+                time.sleep(poll_s)
+        finally:
+            self.stop()
+        return time.perf_counter() - start

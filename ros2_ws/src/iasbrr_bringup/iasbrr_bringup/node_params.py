@@ -1,0 +1,122 @@
+"""A scenario as the ROS parameters of its nodes, and the params YAML file `ros2 run` loads.
+
+Nodes never read scenario files: the launcher turns the scenario into one standard ROS 2
+parameters file (``/robot_1/plant: ros__parameters: ...``), so every node also runs on its own
+with ``ros2 run <pkg> <exe> --ros-args -r __ns:=/<robot> --params-file <file>``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from formation_leader.trajectory import TRAJECTORY_TYPES
+from iasbrr_interfaces.params import flatten, to_json
+from iasbrr_interfaces.topics import node_names
+from iasbrr_sim.model import state_to_message
+
+from .scenario import Scenario
+
+__all__ = ["NodeSpec", "node_specs", "write_params_file"]
+
+PLANE_NAMES = ("x", "y")
+TARGET_NAMES = ("ball", "body")
+
+
+@dataclasses.dataclass(frozen=True)
+class NodeSpec:
+    """One process of a run: its id, ROS name, Python module and parameters."""
+
+    key: str            # "robot_1/plant", "leader", ...
+    fqn: str            # "/robot_1/plant"
+    namespace: str      # "/robot_1" or ""
+    module: str         # "iasbrr_sim.plant_node"
+    params: dict[str, Any]
+
+
+def _trajectory_dict(sc: Scenario) -> dict[str, Any]:
+    kind = next(k for k, cls in TRAJECTORY_TYPES.items() if isinstance(sc.trajectory, cls))
+    fields = {k: list(v) if isinstance(v, tuple) else v
+              for k, v in dataclasses.asdict(sc.trajectory).items()}
+    return {"type": kind, **fields}
+
+
+def _obstacle_dicts(sc: Scenario) -> list[dict[str, Any]]:
+    return [{k: list(v) if isinstance(v, tuple) else v
+             for k, v in dataclasses.asdict(o).items() if v is not None} for o in sc.obstacles]
+
+
+def node_specs(sc: Scenario, mode: str, log_dir: str | Path) -> list[NodeSpec]:
+    """Every node of a scenario: a plant and a controller per robot, the leader, the field."""
+    if sc.controller.solve != "distributed":
+        raise ValueError("controller.solve: the distributed system runs the distributed form; "
+                         "the centralised solve exists in the in-process run only")
+    common = {"control_rate": sc.control_rate, "steps": sc.steps, "mode": mode,
+              "log_dir": str(log_dir)}
+    names = node_names(sc.robot_names)
+    specs = []
+    graph = sc.graph
+    for i, robot in enumerate(sc.robot_names):
+        position, velocity = state_to_message(sc.initial_states[i])
+        unc = sc.uncertainty
+        plant = {
+            **common, "robot": robot, "robot_index": i, "seed": sc.seed,
+            "preset": sc.nominal_name, "plant_substeps": sc.plant_substeps,
+            "fall_limit": sc.fall_limit,
+            "initial_state": [float(v) for v in (*position, *velocity)],
+            "sensor_noise": [float(v) for v in sc.sensor_noise],
+            "disturbances": to_json([
+                {"plane": d.plane, "target": d.target, "start": d.start,
+                 "duration": d.duration, "torque": d.torque}
+                for d in unc.disturbances if d.robot == i]),
+            "uncertainty.body_mass": unc.body_mass, "uncertainty.ball_mass": unc.ball_mass,
+            "uncertainty.com_height": unc.com_height,
+            "uncertainty.body_inertia": unc.body_inertia,
+            "uncertainty.gyro_momentum": unc.gyro_momentum,
+            **flatten(unc.friction, "uncertainty.friction"),
+        }
+        idx, weights = graph.neighbour_weights(i)
+        controller = {
+            **common, "robot": robot, "robot_index": i, "seed": sc.seed,
+            "preset": sc.nominal_name, "controller": sc.controller.name,
+            "offset": [float(v) for v in sc.offsets[i]], "pin": float(graph.pin_weight(i)),
+            "in_neighbours": to_json([{"name": sc.robot_names[j], "weight": float(w),
+                                       "offset": [float(v) for v in sc.offsets[j]]}
+                                      for j, w in zip(idx, weights)]),
+            **flatten(sc.controller.gains, "gains"), **flatten(sc.controller.orfbls, "orfbls"),
+        }
+        specs.append(NodeSpec(f"{robot}/plant", names[f"{robot}/plant"], f"/{robot}",
+                              "iasbrr_sim.plant_node", plant))
+        specs.append(NodeSpec(f"{robot}/controller", names[f"{robot}/controller"], f"/{robot}",
+                              "iasbrr_control.controller_node", controller))
+    specs.append(NodeSpec("leader", names["leader"], "", "formation_leader.leader_node", {
+        **common, "robots": list(sc.robot_names), "trajectory": to_json(_trajectory_dict(sc))}))
+    field = {**common, "robots": list(sc.robot_names),
+             "offsets": [float(v) for v in sc.offsets.ravel()],
+             "field_enabled": sc.field is not None, "obstacles": to_json(_obstacle_dicts(sc)),
+             "body_radius": sc.nominal.body_radius}
+    if sc.field is not None:
+        field.update(flatten(sc.field, "field"))
+    specs.append(NodeSpec("obstacle_field", names["obstacle_field"], "",
+                          "obstacle_field.obstacle_node", field))
+    return specs
+
+
+def write_params_file(specs: list[NodeSpec], path: str | Path) -> Path:
+    """One ROS 2 parameters file for all nodes (nested keys, as ``ros2 param dump`` writes)."""
+    doc: dict[str, Any] = {}
+    for spec in specs:
+        nested: dict[str, Any] = {}
+        for key, value in spec.params.items():
+            node = nested
+            *parents, leaf = key.split(".")
+            for part in parents:
+                node = node.setdefault(part, {})
+            node[leaf] = value
+        doc[spec.fqn] = {"ros__parameters": nested}
+    path = Path(path)
+    path.write_text(yaml.safe_dump(doc, sort_keys=False, default_flow_style=None))
+    return path

@@ -1,0 +1,349 @@
+"""``recorder`` node: records every topic into a rosbag2-compatible MCAP bag directory.
+
+    ros2 run iasbrr_bringup recorder_node --ros-args -p output:=DIR -p use_sim_time:=true
+    python -m iasbrr_bringup.recorder_node --ros-args -p output:=DIR ...
+
+The file format and the timestamp convention are documented in
+iasbrr_bringup.bag (log_time = reception time on this node's clock, i.e. sim
+time with use_sim_time; publish_time = DDS source timestamp of the sample).
+
+Parameters
+----------
+output (string, required)     bag directory to create (must not exist or be empty).
+topics (string[], default all) record only these topics.
+exclude (string, '')           regex (re.search) of topics not to record.
+include_hidden (bool, false)   also record hidden topics (a name token starting with '_').
+discovery_period (double, 0.2) wall-clock seconds between graph polls; topics that
+                               appear later are picked up at the next poll.
+flush_period (double, 1.0)     wall-clock seconds between chunk flushes (0 = only when a
+                               chunk is full). Bounds what a SIGKILL loses.
+queue_depth (int, 1000)        keep_last depth of the recording subscriptions (at least the
+                               largest offered depth).
+pre_clock_buffer (int, 100000) messages held while sim time has not started (see below).
+compression (string, 'zstd')   MCAP chunk compression: zstd, lz4 or none.
+chunk_size (int, 786432)       uncompressed MCAP chunk size in bytes.
+
+Behaviour
+---------
+* Like ``ros2 bag record -a`` it records everything it discovers, including
+  /rosout and /parameter_events (also its own log output): they are ordinary,
+  non-hidden topics and rosbag2 records them too; use ``exclude`` to drop them.
+  A topic is subscribed once at least one publisher exists (its offered QoS is
+  needed); a topic with several types is skipped with a warning, as rosbag2 does.
+* Subscriptions are RAW (CDR bytes are never deserialised). Their QoS follows
+  rosbag2's adapt_request_to_offers: reliable if every publisher offers
+  reliable (else best_effort), transient_local if every publisher offers it
+  (else volatile); keep_last with depth max(queue_depth, offered depths). The
+  publishers' offered profiles go verbatim into the channel metadata
+  ``offered_qos_profiles`` and metadata.yaml; topic_type_hash comes from the
+  publishers' endpoint info (or the typesupport).
+* Sim time: before the first /clock the node clock reads 0. Messages received
+  then are held in memory (up to pre_clock_buffer; older ones are dropped
+  with a warning) and written, in arrival order, as soon as the clock is seen
+  running (checked on every message and every discovery tick), stamped with
+  that first clock value. If the node stops without ever seeing /clock they
+  are written with log_time 0 and a warning.
+* SIGINT/SIGTERM: stop subscriptions, finalise the bag (summary, indexes,
+  metadata.yaml with per-topic message counts), log the counts, exit 0.
+* Output folder cannot be created/written: one line ``recorder: error: ...`` on
+  stderr and exit 2, before any subscription.
+* A write fails mid-run (ENOSPC, EFBIG, EIO...): one error line, the MCAP is cut
+  back to its last complete record and closed (no summary, no metadata.yaml),
+  exit 1; ``scripts/bag_recover.py <bag> <new bag>`` makes a valid bag of it.
+"""
+
+from __future__ import annotations
+
+import collections
+import re
+import signal
+import sys
+import threading
+import time
+
+import rclpy
+from rclpy.clock import Clock, ClockType
+from rclpy.exceptions import ParameterUninitializedException
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
+
+from iasbrr_bringup.bag import BagWriteError, BagWriter, QosDescription
+from iasbrr_bringup.ros_msgdefs import (DefinitionNotFound, full_definition_text, message_class,
+                                        type_hash)
+
+EXIT_OK = 0
+EXIT_WRITE_FAILED = 1
+EXIT_BAD_OUTPUT = 2
+
+PROG = 'recorder'
+
+
+def _is_hidden(topic: str) -> bool:
+    return any(tok.startswith('_') for tok in topic.split('/') if tok)
+
+
+class Recorder(Node):
+    def __init__(self):
+        super().__init__('recorder')
+        self.declare_parameter('output', '')
+        self.declare_parameter('topics', Parameter.Type.STRING_ARRAY)
+        self.declare_parameter('exclude', '')
+        self.declare_parameter('include_hidden', False)
+        self.declare_parameter('discovery_period', 0.2)
+        self.declare_parameter('flush_period', 1.0)
+        self.declare_parameter('queue_depth', 1000)
+        self.declare_parameter('pre_clock_buffer', 100000)
+        self.declare_parameter('compression', 'zstd')
+        self.declare_parameter('chunk_size', 768 * 1024)
+        p = self.get_parameter
+        self.output = p('output').value
+        try:
+            topics = p('topics').value
+        except ParameterUninitializedException:
+            topics = None
+        self.only = {t if t.startswith('/') else '/' + t for t in topics} if topics else None
+        excl = p('exclude').value
+        self.exclude = re.compile(excl) if excl else None
+        self.include_hidden = bool(p('include_hidden').value)
+        self.discovery_period = float(p('discovery_period').value)
+        self.flush_period = float(p('flush_period').value)
+        self.queue_depth = max(1, int(p('queue_depth').value))
+        self.use_sim_time = bool(p('use_sim_time').value)
+        self._held = collections.deque(maxlen=max(1, int(p('pre_clock_buffer').value)))
+        self._held_dropped = 0
+        self._clock_started = not self.use_sim_time
+        self.writer: BagWriter | None = None
+        self._compression = p('compression').value
+        self._chunk_size = int(p('chunk_size').value)
+        self._subs: dict[str, object] = {}
+        self._skipped: set[str] = set()
+        self._dirty = False
+        self._closing = False
+        self.stop_requested = threading.Event()
+        self.write_error: BaseException | None = None
+        self._timers = []
+
+    # -- setup -----------------------------------------------------------------------------
+    def open_bag(self) -> None:
+        if not self.output:
+            raise ValueError('parameter "output" (bag directory) is required')
+        self.writer = BagWriter(
+            self.output, compression=self._compression, chunk_size=self._chunk_size,
+            custom_data={'recorded_by': 'iasbrr_bringup/recorder_node',
+                         'log_time_clock': 'ros (sim time)' if self.use_sim_time else 'system'})
+
+    def start(self) -> None:
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._timers.append(self.create_timer(self.discovery_period, self._discover, clock=steady))
+        if self.flush_period > 0:
+            self._timers.append(self.create_timer(self.flush_period, self._flush, clock=steady))
+        self._discover()
+
+    # -- discovery -------------------------------------------------------------------------
+    def _wanted(self, topic: str) -> bool:
+        if self.only is not None and topic not in self.only:
+            return False
+        if not self.include_hidden and _is_hidden(topic):
+            return False
+        if self.exclude is not None and self.exclude.search(topic):
+            return False
+        return True
+
+    def _discover(self) -> None:
+        if self.stop_requested.is_set():
+            return
+        self._check_clock()
+        for topic, types in self.get_topic_names_and_types():
+            if topic in self._subs or topic in self._skipped or not self._wanted(topic):
+                continue
+            if len(types) != 1:
+                self.get_logger().warning(
+                    f'topic {topic} has several types {types}; not recorded')
+                self._skipped.add(topic)
+                continue
+            infos = self.get_publishers_info_by_topic(topic)
+            if not infos:
+                continue  # no publisher yet: offered QoS unknown; retry next poll
+            try:
+                self._subscribe(topic, types[0], infos)
+            except DefinitionNotFound as exc:
+                self.get_logger().warning(f'topic {topic} ({types[0]}) not recorded: {exc}')
+                self._skipped.add(topic)
+
+    def _subscribe(self, topic: str, type_name: str, infos) -> None:
+        cls = message_class(type_name)
+        text = full_definition_text(type_name)
+        offered = [QosDescription.from_profile(i.qos_profile) for i in infos]
+        hashes = {str(i.topic_type_hash) for i in infos} - {'INVALID', ''}
+        thash = hashes.pop() if len(hashes) == 1 else type_hash(type_name)
+        reliable = all(i.qos_profile.reliability == ReliabilityPolicy.RELIABLE for i in infos)
+        latched = all(i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for i in infos)
+        depth = max([self.queue_depth] + [int(i.qos_profile.depth) for i in infos])
+        qos = QoSProfile(
+            history=HistoryPolicy.KEEP_LAST, depth=depth,
+            reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+            durability=(DurabilityPolicy.TRANSIENT_LOCAL if latched
+                        else DurabilityPolicy.VOLATILE))
+        try:
+            cid = self.writer.add_topic(topic, type_name, text, offered, thash)
+        except BagWriteError as exc:
+            self._on_write_error(exc)
+            return
+        self._subs[topic] = self.create_subscription(
+            cls, topic, lambda data, info, cid=cid: self._on_message(cid, data, info), qos,
+            raw=True)
+        self.get_logger().info(
+            f'recording {topic} [{type_name}] ({qos.reliability.name.lower()}, '
+            f'{qos.durability.name.lower()}, depth {depth})')
+
+    # -- messages --------------------------------------------------------------------------
+    def _check_clock(self) -> int:
+        now = self.get_clock().now().nanoseconds
+        if not self._clock_started and now > 0:
+            self._clock_started = True
+            if self._held:
+                self.get_logger().info(
+                    f'sim time started at {now} ns: writing {len(self._held)} messages '
+                    f'received before the first /clock with that log time')
+            self._drain_held(now)
+        return now
+
+    def _drain_held(self, log_time: int) -> None:
+        if self._held_dropped:
+            self.get_logger().warning(
+                f'{self._held_dropped} messages received before the first /clock were dropped '
+                f'(pre_clock_buffer={self._held.maxlen})')
+            self._held_dropped = 0
+        while self._held:
+            cid, data, pub = self._held.popleft()
+            self._write(cid, data, log_time, pub)
+
+    def _on_message(self, cid: int, data: bytes, info: dict) -> None:
+        if self._closing:
+            return
+        pub = int(info.get('source_timestamp') or 0)
+        if self.use_sim_time:
+            now = self._check_clock()
+            if not self._clock_started:
+                if len(self._held) == self._held.maxlen:
+                    self._held_dropped += 1
+                self._held.append((cid, data, pub))
+                return
+        else:
+            now = int(info.get('received_timestamp') or 0) or time.time_ns()
+        self._write(cid, data, now, pub)
+
+    def _write(self, cid: int, data: bytes, log_time: int, pub: int) -> None:
+        if self.write_error is not None:
+            return
+        try:
+            self.writer.write(cid, data, log_time, pub)
+            self._dirty = True
+        except BagWriteError as exc:
+            self._on_write_error(exc)
+
+    def _flush(self) -> None:
+        if self._dirty and self.write_error is None and not self.stop_requested.is_set():
+            self._dirty = False
+            try:
+                self.writer.flush()
+            except BagWriteError as exc:
+                self._on_write_error(exc)
+
+    def _on_write_error(self, exc: BaseException) -> None:
+        if self.write_error is None:
+            self.write_error = exc
+            self.stop_requested.set()
+
+    # -- shutdown --------------------------------------------------------------------------
+    def drain(self, executor, max_s: float = 1.0) -> None:
+        """After a stop request: take the samples already delivered, until quiet (<= max_s)."""
+        if self.writer is None or self.write_error is not None:
+            return
+        deadline = time.monotonic() + max_s
+        quiet = 0
+        while quiet < 3 and time.monotonic() < deadline and self.write_error is None:
+            before = self.writer.message_count + len(self._held)
+            executor.spin_once(timeout_sec=0.02)
+            quiet = quiet + 1 if self.writer.message_count + len(self._held) == before else 0
+
+    def finish(self) -> int:
+        """Stop recording and finalise the bag. Returns the process exit code."""
+        self.stop_requested.set()
+        self._closing = True
+        for t in self._timers:
+            t.cancel()
+        for sub in list(self._subs.values()):
+            self.destroy_subscription(sub)
+        if self.writer is None:
+            return EXIT_OK
+        if self._held and self.write_error is None:
+            self.get_logger().warning(
+                f'sim time never started: {len(self._held)} messages written with log_time 0')
+            self._drain_held(0)
+        counts = self.writer.counts
+        if self.write_error is not None:
+            self.writer.close()
+            err = self.write_error
+            print(f'{PROG}: error: writing the bag failed ({err}); {self.writer.path} ends at its '
+                  f'last complete record and is not finalised; recover it with '
+                  f'scripts/bag_recover.py {self.writer.folder} <new bag dir>',
+                  file=sys.stderr, flush=True)
+            self._log_counts(counts, 'written before the failure')
+            return EXIT_WRITE_FAILED
+        try:
+            self.writer.close()
+        except BagWriteError as exc:
+            print(f'{PROG}: error: finalising the bag failed ({exc}); recover it with '
+                  f'scripts/bag_recover.py {self.writer.folder} <new bag dir>',
+                  file=sys.stderr, flush=True)
+            return EXIT_WRITE_FAILED
+        self._log_counts(counts, 'recorded')
+        return EXIT_OK
+
+    def _log_counts(self, counts: dict[str, int], what: str) -> None:
+        total = sum(counts.values())
+        detail = ', '.join(f'{t}: {n}' for t, n in sorted(counts.items()))
+        self.get_logger().info(f'{what} {total} messages in {self.output} ({detail})')
+
+
+def main(args=None) -> int:
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    node = None
+    code = EXIT_OK
+    try:
+        node = Recorder()
+
+        def on_signal(signum, frame):
+            node.stop_requested.set()
+
+        signal.signal(signal.SIGINT, on_signal)
+        signal.signal(signal.SIGTERM, on_signal)
+        try:
+            node.open_bag()
+        except (OSError, ValueError) as exc:
+            print(f'{PROG}: error: cannot create bag {node.output!r}: {exc}', file=sys.stderr,
+                  flush=True)
+            return EXIT_BAD_OUTPUT
+        node.start()
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        while not node.stop_requested.is_set():
+            executor.spin_once(timeout_sec=0.05)
+        # Take what already arrived (no new subscriptions: stop_requested is set).
+        node.drain(executor)
+        code = node.finish()
+        executor.remove_node(node)
+    finally:
+        if node is not None:
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+    return code
+
+
+if __name__ == '__main__':
+    sys.exit(main())

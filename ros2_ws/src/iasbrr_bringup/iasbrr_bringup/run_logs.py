@@ -1,0 +1,50 @@
+"""Assemble the run logs the nodes write (``<out>/nodes/*.npz``) into a `RunResult`.
+
+The arrays are combined exactly as the in-process run combines them, so the metrics of a
+lockstep run and of the reference run can be compared number for number.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from .reference import RunResult
+from .scenario import Scenario
+
+__all__ = ["result_from_logs"]
+
+
+def _load(folder: Path, fqn: str) -> dict[str, np.ndarray]:
+    path = folder / (fqn.strip("/").replace("/", "__") + ".npz")
+    if not path.exists():
+        raise FileNotFoundError(f"no run log {path} (did node {fqn} finish?)")
+    with np.load(path) as data:
+        return dict(data)
+
+
+def result_from_logs(sc: Scenario, folder: str | Path, wall_time_s: float) -> RunResult:
+    folder = Path(folder)
+    plants = [_load(folder, f"/{r}/plant") for r in sc.robot_names]
+    controllers = [_load(folder, f"/{r}/controller") for r in sc.robot_names]
+    leader = _load(folder, "/leader")["reference"]
+    field = _load(folder, "/obstacle_field")
+    steps = min(min(len(p["u"]) for p in plants), len(leader))
+    fell = any(bool(p["fell"]) for p in plants)
+    state = np.stack([p["state"][:steps] for p in plants], axis=1)
+    leader_mod = leader[:steps] + field["leader_shift"][:steps]
+    corr = field["corrections"][:steps]
+    reference = np.empty((steps, sc.n, 2))
+    target = np.empty((steps, sc.n, 2))
+    for i in range(sc.n):
+        reference[:, i] = leader_mod[:, 0] + (sc.offsets[i] + corr[:, i, 0])
+        target[:, i] = leader[:steps, 0] + sc.offsets[i]
+    return RunResult(
+        scenario=sc, t=np.arange(steps) * sc.dt, state=state,
+        u=np.stack([p["u"][:steps] for p in plants], axis=1),
+        motors=np.stack([c["motors"][:steps] for c in controllers], axis=1),
+        diag=np.stack([c["diag"][:steps] for c in controllers], axis=1),
+        reference=reference, target=target, leader=leader_mod,
+        obstacles=field["obstacles"][:steps], steps_done=steps, wall_time_s=wall_time_s,
+        fell=fell)

@@ -1,0 +1,161 @@
+"""ORFBLs-IHSMC controller node of one robot (the distributed form of `ihsmc`).
+
+    ros2 run iasbrr_control controller_node --ros-args -r __ns:=/robot_2 --params-file run.yaml
+
+Subscribes to its own state, the states and field corrections of exactly its in-neighbours
+(a_ij > 0 in `formation_leader.graph`), and to the leader's reference and formation shift only
+when pinned (b_i > 0). Lockstep: computes period k once every input stamped k is there.
+Publishes the command and the controller's internals (S1-S3, xi_hat, u_eq/u_sw/u_xi, V).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from sensor_msgs.msg import JointState
+
+from iasbrr_interfaces.lockstep import StepInputs
+from iasbrr_interfaces.params import build, from_json
+from iasbrr_interfaces.ros_io import IasbrrNode, Param, dataclass_params, joint_state, \
+    run_node, step_of_msg, vectors
+from iasbrr_interfaces.topics import (CMD_NAMES, LEADER_SHIFT_TOPIC, REFERENCE_TOPIC,
+                                      correction_topic, diag_names, diag_topic, state_topic)
+from iasbrr_sim.model import STATE_V, preset, state_from_message
+from iasbrr_sim.omniwheel import Omniwheels
+
+from .ihsmc import (CONTROLLERS, D_S3, DIAG_NAMES, N_DIAG, IhsmcGains, ihsmc_robot,
+                    initial_orfbls_params)
+from .orfbls import OrfblsConfig, rates_vector
+
+PARAMS = {
+    "robot": Param(str, None, "robot name (also the namespace)"),
+    "robot_index": Param(int, None, "index of the robot in the scenario (seeds its ORFBLs)"),
+    "seed": Param(int, 0, "scenario seed"),
+    "preset": Param(str, "kugle", "nominal model the controller uses (kugle or cmu)"),
+    "controller": Param(str, "orfbls_ihsmc", "orfbls_ihsmc (with learning) or ihsmc"),
+    "offset": Param("floats", None, "formation offset f_i [m]"),
+    "pin": Param(float, 0.0, "b_i: weight of the leader's reference (0: not pinned)"),
+    "in_neighbours": Param(str, "[]", "JSON list of {name, weight, offset}: the robots this "
+                                      "one receives from (a_ij > 0), in index order"),
+    **dataclass_params(IhsmcGains, "gains", "IHSMC gain"),
+    **dataclass_params(OrfblsConfig, "orfbls", "ORFBLs setting"),
+}
+
+
+class ControllerNode(IasbrrNode):
+    def __init__(self) -> None:
+        super().__init__("controller", PARAMS)
+        p = self.params
+        if p["controller"] not in CONTROLLERS:
+            raise ValueError(f"controller: unknown controller {p['controller']!r}")
+        self.gains = build(IhsmcGains, p, "gains").as_array()
+        orf = build(OrfblsConfig, p, "orfbls")
+        nominal = preset(p["preset"])
+        self.P_nom = nominal.as_array()
+        drive = Omniwheels(nominal.planes[0].r_k, nominal.planes[0].r_w, nominal.alpha)
+        self.p2m, self.tau_max = drive.planar_to_motor, nominal.tau_max
+        self.learn = p["controller"] == "orfbls_ihsmc"
+        self.orf_p = initial_orfbls_params(orf, p["seed"], p["robot_index"])
+        self.orf_y = np.zeros(2)
+        self.orf_rates, self.dims = rates_vector(orf), orf.dims()
+        self.leakage, self.sigma_min = orf.leakage, orf.sigma_min
+        self.input_scale = np.asarray(orf.input_scale, dtype=float)
+        self.orf_x, self.grad = np.empty(4), np.empty(self.orf_p.shape[1])
+        self.offset = np.asarray(p["offset"], dtype=float)
+        self.pin = p["pin"]
+        neighbours = from_json(p["in_neighbours"], "in_neighbours")
+        self.nb_names = [nb["name"] for nb in neighbours]
+        self.nb_w = np.array([nb["weight"] for nb in neighbours], dtype=float)
+        self.nb_f = np.array([nb["offset"] for nb in neighbours], dtype=float).reshape(-1, 2)
+        k = len(neighbours)
+        self.nb_state = np.zeros((k, 2, 4))
+        self.nb_accel = np.zeros((k, 2))
+        self.nb_offset = np.zeros((k, 3, 2))
+        self.nb_v_prev = np.zeros((k, 2))
+        self.u, self.motors, self.diag = np.zeros(2), np.zeros(3), np.zeros((2, N_DIAG))
+        self.diag_labels = diag_names(DIAG_NAMES)
+        robot = p["robot"]
+        required = ["state", "correction"] + [f"state:{n}" for n in self.nb_names] \
+            + [f"correction:{n}" for n in self.nb_names]
+        if self.pin > 0:
+            required += ["reference", "leader_shift"]
+        self.inputs = StepInputs(required)
+        self.sources = {"state": state_topic(robot), "correction": correction_topic(robot),
+                        "reference": REFERENCE_TOPIC, "leader_shift": LEADER_SHIFT_TOPIC}
+        self._subscribe("state", state_topic(robot))
+        self._subscribe("correction", correction_topic(robot))
+        for name in self.nb_names:
+            self._subscribe(f"state:{name}", state_topic(name))
+            self._subscribe(f"correction:{name}", correction_topic(name))
+        if self.pin > 0:
+            self._subscribe("reference", REFERENCE_TOPIC)
+            self._subscribe("leader_shift", LEADER_SHIFT_TOPIC)
+        self.pub_cmd = self.create_publisher(JointState, f"/{robot}/cmd", self.qos)
+        self.pub_diag = self.create_publisher(JointState, diag_topic(robot), self.qos)
+        self.log_u = np.zeros((self.steps, 2))
+        self.log_motors = np.zeros((self.steps, 3))
+        self.log_diag = np.zeros((self.steps, 2, N_DIAG))
+        self.k = 0
+        self.waiting_for(self._describe_missing)
+
+    def _subscribe(self, name: str, topic: str) -> None:
+        self.sources.setdefault(name, topic)
+        self.create_subscription(JointState, topic,
+                                 lambda msg, name=name: self.input_callback(name, msg), self.qos)
+
+    def _describe_missing(self) -> str:
+        missing = self.inputs.missing(self.k)
+        return f"step {self.k}: " + ", ".join(self.sources[m] for m in missing)
+
+    def input_callback(self, name: str, msg: JointState) -> None:
+        k = step_of_msg(msg, self.dt_ns)
+        if k < self.k or self.finished:
+            return
+        self.inputs.put(name, k, msg)
+        while not self.finished and self.inputs.complete(self.k):
+            self.compute(self.inputs.pop(self.k))
+
+    def compute(self, msgs: dict) -> None:
+        k = self.k
+        own = state_from_message(*vectors(msgs["state"])[:2])
+        own_offset = self._offset(self.offset, msgs["correction"])
+        for j, name in enumerate(self.nb_names):
+            self.nb_state[j] = state_from_message(*vectors(msgs[f"state:{name}"])[:2])
+            for p in range(2):
+                v = self.nb_state[j, p, STATE_V]
+                self.nb_accel[j, p] = 0.0 if k == 0 else (v - self.nb_v_prev[j, p]) / self.dt
+                self.nb_v_prev[j, p] = v
+            self.nb_offset[j] = self._offset(self.nb_f[j], msgs[f"correction:{name}"])
+        leader = np.zeros((3, 2))
+        if self.pin > 0:
+            leader[:] = np.array(vectors(msgs["reference"])) + np.array(
+                vectors(msgs["leader_shift"]))
+        ihsmc_robot(self.gains, self.P_nom, self.p2m, self.tau_max, own, own_offset, self.nb_w,
+                    self.nb_state, self.nb_accel, self.nb_offset, self.pin, leader, self.learn,
+                    self.orf_p, self.orf_y, self.orf_rates, self.leakage, self.sigma_min,
+                    self.input_scale, self.dims, self.dt, self.u, self.motors, self.diag,
+                    self.orf_x, self.grad)
+        self.log_u[k], self.log_motors[k], self.log_diag[k] = self.u, self.motors, self.diag
+        self.pub_cmd.publish(joint_state(k, self.dt_ns, CMD_NAMES,
+                                         effort=np.concatenate([self.u, self.motors])))
+        lyapunov = 0.5 * float(self.diag[0, D_S3] ** 2 + self.diag[1, D_S3] ** 2)
+        self.pub_diag.publish(joint_state(k, self.dt_ns, self.diag_labels,
+                                          position=np.append(self.diag.ravel(), lyapunov)))
+        self.k = k + 1
+        self.waiting_for(self._describe_missing)
+        if self.k == self.steps:
+            self.save_log(u=self.log_u, motors=self.log_motors, diag=self.log_diag)
+            self.finish([self.pub_cmd, self.pub_diag])
+
+    @staticmethod
+    def _offset(f: np.ndarray, correction: JointState) -> np.ndarray:
+        """Rows ``[f + c, c', c'']`` of a robot's formation offset with its field shift."""
+        c, c_dot, c_ddot = vectors(correction)
+        return np.stack([f + c, 0.0 + c_dot, 0.0 + c_ddot])
+
+
+def main(args=None) -> None:
+    run_node(ControllerNode, args)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,1 @@
+"""The ROS interface of the IASBRR system: topic names, message layouts, QoS, lockstep."""

@@ -1,0 +1,77 @@
+"""Config dataclasses as flat ROS parameters and back (ROS-free).
+
+Scalar and tuple fields become parameters named ``prefix.field`` (nested dataclasses nest:
+``orfbls.learning_rates.W_o``), the layout a ROS 2 params YAML file writes as nested mappings.
+Lists of records (obstacles, neighbours, disturbances) travel as one JSON string parameter:
+ROS parameter files cannot hold empty arrays or arrays of mappings.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from typing import Any
+
+__all__ = ["flatten", "build", "dataclass_kinds", "to_json", "from_json"]
+
+
+def flatten(obj: Any, prefix: str) -> dict[str, Any]:
+    """``{"prefix.field": value}`` for every field of a dataclass instance (tuples as lists)."""
+    out: dict[str, Any] = {}
+    for f in dataclasses.fields(obj):
+        value = getattr(obj, f.name)
+        key = f"{prefix}.{f.name}"
+        if dataclasses.is_dataclass(value):
+            out.update(flatten(value, key))
+        elif isinstance(value, tuple):
+            out[key] = [float(v) for v in value]
+        else:
+            out[key] = value
+    return out
+
+
+def dataclass_kinds(cls: type, prefix: str) -> dict[str, tuple[Any, Any]]:
+    """``{"prefix.field": (kind, default)}`` of a dataclass type, kinds as in `ros_io.Param`."""
+    out: dict[str, tuple[Any, Any]] = {}
+    instance = cls()
+    for f in dataclasses.fields(cls):
+        value = getattr(instance, f.name)
+        key = f"{prefix}.{f.name}"
+        if dataclasses.is_dataclass(value):
+            out.update(dataclass_kinds(type(value), key))
+        elif isinstance(value, tuple) or value is None and "tuple" in str(f.type):
+            out[key] = ("floats", list(value) if value is not None else None)
+        elif isinstance(value, bool):
+            out[key] = (bool, value)
+        elif isinstance(value, int):
+            out[key] = (int, value)
+        elif isinstance(value, float):
+            out[key] = (float, value)
+        else:
+            out[key] = (str, value)
+    return out
+
+
+def build(cls: type, values: dict[str, Any], prefix: str) -> Any:
+    """Inverse of `flatten`: the dataclass ``cls`` from ``values`` (missing fields default)."""
+    kwargs = {}
+    for f in dataclasses.fields(cls):
+        key = f"{prefix}.{f.name}"
+        default = getattr(cls(), f.name)
+        if dataclasses.is_dataclass(default):
+            kwargs[f.name] = build(type(default), values, key)
+        elif key in values:
+            value = values[key]
+            kwargs[f.name] = tuple(value) if isinstance(value, list) else value
+    return cls(**kwargs)
+
+
+def to_json(value: Any) -> str:
+    return json.dumps(value, separators=(",", ":"))
+
+
+def from_json(text: str, name: str) -> Any:
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"{name}: not valid JSON ({exc.msg})") from None

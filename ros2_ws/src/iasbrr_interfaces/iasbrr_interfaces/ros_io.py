@@ -1,0 +1,186 @@
+"""rclpy plumbing shared by the nodes: parameters with descriptors, QoS, JointState packing,
+the lockstep watchdog, run-log files and the Jazzy spin/shutdown idiom."""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+import rclpy
+from rcl_interfaces.msg import ParameterDescriptor, ParameterType
+from rclpy.clock import Clock, ClockType
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.experimental import EventsExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+
+from .params import dataclass_kinds
+from .topics import LATEST_QOS, STEP_QOS, QosSpec, stamp_of, step_of
+
+__all__ = ["Param", "IasbrrNode", "dataclass_params", "qos_profile", "joint_state", "vectors", "step_of_msg",
+           "run_node"]
+
+_TYPES = {
+    bool: ParameterType.PARAMETER_BOOL, int: ParameterType.PARAMETER_INTEGER,
+    float: ParameterType.PARAMETER_DOUBLE, str: ParameterType.PARAMETER_STRING,
+    "floats": ParameterType.PARAMETER_DOUBLE_ARRAY, "strings": ParameterType.PARAMETER_STRING_ARRAY,
+    "ints": ParameterType.PARAMETER_INTEGER_ARRAY,
+}
+
+
+@dataclass(frozen=True)
+class Param:
+    """A node parameter: its type (bool/int/float/str or "floats"/"strings"/"ints"), default
+    (``None`` = must be given) and description. All are read-only once the node runs."""
+
+    kind: Any
+    default: Any
+    description: str
+
+
+def qos_profile(spec: QosSpec) -> QoSProfile:
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=spec.depth,
+        reliability=(ReliabilityPolicy.RELIABLE if spec.reliability == "reliable"
+                     else ReliabilityPolicy.BEST_EFFORT),
+        durability=(DurabilityPolicy.TRANSIENT_LOCAL if spec.durability == "transient_local"
+                    else DurabilityPolicy.VOLATILE))
+
+
+def joint_state(step: int, dt_ns: int, names: tuple[str, ...], position=(), velocity=(),
+                effort=()) -> JointState:
+    msg = JointState()
+    msg.header.stamp.sec, msg.header.stamp.nanosec = stamp_of(step, dt_ns)
+    msg.name = list(names)
+    msg.position = [float(v) for v in position]
+    msg.velocity = [float(v) for v in velocity]
+    msg.effort = [float(v) for v in effort]
+    return msg
+
+
+def vectors(msg: JointState) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    return (np.array(msg.position, dtype=float), np.array(msg.velocity, dtype=float),
+            np.array(msg.effort, dtype=float))
+
+
+def step_of_msg(msg, dt_ns: int) -> int:
+    return step_of(msg.header.stamp.sec, msg.header.stamp.nanosec, dt_ns)
+
+
+COMMON_PARAMS = {
+    "control_rate": Param(float, None, "control rate [Hz]"),
+    "steps": Param(int, None, "number of control periods of the run"),
+    "mode": Param(str, "lockstep", "lockstep (deterministic, driven by message stamps) or "
+                                   "realtime (wall-clock timers, zero-order hold)"),
+    "input_timeout": Param(float, 5.0, "wall seconds a lockstep node waits for an input before "
+                                       "it logs which input it is missing"),
+    "log_dir": Param(str, "", "folder for this node's run log (.npz); empty: none"),
+}
+
+
+class IasbrrNode(Node):
+    """Base of the plant, controller, leader and obstacle nodes.
+
+    Declares ``COMMON_PARAMS`` plus the node's own, exposes them as ``self.params``, knows the
+    period (``self.dt``, ``self.dt_ns``), QoS of the mode, and runs a wall-clock watchdog that
+    logs the inputs a lockstep node has been waiting for longer than ``input_timeout``.
+    """
+
+    def __init__(self, name: str, params: dict[str, Param], namespace: str = "") -> None:
+        super().__init__(name, namespace=namespace)
+        self.params = self._declare({**COMMON_PARAMS, **params})
+        if self.params["mode"] not in ("lockstep", "realtime"):
+            raise ValueError(f"mode: unknown mode {self.params['mode']!r}")
+        self.dt = 1.0 / self.params["control_rate"]
+        self.dt_ns = int(round(1e9 * self.dt))
+        self.steps = self.params["steps"]
+        self.qos = qos_profile(STEP_QOS if self.params["mode"] == "lockstep" else LATEST_QOS)
+        self.finished = False
+        self.exit_code = 0
+        self._waiting: tuple[float, Callable[[], str]] | None = None
+        self._wall = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(1.0, self._watchdog, clock=self._wall)
+
+    def _declare(self, spec: dict[str, Param]) -> dict[str, Any]:
+        values = {}
+        for key, p in spec.items():
+            descriptor = ParameterDescriptor(type=_TYPES[p.kind], description=p.description,
+                                             read_only=True)
+            default = p.default
+            if default is None:
+                param = self.declare_parameter(key, rclpy.Parameter.Type(_TYPES[p.kind]),
+                                               descriptor)
+            else:
+                param = self.declare_parameter(key, default, descriptor)
+            if param.value is None:
+                raise ValueError(f"parameter {key!r} is required ({p.description})")
+            value = param.value
+            values[key] = list(value) if isinstance(value, (list, tuple, np.ndarray)) else value
+        return values
+
+    def waiting_for(self, describe: Callable[[], str] | None) -> None:
+        """Say what the node is now blocked on (``None``: nothing); restarts the wait clock."""
+        self._waiting = None if describe is None else (time.monotonic(), describe)
+
+    def _watchdog(self) -> None:
+        if self._waiting is None:
+            return
+        since, describe = self._waiting
+        waited = time.monotonic() - since
+        if waited >= self.params["input_timeout"]:
+            self.get_logger().warning(f"waited {waited:.1f} s for {describe()}")
+            self._waiting = (time.monotonic(), describe)
+
+    def save_log(self, **arrays: np.ndarray) -> None:
+        folder = self.params["log_dir"]
+        if folder:
+            path = Path(folder)
+            path.mkdir(parents=True, exist_ok=True)
+            name = self.get_fully_qualified_name().strip("/").replace("/", "__")
+            np.savez(path / f"{name}.npz", **arrays)
+
+    def finish(self, publishers=(), code: int = 0) -> None:
+        """End the run: wait (briefly) until the last messages are acknowledged, then stop."""
+        deadline = time.monotonic() + 2.0
+        for pub in publishers:
+            pub.wait_for_all_acked(rclpy.duration.Duration(seconds=max(0.0, deadline -
+                                                                          time.monotonic())))
+        self.exit_code = code
+        self.finished = True
+
+
+def run_node(factory: Callable[[], IasbrrNode], args=None) -> None:
+    """Create, spin until the node says it finished, shut down (Jazzy idiom); exits."""
+    rclpy.init(args=args)
+    node = None
+    code = 0
+    try:
+        node = factory()
+        executor = EventsExecutor() if os.environ.get("IASBRR_EXECUTOR", "events") == "events" \
+            else SingleThreadedExecutor()
+        executor.add_node(node)
+        while rclpy.ok() and not node.finished:
+            executor.spin_once(timeout_sec=0.1)
+        code = node.exit_code
+    except (KeyboardInterrupt, ExternalShutdownException):
+        code = 130
+    except ValueError as exc:               # bad parameters: one clear line
+        print(f"error: {exc}", file=sys.stderr)
+        code = 2
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    sys.exit(code)
+
+
+def dataclass_params(cls: type, prefix: str, what: str) -> dict[str, Param]:
+    """Parameters for every field of a config dataclass (see `params.flatten`)."""
+    return {key: Param(kind, default, f"{what}: {key.split('.', 1)[1]}")
+            for key, (kind, default) in dataclass_kinds(cls, prefix).items()}

@@ -1,0 +1,25 @@
+from setuptools import find_packages, setup
+
+package_name = 'iasbrr_interfaces'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test', 'test.*', 'tests', 'tests.*']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='IASBRR developers',
+    maintainer_email='dev@iasbrr.invalid',
+    description='The ROS interface of the IASBRR formation system: topics, message layouts, QoS, lockstep.',
+    license='Apache-2.0',
+    entry_points={
+        'console_scripts': [
+            # one line per node, e.g.
+            # 'plant_node = iasbrr_interfaces.plant_node:main',
+        ],
+    },
+)

@@ -1,0 +1,127 @@
+"""Plant simulator node of one robot: integrates the true (uncertain) robot, publishes its state.
+
+    ros2 run iasbrr_sim plant_node --ros-args -r __ns:=/robot_1 --params-file run.yaml
+
+Lockstep: publishes the state of period 0, then for every ``/<robot>/cmd`` of period k
+integrates ``[t_k, t_k+1)`` and publishes the state of period k+1, until period ``steps``.
+Realtime: a sim-time timer integrates with the latest command held (zero-order hold).
+Same kernels and order of operations as `iasbrr_bringup.reference`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from sensor_msgs.msg import JointState
+
+from iasbrr_interfaces.params import build, from_json
+from iasbrr_interfaces.ros_io import IasbrrNode, Param, dataclass_params, joint_state, \
+    run_node, step_of_msg, vectors
+from iasbrr_interfaces.topics import STATE_NAMES, cmd_topic, ground_truth_topic, state_topic
+
+from .model import STATE_THETA, preset, state_from_message, state_to_message
+from .omniwheel import Omniwheels, saturate_planar
+from .plant import (Disturbance, Friction, PlantWorkspace, Uncertainty, disturbance_array,
+                    disturbance_torques, measurement_noise, noise_generator, true_params)
+
+PARAMS = {
+    "robot": Param(str, None, "robot name (also the namespace)"),
+    "robot_index": Param(int, None, "index of the robot in the scenario (seeds its noise)"),
+    "seed": Param(int, 0, "scenario seed"),
+    "preset": Param(str, "kugle", "nominal robot parameters (kugle or cmu)"),
+    "plant_substeps": Param(int, 2, "RK4 sub-steps per control period"),
+    "fall_limit": Param(float, 0.5, "|tilt| that counts as a fall and stops the robot [rad]"),
+    "initial_state": Param("floats", None, "initial [x, y, tilt_x, tilt_y, v_x, v_y, "
+                                           "omega_x, omega_y] [m, rad, m/s, rad/s]"),
+    "sensor_noise": Param("floats", [0.0, 0.0, 0.0, 0.0],
+                          "measurement noise std of [x, theta, v, omega]"),
+    "disturbances": Param(str, "[]", "JSON list of torque pulses {plane, target, start, "
+                                     "duration, torque} on this robot"),
+    "uncertainty.body_mass": Param(float, 0.0, "relative body-mass variation"),
+    "uncertainty.ball_mass": Param(float, 0.0, "relative ball-mass variation"),
+    "uncertainty.com_height": Param(float, 0.0, "relative COM-height variation"),
+    "uncertainty.body_inertia": Param(float, 0.0, "relative body-inertia variation"),
+    "uncertainty.gyro_momentum": Param(float, 0.0, "gyro flywheel momentum h [N m s]"),
+    **dataclass_params(Friction, "uncertainty.friction", "true-plant friction"),
+}
+
+
+class PlantNode(IasbrrNode):
+    def __init__(self) -> None:
+        super().__init__("plant", PARAMS)
+        p = self.params
+        unc = Uncertainty(
+            body_mass=p["uncertainty.body_mass"], ball_mass=p["uncertainty.ball_mass"],
+            com_height=p["uncertainty.com_height"], body_inertia=p["uncertainty.body_inertia"],
+            gyro_momentum=p["uncertainty.gyro_momentum"],
+            friction=build(Friction, p, "uncertainty.friction"),
+            disturbances=tuple(Disturbance(robot=0, **d)
+                               for d in from_json(p["disturbances"], "disturbances")))
+        nominal = preset(p["preset"])
+        self.params_arr = true_params(nominal, unc).as_array()[None]
+        self.gyro = np.array([unc.gyro_momentum])
+        self.pulses = disturbance_array(unc.disturbances)
+        drive = Omniwheels(nominal.planes[0].r_k, nominal.planes[0].r_w, nominal.alpha)
+        self.p2m, self.tau_max = drive.planar_to_motor, nominal.tau_max
+        init = np.asarray(p["initial_state"], dtype=float)
+        self.state = state_from_message(init[:4], init[4:])[None]
+        self.noise_std = np.asarray(p["sensor_noise"], dtype=float)
+        self.rng = noise_generator(p["seed"], p["robot_index"])
+        self.ws = PlantWorkspace(1)
+        self.motors = np.zeros(3)
+        robot = p["robot"]
+        self.pub_state = self.create_publisher(JointState, state_topic(robot), self.qos)
+        self.pub_truth = (self.create_publisher(JointState, ground_truth_topic(robot), self.qos)
+                          if np.any(self.noise_std > 0) else None)
+        self.create_subscription(JointState, cmd_topic(robot), self.cmd_callback, self.qos)
+        self.log_state = np.zeros((self.steps + 1, 2, 4))
+        self.log_u = np.zeros((self.steps, 2))
+        self.k = 0
+        self.fell = False
+        self.publish_state()
+
+    def publish_state(self) -> None:
+        """Publish the (measured) state of period ``self.k`` and wait for its command."""
+        self.log_state[self.k] = self.state[0]
+        measured = self.state[0] + measurement_noise(self.rng, self.noise_std, 1)[0]
+        self.pub_state.publish(joint_state(self.k, self.dt_ns, STATE_NAMES,
+                                           *state_to_message(measured)))
+        if self.pub_truth is not None:
+            self.pub_truth.publish(joint_state(self.k, self.dt_ns, STATE_NAMES,
+                                               *state_to_message(self.state[0])))
+        if self.k == self.steps or self.fell:
+            self.end()
+        else:
+            self.waiting_for(lambda: f"{cmd_topic(self.params['robot'])} of step {self.k} "
+                                     f"(from /{self.params['robot']}/controller)")
+
+    def cmd_callback(self, msg: JointState) -> None:
+        k = step_of_msg(msg, self.dt_ns)
+        if k != self.k or self.finished:
+            return                  # a resend or a late duplicate: the period is done
+        self.waiting_for(None)
+        u = vectors(msg)[2][:2].copy()
+        saturate_planar(u, self.p2m, self.tau_max, self.motors)      # the motors' own limit
+        self.log_u[k] = u
+        disturbance_torques(k * self.dt, self.pulses, 0, self.ws.tau_ext)
+        self.ws.step(self.params_arr, self.gyro, self.state, u[None], self.dt,
+                     self.params["plant_substeps"])
+        self.k = k + 1
+        tilt = self.state[0, :, STATE_THETA]
+        if not np.all(np.abs(tilt) < self.params["fall_limit"]):
+            self.fell = True
+            self.get_logger().error(f"fell at t = {self.k * self.dt:.3f} s: tilt {tilt} rad")
+        self.publish_state()
+
+    def end(self) -> None:
+        self.save_log(state=self.log_state[:self.k + 1], u=self.log_u[:self.k],
+                      fell=np.array(self.fell))
+        pubs = [self.pub_state] + ([self.pub_truth] if self.pub_truth else [])
+        self.finish(pubs, code=3 if self.fell else 0)
+
+
+def main(args=None) -> None:
+    run_node(PlantNode, args)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,156 @@
+"""Obstacle node: the potential field (eqs. 38-42) for the whole team, and the scene markers.
+
+    ros2 run obstacle_field obstacle_node --ros-args --params-file run.yaml
+
+Subscribes to every robot's state and to the leader's reference; from period k it computes the
+filtered shifts of period k+1 (`potential.field_step`, one period behind, as in the reference
+run) and publishes each robot's ``/<robot>/field_correction`` and the formation's
+``/leader/field_shift`` (zero without obstacles). Publishes ``/scene`` markers: robots, their
+formation targets, obstacles and safe radii, for RViz or Foxglove.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from sensor_msgs.msg import JointState
+from visualization_msgs.msg import Marker, MarkerArray
+
+from iasbrr_interfaces.lockstep import StepInputs
+from iasbrr_interfaces.params import build, from_json
+from iasbrr_interfaces.ros_io import IasbrrNode, Param, dataclass_params, joint_state, \
+    run_node, step_of_msg, vectors
+from iasbrr_interfaces.topics import (LEADER_SHIFT_TOPIC, REFERENCE_TOPIC, SCENE_TOPIC,
+                                      XY_NAMES, correction_topic, stamp_of, state_topic)
+
+from .potential import FieldConfig, field_step, obstacles_from_list
+
+PARAMS = {
+    "robots": Param("strings", None, "robot names, in scenario order"),
+    "offsets": Param("floats", None, "formation offsets f_i, flattened [x1, y1, x2, ...] [m]"),
+    "field_enabled": Param(bool, False, "run the potential field (false: publish zero shifts)"),
+    "obstacles": Param(str, "[]", "JSON list of obstacles (fields of potential.Obstacle)"),
+    "body_radius": Param(float, 0.25, "robot body radius drawn in the scene [m]"),
+    "marker_period": Param(float, 0.05, "sim seconds between scene marker updates"),
+    **dataclass_params(FieldConfig, "field", "potential field"),
+}
+
+
+class ObstacleNode(IasbrrNode):
+    def __init__(self) -> None:
+        super().__init__("obstacle_field", PARAMS)
+        p = self.params
+        self.robots = p["robots"]
+        n = len(self.robots)
+        self.offsets = np.asarray(p["offsets"], dtype=float).reshape(n, 2)
+        self.enabled = p["field_enabled"]
+        self.obstacles = obstacles_from_list(from_json(p["obstacles"], "obstacles"))
+        self.field = build(FieldConfig, p, "field")
+        self.field_params = self.field.as_array()
+        self.radii = np.array([o.radius for o in self.obstacles], dtype=float)
+        self.robot_filters = np.zeros((n, 3, 2))
+        self.leader_filter = np.zeros((3, 2))
+        self.raw, self.raw_l = np.zeros((n, 2)), np.zeros(2)
+        self.positions = np.zeros((n, 2))
+        self.pub_corr = [self.create_publisher(JointState, correction_topic(r), self.qos)
+                         for r in self.robots]
+        self.pub_shift = self.create_publisher(JointState, LEADER_SHIFT_TOPIC, self.qos)
+        self.pub_scene = self.create_publisher(MarkerArray, SCENE_TOPIC, 10)
+        self.inputs = StepInputs(list(self.robots) + ["reference"])
+        for robot in self.robots:
+            self.create_subscription(JointState, state_topic(robot),
+                                     lambda msg, r=robot: self.input_callback(r, msg), self.qos)
+        self.create_subscription(JointState, REFERENCE_TOPIC,
+                                 lambda msg: self.input_callback("reference", msg), self.qos)
+        self.log_corr = np.zeros((self.steps, n, 3, 2))
+        self.log_shift = np.zeros((self.steps, 3, 2))
+        self.log_obstacles = np.zeros((self.steps, len(self.obstacles), 2))
+        self.marker_every = max(1, int(round(p["marker_period"] / self.dt)))
+        self.k = 0
+        self.publish(0)
+        self.waiting_for(self._describe_missing)
+
+    def _describe_missing(self) -> str:
+        return f"step {self.k}: " + ", ".join(
+            REFERENCE_TOPIC if m == "reference" else state_topic(m)
+            for m in self.inputs.missing(self.k))
+
+    def _obstacle_centres(self, k: int) -> np.ndarray:
+        t = k * self.dt
+        return np.array([o.positions(t) for o in self.obstacles], dtype=float).reshape(-1, 2)
+
+    def publish(self, k: int) -> None:
+        """Publish the shifts of period k (the filters' current state)."""
+        self.log_corr[k], self.log_shift[k] = self.robot_filters, self.leader_filter
+        self.log_obstacles[k] = self._obstacle_centres(k)
+        for pub, rows in zip(self.pub_corr, self.robot_filters):
+            pub.publish(joint_state(k, self.dt_ns, XY_NAMES, *rows))
+        self.pub_shift.publish(joint_state(k, self.dt_ns, XY_NAMES, *self.leader_filter))
+
+    def input_callback(self, name: str, msg: JointState) -> None:
+        k = step_of_msg(msg, self.dt_ns)
+        if k < self.k or self.finished:
+            return
+        self.inputs.put(name, k, msg)
+        while not self.finished and self.inputs.complete(self.k):
+            self.advance(self.inputs.pop(self.k))
+
+    def advance(self, msgs: dict) -> None:
+        k = self.k
+        for i, robot in enumerate(self.robots):
+            self.positions[i] = vectors(msgs[robot])[0][:2]
+        reference = vectors(msgs["reference"])
+        if k % self.marker_every == 0:
+            self.publish_scene(k, reference[0])
+        if self.enabled and k + 1 < self.steps:
+            field_step(self.field.strategy_code, reference[0], self.positions,
+                       self._obstacle_centres(k), self.radii, self.field_params, self.dt,
+                       self.robot_filters, self.leader_filter, self.raw, self.raw_l)
+        self.k = k + 1
+        self.waiting_for(self._describe_missing)
+        if self.k < self.steps:
+            self.publish(self.k)
+        else:
+            self.save_log(corrections=self.log_corr, leader_shift=self.log_shift,
+                          obstacles=self.log_obstacles)
+            self.finish(self.pub_corr + [self.pub_shift])
+
+    def publish_scene(self, k: int, leader_x: np.ndarray) -> None:
+        stamp = stamp_of(k, self.dt_ns)
+        markers = []
+
+        def marker(ns, mid, kind, xy, scale, rgba, z=0.0):
+            m = Marker()
+            m.header.frame_id = "world"
+            m.header.stamp.sec, m.header.stamp.nanosec = stamp
+            m.ns, m.id, m.type, m.action = ns, mid, kind, Marker.ADD
+            m.pose.position.x, m.pose.position.y, m.pose.position.z = float(xy[0]), \
+                float(xy[1]), z
+            m.pose.orientation.w = 1.0
+            m.scale.x, m.scale.y, m.scale.z = scale
+            m.color.r, m.color.g, m.color.b, m.color.a = rgba
+            markers.append(m)
+
+        r = self.params["body_radius"]
+        leader = leader_x + self.leader_filter[0]
+        for i, xy in enumerate(self.positions):
+            marker("robots", i, Marker.CYLINDER, xy, (2 * r, 2 * r, 0.8), (0.2, 0.4, 0.9, 1.0),
+                   0.4)
+            target = leader + self.offsets[i] + self.robot_filters[i, 0]
+            marker("targets", i, Marker.SPHERE, target, (0.08, 0.08, 0.08),
+                   (0.1, 0.1, 0.1, 0.8))
+        marker("leader", 0, Marker.SPHERE, leader, (0.12, 0.12, 0.12), (0.9, 0.6, 0.1, 1.0))
+        for j, (o, c) in enumerate(zip(self.obstacles, self._obstacle_centres(k))):
+            marker("obstacles", j, Marker.CYLINDER, c, (2 * o.radius,) * 2 + (1.0,),
+                   (0.8, 0.2, 0.2, 1.0), 0.5)
+            safe = 2 * (o.radius + self.field.robot_radius + self.field.rho0_oa)
+            marker("safe_radius", j, Marker.CYLINDER, c, (safe, safe, 0.01),
+                   (0.8, 0.2, 0.2, 0.15))
+        self.pub_scene.publish(MarkerArray(markers=markers))
+
+
+def main(args=None) -> None:
+    run_node(ObstacleNode, args)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,84 @@
+#!/usr/bin/env python3
+"""Run a formation scenario as the distributed ROS 2 system: one process per node.
+
+    scripts/launch_formation.py SCENARIO [--mode lockstep|realtime] [--controller NAME]
+        [--duration S] [--out DIR] [--json] [--domain-id N] [--only NODE ...]
+        [--wide-discovery]
+
+Starts a plant and a controller per robot, the virtual leader and the obstacle node, with
+DDS kept on the loopback interface (``--wide-discovery`` opts into other hosts), shows
+progress, and prints the same metrics as scripts/simulate.py (``--json``: one object, with
+``mode`` set). Ctrl-C stops every node (exit 130), SIGTERM too (exit 143).
+"""
+
+import argparse
+import os
+import signal
+import sys
+import tempfile
+from pathlib import Path
+
+from iasbrr_bringup.cli import add_scenario_arguments, dump_json, run_main, scenario_from_args
+from iasbrr_bringup.launcher import Launch, NodeFailed
+from iasbrr_bringup.reference import summary
+from iasbrr_bringup.scenario import ScenarioError
+
+
+def _terminate(signum, frame):
+    raise SystemExit(143)
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    add_scenario_arguments(parser)
+    parser.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep")
+    parser.add_argument("--domain-id", type=int, help="ROS_DOMAIN_ID (default: a free one)")
+    parser.add_argument("--only", nargs="+", metavar="NODE",
+                        help="start only these: a robot name, leader, obstacle_field, or "
+                             "robot/plant, robot/controller")
+    parser.add_argument("--wide-discovery", action="store_true",
+                        help="discover over every interface (several hosts in one domain)")
+    args = parser.parse_args()
+    scenario = scenario_from_args(args)
+    out = Path(args.out) if args.out else Path(tempfile.mkdtemp(prefix="iasbrr_run_"))
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / ".write_test"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as exc:
+        raise ScenarioError(f"--out: cannot write to {out}: {exc.strerror}") from None
+    try:
+        launch = Launch(scenario, out, mode=args.mode, domain_id=args.domain_id,
+                        wide_discovery=args.wide_discovery, only=args.only)
+    except ValueError as exc:
+        raise ScenarioError(str(exc)) from None
+    os.environ.update(launch.env)              # the progress node joins the run's domain
+    from iasbrr_bringup.ros_progress import ProgressNode
+    progress = ProgressNode(scenario.duration, quiet=args.quiet)
+    signal.signal(signal.SIGTERM, _terminate)
+    print(f"run folder {out}, ROS_DOMAIN_ID={launch.domain_id}, "
+          f"{len(launch.specs)} nodes", file=sys.stderr)
+    try:
+        wall = launch.run(progress)
+    except NodeFailed as exc:
+        print(f"\nerror: {exc}", file=sys.stderr)
+        return 1
+    finally:
+        progress.close()
+    print(file=sys.stderr)
+    if args.only:
+        return 0
+    from iasbrr_bringup.run_logs import result_from_logs
+    result = result_from_logs(scenario, launch.log_dir, wall)
+    report = summary(result, mode=args.mode)
+    if args.json:
+        print(dump_json(report))
+    else:
+        from simulate import print_table
+        print_table(report)
+    return 1 if result.fell else 0
+
+
+if __name__ == "__main__":
+    run_main(main)
