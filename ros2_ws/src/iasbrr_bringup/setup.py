@@ -23,8 +23,6 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            # one line per node, e.g.
-            # 'plant_node = iasbrr_sim.plant_node:main',
             'recorder_node = iasbrr_bringup.recorder_node:main',
         ],
     },

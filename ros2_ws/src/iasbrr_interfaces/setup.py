@@ -18,8 +18,6 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            # one line per node, e.g.
-            # 'plant_node = iasbrr_interfaces.plant_node:main',
         ],
     },
 )

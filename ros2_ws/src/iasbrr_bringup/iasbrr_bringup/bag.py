@@ -76,7 +76,7 @@ from pathlib import Path
 from typing import Any, NamedTuple
 
 import yaml
-from mcap.exceptions import EndOfFile, McapError
+from mcap.exceptions import EndOfFile
 from mcap.reader import make_reader
 from mcap.records import Channel, Chunk, DataEnd, Footer, Message, Schema
 from mcap.stream_reader import StreamReader
@@ -552,9 +552,10 @@ class BagWriter:
     def close(self) -> None:
         """Finalise: rosbag2 metadata record, summary + footer, then metadata.yaml.
 
-        After a failed write the MCAP is left cut back to its last whole record
-        (no summary; recover() turns it into a valid bag) and no metadata.yaml
-        is written; the original error is re-raised as BagWriteError.
+        After a failed write (write()/flush() raised BagWriteError) close() only
+        closes the file: the MCAP stays cut back to its last whole record (no
+        summary; recover() turns it into a valid bag) and no metadata.yaml is
+        written. If finalising itself fails, BagWriteError is raised.
         """
         with self._lock:
             if self.closed:
@@ -742,8 +743,8 @@ def _scan(f: Path, info: dict[str, Any]) -> Iterator[Schema | Channel | Message]
                     break
                 elif isinstance(rec, Chunk):  # pragma: no cover - emit_chunks=False
                     continue
-        except (McapError, ValueError, EOFError, OSError, MemoryError, Exception) as exc:  # noqa
-            # zstd errors, struct errors on garbage, CRC mismatches, short reads...
+        except Exception as exc:  # noqa: BLE001 - McapError/EndOfFile (short read),
+            # CRCValidationError, zstd errors, struct/Unicode errors on garbage...
             info['complete'] = False
             info['reason'] = f'{type(exc).__name__}: {exc}' if str(exc) else type(exc).__name__
         info['stopped_at'] = fh.tell()

@@ -43,8 +43,8 @@ import sys
 import threading
 from pathlib import Path
 
-__all__ = ['full_definition_text', 'type_hash', 'message_class', 'embedded_sources',
-           'DefinitionNotFound']
+__all__ = ['full_definition_text', 'definition_text', 'type_hash', 'message_class',
+           'embedded_sources', 'DefinitionNotFound']
 
 DELIMITER = '=' * 80
 

@@ -1,0 +1,195 @@
+"""The distributed system: lockstep equals the in-process run, the graph is the wiring, and the
+launcher starts, stops and reports every node."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from iasbrr_bringup.launcher import Launch, NodeFailed
+from iasbrr_bringup.reference import simulate, summary
+from iasbrr_bringup.run_logs import result_from_logs
+from iasbrr_bringup.scenario import load_scenario
+from iasbrr_interfaces.topics import (LEADER_SHIFT_TOPIC, REFERENCE_TOPIC, correction_topic,
+                                      state_topic)
+
+from _infra import ROOT
+
+LAUNCH = str(ROOT / "scripts" / "launch_formation.py")
+
+# Noise, a disturbance pulse, an obstacle in reach from the start and a chain graph: every path
+# through the nodes that must agree bit for bit with the in-process kernels.
+BUSY = {
+    "duration": 1.0,
+    "graph": {"edges": [["robot_1", "robot_2"], ["robot_2", "robot_3"]], "pinned": ["robot_1"]},
+    "plant": {"preset": "kugle", "sensor_noise": {"x": 1e-4, "theta": 1e-4, "v": 1e-4,
+                                                  "omega": 1e-4},
+              "uncertainty": {"body_mass": 0.1, "gyro_momentum": 0.3, "disturbances": [
+                  {"robot": "robot_2", "plane": "y", "target": "body", "start": 0.2,
+                   "duration": 0.3, "torque": 0.5}]}},
+    "obstacles": {"field": {"strategy": "independent"},
+                  "list": [{"name": "post", "position": [1.1, 0.35], "radius": 0.2},
+                           {"name": "cart", "position": [-0.6, 1.3], "radius": 0.2,
+                            "motion": "linear", "velocity": [0.0, -0.3]}]},
+}
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    return True
+
+
+def _no_child_left(launch: Launch) -> None:
+    for child in launch.children:
+        assert child.proc.poll() is not None
+        assert not _alive(child.proc.pid)
+
+
+@pytest.fixture(scope="module")
+def busy_run(tmp_path_factory):
+    sc = load_scenario("p2p", BUSY)
+    out = tmp_path_factory.mktemp("busy")
+    launch = Launch(sc, out, domain_id=int(os.environ["ROS_DOMAIN_ID"]))
+    wall = launch.run()
+    _no_child_left(launch)
+    return sc, launch, result_from_logs(sc, launch.log_dir, wall)
+
+
+def test_lockstep_reproduces_the_in_process_run(busy_run):
+    sc, _, dist = busy_run
+    ref = simulate(sc)
+    assert dist.steps_done == ref.steps_done == sc.steps
+    assert np.abs(ref.reference[..., 0] - ref.target[..., 0]).max() > 1e-3   # field active
+    for name in ("state", "u", "motors", "diag", "reference", "target", "leader", "obstacles"):
+        np.testing.assert_allclose(getattr(dist, name), getattr(ref, name), rtol=0, atol=1e-9,
+                                   err_msg=name)
+
+
+def test_lockstep_metrics_equal_in_process_metrics(busy_run):
+    sc, _, dist = busy_run
+    a, b = summary(dist, mode="lockstep"), summary(simulate(sc))
+    assert a["mode"] == "lockstep" and b["mode"] == "inprocess"
+    for key in ("ISE", "IAE", "ITAE", "ITSE"):
+        assert a["metrics"][key] == pytest.approx(b["metrics"][key], rel=1e-9)
+    for ra, rb in zip(a["robots"], b["robots"]):
+        assert ra["final_position_error_m"] == pytest.approx(rb["final_position_error_m"],
+                                                             rel=1e-9, abs=1e-12)
+    assert a["max_abs_tilt_rad"] == pytest.approx(b["max_abs_tilt_rad"], rel=1e-9)
+
+
+def test_every_node_wrote_its_log_and_params(busy_run):
+    _, launch, _ = busy_run
+    names = sorted(p.name for p in launch.log_dir.glob("*.npz"))
+    assert names == sorted(["leader.npz", "obstacle_field.npz"]
+                           + [f"robot_{i}__{k}.npz" for i in (1, 2, 3)
+                              for k in ("plant", "controller")])
+    assert (launch.out / "params.yaml").exists()
+
+
+def test_subscriptions_follow_the_communication_graph(tmp_path):
+    """Read the live ROS graph: controller i subscribes to the states (and field corrections)
+    of exactly its in-neighbours, and to the leader only when pinned."""
+    import rclpy
+    sc = load_scenario("p2p", {**BUSY, "duration": 30.0})
+    launch = Launch(sc, tmp_path, domain_id=int(os.environ["ROS_DOMAIN_ID"]))
+    rclpy.init()
+    node = rclpy.create_node("graph_probe")
+    try:
+        launch.start()
+        expected = {}
+        for i, robot in enumerate(sc.robot_names):
+            topics = {state_topic(robot), correction_topic(robot)}
+            for j in sc.graph.in_neighbours(i):
+                topics |= {state_topic(sc.robot_names[j]), correction_topic(sc.robot_names[j])}
+            if sc.graph.pinned(i):
+                topics |= {REFERENCE_TOPIC, LEADER_SHIFT_TOPIC}
+            expected[robot] = topics
+        seen = {}
+        deadline = time.monotonic() + 30
+        while time.monotonic() < deadline and seen != expected:
+            rclpy.spin_once(node, timeout_sec=0.2)
+            launch.poll()
+            for robot in sc.robot_names:
+                try:
+                    subs = node.get_subscriber_names_and_types_by_node("controller", f"/{robot}")
+                except Exception:               # the node is not discovered yet
+                    continue
+                seen[robot] = {name for name, _ in subs if name != "/parameter_events"}
+        assert seen == expected
+        assert REFERENCE_TOPIC not in seen["robot_3"] and state_topic("robot_1") not in \
+            seen["robot_3"]
+    finally:
+        launch.stop()
+        node.destroy_node()
+        rclpy.try_shutdown()
+    _no_child_left(launch)
+
+
+def test_a_dead_node_stops_the_run_and_is_named(tmp_path):
+    sc = load_scenario("p2p", {"duration": 60.0})
+    launch = Launch(sc, tmp_path, domain_id=int(os.environ["ROS_DOMAIN_ID"]))
+    victim = None
+    try:
+        launch.start()
+        victim = next(c for c in launch.children if c.spec.key == "robot_2/controller")
+        time.sleep(3.0)
+        os.kill(victim.proc.pid, signal.SIGKILL)
+        with pytest.raises(NodeFailed, match=r"/robot_2/controller"):
+            deadline = time.monotonic() + 20
+            while not launch.poll() and time.monotonic() < deadline:
+                time.sleep(0.05)
+    finally:
+        launch.stop()
+    _no_child_left(launch)
+
+
+def _cli(args, **kw):
+    return subprocess.Popen([sys.executable, LAUNCH, *args], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, **kw)
+
+
+def test_cli_json_contract_and_clean_exit(tmp_path):
+    proc = _cli(["p2p", "--duration", "0.3", "--json", "--quiet", "--out", str(tmp_path),
+                 "--domain-id", os.environ["ROS_DOMAIN_ID"]])
+    out, err = proc.communicate(timeout=120)
+    assert proc.returncode == 0, err
+    report = json.loads(out)
+    assert report["mode"] == "lockstep" and report["steps"] == 300
+    assert set(report["metrics"]) == {"ISE", "IAE", "ITAE", "ITSE"}
+    assert [r["name"] for r in report["robots"]] == ["robot_1", "robot_2", "robot_3"]
+
+
+@pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_cli_signal_stops_every_node(tmp_path, sig, code):
+    proc = _cli(["p2p", "--duration", "60", "--quiet", "--out", str(tmp_path),
+                 "--domain-id", os.environ["ROS_DOMAIN_ID"]])
+    logs = tmp_path / "nodes"
+    deadline = time.monotonic() + 30
+    while len(list(logs.glob("*.log"))) < 8 and time.monotonic() < deadline:
+        time.sleep(0.2)
+    time.sleep(2.0)
+    children = subprocess.run(["ps", "-o", "pid=", "--ppid", str(proc.pid)],
+                              capture_output=True, text=True).stdout.split()
+    assert len(children) == 8
+    proc.send_signal(sig)
+    proc.communicate(timeout=30)
+    assert proc.returncode == code
+    for pid in children:
+        assert not _alive(int(pid))
+
+
+def test_unwritable_out_folder_is_a_clear_error(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    proc = _cli(["p2p", "--duration", "0.3", "--out", str(blocker / "run")])
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 2
+    assert err.strip().startswith("error: --out:") and "Traceback" not in err
