@@ -69,9 +69,12 @@ def main() -> int:
     print(file=sys.stderr)
     if args.only:
         return 0
-    from iasbrr_bringup.run_logs import result_from_logs
+    from iasbrr_bringup.run_logs import result_from_logs, timing_counts
     result = result_from_logs(scenario, launch.log_dir, wall)
     report = summary(result, mode=args.mode)
+    if args.mode == "realtime":
+        report["realtime"] = {key: {"total": sum(v.values()), **v}
+                              for key, v in timing_counts(scenario, launch.log_dir).items()}
     if args.json:
         print(dump_json(report))
     else:

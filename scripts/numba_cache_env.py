@@ -22,6 +22,9 @@ def configure() -> None:
     src = Path(__file__).resolve().parents[1] / "ros2_ws" / "src"
     digest = hashlib.sha1()
     for path in sorted(src.glob("*/*/*.py")):
+        if path.name.endswith("_node.py") or path.name.startswith("ros_") \
+                or path.name == "launcher.py":
+            continue                    # ROS adapters hold no kernels
         digest.update(path.name.encode())
         digest.update(path.read_bytes())
     os.environ["NUMBA_CACHE_DIR"] = str(src.parents[1] / ".numba_cache" / digest.hexdigest()[:16])

@@ -193,3 +193,21 @@ def test_unwritable_out_folder_is_a_clear_error(tmp_path):
     out, err = proc.communicate(timeout=60)
     assert proc.returncode == 2
     assert err.strip().startswith("error: --out:") and "Traceback" not in err
+
+
+def test_realtime_mode_stays_close_to_lockstep(tmp_path):
+    """Wall-clock timers with zero-order hold at 200 Hz: the robots balance and the indexes stay
+    within a few per cent of the deterministic run; missed ticks and stale inputs are counted."""
+    sc = load_scenario("p2p", {"control_rate": 200.0, "duration": 4.0})
+    launch = Launch(sc, tmp_path, mode="realtime", domain_id=int(os.environ["ROS_DOMAIN_ID"]))
+    wall = launch.run()
+    _no_child_left(launch)
+    from iasbrr_bringup.run_logs import timing_counts
+    realtime = summary(result_from_logs(sc, launch.log_dir, wall), mode="realtime")
+    lockstep = summary(simulate(sc))
+    assert not realtime["fell"] and realtime["max_abs_tilt_rad"] < 0.2
+    for key in ("ISE", "IAE"):
+        assert realtime["metrics"][key] == pytest.approx(lockstep["metrics"][key], rel=0.05)
+    counts = timing_counts(sc, launch.log_dir)
+    assert set(counts) == {"missed_ticks", "stale_inputs"}
+    assert all(v >= 0 for v in counts["stale_inputs"].values())

@@ -9,13 +9,14 @@ and ``/clock`` says how far the whole team is. Realtime: both on a wall-clock ti
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
-from iasbrr_interfaces.lockstep import StepInputs
 from iasbrr_interfaces.params import from_json
-from iasbrr_interfaces.ros_io import IasbrrNode, Param, joint_state, run_node, step_of_msg
+from iasbrr_interfaces.ros_io import IasbrrNode, Param, joint_state, run_node
 from iasbrr_interfaces.topics import CLOCK_TOPIC, REFERENCE_TOPIC, XY_NAMES, state_topic, stamp_of
 
 from .trajectory import trajectory_from_dict
@@ -24,7 +25,10 @@ PARAMS = {
     "robots": Param("strings", None, "names of the robots whose states mark the team's step"),
     "trajectory": Param(str, None, "JSON of the trajectory (type p2p|line|circle|stationary "
                                    "and its fields, as in a scenario file)"),
+    "start_after": Param(int, 0, "realtime: start the clock once this many nodes subscribe "
+                                 "to /clock (and 1 s more for the rest of discovery)"),
 }
+SETTLE_S = 1.0
 
 
 class LeaderNode(IasbrrNode):
@@ -34,40 +38,54 @@ class LeaderNode(IasbrrNode):
         robots = self.params["robots"]
         self.pub_ref = self.create_publisher(JointState, REFERENCE_TOPIC, self.qos)
         self.pub_clock = self.create_publisher(Clock, CLOCK_TOPIC, 10)
-        self.inputs = StepInputs(robots)
-        for robot in robots:
-            self.create_subscription(JointState, state_topic(robot),
-                                     lambda msg, r=robot: self.state_callback(r, msg), self.qos)
         self.log_ref = np.zeros((self.steps, 3, 2))
-        self.k = 0                      # the step whose states the leader waits for
+        if self.params["mode"] == "realtime":
+            self.tick_k = 0
+            self.ready_since: float | None = None
+            self.create_timer(self.dt, self.wall_tick, clock=self.wall_clock)
+            return
+        required = {robot: state_topic(robot) for robot in robots}
+        for robot, topic in required.items():
+            self.create_subscription(JointState, topic,
+                                     lambda msg, r=robot: self.input_callback(r, msg), self.qos)
         self.publish_reference(0)
-        self.waiting_for(self._describe_missing)
-
-    def _describe_missing(self) -> str:
-        return f"step {self.k}: " + ", ".join(state_topic(r) for r in self.inputs.missing(self.k))
+        self.step_inputs(required, self.team_reached)
 
     def publish_reference(self, k: int) -> None:
         x, v, a = self.trajectory.sample(k * self.dt)
         self.log_ref[k] = (x, v, a)
         self.pub_ref.publish(joint_state(k, self.dt_ns, XY_NAMES, x, v, a))
 
-    def state_callback(self, robot: str, msg: JointState) -> None:
-        k = step_of_msg(msg, self.dt_ns)
-        if k < self.k or self.finished:
+    def publish_clock(self, k: int) -> None:
+        clock = Clock()
+        clock.clock.sec, clock.clock.nanosec = stamp_of(k, self.dt_ns)
+        self.pub_clock.publish(clock)
+
+    def team_reached(self, k: int, msgs: dict) -> None:
+        """Lockstep: every robot has published its state of period k."""
+        self.publish_clock(k)
+        if k + 1 < self.steps:
+            self.publish_reference(k + 1)
+        if k == self.steps:
+            self.save_log(reference=self.log_ref)
+            self.finish([self.pub_ref])
+
+    def wall_tick(self) -> None:
+        """Realtime: sim time advances with the wall clock, one period per timer tick."""
+        if self.ready_since is None or time.monotonic() - self.ready_since < SETTLE_S:
+            if (self.ready_since is None
+                    and self.pub_clock.get_subscription_count() >= self.params["start_after"]):
+                self.ready_since = time.monotonic()
             return
-        self.inputs.put(robot, k, None)
-        while not self.finished and self.inputs.complete(self.k):
-            self.inputs.pop(self.k)
-            clock = Clock()
-            clock.clock.sec, clock.clock.nanosec = stamp_of(self.k, self.dt_ns)
-            self.pub_clock.publish(clock)
-            if self.k + 1 < self.steps:
-                self.publish_reference(self.k + 1)
-            self.k += 1
-            self.waiting_for(self._describe_missing)
-            if self.k > self.steps:
-                self.save_log(reference=self.log_ref)
-                self.finish([self.pub_ref])
+        k = self.tick_k
+        if k < self.steps:
+            self.publish_reference(k)
+            self.publish_clock(k)
+            self.tick_k = k + 1
+        else:
+            self.publish_clock(k)
+            self.save_log(reference=self.log_ref)
+            self.finish([self.pub_ref])
 
 
 def main(args=None) -> None:

@@ -93,7 +93,8 @@ def node_specs(sc: Scenario, mode: str, log_dir: str | Path) -> list[NodeSpec]:
         specs.append(NodeSpec(f"{robot}/controller", names[f"{robot}/controller"], f"/{robot}",
                               "iasbrr_control.controller_node", controller))
     specs.append(NodeSpec("leader", names["leader"], "", "formation_leader.leader_node", {
-        **common, "robots": list(sc.robot_names), "trajectory": to_json(_trajectory_dict(sc))}))
+        **common, "robots": list(sc.robot_names), "trajectory": to_json(_trajectory_dict(sc)),
+        "start_after": 2 * sc.n + 1}))
     field = {**common, "robots": list(sc.robot_names),
              "offsets": [float(v) for v in sc.offsets.ravel()],
              "field_enabled": sc.field is not None, "obstacles": to_json(_obstacle_dicts(sc)),

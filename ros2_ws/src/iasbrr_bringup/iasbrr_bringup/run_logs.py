@@ -13,7 +13,7 @@ import numpy as np
 from .reference import RunResult
 from .scenario import Scenario
 
-__all__ = ["result_from_logs"]
+__all__ = ["result_from_logs", "timing_counts"]
 
 
 def _load(folder: Path, fqn: str) -> dict[str, np.ndarray]:
@@ -48,3 +48,14 @@ def result_from_logs(sc: Scenario, folder: str | Path, wall_time_s: float) -> Ru
         reference=reference, target=target, leader=leader_mod,
         obstacles=field["obstacles"][:steps], steps_done=steps, wall_time_s=wall_time_s,
         fell=fell)
+
+
+def timing_counts(sc: Scenario, folder: str | Path) -> dict[str, dict[str, int]]:
+    """Realtime mode: missed ticks and stale inputs per node (0 everywhere in lockstep)."""
+    out: dict[str, dict[str, int]] = {"missed_ticks": {}, "stale_inputs": {}}
+    fqns = [f"/{r}/{kind}" for r in sc.robot_names for kind in ("plant", "controller")]
+    for fqn in fqns + ["/obstacle_field"]:
+        data = _load(Path(folder), fqn)
+        for key in out:
+            out[key][fqn] = int(data.get(key, 0))
+    return out

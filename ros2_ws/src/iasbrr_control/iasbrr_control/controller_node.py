@@ -13,12 +13,12 @@ from __future__ import annotations
 import numpy as np
 from sensor_msgs.msg import JointState
 
-from iasbrr_interfaces.lockstep import StepInputs
 from iasbrr_interfaces.params import build, from_json
 from iasbrr_interfaces.ros_io import IasbrrNode, Param, dataclass_params, joint_state, \
-    run_node, step_of_msg, vectors
+    run_node, vectors
 from iasbrr_interfaces.topics import (CMD_NAMES, LEADER_SHIFT_TOPIC, REFERENCE_TOPIC,
-                                      correction_topic, diag_names, diag_topic, state_topic)
+                                      cmd_topic, correction_topic, diag_names, diag_topic,
+                                      state_topic)
 from iasbrr_sim.model import STATE_V, preset, state_from_message
 from iasbrr_sim.omniwheel import Omniwheels
 
@@ -71,60 +71,46 @@ class ControllerNode(IasbrrNode):
         self.nb_accel = np.zeros((k, 2))
         self.nb_offset = np.zeros((k, 3, 2))
         self.nb_v_prev = np.zeros((k, 2))
+        self.have_prev = False          # no neighbour velocities yet: accelerations are 0
         self.u, self.motors, self.diag = np.zeros(2), np.zeros(3), np.zeros((2, N_DIAG))
         self.diag_labels = diag_names(DIAG_NAMES)
+        # Compile (or load) the kernel now, on copies, not in the first control period.
+        ihsmc_robot(self.gains, self.P_nom, self.p2m, self.tau_max, np.zeros((2, 4)),
+                    np.zeros((3, 2)), self.nb_w, self.nb_state.copy(), self.nb_accel.copy(),
+                    self.nb_offset.copy(), self.pin, np.zeros((3, 2)), self.learn,
+                    self.orf_p.copy(), self.orf_y.copy(), self.orf_rates, self.leakage,
+                    self.sigma_min, self.input_scale, self.dims, self.dt, np.zeros(2),
+                    np.zeros(3), np.zeros((2, N_DIAG)), self.orf_x, self.grad.copy())
         robot = p["robot"]
-        required = ["state", "correction"] + [f"state:{n}" for n in self.nb_names] \
-            + [f"correction:{n}" for n in self.nb_names]
-        if self.pin > 0:
-            required += ["reference", "leader_shift"]
-        self.inputs = StepInputs(required)
-        self.sources = {"state": state_topic(robot), "correction": correction_topic(robot),
-                        "reference": REFERENCE_TOPIC, "leader_shift": LEADER_SHIFT_TOPIC}
-        self._subscribe("state", state_topic(robot))
-        self._subscribe("correction", correction_topic(robot))
+        required = {"state": state_topic(robot), "correction": correction_topic(robot)}
         for name in self.nb_names:
-            self._subscribe(f"state:{name}", state_topic(name))
-            self._subscribe(f"correction:{name}", correction_topic(name))
+            required[f"state:{name}"] = state_topic(name)
+            required[f"correction:{name}"] = correction_topic(name)
         if self.pin > 0:
-            self._subscribe("reference", REFERENCE_TOPIC)
-            self._subscribe("leader_shift", LEADER_SHIFT_TOPIC)
-        self.pub_cmd = self.create_publisher(JointState, f"/{robot}/cmd", self.qos)
+            required.update(reference=REFERENCE_TOPIC, leader_shift=LEADER_SHIFT_TOPIC)
+        for name, topic in required.items():
+            self.create_subscription(JointState, topic,
+                                     lambda msg, name=name: self.input_callback(name, msg),
+                                     self.qos)
+        self.pub_cmd = self.create_publisher(JointState, cmd_topic(robot), self.qos)
         self.pub_diag = self.create_publisher(JointState, diag_topic(robot), self.qos)
         self.log_u = np.zeros((self.steps, 2))
         self.log_motors = np.zeros((self.steps, 3))
         self.log_diag = np.zeros((self.steps, 2, N_DIAG))
-        self.k = 0
-        self.waiting_for(self._describe_missing)
+        self.step_inputs(required, self.compute)
 
-    def _subscribe(self, name: str, topic: str) -> None:
-        self.sources.setdefault(name, topic)
-        self.create_subscription(JointState, topic,
-                                 lambda msg, name=name: self.input_callback(name, msg), self.qos)
-
-    def _describe_missing(self) -> str:
-        missing = self.inputs.missing(self.k)
-        return f"step {self.k}: " + ", ".join(self.sources[m] for m in missing)
-
-    def input_callback(self, name: str, msg: JointState) -> None:
-        k = step_of_msg(msg, self.dt_ns)
-        if k < self.k or self.finished:
-            return
-        self.inputs.put(name, k, msg)
-        while not self.finished and self.inputs.complete(self.k):
-            self.compute(self.inputs.pop(self.k))
-
-    def compute(self, msgs: dict) -> None:
-        k = self.k
+    def compute(self, k: int, msgs: dict) -> None:
         own = state_from_message(*vectors(msgs["state"])[:2])
         own_offset = self._offset(self.offset, msgs["correction"])
         for j, name in enumerate(self.nb_names):
             self.nb_state[j] = state_from_message(*vectors(msgs[f"state:{name}"])[:2])
             for p in range(2):
                 v = self.nb_state[j, p, STATE_V]
-                self.nb_accel[j, p] = 0.0 if k == 0 else (v - self.nb_v_prev[j, p]) / self.dt
+                self.nb_accel[j, p] = ((v - self.nb_v_prev[j, p]) / self.dt
+                                       if self.have_prev else 0.0)
                 self.nb_v_prev[j, p] = v
             self.nb_offset[j] = self._offset(self.nb_f[j], msgs[f"correction:{name}"])
+        self.have_prev = True
         leader = np.zeros((3, 2))
         if self.pin > 0:
             leader[:] = np.array(vectors(msgs["reference"])) + np.array(
@@ -140,10 +126,9 @@ class ControllerNode(IasbrrNode):
         lyapunov = 0.5 * float(self.diag[0, D_S3] ** 2 + self.diag[1, D_S3] ** 2)
         self.pub_diag.publish(joint_state(k, self.dt_ns, self.diag_labels,
                                           position=np.append(self.diag.ravel(), lyapunov)))
-        self.k = k + 1
-        self.waiting_for(self._describe_missing)
-        if self.k == self.steps:
-            self.save_log(u=self.log_u, motors=self.log_motors, diag=self.log_diag)
+        if k + 1 == self.steps:
+            self.save_log(u=self.log_u, motors=self.log_motors, diag=self.log_diag,
+                          **self.timing_report())
             self.finish([self.pub_cmd, self.pub_diag])
 
     @staticmethod

@@ -13,15 +13,18 @@ from typing import Any, Callable
 import numpy as np
 import rclpy
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType
-from rclpy.clock import Clock, ClockType
+from rclpy.clock import Clock as RosClock
+from rclpy.clock import ClockType
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
+from .lockstep import StepInputs
 from .params import dataclass_kinds
-from .topics import LATEST_QOS, STEP_QOS, QosSpec, stamp_of, step_of
+from .topics import CLOCK_TOPIC, LATEST_QOS, STEP_QOS, QosSpec, stamp_of, step_of
 
 __all__ = ["Param", "IasbrrNode", "dataclass_params", "qos_profile", "joint_state", "vectors", "step_of_msg",
            "run_node"]
@@ -104,8 +107,8 @@ class IasbrrNode(Node):
         self.finished = False
         self.exit_code = 0
         self._waiting: tuple[float, Callable[[], str]] | None = None
-        self._wall = Clock(clock_type=ClockType.STEADY_TIME)
-        self.create_timer(1.0, self._watchdog, clock=self._wall)
+        self.wall_clock = RosClock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(1.0, self._watchdog, clock=self.wall_clock)
 
     def _declare(self, spec: dict[str, Param]) -> dict[str, Any]:
         values = {}
@@ -123,6 +126,70 @@ class IasbrrNode(Node):
             value = param.value
             values[key] = list(value) if isinstance(value, (list, tuple, np.ndarray)) else value
         return values
+
+    # ------------------------------------------------------------------ inputs and steps
+    def step_inputs(self, required: dict[str, str], on_step: Callable[[int, dict], None]) -> None:
+        """Declare the inputs every period needs (name -> topic, for messages) and the handler
+        ``on_step(k, msgs)`` that computes period k.
+
+        Lockstep: ``on_step`` runs once every input stamped k has arrived, for k = 0, 1, ...
+        Realtime: it runs on every ``/clock`` tick with the latest input of each kind (zero-order
+        hold); ticks skipped because the node was late count as missed deadlines, inputs older
+        than the previous period as stale.
+        """
+        self.inputs = StepInputs(required)
+        self.input_topics = required
+        self.latest: dict[str, tuple[int, Any]] = {}
+        self.on_step = on_step
+        self.k = 0
+        self.missed_ticks = 0
+        self.stale_inputs = 0
+        self._last_tick = -1
+        if self.params["mode"] == "realtime":
+            self.create_subscription(Clock, CLOCK_TOPIC, self._clock_callback, 10)
+        else:
+            self.waiting_for(self._describe_missing)
+
+    def _describe_missing(self) -> str:
+        return f"step {self.k}: " + ", ".join(self.input_topics[m]
+                                               for m in self.inputs.missing(self.k))
+
+    def input_callback(self, name: str, msg) -> None:
+        k = step_of_msg(msg, self.dt_ns)
+        if self.finished:
+            return
+        if self.params["mode"] == "realtime":
+            self.latest[name] = (k, msg)
+            return
+        if k < self.k:
+            return                  # a duplicate of a period already computed
+        self.inputs.put(name, k, msg)
+        while not self.finished and self.inputs.complete(self.k):
+            k_now = self.k
+            self.k += 1
+            self.on_step(k_now, self.inputs.pop(k_now))
+            self.waiting_for(self._describe_missing)
+
+    def _clock_callback(self, msg: Clock) -> None:
+        k = step_of(msg.clock.sec, msg.clock.nanosec, self.dt_ns)
+        if k <= self._last_tick or self.finished or k >= self.steps:
+            return
+        if self._last_tick >= 0:
+            self.missed_ticks += k - self._last_tick - 1
+        self._last_tick = k
+        self.on_tick(k)
+
+    def on_tick(self, k: int) -> None:
+        """Realtime: compute period k from the latest inputs, once each has arrived."""
+        if len(self.latest) < len(self.input_topics):
+            return
+        self.stale_inputs += sum(1 for step, _ in self.latest.values() if step < k - 1)
+        self.k = k + 1
+        self.on_step(k, {name: m for name, (_, m) in self.latest.items()})
+
+    def timing_report(self) -> dict[str, np.ndarray]:
+        return {"missed_ticks": np.array(self.missed_ticks),
+                "stale_inputs": np.array(self.stale_inputs)}
 
     def waiting_for(self, describe: Callable[[], str] | None) -> None:
         """Say what the node is now blocked on (``None``: nothing); restarts the wait clock."""

@@ -15,7 +15,7 @@ from sensor_msgs.msg import JointState
 
 from iasbrr_interfaces.params import build, from_json
 from iasbrr_interfaces.ros_io import IasbrrNode, Param, dataclass_params, joint_state, \
-    run_node, step_of_msg, vectors
+    run_node, vectors
 from iasbrr_interfaces.topics import STATE_NAMES, cmd_topic, ground_truth_topic, state_topic
 
 from .model import STATE_THETA, preset, state_from_message, state_to_message
@@ -68,53 +68,62 @@ class PlantNode(IasbrrNode):
         self.rng = noise_generator(p["seed"], p["robot_index"])
         self.ws = PlantWorkspace(1)
         self.motors = np.zeros(3)
+        # Compile (or load) the kernels now, not in the first control period.
+        self.ws.step(self.params_arr, self.gyro, self.state.copy(), np.zeros((1, 2)), self.dt, 1)
+        saturate_planar(np.zeros(2), self.p2m, self.tau_max, self.motors)
+        disturbance_torques(0.0, self.pulses, 0, self.ws.tau_ext)
         robot = p["robot"]
         self.pub_state = self.create_publisher(JointState, state_topic(robot), self.qos)
         self.pub_truth = (self.create_publisher(JointState, ground_truth_topic(robot), self.qos)
                           if np.any(self.noise_std > 0) else None)
-        self.create_subscription(JointState, cmd_topic(robot), self.cmd_callback, self.qos)
+        self.create_subscription(JointState, cmd_topic(robot),
+                                 lambda msg: self.input_callback("cmd", msg), self.qos)
         self.log_state = np.zeros((self.steps + 1, 2, 4))
         self.log_u = np.zeros((self.steps, 2))
-        self.k = 0
         self.fell = False
-        self.publish_state()
+        self.next_period = 0            # realtime: the next period to integrate
+        self.publish_state(0)
+        self.step_inputs({"cmd": cmd_topic(robot)}, self.apply)
 
-    def publish_state(self) -> None:
-        """Publish the (measured) state of period ``self.k`` and wait for its command."""
-        self.log_state[self.k] = self.state[0]
+    def publish_state(self, k: int) -> None:
+        """Publish the (measured) state of period k."""
+        self.log_state[k] = self.state[0]
         measured = self.state[0] + measurement_noise(self.rng, self.noise_std, 1)[0]
-        self.pub_state.publish(joint_state(self.k, self.dt_ns, STATE_NAMES,
+        self.pub_state.publish(joint_state(k, self.dt_ns, STATE_NAMES,
                                            *state_to_message(measured)))
         if self.pub_truth is not None:
-            self.pub_truth.publish(joint_state(self.k, self.dt_ns, STATE_NAMES,
+            self.pub_truth.publish(joint_state(k, self.dt_ns, STATE_NAMES,
                                                *state_to_message(self.state[0])))
-        if self.k == self.steps or self.fell:
-            self.end()
-        else:
-            self.waiting_for(lambda: f"{cmd_topic(self.params['robot'])} of step {self.k} "
-                                     f"(from /{self.params['robot']}/controller)")
 
-    def cmd_callback(self, msg: JointState) -> None:
-        k = step_of_msg(msg, self.dt_ns)
-        if k != self.k or self.finished:
-            return                  # a resend or a late duplicate: the period is done
-        self.waiting_for(None)
-        u = vectors(msg)[2][:2].copy()
+    def on_tick(self, k: int) -> None:
+        """Realtime: the robot moves whether or not a command came (zero until the first), and
+        catches up on periods whose ticks it missed, holding the latest command."""
+        latest = self.latest.get("cmd")
+        if latest is not None and latest[0] < k - 1:
+            self.stale_inputs += 1
+        while self.next_period <= k and not self.finished:
+            self.apply(self.next_period, {"cmd": latest[1] if latest else None})
+            self.next_period += 1
+
+    def apply(self, k: int, msgs: dict) -> None:
+        """Integrate period k, ``[t_k, t_k+1)``, with its command held; publish state k+1."""
+        u = np.zeros(2) if msgs["cmd"] is None else vectors(msgs["cmd"])[2][:2].copy()
         saturate_planar(u, self.p2m, self.tau_max, self.motors)      # the motors' own limit
         self.log_u[k] = u
         disturbance_torques(k * self.dt, self.pulses, 0, self.ws.tau_ext)
         self.ws.step(self.params_arr, self.gyro, self.state, u[None], self.dt,
                      self.params["plant_substeps"])
-        self.k = k + 1
         tilt = self.state[0, :, STATE_THETA]
         if not np.all(np.abs(tilt) < self.params["fall_limit"]):
             self.fell = True
-            self.get_logger().error(f"fell at t = {self.k * self.dt:.3f} s: tilt {tilt} rad")
-        self.publish_state()
+            self.get_logger().error(f"fell at t = {(k + 1) * self.dt:.3f} s: tilt {tilt} rad")
+        self.publish_state(k + 1)
+        if k + 1 == self.steps or self.fell:
+            self.end(k + 1)
 
-    def end(self) -> None:
-        self.save_log(state=self.log_state[:self.k + 1], u=self.log_u[:self.k],
-                      fell=np.array(self.fell))
+    def end(self, k: int) -> None:
+        self.save_log(state=self.log_state[:k + 1], u=self.log_u[:k], fell=np.array(self.fell),
+                      **self.timing_report())
         pubs = [self.pub_state] + ([self.pub_truth] if self.pub_truth else [])
         self.finish(pubs, code=3 if self.fell else 0)
 

@@ -15,10 +15,9 @@ import numpy as np
 from sensor_msgs.msg import JointState
 from visualization_msgs.msg import Marker, MarkerArray
 
-from iasbrr_interfaces.lockstep import StepInputs
 from iasbrr_interfaces.params import build, from_json
 from iasbrr_interfaces.ros_io import IasbrrNode, Param, dataclass_params, joint_state, \
-    run_node, step_of_msg, vectors
+    run_node, vectors
 from iasbrr_interfaces.topics import (LEADER_SHIFT_TOPIC, REFERENCE_TOPIC, SCENE_TOPIC,
                                       XY_NAMES, correction_topic, stamp_of, state_topic)
 
@@ -51,28 +50,27 @@ class ObstacleNode(IasbrrNode):
         self.leader_filter = np.zeros((3, 2))
         self.raw, self.raw_l = np.zeros((n, 2)), np.zeros(2)
         self.positions = np.zeros((n, 2))
+        if self.enabled:            # compile (or load) the kernel now, on copies
+            field_step(self.field.strategy_code, np.zeros(2), self.positions,
+                       self._obstacle_centres(0), self.radii, self.field_params, self.dt,
+                       self.robot_filters.copy(), self.leader_filter.copy(), self.raw.copy(),
+                       self.raw_l.copy())
         self.pub_corr = [self.create_publisher(JointState, correction_topic(r), self.qos)
                          for r in self.robots]
         self.pub_shift = self.create_publisher(JointState, LEADER_SHIFT_TOPIC, self.qos)
         self.pub_scene = self.create_publisher(MarkerArray, SCENE_TOPIC, 10)
-        self.inputs = StepInputs(list(self.robots) + ["reference"])
-        for robot in self.robots:
-            self.create_subscription(JointState, state_topic(robot),
-                                     lambda msg, r=robot: self.input_callback(r, msg), self.qos)
-        self.create_subscription(JointState, REFERENCE_TOPIC,
-                                 lambda msg: self.input_callback("reference", msg), self.qos)
+        required = {robot: state_topic(robot) for robot in self.robots}
+        required["reference"] = REFERENCE_TOPIC
+        for name, topic in required.items():
+            self.create_subscription(JointState, topic,
+                                     lambda msg, name=name: self.input_callback(name, msg),
+                                     self.qos)
         self.log_corr = np.zeros((self.steps, n, 3, 2))
         self.log_shift = np.zeros((self.steps, 3, 2))
         self.log_obstacles = np.zeros((self.steps, len(self.obstacles), 2))
         self.marker_every = max(1, int(round(p["marker_period"] / self.dt)))
-        self.k = 0
         self.publish(0)
-        self.waiting_for(self._describe_missing)
-
-    def _describe_missing(self) -> str:
-        return f"step {self.k}: " + ", ".join(
-            REFERENCE_TOPIC if m == "reference" else state_topic(m)
-            for m in self.inputs.missing(self.k))
+        self.step_inputs(required, self.advance)
 
     def _obstacle_centres(self, k: int) -> np.ndarray:
         t = k * self.dt
@@ -86,16 +84,8 @@ class ObstacleNode(IasbrrNode):
             pub.publish(joint_state(k, self.dt_ns, XY_NAMES, *rows))
         self.pub_shift.publish(joint_state(k, self.dt_ns, XY_NAMES, *self.leader_filter))
 
-    def input_callback(self, name: str, msg: JointState) -> None:
-        k = step_of_msg(msg, self.dt_ns)
-        if k < self.k or self.finished:
-            return
-        self.inputs.put(name, k, msg)
-        while not self.finished and self.inputs.complete(self.k):
-            self.advance(self.inputs.pop(self.k))
-
-    def advance(self, msgs: dict) -> None:
-        k = self.k
+    def advance(self, k: int, msgs: dict) -> None:
+        """From period k's states and reference: the shifts of period k+1."""
         for i, robot in enumerate(self.robots):
             self.positions[i] = vectors(msgs[robot])[0][:2]
         reference = vectors(msgs["reference"])
@@ -105,13 +95,11 @@ class ObstacleNode(IasbrrNode):
             field_step(self.field.strategy_code, reference[0], self.positions,
                        self._obstacle_centres(k), self.radii, self.field_params, self.dt,
                        self.robot_filters, self.leader_filter, self.raw, self.raw_l)
-        self.k = k + 1
-        self.waiting_for(self._describe_missing)
-        if self.k < self.steps:
-            self.publish(self.k)
+        if k + 1 < self.steps:
+            self.publish(k + 1)
         else:
             self.save_log(corrections=self.log_corr, leader_shift=self.log_shift,
-                          obstacles=self.log_obstacles)
+                          obstacles=self.log_obstacles, **self.timing_report())
             self.finish(self.pub_corr + [self.pub_shift])
 
     def publish_scene(self, k: int, leader_x: np.ndarray) -> None:

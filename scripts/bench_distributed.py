@@ -1,0 +1,567 @@
+#!/usr/bin/env python3
+"""Speed of the distributed lockstep run against a bare rclpy barrier loop (prints figures).
+
+    scripts/bench_distributed.py [--robots 3 6 12] [--rate HZ] [--duration S] [--repeat N]
+        [--only real|barrier] [--barrier-qos step|volatile] [--barrier-names full|none]
+
+For every team size (the p2p scenario widened to n robots by `bench_inprocess.team_scenario`):
+
+* real: the 2n + 2 node processes started by `iasbrr_bringup.launcher.Launch`;
+* barrier: 2n + 2 processes of this very script (``--role``, hidden) with the same node
+  names, topics, message types and sizes (``sensor_msgs/JointState`` packed by the project's
+  `joint_state`, ``/clock``, ``/scene`` markers), QoS (``STEP_QOS``), executor (EventsExecutor,
+  or SingleThreadedExecutor with ``IASBRR_EXECUTOR=single``) and the same waits (each process
+  waits for exactly the inputs the real node waits for and publishes the same outputs), but no
+  computation at all: the limit of rclpy + Fast DDS for this dataflow on this machine.
+
+Both are measured the same way, excluding startup: a small subscriber in this process, in the
+run's domain, stamps every ``/clock`` message on arrival; steps/s is taken from the /clock of
+step ``skip`` (default: 10 % of the run, at least 20) to the last one. The CPU time of every
+child over that same window is read from /proc (utime + stime), per step and per node kind;
+``rusage`` is the total CPU of all children including startup (RUSAGE_CHILDREN delta).
+Targets: real >= 70 % of the barrier's steps/s; 3 robots at 200 Hz >= 3x real time.
+Nothing here asserts: the machine may be shared, so use ``--repeat`` and read the spread.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import json
+import os
+import resource
+import shutil
+import signal
+import statistics
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+CLK_TCK = os.sysconf("SC_CLK_TCK")
+START_TIMEOUT_S = 120.0         # wall seconds from start to the window's first /clock
+STALL_TIMEOUT_S = 30.0          # wall seconds without a new /clock once running
+
+
+def _team_scenario():
+    spec = importlib.util.spec_from_file_location("bench_inprocess", HERE / "bench_inprocess.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module.team_scenario
+
+
+# --------------------------------------------------------------------------------------------
+# The barrier processes (hidden --role): the real nodes' plumbing without their computation.
+# --------------------------------------------------------------------------------------------
+
+def _barrier_main(spec_path: str) -> None:
+    import numpy as np
+    import rclpy
+    from rclpy.clock import Clock as RosClock, ClockType
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.experimental import EventsExecutor
+    from rclpy.node import Node
+    from rosgraph_msgs.msg import Clock
+    from sensor_msgs.msg import JointState
+    from visualization_msgs.msg import Marker, MarkerArray
+
+    from iasbrr_interfaces.lockstep import StepInputs
+    from iasbrr_interfaces.ros_io import joint_state, qos_profile, step_of_msg
+    from iasbrr_interfaces.topics import (CLOCK_TOPIC, CMD_NAMES, LEADER_SHIFT_TOPIC,
+                                          REFERENCE_TOPIC, SCENE_TOPIC, STATE_NAMES, STEP_QOS,
+                                          XY_NAMES, QosSpec, correction_topic, diag_names,
+                                          diag_topic, stamp_of, state_topic, cmd_topic)
+    from iasbrr_control.ihsmc import DIAG_NAMES
+
+    spec = json.loads(Path(spec_path).read_text())
+    role, p, opts = spec["role"], spec["params"], spec["options"]
+    qos_spec = STEP_QOS if opts["qos"] == "step" else QosSpec("reliable", "volatile",
+                                                              STEP_QOS.depth)
+    qos = qos_profile(qos_spec)
+    dt_ns = int(round(1e9 / p["control_rate"]))
+    steps = p["steps"]
+
+    def names(labels):
+        return labels if opts["names"] == "full" else ()
+
+    def zeros(n):
+        return np.zeros(n)
+
+    class Barrier(Node):
+        def __init__(self, name: str, namespace: str) -> None:
+            super().__init__(name, namespace=namespace)
+            self.finished = False
+            self.k = 0
+            # the real nodes' one-second watchdog timer
+            self.create_timer(1.0, lambda: None, clock=RosClock(clock_type=ClockType.STEADY_TIME))
+
+        def finish(self, publishers) -> None:
+            deadline = time.monotonic() + 2.0
+            for pub in publishers:
+                pub.wait_for_all_acked(rclpy.duration.Duration(
+                    seconds=max(0.0, deadline - time.monotonic())))
+            self.finished = True
+
+    class Plant(Barrier):
+        def __init__(self) -> None:
+            super().__init__("plant", spec["namespace"])
+            robot = p["robot"]
+            self.pub_state = self.create_publisher(JointState, state_topic(robot), qos)
+            self.create_subscription(JointState, cmd_topic(robot), self.cmd_callback, qos)
+            self.publish_state()
+
+        def publish_state(self) -> None:
+            self.pub_state.publish(joint_state(self.k, dt_ns, names(STATE_NAMES), zeros(4),
+                                               zeros(4)))
+            if self.k == steps:
+                self.finish([self.pub_state])
+
+        def cmd_callback(self, msg) -> None:
+            k = step_of_msg(msg, dt_ns)
+            if k != self.k or self.finished:
+                return
+            self.k = k + 1
+            self.publish_state()
+
+    class Controller(Barrier):
+        def __init__(self) -> None:
+            super().__init__("controller", spec["namespace"])
+            robot = p["robot"]
+            nb_names = [nb["name"] for nb in json.loads(p["in_neighbours"])]
+            topics = {"state": state_topic(robot), "correction": correction_topic(robot)}
+            for name in nb_names:
+                topics[f"state:{name}"] = state_topic(name)
+                topics[f"correction:{name}"] = correction_topic(name)
+            if p["pin"] > 0:
+                topics.update(reference=REFERENCE_TOPIC, leader_shift=LEADER_SHIFT_TOPIC)
+            self.inputs = StepInputs(list(topics))
+            for name, topic in topics.items():
+                self.create_subscription(JointState, topic,
+                                         lambda msg, name=name: self.input_callback(name, msg),
+                                         qos)
+            self.pub_cmd = self.create_publisher(JointState, cmd_topic(robot), qos)
+            self.pub_diag = self.create_publisher(JointState, diag_topic(robot), qos)
+            self.diag_labels = diag_names(DIAG_NAMES)
+
+        def input_callback(self, name, msg) -> None:
+            k = step_of_msg(msg, dt_ns)
+            if k < self.k or self.finished:
+                return
+            self.inputs.put(name, k, msg)
+            while not self.finished and self.inputs.complete(self.k):
+                self.inputs.pop(self.k)
+                k = self.k
+                self.pub_cmd.publish(joint_state(k, dt_ns, names(CMD_NAMES), effort=zeros(5)))
+                self.pub_diag.publish(joint_state(k, dt_ns, names(self.diag_labels),
+                                                  position=zeros(len(self.diag_labels))))
+                self.k = k + 1
+                if self.k == steps:
+                    self.finish([self.pub_cmd, self.pub_diag])
+
+    class Leader(Barrier):
+        def __init__(self) -> None:
+            super().__init__("leader", spec["namespace"])
+            robots = p["robots"]
+            self.pub_ref = self.create_publisher(JointState, REFERENCE_TOPIC, qos)
+            self.pub_clock = self.create_publisher(Clock, CLOCK_TOPIC, 10)
+            self.inputs = StepInputs(robots)
+            for robot in robots:
+                self.create_subscription(JointState, state_topic(robot),
+                                         lambda msg, r=robot: self.state_callback(r, msg), qos)
+            self.publish_reference(0)
+
+        def publish_reference(self, k: int) -> None:
+            self.pub_ref.publish(joint_state(k, dt_ns, names(XY_NAMES), zeros(2), zeros(2),
+                                             zeros(2)))
+
+        def state_callback(self, robot, msg) -> None:
+            k = step_of_msg(msg, dt_ns)
+            if k < self.k or self.finished:
+                return
+            self.inputs.put(robot, k, None)
+            while not self.finished and self.inputs.complete(self.k):
+                self.inputs.pop(self.k)
+                clock = Clock()
+                clock.clock.sec, clock.clock.nanosec = stamp_of(self.k, dt_ns)
+                self.pub_clock.publish(clock)
+                if self.k + 1 < steps:
+                    self.publish_reference(self.k + 1)
+                self.k += 1
+                if self.k > steps:
+                    self.finish([self.pub_ref])
+
+    class Obstacle(Barrier):
+        def __init__(self) -> None:
+            super().__init__("obstacle_field", spec["namespace"])
+            self.robots = p["robots"]
+            self.pub_corr = [self.create_publisher(JointState, correction_topic(r), qos)
+                             for r in self.robots]
+            self.pub_shift = self.create_publisher(JointState, LEADER_SHIFT_TOPIC, qos)
+            self.pub_scene = self.create_publisher(MarkerArray, SCENE_TOPIC, 10)
+            self.inputs = StepInputs(list(self.robots) + ["reference"])
+            for robot in self.robots:
+                self.create_subscription(JointState, state_topic(robot),
+                                         lambda msg, r=robot: self.input_callback(r, msg), qos)
+            self.create_subscription(JointState, REFERENCE_TOPIC,
+                                     lambda msg: self.input_callback("reference", msg), qos)
+            self.marker_every = max(1, int(round(p.get("marker_period", 0.05) * 1e9 / dt_ns)))
+            n_obstacles = len(json.loads(p["obstacles"]))
+            # the real node's markers: robot + target per robot, the leader, 2 per obstacle
+            self.scene = MarkerArray(markers=[Marker() for _ in
+                                              range(2 * len(self.robots) + 1 + 2 * n_obstacles)])
+            self.publish(0)
+
+        def publish(self, k: int) -> None:
+            for pub in self.pub_corr:
+                pub.publish(joint_state(k, dt_ns, names(XY_NAMES), zeros(2), zeros(2),
+                                        zeros(2)))
+            self.pub_shift.publish(joint_state(k, dt_ns, names(XY_NAMES), zeros(2), zeros(2),
+                                               zeros(2)))
+
+        def input_callback(self, name, msg) -> None:
+            k = step_of_msg(msg, dt_ns)
+            if k < self.k or self.finished:
+                return
+            self.inputs.put(name, k, msg)
+            while not self.finished and self.inputs.complete(self.k):
+                self.inputs.pop(self.k)
+                k = self.k
+                if k % self.marker_every == 0:
+                    stamp = stamp_of(k, dt_ns)
+                    for m in self.scene.markers:
+                        m.header.stamp.sec, m.header.stamp.nanosec = stamp
+                    self.pub_scene.publish(self.scene)
+                self.k = k + 1
+                if self.k < steps:
+                    self.publish(self.k)
+                else:
+                    self.finish(self.pub_corr + [self.pub_shift])
+
+    factory = {"plant": Plant, "controller": Controller, "leader": Leader,
+               "obstacle": Obstacle}[role]
+    rclpy.init()
+    node = None
+    try:
+        node = factory()
+        executor = EventsExecutor() if os.environ.get("IASBRR_EXECUTOR", "events") == "events" \
+            else SingleThreadedExecutor()
+        executor.add_node(node)
+        while rclpy.ok() and not node.finished:
+            executor.spin_once(timeout_sec=0.1)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+# --------------------------------------------------------------------------------------------
+# The benchmark process: /clock observer, CPU sampling, the two kinds of run.
+# --------------------------------------------------------------------------------------------
+
+def _cpu_ticks(pid: int) -> int:
+    """utime + stime of a process in clock ticks (0 when it is gone)."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except OSError:
+        return 0
+    return int(fields[11]) + int(fields[12])
+
+
+class ClockObserver:
+    """Stamps every /clock message of one domain on arrival (own context, own thread) and
+    samples the children's CPU time when the window opens and when the last step arrives."""
+
+    def __init__(self, domain_id: int, skip: int, last: int, dt_ns: int) -> None:
+        import rclpy
+        from rclpy.context import Context
+        from rclpy.executors import SingleThreadedExecutor
+        from rosgraph_msgs.msg import Clock
+
+        from iasbrr_interfaces.topics import CLOCK_TOPIC
+        self.skip, self.last, self.dt_ns = skip, last, dt_ns
+        self.pids: dict[int, str] = {}           # pid -> node kind
+        self.cpu_start: dict[int, int] | None = None
+        self.cpu_end: dict[int, int] | None = None
+        self.t_start = self.t_end = None
+        self.k_start = self.k_end = None
+        self.t_first = None
+        self.k_latest, self.t_latest = -1, None
+        self.context = Context()
+        rclpy.init(context=self.context, domain_id=domain_id)
+        self.node = rclpy.create_node("bench_clock_observer", context=self.context)
+        self.node.create_subscription(Clock, CLOCK_TOPIC, self._clock, 1000)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self._stop = False
+        self.thread = threading.Thread(target=self._spin, daemon=True)
+        self.thread.start()
+
+    def _spin(self) -> None:
+        while not self._stop and self.context.ok():
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def _clock(self, msg) -> None:
+        now = time.perf_counter()
+        ns = msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
+        k = int(round(ns / self.dt_ns))
+        if self.t_first is None:
+            self.t_first = now
+        if k > self.k_latest:
+            self.k_latest, self.t_latest = k, now
+        if self.t_start is None and k >= self.skip:
+            self.t_start, self.k_start = now, k
+            self.cpu_start = {pid: _cpu_ticks(pid) for pid in self.pids}
+        if self.t_start is not None and k >= self.last and self.t_end is None:
+            self.t_end, self.k_end = now, k
+            self.cpu_end = {pid: _cpu_ticks(pid) for pid in self.pids}
+
+    def close(self) -> None:
+        self._stop = True
+        self.thread.join(timeout=2.0)
+        self.executor.shutdown()
+        self.node.destroy_node()
+        self.context.try_shutdown()
+
+    def result(self, dt: float) -> dict:
+        if self.t_end is None:
+            raise RuntimeError(f"the run ended before /clock reached step {self.last} "
+                               f"(last seen {self.k_latest})")
+        steps = self.k_end - self.k_start
+        wall = self.t_end - self.t_start
+        cpu = {}
+        for pid, kind in self.pids.items():
+            ticks = self.cpu_end.get(pid, 0) - self.cpu_start.get(pid, 0)
+            cpu[kind] = cpu.get(kind, 0.0) + ticks / CLK_TCK
+        return {"steps": steps, "wall": wall, "steps_per_s": steps / wall,
+                "rtf": steps * dt / wall, "cpu_s": cpu,
+                "cpu_per_step_us": {kd: 1e6 * s / steps for kd, s in cpu.items()},
+                "cpu_total_per_step_us": 1e6 * sum(cpu.values()) / steps,
+                "cores_busy": sum(cpu.values()) / wall}
+
+
+def _kind(key: str) -> str:
+    return key.split("/")[-1] if "/" in key else key
+
+
+def _children_cpu_s() -> float:
+    ru = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return ru.ru_utime + ru.ru_stime
+
+
+def _watch(observer: ClockObserver, poll, started: float) -> None:
+    """Wait until every child exited; raise on a start or stall timeout."""
+    while not poll():
+        now = time.perf_counter()
+        if observer.t_latest is None or observer.k_latest < observer.skip:
+            if now - started > START_TIMEOUT_S:
+                raise RuntimeError(f"no /clock of step {observer.skip} after "
+                                   f"{START_TIMEOUT_S:.0f} s (latest {observer.k_latest})")
+        elif observer.t_end is None and now - observer.t_latest > STALL_TIMEOUT_S:
+            raise RuntimeError(f"lockstep stalled at step {observer.k_latest}")
+        elif observer.t_end is not None and now - observer.t_end > STALL_TIMEOUT_S:
+            raise RuntimeError("the nodes did not exit after the last step")
+        time.sleep(0.05)
+
+
+def run_real(scenario, skip: int, workdir: Path) -> dict:
+    from iasbrr_bringup.launcher import Launch
+    out = Path(tempfile.mkdtemp(prefix="real_", dir=workdir))
+    launch = Launch(scenario, out)
+    observer = ClockObserver(launch.domain_id, skip, scenario.steps,
+                             int(round(1e9 / scenario.control_rate)))
+    cpu0 = _children_cpu_s()
+    started = time.perf_counter()
+    try:
+        launch.start()
+        observer.pids = {c.proc.pid: _kind(c.spec.key) for c in launch.children}
+        _watch(observer, launch.poll, started)
+    finally:
+        try:
+            launch.stop()
+        finally:
+            observer.close()
+            shutil.rmtree(out, ignore_errors=True)
+    res = observer.result(1.0 / scenario.control_rate)
+    res["rusage_cpu_s"] = _children_cpu_s() - cpu0
+    res["total_wall"] = time.perf_counter() - started
+    return res
+
+
+def run_barrier(scenario, skip: int, workdir: Path, options: dict) -> dict:
+    from iasbrr_bringup.dds import localhost_env, unique_domain_id
+    from iasbrr_bringup.node_params import node_specs
+    out = Path(tempfile.mkdtemp(prefix="barrier_", dir=workdir))
+    domain_id = unique_domain_id()
+    env = localhost_env(domain_id)
+    roles = {"iasbrr_sim.plant_node": "plant", "iasbrr_control.controller_node": "controller",
+             "formation_leader.leader_node": "leader",
+             "obstacle_field.obstacle_node": "obstacle"}
+    observer = ClockObserver(domain_id, skip, scenario.steps,
+                             int(round(1e9 / scenario.control_rate)))
+    procs: list[tuple[str, subprocess.Popen, Path]] = []
+    cpu0 = _children_cpu_s()
+    started = time.perf_counter()
+
+    def poll() -> bool:
+        done = True
+        for key, proc, log in procs:
+            code = proc.poll()
+            if code is None:
+                done = False
+            elif code != 0:
+                raise RuntimeError(f"barrier {key} exited with {code}:\n"
+                                   + log.read_text(errors="replace")[-2000:])
+        return done
+
+    try:
+        for spec in node_specs(scenario, "lockstep", out / "nodes"):
+            path = out / f"{spec.key.replace('/', '__')}.json"
+            path.write_text(json.dumps({"role": roles[spec.module], "namespace": spec.namespace,
+                                        "params": spec.params, "options": options}))
+            log = out / f"{spec.key.replace('/', '__')}.log"
+            with open(log, "wb") as fh:
+                proc = subprocess.Popen([sys.executable, str(Path(__file__).resolve()),
+                                         "--role", str(path)], env=env, stdout=fh,
+                                        stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                                        start_new_session=True)
+            procs.append((spec.key, proc, log))
+        observer.pids = {proc.pid: _kind(key) for key, proc, _ in procs}
+        _watch(observer, poll, started)
+    finally:
+        try:
+            _stop(procs)
+        finally:
+            observer.close()
+            shutil.rmtree(out, ignore_errors=True)
+    res = observer.result(1.0 / scenario.control_rate)
+    res["rusage_cpu_s"] = _children_cpu_s() - cpu0
+    res["total_wall"] = time.perf_counter() - started
+    return res
+
+
+def _stop(procs) -> None:
+    """SIGINT each child still running (its own session: by its PID), SIGKILL after 5 s."""
+    for _, proc, _ in procs:
+        if proc.poll() is None:
+            try:
+                os.killpg(proc.pid, signal.SIGINT)
+            except ProcessLookupError:
+                pass
+    deadline = time.monotonic() + 5.0
+    for _, proc, _ in procs:
+        try:
+            proc.wait(timeout=max(0.1, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            try:
+                os.killpg(proc.pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+            proc.wait()
+
+
+def _spread(values: list[float], fmt: str) -> str:
+    med = statistics.median(values)
+    if len(values) == 1:
+        return format(med, fmt)
+    return f"{format(med, fmt)} [{format(min(values), fmt)}-{format(max(values), fmt)}]"
+
+
+def main() -> None:
+    if len(sys.argv) == 3 and sys.argv[1] == "--role":
+        _barrier_main(sys.argv[2])
+        return
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--robots", type=int, nargs="+", default=[3, 6, 12])
+    parser.add_argument("--rate", type=float, default=200.0, help="control rate [Hz]")
+    parser.add_argument("--duration", type=float, default=5.0, help="simulated seconds")
+    parser.add_argument("--controller", default="orfbls_ihsmc")
+    parser.add_argument("--repeat", type=int, default=1, help="runs of each kind per team "
+                        "(median [min-max] is printed)")
+    parser.add_argument("--skip", type=int, default=None,
+                        help="steps excluded at the start (default 10 %% of the run, >= 20)")
+    parser.add_argument("--only", choices=("real", "barrier"), help="run one kind only")
+    parser.add_argument("--barrier-qos", choices=("step", "volatile"), default="step",
+                        help="barrier QoS: STEP_QOS, or reliable volatile of the same depth")
+    parser.add_argument("--barrier-names", choices=("full", "none"), default="full",
+                        help="barrier JointState.name: the real labels, or empty")
+    parser.add_argument("--json", action="store_true", help="also print every run as JSON")
+    args = parser.parse_args()
+
+    from iasbrr_bringup.scenario import parse_scenario
+    team_scenario = _team_scenario()
+    options = {"qos": args.barrier_qos, "names": args.barrier_names}
+    kinds = [k for k in ("real", "barrier") if args.only in (None, k)]
+    executor = os.environ.get("IASBRR_EXECUTOR", "events")
+    print(f"controller {args.controller}, {args.rate:g} Hz, {args.duration:g} s simulated, "
+          f"executor {executor}, barrier qos {args.barrier_qos} names {args.barrier_names}, "
+          f"{os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.1f} at start",
+          flush=True)
+    workdir = Path(tempfile.mkdtemp(prefix="iasbrr_bench_dist_"))
+    results: dict[tuple[int, str], list[dict]] = {}
+    try:
+        for n in args.robots:
+            sc = parse_scenario(team_scenario(n, args.duration, args.rate, args.controller))
+            skip = args.skip if args.skip is not None else max(20, sc.steps // 10)
+            for rep in range(args.repeat):
+                for kind in kinds:
+                    if kind == "real":
+                        res = run_real(sc, skip, workdir)
+                    else:
+                        res = run_barrier(sc, skip, workdir, options)
+                    results.setdefault((n, kind), []).append(res)
+                    per = " ".join(f"{kd} {us:.0f}" for kd, us in
+                                   sorted(res["cpu_per_step_us"].items()))
+                    print(f"  n={n:<3} {kind:<7} run {rep + 1}: {res['steps_per_s']:7.0f} "
+                          f"steps/s  RTF {res['rtf']:5.2f}x  child CPU "
+                          f"{res['cpu_total_per_step_us']:6.0f} us/step ({per}), "
+                          f"{res['cores_busy']:.2f} cores busy; whole run "
+                          f"{res['total_wall']:.1f} s wall, {res['rusage_cpu_s']:.1f} s CPU "
+                          f"(rusage, with startup); load {os.getloadavg()[0]:.1f}", flush=True)
+                    if args.json:
+                        print(json.dumps({"robots": n, "kind": kind, **res}))
+    finally:
+        shutil.rmtree(workdir, ignore_errors=True)
+
+    print()
+    print(f"{'robots':>6} {'real steps/s':>18} {'real RTF':>18} {'barrier steps/s':>18} "
+          f"{'real/barrier':>12} {'real CPU us/step':>17} {'barrier CPU us/step':>20}")
+    for n in args.robots:
+        real, bar = results.get((n, "real")), results.get((n, "barrier"))
+        cells = []
+        cells.append(_spread([r["steps_per_s"] for r in real], ".0f") if real else "-")
+        cells.append(_spread([r["rtf"] for r in real], ".2f") if real else "-")
+        cells.append(_spread([r["steps_per_s"] for r in bar], ".0f") if bar else "-")
+        if real and bar:
+            ratio = statistics.median(r["steps_per_s"] for r in real) / statistics.median(
+                r["steps_per_s"] for r in bar)
+            cells.append(f"{100 * ratio:.0f} %")
+        else:
+            cells.append("-")
+        cells.append(_spread([r["cpu_total_per_step_us"] for r in real], ".0f") if real
+                     else "-")
+        cells.append(_spread([r["cpu_total_per_step_us"] for r in bar], ".0f") if bar else "-")
+        print(f"{n:>6} {cells[0]:>18} {cells[1]:>18} {cells[2]:>18} {cells[3]:>12} "
+              f"{cells[4]:>17} {cells[5]:>20}")
+    print("targets: real/barrier >= 70 %; 3 robots at 200 Hz >= 3x real time")
+    for kind in kinds:
+        print(f"child CPU per step by node kind ({kind}, median over runs, us; "
+              "plant/controller: sum over robots):")
+        for n in args.robots:
+            runs = results.get((n, kind), [])
+            kinds_ = sorted({kd for r in runs for kd in r["cpu_per_step_us"]})
+            print(f"  n={n:<3} " + "  ".join(
+                f"{kd} {statistics.median(r['cpu_per_step_us'].get(kd, 0) for r in runs):.0f}"
+                for kd in kinds_) + f"  | cores busy "
+                f"{statistics.median(r['cores_busy'] for r in runs):.2f}")
+    if (3, "real") in results and args.rate == 200.0:
+        rtf = statistics.median(r["rtf"] for r in results[(3, "real")])
+        print(f"3 robots at 200 Hz: real-time factor {rtf:.2f}x (target >= 3x)")
+
+
+if __name__ == "__main__":
+    main()
