@@ -171,7 +171,14 @@ def _barrier_main(spec_path: str) -> None:
             for robot in robots:
                 self.create_subscription(JointState, state_topic(robot),
                                          lambda msg, r=robot: self.state_callback(r, msg), qos)
-            self.publish_reference(0)
+            # the real leader's start gate: ref(0) once every expected listener is there
+            self.gate = self.create_timer(0.01, self.open_gate,
+                                          clock=RosClock(clock_type=ClockType.STEADY_TIME))
+
+        def open_gate(self) -> None:
+            if self.pub_ref.get_subscription_count() >= p.get("start_after", 0):
+                self.destroy_timer(self.gate)
+                self.publish_reference(0)
 
         def publish_reference(self, k: int) -> None:
             self.pub_ref.publish(joint_state(k, dt_ns, names(XY_NAMES), zeros(2), zeros(2),
@@ -368,11 +375,19 @@ def _watch(observer: ClockObserver, poll, started: float) -> None:
         time.sleep(0.05)
 
 
-def run_real(scenario, skip: int, workdir: Path) -> dict:
+def _last_step(scenario) -> int:
+    # The window ends a few steps before the last /clock: the leader exits right after it,
+    # and the depth-10 volatile /clock may not reach the observer before then.
+    return scenario.steps - 5
+
+
+def run_real(scenario, skip: int, workdir: Path, record: bool = False) -> dict:
     from iasbrr_bringup.launcher import Launch
     out = Path(tempfile.mkdtemp(prefix="real_", dir=workdir))
-    launch = Launch(scenario, out)
-    observer = ClockObserver(launch.domain_id, skip, scenario.steps,
+    kwargs = {"record": record} if "record" in getattr(Launch, "__dataclass_fields__", {}) \
+        else {}
+    launch = Launch(scenario, out, **kwargs)
+    observer = ClockObserver(launch.domain_id, skip, _last_step(scenario),
                              int(round(1e9 / scenario.control_rate)))
     cpu0 = _children_cpu_s()
     started = time.perf_counter()
@@ -401,7 +416,7 @@ def run_barrier(scenario, skip: int, workdir: Path, options: dict) -> dict:
     roles = {"iasbrr_sim.plant_node": "plant", "iasbrr_control.controller_node": "controller",
              "formation_leader.leader_node": "leader",
              "obstacle_field.obstacle_node": "obstacle"}
-    observer = ClockObserver(domain_id, skip, scenario.steps,
+    observer = ClockObserver(domain_id, skip, _last_step(scenario),
                              int(round(1e9 / scenario.control_rate)))
     procs: list[tuple[str, subprocess.Popen, Path]] = []
     cpu0 = _children_cpu_s()
@@ -489,6 +504,9 @@ def main() -> None:
                         help="barrier QoS: STEP_QOS, or reliable volatile of the same depth")
     parser.add_argument("--barrier-names", choices=("full", "none"), default="full",
                         help="barrier JointState.name: the real labels, or empty")
+    parser.add_argument("--record", action="store_true",
+                        help="real runs with the launcher's recorder (bag) node too; default "
+                             "off: the 2n + 2 nodes only, like the barrier")
     parser.add_argument("--json", action="store_true", help="also print every run as JSON")
     args = parser.parse_args()
 
@@ -510,7 +528,7 @@ def main() -> None:
             for rep in range(args.repeat):
                 for kind in kinds:
                     if kind == "real":
-                        res = run_real(sc, skip, workdir)
+                        res = run_real(sc, skip, workdir, args.record)
                     else:
                         res = run_barrier(sc, skip, workdir, options)
                     results.setdefault((n, kind), []).append(res)

@@ -25,8 +25,9 @@ PARAMS = {
     "robots": Param("strings", None, "names of the robots whose states mark the team's step"),
     "trajectory": Param(str, None, "JSON of the trajectory (type p2p|line|circle|stationary "
                                    "and its fields, as in a scenario file)"),
-    "start_after": Param(int, 0, "realtime: start the clock once this many nodes subscribe "
-                                 "to /clock (and 1 s more for the rest of discovery)"),
+    "start_after": Param(int, 0, "start once this many subscribers listen (lockstep: to the "
+                                 "reference; realtime: to /clock, plus 1 s for the rest of "
+                                 "discovery)"),
 }
 SETTLE_S = 1.0
 
@@ -48,8 +49,15 @@ class LeaderNode(IasbrrNode):
         for robot, topic in required.items():
             self.create_subscription(JointState, topic,
                                      lambda msg, r=robot: self.input_callback(r, msg), self.qos)
-        self.publish_reference(0)
         self.step_inputs(required, self.team_reached)
+        self.gate = self.create_timer(0.01, self.open_gate, clock=self.wall_clock)
+
+    def open_gate(self) -> None:
+        """Lockstep: the first reference goes out once every expected listener is there, so
+        that the recorder misses nothing; everything else follows from it."""
+        if self.pub_ref.get_subscription_count() >= self.params["start_after"]:
+            self.destroy_timer(self.gate)
+            self.publish_reference(0)
 
     def publish_reference(self, k: int) -> None:
         x, v, a = self.trajectory.sample(k * self.dt)

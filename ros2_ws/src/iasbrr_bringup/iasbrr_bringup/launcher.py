@@ -34,7 +34,7 @@ class NodeFailed(RuntimeError):
 
 def select_nodes(specs: list[NodeSpec], only: list[str] | None) -> list[NodeSpec]:
     """``--only`` names: a robot (its plant and controller), ``leader``, ``obstacle_field``,
-    or a single node such as ``robot_2/plant``."""
+    ``recorder``, or a single node such as ``robot_2/plant``."""
     if not only:
         return specs
     keys = {s.key for s in specs}
@@ -67,11 +67,14 @@ class Launch:
     domain_id: int | None = None
     wide_discovery: bool = False
     only: list[str] | None = None
+    record: bool = True
     children: list[_Child] = field(default_factory=list)
 
     def __post_init__(self) -> None:
         self.out = Path(self.out)
-        self.specs = select_nodes(node_specs(self.scenario, self.mode, self.log_dir), self.only)
+        bag = self.bag_dir if self.record else None
+        self.specs = select_nodes(node_specs(self.scenario, self.mode, self.log_dir, bag),
+                                  self.only)
         if self.domain_id is None:
             self.domain_id = unique_domain_id()
         self.env = localhost_env(self.domain_id, wide_discovery=self.wide_discovery)
@@ -79,6 +82,10 @@ class Launch:
     @property
     def log_dir(self) -> Path:
         return self.out / "nodes"
+
+    @property
+    def bag_dir(self) -> Path:
+        return self.out / "bag"
 
     def start(self) -> None:
         self.log_dir.mkdir(parents=True, exist_ok=True)
@@ -96,12 +103,13 @@ class Launch:
             self.children.append(_Child(spec, proc, log_path))
 
     def poll(self) -> bool:
-        """True when every node has exited cleanly; raises `NodeFailed` when one failed."""
+        """True when every node has exited cleanly; raises `NodeFailed` when one failed.
+        Services (the recorder) run until `stop`."""
         done = True
         for child in self.children:
             code = child.proc.poll()
             if code is None:
-                done = False
+                done = done and child.spec.service
             elif code != 0:
                 raise NodeFailed(self._failure(child, code))
         return done

@@ -35,6 +35,7 @@ class NodeSpec:
     namespace: str      # "/robot_1" or ""
     module: str         # "iasbrr_sim.plant_node"
     params: dict[str, Any]
+    service: bool = False   # runs until stopped (the recorder), not until the run's end
 
 
 def _trajectory_dict(sc: Scenario) -> dict[str, Any]:
@@ -49,8 +50,10 @@ def _obstacle_dicts(sc: Scenario) -> list[dict[str, Any]]:
              for k, v in dataclasses.asdict(o).items() if v is not None} for o in sc.obstacles]
 
 
-def node_specs(sc: Scenario, mode: str, log_dir: str | Path) -> list[NodeSpec]:
-    """Every node of a scenario: a plant and a controller per robot, the leader, the field."""
+def node_specs(sc: Scenario, mode: str, log_dir: str | Path,
+               bag_dir: str | Path | None = None) -> list[NodeSpec]:
+    """Every node of a scenario: a plant and a controller per robot, the leader, the field,
+    and, with ``bag_dir``, the recorder."""
     if sc.controller.solve != "distributed":
         raise ValueError("controller.solve: the distributed system runs the distributed form; "
                          "the centralised solve exists in the in-process run only")
@@ -92,9 +95,13 @@ def node_specs(sc: Scenario, mode: str, log_dir: str | Path) -> list[NodeSpec]:
                               "iasbrr_sim.plant_node", plant))
         specs.append(NodeSpec(f"{robot}/controller", names[f"{robot}/controller"], f"/{robot}",
                               "iasbrr_control.controller_node", controller))
+    # The leader starts the run once everybody listens: lockstep counts the subscribers of the
+    # reference (pinned controllers, obstacle node, recorder), realtime those of /clock.
+    listeners = (sum(graph.pinned(i) for i in range(sc.n)) + 1 if mode == "lockstep"
+                 else 2 * sc.n + 1) + (bag_dir is not None)
     specs.append(NodeSpec("leader", names["leader"], "", "formation_leader.leader_node", {
         **common, "robots": list(sc.robot_names), "trajectory": to_json(_trajectory_dict(sc)),
-        "start_after": 2 * sc.n + 1}))
+        "start_after": listeners}))
     field = {**common, "robots": list(sc.robot_names),
              "offsets": [float(v) for v in sc.offsets.ravel()],
              "field_enabled": sc.field is not None, "obstacles": to_json(_obstacle_dicts(sc)),
@@ -103,6 +110,9 @@ def node_specs(sc: Scenario, mode: str, log_dir: str | Path) -> list[NodeSpec]:
         field.update(flatten(sc.field, "field"))
     specs.append(NodeSpec("obstacle_field", names["obstacle_field"], "",
                           "obstacle_field.obstacle_node", field))
+    if bag_dir is not None:
+        specs.append(NodeSpec("recorder", "/recorder", "", "iasbrr_bringup.recorder_node",
+                              {"output": str(bag_dir), "use_sim_time": True}, service=True))
     return specs
 
 

@@ -3,6 +3,7 @@ the lockstep watchdog, run-log files and the Jazzy spin/shutdown idiom."""
 
 from __future__ import annotations
 
+import json
 import os
 import sys
 import time
@@ -96,6 +97,7 @@ class IasbrrNode(Node):
     """
 
     def __init__(self, name: str, params: dict[str, Param], namespace: str = "") -> None:
+        self.sent: dict[str, int] = {}
         super().__init__(name, namespace=namespace)
         self.params = self._declare({**COMMON_PARAMS, **params})
         if self.params["mode"] not in ("lockstep", "realtime"):
@@ -126,6 +128,19 @@ class IasbrrNode(Node):
             value = param.value
             values[key] = list(value) if isinstance(value, (list, tuple, np.ndarray)) else value
         return values
+
+    def create_publisher(self, msg_type, topic, qos_profile, **kwargs):
+        """A publisher that also counts what it sends (saved in the run log as ``sent``)."""
+        pub = super().create_publisher(msg_type, topic, qos_profile, **kwargs)
+        self.sent.setdefault(pub.topic_name, 0)
+        publish = pub.publish
+
+        def counted(msg, _publish=publish, _topic=pub.topic_name):
+            _publish(msg)
+            self.sent[_topic] += 1
+
+        pub.publish = counted
+        return pub
 
     # ------------------------------------------------------------------ inputs and steps
     def step_inputs(self, required: dict[str, str], on_step: Callable[[int, dict], None]) -> None:
@@ -210,7 +225,9 @@ class IasbrrNode(Node):
             path = Path(folder)
             path.mkdir(parents=True, exist_ok=True)
             name = self.get_fully_qualified_name().strip("/").replace("/", "__")
-            np.savez(path / f"{name}.npz", **arrays)
+            sent = {t: n for t, n in self.sent.items()
+                    if not t.startswith(("/rosout", "/parameter_events"))}
+            np.savez(path / f"{name}.npz", sent=np.array(json.dumps(sent)), **arrays)
 
     def finish(self, publishers=(), code: int = 0) -> None:
         """End the run: wait (briefly) until the last messages are acknowledged, then stop."""
