@@ -285,6 +285,7 @@ class ClockObserver:
 
     def __init__(self, domain_id: int, skip: int, last: int, dt_ns: int) -> None:
         import rclpy
+        import rclpy.signals
         from rclpy.context import Context
         from rclpy.executors import SingleThreadedExecutor
         from rosgraph_msgs.msg import Clock
@@ -299,7 +300,9 @@ class ClockObserver:
         self.t_first = None
         self.k_latest, self.t_latest = -1, None
         self.context = Context()
-        rclpy.init(context=self.context, domain_id=domain_id)
+        # no rclpy signal handler: Ctrl-C must reach the main thread (and its finally blocks)
+        rclpy.init(context=self.context, domain_id=domain_id,
+                   signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
         self.node = rclpy.create_node("bench_clock_observer", context=self.context)
         self.node.create_subscription(Clock, CLOCK_TOPIC, self._clock, 1000)
         self.executor = SingleThreadedExecutor(context=self.context)
@@ -547,7 +550,7 @@ def main() -> None:
 
     print()
     print(f"{'robots':>6} {'real steps/s':>18} {'real RTF':>18} {'barrier steps/s':>18} "
-          f"{'real/barrier':>12} {'real CPU us/step':>17} {'barrier CPU us/step':>20}")
+          f"{'real/barrier':>16} {'real CPU us/step':>17} {'barrier CPU us/step':>20}")
     for n in args.robots:
         real, bar = results.get((n, "real")), results.get((n, "barrier"))
         cells = []
@@ -555,15 +558,15 @@ def main() -> None:
         cells.append(_spread([r["rtf"] for r in real], ".2f") if real else "-")
         cells.append(_spread([r["steps_per_s"] for r in bar], ".0f") if bar else "-")
         if real and bar:
-            ratio = statistics.median(r["steps_per_s"] for r in real) / statistics.median(
-                r["steps_per_s"] for r in bar)
-            cells.append(f"{100 * ratio:.0f} %")
+            # per repetition (real and barrier ran back to back, under similar load)
+            ratios = [100 * r["steps_per_s"] / b["steps_per_s"] for r, b in zip(real, bar)]
+            cells.append(_spread(ratios, ".0f") + " %")
         else:
             cells.append("-")
         cells.append(_spread([r["cpu_total_per_step_us"] for r in real], ".0f") if real
                      else "-")
         cells.append(_spread([r["cpu_total_per_step_us"] for r in bar], ".0f") if bar else "-")
-        print(f"{n:>6} {cells[0]:>18} {cells[1]:>18} {cells[2]:>18} {cells[3]:>12} "
+        print(f"{n:>6} {cells[0]:>18} {cells[1]:>18} {cells[2]:>18} {cells[3]:>16} "
               f"{cells[4]:>17} {cells[5]:>20}")
     print("targets: real/barrier >= 70 %; 3 robots at 200 Hz >= 3x real time")
     for kind in kinds:

@@ -173,17 +173,19 @@ def test_cli_signal_stops_every_node(tmp_path, sig, code):
                  "--domain-id", os.environ["ROS_DOMAIN_ID"]])
     logs = tmp_path / "nodes"
     deadline = time.monotonic() + 30
-    while len(list(logs.glob("*.log"))) < 8 and time.monotonic() < deadline:
+    while len(list(logs.glob("*.log"))) < 9 and time.monotonic() < deadline:
         time.sleep(0.2)
     time.sleep(2.0)
     children = subprocess.run(["ps", "-o", "pid=", "--ppid", str(proc.pid)],
                               capture_output=True, text=True).stdout.split()
-    assert len(children) == 8
+    assert len(children) == 9                  # 2n + 2 nodes and the recorder
     proc.send_signal(sig)
     proc.communicate(timeout=30)
     assert proc.returncode == code
     for pid in children:
         assert not _alive(int(pid))
+    from iasbrr_bringup.bag import BagReader        # the recorder finalised its bag
+    assert BagReader(tmp_path / "bag").counts()["/robot_1/state"] > 0
 
 
 def test_unwritable_out_folder_is_a_clear_error(tmp_path):
