@@ -2,25 +2,34 @@
 """Speed of the distributed lockstep run against a bare rclpy barrier loop (prints figures).
 
     scripts/bench_distributed.py [--robots 3 6 12] [--rate HZ] [--duration S] [--repeat N]
-        [--only real|barrier] [--barrier-qos step|volatile] [--barrier-names full|none]
+        [--only real|barrier] [--record] [--fastdds-profile XML]
+        [--barrier-qos step|volatile] [--barrier-names full|none] [--barrier-merge none|robot|all]
 
 For every team size (the p2p scenario widened to n robots by `bench_inprocess.team_scenario`):
 
-* real: the 2n + 2 node processes started by `iasbrr_bringup.launcher.Launch`;
+* real: the 2n + 2 node processes started by `iasbrr_bringup.launcher.Launch` (without the
+  recorder unless ``--record``);
 * barrier: 2n + 2 processes of this very script (``--role``, hidden) with the same node
   names, topics, message types and sizes (``sensor_msgs/JointState`` packed by the project's
-  `joint_state`, ``/clock``, ``/scene`` markers), QoS (``STEP_QOS``), executor (EventsExecutor,
-  or SingleThreadedExecutor with ``IASBRR_EXECUTOR=single``) and the same waits (each process
-  waits for exactly the inputs the real node waits for and publishes the same outputs), but no
+  `joint_state`, ``/clock``, ``/scene`` markers), QoS (``STEP_QOS``), executor (EventsExecutor
+  spun by ``spin_once(timeout_sec=0.1)``, or SingleThreadedExecutor with
+  ``IASBRR_EXECUTOR=single``), the leader's start gate, and the same waits (each process waits
+  for exactly the inputs the real node waits for and publishes the same outputs), but no
   computation at all: the limit of rclpy + Fast DDS for this dataflow on this machine.
 
 Both are measured the same way, excluding startup: a small subscriber in this process, in the
-run's domain, stamps every ``/clock`` message on arrival; steps/s is taken from the /clock of
-step ``skip`` (default: 10 % of the run, at least 20) to the last one. The CPU time of every
-child over that same window is read from /proc (utime + stime), per step and per node kind;
-``rusage`` is the total CPU of all children including startup (RUSAGE_CHILDREN delta).
-Targets: real >= 70 % of the barrier's steps/s; 3 robots at 200 Hz >= 3x real time.
-Nothing here asserts: the machine may be shared, so use ``--repeat`` and read the spread.
+run's domain, stamps every ``/clock`` message on arrival and reads the CPU time (utime + stime,
+/proc) of every child every 1 % of the run; the window runs from the /clock of step ``skip``
+(default: 10 % of the run, at least 20) to the last sample (the last few /clock messages may be
+lost when the leader exits). Reported: steps/s, real-time factor, child CPU per step (total and
+per node kind) and the cores it kept busy; ``rusage`` is the total CPU of all children including
+startup (RUSAGE_CHILDREN delta). Every process, this one included, gets
+`iasbrr_bringup.dds.localhost_env` with a fresh domain id per run.
+
+The ``--barrier-*`` and ``--fastdds-profile`` options are variants for finding where the time
+goes. Targets: real >= 70 % of the barrier's steps/s; 3 robots at 200 Hz >= 3x real time.
+Nothing here asserts: the machine may be shared, so use ``--repeat`` and read the spread
+(median [min-max]; the ratio is taken per repetition, real and barrier back to back).
 """
 
 from __future__ import annotations
@@ -57,7 +66,8 @@ def _team_scenario():
 # The barrier processes (hidden --role): the real nodes' plumbing without their computation.
 # --------------------------------------------------------------------------------------------
 
-def _barrier_main(spec_path: str) -> None:
+def _barrier_main(spec_paths: list[str]) -> None:
+    """Run the barrier nodes of the given spec files in this process (one executor)."""
     import numpy as np
     import rclpy
     from rclpy.clock import Clock as RosClock, ClockType
@@ -76,192 +86,214 @@ def _barrier_main(spec_path: str) -> None:
                                           diag_topic, stamp_of, state_topic, cmd_topic)
     from iasbrr_control.ihsmc import DIAG_NAMES
 
-    spec = json.loads(Path(spec_path).read_text())
-    role, p, opts = spec["role"], spec["params"], spec["options"]
-    qos_spec = STEP_QOS if opts["qos"] == "step" else QosSpec("reliable", "volatile",
-                                                              STEP_QOS.depth)
-    qos = qos_profile(qos_spec)
-    dt_ns = int(round(1e9 / p["control_rate"]))
-    steps = p["steps"]
+    specs = [json.loads(Path(path).read_text()) for path in spec_paths]
+    opts = specs[0]["options"]
+    nodes: list = []
 
-    def names(labels):
-        return labels if opts["names"] == "full" else ()
+    def make_node(spec):
+        role, p = spec["role"], spec["params"]
+        qos_spec = STEP_QOS if opts["qos"] == "step" else QosSpec("reliable", "volatile",
+                                                                  STEP_QOS.depth)
+        qos = qos_profile(qos_spec)
+        dt_ns = int(round(1e9 / p["control_rate"]))
+        steps = p["steps"]
 
-    def zeros(n):
-        return np.zeros(n)
+        def names(labels):
+            return labels if opts["names"] == "full" else ()
 
-    class Barrier(Node):
-        def __init__(self, name: str, namespace: str) -> None:
-            super().__init__(name, namespace=namespace)
-            self.finished = False
-            self.k = 0
-            # the real nodes' one-second watchdog timer
-            self.create_timer(1.0, lambda: None, clock=RosClock(clock_type=ClockType.STEADY_TIME))
+        def zeros(n):
+            return np.zeros(n)
 
-        def finish(self, publishers) -> None:
-            deadline = time.monotonic() + 2.0
-            for pub in publishers:
-                pub.wait_for_all_acked(rclpy.duration.Duration(
-                    seconds=max(0.0, deadline - time.monotonic())))
-            self.finished = True
-
-    class Plant(Barrier):
-        def __init__(self) -> None:
-            super().__init__("plant", spec["namespace"])
-            robot = p["robot"]
-            self.pub_state = self.create_publisher(JointState, state_topic(robot), qos)
-            self.create_subscription(JointState, cmd_topic(robot), self.cmd_callback, qos)
-            self.publish_state()
-
-        def publish_state(self) -> None:
-            self.pub_state.publish(joint_state(self.k, dt_ns, names(STATE_NAMES), zeros(4),
-                                               zeros(4)))
-            if self.k == steps:
-                self.finish([self.pub_state])
-
-        def cmd_callback(self, msg) -> None:
-            k = step_of_msg(msg, dt_ns)
-            if k != self.k or self.finished:
+        def at_start(node, action) -> None:
+            """The first publication of a node. STEP_QOS (transient_local) delivers it to late
+            joiners; with volatile it would be lost, so the volatile variant holds it back until a
+            common wall-clock start time (after discovery) given by the benchmark."""
+            start_at = opts.get("start_at")
+            if opts["qos"] == "step" or start_at is None:
+                action()
                 return
-            self.k = k + 1
-            self.publish_state()
 
-    class Controller(Barrier):
-        def __init__(self) -> None:
-            super().__init__("controller", spec["namespace"])
-            robot = p["robot"]
-            nb_names = [nb["name"] for nb in json.loads(p["in_neighbours"])]
-            topics = {"state": state_topic(robot), "correction": correction_topic(robot)}
-            for name in nb_names:
-                topics[f"state:{name}"] = state_topic(name)
-                topics[f"correction:{name}"] = correction_topic(name)
-            if p["pin"] > 0:
-                topics.update(reference=REFERENCE_TOPIC, leader_shift=LEADER_SHIFT_TOPIC)
-            self.inputs = StepInputs(list(topics))
-            for name, topic in topics.items():
-                self.create_subscription(JointState, topic,
-                                         lambda msg, name=name: self.input_callback(name, msg),
-                                         qos)
-            self.pub_cmd = self.create_publisher(JointState, cmd_topic(robot), qos)
-            self.pub_diag = self.create_publisher(JointState, diag_topic(robot), qos)
-            self.diag_labels = diag_names(DIAG_NAMES)
+            def check() -> None:
+                if time.time() >= start_at:
+                    node.destroy_timer(timer)
+                    action()
+            timer = node.create_timer(0.01, check, clock=RosClock(clock_type=ClockType.STEADY_TIME))
 
-        def input_callback(self, name, msg) -> None:
-            k = step_of_msg(msg, dt_ns)
-            if k < self.k or self.finished:
-                return
-            self.inputs.put(name, k, msg)
-            while not self.finished and self.inputs.complete(self.k):
-                self.inputs.pop(self.k)
-                k = self.k
-                self.pub_cmd.publish(joint_state(k, dt_ns, names(CMD_NAMES), effort=zeros(5)))
-                self.pub_diag.publish(joint_state(k, dt_ns, names(self.diag_labels),
-                                                  position=zeros(len(self.diag_labels))))
-                self.k = k + 1
+        class Barrier(Node):
+            def __init__(self, name: str, namespace: str) -> None:
+                super().__init__(name, namespace=namespace)
+                self.finished = False
+                self.k = 0
+                # the real nodes' one-second watchdog timer
+                self.create_timer(1.0, lambda: None, clock=RosClock(clock_type=ClockType.STEADY_TIME))
+
+            def finish(self, publishers) -> None:
+                deadline = time.monotonic() + 2.0
+                for pub in publishers:
+                    pub.wait_for_all_acked(rclpy.duration.Duration(
+                        seconds=max(0.0, deadline - time.monotonic())))
+                self.finished = True
+
+        class Plant(Barrier):
+            def __init__(self) -> None:
+                super().__init__("plant", spec["namespace"])
+                robot = p["robot"]
+                self.pub_state = self.create_publisher(JointState, state_topic(robot), qos)
+                self.create_subscription(JointState, cmd_topic(robot), self.cmd_callback, qos)
+                at_start(self, self.publish_state)
+
+            def publish_state(self) -> None:
+                self.pub_state.publish(joint_state(self.k, dt_ns, names(STATE_NAMES), zeros(4),
+                                                   zeros(4)))
                 if self.k == steps:
-                    self.finish([self.pub_cmd, self.pub_diag])
+                    self.finish([self.pub_state])
 
-    class Leader(Barrier):
-        def __init__(self) -> None:
-            super().__init__("leader", spec["namespace"])
-            robots = p["robots"]
-            self.pub_ref = self.create_publisher(JointState, REFERENCE_TOPIC, qos)
-            self.pub_clock = self.create_publisher(Clock, CLOCK_TOPIC, 10)
-            self.inputs = StepInputs(robots)
-            for robot in robots:
-                self.create_subscription(JointState, state_topic(robot),
-                                         lambda msg, r=robot: self.state_callback(r, msg), qos)
-            # the real leader's start gate: ref(0) once every expected listener is there
-            self.gate = self.create_timer(0.01, self.open_gate,
-                                          clock=RosClock(clock_type=ClockType.STEADY_TIME))
-
-        def open_gate(self) -> None:
-            if self.pub_ref.get_subscription_count() >= p.get("start_after", 0):
-                self.destroy_timer(self.gate)
-                self.publish_reference(0)
-
-        def publish_reference(self, k: int) -> None:
-            self.pub_ref.publish(joint_state(k, dt_ns, names(XY_NAMES), zeros(2), zeros(2),
-                                             zeros(2)))
-
-        def state_callback(self, robot, msg) -> None:
-            k = step_of_msg(msg, dt_ns)
-            if k < self.k or self.finished:
-                return
-            self.inputs.put(robot, k, None)
-            while not self.finished and self.inputs.complete(self.k):
-                self.inputs.pop(self.k)
-                clock = Clock()
-                clock.clock.sec, clock.clock.nanosec = stamp_of(self.k, dt_ns)
-                self.pub_clock.publish(clock)
-                if self.k + 1 < steps:
-                    self.publish_reference(self.k + 1)
-                self.k += 1
-                if self.k > steps:
-                    self.finish([self.pub_ref])
-
-    class Obstacle(Barrier):
-        def __init__(self) -> None:
-            super().__init__("obstacle_field", spec["namespace"])
-            self.robots = p["robots"]
-            self.pub_corr = [self.create_publisher(JointState, correction_topic(r), qos)
-                             for r in self.robots]
-            self.pub_shift = self.create_publisher(JointState, LEADER_SHIFT_TOPIC, qos)
-            self.pub_scene = self.create_publisher(MarkerArray, SCENE_TOPIC, 10)
-            self.inputs = StepInputs(list(self.robots) + ["reference"])
-            for robot in self.robots:
-                self.create_subscription(JointState, state_topic(robot),
-                                         lambda msg, r=robot: self.input_callback(r, msg), qos)
-            self.create_subscription(JointState, REFERENCE_TOPIC,
-                                     lambda msg: self.input_callback("reference", msg), qos)
-            self.marker_every = max(1, int(round(p.get("marker_period", 0.05) * 1e9 / dt_ns)))
-            n_obstacles = len(json.loads(p["obstacles"]))
-            # the real node's markers: robot + target per robot, the leader, 2 per obstacle
-            self.scene = MarkerArray(markers=[Marker() for _ in
-                                              range(2 * len(self.robots) + 1 + 2 * n_obstacles)])
-            self.publish(0)
-
-        def publish(self, k: int) -> None:
-            for pub in self.pub_corr:
-                pub.publish(joint_state(k, dt_ns, names(XY_NAMES), zeros(2), zeros(2),
-                                        zeros(2)))
-            self.pub_shift.publish(joint_state(k, dt_ns, names(XY_NAMES), zeros(2), zeros(2),
-                                               zeros(2)))
-
-        def input_callback(self, name, msg) -> None:
-            k = step_of_msg(msg, dt_ns)
-            if k < self.k or self.finished:
-                return
-            self.inputs.put(name, k, msg)
-            while not self.finished and self.inputs.complete(self.k):
-                self.inputs.pop(self.k)
-                k = self.k
-                if k % self.marker_every == 0:
-                    stamp = stamp_of(k, dt_ns)
-                    for m in self.scene.markers:
-                        m.header.stamp.sec, m.header.stamp.nanosec = stamp
-                    self.pub_scene.publish(self.scene)
+            def cmd_callback(self, msg) -> None:
+                k = step_of_msg(msg, dt_ns)
+                if k != self.k or self.finished:
+                    return
                 self.k = k + 1
-                if self.k < steps:
-                    self.publish(self.k)
-                else:
-                    self.finish(self.pub_corr + [self.pub_shift])
+                self.publish_state()
 
-    factory = {"plant": Plant, "controller": Controller, "leader": Leader,
-               "obstacle": Obstacle}[role]
+        class Controller(Barrier):
+            def __init__(self) -> None:
+                super().__init__("controller", spec["namespace"])
+                robot = p["robot"]
+                nb_names = [nb["name"] for nb in json.loads(p["in_neighbours"])]
+                topics = {"state": state_topic(robot), "correction": correction_topic(robot)}
+                for name in nb_names:
+                    topics[f"state:{name}"] = state_topic(name)
+                    topics[f"correction:{name}"] = correction_topic(name)
+                if p["pin"] > 0:
+                    topics.update(reference=REFERENCE_TOPIC, leader_shift=LEADER_SHIFT_TOPIC)
+                self.inputs = StepInputs(list(topics))
+                for name, topic in topics.items():
+                    self.create_subscription(JointState, topic,
+                                             lambda msg, name=name: self.input_callback(name, msg),
+                                             qos)
+                self.pub_cmd = self.create_publisher(JointState, cmd_topic(robot), qos)
+                self.pub_diag = self.create_publisher(JointState, diag_topic(robot), qos)
+                self.diag_labels = diag_names(DIAG_NAMES)
+
+            def input_callback(self, name, msg) -> None:
+                k = step_of_msg(msg, dt_ns)
+                if k < self.k or self.finished:
+                    return
+                self.inputs.put(name, k, msg)
+                while not self.finished and self.inputs.complete(self.k):
+                    self.inputs.pop(self.k)
+                    k = self.k
+                    self.pub_cmd.publish(joint_state(k, dt_ns, names(CMD_NAMES), effort=zeros(5)))
+                    self.pub_diag.publish(joint_state(k, dt_ns, names(self.diag_labels),
+                                                      position=zeros(len(self.diag_labels))))
+                    self.k = k + 1
+                    if self.k == steps:
+                        self.finish([self.pub_cmd, self.pub_diag])
+
+        class Leader(Barrier):
+            def __init__(self) -> None:
+                super().__init__("leader", spec["namespace"])
+                robots = p["robots"]
+                self.pub_ref = self.create_publisher(JointState, REFERENCE_TOPIC, qos)
+                self.pub_clock = self.create_publisher(Clock, CLOCK_TOPIC, 10)
+                self.inputs = StepInputs(robots)
+                for robot in robots:
+                    self.create_subscription(JointState, state_topic(robot),
+                                             lambda msg, r=robot: self.state_callback(r, msg), qos)
+                # the real leader's start gate: ref(0) once every expected listener is there
+                self.gate = self.create_timer(0.01, self.open_gate,
+                                              clock=RosClock(clock_type=ClockType.STEADY_TIME))
+
+            def open_gate(self) -> None:
+                if self.pub_ref.get_subscription_count() >= p.get("start_after", 0):
+                    self.destroy_timer(self.gate)
+                    at_start(self, lambda: self.publish_reference(0))
+
+            def publish_reference(self, k: int) -> None:
+                self.pub_ref.publish(joint_state(k, dt_ns, names(XY_NAMES), zeros(2), zeros(2),
+                                                 zeros(2)))
+
+            def state_callback(self, robot, msg) -> None:
+                k = step_of_msg(msg, dt_ns)
+                if k < self.k or self.finished:
+                    return
+                self.inputs.put(robot, k, None)
+                while not self.finished and self.inputs.complete(self.k):
+                    self.inputs.pop(self.k)
+                    clock = Clock()
+                    clock.clock.sec, clock.clock.nanosec = stamp_of(self.k, dt_ns)
+                    self.pub_clock.publish(clock)
+                    if self.k + 1 < steps:
+                        self.publish_reference(self.k + 1)
+                    self.k += 1
+                    if self.k > steps:
+                        self.finish([self.pub_ref])
+
+        class Obstacle(Barrier):
+            def __init__(self) -> None:
+                super().__init__("obstacle_field", spec["namespace"])
+                self.robots = p["robots"]
+                self.pub_corr = [self.create_publisher(JointState, correction_topic(r), qos)
+                                 for r in self.robots]
+                self.pub_shift = self.create_publisher(JointState, LEADER_SHIFT_TOPIC, qos)
+                self.pub_scene = self.create_publisher(MarkerArray, SCENE_TOPIC, 10)
+                self.inputs = StepInputs(list(self.robots) + ["reference"])
+                for robot in self.robots:
+                    self.create_subscription(JointState, state_topic(robot),
+                                             lambda msg, r=robot: self.input_callback(r, msg), qos)
+                self.create_subscription(JointState, REFERENCE_TOPIC,
+                                         lambda msg: self.input_callback("reference", msg), qos)
+                self.marker_every = max(1, int(round(p.get("marker_period", 0.05) * 1e9 / dt_ns)))
+                n_obstacles = len(json.loads(p["obstacles"]))
+                # the real node's markers: robot + target per robot, the leader, 2 per obstacle
+                self.scene = MarkerArray(markers=[Marker() for _ in
+                                                  range(2 * len(self.robots) + 1 + 2 * n_obstacles)])
+                at_start(self, lambda: self.publish(0))
+
+            def publish(self, k: int) -> None:
+                for pub in self.pub_corr:
+                    pub.publish(joint_state(k, dt_ns, names(XY_NAMES), zeros(2), zeros(2),
+                                            zeros(2)))
+                self.pub_shift.publish(joint_state(k, dt_ns, names(XY_NAMES), zeros(2), zeros(2),
+                                                   zeros(2)))
+
+            def input_callback(self, name, msg) -> None:
+                k = step_of_msg(msg, dt_ns)
+                if k < self.k or self.finished:
+                    return
+                self.inputs.put(name, k, msg)
+                while not self.finished and self.inputs.complete(self.k):
+                    self.inputs.pop(self.k)
+                    k = self.k
+                    if k % self.marker_every == 0:
+                        stamp = stamp_of(k, dt_ns)
+                        for m in self.scene.markers:
+                            m.header.stamp.sec, m.header.stamp.nanosec = stamp
+                        self.pub_scene.publish(self.scene)
+                    self.k = k + 1
+                    if self.k < steps:
+                        self.publish(self.k)
+                    else:
+                        self.finish(self.pub_corr + [self.pub_shift])
+
+        factory = {"plant": Plant, "controller": Controller, "leader": Leader,
+                   "obstacle": Obstacle}[role]
+        return factory()
+
     rclpy.init()
-    node = None
     try:
-        node = factory()
+        for spec in specs:
+            nodes.append(make_node(spec))
         executor = EventsExecutor() if os.environ.get("IASBRR_EXECUTOR", "events") == "events" \
             else SingleThreadedExecutor()
-        executor.add_node(node)
-        while rclpy.ok() and not node.finished:
+        for node in nodes:
+            executor.add_node(node)
+        while rclpy.ok() and not all(node.finished for node in nodes):     # as run_node
             executor.spin_once(timeout_sec=0.1)
     except KeyboardInterrupt:
         pass
     finally:
-        if node is not None:
+        for node in nodes:
             node.destroy_node()
         rclpy.try_shutdown()
 
@@ -283,7 +315,7 @@ class ClockObserver:
     """Stamps every /clock message of one domain on arrival (own context, own thread) and
     samples the children's CPU time when the window opens and when the last step arrives."""
 
-    def __init__(self, domain_id: int, skip: int, last: int, dt_ns: int) -> None:
+    def __init__(self, domain_id: int, skip: int, dt_ns: int, sample_every: int) -> None:
         import rclpy
         import rclpy.signals
         from rclpy.context import Context
@@ -291,13 +323,12 @@ class ClockObserver:
         from rosgraph_msgs.msg import Clock
 
         from iasbrr_interfaces.topics import CLOCK_TOPIC
-        self.skip, self.last, self.dt_ns = skip, last, dt_ns
+        self.skip, self.dt_ns, self.sample_every = skip, dt_ns, sample_every
         self.pids: dict[int, str] = {}           # pid -> node kind
-        self.cpu_start: dict[int, int] | None = None
-        self.cpu_end: dict[int, int] | None = None
-        self.t_start = self.t_end = None
-        self.k_start = self.k_end = None
-        self.t_first = None
+        # (step, arrival time, CPU ticks per pid) from step `skip` on, every `sample_every`
+        # steps: the window ends at the last sample (the last few /clock messages may be lost
+        # when the leader exits, and the CPU must be read while the nodes still run)
+        self.samples: list[tuple[int, float, dict[int, int]]] = []
         self.k_latest, self.t_latest = -1, None
         self.context = Context()
         # no rclpy signal handler: Ctrl-C must reach the main thread (and its finally blocks)
@@ -317,18 +348,12 @@ class ClockObserver:
 
     def _clock(self, msg) -> None:
         now = time.perf_counter()
-        ns = msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
-        k = int(round(ns / self.dt_ns))
-        if self.t_first is None:
-            self.t_first = now
+        k = (msg.clock.sec * 1_000_000_000 + msg.clock.nanosec + self.dt_ns // 2) // self.dt_ns
         if k > self.k_latest:
             self.k_latest, self.t_latest = k, now
-        if self.t_start is None and k >= self.skip:
-            self.t_start, self.k_start = now, k
-            self.cpu_start = {pid: _cpu_ticks(pid) for pid in self.pids}
-        if self.t_start is not None and k >= self.last and self.t_end is None:
-            self.t_end, self.k_end = now, k
-            self.cpu_end = {pid: _cpu_ticks(pid) for pid in self.pids}
+        if k >= self.skip and (not self.samples
+                               or k - self.samples[-1][0] >= self.sample_every):
+            self.samples.append((k, now, {pid: _cpu_ticks(pid) for pid in self.pids}))
 
     def close(self) -> None:
         self._stop = True
@@ -338,17 +363,16 @@ class ClockObserver:
         self.context.try_shutdown()
 
     def result(self, dt: float) -> dict:
-        if self.t_end is None:
-            raise RuntimeError(f"the run ended before /clock reached step {self.last} "
+        if len(self.samples) < 2:
+            raise RuntimeError(f"too few /clock messages after step {self.skip} "
                                f"(last seen {self.k_latest})")
-        steps = self.k_end - self.k_start
-        wall = self.t_end - self.t_start
+        (k0, t0, cpu0), (k1, t1, cpu1) = self.samples[0], self.samples[-1]
+        steps, wall = k1 - k0, t1 - t0
         cpu = {}
         for pid, kind in self.pids.items():
-            ticks = self.cpu_end.get(pid, 0) - self.cpu_start.get(pid, 0)
-            cpu[kind] = cpu.get(kind, 0.0) + ticks / CLK_TCK
-        return {"steps": steps, "wall": wall, "steps_per_s": steps / wall,
-                "rtf": steps * dt / wall, "cpu_s": cpu,
+            cpu[kind] = cpu.get(kind, 0.0) + (cpu1.get(pid, 0) - cpu0.get(pid, 0)) / CLK_TCK
+        return {"k_start": k0, "k_end": k1, "steps": steps, "wall": wall,
+                "steps_per_s": steps / wall, "rtf": steps * dt / wall, "cpu_s": cpu,
                 "cpu_per_step_us": {kd: 1e6 * s / steps for kd, s in cpu.items()},
                 "cpu_total_per_step_us": 1e6 * sum(cpu.values()) / steps,
                 "cores_busy": sum(cpu.values()) / wall}
@@ -367,21 +391,26 @@ def _watch(observer: ClockObserver, poll, started: float) -> None:
     """Wait until every child exited; raise on a start or stall timeout."""
     while not poll():
         now = time.perf_counter()
-        if observer.t_latest is None or observer.k_latest < observer.skip:
+        if observer.k_latest < observer.skip:
             if now - started > START_TIMEOUT_S:
                 raise RuntimeError(f"no /clock of step {observer.skip} after "
                                    f"{START_TIMEOUT_S:.0f} s (latest {observer.k_latest})")
-        elif observer.t_end is None and now - observer.t_latest > STALL_TIMEOUT_S:
-            raise RuntimeError(f"lockstep stalled at step {observer.k_latest}")
-        elif observer.t_end is not None and now - observer.t_end > STALL_TIMEOUT_S:
-            raise RuntimeError("the nodes did not exit after the last step")
+        elif now - observer.t_latest > STALL_TIMEOUT_S:
+            raise RuntimeError(f"no /clock for {STALL_TIMEOUT_S:.0f} s after step "
+                               f"{observer.k_latest}: stalled, or a node did not exit")
         time.sleep(0.05)
 
 
-def _last_step(scenario) -> int:
-    # The window ends a few steps before the last /clock: the leader exits right after it,
-    # and the depth-10 volatile /clock may not reach the observer before then.
-    return scenario.steps - 5
+PROFILE_OVERRIDE: str | None = None        # --fastdds-profile
+
+
+def _profile_env() -> dict[str, str]:
+    from iasbrr_bringup.dds import _PROFILE_VARS
+    return {key: PROFILE_OVERRIDE for key in _PROFILE_VARS} if PROFILE_OVERRIDE else {}
+
+
+def _sample_every(scenario) -> int:
+    return max(5, scenario.steps // 100)
 
 
 def run_real(scenario, skip: int, workdir: Path, record: bool = False) -> dict:
@@ -390,8 +419,9 @@ def run_real(scenario, skip: int, workdir: Path, record: bool = False) -> dict:
     kwargs = {"record": record} if "record" in getattr(Launch, "__dataclass_fields__", {}) \
         else {}
     launch = Launch(scenario, out, **kwargs)
-    observer = ClockObserver(launch.domain_id, skip, _last_step(scenario),
-                             int(round(1e9 / scenario.control_rate)))
+    launch.env.update(_profile_env())
+    observer = ClockObserver(launch.domain_id, skip, int(round(1e9 / scenario.control_rate)),
+                             _sample_every(scenario))
     cpu0 = _children_cpu_s()
     started = time.perf_counter()
     try:
@@ -415,12 +445,12 @@ def run_barrier(scenario, skip: int, workdir: Path, options: dict) -> dict:
     from iasbrr_bringup.node_params import node_specs
     out = Path(tempfile.mkdtemp(prefix="barrier_", dir=workdir))
     domain_id = unique_domain_id()
-    env = localhost_env(domain_id)
+    env = {**localhost_env(domain_id), **_profile_env()}
     roles = {"iasbrr_sim.plant_node": "plant", "iasbrr_control.controller_node": "controller",
              "formation_leader.leader_node": "leader",
              "obstacle_field.obstacle_node": "obstacle"}
-    observer = ClockObserver(domain_id, skip, _last_step(scenario),
-                             int(round(1e9 / scenario.control_rate)))
+    observer = ClockObserver(domain_id, skip, int(round(1e9 / scenario.control_rate)),
+                             _sample_every(scenario))
     procs: list[tuple[str, subprocess.Popen, Path]] = []
     cpu0 = _children_cpu_s()
     started = time.perf_counter()
@@ -436,19 +466,28 @@ def run_barrier(scenario, skip: int, workdir: Path, options: dict) -> dict:
                                    + log.read_text(errors="replace")[-2000:])
         return done
 
+    if options["qos"] != "step":        # volatile: a common start after discovery
+        options = {**options, "start_at": time.time() + 10.0 + 1.5 * scenario.n}
     try:
+        groups: dict[str, list[Path]] = {}      # process -> the spec files of its nodes
         for spec in node_specs(scenario, "lockstep", out / "nodes"):
             path = out / f"{spec.key.replace('/', '__')}.json"
             path.write_text(json.dumps({"role": roles[spec.module], "namespace": spec.namespace,
                                         "params": spec.params, "options": options}))
-            log = out / f"{spec.key.replace('/', '__')}.log"
+            group = {"none": spec.key, "robot": spec.key.split("/")[0],
+                     "all": "all"}[options.get("merge", "none")]
+            groups.setdefault(group, []).append((path, _kind(spec.key)))
+        kinds = {}
+        for group, members in groups.items():
+            log = out / f"{group.replace('/', '__')}.log"
             with open(log, "wb") as fh:
                 proc = subprocess.Popen([sys.executable, str(Path(__file__).resolve()),
-                                         "--role", str(path)], env=env, stdout=fh,
-                                        stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                                        start_new_session=True)
-            procs.append((spec.key, proc, log))
-        observer.pids = {proc.pid: _kind(key) for key, proc, _ in procs}
+                                         "--role", *(str(path) for path, _ in members)],
+                                        env=env, stdout=fh, stderr=subprocess.STDOUT,
+                                        stdin=subprocess.DEVNULL, start_new_session=True)
+            procs.append((group, proc, log))
+            kinds[proc.pid] = "+".join(sorted({kind for _, kind in members}))
+        observer.pids = kinds
         _watch(observer, poll, started)
     finally:
         try:
@@ -482,6 +521,10 @@ def _stop(procs) -> None:
             proc.wait()
 
 
+def _terminate(signum, frame):
+    raise SystemExit(143)
+
+
 def _spread(values: list[float], fmt: str) -> str:
     med = statistics.median(values)
     if len(values) == 1:
@@ -490,8 +533,8 @@ def _spread(values: list[float], fmt: str) -> str:
 
 
 def main() -> None:
-    if len(sys.argv) == 3 and sys.argv[1] == "--role":
-        _barrier_main(sys.argv[2])
+    if len(sys.argv) >= 3 and sys.argv[1] == "--role":
+        _barrier_main(sys.argv[2:])
         return
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--robots", type=int, nargs="+", default=[3, 6, 12])
@@ -504,22 +547,43 @@ def main() -> None:
                         help="steps excluded at the start (default 10 %% of the run, >= 20)")
     parser.add_argument("--only", choices=("real", "barrier"), help="run one kind only")
     parser.add_argument("--barrier-qos", choices=("step", "volatile"), default="step",
-                        help="barrier QoS: STEP_QOS, or reliable volatile of the same depth")
+                        help="barrier QoS: STEP_QOS, or reliable volatile of the same depth "
+                             "(then every process starts at a common time, 10 s + 1.5 s per "
+                             "robot after launch, as volatile loses what precedes discovery)")
     parser.add_argument("--barrier-names", choices=("full", "none"), default="full",
                         help="barrier JointState.name: the real labels, or empty")
+    parser.add_argument("--barrier-merge", choices=("none", "robot", "all"), default="none",
+                        help="barrier processes: one per node (as the real run), one per robot "
+                             "(plant + controller) plus leader and obstacle, or one for all")
     parser.add_argument("--record", action="store_true",
                         help="real runs with the launcher's recorder (bag) node too; default "
                              "off: the 2n + 2 nodes only, like the barrier")
+    parser.add_argument("--fastdds-profile", metavar="XML",
+                        help="Fast DDS profile for every process of both kinds of run "
+                             "(default: the project's, from localhost_env)")
     parser.add_argument("--json", action="store_true", help="also print every run as JSON")
     args = parser.parse_args()
+    # SIGTERM (and SIGINT, even when a background shell ignores it) unwind through the finally
+    # blocks that stop every child
+    signal.signal(signal.SIGTERM, _terminate)
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
+    global PROFILE_OVERRIDE
+    if args.fastdds_profile:
+        PROFILE_OVERRIDE = str(Path(args.fastdds_profile).resolve())
+    # The /clock observer in this process joins each run's domain with the same localhost-only
+    # DDS setup as the children (its domain id is passed to rclpy.init per run).
+    from iasbrr_bringup.dds import localhost_env
+    os.environ.update({k: v for k, v in localhost_env(0).items() if k != "ROS_DOMAIN_ID"})
+    os.environ.update(_profile_env())
     from iasbrr_bringup.scenario import parse_scenario
     team_scenario = _team_scenario()
-    options = {"qos": args.barrier_qos, "names": args.barrier_names}
+    options = {"qos": args.barrier_qos, "names": args.barrier_names, "merge": args.barrier_merge}
     kinds = [k for k in ("real", "barrier") if args.only in (None, k)]
     executor = os.environ.get("IASBRR_EXECUTOR", "events")
     print(f"controller {args.controller}, {args.rate:g} Hz, {args.duration:g} s simulated, "
-          f"executor {executor}, barrier qos {args.barrier_qos} names {args.barrier_names}, "
+          f"executor {executor}, barrier qos {args.barrier_qos} names {args.barrier_names} "
+          f"merge {args.barrier_merge}, profile {PROFILE_OVERRIDE or 'project'}, "
           f"{os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.1f} at start",
           flush=True)
     workdir = Path(tempfile.mkdtemp(prefix="iasbrr_bench_dist_"))
@@ -530,10 +594,14 @@ def main() -> None:
             skip = args.skip if args.skip is not None else max(20, sc.steps // 10)
             for rep in range(args.repeat):
                 for kind in kinds:
-                    if kind == "real":
-                        res = run_real(sc, skip, workdir, args.record)
-                    else:
-                        res = run_barrier(sc, skip, workdir, options)
+                    try:
+                        if kind == "real":
+                            res = run_real(sc, skip, workdir, args.record)
+                        else:
+                            res = run_barrier(sc, skip, workdir, options)
+                    except RuntimeError as exc:      # a stalled or failed run: say so, go on
+                        print(f"  n={n:<3} {kind:<7} run {rep + 1}: failed: {exc}", flush=True)
+                        continue
                     results.setdefault((n, kind), []).append(res)
                     per = " ".join(f"{kd} {us:.0f}" for kd, us in
                                    sorted(res["cpu_per_step_us"].items()))

@@ -58,7 +58,7 @@ def busy_run(tmp_path_factory):
     sc = load_scenario("p2p", BUSY)
     out = tmp_path_factory.mktemp("busy")
     launch = Launch(sc, out, domain_id=int(os.environ["ROS_DOMAIN_ID"]))
-    wall = launch.run()
+    wall = launch.run(timeout_s=180)
     _no_child_left(launch)
     return sc, launch, result_from_logs(sc, launch.log_dir, wall)
 
@@ -167,25 +167,37 @@ def test_cli_json_contract_and_clean_exit(tmp_path):
     assert [r["name"] for r in report["robots"]] == ["robot_1", "robot_2", "robot_3"]
 
 
+def _children_of(pid: int) -> list[int]:
+    out = subprocess.run(["ps", "-o", "pid=", "--ppid", str(pid)], capture_output=True,
+                         text=True).stdout
+    return [int(p) for p in out.split()]
+
+
 @pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
 def test_cli_signal_stops_every_node(tmp_path, sig, code):
     proc = _cli(["p2p", "--duration", "60", "--quiet", "--out", str(tmp_path),
                  "--domain-id", os.environ["ROS_DOMAIN_ID"]])
-    logs = tmp_path / "nodes"
-    deadline = time.monotonic() + 30
-    while len(list(logs.glob("*.log"))) < 9 and time.monotonic() < deadline:
-        time.sleep(0.2)
-    time.sleep(2.0)
-    children = subprocess.run(["ps", "-o", "pid=", "--ppid", str(proc.pid)],
-                              capture_output=True, text=True).stdout.split()
-    assert len(children) == 9                  # 2n + 2 nodes and the recorder
-    proc.send_signal(sig)
-    proc.communicate(timeout=30)
-    assert proc.returncode == code
-    for pid in children:
-        assert not _alive(int(pid))
-    from iasbrr_bringup.bag import BagReader        # the recorder finalised its bag
-    assert BagReader(tmp_path / "bag").counts()["/robot_1/state"] > 0
+    children = []
+    try:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and not (tmp_path / "bag").is_dir():
+            time.sleep(0.2)                     # the run has started once the bag exists
+        time.sleep(1.0)
+        children = _children_of(proc.pid)
+        assert len(children) == 9               # 2n + 2 nodes and the recorder
+        proc.send_signal(sig)
+        _, err = proc.communicate(timeout=30)
+        assert proc.returncode == code, err
+        assert "Traceback" not in err
+        for pid in children:
+            assert not _alive(pid)
+        from iasbrr_bringup.bag import BagReader    # the recorder finalised its bag
+        assert BagReader(tmp_path / "bag").counts()["/robot_1/state"] > 0
+    finally:
+        for pid in [proc.pid] + children:
+            if _alive(pid):
+                os.kill(pid, signal.SIGKILL)
+        proc.wait()
 
 
 def test_unwritable_out_folder_is_a_clear_error(tmp_path):
@@ -202,7 +214,7 @@ def test_realtime_mode_stays_close_to_lockstep(tmp_path):
     within a few per cent of the deterministic run; missed ticks and stale inputs are counted."""
     sc = load_scenario("p2p", {"control_rate": 200.0, "duration": 4.0})
     launch = Launch(sc, tmp_path, mode="realtime", domain_id=int(os.environ["ROS_DOMAIN_ID"]))
-    wall = launch.run()
+    wall = launch.run(timeout_s=180)
     _no_child_left(launch)
     from iasbrr_bringup.run_logs import timing_counts
     realtime = summary(result_from_logs(sc, launch.log_dir, wall), mode="realtime")
@@ -213,3 +225,27 @@ def test_realtime_mode_stays_close_to_lockstep(tmp_path):
     counts = timing_counts(sc, launch.log_dir)
     assert set(counts) == {"missed_ticks", "stale_inputs"}
     assert all(v >= 0 for v in counts["stale_inputs"].values())
+
+
+def test_only_splits_one_run_over_two_launchers(tmp_path):
+    """The multi-host procedure on one host: robot_2's pair in one launcher, the rest in
+    another, one domain; together they make one complete, recorded run."""
+    domain = os.environ["ROS_DOMAIN_ID"]
+    common = ["p2p", "--duration", "0.5", "--quiet", "--domain-id", domain]
+    a = _cli([*common, "--out", str(tmp_path / "a"), "--only", "robot_2"])
+    b = _cli([*common, "--out", str(tmp_path / "b"), "--only", "robot_1", "robot_3", "leader",
+              "obstacle_field", "recorder"])
+    try:
+        for proc in (a, b):
+            _, err = proc.communicate(timeout=120)
+            assert proc.returncode == 0, err
+    finally:
+        for proc in (a, b):
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
+    assert sorted(p.name for p in (tmp_path / "a" / "nodes").glob("*.npz")) == [
+        "robot_2__controller.npz", "robot_2__plant.npz"]
+    from iasbrr_bringup.bag import BagReader
+    counts = BagReader(tmp_path / "b" / "bag").counts()
+    assert counts["/robot_2/state"] == 501 and counts["/robot_2/cmd"] == 500

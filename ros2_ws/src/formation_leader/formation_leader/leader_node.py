@@ -51,6 +51,8 @@ class LeaderNode(IasbrrNode):
                                      lambda msg, r=robot: self.input_callback(r, msg), self.qos)
         self.step_inputs(required, self.team_reached)
         self.gate = self.create_timer(0.01, self.open_gate, clock=self.wall_clock)
+        self.waiting_for(lambda: f"{self.params['start_after']} listeners of {REFERENCE_TOPIC}"
+                                 f" (have {self.pub_ref.get_subscription_count()})")
 
     def open_gate(self) -> None:
         """Lockstep: the first reference goes out once every expected listener is there, so
@@ -58,6 +60,7 @@ class LeaderNode(IasbrrNode):
         if self.pub_ref.get_subscription_count() >= self.params["start_after"]:
             self.destroy_timer(self.gate)
             self.publish_reference(0)
+            self.waiting_for(self._describe_missing)
 
     def publish_reference(self, k: int) -> None:
         x, v, a = self.trajectory.sample(k * self.dt)
@@ -76,7 +79,7 @@ class LeaderNode(IasbrrNode):
             self.publish_reference(k + 1)
         if k == self.steps:
             self.save_log(reference=self.log_ref)
-            self.finish([self.pub_ref])
+            self.finish([self.pub_ref, self.pub_clock])
 
     def wall_tick(self) -> None:
         """Realtime: sim time advances with the wall clock, one period per timer tick."""
@@ -93,7 +96,7 @@ class LeaderNode(IasbrrNode):
         else:
             self.publish_clock(k)
             self.save_log(reference=self.log_ref)
-            self.finish([self.pub_ref])
+            self.finish([self.pub_ref, self.pub_clock])
 
 
 def main(args=None) -> None:

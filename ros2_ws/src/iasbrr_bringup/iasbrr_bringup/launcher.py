@@ -133,14 +133,22 @@ class Launch:
                 os.killpg(child.proc.pid, signal.SIGKILL)
                 child.proc.wait()
 
-    def run(self, progress: Callable[[], None] | None = None, poll_s: float = 0.05) -> float:
-        """Start, wait for the end, stop; returns the wall time. Always leaves no child."""
+    def run(self, progress: Callable[[], None] | None = None, poll_s: float = 0.05,
+            timeout_s: float | None = None) -> float:
+        """Start, wait for the end, stop; returns the wall time. Always leaves no child.
+        With ``timeout_s``, a run still going after that many wall seconds raises
+        `NodeFailed` naming the nodes still running."""
         start = time.perf_counter()
         try:
             self.start()
             while not self.poll():
                 if progress is not None:
                     progress()
+                if timeout_s is not None and time.perf_counter() - start > timeout_s:
+                    running = [c.spec.fqn for c in self.children
+                               if c.proc.poll() is None and not c.spec.service]
+                    raise NodeFailed(f"run not finished after {timeout_s:g} s; still running: "
+                                     f"{', '.join(running)}")
                 time.sleep(poll_s)
         finally:
             self.stop()

@@ -57,7 +57,8 @@ def node_specs(sc: Scenario, mode: str, log_dir: str | Path,
     if sc.controller.solve != "distributed":
         raise ValueError("controller.solve: the distributed system runs the distributed form; "
                          "the centralised solve exists in the in-process run only")
-    common = {"control_rate": sc.control_rate, "steps": sc.steps, "mode": mode,
+    common = {"scenario": sc.name, "control_rate": sc.control_rate, "steps": sc.steps,
+              "mode": mode,
               "log_dir": str(log_dir)}
     names = node_names(sc.robot_names)
     specs = []

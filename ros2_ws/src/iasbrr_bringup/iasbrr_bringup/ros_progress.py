@@ -7,6 +7,7 @@ import time
 
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
+from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 
 from iasbrr_interfaces.topics import CLOCK_TOPIC
@@ -18,7 +19,8 @@ class ProgressNode:
     """Call it regularly: it spins without blocking and prints sim time and real-time factor."""
 
     def __init__(self, duration: float, quiet: bool = False) -> None:
-        rclpy.init()
+        # No rclpy signal handlers: Ctrl-C must reach the launcher as KeyboardInterrupt.
+        rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
         self.node = rclpy.create_node("launcher")
         self.executor = SingleThreadedExecutor()
         self.executor.add_node(self.node)

@@ -78,6 +78,7 @@ def step_of_msg(msg, dt_ns: int) -> int:
 
 
 COMMON_PARAMS = {
+    "scenario": Param(str, "", "name of the scenario the run comes from (for the record)"),
     "control_rate": Param(float, None, "control rate [Hz]"),
     "steps": Param(int, None, "number of control periods of the run"),
     "mode": Param(str, "lockstep", "lockstep (deterministic, driven by message stamps) or "

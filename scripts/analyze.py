@@ -1,0 +1,57 @@
+#!/usr/bin/env python3
+"""Analyse a recorded run: the metrics of the live run, from its bag alone.
+
+    scripts/analyze.py BAG [--out DIR] [--json] [--scenario-name NAME]
+
+BAG is a bag directory (metadata.yaml + .mcap), an .mcap file, or a launcher run folder that
+contains ``bag/``; scenario facts the bag does not carry (formation offsets, obstacles,
+controller, mode) come from the run folder's ``params.yaml`` (see iasbrr_bringup.analysis).
+Prints the metrics table (``--json``: one object, the contract of simulate.py --json and
+launch_formation.py --json; ``mode`` from params.yaml, ``wall_time_s`` the publish-time span
+of the bag). ``--out DIR`` also writes metrics.json, the figures (PNG) and report.md there.
+A missing or unreadable bag gives one line on stderr and exit code 2.
+"""
+
+import argparse
+import sys
+
+from iasbrr_bringup.cli import dump_json, run_main
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("bag", help="bag directory, .mcap file, or run folder with bag/")
+    parser.add_argument("--out", help="write metrics.json, the PNG figures and report.md here")
+    parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    parser.add_argument("--scenario-name",
+                        help="the scenario's name (params.yaml does not hold it; default "
+                             "inferred from the trajectory and obstacles)")
+    args = parser.parse_args()
+    from iasbrr_bringup.analysis import bag_summary, load_bag, write_report
+    data = load_bag(args.bag, scenario_name=args.scenario_name)
+    report = bag_summary(data)
+    for note in data.warnings:
+        print(f"warning: {note}", file=sys.stderr)
+    for topic, ranges in sorted(data.gaps.items()):
+        print(f"warning: {topic} misses {sum(b - a + 1 for a, b in ranges)} steps",
+              file=sys.stderr)
+    if data.scenario is not None and data.scenario.name_source == "inferred":
+        print(f"note: params.yaml does not name the scenario; called it "
+              f"{data.scenario.name!r} after its trajectory (--scenario-name to set it)",
+              file=sys.stderr)
+    if args.out:
+        path = write_report(data, args.out)
+        print(f"report written to {path}", file=sys.stderr)
+    if args.json:
+        print(dump_json(report))
+    else:
+        from simulate import print_table
+        print(f"bag {data.path}: {sum(data.counts.values())} messages, "
+              f"{len(data.robots)} robots, ground truth: "
+              f"{'yes' if data.has_ground_truth else 'no'}")
+        print_table(report)
+    return 0
+
+
+if __name__ == "__main__":
+    run_main(main)
