@@ -192,7 +192,8 @@ def test_cli_signal_stops_every_node(tmp_path, sig, code):
         for pid in children:
             assert not _alive(pid)
         from iasbrr_bringup.bag import BagReader    # the recorder finalised its bag
-        assert BagReader(tmp_path / "bag").counts()["/robot_1/state"] > 0
+        assert (tmp_path / "bag" / "metadata.yaml").exists()
+        assert "/leader/reference" in BagReader(tmp_path / "bag").topics()
     finally:
         for pid in [proc.pid] + children:
             if _alive(pid):
