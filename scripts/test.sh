@@ -13,16 +13,9 @@ if [ ! -x "$VPY" ]; then
 fi
 
 # Export the localhost DDS env (eval of shell-quoted KEY=VALUE lines).
-eval "$(cd / && "$VPY" - <<'PY'
-import shlex
-from iasbrr_bringup.dds import localhost_env, unique_domain_id
-env = localhost_env(unique_domain_id())
-print(f'export IASBRR_ROS_DOMAIN_ID={env["ROS_DOMAIN_ID"]}')  # conftest reuses it
-for k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE', 'RMW_IMPLEMENTATION',
-          'FASTRTPS_DEFAULT_PROFILES_FILE', 'FASTDDS_DEFAULT_PROFILES_FILE'):
-    print(f'export {k}={shlex.quote(env[k])}')
-PY
-)"
+# The DDS environment (localhost-only profile, unique domain) is applied by tests/conftest.py
+# inside the pytest process, which holds the domain's lock for the whole session: a domain id
+# picked here, in a process that exits at once, could be picked again by a concurrent session.
 unset ROS_LOCALHOST_ONLY ROS_STATIC_PEERS ROS_DISCOVERY_SERVER || true
 
 cd "$ROOT"

@@ -1,8 +1,9 @@
 """Session-wide DDS isolation: loopback-only Fast DDS profile + a unique ROS domain.
 
 Applied to os.environ at import time, i.e. before any test (or anything a test
-spawns) can create a DDS participant. scripts/test.sh exports
-IASBRR_ROS_DOMAIN_ID so that pytest and whatever test.sh starts share a domain.
+spawns) can create a DDS participant. The pytest process holds the domain's lock
+until it exits, so concurrent sessions never share a domain; IASBRR_ROS_DOMAIN_ID
+forces a given domain.
 """
 import os
 

@@ -250,3 +250,15 @@ def test_only_splits_one_run_over_two_launchers(tmp_path):
     from iasbrr_bringup.bag import BagReader
     counts = BagReader(tmp_path / "b" / "bag").counts()
     assert counts["/robot_2/state"] == 501 and counts["/robot_2/cmd"] == 500
+
+
+def test_the_bag_holds_every_message_every_node_sent(busy_run):
+    import json as _json
+    from iasbrr_bringup.bag import BagReader
+    _, launch, _ = busy_run
+    recorded = BagReader(launch.bag_dir).counts()
+    sent = {}
+    for log in launch.log_dir.glob("*.npz"):
+        sent.update(_json.loads(str(np.load(log)["sent"])))
+    assert "/clock" in sent and "/scene" in sent and "/robot_2/controller_state" in sent
+    assert {topic: recorded.get(topic, 0) for topic in sent} == sent

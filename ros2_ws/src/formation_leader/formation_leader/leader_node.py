@@ -38,7 +38,7 @@ class LeaderNode(IasbrrNode):
         self.trajectory = trajectory_from_dict(from_json(self.params["trajectory"], "trajectory"))
         robots = self.params["robots"]
         self.pub_ref = self.create_publisher(JointState, REFERENCE_TOPIC, self.qos)
-        self.pub_clock = self.create_publisher(Clock, CLOCK_TOPIC, 10)
+        self.pub_clock = self.create_publisher(Clock, CLOCK_TOPIC, self.qos)
         self.log_ref = np.zeros((self.steps, 3, 2))
         if self.params["mode"] == "realtime":
             self.tick_k = 0

@@ -10,7 +10,8 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 
-from iasbrr_interfaces.topics import CLOCK_TOPIC
+from iasbrr_interfaces.ros_io import qos_profile
+from iasbrr_interfaces.topics import CLOCK_TOPIC, LATEST_QOS
 
 __all__ = ["ProgressNode"]
 
@@ -24,7 +25,8 @@ class ProgressNode:
         self.node = rclpy.create_node("launcher")
         self.executor = SingleThreadedExecutor()
         self.executor.add_node(self.node)
-        self.node.create_subscription(Clock, CLOCK_TOPIC, self._clock, 10)
+        # Best effort matches the leader's /clock in either mode (reliable or best effort).
+        self.node.create_subscription(Clock, CLOCK_TOPIC, self._clock, qos_profile(LATEST_QOS))
         self.duration, self.quiet = duration, quiet
         self.sim_time = 0.0
         self.start = time.perf_counter()

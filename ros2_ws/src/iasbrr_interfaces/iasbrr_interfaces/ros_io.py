@@ -162,7 +162,7 @@ class IasbrrNode(Node):
         self.stale_inputs = 0
         self._last_tick = -1
         if self.params["mode"] == "realtime":
-            self.create_subscription(Clock, CLOCK_TOPIC, self._clock_callback, 10)
+            self.create_subscription(Clock, CLOCK_TOPIC, self._clock_callback, self.qos)
         else:
             self.waiting_for(self._describe_missing)
 

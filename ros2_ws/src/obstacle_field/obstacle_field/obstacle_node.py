@@ -58,7 +58,7 @@ class ObstacleNode(IasbrrNode):
         self.pub_corr = [self.create_publisher(JointState, correction_topic(r), self.qos)
                          for r in self.robots]
         self.pub_shift = self.create_publisher(JointState, LEADER_SHIFT_TOPIC, self.qos)
-        self.pub_scene = self.create_publisher(MarkerArray, SCENE_TOPIC, 10)
+        self.pub_scene = self.create_publisher(MarkerArray, SCENE_TOPIC, self.qos)
         required = {robot: state_topic(robot) for robot in self.robots}
         required["reference"] = REFERENCE_TOPIC
         for name, topic in required.items():
