@@ -97,11 +97,11 @@ def test_bag_reproduces_the_live_run(run, bag):
                  "obstacles"):
         np.testing.assert_array_equal(getattr(rebuilt, name), getattr(live, name), name)
     _assert_same_numbers(summary(rebuilt, mode="lockstep"), live_json)
-    # params.yaml alone (no Scenario): the same numbers; the name is a guess
+    # params.yaml alone (no Scenario): the same numbers and the scenario name
     from_params = bag_summary(bag)
     _assert_same_numbers(from_params, live_json)
     assert from_params["mode"] == "lockstep"
-    assert bag.scenario.name_source == "inferred" and from_params["scenario"] == "p2p_obstacles"
+    assert bag.scenario.name_source == "params" and from_params["scenario"] == "p2p"
 
 
 def test_every_message_decodes_with_rosbags(run):

@@ -21,7 +21,8 @@ What is published
   (``ros2 topic echo``, RViz, nodes, a recorder) see the run's own time. If the bag has no
   ``/clock``, one is synthesised at ``clock_hz`` (wall-clock ticks; value = the bag log time
   of the playback position, never ahead of the next message) plus a final tick at the last
-  message's log time; ``clock_hz=0`` disables that. rosbag2's ``--clock`` instead always
+  message's log time, offered reliable/transient_local/keep_last 10 (SYNTH_CLOCK_QOS);
+  ``clock_hz=0`` disables that. rosbag2's ``--clock`` instead always
   publishes its own /clock next to any recorded one.
 * QoS: each publisher offers what the topic's original publishers offered (channel metadata
   ``offered_qos_profiles``), as rosbag2's Rosbag2QoS::adapt_offer_to_recorded_offers does when
@@ -67,10 +68,11 @@ __all__ = ['ReplayError', 'ReplayPlan', 'plan_replay', 'playback_offer', 'playba
 
 CLOCK_TOPIC = '/clock'
 PROG = 'replay'
-# The project's /clock offer (README, topics table): reliable, volatile, keep_last 10. Reliable
-# is also compatible with best-effort requests (rclpy's TimeSource subscribes best effort).
+# Offer of the synthesised /clock: reliable + transient_local match every reliability/durability
+# request (rclpy's TimeSource asks best_effort/volatile, the project's nodes ask for the leader's
+# per-period QoS, reliable/transient_local, in lockstep mode); a late joiner gets the last ticks.
 SYNTH_CLOCK_QOS = QosDescription(history='keep_last', depth=10, reliability='reliable',
-                                 durability='volatile')
+                                 durability='transient_local')
 _DEFAULT_OFFER = QosDescription()  # reliable, volatile, keep_last 10: rosbag2's default offer
 # Depth offered when the recorded offers do not say (history 'unknown', depth 0: what a recorder
 # gets from DDS discovery, which does not carry history/depth; rosbag2 records the same). The
@@ -369,7 +371,7 @@ class Player:
                 detail = ', '.join(f'{t}: {n}' for t, n in sorted(self.published.items()))
                 _err(f'{PROG}: done: published {sum(self.published.values())} messages'
                      f' ({detail})')
-        except KeyboardInterrupt:
+        except (KeyboardInterrupt, SystemExit):  # Ctrl-C; SystemExit from a SIGTERM handler
             if self.progress:
                 if self._tty:
                     _err('')
