@@ -26,6 +26,8 @@ from dataclasses import MISSING, dataclass, fields
 
 import numpy as np
 
+from iasbrr_interfaces.validate import checked_keys, non_negative, number, positive, vec2
+
 #: Default duration of a point-to-point move [s] (paper does not specify).
 DEFAULT_P2P_DURATION = 8.0
 #: Default duration of the speed ramp of lines and circles [s].
@@ -33,35 +35,6 @@ DEFAULT_RAMP = 2.0
 
 
 # ----------------------------------------------------------------- helpers
-def _number(value, key: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise ValueError(f"{key}: expected a number, got {value!r}")
-    value = float(value)
-    if not math.isfinite(value):
-        raise ValueError(f"{key}: must be finite, got {value}")
-    return value
-
-
-def _positive(value, key: str) -> float:
-    value = _number(value, key)
-    if value <= 0.0:
-        raise ValueError(f"{key}: must be > 0, got {value}")
-    return value
-
-
-def _non_negative(value, key: str) -> float:
-    value = _number(value, key)
-    if value < 0.0:
-        raise ValueError(f"{key}: must be >= 0, got {value}")
-    return value
-
-
-def _vec2(value, key: str) -> tuple[float, float]:
-    if isinstance(value, (str, bytes)) or not isinstance(value, (Sequence, np.ndarray)) or len(value) != 2:
-        raise ValueError(f"{key}: expected 2 numbers [x, y], got {value!r}")
-    return (_number(value[0], f"{key}[0]"), _number(value[1], f"{key}[1]"))
-
-
 def _times(t) -> tuple[np.ndarray, bool]:
     """Time as a float64 array of shape (N,) and whether the input was a scalar."""
     arr = np.asarray(t, dtype=np.float64)
@@ -162,10 +135,10 @@ class PointToPoint(Trajectory):
     T: float = DEFAULT_P2P_DURATION
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "start", _vec2(self.start, "start"))
-        object.__setattr__(self, "goal", _vec2(self.goal, "goal"))
-        object.__setattr__(self, "t0", _number(self.t0, "t0"))
-        object.__setattr__(self, "T", _positive(self.T, "T"))
+        object.__setattr__(self, "start", vec2(self.start, "start"))
+        object.__setattr__(self, "goal", vec2(self.goal, "goal"))
+        object.__setattr__(self, "t0", number(self.t0, "t0"))
+        object.__setattr__(self, "T", positive(self.T, "T"))
 
     def sample(self, t):
         t, scalar = _times(t)
@@ -210,10 +183,10 @@ class Line(Trajectory):
     ramp: float = DEFAULT_RAMP
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "start", _vec2(self.start, "start"))
-        object.__setattr__(self, "velocity", _vec2(self.velocity, "velocity"))
-        object.__setattr__(self, "t0", _number(self.t0, "t0"))
-        object.__setattr__(self, "ramp", _non_negative(self.ramp, "ramp"))
+        object.__setattr__(self, "start", vec2(self.start, "start"))
+        object.__setattr__(self, "velocity", vec2(self.velocity, "velocity"))
+        object.__setattr__(self, "t0", number(self.t0, "t0"))
+        object.__setattr__(self, "ramp", non_negative(self.ramp, "ramp"))
 
     def sample(self, t):
         t, scalar = _times(t)
@@ -259,15 +232,15 @@ class Circle(Trajectory):
     ramp: float = DEFAULT_RAMP
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "center", _vec2(self.center, "center"))
-        object.__setattr__(self, "radius", _positive(self.radius, "radius"))
-        omega = _number(self.angular_speed, "angular_speed")
+        object.__setattr__(self, "center", vec2(self.center, "center"))
+        object.__setattr__(self, "radius", positive(self.radius, "radius"))
+        omega = number(self.angular_speed, "angular_speed")
         if omega == 0.0:
             raise ValueError("angular_speed: must be non-zero (use 'stationary')")
         object.__setattr__(self, "angular_speed", omega)
-        object.__setattr__(self, "phase0", _number(self.phase0, "phase0"))
-        object.__setattr__(self, "t0", _number(self.t0, "t0"))
-        object.__setattr__(self, "ramp", _non_negative(self.ramp, "ramp"))
+        object.__setattr__(self, "phase0", number(self.phase0, "phase0"))
+        object.__setattr__(self, "t0", number(self.t0, "t0"))
+        object.__setattr__(self, "ramp", non_negative(self.ramp, "ramp"))
 
     def sample(self, t):
         t, scalar = _times(t)
@@ -295,7 +268,7 @@ class Stationary(Trajectory):
     position: tuple[float, float]
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "position", _vec2(self.position, "position"))
+        object.__setattr__(self, "position", vec2(self.position, "position"))
 
     def sample(self, t):
         t, scalar = _times(t)
@@ -313,17 +286,6 @@ TRAJECTORY_TYPES: dict[str, type[Trajectory]] = {
     "circle": Circle,
     "stationary": Stationary,
 }
-
-
-def _checked_keys(d: Mapping, allowed: Sequence[str], required: Sequence[str], where: str) -> None:
-    if not isinstance(d, Mapping):
-        raise ValueError(f"{where}: expected a mapping, got {type(d).__name__}")
-    for key in d:
-        if key not in allowed:
-            raise ValueError(f"{where}.{key}: unknown key (allowed: {', '.join(allowed)})")
-    for key in required:
-        if key not in d:
-            raise ValueError(f"{where}.{key}: missing")
 
 
 def trajectory_from_dict(d: Mapping, where: str = "trajectory") -> Trajectory:
@@ -355,7 +317,7 @@ def trajectory_from_dict(d: Mapping, where: str = "trajectory") -> Trajectory:
     cls = TRAJECTORY_TYPES[kind]
     spec = fields(cls)
     required = [f.name for f in spec if f.default is MISSING]
-    _checked_keys(d, ["type"] + [f.name for f in spec], required, where)
+    checked_keys(d, ["type"] + [f.name for f in spec], required, where)
     try:
         return cls(**{key: value for key, value in d.items() if key != "type"})
     except ValueError as exc:
@@ -400,8 +362,8 @@ def triangle_offsets(names_or_n, side: float = 1.0, heading: float = 0.0) -> np.
         Constant offsets in the world frame [m].
     """
     n = _count(names_or_n)
-    side = _positive(side, "side")
-    heading = _number(heading, "heading")
+    side = positive(side, "side")
+    heading = number(heading, "heading")
     m = math.isqrt(n) + 3
     i, j = np.meshgrid(np.arange(-m, m + 1), np.arange(-m, m + 1), indexing="ij")
     lattice = np.stack((i.ravel() + 0.5 * j.ravel(), 0.5 * math.sqrt(3.0) * j.ravel()), axis=1)
@@ -453,14 +415,14 @@ def offsets_from_dict(d: Mapping, names: Sequence[str], where: str = "formation"
         raise ValueError(f"{where}.type: missing")
     kind = d["type"]
     if kind == "triangle":
-        _checked_keys(d, ["type", "side", "heading"], [], where)
+        checked_keys(d, ["type", "side", "heading"], [], where)
         try:
             return triangle_offsets(names, side=d.get("side", 1.0), heading=d.get("heading", 0.0))
         except ValueError as exc:
             raise ValueError(f"{where}.{exc}") from None
     if kind == "explicit":
-        _checked_keys(d, ["type", "offsets"], ["offsets"], where)
+        checked_keys(d, ["type", "offsets"], ["offsets"], where)
         table = d["offsets"]
-        _checked_keys(table, names, names, f"{where}.offsets")
-        return np.array([_vec2(table[name], f"{where}.offsets.{name}") for name in names])
+        checked_keys(table, names, names, f"{where}.offsets")
+        return np.array([vec2(table[name], f"{where}.offsets.{name}") for name in names])
     raise ValueError(f"{where}.type: unknown {kind!r} (allowed: triangle, explicit)")

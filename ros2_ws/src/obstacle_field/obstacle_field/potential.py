@@ -54,6 +54,8 @@ from dataclasses import dataclass, fields
 import numba
 import numpy as np
 
+from iasbrr_interfaces.validate import checked_keys, non_negative, number, positive, vec2
+
 STRATEGY_FORMATION = 0
 STRATEGY_INDEPENDENT = 1
 STRATEGIES = {"formation": STRATEGY_FORMATION, "independent": STRATEGY_INDEPENDENT}
@@ -351,54 +353,6 @@ def field_step(strategy_code, leader_pos, robot_positions, obstacle_centres, obs
         leader_filter[:, :] = 0.0
 
 
-# ------------------------------------------------------------- validation
-def _number(value, key: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise ValueError(f"{key}: expected a number, got {value!r}")
-    value = float(value)
-    if math.isnan(value):
-        raise ValueError(f"{key}: must not be NaN")
-    return value
-
-
-def _finite(value, key: str) -> float:
-    value = _number(value, key)
-    if not math.isfinite(value):
-        raise ValueError(f"{key}: must be finite, got {value}")
-    return value
-
-
-def _positive(value, key: str, allow_inf: bool = False) -> float:
-    value = _number(value, key) if allow_inf else _finite(value, key)
-    if value <= 0.0:
-        raise ValueError(f"{key}: must be > 0, got {value}")
-    return value
-
-
-def _non_negative(value, key: str) -> float:
-    value = _finite(value, key)
-    if value < 0.0:
-        raise ValueError(f"{key}: must be >= 0, got {value}")
-    return value
-
-
-def _vec2(value, key: str) -> tuple[float, float]:
-    if isinstance(value, (str, bytes)) or not isinstance(value, (Sequence, np.ndarray)) or len(value) != 2:
-        raise ValueError(f"{key}: expected 2 numbers [x, y], got {value!r}")
-    return (_finite(value[0], f"{key}[0]"), _finite(value[1], f"{key}[1]"))
-
-
-def _checked_keys(d, allowed: Sequence[str], required: Sequence[str], where: str) -> None:
-    if not isinstance(d, Mapping):
-        raise ValueError(f"{where}: expected a mapping, got {type(d).__name__}")
-    for key in d:
-        if key not in allowed:
-            raise ValueError(f"{where}.{key}: unknown key (allowed: {', '.join(allowed)})")
-    for key in required:
-        if key not in d:
-            raise ValueError(f"{where}.{key}: missing")
-
-
 # ------------------------------------------------------------- obstacles
 def _set(instance, key: str, value) -> None:
     """Normalise a field of a frozen dataclass in ``__post_init__``."""
@@ -449,9 +403,9 @@ class Obstacle:
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name:
             raise ValueError(f"name: expected a non-empty string, got {self.name!r}")
-        _set(self, "position", _vec2(self.position, "position"))
-        _set(self, "radius", _non_negative(self.radius, "radius"))
-        _set(self, "velocity", _vec2(self.velocity, "velocity"))
+        _set(self, "position", vec2(self.position, "position"))
+        _set(self, "radius", non_negative(self.radius, "radius"))
+        _set(self, "velocity", vec2(self.velocity, "velocity"))
         if self.motion not in MOTIONS:
             raise ValueError(f"motion: unknown {self.motion!r} (allowed: {', '.join(MOTIONS)})")
         if self.motion != "linear" and self.velocity != (0.0, 0.0):
@@ -465,15 +419,15 @@ class Obstacle:
         for key in ("circle_center", "angular_speed"):
             if getattr(self, key) is None:
                 raise ValueError(f"{key}: missing (required for motion 'circle')")
-        _set(self, "circle_center", _vec2(self.circle_center, "circle_center"))
-        _set(self, "angular_speed", _finite(self.angular_speed, "angular_speed"))
+        _set(self, "circle_center", vec2(self.circle_center, "circle_center"))
+        _set(self, "angular_speed", number(self.angular_speed, "angular_speed"))
         arm = math.hypot(self.position[0] - self.circle_center[0], self.position[1] - self.circle_center[1])
         if arm == 0.0:
             raise ValueError("position: must differ from circle_center (it sets the initial phase)")
         if self.circle_radius is None:
             _set(self, "circle_radius", arm)
         else:
-            _set(self, "circle_radius", _positive(self.circle_radius, "circle_radius"))
+            _set(self, "circle_radius", positive(self.circle_radius, "circle_radius"))
 
     def positions(self, t) -> np.ndarray:
         """Centre at time ``t`` [s]: shape (2,) for a scalar, (N, 2) for shape (N,)."""
@@ -510,7 +464,7 @@ def obstacles_from_list(items, where: str = "obstacles") -> tuple[Obstacle, ...]
     result: list[Obstacle] = []
     for k, item in enumerate(items):
         here = f"{where}[{k}]"
-        _checked_keys(item, allowed, ["position", "radius"], here)
+        checked_keys(item, allowed, ["position", "radius"], here)
         spec = dict(item)
         spec.setdefault("name", f"obstacle_{k}")
         if any(o.name == spec["name"] for o in result):
@@ -599,10 +553,10 @@ class FieldConfig:
 
     def __post_init__(self) -> None:
         for key in ("K_oa", "K_ca", "rho0_oa", "rho0_ca", "rho_min", "max_shift", "robot_radius", "filter_omega"):
-            _set(self, key, _positive(getattr(self, key), key))
+            _set(self, key, positive(getattr(self, key), key))
         for key in ("max_rate", "max_accel"):
-            _set(self, key, _positive(getattr(self, key), key, allow_inf=True))
-        _set(self, "leader_margin", _non_negative(self.leader_margin, "leader_margin"))
+            _set(self, key, positive(getattr(self, key), key, allow_inf=True))
+        _set(self, "leader_margin", non_negative(self.leader_margin, "leader_margin"))
         if self.rho_min >= min(self.rho0_oa, self.rho0_ca):
             raise ValueError(
                 f"rho_min: must be < rho0_oa and rho0_ca, got {self.rho_min} "
@@ -614,7 +568,7 @@ class FieldConfig:
     @classmethod
     def from_dict(cls, d: Mapping, where: str = "field") -> FieldConfig:
         """Build from a mapping of field names (all optional); errors name ``where.key``."""
-        _checked_keys(d, [f.name for f in fields(cls)], [], where)
+        checked_keys(d, [f.name for f in fields(cls)], [], where)
         try:
             return cls(**d)
         except ValueError as exc:
