@@ -15,7 +15,7 @@ A missing or unreadable bag gives one line on stderr and exit code 2.
 import argparse
 import sys
 
-from iasbrr_bringup.cli import dump_json, run_main
+from iasbrr_bringup.cli import print_report, run_main
 
 
 def main() -> int:
@@ -42,14 +42,11 @@ def main() -> int:
     if args.out:
         path = write_report(data, args.out)
         print(f"report written to {path}", file=sys.stderr)
-    if args.json:
-        print(dump_json(report))
-    else:
-        from simulate import print_table
+    if not args.json:
         print(f"bag {data.path}: {sum(data.counts.values())} messages, "
               f"{len(data.robots)} robots, ground truth: "
               f"{'yes' if data.has_ground_truth else 'no'}")
-        print_table(report)
+    print_report(report, as_json=args.json)
     return 0
 
 

@@ -18,7 +18,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from iasbrr_bringup.cli import add_scenario_arguments, dump_json, run_main, scenario_from_args
+from iasbrr_bringup.cli import add_scenario_arguments, print_report, run_main, scenario_from_args
 from iasbrr_bringup.launcher import Launch, NodeFailed
 from iasbrr_bringup.reference import summary
 from iasbrr_bringup.scenario import ScenarioError
@@ -75,11 +75,7 @@ def main() -> int:
     if args.mode == "realtime":
         report["realtime"] = {key: {"total": sum(v.values()), **v}
                               for key, v in timing_counts(scenario, launch.log_dir).items()}
-    if args.json:
-        print(dump_json(report))
-    else:
-        from simulate import print_table
-        print_table(report)
+    print_report(report, as_json=args.json)
     return 1 if result.fell else 0
 
 

@@ -17,7 +17,8 @@ from iasbrr_control.ihsmc import CONTROLLERS
 
 from .scenario import Scenario, ScenarioError, load_scenario
 
-__all__ = ["add_scenario_arguments", "scenario_from_args", "run_main", "Progress", "dump_json"]
+__all__ = ["add_scenario_arguments", "scenario_from_args", "run_main", "Progress", "dump_json",
+           "print_report"]
 
 
 def add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
@@ -80,3 +81,24 @@ def dump_json(obj: dict[str, Any]) -> str:
             return [clean(x) for x in v]
         return v
     return json.dumps(clean(obj), indent=2)
+
+
+def print_report(report: dict[str, Any], as_json: bool = False) -> None:
+    """The metrics of a run on stdout: one JSON object, or a table for people."""
+    if as_json:
+        print(dump_json(report))
+        return
+    m = report["metrics"]
+    print(f"scenario {report['scenario']}  controller {report['controller']}  "
+          f"{report['sim_time_s']:.2f} s simulated in {report['wall_time_s']:.2f} s "
+          f"({report['real_time_factor']:.1f}x real time)")
+    print(f"team   ISE {m['ISE']:10.5f}  IAE {m['IAE']:10.5f}  ITAE {m['ITAE']:10.5f}  "
+          f"ITSE {m['ITSE']:10.5f}")
+    for r in report["robots"]:
+        print(f"{r['name']:<8} ISE {r['ISE']:10.5f}  IAE {r['IAE']:10.5f}  "
+              f"ITAE {r['ITAE']:10.5f}  ITSE {r['ITSE']:10.5f}  "
+              f"max|tilt| {r['max_abs_tilt_rad']:.4f} rad  final error "
+              f"{r['final_position_error_m'] * 100:.2f} cm")
+    print(f"max |tilt| {report['max_abs_tilt_rad']:.4f} rad, final formation error "
+          f"{report['final_formation_error_m'] * 100:.2f} cm, fell: {report['fell']}")
+    print(f"({report['metrics_definition']})")
