@@ -3,7 +3,6 @@ cross-process pub/sub whose UDP sockets must all be bound to loopback."""
 import os
 import signal
 import socket
-import struct
 import subprocess
 import sys
 import time

@@ -170,7 +170,7 @@ def env(ros_env, tmp_path):
 def recorder(env, out: Path, *extra, **kw) -> Proc:
     return Proc([PY, '-m', 'iasbrr_bringup.recorder_node', '--ros-args',
                  '-p', f'output:={out}', '-p', 'use_sim_time:=true',
-                 '-p', f'exclude:=^/(rosout|parameter_events)$', *extra], env, **kw)
+                 '-p', 'exclude:=^/(rosout|parameter_events)$', *extra], env, **kw)
 
 
 def publisher(env, tmp_path, n, period=0.004, late_delay=0.5, big=10) -> Proc:
