@@ -16,8 +16,9 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from iasbrr_interfaces.params import from_json
-from iasbrr_interfaces.ros_io import IasbrrNode, Param, joint_state, run_node
-from iasbrr_interfaces.topics import CLOCK_TOPIC, REFERENCE_TOPIC, XY_NAMES, state_topic, stamp_of
+from iasbrr_interfaces.ros_io import IasbrrNode, Param, joint_state, qos_profile, run_node
+from iasbrr_interfaces.topics import (CLOCK_TOPIC, REALTIME_CLOCK_QOS, REFERENCE_TOPIC, XY_NAMES,
+                                      stamp_of, state_topic)
 
 from .trajectory import trajectory_from_dict
 
@@ -38,7 +39,9 @@ class LeaderNode(IasbrrNode):
         self.trajectory = trajectory_from_dict(from_json(self.params["trajectory"], "trajectory"))
         robots = self.params["robots"]
         self.pub_ref = self.create_publisher(JointState, REFERENCE_TOPIC, self.qos)
-        self.pub_clock = self.create_publisher(Clock, CLOCK_TOPIC, self.qos)
+        self.pub_clock = self.create_publisher(
+            Clock, CLOCK_TOPIC, self.qos if self.params["mode"] == "lockstep"
+            else qos_profile(REALTIME_CLOCK_QOS))
         self.log_ref = np.zeros((self.steps, 3, 2))
         if self.params["mode"] == "realtime":
             self.tick_k = 0

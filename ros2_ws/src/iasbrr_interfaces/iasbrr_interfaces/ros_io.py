@@ -25,7 +25,8 @@ from sensor_msgs.msg import JointState
 
 from .lockstep import StepInputs
 from .params import dataclass_kinds
-from .topics import CLOCK_TOPIC, LATEST_QOS, STEP_QOS, QosSpec, stamp_of, step_of
+from .topics import (CLOCK_TOPIC, LATEST_QOS, REALTIME_CLOCK_QOS, STEP_QOS, QosSpec, stamp_of,
+                     step_of)
 
 __all__ = ["Param", "IasbrrNode", "dataclass_params", "qos_profile", "joint_state", "vectors", "step_of_msg",
            "run_node"]
@@ -162,7 +163,8 @@ class IasbrrNode(Node):
         self.stale_inputs = 0
         self._last_tick = -1
         if self.params["mode"] == "realtime":
-            self.create_subscription(Clock, CLOCK_TOPIC, self._clock_callback, self.qos)
+            self.create_subscription(Clock, CLOCK_TOPIC, self._clock_callback,
+                                     qos_profile(REALTIME_CLOCK_QOS))
         else:
             self.waiting_for(self._describe_missing)
 
@@ -187,8 +189,10 @@ class IasbrrNode(Node):
             self.waiting_for(self._describe_missing)
 
     def _clock_callback(self, msg: Clock) -> None:
-        k = step_of(msg.clock.sec, msg.clock.nanosec, self.dt_ns)
-        if k <= self._last_tick or self.finished or k >= self.steps:
+        # The leader's last tick is t = steps * dt: a node that missed the tick of the last
+        # period computes that period then.
+        k = min(step_of(msg.clock.sec, msg.clock.nanosec, self.dt_ns), self.steps - 1)
+        if k <= self._last_tick or self.finished:
             return
         if self._last_tick >= 0:
             self.missed_ticks += k - self._last_tick - 1

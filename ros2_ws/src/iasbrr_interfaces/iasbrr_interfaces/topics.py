@@ -34,7 +34,7 @@ from dataclasses import dataclass
 __all__ = ["STATE_NAMES", "CMD_NAMES", "XY_NAMES", "LEADER", "diag_names", "state_topic",
            "ground_truth_topic", "cmd_topic", "diag_topic", "correction_topic",
            "REFERENCE_TOPIC", "LEADER_SHIFT_TOPIC", "CLOCK_TOPIC", "SCENE_TOPIC", "QosSpec",
-           "STEP_QOS", "LATEST_QOS", "step_of", "stamp_of", "node_names"]
+           "STEP_QOS", "LATEST_QOS", "REALTIME_CLOCK_QOS", "step_of", "stamp_of", "node_names"]
 
 STATE_NAMES = ("x", "y", "tilt_x", "tilt_y")
 CMD_NAMES = ("u_x", "u_y", "motor_1", "motor_2", "motor_3")
@@ -96,6 +96,8 @@ class QosSpec:
 STEP_QOS = QosSpec("reliable", "transient_local", 1000)
 # Realtime mode: only the latest value matters (zero-order hold).
 LATEST_QOS = QosSpec("best_effort", "volatile", 1)
+# Realtime /clock: the latest tick, but delivered for sure, so that every node sees the end.
+REALTIME_CLOCK_QOS = QosSpec("reliable", "volatile", 1)
 
 
 def stamp_of(step: int, dt_ns: int) -> tuple[int, int]:
