@@ -85,9 +85,10 @@ def _port_free(domain_id: int) -> bool:
 
 
 def _try_lock(domain_id: int) -> bool:
-    """Hold an exclusive lock on a per-domain file for the rest of this process."""
+    """Hold an exclusive lock on a per-domain file for the rest of this process; False when
+    the domain is taken, by another process or already by this one."""
     if domain_id in _held_locks:
-        return True
+        return False
     import fcntl  # POSIX only; imported lazily
 
     path = Path(tempfile.gettempdir()) / f'iasbrr_ros_domain_{domain_id}.lock'
