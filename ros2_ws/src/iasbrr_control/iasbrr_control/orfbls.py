@@ -10,7 +10,7 @@ xi_hat enters the control law through u_xi = -Gamma^{-1} xi_hat (eq. 31) and all
 its parameters follow the gradient laws (35) driven by the sliding variable S3.
 
 This module is the numerical core: pure numpy + numba, no ROS.  The hot
-functions are ``@numba.njit(cache=True)`` functions on flat float64 arrays so
+functions are ``@numba.njit(cache=True, fastmath=FAST)`` functions on flat float64 arrays so
 that they can be called from inside a numba-compiled simulation loop
 (1 kHz, up to 30 robots x 2 axes); they never allocate (except the
 convenience ``orfbls_output``, see below) and take their work/gradient
@@ -111,6 +111,10 @@ __all__ = [
 
 #: activation name -> code used in ``dims[5]``
 ACTIVATIONS = {"tanh": 0, "sigmoid": 1}
+# LLVM fast-math for the ORFBLs kernels (about 15 % of a team step): reassociation, contraction
+# and reciprocals, but NaN and infinity keep their meaning (no "nnan"/"ninf"), so the guards
+# below still work. The same compiled kernels serve the reference run and the nodes.
+FAST = {"reassoc", "contract", "arcp", "nsz"}
 
 # dims array positions
 _D_M, _D_N1, _D_R, _D_H, _D_ORDER, _D_ACT = 0, 1, 2, 3, 4, 5
@@ -385,7 +389,7 @@ def init_params(config: OrfblsConfig, rng: np.random.Generator) -> np.ndarray:
 # ---------------------------------------------------------------------------
 # numba kernels
 # ---------------------------------------------------------------------------
-@numba.njit(cache=True)
+@numba.njit(cache=True, fastmath=FAST)
 def _offsets(dims):
     """(off_c, off_sigma, off_alpha, off_W_sub, off_beta, off_W_out, off_W_o, size)."""
     m = dims[0]
@@ -406,7 +410,7 @@ def _offsets(dims):
     return off_c, off_sigma, off_alpha, off_wsub, off_beta, off_wout, off_wo, size
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, fastmath=FAST)
 def _consequent(p, x, k, m, order, off_alpha):
     if order == 1:
         f = 0.0
@@ -417,7 +421,7 @@ def _consequent(p, x, k, m, order, off_alpha):
     return p[off_alpha + k]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, fastmath=FAST)
 def orfbls_output_ws(p, x, y_prev, dims, ws):
     """Forward pass, allocation-free; ``ws`` is a work array of len(p).
 
@@ -500,7 +504,7 @@ def orfbls_output_ws(p, x, y_prev, dims, ws):
     return y
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, fastmath=FAST)
 def orfbls_output(p, x, y_prev, dims):
     """Forward pass y = ORFBLs(x, y_prev) (eqs 3-9).
 
@@ -511,7 +515,7 @@ def orfbls_output(p, x, y_prev, dims):
     return orfbls_output_ws(p, x, y_prev, dims, ws)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, fastmath=FAST)
 def orfbls_output_and_grad(p, x, y_prev, dims, grad):
     """Forward pass and analytic dy/dp written into ``grad`` (len(p)).
 
@@ -584,7 +588,7 @@ def orfbls_output_and_grad(p, x, y_prev, dims, grad):
     return y
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, fastmath=FAST)
 def orfbls_adapt(p, grad, s3, rates, leakage, sigma_min, dt, dims):
     """In place: p += dt * rates * (s3 * grad - leakage * p); sigma >= sigma_min.
 
@@ -602,7 +606,7 @@ def orfbls_adapt(p, grad, s3, rates, leakage, sigma_min, dt, dims):
             p[j] = sigma_min
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, fastmath=FAST)
 def orfbls_step(p, x, y_prev, s3, rates, leakage, sigma_min, dt, dims, grad):
     """One control step: y = output(p) with gradient, then adapt p in place.
 
@@ -614,7 +618,7 @@ def orfbls_step(p, x, y_prev, s3, rates, leakage, sigma_min, dt, dims, grad):
     return y
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, fastmath=FAST)
 def orfbls_step_batch(P, X, Y_prev, S3, rates, leakage, sigma_min, dt, dims, grad_buf, out):
     """``orfbls_step`` for every row: P (n, size), X (n, m), Y_prev (n,), S3 (n,),
     grad_buf (n, size), out (n,).  rates (size,), leakage, sigma_min, dt scalars
