@@ -1,6 +1,22 @@
-"""Shared helpers for the infrastructure tests (not a test module)."""
+"""Shared helpers and fixtures data of the tests (not a test module)."""
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 SRC = ROOT / 'ros2_ws' / 'src'
 PACKAGES = ('iasbrr_interfaces', 'iasbrr_sim', 'formation_leader', 'obstacle_field', 'iasbrr_control', 'iasbrr_bringup')
+
+# Noise, a disturbance pulse, an obstacle in reach from the start and a chain graph: every path
+# through the nodes that must agree bit for bit with the in-process kernels.
+BUSY = {
+    "duration": 1.0,
+    "graph": {"edges": [["robot_1", "robot_2"], ["robot_2", "robot_3"]], "pinned": ["robot_1"]},
+    "plant": {"preset": "kugle", "sensor_noise": {"x": 1e-4, "theta": 1e-4, "v": 1e-4,
+                                                  "omega": 1e-4},
+              "uncertainty": {"body_mass": 0.1, "gyro_momentum": 0.3, "disturbances": [
+                  {"robot": "robot_2", "plane": "y", "target": "body", "start": 0.2,
+                   "duration": 0.3, "torque": 0.5}]}},
+    "obstacles": {"field": {"strategy": "independent"},
+                  "list": [{"name": "post", "position": [1.1, 0.35], "radius": 0.2},
+                           {"name": "cart", "position": [-0.6, 1.3], "radius": 0.2,
+                            "motion": "linear", "velocity": [0.0, -0.3]}]},
+}

@@ -19,30 +19,17 @@ from iasbrr_bringup.reference import summary
 from iasbrr_bringup.run_logs import result_from_logs
 from iasbrr_bringup.scenario import load_scenario
 
-from _infra import PACKAGES, ROOT, SRC
+from _infra import BUSY, PACKAGES, ROOT, SRC
 
 ANALYZE = ROOT / "scripts" / "analyze.py"
 
-# Sensor noise (so /ground_truth exists and must be used), a static obstacle in reach from the
-# start and a moving one (field active, obstacle centres recomputed), a disturbance pulse.
-RUN = {
-    "duration": 1.0,
-    "plant": {"sensor_noise": {"x": 1e-4, "theta": 1e-4, "v": 1e-4, "omega": 1e-4},
-              "uncertainty": {"disturbances": [
-                  {"robot": "robot_2", "plane": "y", "target": "body", "start": 0.2,
-                   "duration": 0.3, "torque": 0.5}]}},
-    "obstacles": {"field": {"strategy": "independent"},
-                  "list": [{"name": "post", "position": [1.1, 0.35], "radius": 0.2},
-                           {"name": "cart", "position": [-0.6, 1.3], "radius": 0.2,
-                            "motion": "linear", "velocity": [0.0, -0.3]}]},
-}
 INDEXES = ("ISE", "IAE", "ITAE", "ITSE")
 NOT_FROM_BAG = ("wall_time_s", "real_time_factor")     # the launcher's clock, not the run's
 
 
 @pytest.fixture(scope="module")
 def run(tmp_path_factory):
-    sc = load_scenario("p2p", RUN)
+    sc = load_scenario("p2p", BUSY)
     out = tmp_path_factory.mktemp("analysis_run")
     launch = Launch(sc, out, domain_id=int(os.environ["ROS_DOMAIN_ID"]))
     wall = launch.run(timeout_s=180)
