@@ -312,7 +312,7 @@ def trajectory_from_dict(d: Mapping, where: str = "trajectory") -> Trajectory:
     if "type" not in d:
         raise ValueError(f"{where}.type: missing")
     kind = d["type"]
-    if kind not in TRAJECTORY_TYPES:
+    if not isinstance(kind, str) or kind not in TRAJECTORY_TYPES:
         raise ValueError(f"{where}.type: unknown {kind!r} (allowed: {', '.join(TRAJECTORY_TYPES)})")
     cls = TRAJECTORY_TYPES[kind]
     spec = fields(cls)

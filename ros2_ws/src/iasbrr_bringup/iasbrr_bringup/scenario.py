@@ -11,6 +11,7 @@ Shipped scenarios live in ``iasbrr_bringup/config/scenarios`` and are found by n
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
@@ -148,12 +149,23 @@ class _Node:
     def finish(self) -> None:
         unknown = sorted(set(self.data) - self.used, key=str)
         if unknown:
-            raise ScenarioError(f"{self.key(str(unknown[0]))}: unknown key")
+            raise ScenarioError(f"{self.key(_key_text(unknown[0]))}: unknown key")
+
+
+def _key_text(key: Any) -> str:
+    """A mapping key as it should appear in a one-line message (odd strings quoted)."""
+    text = str(key)
+    return text if re.fullmatch(r"[\w-]+", text) else repr(key)
 
 
 def _number(value: Any, key: str, *, positive=False, nonneg=False, integer=False) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise ScenarioError(f"{key}: expected a number, got {value!r}")
+    try:
+        math.isfinite(value)
+    except OverflowError:                  # an int too large for a float (e.g. 10**400)
+        raise ScenarioError(f"{key}: must be finite, got an integer of "
+                            f"{value.bit_length()} bits") from None
     if not math.isfinite(value):
         raise ScenarioError(f"{key}: must be finite, got {value!r}")
     if integer and value != int(value):
@@ -183,17 +195,22 @@ def _dataclass_from(node: _Node, cls: type, skip: tuple[str, ...] = (), **extra:
         elif not isinstance(value, str):
             value = _number(value, node.key(f.name), integer=isinstance(value, int)
                             and not isinstance(value, bool))
+            if f.type in ("float", float):  # numpy checks fail on ints beyond int64
+                value = float(value)
         kwargs[f.name] = value
     node.finish()
     try:
         return cls(**kwargs)
     except (ValueError, TypeError) as exc:
-        raise ScenarioError(_prefixed(node.path, exc)) from None
+        raise ScenarioError(_prefixed(node.path, exc, [f.name for f in fields(cls)])) from None
 
 
-def _prefixed(path: str, exc: Exception) -> str:
+def _prefixed(path: str, exc: Exception, names: list[str] = ()) -> str:
     """Core validators name the field; put the scenario path in front unless they did."""
     text = str(exc)
+    key, sep, rest = text.partition(" ")   # "n_inputs must be ..." -> "n_inputs: must be ..."
+    if sep and re.split(r"[.\[]", key)[0] in names:
+        text = f"{key}: {rest}"
     return text if text.startswith(path) else f"{path}.{text}" if path else text
 
 
@@ -295,6 +312,16 @@ def _graph(node: _Node, names: tuple[str, ...]) -> CommunicationGraph:
         raise ScenarioError("graph.pinned: expected a list of robot names or a mapping "
                             "name: weight")
     node.finish()
+    # Names are checked here, with repr: the graph's own messages print them raw (a name with a
+    # newline would break the one-line error) and fail on unhashable ones (TypeError).
+    for k, edge in enumerate(edges):
+        for end in edge[:2]:
+            if not isinstance(end, str) or end not in names:
+                raise ScenarioError(f"graph: edge {k} ({edge[0]!r} -> {edge[1]!r}): unknown "
+                                    f"robot {end!r}")
+    for name in pinned:
+        if not isinstance(name, str) or name not in names:
+            raise ScenarioError(f"graph: pinned: unknown robot {name!r}")
     try:
         return CommunicationGraph.from_edges(names, [tuple(e) for e in edges], pinned)
     except (GraphError, TypeError) as exc:
@@ -383,10 +410,11 @@ def parse_scenario(data: Any, name: str = "scenario") -> Scenario:
         field=field_cfg, obstacles=obstacles)
     root.finish()
     _check_gamma(scenario)
-    log_bytes = scenario.steps * scenario.n * LOG_BYTES_PER_ROBOT_STEP
+    # in floats: duration * control_rate may overflow to inf, which scenario.steps cannot round
+    log_bytes = duration * control_rate * scenario.n * LOG_BYTES_PER_ROBOT_STEP
     if log_bytes > MAX_LOG_BYTES:
         raise ScenarioError(f"duration: {duration:g} s at {control_rate:g} Hz would log "
-                            f"{log_bytes / 2**30:.1f} GiB for {scenario.n} robots (limit "
+                            f"{log_bytes / 2**30:.4g} GiB for {scenario.n} robots (limit "
                             f"{MAX_LOG_BYTES / 2**30:.0f} GiB)")
     if scenario.fall_limit >= math.pi / 2:
         raise ScenarioError("fall_limit: must be below pi/2 rad (the body would lie on the "
@@ -407,11 +435,16 @@ def load_scenario(spec: str | Path, overrides: dict[str, Any] | None = None) -> 
         text = path.read_text()
     except OSError as exc:
         raise ScenarioError(f"scenario: cannot read {path}: {exc.strerror}") from None
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(f"scenario: {path} is not UTF-8 text: byte {exc.start} is "
+                            f"{exc.object[exc.start:exc.start + 1]!r}") from None
     try:
         data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise ScenarioError(f"scenario: {path} is not valid YAML: "
-                            f"{str(exc).splitlines()[0]}") from None
+    except (yaml.YAMLError, ValueError, RecursionError) as exc:
+        # ValueError: a bad date (2001-13-45), !!float abc, an int of > 4300 digits;
+        # RecursionError: nesting deeper than the interpreter's stack
+        first = (str(exc).splitlines() or [type(exc).__name__])[0]
+        raise ScenarioError(f"scenario: {path} is not valid YAML: {first}") from None
     for key, patch in (overrides or {}).items():
         if isinstance(patch, dict) and isinstance(data, dict):
             data[key] = {**(data.get(key) or {}), **patch}

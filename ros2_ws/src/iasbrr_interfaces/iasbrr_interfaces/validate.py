@@ -14,7 +14,11 @@ def number(value, key: str, *, allow_inf: bool = False) -> float:
     """``value`` as a float; NaN is rejected, and so is ±inf unless ``allow_inf``."""
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
         raise ValueError(f"{key}: expected a number, got {value!r}")
-    value = float(value)
+    try:
+        value = float(value)
+    except OverflowError:                  # an int too large for a float (e.g. 10**400)
+        raise ValueError(f"{key}: must be finite, got an integer of "
+                         f"{value.bit_length()} bits") from None
     if allow_inf:
         if math.isnan(value):
             raise ValueError(f"{key}: must not be NaN")
@@ -50,7 +54,8 @@ def checked_keys(d, allowed: Sequence[str], required: Sequence[str], where: str)
         raise ValueError(f"{where}: expected a mapping, got {type(d).__name__}")
     for key in d:
         if key not in allowed:
-            raise ValueError(f"{where}.{key}: unknown key (allowed: {', '.join(allowed)})")
+            shown = key if isinstance(key, str) and key.isidentifier() else repr(key)
+            raise ValueError(f"{where}.{shown}: unknown key (allowed: {', '.join(allowed)})")
     for key in required:
         if key not in d:
             raise ValueError(f"{where}.{key}: missing")

@@ -1,0 +1,476 @@
+"""Property-based tests of the scenario loader (`iasbrr_bringup.scenario`).
+
+Every strategy starts from the shipped, valid ``p2p.yaml`` and damages it: a leaf replaced by a
+value of the wrong kind, an unknown key inserted, a key deleted, the YAML text mangled, the
+communication graph rewired, numbers pushed out of range.  Whatever happens, the loader either
+accepts the document or raises exactly one `ScenarioError` whose one-line message starts with
+the dotted key at fault -- never another exception.  Only `parse_scenario`/`load_scenario` run
+here (no simulation); three runs of ``scripts/simulate.py`` check the command-line contract.
+"""
+
+import ast
+import copy
+import math
+import os
+import re
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import pytest
+import yaml
+from hypothesis import HealthCheck, Phase, assume, given, settings
+from hypothesis import strategies as st
+
+from iasbrr_bringup.scenario import ScenarioError, load_scenario, parse_scenario, scenario_dir
+
+from _infra import PACKAGES, ROOT, SRC
+
+SIMULATE = ROOT / "scripts" / "simulate.py"
+P2P_TEXT = (scenario_dir() / "p2p.yaml").read_text()
+P2P = yaml.safe_load(P2P_TEXT)
+NAMES = tuple(r["name"] for r in P2P["robots"])
+
+def fast(n: int) -> settings:
+    """``n`` examples, no deadline (a parse takes a few ms, its first call longer)."""
+    return settings(max_examples=n, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+
+
+def _p2p() -> dict:
+    return copy.deepcopy(P2P)
+
+
+# --------------------------------------------------------------------------- tree helpers
+
+def _paths(node, prefix=()):
+    """Every path (tuple of keys / list indices) below ``node``, containers included."""
+    items = (node.items() if isinstance(node, dict)
+             else enumerate(node) if isinstance(node, list) else ())
+    for key, child in items:
+        yield prefix + (key,)
+        yield from _paths(child, prefix + (key,))
+
+
+def _mapping_paths(node):
+    """Paths of every mapping in ``node`` (the root is ``()``)."""
+    root = [()] if isinstance(node, dict) else []
+    return root + [p for p in _paths(node) if isinstance(_get(node, p), dict)]
+
+
+def _get(data, path):
+    for key in path:
+        data = data[key]
+    return data
+
+
+def _dotted(path) -> str:
+    out = ""
+    for key in path:
+        out += f"[{key}]" if isinstance(key, int) else (f".{key}" if out else str(key))
+    return out
+
+
+ALL_PATHS = list(_paths(P2P))
+LEAF_PATHS = [p for p in ALL_PATHS if not isinstance(_get(P2P, p), (dict, list))]
+KEY_PATHS = [p for p in ALL_PATHS if isinstance(p[-1], str)]
+MAPPINGS = _mapping_paths(P2P)
+
+# a key segment: a plain name, or (for odd unknown keys) a quoted repr; then list indices
+_SEGMENT = r"""(?:[\w-]+|'(?:[^'\\]|\\.)*'|"(?:[^"\\]|\\.)*")(?:\[\d+\])*"""
+_KEY_RE = re.compile(rf"^({_SEGMENT}(?:\.{_SEGMENT})*):")
+_TOKEN_RE = re.compile(r"""([\w-]+)|('(?:[^'\\]|\\.)*'|"(?:[^"\\]|\\.)*")|\[(\d+)\]""")
+
+
+def _leading_key(message: str) -> str:
+    match = _KEY_RE.match(message)
+    assert match, f"message does not start with a dotted key: {message!r}"
+    return match.group(1)
+
+
+def _parse_dotted(key: str):
+    return tuple(int(i) if i else ast.literal_eval(quoted) if quoted else name
+                 for name, quoted, i in _TOKEN_RE.findall(key))
+
+
+def _exists(data, path) -> bool:
+    try:
+        _get(data, path)
+    except (KeyError, IndexError, TypeError):
+        return False
+    return True
+
+
+def _assert_names_document_key(message: str, data) -> str:
+    """One line, starting with a dotted key that exists in ``data`` (or whose parent does)."""
+    assert "\n" not in message and "\r" not in message, repr(message)
+    key = _leading_key(message)
+    path = _parse_dotted(key)
+    if path == ("scenario",):
+        return key
+    assert _exists(data, path) or _exists(data, path[:-1]), \
+        f"{key!r} is not a key of the document: {message!r}"
+    return key
+
+
+def _parse(data):
+    """parse_scenario -> None on success, the message on ScenarioError (anything else fails)."""
+    try:
+        parse_scenario(data)
+    except ScenarioError as exc:
+        return str(exc)
+    return None
+
+
+# --------------------------------------------------------------------------- value strategies
+
+HUGE_INT = 10 ** 400                                  # no float can hold it
+wrong_values = st.one_of(
+    st.text(max_size=12),
+    st.none(),
+    st.booleans(),
+    st.lists(st.one_of(st.integers(-5, 5), st.text(max_size=3)), max_size=3),
+    st.dictionaries(st.text(max_size=5), st.integers(-5, 5), max_size=2),
+    st.sampled_from([math.nan, math.inf, -math.inf, 0, 0.0, -0.0, -1, -1.0, 1e308, -1e308,
+                     1e-308, 5e-324, HUGE_INT, -HUGE_INT, 2 ** 63, -(2 ** 63), 10 ** 30]),
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.integers(min_value=-10 ** 30, max_value=10 ** 30),
+)
+
+# Keys that the loader knows somewhere (inserting one of these may legitimately be accepted).
+KNOWN_KEYS = {"tilt", "velocity", "tilt_rate", "offsets", "list", "field", "obstacles",
+              "disturbances", "learning_rates", "v_max", "a_max", "speed", "radius", "center",
+              "phase", "omega", "position"}
+unknown_keys = st.one_of(
+    st.text(min_size=1, max_size=12),
+    st.from_regex(r"\A[a-z_][a-z0-9_]{0,10}\Z"),
+    st.integers(-100, 100),
+    st.booleans(),
+    st.floats(allow_nan=False),
+).filter(lambda k: k not in KNOWN_KEYS)
+
+
+# --------------------------------------------------------------------------- 1. wrong kinds
+
+# Other shipped scenarios reach the sections p2p leaves out (obstacles, field, circle motion).
+OTHERS = {name: yaml.safe_load((scenario_dir() / f"{name}.yaml").read_text())
+          for name in ("p2p_obstacles", "circle_obstacles")}
+base_and_path = st.one_of(
+    st.tuples(st.just(P2P), st.sampled_from(ALL_PATHS)),
+    *(st.tuples(st.just(doc), st.sampled_from(list(_paths(doc)))) for doc in OTHERS.values()))
+base_and_mapping = st.one_of(
+    st.tuples(st.just(P2P), st.sampled_from(MAPPINGS)),
+    *(st.tuples(st.just(doc), st.sampled_from(_mapping_paths(doc))) for doc in OTHERS.values()))
+
+
+@fast(600)
+@given(base=base_and_path, value=wrong_values)
+def test_any_node_replaced_by_a_wrong_value_is_one_named_error(base, value):
+    doc, path = base
+    data = copy.deepcopy(doc)
+    parent = _get(data, path[:-1])
+    parent[path[-1]] = value
+    message = _parse(data)
+    if message is not None:
+        _assert_names_document_key(message, data)
+
+
+@fast(300)
+@given(path=st.sampled_from(LEAF_PATHS),
+       value=st.sampled_from([math.nan, math.inf, -math.inf, HUGE_INT, -HUGE_INT, "1.0", None,
+                              [], {}, True]))
+def test_non_finite_or_non_numeric_numbers_name_their_key(path, value):
+    """A numeric leaf replaced by NaN/±inf/a too-big int/a non-number: error at that key."""
+    if not isinstance(_get(P2P, path), (int, float)) or isinstance(_get(P2P, path), bool):
+        return
+    data = _p2p()
+    _get(data, path[:-1])[path[-1]] = value
+    message = _parse(data)
+    if path[:1] == ("graph",):              # edge weights live inside the graph section
+        assert message is not None and message.startswith("graph")
+        return
+    assert message is not None, f"{_dotted(path)} = {value!r} was accepted"
+    key = _assert_names_document_key(message, data)
+    assert _dotted(path).startswith(key), (path, message)
+
+
+# --------------------------------------------------------------------------- 2. unknown keys
+
+@fast(300)
+@given(base=base_and_mapping, key=unknown_keys, value=wrong_values)
+def test_unknown_key_is_refused_naming_it(base, key, value):
+    doc, where = base
+    data = copy.deepcopy(doc)
+    mapping = _get(data, where)
+    assume(key not in mapping)
+    mapping[key] = value
+    message = _parse(data)
+    assert message is not None, f"unknown key {key!r} at {_dotted(where) or 'top level'} passed"
+    assert "\n" not in message and "\r" not in message, repr(message)
+    assert "unknown key" in message, message
+    prefix = f"{_dotted(where)}." if where else ""
+    head = message.split(": unknown key")[0]
+    assert head.startswith(prefix), message
+    named = head[len(prefix):]
+    assert named in (str(key), repr(key)), (key, message)
+
+
+# --------------------------------------------------------------------------- 3. deleted keys
+
+@fast(200)
+@given(path=st.sampled_from(KEY_PATHS))
+def test_deleted_key_has_a_default_or_is_missing(path):
+    data = _p2p()
+    del _get(data, path[:-1])[path[-1]]
+    message = _parse(data)
+    if message is None:
+        return
+    dotted = _dotted(path)
+    if path == ("graph", "edges"):          # default [] leaves robot_2/3 without the leader
+        assert message.startswith("graph:") and "robot_2" in message, message
+        return
+    assert "\n" not in message, repr(message)
+    key = _leading_key(message)
+    # the deleted key itself, or a required key inside the deleted (defaulted) section
+    assert key == dotted or key.startswith(dotted + ".") or key.startswith(dotted + "["), \
+        (dotted, message)
+    assert message.startswith(f"{key}: missing"), message
+
+
+# --------------------------------------------------------------------------- 4. malformed YAML
+
+def _load_text(payload):
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "bad.yaml"
+        if isinstance(payload, bytes):
+            path.write_bytes(payload)
+        else:
+            path.write_text(payload, encoding="utf-8")
+        try:
+            load_scenario(path)
+        except ScenarioError as exc:
+            return str(exc)
+    return None
+
+
+utf8_chars = st.characters(blacklist_categories=("Cs",))     # no lone surrogates
+yaml_noise = st.sampled_from(list(":-[]{}&*!|>'\"%@`#,?\t\n ")) | utf8_chars
+payloads = st.one_of(
+    st.binary(max_size=200),
+    st.text(alphabet=utf8_chars, max_size=200),
+    st.text(alphabet=yaml_noise, max_size=120),
+    st.integers(0, len(P2P_TEXT)).map(lambda k: P2P_TEXT[:k]),
+    st.tuples(st.integers(0, len(P2P_TEXT)), st.text(alphabet=yaml_noise, max_size=20))
+    .map(lambda t: P2P_TEXT[:t[0]] + t[1] + P2P_TEXT[t[0]:]),
+    st.tuples(st.integers(0, len(P2P_TEXT)), st.binary(min_size=1, max_size=4))
+    .map(lambda t: P2P_TEXT.encode()[:t[0]] + t[1] + P2P_TEXT.encode()[t[0]:]),
+    # scalars that the YAML constructor itself refuses with ValueError, and deep nesting
+    st.sampled_from(["seed: 2001-13-45", "seed: 2001-02-30 10:00:00", "seed: !!float abc",
+                     "seed: 1" + "0" * 5000, "seed: " + "[" * 5000 + "]" * 5000,
+                     "robots: &r [*r]", "a: &x {b: *x}"])
+    .map(lambda line: P2P_TEXT.replace("seed: 0", line) if line.startswith("seed")
+         else P2P_TEXT + line + "\n"),
+)
+
+
+@fast(300)
+@given(payload=payloads)
+def test_malformed_yaml_is_one_line_error(payload):
+    message = _load_text(payload)
+    if message is not None:
+        assert "\n" not in message and "\r" not in message, repr(message)
+        _leading_key(message)
+
+
+# --------------------------------------------------------------------------- 5. graphs
+
+def _unreachable(edges, pinned):
+    reached = set(pinned)
+    changed = True
+    while changed:
+        changed = False
+        for source, target in edges:
+            if source in reached and target not in reached:
+                reached.add(target)
+                changed = True
+    return [n for n in NAMES if n not in reached]
+
+
+robot = st.sampled_from(NAMES)
+edge_lists = st.lists(st.tuples(robot, robot).filter(lambda e: e[0] != e[1]),
+                      unique=True, max_size=6)
+pin_sets = st.lists(robot, unique=True, max_size=3)
+
+
+def _with_graph(edges, pinned):
+    data = _p2p()
+    data["graph"] = {"edges": [list(e) for e in edges], "pinned": pinned}
+    return data
+
+
+@fast(200)
+@given(edges=edge_lists, pinned=pin_sets | st.dictionaries(robot, st.floats(0.5, 2.0)))
+def test_graph_with_unreachable_robots_is_refused_naming_them(edges, pinned):
+    missing = _unreachable(edges, list(pinned))
+    message = _parse(_with_graph(edges, pinned))
+    if missing:
+        assert message is not None, (edges, pinned)
+        assert message.startswith("graph:") and "without a directed path" in message, message
+        for name in missing:
+            assert name in message, (missing, message)
+        for name in set(NAMES) - set(missing):
+            assert name not in message.split("leader:", 1)[-1], (missing, message)
+    elif message is not None:                  # reachable: only Gamma/conditioning may refuse
+        _assert_names_document_key(message, _with_graph(edges, pinned))
+        assert message.startswith(("graph:", "controller.gains.k3:")), message
+
+
+@st.composite
+def spanning_trees(draw):
+    """A forest over the robots whose roots are pinned: every robot hears the leader once."""
+    order = draw(st.permutations(NAMES))
+    edges, pinned = [], [order[0]]
+    for k in range(1, len(order)):
+        parent = draw(st.sampled_from([None, *order[:k]]))
+        if parent is None:
+            pinned.append(order[k])
+        else:
+            edges.append((parent, order[k]))
+    return edges, pinned
+
+
+@fast(100)
+@given(tree=spanning_trees())
+def test_spanning_trees_parse(tree):
+    edges, pinned = tree
+    sc = parse_scenario(_with_graph(edges, pinned))
+    assert sc.graph.names == NAMES
+    assert sc.graph.reachable_from_leader().all()
+
+
+@fast(50)
+@given(edges=edge_lists, pinned=pin_sets, loop=robot)
+def test_self_loops_are_refused(edges, pinned, loop):
+    message = _parse(_with_graph([*edges, (loop, loop)], pinned or [NAMES[0]]))
+    assert message is not None and message.startswith("graph:"), message
+    assert "self-loop" in message and loop in message, message
+
+
+@fast(50)
+@given(i=st.integers(0, len(NAMES) - 1), j=st.integers(0, len(NAMES) - 1))
+def test_duplicate_robot_names_are_refused(i, j):
+    assume(i != j)
+    data = _p2p()
+    data["robots"][j]["name"] = data["robots"][i]["name"]
+    message = _parse(data)
+    assert message is not None
+    later = max(i, j)
+    assert message.startswith(f"robots[{later}].name: duplicate robot name"), message
+
+
+# --------------------------------------------------------------------------- 6. numbers
+
+VARIATIONS = ("body_mass", "ball_mass", "com_height", "body_inertia")
+GAINS = ("k1", "k2", "k3", "k4", "k5", "sgn_width")
+non_positive = st.one_of(st.floats(max_value=0.0, allow_nan=False, allow_infinity=False),
+                         st.integers(max_value=0))
+non_integer = st.one_of(st.floats(allow_nan=False, allow_infinity=False)
+                        .filter(lambda v: v != int(v)), st.text(max_size=4), st.booleans(),
+                        st.none())
+
+bad_numbers = st.one_of(
+    st.tuples(st.sampled_from([("plant", "uncertainty", v) for v in VARIATIONS]),
+              st.floats(max_value=-1.0, allow_nan=False, allow_infinity=False)
+              | st.integers(max_value=-1)),
+    st.tuples(st.sampled_from([("controller", "gains", g) for g in GAINS]), non_positive),
+    st.tuples(st.just(("control_rate",)), non_positive),
+    st.tuples(st.just(("duration",)), non_positive),
+    st.tuples(st.just(("fall_limit",)), non_positive),
+    st.tuples(st.just(("formation", "side")), non_positive),
+    st.tuples(st.just(("plant", "uncertainty", "friction", "coulomb_eps")), non_positive),
+    st.tuples(st.sampled_from([("plant", "uncertainty", "friction", k)
+                               for k in ("b_m", "b_k", "b_b", "c_m", "c_k")]),
+              st.floats(max_value=-1e-9, allow_nan=False, allow_infinity=False)
+              | st.integers(max_value=-1)),
+    st.tuples(st.sampled_from([("plant", "sensor_noise", k) for k in ("x", "theta", "v",
+                                                                      "omega")]),
+              st.floats(max_value=-1e-9, allow_nan=False, allow_infinity=False)),
+    st.tuples(st.just(("trajectory", "T")), non_positive),
+    st.tuples(st.sampled_from([("duration",), ("control_rate",)]),   # would log too much
+              st.floats(1e9, 1e308) | st.integers(10 ** 9, 10 ** 308)),
+    st.tuples(st.just(("plant_substeps",)), non_integer | non_positive),
+    st.tuples(st.just(("seed",)), non_integer | st.integers(max_value=-1)),
+    st.tuples(st.sampled_from([("controller", "orfbls", k)
+                               for k in ("n_inputs", "n_subsystems", "n_rules",
+                                         "n_enhancement")]),
+              non_positive),
+)
+
+
+@fast(300)
+@given(case=bad_numbers)
+def test_out_of_range_numbers_name_their_key(case):
+    path, value = case
+    data = _p2p()
+    _get(data, path[:-1])[path[-1]] = value
+    message = _parse(data)
+    assert message is not None, f"{_dotted(path)} = {value!r} was accepted"
+    assert "\n" not in message, repr(message)
+    expected = _dotted(path)
+    if path == ("control_rate",) and value > 0:    # too many periods: the log-size check
+        expected = "duration"                      # names the duration (and the rate)
+    assert message.startswith(expected + ":"), (path, value, message)
+
+
+# --------------------------------------------------------------------------- 7. command line
+
+def _env():
+    env = dict(os.environ)
+    paths = [str(SRC / p) for p in PACKAGES]
+    if env.get("PYTHONPATH"):
+        paths.append(env["PYTHONPATH"])
+    env["PYTHONPATH"] = os.pathsep.join(paths)
+    return env
+
+
+@st.composite
+def bad_files(draw):
+    """(kind, bytes) of a scenario file that the loader refuses before any simulation."""
+    kind = draw(st.sampled_from(["wrong_value", "unknown_key", "bad_yaml"]))
+    data = _p2p()
+    if kind == "wrong_value":
+        path = draw(st.sampled_from(LEAF_PATHS))
+        _get(data, path[:-1])[path[-1]] = draw(st.sampled_from(
+            [None, "text", [1, 2], {"a": 1}, -1, 0, True, 1e308]))
+        body = yaml.safe_dump(data).encode()
+    elif kind == "unknown_key":
+        where = draw(st.sampled_from(MAPPINGS))
+        _get(data, where)[draw(st.from_regex(r"\Azz_[a-z]{1,6}\Z"))] = 1
+        body = yaml.safe_dump(data).encode()
+    else:
+        k = draw(st.integers(1, len(P2P_TEXT) - 1))
+        body = P2P_TEXT.encode()[:k] + draw(st.sampled_from([b"\n  - [: {", b"\xff\xfe", b"\t:"]))
+    return kind, body
+
+
+@settings(max_examples=3, deadline=None, phases=[Phase.generate], database=None,
+          suppress_health_check=list(HealthCheck))
+@given(bad=bad_files())
+def test_cli_refuses_bad_files_with_one_error_line(bad):
+    kind, body = bad
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / f"{kind}.yaml"
+        path.write_bytes(body)
+        try:                                   # only files refused before simulating
+            load_scenario(path)
+        except ScenarioError:
+            pass
+        else:
+            assume(False)
+        proc = subprocess.run([sys.executable, str(SIMULATE), str(path), "--json"],
+                              capture_output=True, text=True, env=_env(), cwd=ROOT, timeout=60)
+    assert proc.returncode == 2, (proc.returncode, proc.stderr)
+    assert "Traceback" not in proc.stderr, proc.stderr
+    lines = proc.stderr.splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: "), proc.stderr
+    assert proc.stdout == ""
