@@ -3,7 +3,7 @@
 
     scripts/launch_formation.py SCENARIO [--mode lockstep|realtime] [--controller NAME]
         [--duration S] [--out DIR] [--json] [--domain-id N] [--only NODE ...]
-        [--wide-discovery]
+        [--wide-discovery] [--drop P] [--delay S]
 
 Starts a plant and a controller per robot, the virtual leader and the obstacle node, with
 DDS kept on the loopback interface (``--wide-discovery`` opts into other hosts), shows
@@ -38,6 +38,10 @@ def main() -> int:
                              "robot/plant, robot/controller")
     parser.add_argument("--wide-discovery", action="store_true",
                         help="discover over every interface (several hosts in one domain)")
+    parser.add_argument("--drop", type=float, default=0.0,
+                        help="realtime: probability that a node loses an incoming message")
+    parser.add_argument("--delay", type=float, default=0.0,
+                        help="realtime: latency added to every incoming message [s]")
     args = parser.parse_args()
     scenario = scenario_from_args(args)
     out = Path(args.out) if args.out else Path(tempfile.mkdtemp(prefix="iasbrr_run_"))
@@ -48,9 +52,12 @@ def main() -> int:
         probe.unlink()
     except OSError as exc:
         raise ScenarioError(f"--out: cannot write to {out}: {exc.strerror}") from None
+    if (out / "bag").exists():
+        raise ScenarioError(f"--out: {out} already holds a run (bag/); choose a new folder")
     try:
         launch = Launch(scenario, out, mode=args.mode, domain_id=args.domain_id,
-                        wide_discovery=args.wide_discovery, only=args.only)
+                        wide_discovery=args.wide_discovery, only=args.only, drop=args.drop,
+                        delay=args.delay)
     except ValueError as exc:
         raise ScenarioError(str(exc)) from None
     os.environ.update(launch.env)              # the progress node joins the run's domain

@@ -207,7 +207,7 @@ def test_realtime_mode_stays_close_to_lockstep(tmp_path):
     for key in ("ISE", "IAE"):
         assert realtime["metrics"][key] == pytest.approx(lockstep["metrics"][key], rel=0.05)
     counts = timing_counts(sc, launch.log_dir)
-    assert set(counts) == {"missed_ticks", "stale_inputs"}
+    assert set(counts) == {"missed_ticks", "stale_inputs", "dropped_inputs"}
     assert all(v >= 0 for v in counts["stale_inputs"].values())
 
 
@@ -245,3 +245,15 @@ def test_the_bag_holds_every_message_every_node_sent(busy_run):
         sent.update(_json.loads(str(np.load(log)["sent"])))
     assert "/clock" in sent and "/scene" in sent and "/robot_2/controller_state" in sent
     assert {topic: recorded.get(topic, 0) for topic in sent} == sent
+
+
+def test_realtime_survives_ten_percent_message_loss(tmp_path):
+    from iasbrr_bringup.run_logs import timing_counts
+    sc = load_scenario("p2p", {"control_rate": 200.0, "duration": 4.0})
+    launch = Launch(sc, tmp_path, mode="realtime", drop=0.1, record=False,
+                    domain_id=int(os.environ["ROS_DOMAIN_ID"]))
+    wall = launch.run(timeout_s=180)
+    report = summary(result_from_logs(sc, launch.log_dir, wall), mode="realtime")
+    assert not report["fell"] and report["max_abs_tilt_rad"] < 0.2
+    dropped = sum(timing_counts(sc, launch.log_dir)["dropped_inputs"].values())
+    assert dropped > 0.05 * sc.steps

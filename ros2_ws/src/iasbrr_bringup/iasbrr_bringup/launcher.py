@@ -68,13 +68,17 @@ class Launch:
     wide_discovery: bool = False
     only: list[str] | None = None
     record: bool = True
+    drop: float = 0.0               # realtime: message loss probability at every node's inputs
+    delay: float = 0.0              # realtime: added latency [s]
     children: list[_Child] = field(default_factory=list)
 
     def __post_init__(self) -> None:
         self.out = Path(self.out)
+        if (self.drop or self.delay) and self.mode != "realtime":
+            raise ValueError("--drop/--delay: message faults need --mode realtime")
         bag = self.bag_dir if self.record else None
-        self.specs = select_nodes(node_specs(self.scenario, self.mode, self.log_dir, bag),
-                                  self.only)
+        self.specs = select_nodes(node_specs(self.scenario, self.mode, self.log_dir, bag,
+                                             self.drop, self.delay), self.only)
         if self.domain_id is None:
             self.domain_id = unique_domain_id()
         self.env = localhost_env(self.domain_id, wide_discovery=self.wide_discovery)

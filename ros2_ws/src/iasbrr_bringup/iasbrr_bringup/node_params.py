@@ -51,14 +51,16 @@ def _obstacle_dicts(sc: Scenario) -> list[dict[str, Any]]:
 
 
 def node_specs(sc: Scenario, mode: str, log_dir: str | Path,
-               bag_dir: str | Path | None = None) -> list[NodeSpec]:
+               bag_dir: str | Path | None = None, drop: float = 0.0,
+               delay: float = 0.0) -> list[NodeSpec]:
     """Every node of a scenario: a plant and a controller per robot, the leader, the field,
-    and, with ``bag_dir``, the recorder."""
+    and, with ``bag_dir``, the recorder. ``drop``/``delay``: message loss and latency injected
+    at every node's inputs (realtime mode only)."""
     if sc.controller.solve != "distributed":
         raise ValueError("controller.solve: the distributed system runs the distributed form; "
                          "the centralised solve exists in the in-process run only")
     common = {"scenario": sc.name, "control_rate": sc.control_rate, "steps": sc.steps,
-              "mode": mode,
+              "mode": mode, "fault.drop": float(drop), "fault.delay": float(delay),
               "log_dir": str(log_dir)}
     names = node_names(sc.robot_names)
     specs = []
@@ -111,6 +113,8 @@ def node_specs(sc: Scenario, mode: str, log_dir: str | Path,
         field.update(flatten(sc.field, "field"))
     specs.append(NodeSpec("obstacle_field", names["obstacle_field"], "",
                           "obstacle_field.obstacle_node", field))
+    for seed, spec in enumerate(specs):         # a different loss pattern for every node
+        spec.params["fault.seed"] = sc.seed * 1000 + seed
     if bag_dir is not None:
         specs.append(NodeSpec("recorder", "/recorder", "", "iasbrr_bringup.recorder_node",
                               {"output": str(bag_dir), "use_sim_time": True}, service=True))

@@ -51,8 +51,9 @@ def result_from_logs(sc: Scenario, folder: str | Path, wall_time_s: float) -> Ru
 
 
 def timing_counts(sc: Scenario, folder: str | Path) -> dict[str, dict[str, int]]:
-    """Realtime mode: missed ticks and stale inputs per node (0 everywhere in lockstep)."""
-    out: dict[str, dict[str, int]] = {"missed_ticks": {}, "stale_inputs": {}}
+    """Realtime mode: missed ticks, stale and dropped inputs per node (0 in lockstep)."""
+    out: dict[str, dict[str, int]] = {"missed_ticks": {}, "stale_inputs": {},
+                                      "dropped_inputs": {}}
     fqns = [f"/{r}/{kind}" for r in sc.robot_names for kind in ("plant", "controller")]
     for fqn in fqns + ["/obstacle_field"]:
         data = _load(Path(folder), fqn)

@@ -15,7 +15,7 @@ from sensor_msgs.msg import JointState
 
 from iasbrr_interfaces.params import build, from_json
 from iasbrr_interfaces.ros_io import IasbrrNode, Param, dataclass_params, joint_state, \
-    run_node, vectors
+    run_node, step_of_msg, vectors
 from iasbrr_interfaces.topics import (CMD_NAMES, LEADER_SHIFT_TOPIC, REFERENCE_TOPIC,
                                       cmd_topic, correction_topic, diag_names, diag_topic,
                                       state_topic)
@@ -71,7 +71,7 @@ class ControllerNode(IasbrrNode):
         self.nb_accel = np.zeros((k, 2))
         self.nb_offset = np.zeros((k, 3, 2))
         self.nb_v_prev = np.zeros((k, 2))
-        self.have_prev = False          # no neighbour velocities yet: accelerations are 0
+        self.nb_k_prev = np.full(k, -1)     # step of the last state used; -1: none yet
         self.u, self.motors, self.diag = np.zeros(2), np.zeros(3), np.zeros((2, N_DIAG))
         self.diag_labels = diag_names(DIAG_NAMES)
         # Compile (or load) the kernel now, on copies, not in the first control period.
@@ -103,14 +103,20 @@ class ControllerNode(IasbrrNode):
         own = state_from_message(*vectors(msgs["state"])[:2])
         own_offset = self._offset(self.offset, msgs["correction"])
         for j, name in enumerate(self.nb_names):
-            self.nb_state[j] = state_from_message(*vectors(msgs[f"state:{name}"])[:2])
-            for p in range(2):
-                v = self.nb_state[j, p, STATE_V]
-                self.nb_accel[j, p] = ((v - self.nb_v_prev[j, p]) / self.dt
-                                       if self.have_prev else 0.0)
-                self.nb_v_prev[j, p] = v
+            msg = msgs[f"state:{name}"]
+            self.nb_state[j] = state_from_message(*vectors(msg)[:2])
+            # Backward difference over the periods between the two messages used (one period
+            # in lockstep); a repeated message (realtime, zero-order hold) keeps the estimate.
+            k_j = step_of_msg(msg, self.dt_ns)
+            if k_j != self.nb_k_prev[j]:
+                for p in range(2):
+                    v = self.nb_state[j, p, STATE_V]
+                    self.nb_accel[j, p] = ((v - self.nb_v_prev[j, p])
+                                           / ((k_j - self.nb_k_prev[j]) * self.dt)
+                                           if self.nb_k_prev[j] >= 0 else 0.0)
+                    self.nb_v_prev[j, p] = v
+                self.nb_k_prev[j] = k_j
             self.nb_offset[j] = self._offset(self.nb_f[j], msgs[f"correction:{name}"])
-        self.have_prev = True
         leader = np.zeros((3, 2))
         if self.pin > 0:
             leader[:] = np.array(vectors(msgs["reference"])) + np.array(

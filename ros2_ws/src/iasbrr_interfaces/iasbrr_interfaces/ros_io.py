@@ -23,6 +23,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
+from .faults import LinkFaults
 from .lockstep import StepInputs
 from .params import dataclass_kinds
 from .topics import (CLOCK_TOPIC, LATEST_QOS, REALTIME_CLOCK_QOS, STEP_QOS, QosSpec, stamp_of,
@@ -87,6 +88,9 @@ COMMON_PARAMS = {
     "input_timeout": Param(float, 5.0, "wall seconds a lockstep node waits for an input before "
                                        "it logs which input it is missing"),
     "log_dir": Param(str, "", "folder for this node's run log (.npz); empty: none"),
+    "fault.drop": Param(float, 0.0, "realtime: probability that an incoming message is lost"),
+    "fault.delay": Param(float, 0.0, "realtime: latency added to every incoming message [s]"),
+    "fault.seed": Param(int, 0, "seed of the message-loss pattern"),
 }
 
 
@@ -108,6 +112,11 @@ class IasbrrNode(Node):
         self.dt_ns = int(round(1e9 * self.dt))
         self.steps = self.params["steps"]
         self.qos = qos_profile(STEP_QOS if self.params["mode"] == "lockstep" else LATEST_QOS)
+        self.faults = LinkFaults(self.params["fault.drop"], self.params["fault.delay"],
+                                 self.params["fault.seed"])
+        if self.faults.active and self.params["mode"] != "realtime":
+            raise ValueError("fault.drop / fault.delay: fault injection needs mode realtime "
+                             "(a lockstep run waits for every message)")
         self.finished = False
         self.exit_code = 0
         self._waiting: tuple[float, Callable[[], str]] | None = None
@@ -177,7 +186,10 @@ class IasbrrNode(Node):
         if self.finished:
             return
         if self.params["mode"] == "realtime":
-            self.latest[name] = (k, msg)
+            if self.faults.active:
+                self.faults.offer(time.monotonic(), (name, k, msg))
+            else:
+                self.latest[name] = (k, msg)
             return
         if k < self.k:
             return                  # a duplicate of a period already computed
@@ -194,6 +206,9 @@ class IasbrrNode(Node):
         k = min(step_of(msg.clock.sec, msg.clock.nanosec, self.dt_ns), self.steps - 1)
         if k <= self._last_tick or self.finished:
             return
+        for name, step, item in self.faults.due(time.monotonic()):
+            if name not in self.latest or step >= self.latest[name][0]:
+                self.latest[name] = (step, item)
         if self._last_tick >= 0:
             self.missed_ticks += k - self._last_tick - 1
         self._last_tick = k
@@ -209,7 +224,8 @@ class IasbrrNode(Node):
 
     def timing_report(self) -> dict[str, np.ndarray]:
         return {"missed_ticks": np.array(self.missed_ticks),
-                "stale_inputs": np.array(self.stale_inputs)}
+                "stale_inputs": np.array(self.stale_inputs),
+                "dropped_inputs": np.array(self.faults.dropped)}
 
     def waiting_for(self, describe: Callable[[], str] | None) -> None:
         """Say what the node is now blocked on (``None``: nothing); restarts the wait clock."""
