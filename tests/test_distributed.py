@@ -257,3 +257,15 @@ def test_realtime_survives_ten_percent_message_loss(tmp_path):
     assert not report["fell"] and report["max_abs_tilt_rad"] < 0.2
     dropped = sum(timing_counts(sc, launch.log_dir)["dropped_inputs"].values())
     assert dropped > 0.05 * sc.steps
+
+
+def test_a_fall_stops_the_run_with_a_report_and_an_intact_bag(tmp_path):
+    from iasbrr_bringup.bag import BagReader
+    sc = load_scenario("p2p", {"duration": 5.0, "fall_limit": 0.03})
+    launch = Launch(sc, tmp_path, domain_id=int(os.environ["ROS_DOMAIN_ID"]))
+    with pytest.raises(NodeFailed, match=r"/robot_\d/plant stopped \(the robot fell\)"):
+        launch.run(timeout_s=120)
+    _no_child_left(launch)
+    assert (launch.bag_dir / "metadata.yaml").exists()       # finalised, not recovered
+    counts = BagReader(launch.bag_dir).counts()
+    assert 0 < counts["/robot_1/state"] < sc.steps
