@@ -19,3 +19,12 @@ ROS_ENV = apply_localhost_env(int(_domain) if _domain else unique_domain_id())
 def ros_env() -> dict[str, str]:
     """A copy of the localhost DDS environment (pass as env= to subprocesses)."""
     return dict(ROS_ENV)
+
+
+@pytest.fixture
+def env(ros_env, tmp_path) -> dict[str, str]:
+    """The DDS environment for a node subprocess, with its ROS logs in the test's folder."""
+    e = dict(ros_env)
+    e['ROS_LOG_DIR'] = str(tmp_path / 'roslog')
+    e['PYTHONUNBUFFERED'] = '1'
+    return e

@@ -13,7 +13,6 @@ import threading
 import time
 from pathlib import Path
 
-import pytest
 import yaml
 from rclpy.serialization import deserialize_message
 from rosbags.highlevel import AnyReader
@@ -157,14 +156,6 @@ class Proc:
                 s.close()
             except OSError:
                 pass
-
-
-@pytest.fixture
-def env(ros_env, tmp_path):
-    e = dict(ros_env)
-    e['ROS_LOG_DIR'] = str(tmp_path / 'roslog')
-    e['PYTHONUNBUFFERED'] = '1'
-    return e
 
 
 def recorder(env, out: Path, *extra, **kw) -> Proc:

@@ -61,14 +61,6 @@ def make_bag(path: Path, with_clock: bool = True) -> Path:
     return path
 
 
-@pytest.fixture
-def env(ros_env, tmp_path):
-    e = dict(ros_env)
-    e['ROS_LOG_DIR'] = str(tmp_path / 'roslog')
-    e['PYTHONUNBUFFERED'] = '1'
-    return e
-
-
 def _stop(p: subprocess.Popen) -> None:
     """Stop a child by its PID: SIGINT, then SIGKILL."""
     if p.poll() is None:
