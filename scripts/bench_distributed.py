@@ -195,7 +195,7 @@ def _barrier_main(spec_paths: list[str]) -> None:
                 super().__init__("leader", spec["namespace"])
                 robots = p["robots"]
                 self.pub_ref = self.create_publisher(JointState, REFERENCE_TOPIC, qos)
-                self.pub_clock = self.create_publisher(Clock, CLOCK_TOPIC, 10)
+                self.pub_clock = self.create_publisher(Clock, CLOCK_TOPIC, qos)
                 self.inputs = StepInputs(robots)
                 for robot in robots:
                     self.create_subscription(JointState, state_topic(robot),
@@ -236,7 +236,7 @@ def _barrier_main(spec_paths: list[str]) -> None:
                 self.pub_corr = [self.create_publisher(JointState, correction_topic(r), qos)
                                  for r in self.robots]
                 self.pub_shift = self.create_publisher(JointState, LEADER_SHIFT_TOPIC, qos)
-                self.pub_scene = self.create_publisher(MarkerArray, SCENE_TOPIC, 10)
+                self.pub_scene = self.create_publisher(MarkerArray, SCENE_TOPIC, qos)
                 self.inputs = StepInputs(list(self.robots) + ["reference"])
                 for robot in self.robots:
                     self.create_subscription(JointState, state_topic(robot),
