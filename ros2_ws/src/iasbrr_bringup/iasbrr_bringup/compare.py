@@ -1,0 +1,416 @@
+"""Controller comparison (this project's Table I and Figs. 5-6 of the paper), ROS-free.
+
+Every controller named in ``CONTROLLERS`` (the tuple the scenario loader accepts as
+``controller.name``) runs the shipped ``p2p``, ``line`` and ``circle`` scenarios (three robots,
+triangular formation, Table I and Fig. 5) and their ``*_obstacles`` variants (Fig. 6), either
+in-process (`reference.simulate`) or as the distributed lockstep system (`launcher.Launch`; the
+metrics then come from the node logs, `run_logs.result_from_logs`).
+
+Indexes: ISE, IAE, ITAE, ITSE as defined once in `metrics.METRICS_DEFINITION`.
+
+Controller cost, ``compute_us_per_step`` (`COMPUTE_DEFINITION`): the mean wall time of one
+robot's control-law evaluation per control period, in microseconds, without the plant:
+
+* in-process: the team control kernel is re-run, compiled, over the logged states of the run
+  (`control_cost_us`): the loop is timed as a whole and divided by steps x robots, so neither
+  the plant, the potential field nor Python call overhead is counted;
+* lockstep: the mean of the ``compute_ns`` every controller node logs per step (the node times
+  its own law evaluation); NaN when the nodes log no ``compute_ns``.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Iterable
+
+import numba
+import numpy as np
+
+from iasbrr_sim.model import STATE_X
+
+from .metrics import METRICS_DEFINITION, NAMES as INDEXES
+from .reference import RunResult, build_setup, simulate, summary
+from .scenario import CONTROLLERS, Scenario, ScenarioError, load_scenario
+
+try:                                     # where the lead's dispatch puts the team kernels
+    from iasbrr_control import laws as _laws   # noqa: F401
+except ImportError:                      # before the move: the IHSMC module holds them
+    _laws = None
+from iasbrr_control.ihsmc import N_DIAG, ihsmc_team_centralised, ihsmc_team_distributed
+
+__all__ = ["TASKS", "MODES", "COMPUTE_DEFINITION", "ROW_KEYS", "controllers", "parse_list",
+           "Run", "run_scenario", "control_cost_us", "lockstep_compute_us", "compare",
+           "table_markdown", "table_csv", "best_marks", "formation_errors", "plot_task",
+           "CompareResult"]
+
+TASKS = ("p2p", "line", "circle")
+MODES = ("inprocess", "lockstep")
+ROW_KEYS = ("task", "controller", "ISE", "IAE", "ITAE", "ITSE", "compute_us_per_step")
+COMPUTE_DEFINITION = (
+    "compute_us_per_step: mean wall time of one robot's control-law evaluation per control "
+    "period [us], plant excluded; in-process: the compiled team control kernel re-run over the "
+    "run's logged states, timed as a whole loop / (steps x robots); lockstep: mean of the "
+    "controller nodes' logged compute_ns")
+
+
+def controllers() -> tuple[str, ...]:
+    """The controller names the scenario loader accepts, in its order."""
+    return tuple(CONTROLLERS)
+
+
+def parse_list(text: str | None, allowed: Iterable[str], what: str) -> tuple[str, ...]:
+    """``"a,b"`` -> ``("a", "b")`` checked against ``allowed`` (None: all of them); an unknown
+    name raises `ScenarioError` (one line, exit 2 in the commands)."""
+    allowed = tuple(allowed)
+    if text is None:
+        return allowed
+    names = tuple(s.strip() for s in text.split(",") if s.strip())
+    if not names:
+        raise ScenarioError(f"--{what}: empty list; choose from {', '.join(allowed)}")
+    for name in names:
+        if name not in allowed:
+            raise ScenarioError(f"--{what}: unknown name {name!r}; choose from "
+                                f"{', '.join(allowed)}")
+    if len(set(names)) != len(names):
+        raise ScenarioError(f"--{what}: a name is listed twice: {text!r}")
+    return names
+
+
+# --------------------------------------------------------------------------- controller cost
+
+@numba.njit(cache=True)
+def _control_loop(centralised, learn, gains, s_nom, p2m, tau_max, states, offset_pos,
+                  leader_log, A, b, S, orf_p, orf_rates, leakage, sigma_min, input_scale, dims,
+                  dt):
+    """The team control kernel once per logged step (states (N, n, 2, 4), offset_pos (N, n, 2)
+    position offsets incl. field shifts, leader_log (N, 3, 2)); returns the last command so the
+    work cannot be optimised away."""
+    N, n = states.shape[0], states.shape[1]
+    offsets = np.zeros((n, 3, 2))
+    u = np.zeros((n, 2))
+    motors = np.zeros((n, 3))
+    diag = np.zeros((n, 2, N_DIAG))
+    orf_y = np.zeros((n, 2))
+    v_prev = np.zeros((n, 2))
+    leader = np.empty((3, 2))
+    for k in range(N):
+        meas = states[k]
+        for i in range(n):
+            for p in range(2):
+                offsets[i, 0, p] = offset_pos[k, i, p]
+        leader[:] = leader_log[k]
+        if centralised:
+            ihsmc_team_centralised(gains, s_nom, p2m, tau_max, meas, offsets, S, leader, learn,
+                                   orf_p, orf_y, orf_rates, leakage, sigma_min, input_scale,
+                                   dims, dt, u, motors, diag)
+        else:
+            ihsmc_team_distributed(gains, s_nom, p2m, tau_max, meas, v_prev, offsets, A, b,
+                                   leader, learn, orf_p, orf_y, orf_rates, leakage, sigma_min,
+                                   input_scale, dims, dt, k == 0, u, motors, diag)
+    return u.copy()
+
+
+def control_cost_us(sc: Scenario, result: RunResult, repeats: int = 1) -> float:
+    """Mean wall time [us] of one robot's control law per step, re-running the compiled team
+    control kernel over the logged (true) states of ``result``; the plant is not stepped.
+
+    The only function to adapt when the kernels' signatures change. Sensor noise is not re-drawn
+    (the cost does not depend on the values); the field shifts enter as logged positions."""
+    steps = result.steps_done
+    if steps == 0:
+        return float("nan")
+    setup = build_setup(sc)
+    states = np.ascontiguousarray(result.state[:steps])
+    offset_pos = np.ascontiguousarray(result.reference[:steps] - result.leader[:steps, None, 0])
+    leader = np.ascontiguousarray(result.leader[:steps])
+    orf = sc.controller.orfbls
+    args = (sc.controller.solve == "centralised", sc.controller.learns, setup.gains,
+            setup.nominal_params, setup.planar_to_motor, setup.tau_max, states, offset_pos,
+            leader, sc.graph.A, sc.graph.b, sc.graph.S)
+    tail = (setup.orf_rates, orf.leakage, orf.sigma_min, setup.input_scale, setup.dims, sc.dt)
+    _control_loop(*args[:6], states[:1], offset_pos[:1], leader[:1], *args[9:],
+                  setup.orf_p.copy(), *tail)                     # compile / warm up
+    best = math.inf
+    for _ in range(max(1, repeats)):
+        orf_p = setup.orf_p.copy()
+        start = time.perf_counter_ns()
+        _control_loop(*args, orf_p, *tail)
+        best = min(best, time.perf_counter_ns() - start)
+    return best / 1e3 / (steps * sc.n)
+
+
+def lockstep_compute_us(sc: Scenario, log_dir: str | Path) -> float:
+    """Mean of the ``compute_ns`` the controller nodes logged (one per step) [us]; NaN when
+    the logs hold none."""
+    values = []
+    for name in sc.robot_names:
+        path = Path(log_dir) / f"{name}__controller.npz"
+        with np.load(path) as data:
+            if "compute_ns" not in data.files:
+                return float("nan")
+            values.append(np.asarray(data["compute_ns"], dtype=np.float64))
+    allv = np.concatenate(values) if values else np.zeros(0)
+    return float(allv.mean() / 1e3) if allv.size else float("nan")
+
+
+# --------------------------------------------------------------------------- runs
+
+@dataclass
+class Run:
+    """One controller on one scenario."""
+
+    task: str
+    controller: str
+    scenario: Scenario
+    result: RunResult
+    report: dict
+    compute_us: float
+
+
+def run_scenario(sc: Scenario, task: str, mode: str = "inprocess",
+                 workdir: str | Path | None = None) -> Run:
+    """Run ``sc`` in-process or lockstep (``workdir``: the lockstep run folder)."""
+    if mode == "inprocess":
+        result = simulate(sc)
+        cost = control_cost_us(sc, result)
+    elif mode == "lockstep":
+        from .launcher import Launch
+        from .run_logs import result_from_logs
+        import tempfile
+        out = Path(workdir) if workdir is not None else Path(
+            tempfile.mkdtemp(prefix=f"iasbrr_cmp_{sc.name}_{sc.controller.name}_"))
+        launch = Launch(sc, out, record=False)
+        wall = launch.run(timeout_s=max(600.0, 60.0 * sc.duration))
+        result = result_from_logs(sc, launch.log_dir, wall)
+        cost = lockstep_compute_us(sc, launch.log_dir)
+    else:
+        raise ScenarioError(f"--mode: unknown mode {mode!r}; choose from {', '.join(MODES)}")
+    return Run(task, sc.controller.name, sc, result, summary(result, mode=mode), cost)
+
+
+def _row(run: Run) -> dict:
+    m = run.report["metrics"]
+    return {"task": run.task, "controller": run.controller,
+            **{k: float(m[k]) for k in INDEXES}, "compute_us_per_step": float(run.compute_us)}
+
+
+def _extra(run: Run) -> dict:
+    r = run.report
+    return {"task": run.task, "controller": run.controller, "scenario": run.scenario.name,
+            "fell": bool(r["fell"]), "sim_time_s": r["sim_time_s"],
+            "max_abs_tilt_rad": r["max_abs_tilt_rad"],
+            "final_formation_error_m": r["final_formation_error_m"],
+            "min_robot_distance_m": r["min_robot_distance_m"],
+            "min_obstacle_distance_m": r["min_obstacle_distance_m"]}
+
+
+# --------------------------------------------------------------------------- tables
+
+def best_marks(rows: list[dict], fell: dict[tuple[str, str], bool] | None = None,
+               keys: tuple[str, ...] = INDEXES + ("compute_us_per_step",)) -> set:
+    """``{(task, controller, key)}`` of the smallest value per task and key, among runs that
+    did not fall (a fallen run's integrals stop early and would look best). Ties all marked."""
+    fell = fell or {}
+    marks = set()
+    for task in dict.fromkeys(r["task"] for r in rows):
+        ok = [r for r in rows if r["task"] == task and not fell.get((task, r["controller"]))]
+        for key in keys:
+            vals = [r[key] for r in ok if math.isfinite(r[key])]
+            if not vals:
+                continue
+            low = min(vals)
+            for r in ok:
+                if math.isfinite(r[key]) and r[key] <= low * (1 + 1e-12):
+                    marks.add((task, r["controller"], key))
+    return marks
+
+
+def _fmt(v: float, key: str) -> str:
+    if not math.isfinite(v):
+        return "n/a"
+    if key == "compute_us_per_step":
+        return f"{v:.2f}"
+    return f"{v:.6g}"
+
+
+def table_markdown(rows: list[dict], extras: list[dict] | None = None, mode: str = "inprocess"
+                   ) -> str:
+    """Table I as Markdown: a row per task and controller, best value per task bold."""
+    fell = {(e["task"], e["controller"]): e["fell"] for e in extras or []}
+    ext = {(e["task"], e["controller"]): e for e in extras or []}
+    marks = best_marks(rows, fell)
+    head = ["task", "controller", *INDEXES, "compute [µs/step]"]
+    if extras:
+        head += ["max \\|tilt\\| [rad]", "final formation error [cm]", "fell"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for r in rows:
+        cells = [r["task"], r["controller"]]
+        for key in INDEXES + ("compute_us_per_step",):
+            text = _fmt(r[key], key)
+            cells.append(f"**{text}**" if (r["task"], r["controller"], key) in marks else text)
+        if extras:
+            e = ext[(r["task"], r["controller"])]
+            cells += [f"{e['max_abs_tilt_rad']:.3f}", f"{100 * e['final_formation_error_m']:.2f}",
+                      f"yes (t = {e['sim_time_s']:.2f} s)" if e["fell"] else "no"]
+        lines.append("| " + " | ".join(cells) + " |")
+    lines += ["", f"Mode: {mode}. Bold: the lowest value per task among runs that did not "
+              "fall.", "", f"Indexes: {METRICS_DEFINITION}.", "", f"{COMPUTE_DEFINITION}."]
+    return "\n".join(lines) + "\n"
+
+
+def table_csv(rows: list[dict], extras: list[dict] | None = None) -> str:
+    """Table I as CSV: the `ROW_KEYS` columns, then (with ``extras``) fall and formation data."""
+    buf = io.StringIO()
+    extra_keys = ["fell", "max_abs_tilt_rad", "final_formation_error_m"] if extras else []
+    ext = {(e["task"], e["controller"]): e for e in extras or []}
+    writer = csv.writer(buf, lineterminator="\n")
+    writer.writerow(list(ROW_KEYS) + extra_keys)
+    for r in rows:
+        e = ext.get((r["task"], r["controller"]), {})
+        writer.writerow([r[k] if isinstance(r[k], str) else repr(float(r[k])) for k in ROW_KEYS]
+                        + [e[k] for k in extra_keys])
+    return buf.getvalue()
+
+
+# --------------------------------------------------------------------------- figures
+
+def formation_errors(result: RunResult) -> tuple[np.ndarray, np.ndarray]:
+    """Per step: ``max_i |x_i - x_i*|`` to the tracked reference (what the indexes integrate)
+    and the formation-shape error ``max_i |(x_i - x_bar) - (f_i - f_bar)|`` (the triangle's
+    distortion, whatever the field shifts do to the whole formation) [m]."""
+    pos = result.state[:, :, :, STATE_X]
+    track = np.linalg.norm(pos - result.reference, axis=2).max(axis=1)
+    f = np.asarray(result.scenario.offsets, dtype=float)
+    rel = pos - pos.mean(axis=1, keepdims=True) - (f - f.mean(axis=0))[None]
+    return track, np.linalg.norm(rel, axis=2).max(axis=1)
+
+
+def plot_task(runs: list[Run], title: str):
+    """One figure per task: XY paths per controller (top), formation errors vs time (bottom)."""
+    from matplotlib.figure import Figure
+    from matplotlib.patches import Circle, Polygon
+    import matplotlib
+    k = len(runs)
+    fig = Figure(figsize=(4.2 * max(k, 2), 8.4), layout="constrained")
+    grid = fig.add_gridspec(3, k, height_ratios=[2.2, 1.0, 1.0])
+    robot_colors = matplotlib.colormaps["tab10"]
+    ctrl_colors = matplotlib.colormaps["Dark2"]
+    ax_track = fig.add_subplot(grid[1, :])
+    ax_shape = fig.add_subplot(grid[2, :], sharex=ax_track)
+    for c, run in enumerate(runs):
+        res, sc = run.result, run.scenario
+        ax = fig.add_subplot(grid[0, c])
+        pos = res.state[:, :, :, STATE_X]
+        for j, o in enumerate(sc.obstacles):
+            centre = res.obstacles[:, j]
+            ax.plot(centre[:, 0], centre[:, 1], ":", color="firebrick", lw=0.8)
+            ax.add_patch(Circle(centre[-1], o.radius, color="firebrick", alpha=0.7, lw=0))
+            if sc.field is not None:
+                ax.add_patch(Circle(centre[-1], o.radius + sc.field.robot_radius
+                                    + sc.field.rho0_oa, fill=False, ls="--",
+                                    color="firebrick", lw=0.7))
+        target0 = res.target[:, 0] - np.asarray(sc.offsets, dtype=float)[0]
+        ax.plot(target0[:, 0], target0[:, 1], color="gray", lw=1.0, ls="--", label="x_d")
+        ax.plot(res.leader[:, 0, 0], res.leader[:, 0, 1], color="black", lw=1.0,
+                label="leader (shifted)" if sc.obstacles else "leader")
+        for i, name in enumerate(sc.robot_names):
+            ax.plot(pos[:, i, 0], pos[:, i, 1], color=robot_colors(i % 10), lw=1.1, label=name)
+        N = len(res.t)
+        if N:
+            for s, kk in enumerate(np.unique(np.linspace(0, N - 1, 6).round().astype(int))):
+                ax.add_patch(Polygon(pos[kk], closed=True, fill=False, lw=0.8,
+                                     color=(0, 0, 0, 0.25 + 0.15 * s)))
+                ax.add_patch(Polygon(res.target[kk], closed=True, fill=False, lw=0.6, ls=":",
+                                     color="green"))
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.grid(True, alpha=0.3)
+        ax.set_xlabel("x [m]")
+        ax.set_ylabel("y [m]")
+        fell = " (fell)" if run.report["fell"] else ""
+        ax.set_title(f"{run.controller}{fell}", fontsize=10)
+        if c == 0:
+            ax.legend(fontsize=7, loc="best")
+        track, shape = formation_errors(res)
+        color = ctrl_colors(c % 8)
+        ax_track.plot(res.t, track, color=color, lw=1.0, label=run.controller)
+        ax_shape.plot(res.t, shape, color=color, lw=1.0, label=run.controller)
+    ax_track.set_ylabel("max_i |x_i − x_i*| [m]")
+    ax_track.set_yscale("log")
+    ax_track.grid(True, alpha=0.3, which="both")
+    ax_track.legend(fontsize=8, ncols=min(k, 5))
+    ax_shape.set_ylabel("formation shape error [m]")
+    ax_shape.set_yscale("log")
+    ax_shape.grid(True, alpha=0.3, which="both")
+    ax_shape.set_xlabel("time t [s]")
+    fig.suptitle(title + " — solid triangles: robots at 6 instants, green dotted: formation "
+                 "target", fontsize=10)
+    return fig
+
+
+# --------------------------------------------------------------------------- the study
+
+@dataclass
+class CompareResult:
+    rows: list[dict]
+    extras: list[dict]
+    figures: list[Path]
+    mode: str
+
+    def json(self) -> dict:
+        return {"table": self.rows, "mode": self.mode, "metrics_definition": METRICS_DEFINITION,
+                "compute_definition": COMPUTE_DEFINITION, "runs": self.extras,
+                "figures": [str(p) for p in self.figures]}
+
+
+def compare(names: Iterable[str] | None = None, tasks: Iterable[str] | None = None, *,
+            mode: str = "inprocess", out: str | Path | None = None,
+            overrides: dict | None = None, figures: bool = True,
+            progress: Callable[[str], None] | None = None) -> CompareResult:
+    """Run every controller on every task (Table I) and on the task's obstacle scenario
+    (Fig. 6); write ``table.md``, ``table.csv`` and the figures to ``out`` when given.
+    ``overrides`` patch every scenario (e.g. ``{"duration": 2.0}`` for quick runs)."""
+    names = tuple(names) if names is not None else controllers()
+    tasks = tuple(tasks) if tasks is not None else TASKS
+    parse_list(",".join(names), controllers(), "controllers")
+    parse_list(",".join(tasks), TASKS, "tasks")
+    if mode not in MODES:
+        raise ScenarioError(f"--mode: unknown mode {mode!r}; choose from {', '.join(MODES)}")
+    out = Path(out) if out is not None else None
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
+    rows, extras, files = [], [], []
+    say = progress or (lambda _msg: None)
+    for task in tasks:
+        for fig_no, scen in (("5", task), ("6", f"{task}_obstacles")):
+            if not figures and fig_no == "6":
+                continue
+            runs = []
+            for name in names:
+                sc = load_scenario(scen, {**(overrides or {}), "controller": {"name": name}})
+                start = time.perf_counter()
+                work = out / "lockstep" / f"{scen}_{name}" if (out and mode == "lockstep") \
+                    else None
+                run = run_scenario(sc, task, mode, work)
+                say(f"{scen:<18} {name:<14} ISE {run.report['metrics']['ISE']:.6g}  "
+                    f"compute {run.compute_us:.2f} us/step  fell {run.report['fell']}  "
+                    f"({time.perf_counter() - start:.1f} s)")
+                runs.append(run)
+                if fig_no == "5":
+                    rows.append(_row(run))
+                    extras.append(_extra(run))
+            if figures and out is not None:
+                what = "formation control" if fig_no == "5" else "formation control with " \
+                    "obstacle avoidance (formation strategy)"
+                fig = plot_task(runs, f"Fig. {fig_no}: {scen}, {what}")
+                path = out / f"fig{fig_no}_{task}.png"
+                fig.savefig(path, dpi=110)
+                files.append(path)
+    if out is not None:
+        (out / "table.md").write_text(table_markdown(rows, extras, mode))
+        (out / "table.csv").write_text(table_csv(rows, extras))
+    return CompareResult(rows, extras, files, mode)

@@ -1,0 +1,65 @@
+#!/usr/bin/env python3
+"""Compare every controller on p2p, line and circle: this project's Table I and Figs. 5-6.
+
+    scripts/compare.py [--out DIR] [--json] [--mode inprocess|lockstep]
+        [--controllers a,b,...] [--tasks p2p,line,circle] [--duration S]
+
+Writes DIR/table.md (best value per task bold), DIR/table.csv, DIR/fig5_<task>.png (formation
+runs) and DIR/fig6_<task>.png (the *_obstacles runs). --json prints one object
+{"table": [{"task", "controller", "ISE", "IAE", "ITAE", "ITSE", "compute_us_per_step"}, ...],
+...} on stdout; progress goes to stderr. Unknown controllers or tasks: one error line, exit 2.
+"""
+
+import argparse
+import math
+import sys
+import tempfile
+
+from iasbrr_bringup.cli import dump_json, run_main
+from iasbrr_bringup.compare import MODES, TASKS, compare, controllers, parse_list
+from iasbrr_bringup.scenario import ScenarioError
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", help="folder for table.md, table.csv and the figures "
+                                      "(default: a new temporary folder)")
+    parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    parser.add_argument("--mode", default="inprocess",
+                        help=f"{' or '.join(MODES)} (default inprocess)")
+    parser.add_argument("--controllers", help=f"comma-separated, default all: "
+                                              f"{','.join(controllers())}")
+    parser.add_argument("--tasks", help=f"comma-separated, default all: {','.join(TASKS)}")
+    parser.add_argument("--duration", type=float, help="override every scenario's duration [s]")
+    parser.add_argument("--no-figures", action="store_true",
+                        help="only the table (skips the obstacle runs)")
+    parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    args = parser.parse_args()
+    names = parse_list(args.controllers, controllers(), "controllers")
+    tasks = parse_list(args.tasks, TASKS, "tasks")
+    if args.mode not in MODES:
+        raise ScenarioError(f"--mode: unknown mode {args.mode!r}; choose from {', '.join(MODES)}")
+    overrides = {}
+    if args.duration is not None:
+        if not (math.isfinite(args.duration) and args.duration > 0):
+            raise ScenarioError(f"--duration: must be a positive number, got {args.duration}")
+        overrides["duration"] = args.duration
+    out = args.out or tempfile.mkdtemp(prefix="iasbrr_compare_")
+
+    def progress(msg: str) -> None:
+        if not args.quiet:
+            print(msg, file=sys.stderr, flush=True)
+
+    result = compare(names, tasks, mode=args.mode, out=out, overrides=overrides,
+                     figures=not args.no_figures, progress=progress)
+    progress(f"written: {out}/table.md, table.csv"
+             + "".join(f", {p.name}" for p in result.figures))
+    if args.json:
+        print(dump_json(result.json()))
+    else:
+        print((__import__("pathlib").Path(out) / "table.md").read_text())
+    return 0
+
+
+if __name__ == "__main__":
+    run_main(main)

@@ -1,0 +1,76 @@
+#!/usr/bin/env python3
+"""Robustness study of every controller: mass +-30 %, friction x3, gyro coupling off/x3, torque
+pulses, sensor noise, the paper's switching gain signs, and teams of 3, 6 and 12 robots.
+
+    scripts/robustness.py [--out DIR] [--json] [--controllers a,b,...] [--tasks line,...]
+        [--cases nominal,mass_+30,...] [--duration S] [--threshold M]
+
+Writes DIR/robustness.md and DIR/robustness.csv; --json prints one object
+{"threshold_m", "cases", "rows": [...]} on stdout (progress on stderr). A run passes when no
+robot falls and the final formation error is below the threshold (default 5 cm).
+Unknown controllers, tasks or cases: one error line, exit 2.
+"""
+
+import argparse
+import math
+import sys
+import tempfile
+from pathlib import Path
+
+from iasbrr_bringup.cli import dump_json, run_main
+from iasbrr_bringup.compare import TASKS, controllers, parse_list
+from iasbrr_bringup.metrics import METRICS_DEFINITION
+from iasbrr_bringup.robustness import (CASES, FORMATION_THRESHOLD_M, case_names, rows_csv,
+                                       rows_markdown, study)
+from iasbrr_bringup.scenario import ScenarioError
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", help="folder for robustness.md and robustness.csv "
+                                      "(default: a new temporary folder)")
+    parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    parser.add_argument("--controllers", help=f"comma-separated, default all: "
+                                              f"{','.join(controllers())}")
+    parser.add_argument("--tasks", default="p2p,line,circle",
+                        help=f"comma-separated shipped tasks, default all: {','.join(TASKS)}")
+    parser.add_argument("--cases", help=f"comma-separated, default all: {','.join(case_names())}")
+    parser.add_argument("--duration", type=float, help="override every scenario's duration [s]")
+    parser.add_argument("--threshold", type=float, default=FORMATION_THRESHOLD_M,
+                        help="final formation error that counts as in formation [m]")
+    parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    args = parser.parse_args()
+    names = parse_list(args.controllers, controllers(), "controllers")
+    tasks = parse_list(args.tasks, TASKS, "tasks")
+    cases = parse_list(args.cases, case_names(), "cases")
+    overrides = {}
+    if args.duration is not None:
+        if not (math.isfinite(args.duration) and args.duration > 0):
+            raise ScenarioError(f"--duration: must be a positive number, got {args.duration}")
+        overrides["duration"] = args.duration
+    if not (math.isfinite(args.threshold) and args.threshold > 0):
+        raise ScenarioError(f"--threshold: must be a positive number, got {args.threshold}")
+    out = Path(args.out or tempfile.mkdtemp(prefix="iasbrr_robustness_"))
+    out.mkdir(parents=True, exist_ok=True)
+
+    def progress(msg: str) -> None:
+        if not args.quiet:
+            print(msg, file=sys.stderr, flush=True)
+
+    rows = study(names, tasks, cases, overrides=overrides, threshold=args.threshold,
+                 progress=progress)
+    md = rows_markdown(rows, args.threshold)
+    (out / "robustness.md").write_text(md)
+    (out / "robustness.csv").write_text(rows_csv(rows))
+    progress(f"written: {out}/robustness.md, robustness.csv")
+    if args.json:
+        descr = {c.name: c.description for c in CASES}
+        print(dump_json({"threshold_m": args.threshold, "metrics_definition": METRICS_DEFINITION,
+                         "cases": {c: descr[c] for c in cases}, "rows": rows}))
+    else:
+        print(md)
+    return 0
+
+
+if __name__ == "__main__":
+    run_main(main)
