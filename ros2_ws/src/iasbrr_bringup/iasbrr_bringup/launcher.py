@@ -22,6 +22,7 @@ from typing import Callable
 from .dds import localhost_env, unique_domain_id
 from .node_params import NodeSpec, node_specs, write_params_file
 from .scenario import Scenario
+from .security import check_security_env
 
 __all__ = ["Launch", "NodeFailed", "select_nodes"]
 
@@ -82,6 +83,7 @@ class Launch:
         if self.domain_id is None:
             self.domain_id = unique_domain_id()
         self.env = localhost_env(self.domain_id, wide_discovery=self.wide_discovery)
+        check_security_env(self.env)  # ROS_SECURITY_*: refuse before any node starts
 
     @property
     def log_dir(self) -> Path:
