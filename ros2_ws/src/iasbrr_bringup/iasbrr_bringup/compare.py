@@ -336,19 +336,20 @@ def plot_task(runs: list[Run], title: str):
         if c == 0:
             ax.legend(fontsize=7, loc="best")
         track, shape = formation_errors(res)
-        color = ctrl_colors(c % 8)
-        ax_track.plot(res.t, track, color=color, lw=1.0, label=run.controller)
-        ax_shape.plot(res.t, shape, color=color, lw=1.0, label=run.controller)
-    ax_track.set_ylabel("max_i |x_i − x_i*| [m]")
+        style = dict(color=ctrl_colors(c % 8), lw=1.2, ls=("-", "--", "-.", ":")[c % 4],
+                     label=run.controller)
+        ax_track.plot(res.t, track, **style)
+        ax_shape.plot(res.t, shape, **style)
+    ax_track.set_ylabel("tracking error max_i |x_i − x_i*| [m]", fontsize=8)
     ax_track.set_yscale("log")
     ax_track.grid(True, alpha=0.3, which="both")
     ax_track.legend(fontsize=8, ncols=min(k, 5))
-    ax_shape.set_ylabel("formation shape error [m]")
+    ax_shape.set_ylabel("shape error max_i |(x_i − x̄) − (f_i − f̄)| [m]", fontsize=8)
     ax_shape.set_yscale("log")
     ax_shape.grid(True, alpha=0.3, which="both")
     ax_shape.set_xlabel("time t [s]")
-    fig.suptitle(title + " — solid triangles: robots at 6 instants, green dotted: formation "
-                 "target", fontsize=10)
+    fig.suptitle(title + "\nblack triangles: the robots at 6 instants; green dotted: the "
+                 "formation target x_d + f_i then", fontsize=10)
     return fig
 
 
@@ -404,8 +405,8 @@ def compare(names: Iterable[str] | None = None, tasks: Iterable[str] | None = No
                     rows.append(_row(run))
                     extras.append(_extra(run))
             if figures and out is not None:
-                what = "formation control" if fig_no == "5" else "formation control with " \
-                    "obstacle avoidance (formation strategy)"
+                what = "formation control" if fig_no == "5" else "formation control and " \
+                    "obstacle avoidance"
                 fig = plot_task(runs, f"Fig. {fig_no}: {scen}, {what}")
                 path = out / f"fig{fig_no}_{task}.png"
                 fig.savefig(path, dpi=110)

@@ -1,0 +1,278 @@
+"""Controller comparison (scripts/compare.py, Table I, Figs. 5-6) and the robustness study
+(scripts/robustness.py): output contracts, table content, figures, bad input, case construction.
+Short runs only (durations of 0.5-2 s through overrides)."""
+
+import csv
+import io
+import json
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from formation_leader.trajectory import trajectory_from_dict
+from iasbrr_bringup import compare as cmp
+from iasbrr_bringup import robustness as rob
+from iasbrr_bringup.metrics import NAMES as INDEXES
+from iasbrr_bringup.reference import build_setup, simulate
+from iasbrr_bringup.scenario import ScenarioError, load_scenario
+from iasbrr_sim.plant import true_params
+
+from _infra import ROOT
+
+COMPARE = str(ROOT / "scripts" / "compare.py")
+ROBUST = str(ROOT / "scripts" / "robustness.py")
+
+
+def _run(script, *args, timeout=240):
+    return subprocess.run([sys.executable, script, *args], capture_output=True, text=True,
+                          timeout=timeout)
+
+
+# --------------------------------------------------------------------------- compare.py
+
+@pytest.fixture(scope="module")
+def compare_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("compare")
+    proc = _run(COMPARE, "--out", str(out), "--json", "--tasks", "p2p,line",
+                "--duration", "0.6")
+    assert proc.returncode == 0, proc.stderr
+    return out, proc
+
+
+def test_json_contract(compare_run):
+    _, proc = compare_run
+    doc = json.loads(proc.stdout)                     # the whole stdout is one object
+    assert isinstance(doc, dict) and isinstance(doc["table"], list)
+    names = cmp.controllers()
+    assert [(r["task"], r["controller"]) for r in doc["table"]] == \
+        [(t, c) for t in ("p2p", "line") for c in names]
+    for row in doc["table"]:
+        assert set(row) == set(cmp.ROW_KEYS)
+        for key in INDEXES:
+            assert isinstance(row[key], float) and row[key] > 0.0
+        assert row["ITAE"] < row["IAE"] * 0.6           # t <= 0.6 s weights every sample
+        assert 0.0 < row["compute_us_per_step"] < 1e4
+    assert "progress" not in proc.stdout and "ISE" in proc.stderr   # progress on stderr
+
+
+def test_json_rows_equal_the_in_process_run(compare_run):
+    _, proc = compare_run
+    row = json.loads(proc.stdout)["table"][0]
+    sc = load_scenario(row["task"], {"duration": 0.6, "controller": {"name": row["controller"]}})
+    from iasbrr_bringup.reference import summary
+    m = summary(simulate(sc))["metrics"]
+    for key in INDEXES:
+        assert row[key] == pytest.approx(m[key], rel=1e-12)
+
+
+def test_csv_and_markdown_hold_the_table(compare_run):
+    out, proc = compare_run
+    table = json.loads(proc.stdout)["table"]
+    rows = list(csv.DictReader(io.StringIO((out / "table.csv").read_text())))
+    assert list(rows[0])[:len(cmp.ROW_KEYS)] == list(cmp.ROW_KEYS)
+    assert len(rows) == len(table)
+    for r, j in zip(rows, table):
+        assert (r["task"], r["controller"]) == (j["task"], j["controller"])
+        for key in INDEXES + ("compute_us_per_step",):
+            assert float(r[key]) == j[key]                      # repr round-trips exactly
+        assert r["fell"] == "False"
+    md = (out / "table.md").read_text()
+    lines = [ln for ln in md.splitlines() if ln.startswith("| ")]
+    assert all(k in lines[0] for k in INDEXES) and "µs" in lines[0]
+    body = lines[1:]
+    assert len(body) == len(table)
+    # per task and index exactly the lowest value(s) are bold
+    for task in ("p2p", "line"):
+        trows = [j for j in table if j["task"] == task]
+        for col, key in enumerate(INDEXES + ("compute_us_per_step",), start=2):
+            low = min(j[key] for j in trows)
+            for j, line in zip(table, body):
+                if j["task"] != task:
+                    continue
+                cell = line.strip("|").split("|")[col].strip()
+                assert cell.startswith("**") == (j[key] <= low * (1 + 1e-12)), (task, key, cell)
+    assert "sum over robots" in md                  # the aggregation is stated next to it
+
+
+def test_figures_written(compare_run):
+    out, proc = compare_run
+    for name in ("fig5_p2p.png", "fig6_p2p.png", "fig5_line.png", "fig6_line.png"):
+        data = (out / name).read_bytes()
+        assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 20_000, name
+    assert sorted(json.loads(proc.stdout)["figures"]) == sorted(
+        str(out / n) for n in ("fig5_p2p.png", "fig6_p2p.png", "fig5_line.png",
+                               "fig6_line.png"))
+
+
+@pytest.mark.parametrize("args, key", [
+    (["--controllers", "pid"], "--controllers"),
+    (["--tasks", "p2p,square"], "--tasks"),
+    (["--controllers", ","], "--controllers"),
+    (["--mode", "realtime"], "--mode"),
+])
+def test_bad_input_is_one_line_and_exit_2(tmp_path, args, key):
+    proc = _run(COMPARE, "--out", str(tmp_path), *args, timeout=60)
+    assert proc.returncode == 2
+    assert proc.stdout == ""
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"error: {key}")
+
+
+def test_best_marks_skip_fallen_runs_and_keep_ties():
+    rows = [{"task": "p2p", "controller": c, "ISE": v, "IAE": 1.0, "ITAE": 1.0, "ITSE": 1.0,
+             "compute_us_per_step": w} for c, v, w in
+            (("a", 2.0, 5.0), ("b", 3.0, 1.0), ("c", 0.1, 0.5))]
+    marks = cmp.best_marks(rows, {("p2p", "c"): True})
+    assert ("p2p", "a", "ISE") in marks and ("p2p", "c", "ISE") not in marks
+    assert ("p2p", "b", "compute_us_per_step") in marks
+    assert {("p2p", "a", "IAE"), ("p2p", "b", "IAE")} <= marks       # tie: both bold
+    md = cmp.table_markdown(rows, [{"task": "p2p", "controller": c, "fell": c == "c",
+                                    "sim_time_s": 0.4, "max_abs_tilt_rad": 0.1,
+                                    "final_formation_error_m": 0.01} for c in "abc"])
+    assert "yes (t = 0.40 s)" in md and "| **2** |" in md
+
+
+def test_controller_cost_counts_the_learner():
+    """The in-process cost re-runs only the control kernel: the ORFBLs forward pass and
+    gradient make orfbls_ihsmc several times dearer than the learner-free ihsmc."""
+    cost = {}
+    for name in ("orfbls_ihsmc", "ihsmc"):
+        sc = load_scenario("p2p", {"duration": 1.0, "controller": {"name": name}})
+        res = simulate(sc)
+        cost[name] = cmp.control_cost_us(sc, res, repeats=3)
+    assert 0.0 < cost["ihsmc"] < cost["orfbls_ihsmc"] / 1.5 < 1e3
+
+
+def test_lockstep_cost_reads_the_nodes_compute_ns(tmp_path):
+    sc = load_scenario("p2p", {"duration": 0.01})
+    for k, name in enumerate(sc.robot_names):
+        np.savez(tmp_path / f"{name}__controller.npz", u=np.zeros((10, 2)),
+                 compute_ns=np.full(10, 1000 * (k + 1), dtype=np.int64))
+    assert cmp.lockstep_compute_us(sc, tmp_path) == pytest.approx(2.0)
+    np.savez(tmp_path / f"{sc.robot_names[0]}__controller.npz", u=np.zeros((10, 2)))
+    assert math.isnan(cmp.lockstep_compute_us(sc, tmp_path))
+
+
+def test_parse_list():
+    assert cmp.parse_list(None, ("a", "b"), "x") == ("a", "b")
+    assert cmp.parse_list(" b ,a", ("a", "b"), "x") == ("b", "a")
+    for bad in ("c", "a,a", ""):
+        with pytest.raises(ScenarioError, match="^--x: "):
+            cmp.parse_list(bad, ("a", "b"), "x")
+
+
+# --------------------------------------------------------------------------- robustness
+
+def test_mass_case_changes_the_true_plant_only():
+    base = load_scenario("line")
+    for case, factor in (("mass_+30", 1.30), ("mass_-30", 0.70)):
+        sc = rob.build_case(case, "line", "ihsmc")
+        assert sc.uncertainty.body_mass == pytest.approx(factor - 1.0)
+        true = true_params(sc.nominal, sc.uncertainty)
+        for p_true, p_nom, p_base in zip(true.planes, sc.nominal.planes, base.nominal.planes):
+            assert p_true.M_b == pytest.approx(factor * p_nom.M_b)
+            assert p_nom.M_b == p_base.M_b                  # the controller's model is unchanged
+        setup = build_setup(sc)
+        assert not np.array_equal(setup.true_params, build_setup(base).true_params)
+        assert np.array_equal(setup.nominal_params, build_setup(base).nominal_params)
+        # everything else stays the shipped scenario
+        assert sc.uncertainty.friction == base.uncertainty.friction
+        assert sc.uncertainty.gyro_momentum == base.uncertainty.gyro_momentum
+
+
+def test_friction_gyro_noise_pulses_and_switching_cases():
+    base = load_scenario("p2p")
+    fr = rob.build_case("friction_x3", "p2p", "ihsmc").uncertainty.friction
+    for key in rob.FRICTION_KEYS:
+        assert getattr(fr, key) == pytest.approx(3 * getattr(base.uncertainty.friction, key))
+    assert fr.coulomb_eps == base.uncertainty.friction.coulomb_eps
+    assert base.uncertainty.gyro_momentum > 0
+    assert rob.build_case("gyro_off", "p2p", "ihsmc").uncertainty.gyro_momentum == 0.0
+    assert rob.build_case("gyro_x3", "p2p", "ihsmc").uncertainty.gyro_momentum == \
+        pytest.approx(3 * base.uncertainty.gyro_momentum)
+    noisy = rob.build_case("noise", "p2p", "ihsmc")
+    assert np.all(noisy.sensor_noise > 0) and not np.any(base.sensor_noise)
+    pulses = rob.build_case("pulses", "p2p", "ihsmc").uncertainty.disturbances
+    assert len(pulses) == 3 and {d.robot for d in pulses} == {0, 1, 2}
+    assert all(d.start + d.duration < base.duration for d in pulses)
+    sw = rob.build_case("sign_switching", "p2p", "orfbls_ihsmc")
+    assert sw.controller.gains.sign_policy == "switching" and sw.controller.learns
+    for name in cmp.controllers():
+        case = rob.build_case("sign_switching", "p2p", name)
+        assert (case is None) == (not rob.uses_ihsmc_gains(name))
+    assert rob.uses_ihsmc_gains("ihsmc") and not rob.uses_ihsmc_gains("bls_bsmc")
+
+
+@pytest.mark.parametrize("n", [6, 12])
+def test_team_cases_build_a_reachable_spanning_tree(n):
+    sc = rob.build_case(f"team_{n}", "circle", "orfbls_ihsmc")
+    assert sc.n == n and sc.robot_names[0] == "robot_1"
+    g = sc.graph
+    assert g.reachable_from_leader().all()
+    assert list(np.flatnonzero(g.b)) == [0]                     # only robot_1 hears the leader
+    assert (g.A > 0).sum(axis=1).tolist() == [0] + [1] * (n - 1)  # a tree: one parent each
+    depth = [0] * n
+    for i in range(1, n):
+        depth[i] = depth[int(np.flatnonzero(g.A[i])[0])] + 1
+    assert max(depth) == int(math.log2(n))
+    d = np.linalg.norm(sc.offsets[:, None] - sc.offsets[None], axis=2) + 9 * np.eye(n)
+    assert d.min() == pytest.approx(1.0)                     # lattice spacing
+    assert np.allclose(sc.offsets.mean(axis=0), 0.0)
+    start = sc.initial_states[:, :, 0]
+    x0 = trajectory_from_dict({"type": "circle", "center": [-2.0, 0.0], "radius": 2.0,
+                               "angular_speed": 0.1, "t0": 1.0, "ramp": 4.0}).sample(
+        np.zeros(1))[0][0]
+    assert np.allclose(np.linalg.norm(start - x0 - sc.offsets, axis=1), 0.2)
+    ds = np.linalg.norm(start[:, None] - start[None], axis=2) + 9 * np.eye(n)
+    assert ds.min() > 2 * sc.nominal.body_radius                   # no robots overlap at t = 0
+
+
+def test_every_case_builds_for_every_controller_and_task():
+    for task in cmp.TASKS:
+        for case in rob.case_names():
+            for name in cmp.controllers():
+                sc = rob.build_case(case, task, name, {"duration": 1.0})
+                assert sc is None or (sc.controller.name == name and sc.duration == 1.0)
+
+
+def test_study_rows_flag_falls_and_non_applicable_cases():
+    bsmc_like = [c for c in cmp.controllers() if not rob.uses_ihsmc_gains(c)][:1]
+    names = ("ihsmc", *bsmc_like)
+    kick = {"duration": 1.5, "plant": {"uncertainty": {"disturbances": [
+        {"robot": "robot_2", "plane": "x", "target": "body", "start": 0.2, "duration": 0.3,
+         "torque": 60.0}]}}}
+    rows = rob.study(names, ("p2p",), ("nominal", "sign_switching"), overrides=kick)
+    assert [(r["case"], r["controller"]) for r in rows] == \
+        [(c, n) for c in ("nominal", "sign_switching") for n in names]
+    for r in rows:
+        assert set(r) == set(rob.ROW_KEYS)
+        if not r["applicable"]:
+            assert r["controller"] in bsmc_like and r["case"] == "sign_switching"
+            assert all(r[k] is None for k in INDEXES)
+            continue
+        assert r["fell"] and not r["upright"] and not r["passed"] and r["fall_time_s"] < 1.5
+    md = rob.rows_markdown(rows)
+    assert "✗ fell at" in md and ("n/a" in md) == bool(bsmc_like)
+
+
+def test_robustness_script_json_and_files(tmp_path):
+    proc = _run(ROBUST, "--out", str(tmp_path), "--json", "--tasks", "p2p",
+                "--cases", "nominal,team_6", "--controllers", "ihsmc", "--duration", "2",
+                "--threshold", "10")
+    assert proc.returncode == 0, proc.stderr
+    doc = json.loads(proc.stdout)
+    assert doc["threshold_m"] == 10 and set(doc["cases"]) == {"nominal", "team_6"}
+    assert [(r["case"], r["controller"]) for r in doc["rows"]] == \
+        [("nominal", "ihsmc"), ("team_6", "ihsmc")]
+    assert all(r["passed"] and r["upright"] and r["ISE"] > 0 for r in doc["rows"])
+    rows = list(csv.DictReader(io.StringIO((tmp_path / "robustness.csv").read_text())))
+    assert [r["case"] for r in rows] == ["nominal", "team_6"]
+    assert float(rows[1]["ISE"]) == doc["rows"][1]["ISE"]
+    assert "| team_6 | ✓" in (tmp_path / "robustness.md").read_text()
+    bad = _run(ROBUST, "--out", str(tmp_path), "--cases", "earthquake", timeout=60)
+    assert bad.returncode == 2 and bad.stdout == ""
+    assert bad.stderr.strip().splitlines() == [bad.stderr.strip()]
+    assert bad.stderr.startswith("error: --cases")
