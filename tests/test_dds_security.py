@@ -115,7 +115,6 @@ def test_rcl_finds_the_enclave_and_the_rmw_refuses(env, tmp_path):
 
 
 SECRET_PUB = r'''
-import sys, time
 import rclpy
 from std_msgs.msg import String
 rclpy.init()
