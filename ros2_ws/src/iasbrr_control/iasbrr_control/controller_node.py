@@ -25,6 +25,7 @@ from iasbrr_sim.omniwheel import Omniwheels
 from .ihsmc import (CONTROLLERS, D_S3, DIAG_NAMES, N_DIAG, IhsmcGains, ihsmc_robot,
                     initial_orfbls_params)
 from .orfbls import OrfblsConfig, rates_vector
+from .predictor import StatePredictor, extrapolate_rows, extrapolate_state
 
 PARAMS = {
     "robot": Param(str, None, "robot name (also the namespace)"),
@@ -39,6 +40,19 @@ PARAMS = {
     **dataclass_params(IhsmcGains, "gains", "IHSMC gain"),
     **dataclass_params(OrfblsConfig, "orfbls", "ORFBLs setting"),
 }
+# Delay compensation (realtime only; see `predictor`). In lockstep every input is of the
+# period computed and the predictor is never built: lockstep stays bit-identical.
+PARAMS.update({
+    "predictor.enable": Param(bool, True, "realtime: act on the state predicted over each "
+                                          "input's age plus the command delay (lockstep: off)"),
+    "predictor.cmd_delay": Param(int, -1, "command delay [periods]; -1: 1 + median age of "
+                                          "the own state"),
+    "predictor.residual_gain": Param(float, 0.3, "gain of the filtered model residual added "
+                                                 "in each predicted period (0: pure model)"),
+    "predictor.substeps": Param(int, 2, "RK4 sub-steps per predicted period"),
+    "predictor.max_horizon": Param(float, 0.1, "longest prediction/extrapolation [s]; older "
+                                               "inputs are moved this far only"),
+})
 
 
 class ControllerNode(IasbrrNode):
@@ -121,6 +135,8 @@ class ControllerNode(IasbrrNode):
         if self.pin > 0:
             leader[:] = np.array(vectors(msgs["reference"])) + np.array(
                 vectors(msgs["leader_shift"]))
+        if self._predictor() is not None:       # realtime delay compensation (never lockstep)
+            own, own_offset, leader = self._compensate(k, msgs, own, own_offset, leader)
         ihsmc_robot(self.gains, self.P_nom, self.p2m, self.tau_max, own, own_offset, self.nb_w,
                     self.nb_state, self.nb_accel, self.nb_offset, self.pin, leader, self.learn,
                     self.orf_p, self.orf_y, self.orf_rates, self.leakage, self.sigma_min,
@@ -136,6 +152,54 @@ class ControllerNode(IasbrrNode):
             self.save_log(u=self.log_u, motors=self.log_motors, diag=self.log_diag,
                           **self.timing_report())
             self.finish([self.pub_cmd, self.pub_diag])
+
+    def _predictor(self) -> StatePredictor | None:
+        """The delay compensation, built on first use; ``None`` in lockstep or when disabled."""
+        if not hasattr(self, "_pred"):
+            p = self.params
+            self._pred = None
+            self._pred_last_k = -1
+            if p["mode"] == "realtime" and p["predictor.enable"]:
+                self._pred = StatePredictor(
+                    self.P_nom, self.dt, substeps=p["predictor.substeps"],
+                    cmd_delay=None if p["predictor.cmd_delay"] < 0 else p["predictor.cmd_delay"],
+                    residual_gain=p["predictor.residual_gain"])
+        return self._pred
+
+    def _compensate(self, k: int, msgs: dict, own, own_offset, leader):
+        """Move every input to period k + d, when the command computed now acts (d: command
+        delay): the own state by the nominal model with the commands issued since its stamp,
+        neighbours, field shifts and the reference by their rates. ``nb_state``/``nb_offset``
+        are updated in place; returns the new own state, own offset and leader rows."""
+        pred = self._pred
+        if self._pred_last_k >= 0:              # the command issued at the previous tick
+            pred.record(self._pred_last_k, self.log_u[self._pred_last_k])
+        self._pred_last_k = k
+        k_s = step_of_msg(msgs["state"], self.dt_ns)
+        pred.observe_age(k - k_s)
+        d = pred.cmd_delay()
+        horizon = max(0, int(round(self.params["predictor.max_horizon"] / self.dt)))
+        target = k + d
+
+        def tau(msg) -> float:
+            return min(target - step_of_msg(msg, self.dt_ns), horizon) * self.dt
+
+        pred.observe(own, k_s, d)
+        own = pred.predict(own, max(k_s, target - horizon), target, d)
+        own_offset = extrapolate_rows(own_offset, tau(msgs["correction"]))
+        held = getattr(self, "held_now", ())
+        for j, name in enumerate(self.nb_names):
+            msg = msgs[f"state:{name}"]
+            if f"state:{name}" not in held:     # a lost link's neighbour stays where it was
+                self.nb_state[j] = extrapolate_state(self.nb_state[j], self.nb_accel[j],
+                                                     tau(msg))
+            self.nb_offset[j] = extrapolate_rows(self.nb_offset[j],
+                                                 tau(msgs[f"correction:{name}"]))
+        if self.pin > 0:
+            leader = (extrapolate_rows(vectors(msgs["reference"]), tau(msgs["reference"]))
+                      + extrapolate_rows(vectors(msgs["leader_shift"]),
+                                         tau(msgs["leader_shift"])))
+        return own, own_offset, leader
 
     @staticmethod
     def _offset(f: np.ndarray, correction: JointState) -> np.ndarray:

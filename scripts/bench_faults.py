@@ -1,0 +1,162 @@
+#!/usr/bin/env python3
+"""Degradation under message loss and latency: a sweep of short realtime runs (prints a table).
+
+    scripts/bench_faults.py [SCENARIO] [--drops 0 0.1 0.2 0.3 0.5] [--delays 0 0.01 0.02 0.03 0.05]
+        [--grid] [--duration S] [--rate HZ] [--compensation on|off|both] [--png FILE]
+        [--json FILE]
+
+Each point is one distributed realtime run (`iasbrr_bringup.launcher.Launch`, no recorder) of
+the scenario (default p2p, three robots, 200 Hz, 6 s) with ``--drop P --delay S`` at every
+node's inputs (`iasbrr_interfaces.faults`: the delay is per link, so the plant -> controller ->
+plant loop sees twice it). Reported per point: whether a robot fell (and when), the largest
+|tilt|, the final formation error and the ISE relative to the fault-free run with the same
+compensation setting. Default: the loss sweep at zero delay, the delay sweep at zero loss, and
+the points that combine 10 % loss with every delay; ``--grid``: every combination.
+``--compensation``: the controller's delay compensation (`iasbrr_control.predictor`) on
+(default in realtime), off, or both. Timing depends on the machine's load: the script prints
+the load average with the table. Nothing here asserts.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import re
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from iasbrr_bringup.launcher import Launch, NodeFailed
+from iasbrr_bringup.reference import summary
+from iasbrr_bringup.run_logs import result_from_logs
+from iasbrr_bringup.scenario import load_scenario
+
+FELL_AT = re.compile(r"fell at t = ([0-9.]+) s")
+
+
+def run_point(sc, drop: float, delay: float, compensation: bool, root: Path) -> dict:
+    out = Path(tempfile.mkdtemp(prefix=f"drop{drop:g}_delay{delay:g}_", dir=root))
+    launch = Launch(sc, out, mode="realtime", drop=drop, delay=delay, record=False)
+    for spec in launch.specs:
+        if spec.key.endswith("/controller"):
+            spec.params["predictor.enable"] = compensation
+    row = {"drop": drop, "delay_s": delay, "compensation": compensation}
+    try:
+        wall = launch.run(timeout_s=120 + 4 * sc.duration)
+    except NodeFailed as exc:
+        text = str(exc)
+        if "fell" not in text:
+            raise
+        times = [float(m) for log in launch.log_dir.glob("*plant.log")
+                 for m in FELL_AT.findall(log.read_text(errors="replace"))]
+        row.update(fell=True, fell_at_s=min(times) if times else None)
+        return row
+    report = summary(result_from_logs(sc, launch.log_dir, wall), mode="realtime")
+    row.update(fell=bool(report["fell"]), ISE=report["metrics"]["ISE"],
+               max_abs_tilt_rad=report["max_abs_tilt_rad"],
+               final_formation_error_m=report["final_formation_error_m"], wall_s=wall)
+    return row
+
+
+def table(rows: list[dict]) -> str:
+    lines = ["| compensation | loss | delay per link [ms] | fell | max \\|tilt\\| [rad] | "
+             "final formation error [cm] | ISE / fault-free |",
+             "|---|---|---|---|---|---|---|"]
+    for r in rows:
+        if r["fell"]:
+            at = f" at {r['fell_at_s']:.2f} s" if r.get("fell_at_s") is not None else ""
+            cells = [f"yes{at}", "–", "–", "–"]
+        else:
+            cells = ["no", f"{r['max_abs_tilt_rad']:.3f}",
+                     f"{100 * r['final_formation_error_m']:.2f}", f"{r['ISE_rel']:.3f}"]
+        lines.append(f"| {'on' if r['compensation'] else 'off'} | {100 * r['drop']:g} % | "
+                     f"{1000 * r['delay_s']:g} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def plot(rows: list[dict], path: str) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
+    for comp in (True, False):
+        for ax, key, fixed_key, label in ((axes[0], "drop", "delay_s", "loss [%]"),
+                                          (axes[1], "delay_s", "drop", "delay per link [ms]")):
+            pts = sorted((r[key], r) for r in rows if r["compensation"] == comp
+                         and r[fixed_key] == 0)
+            if not pts:
+                continue
+            scale = 100 if key == "drop" else 1000
+            xs = [scale * x for x, _ in pts]
+            ys = [r["ISE_rel"] if not r["fell"] else float("nan") for _, r in pts]
+            line, = ax.plot(xs, ys, "o-", label=f"compensation {'on' if comp else 'off'}")
+            fell = [scale * x for x, r in pts if r["fell"]]
+            if fell:
+                ax.plot(fell, [1.0] * len(fell), "x", color=line.get_color(), markersize=10,
+                        label=f"fell (compensation {'on' if comp else 'off'})")
+            ax.set_xlabel(label)
+    axes[0].set_ylabel("ISE / fault-free ISE")
+    axes[0].set_title("message loss (no added delay)")
+    axes[1].set_title("added delay per link (no loss)")
+    for ax in axes:
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("scenario", nargs="?", default="p2p")
+    parser.add_argument("--drops", type=float, nargs="+", default=[0.0, 0.1, 0.2, 0.3, 0.5])
+    parser.add_argument("--delays", type=float, nargs="+",
+                        default=[0.0, 0.01, 0.02, 0.03, 0.05])
+    parser.add_argument("--grid", action="store_true", help="every loss x delay combination")
+    parser.add_argument("--duration", type=float, default=6.0)
+    parser.add_argument("--rate", type=float, default=200.0)
+    parser.add_argument("--compensation", choices=("on", "off", "both"), default="on")
+    parser.add_argument("--png", help="write a plot of the two sweeps")
+    parser.add_argument("--json", help="write the rows as JSON")
+    args = parser.parse_args()
+    sc = load_scenario(args.scenario, {"duration": args.duration,
+                                       "control_rate": args.rate})
+    if args.grid:
+        points = [(p, d) for p in args.drops for d in args.delays]
+    else:
+        points = ([(p, 0.0) for p in args.drops] + [(0.0, d) for d in args.delays if d]
+                  + [(0.1, d) for d in args.delays if d and 0.1 in args.drops])
+    points = list(dict.fromkeys([(0.0, 0.0)] + points))
+    comps = {"on": [True], "off": [False], "both": [True, False]}[args.compensation]
+    rows = []
+    root = Path(tempfile.mkdtemp(prefix="iasbrr_bench_faults_"))
+    load = []
+    for comp in comps:
+        for drop, delay in points:
+            t0 = time.perf_counter()
+            row = run_point(sc, drop, delay, comp, root)
+            load.append(os.getloadavg()[0])
+            rows.append(row)
+            state = (f"fell at {row.get('fell_at_s')}" if row["fell"]
+                     else f"ISE {row['ISE']:.4f}")
+            print(f"compensation {'on' if comp else 'off'}, loss {drop:g}, delay {delay:g} s: "
+                  f"{state} ({time.perf_counter() - t0:.0f} s)", file=sys.stderr)
+    for r in rows:
+        base = next(b for b in rows if b["compensation"] == r["compensation"]
+                    and b["drop"] == 0.0 and b["delay_s"] == 0.0)
+        r["ISE_rel"] = (r["ISE"] / base["ISE"] if not r["fell"] and not base["fell"]
+                        else float("nan"))
+    print(f"{args.scenario}, {sc.n} robots, {args.rate:g} Hz realtime, {args.duration:g} s per "
+          f"run; load average (1 min) during the sweep {min(load):.1f}-{max(load):.1f} on "
+          f"{os.cpu_count()} cores")
+    print(table(rows))
+    if args.png:
+        plot(rows, args.png)
+    if args.json:
+        Path(args.json).write_text(json.dumps(rows, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
