@@ -37,11 +37,13 @@ from .metrics import METRICS_DEFINITION, NAMES as INDEXES
 from .reference import RunResult, build_setup, simulate, summary
 from .scenario import CONTROLLERS, Scenario, ScenarioError, load_scenario
 
-try:                                     # where the lead's dispatch puts the team kernels
-    from iasbrr_control import laws as _laws   # noqa: F401
-except ImportError:                      # before the move: the IHSMC module holds them
-    _laws = None
-from iasbrr_control.ihsmc import N_DIAG, ihsmc_team_centralised, ihsmc_team_distributed
+from iasbrr_control.ihsmc import N_DIAG, ihsmc_team_centralised
+
+try:                                     # the dispatch over every controller's law
+    from iasbrr_control.laws import team_distributed
+except ImportError:                      # before it: the IHSMC kernels only
+    team_distributed = None
+    from iasbrr_control.ihsmc import ihsmc_team_distributed
 
 __all__ = ["TASKS", "MODES", "COMPUTE_DEFINITION", "ROW_KEYS", "controllers", "parse_list",
            "Run", "run_scenario", "control_cost_us", "lockstep_compute_us", "compare",
@@ -83,44 +85,91 @@ def parse_list(text: str | None, allowed: Iterable[str], what: str) -> tuple[str
 
 # --------------------------------------------------------------------------- controller cost
 
-@numba.njit(cache=True)
-def _control_loop(centralised, learn, gains, s_nom, p2m, tau_max, states, offset_pos,
-                  leader_log, A, b, S, orf_p, orf_rates, leakage, sigma_min, input_scale, dims,
-                  dt):
-    """The team control kernel once per logged step (states (N, n, 2, 4), offset_pos (N, n, 2)
-    position offsets incl. field shifts, leader_log (N, 3, 2)); returns the last command so the
-    work cannot be optimised away."""
-    N, n = states.shape[0], states.shape[1]
-    offsets = np.zeros((n, 3, 2))
-    u = np.zeros((n, 2))
-    motors = np.zeros((n, 3))
-    diag = np.zeros((n, 2, N_DIAG))
-    orf_y = np.zeros((n, 2))
-    v_prev = np.zeros((n, 2))
-    leader = np.empty((3, 2))
-    for k in range(N):
-        meas = states[k]
-        for i in range(n):
-            for p in range(2):
-                offsets[i, 0, p] = offset_pos[k, i, p]
-        leader[:] = leader_log[k]
-        if centralised:
-            ihsmc_team_centralised(gains, s_nom, p2m, tau_max, meas, offsets, S, leader, learn,
-                                   orf_p, orf_y, orf_rates, leakage, sigma_min, input_scale,
-                                   dims, dt, u, motors, diag)
-        else:
-            ihsmc_team_distributed(gains, s_nom, p2m, tau_max, meas, v_prev, offsets, A, b,
-                                   leader, learn, orf_p, orf_y, orf_rates, leakage, sigma_min,
-                                   input_scale, dims, dt, k == 0, u, motors, diag)
-    return u.copy()
+if team_distributed is not None:
+    @numba.njit(cache=True)
+    def _control_loop(centralised, law, learner, gains, s_nom, p2m, tau_max, states,
+                      offset_pos, leader_log, A, b, S, lp, rates, leakage, sigma_min,
+                      input_scale, dims, dt):
+        """The team control kernel once per logged step (states (N, n, 2, 4), offset_pos
+        (N, n, 2) position offsets incl. field shifts, leader_log (N, 3, 2)); returns the last
+        command so that the work cannot be optimised away."""
+        N, n = states.shape[0], states.shape[1]
+        offsets = np.zeros((n, 3, 2))
+        u = np.zeros((n, 2))
+        motors = np.zeros((n, 3))
+        diag = np.zeros((n, 2, N_DIAG))
+        ly = np.zeros((n, 2))
+        v_prev = np.zeros((n, 2))
+        ctrl_mem = np.zeros((n, 2, 2))
+        leader = np.empty((3, 2))
+        for k in range(N):
+            meas = states[k]
+            for i in range(n):
+                for p in range(2):
+                    offsets[i, 0, p] = offset_pos[k, i, p]
+            leader[:] = leader_log[k]
+            if centralised:
+                ihsmc_team_centralised(gains, s_nom, p2m, tau_max, meas, offsets, S, leader,
+                                       learner, lp, ly, rates, leakage, sigma_min, input_scale,
+                                       dims, dt, u, motors, diag)
+            else:
+                team_distributed(law, gains, s_nom, p2m, tau_max, meas, v_prev, offsets, A, b,
+                                 leader, learner, lp, ly, rates, leakage, sigma_min,
+                                 input_scale, dims, dt, k == 0, ctrl_mem, u, motors, diag)
+        return u.copy()
+
+    def _loop_args(sc: Scenario, setup, states, offset_pos, leader):
+        return (sc.controller.solve == "centralised", setup.law, setup.learner, setup.gains,
+                 setup.nominal_params, setup.planar_to_motor, setup.tau_max, states, offset_pos,
+                 leader, sc.graph.A, sc.graph.b, sc.graph.S, setup.learner_p.copy(),
+                 setup.learner_rates, setup.leakage, setup.sigma_min, setup.input_scale,
+                 setup.dims, sc.dt)
+else:
+    @numba.njit(cache=True)
+    def _control_loop(centralised, learn, gains, s_nom, p2m, tau_max, states, offset_pos,
+                      leader_log, A, b, S, orf_p, orf_rates, leakage, sigma_min, input_scale,
+                      dims, dt):
+        N, n = states.shape[0], states.shape[1]
+        offsets = np.zeros((n, 3, 2))
+        u = np.zeros((n, 2))
+        motors = np.zeros((n, 3))
+        diag = np.zeros((n, 2, N_DIAG))
+        orf_y = np.zeros((n, 2))
+        v_prev = np.zeros((n, 2))
+        leader = np.empty((3, 2))
+        for k in range(N):
+            meas = states[k]
+            for i in range(n):
+                for p in range(2):
+                    offsets[i, 0, p] = offset_pos[k, i, p]
+            leader[:] = leader_log[k]
+            if centralised:
+                ihsmc_team_centralised(gains, s_nom, p2m, tau_max, meas, offsets, S, leader,
+                                       learn, orf_p, orf_y, orf_rates, leakage, sigma_min,
+                                       input_scale, dims, dt, u, motors, diag)
+            else:
+                ihsmc_team_distributed(gains, s_nom, p2m, tau_max, meas, v_prev, offsets, A, b,
+                                       leader, learn, orf_p, orf_y, orf_rates, leakage,
+                                       sigma_min, input_scale, dims, dt, k == 0, u, motors,
+                                       diag)
+        return u.copy()
+
+    def _loop_args(sc: Scenario, setup, states, offset_pos, leader):
+        orf = sc.controller.orfbls
+        return (sc.controller.solve == "centralised", sc.controller.learns, setup.gains,
+                 setup.nominal_params, setup.planar_to_motor, setup.tau_max, states, offset_pos,
+                 leader, sc.graph.A, sc.graph.b, sc.graph.S, setup.orf_p.copy(), setup.orf_rates,
+                 orf.leakage, orf.sigma_min, setup.input_scale, setup.dims, sc.dt)
 
 
-def control_cost_us(sc: Scenario, result: RunResult, repeats: int = 1) -> float:
+def control_cost_us(sc: Scenario, result: RunResult, repeats: int = 3) -> float:
     """Mean wall time [us] of one robot's control law per step, re-running the compiled team
     control kernel over the logged (true) states of ``result``; the plant is not stepped.
 
-    The only function to adapt when the kernels' signatures change. Sensor noise is not re-drawn
-    (the cost does not depend on the values); the field shifts enter as logged positions."""
+    `_control_loop` / `_loop_args` are the only code to adapt when the kernels' signatures
+    change. Sensor noise is not re-drawn (the cost does not depend on the values); the field
+    shifts enter as the logged reference positions. Best of ``repeats`` timings (each from the
+    initial estimator parameters), so that other load on the machine counts least."""
     steps = result.steps_done
     if steps == 0:
         return float("nan")
@@ -128,18 +177,13 @@ def control_cost_us(sc: Scenario, result: RunResult, repeats: int = 1) -> float:
     states = np.ascontiguousarray(result.state[:steps])
     offset_pos = np.ascontiguousarray(result.reference[:steps] - result.leader[:steps, None, 0])
     leader = np.ascontiguousarray(result.leader[:steps])
-    orf = sc.controller.orfbls
-    args = (sc.controller.solve == "centralised", sc.controller.learns, setup.gains,
-            setup.nominal_params, setup.planar_to_motor, setup.tau_max, states, offset_pos,
-            leader, sc.graph.A, sc.graph.b, sc.graph.S)
-    tail = (setup.orf_rates, orf.leakage, orf.sigma_min, setup.input_scale, setup.dims, sc.dt)
-    _control_loop(*args[:6], states[:1], offset_pos[:1], leader[:1], *args[9:],
-                  setup.orf_p.copy(), *tail)                     # compile / warm up
+    warm = _loop_args(sc, setup, states[:1], offset_pos[:1], leader[:1])
+    _control_loop(*warm)                                   # compile / load from the cache
     best = math.inf
     for _ in range(max(1, repeats)):
-        orf_p = setup.orf_p.copy()
+        args = _loop_args(sc, setup, states, offset_pos, leader)      # fresh estimator
         start = time.perf_counter_ns()
-        _control_loop(*args, orf_p, *tail)
+        _control_loop(*args)
         best = min(best, time.perf_counter_ns() - start)
     return best / 1e3 / (steps * sc.n)
 

@@ -105,13 +105,14 @@ def _friction_x3(data: dict) -> dict:
                                                              for k in FRICTION_KEYS}}}}}
 
 
-PULSES = [   # [N m] on body or ball, in the middle of every task (all last >= 20 s)
+PULSES = [   # [N m] on body or ball, in the middle of every task (all last >= 20 s); for scale:
+    # the ihsmc robots fall at about 30 N m on the body / 15 N m on the ball for 0.2 s
     {"robot": "robot_1", "plane": "x", "target": "body", "start": 4.0, "duration": 0.2,
-     "torque": 3.0},
+     "torque": 10.0},
     {"robot": "robot_2", "plane": "y", "target": "body", "start": 7.0, "duration": 0.2,
-     "torque": -3.0},
-    {"robot": "robot_3", "plane": "x", "target": "ball", "start": 10.0, "duration": 0.3,
-     "torque": 1.5},
+     "torque": -10.0},
+    {"robot": "robot_3", "plane": "x", "target": "ball", "start": 10.0, "duration": 0.2,
+     "torque": 8.0},
 ]
 NOISE = {"x": 0.001, "theta": 0.001, "v": 0.005, "omega": 0.005}   # std [m, rad, m/s, rad/s]
 
@@ -137,11 +138,14 @@ CASES = (
     Case("gyro_off", "gyro flywheel off (h = 0: the planes decouple)", _unc(gyro_momentum=0.0)),
     Case("gyro_x3", "gyro flywheel h = 0.9 N m s (3x the shipped coupling)",
          _unc(gyro_momentum=0.9)),
-    Case("pulses", "torque pulses: 3 N m on robot_1's body (x, 4 s, 0.2 s), -3 N m on "
-         "robot_2's body (y, 7 s, 0.2 s), 1.5 N m on robot_3's ball (x, 10 s, 0.3 s)",
+    Case("pulses", "torque pulses of 0.2 s: 10 N m on robot_1's body (x, at 4 s), -10 N m on "
+         "robot_2's body (y, 7 s), 8 N m on robot_3's ball (x, 10 s)",
          _unc(disturbances=PULSES)),
     Case("noise", "sensor noise, std x 1 mm, theta 1 mrad, v 5 mm/s, omega 5 mrad/s",
          lambda data: {"plant": {"sensor_noise": dict(NOISE)}}),
+    Case("noise_x2", "sensor noise twice that: x 2 mm, theta 2 mrad, v 10 mm/s, omega "
+         "10 mrad/s", lambda data: {"plant": {"sensor_noise": {k: 2 * v for k, v in
+                                                                NOISE.items()}}}),
     Case("sign_switching", "the paper's gain-sign rule k2 = k2_bar sgn(S1 e3), "
          "k3 = k3_bar sgn(S2 e4)", lambda data: {"controller": {"gains": {
              "sign_policy": "switching"}}}, ihsmc_only=True),
