@@ -56,6 +56,22 @@ def test_lockstep_reproduces_the_in_process_run(busy_run):
                                    err_msg=name)
 
 
+def test_lockstep_reproduces_a_baseline_controller(tmp_path):
+    """The BSMC law with its recurrent estimator and command filter runs in the nodes exactly as
+    in-process, and every controller node logs the cost of each law evaluation."""
+    sc = load_scenario("p2p", {**BUSY, "duration": 0.5, "controller": {"name": "orbls_bsmc"}})
+    launch = Launch(sc, tmp_path, domain_id=int(os.environ["ROS_DOMAIN_ID"]), record=False)
+    wall = launch.run(timeout_s=120)
+    dist, ref = result_from_logs(sc, launch.log_dir, wall), simulate(sc)
+    assert np.abs(ref.diag[..., 10]).max() > 0            # xi_hat: the estimator is on
+    for name in ("state", "u", "diag"):
+        np.testing.assert_allclose(getattr(dist, name), getattr(ref, name), rtol=0, atol=1e-9,
+                                   err_msg=name)
+    for robot in sc.robot_names:
+        compute = np.load(launch.log_dir / f"{robot}__controller.npz")["compute_ns"]
+        assert compute.shape == (sc.steps,) and np.all(compute > 0)
+
+
 def test_lockstep_metrics_equal_in_process_metrics(busy_run):
     sc, _, dist = busy_run
     a, b = summary(dist, mode="lockstep"), summary(simulate(sc))

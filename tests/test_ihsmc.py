@@ -12,8 +12,9 @@ import pytest
 from numpy.testing import assert_allclose
 
 from formation_leader.graph import CommunicationGraph, tree
-from iasbrr_control.ihsmc import (DIAG_NAMES, N_DIAG, IhsmcGains, ihsmc_robot,
-                                  ihsmc_team_centralised, ihsmc_team_distributed)
+from iasbrr_control.ihsmc import DIAG_NAMES, N_DIAG, IhsmcGains, ihsmc_robot, ihsmc_team_centralised
+from iasbrr_control.laws import LAW_IHSMC, team_distributed
+from iasbrr_control.learners import L_NONE, L_ORFBLS
 from iasbrr_control.orfbls import LearningRates, OrfblsConfig, init_params, rates_vector
 from iasbrr_sim.model import (PLANE_X, STATE_OMEGA, STATE_THETA, STATE_V, STATE_X, planar_accel,
                               planar_bg, preset)
@@ -55,7 +56,8 @@ def _robot_call(gains, own, *, offset=None, nb_w=NO_W, nb_state=NO_STATE, nb_acc
     orf_y = np.zeros(2) if orf_y is None else orf_y
     ihsmc_robot(gains.as_array(), P_NOM, P2M, tau_max, np.asarray(own, float),
                 np.zeros((3, 2)) if offset is None else offset, nb_w, nb_state, nb_accel,
-                nb_offset, pin, np.zeros((3, 2)) if leader is None else leader, learn, orf_p,
+                nb_offset, pin, np.zeros((3, 2)) if leader is None else leader,
+                L_ORFBLS if learn else L_NONE, orf_p,
                 orf_y, rates_vector(cfg), cfg.leakage, cfg.sigma_min,
                 np.asarray(cfg.input_scale), cfg.dims(), DT, u, motors, diag, np.empty(4),
                 np.empty(orf_p.shape[1]))
@@ -85,7 +87,8 @@ def _pinned_loop(gains, x0, theta0, duration, *, true_params=P_NOM, pulses=None,
     log_state, log_diag, log_motor = np.empty((n, 2, 4)), np.empty((n, 2, N_DIAG)), np.empty((n, 3))
     for k in range(n):
         ihsmc_robot(g, P_NOM, P2M, tau_max, st[0], offset, NO_W, NO_STATE, NO_ACC, NO_OFF, 1.0,
-                    leader, learn, orf_p, orf_y, rates, cfg.leakage, cfg.sigma_min, scale,
+                    leader, L_ORFBLS if learn else L_NONE, orf_p, orf_y, rates, cfg.leakage,
+                    cfg.sigma_min, scale,
                     cfg.dims(), dt, u, motors, diag, orf_x, grad)
         log_state[k], log_diag[k], log_motor[k] = st[0], diag, motors
         disturbance_torques(k * dt, pulses, 0, plant.tau_ext)
@@ -254,7 +257,7 @@ def _run_centralised(gains, meas, offsets, S, leader):
     u, motors, diag = np.zeros((n, 2)), np.zeros((n, 3)), np.zeros((n, 2, N_DIAG))
     orf_p = np.repeat(_orf_params()[None], n, axis=0)
     ihsmc_team_centralised(gains.as_array(), p_nom, p2m, np.full(n, NO_LIMIT), meas, offsets,
-                           S, leader, False, orf_p, np.zeros((n, 2)), rates_vector(ORF),
+                           S, leader, L_NONE, orf_p, np.zeros((n, 2)), rates_vector(ORF),
                            ORF.leakage, ORF.sigma_min, np.ones(4), DIMS, DT, u, motors, diag)
     return u, diag
 
@@ -265,10 +268,10 @@ def _run_distributed_first(gains, meas, offsets, A, b, leader):
     u, motors, diag = np.zeros((n, 2)), np.zeros((n, 3)), np.zeros((n, 2, N_DIAG))
     orf_p = np.repeat(_orf_params()[None], n, axis=0)
     v_prev = np.full((n, 2), np.nan)                 # must not be read on the first step
-    ihsmc_team_distributed(gains.as_array(), p_nom, p2m, np.full(n, NO_LIMIT), meas, v_prev,
-                           offsets, A, b, leader, False, orf_p, np.zeros((n, 2)),
-                           rates_vector(ORF), ORF.leakage, ORF.sigma_min, np.ones(4), DIMS, DT,
-                           True, u, motors, diag)
+    team_distributed(LAW_IHSMC, gains.as_array(), p_nom, p2m, np.full(n, NO_LIMIT), meas,
+                     v_prev, offsets, A, b, leader, L_NONE, orf_p, np.zeros((n, 2)),
+                     rates_vector(ORF), ORF.leakage, ORF.sigma_min, np.ones(4), DIMS, DT, True,
+                     np.zeros((n, 2, 2)), u, motors, diag)
     assert_allclose(v_prev, meas[:, :, STATE_V], rtol=0, atol=0)
     return u, diag
 

@@ -15,7 +15,8 @@ from formation_leader.graph import CommunicationGraph
 from formation_leader.trajectory import Trajectory
 from iasbrr_bringup.scenario import (ControllerConfig, Scenario, ScenarioError, load_scenario,
                                      parse_scenario, scenario_dir, shipped_scenarios)
-from iasbrr_control.ihsmc import CONTROLLERS, IhsmcGains
+from iasbrr_control.ihsmc import IhsmcGains
+from iasbrr_control.laws import CONTROLLERS
 from iasbrr_control.orfbls import OrfblsConfig
 from iasbrr_sim.model import RobotParams
 from iasbrr_sim.plant import Uncertainty

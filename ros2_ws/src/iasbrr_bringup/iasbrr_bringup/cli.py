@@ -13,7 +13,7 @@ import math
 import sys
 from typing import Any, Callable
 
-from iasbrr_control.ihsmc import CONTROLLERS
+from iasbrr_control.laws import CONTROLLERS
 
 from .scenario import Scenario, ScenarioError, load_scenario
 

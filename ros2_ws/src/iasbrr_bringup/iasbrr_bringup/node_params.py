@@ -93,6 +93,7 @@ def node_specs(sc: Scenario, mode: str, log_dir: str | Path,
                                        "offset": [float(v) for v in sc.offsets[j]]}
                                       for j, w in zip(idx, weights)]),
             **flatten(sc.controller.gains, "gains"), **flatten(sc.controller.orfbls, "orfbls"),
+            **flatten(sc.controller.bsmc, "bsmc"), **flatten(sc.controller.bls, "bls"),
         }
         specs.append(NodeSpec(f"{robot}/plant", names[f"{robot}/plant"], f"/{robot}",
                               "iasbrr_sim.plant_node", plant))

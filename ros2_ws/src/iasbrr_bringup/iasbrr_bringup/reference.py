@@ -25,9 +25,8 @@ from typing import Callable
 import numba
 import numpy as np
 
-from iasbrr_control.ihsmc import (DIAG_NAMES, N_DIAG, ihsmc_team_centralised,
-                                  ihsmc_team_distributed, initial_orfbls_params)
-from iasbrr_control.orfbls import rates_vector
+from iasbrr_control.ihsmc import DIAG_NAMES, N_DIAG, ihsmc_team_centralised
+from iasbrr_control.laws import robot_controller, team_distributed
 from iasbrr_sim.model import STATE_THETA, STATE_X
 from iasbrr_sim.omniwheel import Omniwheels, saturate_planar
 from iasbrr_sim.plant import (disturbance_array, disturbance_torques, measurement_noise,
@@ -68,9 +67,13 @@ class TeamSetup:
     gyro: np.ndarray            # (n,)
     planar_to_motor: np.ndarray # (n, 3, 2)
     tau_max: np.ndarray         # (n,)
+    law: int                    # iasbrr_control.laws.LAWS code
     gains: np.ndarray
-    orf_p: np.ndarray           # (n, 2, n_params)
-    orf_rates: np.ndarray
+    learner: int                # iasbrr_control.learners.LEARNERS code
+    learner_p: np.ndarray       # (n, 2, n_params) initial estimator parameters
+    learner_rates: np.ndarray
+    leakage: float
+    sigma_min: float
     dims: np.ndarray
     input_scale: np.ndarray
     pulses: np.ndarray
@@ -83,8 +86,10 @@ def build_setup(sc: Scenario) -> TeamSetup:
     n = sc.n
     robot_true = true_params(sc.nominal, sc.uncertainty)
     drive = Omniwheels(sc.nominal.planes[0].r_k, sc.nominal.planes[0].r_w, sc.nominal.alpha)
-    orf = sc.controller.orfbls
-    orf_p = np.array([initial_orfbls_params(orf, sc.seed, i) for i in range(n)])
+    c = sc.controller
+    robots = [robot_controller(c.name, c.gains, c.bsmc, c.orfbls, c.bls, sc.seed, i)
+              for i in range(n)]
+    est = robots[0].learner
     has_field = sc.field is not None
     return TeamSetup(
         true_params=np.repeat(robot_true.as_array()[None], n, axis=0),
@@ -92,9 +97,10 @@ def build_setup(sc: Scenario) -> TeamSetup:
         gyro=np.full(n, sc.uncertainty.gyro_momentum),
         planar_to_motor=np.repeat(drive.planar_to_motor[None], n, axis=0),
         tau_max=np.full(n, sc.nominal.tau_max),
-        gains=sc.controller.gains.as_array(),
-        orf_p=orf_p, orf_rates=rates_vector(orf), dims=orf.dims(),
-        input_scale=np.asarray(orf.input_scale, dtype=float),
+        law=robots[0].law, gains=robots[0].gains, learner=est.code,
+        learner_p=np.array([r.learner.p for r in robots]), learner_rates=est.rates,
+        leakage=est.leakage, sigma_min=est.sigma_min, dims=est.dims,
+        input_scale=est.input_scale,
         pulses=disturbance_array(sc.uncertainty.disturbances),
         field_params=sc.field.as_array() if has_field else np.zeros(1),
         field_strategy=STRATEGIES[sc.field.strategy] if has_field else -1,
@@ -102,11 +108,12 @@ def build_setup(sc: Scenario) -> TeamSetup:
 
 
 @numba.njit(cache=True)
-def _run_chunk(k0, k1, dt, n_sub, fall_limit, centralised, learn, st, s_true, s_nom, gyro,
-               p2m, tau_max, gains, A, b, S, f_static, leader_ref, obstacles, obs_radii,
-               field_strategy, field_params, pulses, noise, orf_p, orf_y, orf_rates, leakage,
-               sigma_min, input_scale, dims, v_prev, positions, robot_filters, leader_filter,
-               log_state, log_u, log_motor, log_diag, log_ref, log_target, log_leader):
+def _run_chunk(k0, k1, dt, n_sub, fall_limit, centralised, law, learner, st, s_true, s_nom,
+               gyro, p2m, tau_max, gains, A, b, S, f_static, leader_ref, obstacles, obs_radii,
+               field_strategy, field_params, pulses, noise, lp, ly, rates, leakage,
+               sigma_min, input_scale, dims, v_prev, ctrl_mem, positions, robot_filters,
+               leader_filter, log_state, log_u, log_motor, log_diag, log_ref, log_target,
+               log_leader):
     """Advance the team from step k0 to k1; returns the first step not done (a fall stops)."""
     n = st.shape[0]
     meas = np.empty_like(st)
@@ -143,13 +150,13 @@ def _run_chunk(k0, k1, dt, n_sub, fall_limit, centralised, learn, st, s_true, s_
             for i in range(n):
                 offsets[i] += robot_filters[i]
         if centralised:
-            ihsmc_team_centralised(gains, s_nom, p2m, tau_max, meas, offsets, S, leader, learn,
-                                   orf_p, orf_y, orf_rates, leakage, sigma_min, input_scale,
+            ihsmc_team_centralised(gains, s_nom, p2m, tau_max, meas, offsets, S, leader,
+                                   learner, lp, ly, rates, leakage, sigma_min, input_scale,
                                    dims, dt, u, motors, diag)
         else:
-            ihsmc_team_distributed(gains, s_nom, p2m, tau_max, meas, v_prev, offsets, A, b,
-                                   leader, learn, orf_p, orf_y, orf_rates, leakage, sigma_min,
-                                   input_scale, dims, dt, k == 0, u, motors, diag)
+            team_distributed(law, gains, s_nom, p2m, tau_max, meas, v_prev, offsets, A, b,
+                             leader, learner, lp, ly, rates, leakage, sigma_min, input_scale,
+                             dims, dt, k == 0, ctrl_mem, u, motors, diag)
         for i in range(n):
             saturate_planar(u[i], p2m[i], tau_max[i], motors[i])     # the plant's own limit
         log_state[k] = st
@@ -191,14 +198,14 @@ def simulate(sc: Scenario, *, progress: Callable[[int, int, float], None] | None
     log_ref = np.zeros((N, n, 2))
     log_target = np.zeros((N, n, 2))
     log_leader = np.zeros((N, 3, 2))
-    orf_p = setup.orf_p.copy()
-    orf_y = np.zeros((n, 2))
+    lp = setup.learner_p.copy()
+    ly = np.zeros((n, 2))
     v_prev = np.zeros((n, 2))
+    ctrl_mem = np.zeros((n, 2, 2))
     positions = np.zeros((n, 2))          # last period's measured positions, for the field
     robot_filters = np.zeros((n, 3, 2))
     leader_filter = np.zeros((3, 2))
     noise_rngs = [noise_generator(sc.seed, i) for i in range(n)]
-    orf = sc.controller.orfbls
     chunk = max(1, int(round(chunk_s / dt)))
     start = time.perf_counter()
     k, done = 0, 0
@@ -208,13 +215,13 @@ def simulate(sc: Scenario, *, progress: Callable[[int, int, float], None] | None
             [measurement_noise(rng, sc.sensor_noise, k_end - k) for rng in noise_rngs], axis=1))
         done = _run_chunk(
             k, k_end, dt, sc.plant_substeps, sc.fall_limit,
-            sc.controller.solve == "centralised", sc.controller.learns, st,
+            sc.controller.solve == "centralised", setup.law, setup.learner, st,
             setup.true_params, setup.nominal_params, setup.gyro, setup.planar_to_motor,
             setup.tau_max, setup.gains, sc.graph.A, sc.graph.b, sc.graph.S, sc.offsets,
             leader_ref, obstacles, setup.obstacle_radii, setup.field_strategy,
-            setup.field_params, setup.pulses, noise, orf_p, orf_y, setup.orf_rates,
-            orf.leakage, orf.sigma_min, setup.input_scale, setup.dims, v_prev, positions,
-            robot_filters, leader_filter, log_state, log_u, log_motor, log_diag, log_ref, log_target,
+            setup.field_params, setup.pulses, noise, lp, ly, setup.learner_rates,
+            setup.leakage, setup.sigma_min, setup.input_scale, setup.dims, v_prev, ctrl_mem,
+            positions, robot_filters, leader_filter, log_state, log_u, log_motor, log_diag, log_ref, log_target,
             log_leader)
         if progress is not None:
             progress(done, N, time.perf_counter() - start)

@@ -21,7 +21,10 @@ import yaml
 
 from formation_leader.graph import CommunicationGraph, GraphError
 from formation_leader.trajectory import Trajectory, trajectory_from_dict, triangle_offsets
-from iasbrr_control.ihsmc import CONTROLLERS, IhsmcGains
+from iasbrr_control.bls import BlsConfig, BlsRates
+from iasbrr_control.bsmc import BsmcGains
+from iasbrr_control.ihsmc import IhsmcGains
+from iasbrr_control.laws import CONTROLLERS
 from iasbrr_control.orfbls import LearningRates, OrfblsConfig
 from iasbrr_sim.model import PLANE_X, PLANE_Y, RobotParams, planar_bg, preset
 from iasbrr_sim.plant import TARGET_BALL, TARGET_BODY, Disturbance, Friction, Uncertainty
@@ -45,14 +48,20 @@ class ScenarioError(ValueError):
 
 @dataclass(frozen=True)
 class ControllerConfig:
-    name: str                     # one of iasbrr_control.ihsmc.CONTROLLERS
+    name: str                     # a key of iasbrr_control.laws.CONTROLLERS
     solve: str                    # "distributed" or "centralised"
-    gains: IhsmcGains
+    gains: IhsmcGains             # the IHSMC laws' gains
     orfbls: OrfblsConfig
+    bsmc: BsmcGains               # the BSMC laws' gains
+    bls: BlsConfig                # the BLS / ORBLS estimators
+
+    @property
+    def law(self) -> str:
+        return CONTROLLERS[self.name].law
 
     @property
     def learns(self) -> bool:
-        return self.name == "orfbls_ihsmc"
+        return CONTROLLERS[self.name].learner != "none"
 
 
 @dataclass(frozen=True)
@@ -329,15 +338,23 @@ def _graph(node: _Node, names: tuple[str, ...]) -> CommunicationGraph:
 
 
 def _controller(node: _Node) -> ControllerConfig:
-    name = node.string("name", "orfbls_ihsmc", choices=CONTROLLERS)
+    name = node.string("name", "orfbls_ihsmc", choices=tuple(CONTROLLERS))
     solve = node.string("solve", "distributed", choices=SOLVE_FORMS)
+    if solve == "centralised" and CONTROLLERS[name].law != "ihsmc":
+        raise ScenarioError(f"controller.solve: the centralised solve exists for the IHSMC laws "
+                            f"only; {name} is distributed")
     gains = _dataclass_from(node.child("gains", {}), IhsmcGains)
     onode = node.child("orfbls", {})
     rates = _dataclass_from(onode.child("learning_rates", {}), LearningRates)
     orfbls = _dataclass_from(onode, OrfblsConfig, skip=("learning_rates",),
                              learning_rates=rates)
+    bsmc = _dataclass_from(node.child("bsmc", {}), BsmcGains)
+    bnode = node.child("bls", {})
+    bls_rates = _dataclass_from(bnode.child("learning_rates", {}), BlsRates)
+    bls = _dataclass_from(bnode, BlsConfig, skip=("learning_rates",), learning_rates=bls_rates)
     node.finish()
-    return ControllerConfig(name=name, solve=solve, gains=gains, orfbls=orfbls)
+    return ControllerConfig(name=name, solve=solve, gains=gains, orfbls=orfbls, bsmc=bsmc,
+                            bls=bls)
 
 
 def _obstacles(node: _Node, formation_radius: float,
@@ -356,7 +373,10 @@ def _obstacles(node: _Node, formation_radius: float,
 
 def _check_gamma(sc: Scenario) -> None:
     """Refuse gains and graphs for which the control denominator of eqs. (29)-(31) nearly
-    vanishes at upright: ``Gamma_i = k3 s_ii b_x + b_theta`` (anchors Sec. 2.4)."""
+    vanishes at upright: ``Gamma_i = k3 s_ii b_x + b_theta`` (anchors Sec. 2.4). The BSMC laws
+    divide by ``b_theta`` alone, which never vanishes."""
+    if sc.controller.law != "ihsmc":
+        return
     k3 = sc.controller.gains.k3
     signs = (1.0,) if sc.controller.gains.sign_policy == "fixed" else (1.0, -1.0)
     S = sc.graph.S

@@ -1,14 +1,18 @@
-"""ORFBLs-IHSMC controller node of one robot (the distributed form of `ihsmc`).
+"""Controller node of one robot: the distributed form of any `laws.CONTROLLERS` entry
+(ORFBLs-IHSMC by default).
 
     ros2 run iasbrr_control controller_node --ros-args -r __ns:=/robot_2 --params-file run.yaml
 
 Subscribes to its own state, the states and field corrections of exactly its in-neighbours
 (a_ij > 0 in `formation_leader.graph`), and to the leader's reference and formation shift only
 when pinned (b_i > 0). Lockstep: computes period k once every input stamped k is there.
-Publishes the command and the controller's internals (S1-S3, xi_hat, u_eq/u_sw/u_xi, V).
+Publishes the command and the controller's internals (S1-S3, xi_hat, u_eq/u_sw/u_xi, V); logs
+the wall time of each law evaluation (``compute_ns``).
 """
 
 from __future__ import annotations
+
+import time
 
 import numpy as np
 from sensor_msgs.msg import JointState
@@ -22,9 +26,11 @@ from iasbrr_interfaces.topics import (CMD_NAMES, LEADER_SHIFT_TOPIC, REFERENCE_T
 from iasbrr_sim.model import STATE_V, preset, state_from_message
 from iasbrr_sim.omniwheel import Omniwheels
 
-from .ihsmc import (CONTROLLERS, D_S3, DIAG_NAMES, N_DIAG, IhsmcGains, ihsmc_robot,
-                    initial_orfbls_params)
-from .orfbls import OrfblsConfig, rates_vector
+from .bls import BlsConfig
+from .bsmc import BsmcGains
+from .ihsmc import D_S3, DIAG_NAMES, N_DIAG, IhsmcGains
+from .laws import CONTROLLERS, robot_controller, robot_law
+from .orfbls import OrfblsConfig
 from .predictor import StatePredictor, extrapolate_rows, extrapolate_state
 
 PARAMS = {
@@ -32,13 +38,16 @@ PARAMS = {
     "robot_index": Param(int, None, "index of the robot in the scenario (seeds its ORFBLs)"),
     "seed": Param(int, 0, "scenario seed"),
     "preset": Param(str, "kugle", "nominal model the controller uses (kugle or cmu)"),
-    "controller": Param(str, "orfbls_ihsmc", "orfbls_ihsmc (with learning) or ihsmc"),
+    "controller": Param(str, "orfbls_ihsmc", "control law and estimator: "
+                                             + ", ".join(CONTROLLERS)),
     "offset": Param("floats", None, "formation offset f_i [m]"),
     "pin": Param(float, 0.0, "b_i: weight of the leader's reference (0: not pinned)"),
     "in_neighbours": Param(str, "[]", "JSON list of {name, weight, offset}: the robots this "
                                       "one receives from (a_ij > 0), in index order"),
     **dataclass_params(IhsmcGains, "gains", "IHSMC gain"),
     **dataclass_params(OrfblsConfig, "orfbls", "ORFBLs setting"),
+    **dataclass_params(BsmcGains, "bsmc", "BSMC gain"),
+    **dataclass_params(BlsConfig, "bls", "BLS/ORBLS setting"),
 }
 # Delay compensation (realtime only; see `predictor`). In lockstep every input is of the
 # period computed and the predictor is never built: lockstep stays bit-identical.
@@ -59,21 +68,16 @@ class ControllerNode(IasbrrNode):
     def __init__(self) -> None:
         super().__init__("controller", PARAMS)
         p = self.params
-        if p["controller"] not in CONTROLLERS:
-            raise ValueError(f"controller: unknown controller {p['controller']!r}")
-        self.gains = build(IhsmcGains, p, "gains").as_array()
-        orf = build(OrfblsConfig, p, "orfbls")
+        self.law = robot_controller(p["controller"], build(IhsmcGains, p, "gains"),
+                                    build(BsmcGains, p, "bsmc"), build(OrfblsConfig, p, "orfbls"),
+                                    build(BlsConfig, p, "bls"), p["seed"], p["robot_index"])
+        est = self.law.learner
         nominal = preset(p["preset"])
         self.P_nom = nominal.as_array()
         drive = Omniwheels(nominal.planes[0].r_k, nominal.planes[0].r_w, nominal.alpha)
         self.p2m, self.tau_max = drive.planar_to_motor, nominal.tau_max
-        self.learn = p["controller"] == "orfbls_ihsmc"
-        self.orf_p = initial_orfbls_params(orf, p["seed"], p["robot_index"])
-        self.orf_y = np.zeros(2)
-        self.orf_rates, self.dims = rates_vector(orf), orf.dims()
-        self.leakage, self.sigma_min = orf.leakage, orf.sigma_min
-        self.input_scale = np.asarray(orf.input_scale, dtype=float)
-        self.orf_x, self.grad = np.empty(4), np.empty(self.orf_p.shape[1])
+        self.est_y = np.zeros(2)
+        self.est_x, self.grad = np.empty(4), np.empty(est.p.shape[1])
         self.offset = np.asarray(p["offset"], dtype=float)
         self.pin = p["pin"]
         neighbours = from_json(p["in_neighbours"], "in_neighbours")
@@ -89,12 +93,12 @@ class ControllerNode(IasbrrNode):
         self.u, self.motors, self.diag = np.zeros(2), np.zeros(3), np.zeros((2, N_DIAG))
         self.diag_labels = diag_names(DIAG_NAMES)
         # Compile (or load) the kernel now, on copies, not in the first control period.
-        ihsmc_robot(self.gains, self.P_nom, self.p2m, self.tau_max, np.zeros((2, 4)),
-                    np.zeros((3, 2)), self.nb_w, self.nb_state.copy(), self.nb_accel.copy(),
-                    self.nb_offset.copy(), self.pin, np.zeros((3, 2)), self.learn,
-                    self.orf_p.copy(), self.orf_y.copy(), self.orf_rates, self.leakage,
-                    self.sigma_min, self.input_scale, self.dims, self.dt, np.zeros(2),
-                    np.zeros(3), np.zeros((2, N_DIAG)), self.orf_x, self.grad.copy())
+        robot_law(self.law.law, self.law.gains, self.P_nom, self.p2m, self.tau_max,
+                  np.zeros((2, 4)), np.zeros((3, 2)), self.nb_w, self.nb_state.copy(),
+                  self.nb_accel.copy(), self.nb_offset.copy(), self.pin, np.zeros((3, 2)),
+                  est.code, est.p.copy(), self.est_y.copy(), est.rates, est.leakage,
+                  est.sigma_min, est.input_scale, est.dims, self.dt, self.law.mem.copy(),
+                  np.zeros(2), np.zeros(3), np.zeros((2, N_DIAG)), self.est_x, self.grad.copy())
         robot = p["robot"]
         required = {"state": state_topic(robot), "correction": correction_topic(robot)}
         for name in self.nb_names:
@@ -111,6 +115,7 @@ class ControllerNode(IasbrrNode):
         self.log_u = np.zeros((self.steps, 2))
         self.log_motors = np.zeros((self.steps, 3))
         self.log_diag = np.zeros((self.steps, 2, N_DIAG))
+        self.log_compute_ns = np.zeros(self.steps, dtype=np.int64)
         self.step_inputs(required, self.compute)
 
     def compute(self, k: int, msgs: dict) -> None:
@@ -137,11 +142,14 @@ class ControllerNode(IasbrrNode):
                 vectors(msgs["leader_shift"]))
         if self._predictor() is not None:       # realtime delay compensation (never lockstep)
             own, own_offset, leader = self._compensate(k, msgs, own, own_offset, leader)
-        ihsmc_robot(self.gains, self.P_nom, self.p2m, self.tau_max, own, own_offset, self.nb_w,
-                    self.nb_state, self.nb_accel, self.nb_offset, self.pin, leader, self.learn,
-                    self.orf_p, self.orf_y, self.orf_rates, self.leakage, self.sigma_min,
-                    self.input_scale, self.dims, self.dt, self.u, self.motors, self.diag,
-                    self.orf_x, self.grad)
+        est = self.law.learner
+        start = time.perf_counter_ns()
+        robot_law(self.law.law, self.law.gains, self.P_nom, self.p2m, self.tau_max, own,
+                  own_offset, self.nb_w, self.nb_state, self.nb_accel, self.nb_offset, self.pin,
+                  leader, est.code, est.p, self.est_y, est.rates, est.leakage, est.sigma_min,
+                  est.input_scale, est.dims, self.dt, self.law.mem, self.u, self.motors,
+                  self.diag, self.est_x, self.grad)
+        self.log_compute_ns[k] = time.perf_counter_ns() - start
         self.log_u[k], self.log_motors[k], self.log_diag[k] = self.u, self.motors, self.diag
         self.pub_cmd.publish(joint_state(k, self.dt_ns, CMD_NAMES,
                                          effort=np.concatenate([self.u, self.motors])))
@@ -150,7 +158,7 @@ class ControllerNode(IasbrrNode):
                                           position=np.append(self.diag.ravel(), lyapunov)))
         if k + 1 == self.steps:
             self.save_log(u=self.log_u, motors=self.log_motors, diag=self.log_diag,
-                          **self.timing_report())
+                          compute_ns=self.log_compute_ns, **self.timing_report())
             self.finish([self.pub_cmd, self.pub_diag])
 
     def _predictor(self) -> StatePredictor | None:

@@ -11,7 +11,7 @@ Per plane and robot (the paper designs one plane; both use the same law):
   Sec. 2.3: ``b_x`` (the paper's ``b_phi``) in ``e4'`` where eq. (23) writes ``b_theta``, and
   ``Gamma = K3 S B_x + B_theta``, an n x n matrix rather than a scalar division;
 * ``xi_hat`` is the ORFBLs output, adapted with ``S3`` (eq. 35); ``ihsmc`` is the same law with
-  ``xi_hat = 0``.
+  ``xi_hat = 0`` (`learners` holds the estimators, `laws` the controller names).
 
 Gain signs. ``fixed`` (default) uses ``k = +k_bar``, matched to the plant's sign pattern
 ``b_theta < 0 < b_x``. ``switching`` is the paper's literal rule ``k2 = k2_bar sgn(S1 e3)``
@@ -29,7 +29,8 @@ Two solve forms:
   ``v_i'`` with the scalar ``Gamma_i = k3 s_ii b_x,i + b_theta,i`` and takes the neighbours'
   accelerations ``v_j'`` as the backward difference of their last two measured velocities (one
   control period old). The difference to the centralised solve is therefore one period of
-  neighbour jerk; `tests/test_reference_run.py` measures it.
+  neighbour jerk; `tests/test_reference_run.py` measures it. The team loop of this form is
+  `laws.team_distributed`.
 """
 
 from __future__ import annotations
@@ -39,16 +40,15 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from iasbrr_sim.model import N_STATE, STATE_OMEGA, STATE_THETA, STATE_V, STATE_X, planar_bg
+from iasbrr_sim.model import STATE_OMEGA, STATE_THETA, STATE_V, STATE_X, planar_bg
 from iasbrr_sim.omniwheel import saturate_planar
 
-from .orfbls import OrfblsConfig, init_params, orfbls_step
+from .learners import xi_hat
 
-__all__ = ["IhsmcGains", "initial_orfbls_params", "SIGN_POLICIES", "DIAG_NAMES", "N_DIAG", "CONTROLLERS",
-           "ihsmc_robot", "ihsmc_team_distributed", "ihsmc_team_centralised"]
+__all__ = ["IhsmcGains", "SIGN_POLICIES", "DIAG_NAMES", "N_DIAG", "formation_errors",
+           "ihsmc_robot", "ihsmc_team_centralised"]
 
 SIGN_POLICIES = {"fixed": 0, "switching": 1}
-CONTROLLERS = ("orfbls_ihsmc", "ihsmc")
 
 # Per-plane diagnostics the kernels write (and the ROS controller node publishes).
 DIAG_NAMES = ("e1", "e2", "e3", "e4", "S1", "S2", "S3", "u_eq", "u_sw", "u_xi", "xi_hat",
@@ -88,13 +88,6 @@ class IhsmcGains:
                          SIGN_POLICIES[self.sign_policy]], dtype=np.float64)
 
 
-def initial_orfbls_params(config: OrfblsConfig, seed: int, robot: int) -> np.ndarray:
-    """Initial ORFBLs parameters of one robot, shape (2, n_params): one seeded generator per
-    robot and plane, so a controller node draws what the in-process run draws."""
-    return np.array([init_params(config, np.random.default_rng([seed, robot, plane]))
-                     for plane in range(2)])
-
-
 @numba.njit(cache=True)
 def _sgn(x):
     return 1.0 if x >= 0.0 else -1.0
@@ -115,24 +108,30 @@ def _surfaces(gains, e1, e2, e3, e4):
 
 
 @numba.njit(cache=True)
-def _xi_hat(learn, orf_p, orf_y, plane, e1, e2, e3, e4, s3, input_scale, orf_rates, leakage,
-            sigma_min, dt, dims, orf_x, grad):
-    """ORFBLs estimate of the lumped uncertainty for one plane, adapted with S3 (eq. 35)."""
-    if not learn:
-        return 0.0
-    orf_x[0] = e1 / input_scale[0]
-    orf_x[1] = e2 / input_scale[1]
-    orf_x[2] = e3 / input_scale[2]
-    orf_x[3] = e4 / input_scale[3]
-    y = orfbls_step(orf_p[plane], orf_x, orf_y[plane], s3, orf_rates, leakage, sigma_min, dt,
-                    dims, grad)
-    orf_y[plane] = y
-    return y
+def formation_errors(p, own, own_offset, nb_w, nb_state, nb_accel, nb_offset, pin, leader):
+    """Plane ``p`` of eqs. (20)-(21) for robot i: ``(e3, e4, acc)``, ``acc`` being the known
+    part of ``e4'`` (``(S v*')_i`` and the in-neighbours' accelerations), so that
+    ``e4' = s_ii v_i' - acc``. Shared by every formation law."""
+    x = own[p, STATE_X] - own_offset[0, p]
+    v = own[p, STATE_V] - own_offset[1, p]
+    e3 = 0.0
+    e4 = 0.0
+    acc = 0.0
+    if pin > 0.0:
+        e3 = pin * (x - leader[0, p])
+        e4 = pin * (v - leader[1, p])
+        acc = pin * (leader[2, p] + own_offset[2, p])
+    for j in range(nb_w.shape[0]):
+        w = nb_w[j]
+        e3 += w * (x - (nb_state[j, p, STATE_X] - nb_offset[j, 0, p]))
+        e4 += w * (v - (nb_state[j, p, STATE_V] - nb_offset[j, 1, p]))
+        acc += w * (nb_accel[j, p] + own_offset[2, p] - nb_offset[j, 2, p])
+    return e3, e4, acc
 
 
 @numba.njit(cache=True)
 def ihsmc_robot(gains, P_nom, planar_to_motor, tau_max, own, own_offset, nb_w, nb_state,
-                nb_accel, nb_offset, pin, leader, learn, orf_p, orf_y, orf_rates, leakage,
+                nb_accel, nb_offset, pin, leader, learner, orf_p, orf_y, orf_rates, leakage,
                 sigma_min, input_scale, dims, dt, u_out, motor_out, diag, orf_x, grad):
     """Distributed IHSMC of robot i (both planes); writes ``u_out`` (2,) and ``diag`` (2, N_DIAG).
 
@@ -140,33 +139,22 @@ def ihsmc_robot(gains, P_nom, planar_to_motor, tau_max, own, own_offset, nb_w, n
     offset (plus field shift); nb_w (k,) weights a_ij of the in-neighbours, nb_state (k, 2, 4),
     nb_accel (k, 2) their acceleration estimates, nb_offset (k, 3, 2); pin = b_i; leader (3, 2)
     rows ``[x_L, v_L, a_L]`` (ignored when ``pin == 0``). orf_p (2, n_params), orf_y (2,) are the
-    ORFBLs parameters and previous outputs, updated in place when ``learn``.
+    estimator's parameters and previous outputs (`learners.xi_hat`, code ``learner``), updated
+    in place.
     """
     s_ii = pin
     for j in range(nb_w.shape[0]):
         s_ii += nb_w[j]
     for p in range(2):
-        x = own[p, STATE_X] - own_offset[0, p]
-        v = own[p, STATE_V] - own_offset[1, p]
-        e3 = 0.0
-        e4 = 0.0
-        acc = 0.0                       # known part of e4': (S v*')_i and the a_j terms
-        if pin > 0.0:
-            e3 = pin * (x - leader[0, p])
-            e4 = pin * (v - leader[1, p])
-            acc = pin * (leader[2, p] + own_offset[2, p])
-        for j in range(nb_w.shape[0]):
-            w = nb_w[j]
-            e3 += w * (x - (nb_state[j, p, STATE_X] - nb_offset[j, 0, p]))
-            e4 += w * (v - (nb_state[j, p, STATE_V] - nb_offset[j, 1, p]))
-            acc += w * (nb_accel[j, p] + own_offset[2, p] - nb_offset[j, 2, p])
+        e3, e4, acc = formation_errors(p, own, own_offset, nb_w, nb_state, nb_accel, nb_offset,
+                                       pin, leader)
         e1 = own[p, STATE_THETA]
         e2 = own[p, STATE_OMEGA]
         b_th, g_th, b_x, g_x = planar_bg(P_nom[p], e1, e2, own[p, STATE_V])
         k2, k3, s1, s2, s3 = _surfaces(gains, e1, e2, e3, e4)
         gamma = k3 * s_ii * b_x + b_th
-        xi = _xi_hat(learn, orf_p, orf_y, p, e1, e2, e3, e4, s3, input_scale, orf_rates,
-                     leakage, sigma_min, dt, dims, orf_x, grad)
+        xi = xi_hat(learner, orf_p, orf_y, p, e1, e2, e3, e4, s3, input_scale, orf_rates,
+                    leakage, sigma_min, dt, dims, orf_x, grad)
         u_eq = (k3 * (acc - s_ii * g_x) - k2 * e4 - gains[G_K1] * e2 - g_th) / gamma  # (29)
         u_sw = -(gains[G_K4] * s3 + gains[G_K5] * np.tanh(s3 / gains[G_WIDTH])) / gamma  # (30)
         u_xi = -xi / gamma                                                               # (31)
@@ -181,45 +169,8 @@ def ihsmc_robot(gains, P_nom, planar_to_motor, tau_max, own, own_offset, nb_w, n
 
 
 @numba.njit(cache=True)
-def ihsmc_team_distributed(gains, P_nom, planar_to_motor, tau_max, meas, v_prev, offsets,
-                           A, b, leader, learn, orf_p, orf_y, orf_rates, leakage, sigma_min,
-                           input_scale, dims, dt, first, u, motors, diag):
-    """Every robot's `ihsmc_robot`, gathering its in-neighbours from the team arrays.
-
-    meas (n, 2, 4) measured states; v_prev (n, 2) last step's measured velocities (updated
-    here); offsets (n, 3, 2); A (n, n), b (n,) the graph; orf_p (n, 2, n_params), orf_y (n, 2);
-    u (n, 2), motors (n, 3), diag (n, 2, N_DIAG) outputs.
-    """
-    n = meas.shape[0]
-    k_max = n
-    nb_w = np.empty(k_max)
-    nb_state = np.empty((k_max, 2, N_STATE))
-    nb_accel = np.empty((k_max, 2))
-    nb_offset = np.empty((k_max, 3, 2))
-    orf_x = np.empty(4)
-    grad = np.empty(orf_p.shape[2])
-    for i in range(n):
-        k = 0
-        for j in range(n):
-            if A[i, j] > 0.0:
-                nb_w[k] = A[i, j]
-                nb_state[k] = meas[j]
-                for p in range(2):
-                    nb_accel[k, p] = 0.0 if first else (meas[j, p, STATE_V] - v_prev[j, p]) / dt
-                nb_offset[k] = offsets[j]
-                k += 1
-        ihsmc_robot(gains, P_nom[i], planar_to_motor[i], tau_max[i], meas[i], offsets[i],
-                    nb_w[:k], nb_state[:k], nb_accel[:k], nb_offset[:k], b[i], leader, learn,
-                    orf_p[i], orf_y[i], orf_rates, leakage, sigma_min, input_scale, dims, dt,
-                    u[i], motors[i], diag[i], orf_x, grad)
-    for j in range(n):
-        for p in range(2):
-            v_prev[j, p] = meas[j, p, STATE_V]
-
-
-@numba.njit(cache=True)
 def ihsmc_team_centralised(gains, P_nom, planar_to_motor, tau_max, meas, offsets, S, leader,
-                           learn, orf_p, orf_y, orf_rates, leakage, sigma_min, input_scale,
+                           learner, orf_p, orf_y, orf_rates, leakage, sigma_min, input_scale,
                            dims, dt, u, motors, diag):
     """The paper's stacked solve: per plane ``u = Gamma^-1 [...]`` with ``Gamma = K3 S B_x + B_th``."""
     n = meas.shape[0]
@@ -248,8 +199,8 @@ def ihsmc_team_centralised(gains, P_nom, planar_to_motor, tau_max, meas, offsets
             k3v[i] = k3
             b_x[i] = bx
             gamma_b[i] = b_th
-            xi = _xi_hat(learn, orf_p[i], orf_y[i], p, e1, e2, e3v[i], e4v[i], s3, input_scale,
-                         orf_rates, leakage, sigma_min, dt, dims, orf_x, grad)
+            xi = xi_hat(learner, orf_p[i], orf_y[i], p, e1, e2, e3v[i], e4v[i], s3, input_scale,
+                        orf_rates, leakage, sigma_min, dt, dims, orf_x, grad)
             # K3 S (v*' - g_x) needs the whole row of S: accumulate it below.
             rhs[i, 0] = -k2 * e4v[i] - gains[G_K1] * e2 - g_th
             rhs[i, 1] = -(gains[G_K4] * s3 + gains[G_K5] * np.tanh(s3 / gains[G_WIDTH]))

@@ -1,0 +1,139 @@
+"""Backstepping sliding-mode formation control (BSMC): the law of the two baseline controllers.
+
+The paper compares against ORBLS-BSMFC [16] and BLS-BSMFC [18] without giving their equations;
+this is our reconstruction (derivation and choices in docs/design.md, "Baselines"). It is the
+classic cascade for ball balancers: the formation loop asks for a lean angle, a sliding-mode
+loop tracks it. Per plane and robot, with ``e3, e4`` the formation errors of `ihsmc` (the same
+graph, offsets and field shifts) and the model ``theta'' = g_theta + b_theta u + xi``:
+
+1. ``z1 = e3``; virtual velocity error ``z2 = e4 + c1 z1``.
+2. Lean as virtual input. Eliminating ``u`` from the two rows of eq. (1) and holding the lean
+   (``theta'' = 0``) gives the ball acceleration a lean sustains,
+   ``h(theta, v) = g_x - (b_x / b_theta) g_theta`` ~ ``h0(v) + kappa theta``. Asking
+   ``s_ii v' = acc - c1 e4 - c2 z2 - z1`` (``acc`` the known part of ``e4'``) makes
+   ``V1 = (z1^2 + z2^2)/2`` decrease: ``V1' = -c1 z1^2 - c2 z2^2`` plus the lean tracking error
+   term. Hence ``theta_d = theta_max tanh((a_req - h0) / (kappa theta_max))``, a lean limited
+   to ``theta_max``.
+3. Command filter (command-filtered backstepping): ``theta_d`` passes a critically damped
+   second-order filter of bandwidth ``omega_f``, which supplies ``theta_f, theta_f', theta_f''``
+   without differentiating the neighbours' signals.
+4. ``z3 = theta - theta_f``, sliding variable ``s = (theta' - theta_f') + c3 z3``;
+   ``u = [theta_f'' - g_theta - c3 (theta' - theta_f') - z3 - k4 s - k5 tanh(s/w) - xi_hat]
+   / b_theta`` gives ``s' = -z3 - k4 s - k5 tanh(s/w) + (xi - xi_hat)``; with
+   ``V = V1 + (z3^2 + s^2)/2 + |theta~|^2/(2r)`` the estimator's law ``theta' = r s dy/dtheta``
+   (the eq. (35) form, `learners.xi_hat`) cancels the estimation term.
+
+The lean-to-acceleration map neglects ``(b_x/b_theta) theta''`` (time-scale separation of the
+two loops), as cascade ballbot controllers do; ``c1, c2`` must keep the formation loop slower
+than the lean loop (``c3``, ``k4``, ``omega_f``).
+
+``ctrl_mem`` (2, 2) holds the filter state ``[theta_f, theta_f']`` per plane. Diagnostics use
+the `ihsmc.DIAG_NAMES` slots: ``S1`` holds ``z2``, ``S2`` the filtered lean ``theta_f``, ``S3``
+the sliding variable ``s``, ``Gamma`` ``b_theta``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+
+from iasbrr_sim.model import STATE_OMEGA, STATE_THETA, STATE_V, planar_bg
+from iasbrr_sim.omniwheel import saturate_planar
+
+from .ihsmc import (D_E1, D_E2, D_E3, D_E4, D_GAMMA, D_S1, D_S2, D_S3, D_U, D_UEQ, D_USW, D_UXI,
+                    D_XI, formation_errors)
+from .learners import xi_hat
+
+__all__ = ["BsmcGains", "bsmc_robot", "lean_map"]
+
+B_C1, B_C2, B_C3, B_K4, B_K5, B_WIDTH, B_TILT_MAX, B_OMEGA_F = range(8)
+_LEAN_STEP = 1e-3          # [rad] central difference for kappa
+
+
+@dataclass(frozen=True)
+class BsmcGains:
+    """Gains of the BSMC baseline (tuned by `scripts/tune.py`, docs/design.md). ``k4, k5`` and
+    ``sgn_width`` are the reaching law's, as in `ihsmc.IhsmcGains`."""
+
+    c1: float = 0.5           # formation position  [1/s]
+    c2: float = 1.0           # formation velocity  [1/s]
+    c3: float = 15.0          # lean tracking       [1/s]
+    k4: float = 10.5
+    k5: float = 5.5
+    sgn_width: float = 0.05
+    tilt_max: float = 0.1     # lean limit of the formation loop [rad]
+    filter_omega: float = 10.0  # command-filter bandwidth [rad/s]
+
+    def __post_init__(self) -> None:
+        for name in ("c1", "c2", "c3", "k4", "k5", "sgn_width", "tilt_max", "filter_omega"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and np.isfinite(value) and value > 0):
+                raise ValueError(f"controller.bsmc.{name}: must be a positive finite number, "
+                                 f"got {value!r}")
+        if self.tilt_max >= 0.5 * np.pi:
+            raise ValueError("controller.bsmc.tilt_max: must be below pi/2 rad")
+
+    def as_array(self) -> np.ndarray:
+        return np.array([self.c1, self.c2, self.c3, self.k4, self.k5, self.sgn_width,
+                         self.tilt_max, self.filter_omega], dtype=np.float64)
+
+
+@numba.njit(cache=True)
+def _sustained_accel(P, theta, v):
+    """``h``: the ball acceleration a held lean ``theta`` produces at speed ``v``."""
+    b_th, g_th, b_x, g_x = planar_bg(P, theta, 0.0, v)
+    return g_x - b_x / b_th * g_th
+
+
+@numba.njit(cache=True)
+def lean_map(P, v):
+    """``(h0, kappa)``: ``h(theta, v) ~ h0 + kappa theta`` near upright."""
+    h0 = _sustained_accel(P, 0.0, v)
+    kappa = (_sustained_accel(P, _LEAN_STEP, v) - _sustained_accel(P, -_LEAN_STEP, v)) \
+        / (2.0 * _LEAN_STEP)
+    return h0, kappa
+
+
+@numba.njit(cache=True)
+def bsmc_robot(gains, P_nom, planar_to_motor, tau_max, own, own_offset, nb_w, nb_state,
+               nb_accel, nb_offset, pin, leader, learner, lp, ly, rates, leakage, sigma_min,
+               input_scale, dims, dt, ctrl_mem, u_out, motor_out, diag, lx, grad):
+    """BSMC of robot i (both planes); arguments as `ihsmc.ihsmc_robot`, plus ``ctrl_mem``."""
+    c1, c2, c3 = gains[B_C1], gains[B_C2], gains[B_C3]
+    tilt_max, wf = gains[B_TILT_MAX], gains[B_OMEGA_F]
+    s_ii = pin
+    for j in range(nb_w.shape[0]):
+        s_ii += nb_w[j]
+    for p in range(2):
+        e3, e4, acc = formation_errors(p, own, own_offset, nb_w, nb_state, nb_accel, nb_offset,
+                                       pin, leader)
+        theta = own[p, STATE_THETA]
+        omega = own[p, STATE_OMEGA]
+        z1 = e3
+        z2 = e4 + c1 * z1
+        a_req = (acc - c1 * e4 - c2 * z2 - z1) / s_ii
+        h0, kappa = lean_map(P_nom[p], own[p, STATE_V])
+        theta_d = tilt_max * np.tanh((a_req - h0) / (kappa * tilt_max))
+        th_f = ctrl_mem[p, 0]
+        th_f_dot = ctrl_mem[p, 1]
+        th_f_ddot = wf * wf * (theta_d - th_f) - 2.0 * wf * th_f_dot
+        z3 = theta - th_f
+        s = (omega - th_f_dot) + c3 * z3
+        b_th, g_th, b_x, g_x = planar_bg(P_nom[p], theta, omega, own[p, STATE_V])
+        xi = xi_hat(learner, lp, ly, p, theta, omega, e3, e4, s, input_scale, rates, leakage,
+                    sigma_min, dt, dims, lx, grad)
+        u_eq = (th_f_ddot - g_th - c3 * (omega - th_f_dot) - z3) / b_th
+        u_sw = -(gains[B_K4] * s + gains[B_K5] * np.tanh(s / gains[B_WIDTH])) / b_th
+        u_xi = -xi / b_th
+        u_out[p] = u_eq + u_sw + u_xi
+        ctrl_mem[p, 1] = th_f_dot + dt * th_f_ddot          # semi-implicit Euler
+        ctrl_mem[p, 0] = th_f + dt * ctrl_mem[p, 1]
+        d = diag[p]
+        d[D_E1], d[D_E2], d[D_E3], d[D_E4] = theta, omega, e3, e4
+        d[D_S1], d[D_S2], d[D_S3] = z2, th_f, s
+        d[D_UEQ], d[D_USW], d[D_UXI], d[D_XI], d[D_GAMMA] = u_eq, u_sw, u_xi, xi, b_th
+    saturate_planar(u_out, planar_to_motor, tau_max, motor_out)
+    diag[0, D_U] = u_out[0]
+    diag[1, D_U] = u_out[1]

@@ -1,0 +1,123 @@
+"""The controllers this project ships, each a control law and an estimator, behind one kernel.
+
+=================  ======================================  =========================
+name               law                                     estimator of xi
+=================  ======================================  =========================
+``orfbls_ihsmc``   IHSMC, paper eqs. (24)-(31) (`ihsmc`)   ORFBLs (the paper's)
+``ihsmc``          IHSMC                                   none
+``orbls_bsmc``     backstepping SMC (`bsmc`)               output-recurrent BLS
+``bls_bsmc``       backstepping SMC                        BLS
+``bsmc``           backstepping SMC                        none
+=================  ======================================  =========================
+
+`robot_law` evaluates robot i's command whatever the controller, so the in-process run, the
+ROS controller node and the comparison scripts share one call.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+
+from iasbrr_sim.model import N_STATE, STATE_V
+
+from .bls import BlsConfig
+from .bsmc import BsmcGains, bsmc_robot
+from .ihsmc import IhsmcGains, ihsmc_robot
+from .learners import LEARNERS, LearnerSetup, learner_setup
+from .orfbls import OrfblsConfig
+
+__all__ = ["Controller", "CONTROLLERS", "LAWS", "RobotController", "robot_controller",
+           "robot_law", "team_distributed"]
+
+LAWS = {"ihsmc": 0, "bsmc": 1}
+LAW_IHSMC, LAW_BSMC = range(2)
+
+
+@dataclass(frozen=True)
+class Controller:
+    law: str       # key of LAWS
+    learner: str   # key of learners.LEARNERS
+
+
+CONTROLLERS = {
+    "orfbls_ihsmc": Controller("ihsmc", "orfbls"),
+    "ihsmc": Controller("ihsmc", "none"),
+    "orbls_bsmc": Controller("bsmc", "orbls"),
+    "bls_bsmc": Controller("bsmc", "bls"),
+    "bsmc": Controller("bsmc", "none"),
+}
+
+
+@dataclass
+class RobotController:
+    """Everything `robot_law` needs for one robot besides its inputs."""
+
+    law: int
+    gains: np.ndarray
+    learner: LearnerSetup
+    mem: np.ndarray          # (2, 2) law state (BSMC command filter), updated in place
+
+
+def robot_controller(name: str, ihsmc: IhsmcGains, bsmc: BsmcGains, orfbls: OrfblsConfig,
+                     bls: BlsConfig, seed: int, robot: int) -> RobotController:
+    if name not in CONTROLLERS:
+        raise ValueError(f"controller.name: unknown controller {name!r}; choose one of "
+                         f"{', '.join(CONTROLLERS)}")
+    spec = CONTROLLERS[name]
+    gains = ihsmc.as_array() if spec.law == "ihsmc" else bsmc.as_array()
+    return RobotController(LAWS[spec.law], gains,
+                           learner_setup(spec.learner, orfbls, bls, seed, robot), np.zeros((2, 2)))
+
+
+@numba.njit(cache=True)
+def robot_law(law, gains, P_nom, planar_to_motor, tau_max, own, own_offset, nb_w, nb_state,
+              nb_accel, nb_offset, pin, leader, learner, lp, ly, rates, leakage, sigma_min,
+              input_scale, dims, dt, ctrl_mem, u_out, motor_out, diag, lx, grad):
+    """Robot i's command for either law (arguments as `ihsmc.ihsmc_robot`, plus ``ctrl_mem``)."""
+    if law == LAW_IHSMC:
+        ihsmc_robot(gains, P_nom, planar_to_motor, tau_max, own, own_offset, nb_w, nb_state,
+                    nb_accel, nb_offset, pin, leader, learner, lp, ly, rates, leakage, sigma_min,
+                    input_scale, dims, dt, u_out, motor_out, diag, lx, grad)
+    else:
+        bsmc_robot(gains, P_nom, planar_to_motor, tau_max, own, own_offset, nb_w, nb_state,
+                   nb_accel, nb_offset, pin, leader, learner, lp, ly, rates, leakage, sigma_min,
+                   input_scale, dims, dt, ctrl_mem, u_out, motor_out, diag, lx, grad)
+
+
+@numba.njit(cache=True)
+def team_distributed(law, gains, P_nom, planar_to_motor, tau_max, meas, v_prev, offsets, A, b,
+                     leader, learner, lp, ly, rates, leakage, sigma_min, input_scale, dims, dt,
+                     first, ctrl_mem, u, motors, diag):
+    """Every robot's `robot_law`, gathering its in-neighbours from the team arrays.
+
+    meas (n, 2, 4) measured states; v_prev (n, 2) last step's measured velocities (updated
+    here); offsets (n, 3, 2); A (n, n), b (n,) the graph; lp (n, 2, n_params), ly (n, 2),
+    ctrl_mem (n, 2, 2); u (n, 2), motors (n, 3), diag (n, 2, N_DIAG) outputs.
+    """
+    n = meas.shape[0]
+    nb_w = np.empty(n)
+    nb_state = np.empty((n, 2, N_STATE))
+    nb_accel = np.empty((n, 2))
+    nb_offset = np.empty((n, 3, 2))
+    lx = np.empty(4)
+    grad = np.empty(lp.shape[2])
+    for i in range(n):
+        k = 0
+        for j in range(n):
+            if A[i, j] > 0.0:
+                nb_w[k] = A[i, j]
+                nb_state[k] = meas[j]
+                for p in range(2):
+                    nb_accel[k, p] = 0.0 if first else (meas[j, p, STATE_V] - v_prev[j, p]) / dt
+                nb_offset[k] = offsets[j]
+                k += 1
+        robot_law(law, gains, P_nom[i], planar_to_motor[i], tau_max[i], meas[i], offsets[i],
+                  nb_w[:k], nb_state[:k], nb_accel[:k], nb_offset[:k], b[i], leader, learner,
+                  lp[i], ly[i], rates, leakage, sigma_min, input_scale, dims, dt, ctrl_mem[i],
+                  u[i], motors[i], diag[i], lx, grad)
+    for j in range(n):
+        for p in range(2):
+            v_prev[j, p] = meas[j, p, STATE_V]
