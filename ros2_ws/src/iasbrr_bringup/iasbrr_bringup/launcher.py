@@ -3,8 +3,13 @@
 It writes the run's parameters file, starts the 2n + 2 nodes (or the ``--only`` subset) with
 the project's localhost-only DDS environment, shows sim time and real-time factor from
 ``/clock``, and at the end assembles the nodes' run logs into the same metrics the in-process
-run prints. Ctrl-C / SIGTERM stop every child by PID (exit 130 / 143); a node that dies stops
-the run, named, with the last lines of its log (exit 1).
+run prints. Ctrl-C / SIGTERM stop every child by PID (exit 130 / 143).
+
+Crash policy: a node that exits with an error or is killed (any signal, SIGKILL included) is
+noticed at the next poll (every ``poll_s``, 50 ms) and stops the whole run: `NodeFailed` names
+the node, the reason (exit code, fall, or the signal) and shows the last lines of its log; the
+other nodes are stopped first and the recorder last, so the bag holds everything published up
+to the crash and is finalised. There is no "keep going" policy: see docs/design.md.
 """
 
 from __future__ import annotations
@@ -122,22 +127,32 @@ class Launch:
 
     def _failure(self, child: _Child, code: int) -> str:
         tail = deque(child.log_path.read_text(errors="replace").splitlines(), maxlen=12)
-        reason = {3: "the robot fell"}.get(code, f"exit code {code}")
+        if code < 0:
+            try:
+                reason = f"killed by {signal.Signals(-code).name}"
+            except ValueError:
+                reason = f"killed by signal {-code}"
+        else:
+            reason = {3: "the robot fell"}.get(code, f"exit code {code}")
         return (f"node {child.spec.fqn} stopped ({reason}); last lines of its log "
                 f"{child.log_path}:\n" + "\n".join(f"  | {line}" for line in tail))
 
     def stop(self) -> None:
-        """SIGINT every child still running, then SIGKILL what is left after a grace period."""
-        for child in self.children:
-            if child.proc.poll() is None:
-                os.killpg(child.proc.pid, signal.SIGINT)
-        deadline = time.monotonic() + STOP_GRACE_S
-        for child in self.children:
-            try:
-                child.proc.wait(timeout=max(0.1, deadline - time.monotonic()))
-            except subprocess.TimeoutExpired:
-                os.killpg(child.proc.pid, signal.SIGKILL)
-                child.proc.wait()
+        """SIGINT every child still running, then SIGKILL what is left after a grace period.
+        The nodes go first and services (the recorder) last, so that the recorder takes
+        every message the nodes sent before it finalises the bag."""
+        for group in ([c for c in self.children if not c.spec.service],
+                      [c for c in self.children if c.spec.service]):
+            for child in group:
+                if child.proc.poll() is None:
+                    os.killpg(child.proc.pid, signal.SIGINT)
+            deadline = time.monotonic() + STOP_GRACE_S
+            for child in group:
+                try:
+                    child.proc.wait(timeout=max(0.1, deadline - time.monotonic()))
+                except subprocess.TimeoutExpired:
+                    os.killpg(child.proc.pid, signal.SIGKILL)
+                    child.proc.wait()
 
     def run(self, progress: Callable[[], None] | None = None, poll_s: float = 0.05,
             timeout_s: float | None = None) -> float:

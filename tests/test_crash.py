@@ -1,0 +1,162 @@
+"""A node killed mid-run (SIGKILL, by PID): the launcher notices, stops the whole run, names the
+node and the signal, leaves no process, and the bag holds every period up to the crash,
+finalised and readable by an independent reader (rosbags)."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+from rosbags.highlevel import AnyReader
+from rosbags.typesys import Stores, get_typestore
+
+from iasbrr_bringup.launcher import Launch, NodeFailed
+from iasbrr_bringup.scenario import load_scenario
+from iasbrr_interfaces.topics import step_of
+
+from _infra import ROOT
+
+DT_NS = 5_000_000                               # 200 Hz
+OVERRIDES = {"control_rate": 200.0, "duration": 60.0}
+VICTIMS = ["robot_2/controller", "robot_1/plant", "leader", "obstacle_field"]
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    return True
+
+
+class ClockWatch:
+    """Follows /clock of the run from the test process (the run's progress in sim steps)."""
+
+    def __init__(self):
+        import rclpy
+        from rosgraph_msgs.msg import Clock
+        from iasbrr_interfaces.ros_io import qos_profile
+        from iasbrr_interfaces.topics import CLOCK_TOPIC, STEP_QOS
+        self.rclpy = rclpy
+        rclpy.init()
+        self.node = rclpy.create_node("crash_probe")
+        self.step = -1
+        self.node.create_subscription(Clock, CLOCK_TOPIC, self._on_clock, qos_profile(STEP_QOS))
+
+    def _on_clock(self, msg):
+        self.step = max(self.step, step_of(msg.clock.sec, msg.clock.nanosec, DT_NS))
+
+    def wait_for(self, step: int, launch: Launch, timeout: float = 90.0) -> None:
+        deadline = time.monotonic() + timeout
+        while self.step < step:
+            assert time.monotonic() < deadline, f"run did not reach step {step}"
+            self.rclpy.spin_once(self.node, timeout_sec=0.05)
+            launch.poll()
+
+    def close(self):
+        self.node.destroy_node()
+        self.rclpy.try_shutdown()
+
+
+def _bag_steps(bag) -> dict[str, list[int]]:
+    """Every message of the bag deserialised by rosbags; the header steps per topic."""
+    steps: dict[str, list[int]] = {}
+    with AnyReader([bag], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+        for con, _, raw in reader.messages():
+            msg = reader.deserialize(raw, con.msgtype)
+            if con.msgtype == "sensor_msgs/msg/JointState":
+                stamp = msg.header.stamp
+                steps.setdefault(con.topic, []).append(step_of(stamp.sec, stamp.nanosec, DT_NS))
+            elif con.msgtype == "rosgraph_msgs/msg/Clock":
+                steps.setdefault(con.topic, []).append(
+                    step_of(msg.clock.sec, msg.clock.nanosec, DT_NS))
+    return steps
+
+
+VICTIM_TOPICS = {"robot_2/controller": ["/robot_2/cmd", "/robot_2/controller_state"],
+                 "robot_1/plant": ["/robot_1/state"],
+                 "leader": ["/leader/reference", "/clock"],
+                 "obstacle_field": ["/leader/field_shift", "/robot_1/field_correction"]}
+
+
+@pytest.mark.parametrize("victim", VICTIMS)
+def test_a_killed_node_stops_the_run_and_the_bag_holds_everything_before(tmp_path, victim):
+    sc = load_scenario("p2p", OVERRIDES)
+    launch = Launch(sc, tmp_path, domain_id=int(os.environ["ROS_DOMAIN_ID"]))
+    watch = ClockWatch()
+    try:
+        launch.start()
+        watch.wait_for(200, launch)                       # 1 s of sim time has passed
+        child = next(c for c in launch.children if c.spec.key == victim)
+        k_kill = watch.step
+        os.kill(child.proc.pid, signal.SIGKILL)
+        with pytest.raises(NodeFailed) as failed:
+            deadline = time.monotonic() + 10
+            while not launch.poll():
+                assert time.monotonic() < deadline, "the launcher did not notice the crash"
+                time.sleep(0.05)
+        message = str(failed.value)
+        assert f"node {child.spec.fqn} stopped (killed by SIGKILL)" in message
+    finally:
+        launch.stop()
+        watch.close()
+    for c in launch.children:
+        assert c.proc.poll() is not None and not _alive(c.proc.pid)
+    assert (launch.bag_dir / "metadata.yaml").exists()    # finalised by the recorder
+    steps = _bag_steps(launch.bag_dir)
+    per_period = [t for t in steps if t != "/scene" and not t.startswith(("/rosout",
+                                                                          "/parameter"))]
+    expected = {f"/{r}/{kind}" for r in sc.robot_names
+                for kind in ("state", "cmd", "controller_state", "field_correction")}
+    expected |= {"/clock", "/leader/reference", "/leader/field_shift"}
+    assert expected <= set(per_period)
+    dead = VICTIM_TOPICS[victim]
+    for topic in per_period:
+        got = sorted(steps[topic])      # (the bag's order is the recorder's reception order)
+        first = got[0]
+        # no gap, no duplicate: every period from the first to the last
+        assert got == list(range(first, first + len(got))), topic
+        assert first <= 1, topic
+        if topic not in dead:                       # the survivors: everything to the stop
+            assert got[-1] >= k_kill - 1, (topic, got[-1], k_kill)
+    # The dead node's output up to its death, except what the recorder had not yet received
+    # when the process vanished (a dead DDS writer cannot repair or resend): a short tail.
+    print(victim, {t: k_kill - max(steps[t]) for t in dead})
+    for topic in dead:
+        assert max(steps[topic]) >= k_kill - 100, (topic, max(steps[topic]), k_kill)
+    # The run stopped: the team waits for the dead node, nothing runs on far past the kill.
+    last = [max(steps[t]) for t in per_period if t not in dead]
+    assert max(last) - min(last) <= 10, {t: max(steps[t]) for t in per_period}
+
+
+def test_cli_exits_non_zero_naming_the_killed_node(tmp_path):
+    proc = subprocess.Popen(
+        [sys.executable, str(ROOT / "scripts" / "launch_formation.py"), "p2p", "--duration", "60",
+         "--quiet", "--out", str(tmp_path),
+         "--domain-id", os.environ["ROS_DOMAIN_ID"]],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    children = []
+    try:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and not (tmp_path / "bag").is_dir():
+            time.sleep(0.2)
+        time.sleep(2.0)
+        ps = subprocess.run(["ps", "-o", "pid=,args=", "--ppid", str(proc.pid)],
+                            capture_output=True, text=True).stdout.splitlines()
+        children = [int(line.split()[0]) for line in ps]
+        victim = next(int(line.split()[0]) for line in ps if "obstacle_field.obstacle_node" in line)
+        os.kill(victim, signal.SIGKILL)
+        _, err = proc.communicate(timeout=60)
+        assert proc.returncode == 1, err
+        assert "node /obstacle_field stopped (killed by SIGKILL)" in err
+        assert "Traceback" not in err
+        assert (tmp_path / "bag" / "metadata.yaml").exists()
+        for pid in children:
+            assert not _alive(pid)
+    finally:
+        for pid in [proc.pid] + children:
+            if _alive(pid):
+                os.kill(pid, signal.SIGKILL)
+        proc.wait()
