@@ -2,7 +2,7 @@
 """Compare every controller on p2p, line and circle: this project's Table I and Figs. 5-6.
 
     scripts/compare.py [--out DIR] [--json] [--mode inprocess|lockstep]
-        [--controllers a,b,...] [--tasks p2p,line,circle] [--duration S]
+        [--controllers a,b,...] [--tasks p2p,line,circle] [--duration S] [--update-doc MD]
 
 Writes DIR/table.md (best value per task bold), DIR/table.csv, DIR/fig5_<task>.png (formation
 runs) and DIR/fig6_<task>.png (the *_obstacles runs). --json prints one object
@@ -14,9 +14,10 @@ import argparse
 import math
 import sys
 import tempfile
+from pathlib import Path
 
 from iasbrr_bringup.cli import dump_json, run_main
-from iasbrr_bringup.compare import MODES, TASKS, compare, controllers, parse_list
+from iasbrr_bringup.compare import MODES, TASKS, compare, controllers, parse_list, splice_doc
 from iasbrr_bringup.scenario import ScenarioError
 
 
@@ -33,6 +34,9 @@ def main() -> int:
     parser.add_argument("--duration", type=float, help="override every scenario's duration [s]")
     parser.add_argument("--no-figures", action="store_true",
                         help="only the table (skips the obstacle runs)")
+    parser.add_argument("--update-doc", metavar="MD",
+                        help="also put table.md between the '<!-- BEGIN table1 -->' and "
+                             "'<!-- END table1 -->' lines of MD (docs/results.md)")
     parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
     args = parser.parse_args()
     names = parse_list(args.controllers, controllers(), "controllers")
@@ -44,6 +48,8 @@ def main() -> int:
         if not (math.isfinite(args.duration) and args.duration > 0):
             raise ScenarioError(f"--duration: must be a positive number, got {args.duration}")
         overrides["duration"] = args.duration
+    if args.update_doc:
+        splice_doc(args.update_doc, "table1")              # fail before the runs, not after
     out = args.out or tempfile.mkdtemp(prefix="iasbrr_compare_")
 
     def progress(msg: str) -> None:
@@ -52,12 +58,14 @@ def main() -> int:
 
     result = compare(names, tasks, mode=args.mode, out=out, overrides=overrides,
                      figures=not args.no_figures, progress=progress)
+    if args.update_doc:
+        splice_doc(args.update_doc, "table1", (Path(out) / "table.md").read_text())
     progress(f"written: {out}/table.md, table.csv"
              + "".join(f", {p.name}" for p in result.figures))
     if args.json:
         print(dump_json(result.json()))
     else:
-        print((__import__("pathlib").Path(out) / "table.md").read_text())
+        print((Path(out) / "table.md").read_text())
     return 0
 
 

@@ -3,7 +3,7 @@
 pulses, sensor noise, the paper's switching gain signs, and teams of 3, 6 and 12 robots.
 
     scripts/robustness.py [--out DIR] [--json] [--controllers a,b,...] [--tasks line,...]
-        [--cases nominal,mass_+30,...] [--duration S] [--threshold M]
+        [--cases nominal,mass_+30,...] [--duration S] [--threshold M] [--update-doc MD]
 
 Writes DIR/robustness.md and DIR/robustness.csv; --json prints one object
 {"threshold_m", "cases", "rows": [...]} on stdout (progress on stderr). A run passes when no
@@ -18,7 +18,7 @@ import tempfile
 from pathlib import Path
 
 from iasbrr_bringup.cli import dump_json, run_main
-from iasbrr_bringup.compare import TASKS, controllers, parse_list
+from iasbrr_bringup.compare import TASKS, controllers, parse_list, splice_doc
 from iasbrr_bringup.metrics import METRICS_DEFINITION
 from iasbrr_bringup.robustness import (CASES, FORMATION_THRESHOLD_M, case_names, rows_csv,
                                        rows_markdown, study)
@@ -38,6 +38,9 @@ def main() -> int:
     parser.add_argument("--duration", type=float, help="override every scenario's duration [s]")
     parser.add_argument("--threshold", type=float, default=FORMATION_THRESHOLD_M,
                         help="final formation error that counts as in formation [m]")
+    parser.add_argument("--update-doc", metavar="MD",
+                        help="also put robustness.md between the '<!-- BEGIN robustness -->' "
+                             "and '<!-- END robustness -->' lines of MD (docs/results.md)")
     parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
     args = parser.parse_args()
     names = parse_list(args.controllers, controllers(), "controllers")
@@ -50,6 +53,8 @@ def main() -> int:
         overrides["duration"] = args.duration
     if not (math.isfinite(args.threshold) and args.threshold > 0):
         raise ScenarioError(f"--threshold: must be a positive number, got {args.threshold}")
+    if args.update_doc:
+        splice_doc(args.update_doc, "robustness")              # fail before the runs, not after
     out = Path(args.out or tempfile.mkdtemp(prefix="iasbrr_robustness_"))
     out.mkdir(parents=True, exist_ok=True)
 
@@ -62,6 +67,8 @@ def main() -> int:
     md = rows_markdown(rows, args.threshold)
     (out / "robustness.md").write_text(md)
     (out / "robustness.csv").write_text(rows_csv(rows))
+    if args.update_doc:
+        splice_doc(args.update_doc, "robustness", md)
     progress(f"written: {out}/robustness.md, robustness.csv")
     if args.json:
         descr = {c.name: c.description for c in CASES}

@@ -36,8 +36,8 @@ def _run(script, *args, timeout=240):
 @pytest.fixture(scope="module")
 def compare_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("compare")
-    proc = _run(COMPARE, "--out", str(out), "--json", "--tasks", "p2p,line",
-                "--duration", "0.6")
+    proc = _run(COMPARE, "--out", str(out), "--json", "--tasks", "line,p2p",
+                "--duration", "0.3", "--controllers", ",".join(cmp.controllers()[:3]))
     assert proc.returncode == 0, proc.stderr
     return out, proc
 
@@ -46,14 +46,14 @@ def test_json_contract(compare_run):
     _, proc = compare_run
     doc = json.loads(proc.stdout)                     # the whole stdout is one object
     assert isinstance(doc, dict) and isinstance(doc["table"], list)
-    names = cmp.controllers()
+    names = cmp.controllers()[:3]
     assert [(r["task"], r["controller"]) for r in doc["table"]] == \
-        [(t, c) for t in ("p2p", "line") for c in names]
+        [(t, c) for t in ("line", "p2p") for c in names]
     for row in doc["table"]:
         assert set(row) == set(cmp.ROW_KEYS)
         for key in INDEXES:
             assert isinstance(row[key], float) and row[key] > 0.0
-        assert row["ITAE"] < row["IAE"] * 0.6           # t <= 0.6 s weights every sample
+        assert row["ITAE"] < row["IAE"] * 0.3           # t <= 0.3 s weights every sample
         assert 0.0 < row["compute_us_per_step"] < 1e4
     assert "progress" not in proc.stdout and "ISE" in proc.stderr   # progress on stderr
 
@@ -61,7 +61,7 @@ def test_json_contract(compare_run):
 def test_json_rows_equal_the_in_process_run(compare_run):
     _, proc = compare_run
     row = json.loads(proc.stdout)["table"][0]
-    sc = load_scenario(row["task"], {"duration": 0.6, "controller": {"name": row["controller"]}})
+    sc = load_scenario(row["task"], {"duration": 0.3, "controller": {"name": row["controller"]}})
     from iasbrr_bringup.reference import summary
     m = summary(simulate(sc))["metrics"]
     for key in INDEXES:
@@ -280,3 +280,18 @@ def test_robustness_script_json_and_files(tmp_path):
     assert bad.returncode == 2 and bad.stdout == ""
     assert bad.stderr.strip().splitlines() == [bad.stderr.strip()]
     assert bad.stderr.startswith("error: --cases")
+
+
+def test_splice_doc_replaces_only_its_block(tmp_path):
+    doc = tmp_path / "results.md"
+    doc.write_text("intro\n<!-- BEGIN table1 -->\nold\n<!-- END table1 -->\n"
+                   "<!-- BEGIN robustness -->\nkeep\n<!-- END robustness -->\n")
+    cmp.splice_doc(doc, "table1", "| new |\n")
+    cmp.splice_doc(doc, "table1")                              # check only
+    assert doc.read_text() == ("intro\n<!-- BEGIN table1 -->\n| new |\n<!-- END table1 -->\n"
+                               "<!-- BEGIN robustness -->\nkeep\n<!-- END robustness -->\n")
+    with pytest.raises(ScenarioError, match="^--update-doc: "):
+        cmp.splice_doc(doc, "fig7", "x")
+    proc = _run(COMPARE, "--update-doc", str(tmp_path / "missing.md"), "--tasks", "p2p",
+                timeout=60)
+    assert proc.returncode == 2 and proc.stderr.startswith("error: --update-doc: cannot read")

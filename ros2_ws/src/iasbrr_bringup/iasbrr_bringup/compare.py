@@ -31,24 +31,18 @@ from typing import Callable, Iterable
 import numba
 import numpy as np
 
+from iasbrr_control.ihsmc import N_DIAG, ihsmc_team_centralised
+from iasbrr_control.laws import team_distributed
 from iasbrr_sim.model import STATE_X
 
 from .metrics import METRICS_DEFINITION, NAMES as INDEXES
 from .reference import RunResult, build_setup, simulate, summary
 from .scenario import CONTROLLERS, Scenario, ScenarioError, load_scenario
 
-from iasbrr_control.ihsmc import N_DIAG, ihsmc_team_centralised
-
-try:                                     # the dispatch over every controller's law
-    from iasbrr_control.laws import team_distributed
-except ImportError:                      # before it: the IHSMC kernels only
-    team_distributed = None
-    from iasbrr_control.ihsmc import ihsmc_team_distributed
-
 __all__ = ["TASKS", "MODES", "COMPUTE_DEFINITION", "ROW_KEYS", "controllers", "parse_list",
            "Run", "run_scenario", "control_cost_us", "lockstep_compute_us", "compare",
            "table_markdown", "table_csv", "best_marks", "formation_errors", "plot_task",
-           "CompareResult"]
+           "CompareResult", "splice_doc"]
 
 TASKS = ("p2p", "line", "circle")
 MODES = ("inprocess", "lockstep")
@@ -85,81 +79,45 @@ def parse_list(text: str | None, allowed: Iterable[str], what: str) -> tuple[str
 
 # --------------------------------------------------------------------------- controller cost
 
-if team_distributed is not None:
-    @numba.njit(cache=True)
-    def _control_loop(centralised, law, learner, gains, s_nom, p2m, tau_max, states,
-                      offset_pos, leader_log, A, b, S, lp, rates, leakage, sigma_min,
-                      input_scale, dims, dt):
-        """The team control kernel once per logged step (states (N, n, 2, 4), offset_pos
-        (N, n, 2) position offsets incl. field shifts, leader_log (N, 3, 2)); returns the last
-        command so that the work cannot be optimised away."""
-        N, n = states.shape[0], states.shape[1]
-        offsets = np.zeros((n, 3, 2))
-        u = np.zeros((n, 2))
-        motors = np.zeros((n, 3))
-        diag = np.zeros((n, 2, N_DIAG))
-        ly = np.zeros((n, 2))
-        v_prev = np.zeros((n, 2))
-        ctrl_mem = np.zeros((n, 2, 2))
-        leader = np.empty((3, 2))
-        for k in range(N):
-            meas = states[k]
-            for i in range(n):
-                for p in range(2):
-                    offsets[i, 0, p] = offset_pos[k, i, p]
-            leader[:] = leader_log[k]
-            if centralised:
-                ihsmc_team_centralised(gains, s_nom, p2m, tau_max, meas, offsets, S, leader,
-                                       learner, lp, ly, rates, leakage, sigma_min, input_scale,
-                                       dims, dt, u, motors, diag)
-            else:
-                team_distributed(law, gains, s_nom, p2m, tau_max, meas, v_prev, offsets, A, b,
-                                 leader, learner, lp, ly, rates, leakage, sigma_min,
-                                 input_scale, dims, dt, k == 0, ctrl_mem, u, motors, diag)
-        return u.copy()
+@numba.njit(cache=True)
+def _control_loop(centralised, law, learner, gains, s_nom, p2m, tau_max, states, offset_pos,
+                  leader_log, A, b, S, lp, rates, leakage, sigma_min, input_scale, dims, dt):
+    """The team control kernel once per logged step (states (N, n, 2, 4), offset_pos (N, n, 2)
+    position offsets incl. field shifts, leader_log (N, 3, 2)); returns the last command so
+    that the work cannot be optimised away."""
+    N, n = states.shape[0], states.shape[1]
+    offsets = np.zeros((n, 3, 2))
+    u = np.zeros((n, 2))
+    motors = np.zeros((n, 3))
+    diag = np.zeros((n, 2, N_DIAG))
+    ly = np.zeros((n, 2))
+    v_prev = np.zeros((n, 2))
+    ctrl_mem = np.zeros((n, 2, 2))
+    leader = np.empty((3, 2))
+    for k in range(N):
+        meas = states[k]
+        for i in range(n):
+            for p in range(2):
+                offsets[i, 0, p] = offset_pos[k, i, p]
+        leader[:] = leader_log[k]
+        if centralised:
+            ihsmc_team_centralised(gains, s_nom, p2m, tau_max, meas, offsets, S, leader,
+                                   learner, lp, ly, rates, leakage, sigma_min, input_scale,
+                                   dims, dt, u, motors, diag)
+        else:
+            team_distributed(law, gains, s_nom, p2m, tau_max, meas, v_prev, offsets, A, b,
+                             leader, learner, lp, ly, rates, leakage, sigma_min, input_scale,
+                             dims, dt, k == 0, ctrl_mem, u, motors, diag)
+    return u.copy()
 
-    def _loop_args(sc: Scenario, setup, states, offset_pos, leader):
-        return (sc.controller.solve == "centralised", setup.law, setup.learner, setup.gains,
-                 setup.nominal_params, setup.planar_to_motor, setup.tau_max, states, offset_pos,
-                 leader, sc.graph.A, sc.graph.b, sc.graph.S, setup.learner_p.copy(),
-                 setup.learner_rates, setup.leakage, setup.sigma_min, setup.input_scale,
-                 setup.dims, sc.dt)
-else:
-    @numba.njit(cache=True)
-    def _control_loop(centralised, learn, gains, s_nom, p2m, tau_max, states, offset_pos,
-                      leader_log, A, b, S, orf_p, orf_rates, leakage, sigma_min, input_scale,
-                      dims, dt):
-        N, n = states.shape[0], states.shape[1]
-        offsets = np.zeros((n, 3, 2))
-        u = np.zeros((n, 2))
-        motors = np.zeros((n, 3))
-        diag = np.zeros((n, 2, N_DIAG))
-        orf_y = np.zeros((n, 2))
-        v_prev = np.zeros((n, 2))
-        leader = np.empty((3, 2))
-        for k in range(N):
-            meas = states[k]
-            for i in range(n):
-                for p in range(2):
-                    offsets[i, 0, p] = offset_pos[k, i, p]
-            leader[:] = leader_log[k]
-            if centralised:
-                ihsmc_team_centralised(gains, s_nom, p2m, tau_max, meas, offsets, S, leader,
-                                       learn, orf_p, orf_y, orf_rates, leakage, sigma_min,
-                                       input_scale, dims, dt, u, motors, diag)
-            else:
-                ihsmc_team_distributed(gains, s_nom, p2m, tau_max, meas, v_prev, offsets, A, b,
-                                       leader, learn, orf_p, orf_y, orf_rates, leakage,
-                                       sigma_min, input_scale, dims, dt, k == 0, u, motors,
-                                       diag)
-        return u.copy()
 
-    def _loop_args(sc: Scenario, setup, states, offset_pos, leader):
-        orf = sc.controller.orfbls
-        return (sc.controller.solve == "centralised", sc.controller.learns, setup.gains,
-                 setup.nominal_params, setup.planar_to_motor, setup.tau_max, states, offset_pos,
-                 leader, sc.graph.A, sc.graph.b, sc.graph.S, setup.orf_p.copy(), setup.orf_rates,
-                 orf.leakage, orf.sigma_min, setup.input_scale, setup.dims, sc.dt)
+def _loop_args(sc: Scenario, setup, states, offset_pos, leader) -> tuple:
+    """`_control_loop`'s arguments, with a fresh copy of the initial estimator parameters."""
+    return (sc.controller.solve == "centralised", setup.law, setup.learner, setup.gains,
+            setup.nominal_params, setup.planar_to_motor, setup.tau_max, states, offset_pos,
+            leader, sc.graph.A, sc.graph.b, sc.graph.S, setup.learner_p.copy(),
+            setup.learner_rates, setup.leakage, setup.sigma_min, setup.input_scale, setup.dims,
+            sc.dt)
 
 
 def control_cost_us(sc: Scenario, result: RunResult, repeats: int = 3) -> float:
@@ -459,3 +417,22 @@ def compare(names: Iterable[str] | None = None, tasks: Iterable[str] | None = No
         (out / "table.md").write_text(table_markdown(rows, extras, mode))
         (out / "table.csv").write_text(table_csv(rows, extras))
     return CompareResult(rows, extras, files, mode)
+
+
+def splice_doc(path: str | Path, block: str, text: str | None = None) -> None:
+    """Replace what lies between ``<!-- BEGIN block -->`` and ``<!-- END block -->`` in the
+    Markdown file ``path`` with ``text`` (the generated tables of docs/results.md); with
+    ``text=None`` only check that the file has that block (`ScenarioError` if not)."""
+    path = Path(path)
+    try:
+        doc = path.read_text()
+    except OSError as exc:
+        raise ScenarioError(f"--update-doc: cannot read {path}: {exc.strerror}") from None
+    begin, end = f"<!-- BEGIN {block} -->", f"<!-- END {block} -->"
+    if doc.count(begin) != 1 or doc.count(end) != 1 or doc.index(begin) > doc.index(end):
+        raise ScenarioError(f"--update-doc: {path} needs one '{begin}' ... '{end}' block")
+    if text is None:
+        return
+    head, rest = doc.split(begin)
+    _, tail = rest.split(end)
+    path.write_text(f"{head}{begin}\n{text.rstrip()}\n{end}{tail}")
