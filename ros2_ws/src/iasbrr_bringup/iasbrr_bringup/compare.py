@@ -12,8 +12,9 @@ Controller cost, ``compute_us_per_step`` (`COMPUTE_DEFINITION`): the mean wall t
 robot's control-law evaluation per control period, in microseconds, without the plant:
 
 * in-process: the team control kernel is re-run, compiled, over the logged states of the run
-  (`control_cost_us`): the loop is timed as a whole and divided by steps x robots, so neither
-  the plant, the potential field nor Python call overhead is counted;
+  (`control_cost_us`): the loop is timed as a whole on the thread's CPU clock (other load on
+  the machine does not count) and divided by steps x robots, so neither the plant, the
+  potential field nor Python call overhead is counted;
 * lockstep: the mean of the ``compute_ns`` every controller node logs per step (the node times
   its own law evaluation); NaN when the nodes log no ``compute_ns``.
 """
@@ -50,8 +51,8 @@ ROW_KEYS = ("task", "controller", "ISE", "IAE", "ITAE", "ITSE", "compute_us_per_
 COMPUTE_DEFINITION = (
     "compute_us_per_step: mean wall time of one robot's control-law evaluation per control "
     "period [us], plant excluded; in-process: the compiled team control kernel re-run over the "
-    "run's logged states, timed as a whole loop / (steps x robots); lockstep: mean of the "
-    "controller nodes' logged compute_ns")
+    "run's logged states, the whole loop timed on the thread CPU clock (best of 3) / (steps x "
+    "robots); lockstep: mean of the controller nodes' logged wall-clock compute_ns")
 
 
 def controllers() -> tuple[str, ...]:
@@ -121,8 +122,10 @@ def _loop_args(sc: Scenario, setup, states, offset_pos, leader) -> tuple:
 
 
 def control_cost_us(sc: Scenario, result: RunResult, repeats: int = 3) -> float:
-    """Mean wall time [us] of one robot's control law per step, re-running the compiled team
+    """Mean time [us] of one robot's control law per step, re-running the compiled team
     control kernel over the logged (true) states of ``result``; the plant is not stepped.
+    Measured on this thread's CPU clock, so that other processes on a shared machine do not
+    count (on an idle machine it equals the wall time).
 
     `_control_loop` / `_loop_args` are the only code to adapt when the kernels' signatures
     change. Sensor noise is not re-drawn (the cost does not depend on the values); the field
@@ -140,9 +143,9 @@ def control_cost_us(sc: Scenario, result: RunResult, repeats: int = 3) -> float:
     best = math.inf
     for _ in range(max(1, repeats)):
         args = _loop_args(sc, setup, states, offset_pos, leader)      # fresh estimator
-        start = time.perf_counter_ns()
+        start = time.thread_time_ns()
         _control_loop(*args)
-        best = min(best, time.perf_counter_ns() - start)
+        best = min(best, time.thread_time_ns() - start)
     return best / 1e3 / (steps * sc.n)
 
 
