@@ -1,0 +1,24 @@
+"""Realtime with message faults: 10 % loss at every node's inputs plus 20 ms added per link
+(40 ms around the plant -> controller -> plant loop) balances with the controller's delay
+compensation (`iasbrr_control.predictor`); without it the followers fall within about a second
+(scripts/bench_faults.py shows the whole curve)."""
+
+import os
+
+from iasbrr_bringup.launcher import Launch
+from iasbrr_bringup.reference import summary
+from iasbrr_bringup.run_logs import result_from_logs, timing_counts
+from iasbrr_bringup.scenario import load_scenario
+
+
+def test_ten_percent_loss_and_20_ms_delay_stay_upright(tmp_path):
+    sc = load_scenario("p2p", {"control_rate": 200.0, "duration": 4.0})
+    launch = Launch(sc, tmp_path, mode="realtime", drop=0.1, delay=0.02, record=False,
+                    domain_id=int(os.environ["ROS_DOMAIN_ID"]))
+    assert all(s.params.get("predictor.enable", True) for s in launch.specs)   # the default
+    wall = launch.run(timeout_s=180)
+    report = summary(result_from_logs(sc, launch.log_dir, wall), mode="realtime")
+    assert not report["fell"] and report["max_abs_tilt_rad"] < 0.2
+    counts = timing_counts(sc, launch.log_dir)
+    assert sum(counts["dropped_inputs"].values()) > 0.05 * sc.steps      # the faults happened
+    assert sum(counts["stale_inputs"].values()) > sc.steps              # inputs were old
