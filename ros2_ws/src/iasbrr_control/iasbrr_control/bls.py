@@ -86,6 +86,9 @@ class BlsConfig:
                 raise ValueError(f"learning_rates has unknown keys {sorted(unknown)}; "
                                  f"allowed {_RATE_NAMES}")
             lr = BlsRates(**dict(lr))
+        elif not isinstance(lr, BlsRates):
+            raise ValueError(f"learning_rates must be BlsRates or a mapping, "
+                             f"got {type(lr).__name__}")
         for name in _RATE_NAMES:
             v = getattr(lr, name)
             if not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
