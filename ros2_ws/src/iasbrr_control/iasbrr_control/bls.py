@@ -115,7 +115,7 @@ class BlsConfig:
 
 
 def bls_layout(cfg: BlsConfig) -> dict[str, slice]:
-    """name -> slice of the seven weight groups in p, in storage order."""
+    """name -> slice of the six weight groups in p, in storage order."""
     m, K, H = cfg.n_inputs, cfg.n_features, cfg.n_enhancement
     sizes = (("W_f", K * m), ("b_f", K), ("W_sub", K * H), ("beta", H), ("W_out", H),
              ("W_o", K + H))
