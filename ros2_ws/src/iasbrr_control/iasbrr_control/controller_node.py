@@ -116,6 +116,7 @@ class ControllerNode(IasbrrNode):
         self.log_motors = np.zeros((self.steps, 3))
         self.log_diag = np.zeros((self.steps, 2, N_DIAG))
         self.log_compute_ns = np.zeros(self.steps, dtype=np.int64)
+        self._predictor()       # build the delay compensation (and its kernel) before period 0
         self.step_inputs(required, self.compute)
 
     def compute(self, k: int, msgs: dict) -> None:

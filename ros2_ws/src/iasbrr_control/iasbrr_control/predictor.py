@@ -92,6 +92,8 @@ class StatePredictor:
         self.gyro = np.zeros(1)
         self._x = np.zeros((1, 2, 4))
         self._u = np.zeros((1, 2))
+        # Compile (or load) the RK4 kernel now, not in the first control period.
+        self.ws.step(self.params, self.gyro, self._x.copy(), self._u, self.dt, self.substeps)
 
     # ------------------------------------------------------------------ bookkeeping
     def record(self, k: int, u: np.ndarray) -> None:
