@@ -59,7 +59,7 @@ PARAMS.update({
     "predictor.residual_gain": Param(float, 0.3, "gain of the filtered model residual added "
                                                  "in each predicted period (0: pure model)"),
     "predictor.substeps": Param(int, 2, "RK4 sub-steps per predicted period"),
-    "predictor.max_horizon": Param(float, 0.1, "longest prediction/extrapolation [s]; older "
+    "predictor.max_horizon": Param(float, 0.2, "longest prediction/extrapolation [s]; older "
                                                "inputs are moved this far only"),
 })
 
