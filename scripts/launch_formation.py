@@ -3,7 +3,7 @@
 
     scripts/launch_formation.py SCENARIO [--mode lockstep|realtime] [--controller NAME]
         [--duration S] [--out DIR] [--json] [--domain-id N] [--only NODE ...]
-        [--wide-discovery] [--drop P] [--delay S]
+        [--wide-discovery | --interface ADDR [--peers ADDR,...]] [--drop P] [--delay S]
 
 Starts a plant and a controller per robot, the virtual leader and the obstacle node, with
 DDS kept on the loopback interface (``--wide-discovery`` opts into other hosts), shows
@@ -38,6 +38,11 @@ def main() -> int:
                              "robot/plant, robot/controller")
     parser.add_argument("--wide-discovery", action="store_true",
                         help="discover over every interface (several hosts in one domain)")
+    parser.add_argument("--interface", metavar="ADDR",
+                        help="several hosts: this host's IPv4 address; DDS then uses UDP on "
+                             "this interface only (no shared memory, no multicast)")
+    parser.add_argument("--peers", metavar="ADDR,...", default="",
+                        help="several hosts: the other hosts' addresses (unicast discovery)")
     parser.add_argument("--drop", type=float, default=0.0,
                         help="realtime: probability that a node loses an incoming message")
     parser.add_argument("--delay", type=float, default=0.0,
@@ -57,7 +62,8 @@ def main() -> int:
     try:
         launch = Launch(scenario, out, mode=args.mode, domain_id=args.domain_id,
                         wide_discovery=args.wide_discovery, only=args.only, drop=args.drop,
-                        delay=args.delay)
+                        delay=args.delay, interface=args.interface,
+                        peers=tuple(p for p in args.peers.split(",") if p.strip()))
     except ValueError as exc:
         raise ScenarioError(str(exc)) from None
     os.environ.update(launch.env)              # the progress node joins the run's domain

@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
-from .dds import localhost_env, unique_domain_id
+from .dds import localhost_env, network_env, unique_domain_id
 from .node_params import NodeSpec, node_specs, write_params_file
 from .scenario import Scenario
 from .security import check_security_env
@@ -76,6 +76,8 @@ class Launch:
     record: bool = True
     drop: float = 0.0               # realtime: message loss probability at every node's inputs
     delay: float = 0.0              # realtime: added latency [s]
+    interface: str | None = None    # several hosts: this host's address (UDP only, see dds.py)
+    peers: tuple[str, ...] = ()     # several hosts: the other hosts' addresses
     children: list[_Child] = field(default_factory=list)
 
     def __post_init__(self) -> None:
@@ -87,7 +89,15 @@ class Launch:
                                              self.drop, self.delay), self.only)
         if self.domain_id is None:
             self.domain_id = unique_domain_id()
-        self.env = localhost_env(self.domain_id, wide_discovery=self.wide_discovery)
+        if self.interface is not None:
+            if self.wide_discovery:
+                raise ValueError("--interface: cannot be combined with --wide-discovery")
+            self.env = network_env(self.domain_id, self.interface, self.peers,
+                                   self.out / "fastdds_network.xml")
+        elif self.peers:
+            raise ValueError("--peers: needs --interface (this host's address)")
+        else:
+            self.env = localhost_env(self.domain_id, wide_discovery=self.wide_discovery)
         check_security_env(self.env)  # ROS_SECURITY_*: refuse before any node starts
 
     @property
