@@ -31,6 +31,7 @@ PARAMS = {
                                  "discovery)"),
 }
 SETTLE_S = 1.0
+MAX_LAG = 10        # realtime: periods sim time may fall behind wall time (< TickClock.RESYNC)
 
 
 class LeaderNode(IasbrrNode):
@@ -46,6 +47,9 @@ class LeaderNode(IasbrrNode):
         if self.params["mode"] == "realtime":
             self.tick_k = 0
             self.ready_since: float | None = None
+            self.listeners = 0          # /clock subscribers last counted (logged on change)
+            self.listen_every = max(1, int(round(0.5 / self.dt)))
+            self.started = 0.0          # wall time of period 0
             self.create_timer(self.dt, self.wall_tick, clock=self.wall_clock)
             return
         required = {robot: state_topic(robot) for robot in robots}
@@ -64,6 +68,24 @@ class LeaderNode(IasbrrNode):
             self.destroy_timer(self.gate)
             self.publish_reference(0)
             self.waiting_for(self._describe_missing)
+
+    def clock_listeners(self) -> int:
+        """Realtime: the nodes listening to /clock, not counting launchers' progress displays
+        (a team split over several launchers has one per launcher), each node once (the
+        recorder has two: its recording and its sim-time subscription)."""
+        return len({(e.node_namespace, e.node_name)
+                    for e in self.get_subscriptions_info_by_topic(CLOCK_TOPIC)
+                    if e.node_name != "launcher"})
+
+    def listeners_now(self) -> int:
+        """Realtime: count the /clock subscribers, logging a change (a host lost after its
+        DDS lease ran out, or rediscovered)."""
+        count = self.clock_listeners()
+        if count != self.listeners and self.tick_k > 0:
+            self.get_logger().info(f"/clock listeners {self.listeners} -> {count} at "
+                                   f"t = {self.tick_k * self.dt:.3f} s")
+        self.listeners = count
+        return count
 
     def publish_reference(self, k: int) -> None:
         x, v, a = self.trajectory.sample(k * self.dt)
@@ -85,13 +107,25 @@ class LeaderNode(IasbrrNode):
             self.finish([self.pub_ref, self.pub_clock])
 
     def wall_tick(self) -> None:
-        """Realtime: sim time advances with the wall clock, one period per timer tick."""
-        if self.ready_since is None or time.monotonic() - self.ready_since < SETTLE_S:
+        """Realtime: one period per timer tick, but never more than `MAX_LAG` periods behind
+        wall time since the start: a briefly late timer stretches sim time (the whole team
+        waits, which keeps the loop intact under load), a timer late for longer skips periods.
+        Every host's own clock, which a node falls back on when /clock stops
+        (`holdover.TickClock`), therefore agrees with /clock to within MAX_LAG periods."""
+        now = time.monotonic()
+        if self.ready_since is None or now - self.ready_since < SETTLE_S:
             if (self.ready_since is None
-                    and self.pub_clock.get_subscription_count() >= self.params["start_after"]):
-                self.ready_since = time.monotonic()
+                    and self.clock_listeners() >= self.params["start_after"]):
+                self.ready_since = now
             return
-        k = self.tick_k
+        if self.tick_k == 0:
+            self.started = now
+            self.get_logger().info(f"realtime run started, {self.listeners_now()} listeners")
+        k = max(self.tick_k, int((now - self.started) / self.dt + 1e-9) - MAX_LAG)
+        if k // self.listen_every != self.tick_k // self.listen_every:
+            self.listeners_now()            # twice a second: log lost / rediscovered nodes
+        for skipped in range(self.tick_k, min(k, self.steps)):
+            self.log_ref[skipped] = self.trajectory.sample(skipped * self.dt)
         if k < self.steps:
             self.publish_reference(k)
             self.publish_clock(k)

@@ -136,6 +136,8 @@ class ControllerNode(IasbrrNode):
                                            if self.nb_k_prev[j] >= 0 else 0.0)
                     self.nb_v_prev[j, p] = v
                 self.nb_k_prev[j] = k_j
+            if f"state:{name}" in self.held_now:    # realtime, link lost: held, at rest
+                self.nb_accel[j] = 0.0
             self.nb_offset[j] = self._offset(self.nb_f[j], msgs[f"correction:{name}"])
         leader = np.zeros((3, 2))
         if self.pin > 0:

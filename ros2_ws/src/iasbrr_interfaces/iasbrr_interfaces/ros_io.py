@@ -24,6 +24,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from .faults import LinkFaults
+from .holdover import Rejoin, TickClock, held_inputs
 from .lockstep import StepInputs
 from .params import dataclass_kinds
 from .topics import (CLOCK_TOPIC, LATEST_QOS, REALTIME_CLOCK_QOS, STEP_QOS, QosSpec, stamp_of,
@@ -91,7 +92,20 @@ COMMON_PARAMS = {
     "fault.drop": Param(float, 0.0, "realtime: probability that an incoming message is lost"),
     "fault.delay": Param(float, 0.0, "realtime: latency added to every incoming message [s]"),
     "fault.seed": Param(int, 0, "seed of the message-loss pattern"),
+    "clock_timeout": Param(float, 0.01, "realtime: wall seconds without /clock after which the "
+                                        "node keeps time on its own clock (holdover)"),
+    "stale_timeout": Param(float, 0.5, "realtime: an input from another robot or node older "
+                                       "than this [s] is held: its last position kept, its "
+                                       "rates taken as zero"),
+    "rejoin_accel": Param(float, 0.3, "realtime: an input back after a cut is blended from its "
+                                      "held value to the live one at about this acceleration "
+                                      "[m/s^2]"),
 }
+
+
+# Inputs from the robot's own other node (same host, never behind a cut): never held or
+# blended; when they are late, the node itself was late, and the newest one is the truth.
+OWN_INPUTS = frozenset({"state", "cmd"})
 
 
 class IasbrrNode(Node):
@@ -171,9 +185,16 @@ class IasbrrNode(Node):
         self.missed_ticks = 0
         self.stale_inputs = 0
         self._last_tick = -1
+        self.held_now: set[str] = set()     # realtime: inputs held in the current period
+        self._delivered: dict[str, Any] = {}  # realtime: what on_step got last, per input
+        self._rejoin: dict[str, Rejoin] = {}  # realtime: inputs back after a cut, blending
+        self.log_held = np.zeros(self.steps, dtype=np.int16)     # per period: inputs held
+        self.log_local = np.zeros(self.steps, dtype=bool)        # per period: holdover tick
         if self.params["mode"] == "realtime":
             self.create_subscription(Clock, CLOCK_TOPIC, self._clock_callback,
                                      qos_profile(REALTIME_CLOCK_QOS))
+            self.tick_clock = TickClock(self.dt, self.params["clock_timeout"])
+            self.create_timer(self.dt, self._holdover_timer, clock=self.wall_clock)
         else:
             self.waiting_for(self._describe_missing)
 
@@ -203,7 +224,24 @@ class IasbrrNode(Node):
     def _clock_callback(self, msg: Clock) -> None:
         # The leader's last tick is t = steps * dt: a node that missed the tick of the last
         # period computes that period then.
-        k = min(step_of(msg.clock.sec, msg.clock.nanosec, self.dt_ns), self.steps - 1)
+        if self.finished:
+            return
+        k = self.tick_clock.on_clock(step_of(msg.clock.sec, msg.clock.nanosec, self.dt_ns),
+                                     time.monotonic())
+        if k is not None:
+            self._tick(min(k, self.steps - 1))
+
+    def _holdover_timer(self) -> None:
+        """Realtime: /clock silent (link cut): keep time on this host's clock."""
+        if self.finished:
+            return
+        k = self.tick_clock.on_timer(time.monotonic())
+        if k is not None:
+            k = min(k, self.steps - 1)
+            self.log_local[k] = True
+            self._tick(k)
+
+    def _tick(self, k: int) -> None:
         if k <= self._last_tick or self.finished:
             return
         for name, step, item in self.faults.due(time.monotonic()):
@@ -219,13 +257,39 @@ class IasbrrNode(Node):
         if len(self.latest) < len(self.input_topics):
             return
         self.stale_inputs += sum(1 for step, _ in self.latest.values() if step < k - 1)
+        max_age = int(round(self.params["stale_timeout"] / self.dt))
+        held = held_inputs({n: step for n, (step, _) in self.latest.items()
+                            if n not in OWN_INPUTS}, k, max_age)
+        t = k * self.dt
+        msgs = {}
+        for name, (_, msg) in self.latest.items():
+            if name in held:                # cut off: last position, at rest
+                self._rejoin.pop(name, None)
+                msg = _held_copy(self._delivered.get(name, msg))
+            else:
+                if name in self.held_now:   # back: blend from the held value to the live one
+                    self._rejoin[name] = Rejoin.sized(self._delivered[name].position,
+                                                      msg.position, msg.velocity, t,
+                                                      self.params["rejoin_accel"])
+                rejoin = self._rejoin.get(name)
+                if rejoin is not None and rejoin.done(t):
+                    del self._rejoin[name]
+                elif rejoin is not None:
+                    msg = _blended(msg, rejoin, t)
+            msgs[name] = msg
+        self._delivered = msgs
+        self.held_now = held
+        self.log_held[k] = len(held)
         self.k = k + 1
-        self.on_step(k, {name: m for name, (_, m) in self.latest.items()})
+        self.on_step(k, msgs)
 
     def timing_report(self) -> dict[str, np.ndarray]:
-        return {"missed_ticks": np.array(self.missed_ticks),
-                "stale_inputs": np.array(self.stale_inputs),
-                "dropped_inputs": np.array(self.faults.dropped)}
+        report = {"missed_ticks": np.array(self.missed_ticks),
+                  "stale_inputs": np.array(self.stale_inputs),
+                  "dropped_inputs": np.array(self.faults.dropped)}
+        if self.params["mode"] == "realtime":
+            report.update(held_inputs=self.log_held, holdover_ticks=self.log_local)
+        return report
 
     def waiting_for(self, describe: Callable[[], str] | None) -> None:
         """Say what the node is now blocked on (``None``: nothing); restarts the wait clock."""
@@ -258,6 +322,21 @@ class IasbrrNode(Node):
                                                                           time.monotonic())))
         self.exit_code = code
         self.finished = True
+
+
+def _held_copy(msg: JointState) -> JointState:
+    """A held input (older than ``stale_timeout``): the same message with the rates (velocity,
+    effort: velocities and accelerations of states, references and shifts) set to zero."""
+    return JointState(header=msg.header, name=list(msg.name), position=list(msg.position),
+                      velocity=[0.0] * len(msg.velocity), effort=[0.0] * len(msg.effort))
+
+
+def _blended(msg: JointState, rejoin: Rejoin, t: float) -> JointState:
+    """An input back after a cut, blended by `holdover.Rejoin` (position, velocity, effort as
+    value, rate and its rate)."""
+    x, v, a = rejoin.blend(t, msg.position, msg.velocity, msg.effort)
+    return JointState(header=msg.header, name=list(msg.name), position=x.tolist(),
+                      velocity=v.tolist(), effort=a.tolist())
 
 
 def run_node(factory: Callable[[], IasbrrNode], args=None) -> None:
