@@ -2,19 +2,21 @@
 """Degradation under message loss and latency: a sweep of short realtime runs (prints a table).
 
     scripts/bench_faults.py [SCENARIO] [--drops 0 0.1 0.2 0.3 0.5] [--delays 0 0.01 0.02 0.03 0.05]
-        [--grid] [--duration S] [--rate HZ] [--compensation on|off|both] [--png FILE]
-        [--json FILE]
+        [--grid] [--duration S] [--rate HZ] [--compensation on|off|both] [--repeat N]
+        [--png FILE] [--json FILE]
 
 Each point is one distributed realtime run (`iasbrr_bringup.launcher.Launch`, no recorder) of
 the scenario (default p2p, three robots, 200 Hz, 6 s) with ``--drop P --delay S`` at every
 node's inputs (`iasbrr_interfaces.faults`: the delay is per link, so the plant -> controller ->
 plant loop sees twice it). Reported per point: whether a robot fell (and when), the largest
 |tilt|, the final formation error and the ISE relative to the fault-free run with the same
-compensation setting. Default: the loss sweep at zero delay, the delay sweep at zero loss, and
-the points that combine 10 % loss with every delay; ``--grid``: every combination.
-``--compensation``: the controller's delay compensation (`iasbrr_control.predictor`) on
-(default in realtime), off, or both. Timing depends on the machine's load: the script prints
-the load average with the table. Nothing here asserts.
+compensation setting (``--repeat N``: falls out of N, medians of the runs that stayed up).
+Default: the loss sweep at zero delay, the delay sweep at zero loss, and the points that
+combine 10 % loss with every delay; ``--grid``: every combination. ``--compensation``: the
+controller's delay compensation (`iasbrr_control.predictor`) on (default in realtime), off, or
+both (back to back per point, under the same load). Falls depend on the machine's load as well
+(a starved process is a late process): the script prints the load average with the table.
+Nothing here asserts.
 """
 
 from __future__ import annotations
@@ -23,6 +25,8 @@ import argparse
 import json
 import os
 import re
+import signal
+import statistics
 import sys
 import tempfile
 import time
@@ -60,19 +64,40 @@ def run_point(sc, drop: float, delay: float, compensation: bool, root: Path) -> 
     return row
 
 
-def table(rows: list[dict]) -> str:
-    lines = ["| compensation | loss | delay per link [ms] | fell | max \\|tilt\\| [rad] | "
+def aggregate(rows: list[dict]) -> list[dict]:
+    """One row per (compensation, loss, delay) over the repetitions: falls counted, the
+    medians of the runs that stayed up."""
+    groups: dict[tuple, list[dict]] = {}
+    for r in rows:
+        groups.setdefault((r["compensation"], r["drop"], r["delay_s"]), []).append(r)
+    out = []
+    for (comp, drop, delay), runs in groups.items():
+        up = [r for r in runs if not r["fell"]]
+        falls = [r.get("fell_at_s") for r in runs if r["fell"]]
+        out.append({"compensation": comp, "drop": drop, "delay_s": delay, "runs": len(runs),
+                    "fell": len(falls), "fell_at_s": [f for f in falls if f is not None],
+                    "max_abs_tilt_rad": max((r["max_abs_tilt_rad"] for r in up), default=None),
+                    "final_formation_error_m": (statistics.median(
+                        r["final_formation_error_m"] for r in up) if up else None),
+                    "ISE_rel": (statistics.median(r["ISE_rel"] for r in up) if up else None)})
+    return out
+
+
+def table(groups: list[dict]) -> str:
+    lines = ["| compensation | loss | delay per link [ms] | fell (runs) | max \\|tilt\\| [rad] | "
              "final formation error [cm] | ISE / fault-free |",
              "|---|---|---|---|---|---|---|"]
-    for r in rows:
-        if r["fell"]:
-            at = f" at {r['fell_at_s']:.2f} s" if r.get("fell_at_s") is not None else ""
-            cells = [f"yes{at}", "–", "–", "–"]
+    for g in groups:
+        fell = f"{g['fell']}/{g['runs']}"
+        if g["fell_at_s"]:
+            fell += " at " + ", ".join(f"{t:.2f}" for t in g["fell_at_s"]) + " s"
+        if g["ISE_rel"] is None:
+            cells = [fell, "–", "–", "–"]
         else:
-            cells = ["no", f"{r['max_abs_tilt_rad']:.3f}",
-                     f"{100 * r['final_formation_error_m']:.2f}", f"{r['ISE_rel']:.3f}"]
-        lines.append(f"| {'on' if r['compensation'] else 'off'} | {100 * r['drop']:g} % | "
-                     f"{1000 * r['delay_s']:g} | " + " | ".join(cells) + " |")
+            cells = [fell, f"{g['max_abs_tilt_rad']:.3f}",
+                     f"{100 * g['final_formation_error_m']:.2f}", f"{g['ISE_rel']:.3f}"]
+        lines.append(f"| {'on' if g['compensation'] else 'off'} | {100 * g['drop']:g} % | "
+                     f"{1000 * g['delay_s']:g} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
 
@@ -90,9 +115,9 @@ def plot(rows: list[dict], path: str) -> None:
                 continue
             scale = 100 if key == "drop" else 1000
             xs = [scale * x for x, _ in pts]
-            ys = [r["ISE_rel"] if not r["fell"] else float("nan") for _, r in pts]
+            ys = [r["ISE_rel"] if r["ISE_rel"] is not None else float("nan") for _, r in pts]
             line, = ax.plot(xs, ys, "o-", label=f"compensation {'on' if comp else 'off'}")
-            fell = [scale * x for x, r in pts if r["fell"]]
+            fell = [scale * x for x, r in pts if r["ISE_rel"] is None]
             if fell:
                 ax.plot(fell, [1.0] * len(fell), "x", color=line.get_color(), markersize=10,
                         label=f"fell (compensation {'on' if comp else 'off'})")
@@ -117,6 +142,7 @@ def main() -> int:
     parser.add_argument("--duration", type=float, default=6.0)
     parser.add_argument("--rate", type=float, default=200.0)
     parser.add_argument("--compensation", choices=("on", "off", "both"), default="on")
+    parser.add_argument("--repeat", type=int, default=1, help="runs per point")
     parser.add_argument("--png", help="write a plot of the two sweeps")
     parser.add_argument("--json", help="write the rows as JSON")
     args = parser.parse_args()
@@ -132,8 +158,9 @@ def main() -> int:
     rows = []
     root = Path(tempfile.mkdtemp(prefix="iasbrr_bench_faults_"))
     load = []
-    for comp in comps:
-        for drop, delay in points:
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))    # stop the nodes on the way out
+    for drop, delay in [pt for pt in points for _ in range(args.repeat)]:
+        for comp in comps:              # on/off back to back: the same machine load
             t0 = time.perf_counter()
             row = run_point(sc, drop, delay, comp, root)
             load.append(os.getloadavg()[0])
@@ -142,17 +169,20 @@ def main() -> int:
                      else f"ISE {row['ISE']:.4f}")
             print(f"compensation {'on' if comp else 'off'}, loss {drop:g}, delay {delay:g} s: "
                   f"{state} ({time.perf_counter() - t0:.0f} s)", file=sys.stderr)
-    for r in rows:
-        base = next(b for b in rows if b["compensation"] == r["compensation"]
-                    and b["drop"] == 0.0 and b["delay_s"] == 0.0)
-        r["ISE_rel"] = (r["ISE"] / base["ISE"] if not r["fell"] and not base["fell"]
-                        else float("nan"))
+    for comp in comps:
+        base = [b["ISE"] for b in rows if b["compensation"] == comp and b["drop"] == 0.0
+                and b["delay_s"] == 0.0 and not b["fell"]]
+        for r in rows:
+            if r["compensation"] == comp and not r["fell"]:
+                r["ISE_rel"] = r["ISE"] / statistics.median(base) if base else float("nan")
+    rows.sort(key=lambda r: not r["compensation"])     # stable: the points keep their order
+    groups = aggregate(rows)
     print(f"{args.scenario}, {sc.n} robots, {args.rate:g} Hz realtime, {args.duration:g} s per "
           f"run; load average (1 min) during the sweep {min(load):.1f}-{max(load):.1f} on "
           f"{os.cpu_count()} cores")
-    print(table(rows))
+    print(table(groups))
     if args.png:
-        plot(rows, args.png)
+        plot(groups, args.png)
     if args.json:
         Path(args.json).write_text(json.dumps(rows, indent=1))
     return 0
