@@ -2,7 +2,8 @@
 """Compare every controller on p2p, line and circle: this project's Table I and Figs. 5-6.
 
     scripts/compare.py [--out DIR] [--json] [--mode inprocess|lockstep]
-        [--controllers a,b,...] [--tasks p2p,line,circle] [--duration S] [--update-doc MD]
+        [--controllers a,b,...] [--tasks p2p,line,circle] [--duration S]
+        [--gains tuned|shipped] [--update-doc MD]
 
 Writes DIR/table.md (best value per task bold), DIR/table.csv, DIR/fig5_<task>.png (formation
 runs) and DIR/fig6_<task>.png (the *_obstacles runs). --json prints one object
@@ -19,6 +20,7 @@ from pathlib import Path
 from iasbrr_bringup.cli import dump_json, run_main
 from iasbrr_bringup.compare import MODES, TASKS, compare, controllers, parse_list, splice_doc
 from iasbrr_bringup.scenario import ScenarioError
+from iasbrr_bringup.tuning import GAIN_SETS
 
 
 def main() -> int:
@@ -37,6 +39,9 @@ def main() -> int:
     parser.add_argument("--update-doc", metavar="MD",
                         help="also put table.md between the '<!-- BEGIN table1 -->' and "
                              "'<!-- END table1 -->' lines of MD (docs/results.md)")
+    parser.add_argument("--gains", default="tuned", choices=GAIN_SETS,
+                        help="each law's tuned gains (config/tuned, scripts/tune.py; default) "
+                             "or the scenarios' shipped gains")
     parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
     args = parser.parse_args()
     names = parse_list(args.controllers, controllers(), "controllers")
@@ -57,7 +62,7 @@ def main() -> int:
             print(msg, file=sys.stderr, flush=True)
 
     result = compare(names, tasks, mode=args.mode, out=out, overrides=overrides,
-                     figures=not args.no_figures, progress=progress)
+                     figures=not args.no_figures, gains=args.gains, progress=progress)
     if args.update_doc:
         splice_doc(args.update_doc, "table1", (Path(out) / "table.md").read_text())
     progress(f"written: {out}/table.md, table.csv"

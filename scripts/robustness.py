@@ -3,7 +3,8 @@
 pulses, sensor noise, the paper's switching gain signs, and teams of 3, 6 and 12 robots.
 
     scripts/robustness.py [--out DIR] [--json] [--controllers a,b,...] [--tasks line,...]
-        [--cases nominal,mass_+30,...] [--duration S] [--threshold M] [--update-doc MD]
+        [--cases nominal,mass_+30,...] [--duration S] [--threshold M] [--gains tuned|shipped]
+        [--update-doc MD]
 
 Writes DIR/robustness.md and DIR/robustness.csv; --json prints one object
 {"threshold_m", "cases", "rows": [...]} on stdout (progress on stderr). A run passes when no
@@ -23,6 +24,7 @@ from iasbrr_bringup.metrics import METRICS_DEFINITION
 from iasbrr_bringup.robustness import (CASES, FORMATION_THRESHOLD_M, case_names, rows_csv,
                                        rows_markdown, study)
 from iasbrr_bringup.scenario import ScenarioError
+from iasbrr_bringup.tuning import GAIN_SETS
 
 
 def main() -> int:
@@ -41,6 +43,9 @@ def main() -> int:
     parser.add_argument("--update-doc", metavar="MD",
                         help="also put robustness.md between the '<!-- BEGIN robustness -->' "
                              "and '<!-- END robustness -->' lines of MD (docs/results.md)")
+    parser.add_argument("--gains", default="tuned", choices=GAIN_SETS,
+                        help="each law's tuned gains (config/tuned, scripts/tune.py; default) "
+                             "or the scenarios' shipped gains")
     parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
     args = parser.parse_args()
     names = parse_list(args.controllers, controllers(), "controllers")
@@ -63,7 +68,7 @@ def main() -> int:
             print(msg, file=sys.stderr, flush=True)
 
     rows = study(names, tasks, cases, overrides=overrides, threshold=args.threshold,
-                 progress=progress)
+                 gains=args.gains, progress=progress)
     md = rows_markdown(rows, args.threshold)
     (out / "robustness.md").write_text(md)
     (out / "robustness.csv").write_text(rows_csv(rows))

@@ -17,6 +17,7 @@ from iasbrr_bringup import compare as cmp
 from iasbrr_bringup import robustness as rob
 from iasbrr_bringup.metrics import NAMES as INDEXES
 from iasbrr_bringup.reference import build_setup, simulate
+from iasbrr_bringup.tuning import controller_overrides
 from iasbrr_bringup.scenario import ScenarioError, load_scenario
 from iasbrr_sim.plant import true_params
 
@@ -61,7 +62,8 @@ def test_json_contract(compare_run):
 def test_json_rows_equal_the_in_process_run(compare_run):
     _, proc = compare_run
     row = json.loads(proc.stdout)["table"][0]
-    sc = load_scenario(row["task"], {"duration": 0.3, "controller": {"name": row["controller"]}})
+    sc = load_scenario(row["task"], {"duration": 0.3,
+                                     "controller": controller_overrides(row["controller"])})
     from iasbrr_bringup.reference import summary
     m = summary(simulate(sc))["metrics"]
     for key in INDEXES:

@@ -7,7 +7,8 @@ import sys
 import pytest
 
 from iasbrr_bringup.scenario import load_scenario
-from iasbrr_bringup.tuning import TUNABLE, TUNED_ON, load_tuned, objective, save_tuned, tune
+from iasbrr_bringup.tuning import (TUNABLE, TUNED_ON, controller_overrides, load_tuned, objective,
+                                   save_tuned, tune, tuned_dir)
 from iasbrr_control.laws import CONTROLLERS
 
 from _infra import ROOT
@@ -59,3 +60,18 @@ def test_cli_refuses_unknown_law():
                           capture_output=True, text=True)
     assert proc.returncode == 2
     assert proc.stderr.count("\n") == 1 and "unknown law pid" in proc.stderr
+
+
+def test_the_shipped_tuned_files_give_every_controller_its_laws_gains():
+    for law in TUNABLE:
+        assert (tuned_dir() / f"{law}.yaml").exists()
+    ihsmc = load_scenario("p2p", {"controller": controller_overrides("orfbls_ihsmc")})
+    bsmc = load_scenario("p2p", {"controller": controller_overrides("bls_bsmc")})
+    shipped = load_scenario("p2p", {"controller": controller_overrides("orfbls_ihsmc",
+                                                                       "shipped")})
+    assert ihsmc.controller.name == "orfbls_ihsmc" and bsmc.controller.name == "bls_bsmc"
+    assert ihsmc.controller.gains.k5 == load_tuned("ihsmc")["gains"]["k5"] != \
+        shipped.controller.gains.k5
+    assert bsmc.controller.bsmc.c3 == load_tuned("bsmc")["bsmc"]["c3"]
+    with pytest.raises(ValueError, match="--gains"):
+        controller_overrides("ihsmc", "best")

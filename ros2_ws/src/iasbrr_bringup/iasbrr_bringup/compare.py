@@ -39,6 +39,7 @@ from iasbrr_sim.model import STATE_X
 from .metrics import METRICS_DEFINITION, NAMES as INDEXES
 from .reference import RunResult, build_setup, simulate, summary
 from .scenario import CONTROLLERS, Scenario, ScenarioError, load_scenario
+from .tuning import controller_overrides
 
 __all__ = ["TASKS", "MODES", "COMPUTE_DEFINITION", "ROW_KEYS", "controllers", "parse_list",
            "Run", "run_scenario", "control_cost_us", "lockstep_compute_us", "compare",
@@ -375,17 +376,22 @@ class CompareResult:
 
 def compare(names: Iterable[str] | None = None, tasks: Iterable[str] | None = None, *,
             mode: str = "inprocess", out: str | Path | None = None,
-            overrides: dict | None = None, figures: bool = True,
+            overrides: dict | None = None, figures: bool = True, gains: str = "tuned",
             progress: Callable[[str], None] | None = None) -> CompareResult:
     """Run every controller on every task (Table I) and on the task's obstacle scenario
     (Fig. 6); write ``table.md``, ``table.csv`` and the figures to ``out`` when given.
-    ``overrides`` patch every scenario (e.g. ``{"duration": 2.0}`` for quick runs)."""
+    ``overrides`` patch every scenario (e.g. ``{"duration": 2.0}`` for quick runs); ``gains``
+    picks each law's tuned gains or the shipped ones (`tuning.controller_overrides`)."""
     names = tuple(names) if names is not None else controllers()
     tasks = tuple(tasks) if tasks is not None else TASKS
     parse_list(",".join(names), controllers(), "controllers")
     parse_list(",".join(tasks), TASKS, "tasks")
     if mode not in MODES:
         raise ScenarioError(f"--mode: unknown mode {mode!r}; choose from {', '.join(MODES)}")
+    try:
+        sections = {name: controller_overrides(name, gains) for name in names}
+    except ValueError as exc:
+        raise ScenarioError(str(exc)) from None
     out = Path(out) if out is not None else None
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
@@ -397,7 +403,7 @@ def compare(names: Iterable[str] | None = None, tasks: Iterable[str] | None = No
                 continue
             runs = []
             for name in names:
-                sc = load_scenario(scen, {**(overrides or {}), "controller": {"name": name}})
+                sc = load_scenario(scen, {**(overrides or {}), "controller": sections[name]})
                 start = time.perf_counter()
                 work = out / "lockstep" / f"{scen}_{name}" if (out and mode == "lockstep") \
                     else None

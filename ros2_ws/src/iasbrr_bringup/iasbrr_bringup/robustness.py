@@ -31,7 +31,8 @@ import yaml
 from .compare import TASKS, controllers
 from .metrics import METRICS_DEFINITION, NAMES as INDEXES
 from .reference import simulate, summary
-from .scenario import Scenario, ScenarioError, parse_scenario, scenario_dir
+from .scenario import CONTROLLERS, Scenario, ScenarioError, parse_scenario, scenario_dir
+from .tuning import GAIN_SETS, controller_overrides
 
 __all__ = ["FORMATION_THRESHOLD_M", "CASES", "Case", "case_names", "uses_ihsmc_gains",
            "team_data", "binary_tree_edges", "build_case", "study", "rows_markdown",
@@ -60,14 +61,7 @@ def scenario_data(task: str) -> dict:
 
 def uses_ihsmc_gains(controller: str) -> bool:
     """True for controllers built on the IHSMC law (the ones ``sign_policy`` applies to)."""
-    try:
-        from iasbrr_control.laws import CONTROLLERS as specs
-        spec = specs[controller] if isinstance(specs, dict) else None
-        if spec is not None and hasattr(spec, "law"):
-            return spec.law == "ihsmc"
-    except ImportError:
-        pass
-    return controller.endswith("ihsmc")
+    return CONTROLLERS[controller].law == "ihsmc"
 
 
 def binary_tree_edges(names: list[str]) -> list[list[str]]:
@@ -167,11 +161,12 @@ def _case(name: str) -> Case:
     raise ScenarioError(f"--cases: unknown case {name!r}; choose from {', '.join(case_names())}")
 
 
-def build_case(case: str, task: str, controller: str,
-               overrides: dict | None = None) -> Scenario | None:
-    """The scenario of ``case`` on the shipped ``task`` for ``controller``; None when the case
-    does not apply to the controller (``sign_switching`` on a non-IHSMC law). ``overrides``
-    deep-merge last (e.g. ``{"duration": 2.0}``)."""
+def build_case(case: str, task: str, controller: str, overrides: dict | None = None,
+               gains: str = "tuned") -> Scenario | None:
+    """The scenario of ``case`` on the shipped ``task`` for ``controller`` with the ``gains``
+    set (`tuning.controller_overrides`); None when the case does not apply to the controller
+    (``sign_switching`` on a non-IHSMC law). ``overrides`` deep-merge last (e.g.
+    ``{"duration": 2.0}``)."""
     c = _case(case)
     if c.ihsmc_only and not uses_ihsmc_gains(controller):
         return None
@@ -181,7 +176,11 @@ def build_case(case: str, task: str, controller: str,
     if team is not None:
         data = team_data(data, team)
     data = _merge(data, patch)
-    data = _merge(data, {"controller": {"name": controller}, "name": f"{task}_{case}"})
+    try:
+        section = controller_overrides(controller, gains)
+    except ValueError as exc:
+        raise ScenarioError(str(exc)) from None
+    data = _merge(data, {"controller": section, "name": f"{task}_{case}"})
     data = _merge(data, overrides or {})
     return parse_scenario(data, name=f"{task}_{case}")
 
@@ -205,7 +204,7 @@ def _row(case: str, task: str, controller: str, report: dict | None,
 
 def study(names: Iterable[str] | None = None, tasks: Iterable[str] = ("line",),
           cases: Iterable[str] | None = None, *, overrides: dict | None = None,
-          threshold: float = FORMATION_THRESHOLD_M,
+          threshold: float = FORMATION_THRESHOLD_M, gains: str = "tuned",
           progress: Callable[[str], None] | None = None) -> list[dict]:
     """One row per case, task and controller (`ROW_KEYS`); metrics None when n/a."""
     names = tuple(names) if names is not None else controllers()
@@ -218,7 +217,7 @@ def study(names: Iterable[str] | None = None, tasks: Iterable[str] = ("line",),
             raise ScenarioError(f"--tasks: unknown name {task!r}; choose from {', '.join(TASKS)}")
         for case in cases:
             for name in names:
-                sc = build_case(case, task, name, overrides)
+                sc = build_case(case, task, name, overrides, gains)
                 report = None if sc is None else summary(simulate(sc))
                 row = _row(case, task, name, report, threshold)
                 rows.append(row)

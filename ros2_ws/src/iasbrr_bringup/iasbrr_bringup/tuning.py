@@ -11,6 +11,9 @@ controller of a law then uses that law's gains (``orfbls_ihsmc`` those of ``ihsm
   i.e. the log of their geometric mean, so that every cell weighs the same whatever its scale;
   a fall or a non-finite index counts as ``inf``; gains the scenario loader refuses (a vanishing
   IHSMC denominator) are redrawn and cost no evaluation;
+* robustness gate (``GATE``): the gains must also keep the robustness study's 12-robot team
+  upright on p2p (`robustness.build_case`), else ``inf``. Without it the search finds gains that
+  win the 3-robot tasks and topple deeper trees within 2 s;
 * search: evaluation 0 is the shipped gains; evaluation i > 0 draws every gain log-normally
   around the best set so far with a spread that shrinks geometrically from a factor
   ``SPREAD_START`` to ``SPREAD_END`` over the budget (a (1+1) evolution strategy in log-space);
@@ -36,8 +39,8 @@ from .metrics import NAMES as INDEXES
 from .reference import simulate, summary
 from .scenario import ScenarioError, load_scenario
 
-__all__ = ["TUNABLE", "TUNED_ON", "DEFAULT_BUDGET", "DEFAULT_TASKS", "Evaluation", "objective",
-           "tune", "save_tuned", "load_tuned", "tuned_dir"]
+__all__ = ["TUNABLE", "TUNED_ON", "GAIN_SETS", "DEFAULT_BUDGET", "DEFAULT_TASKS", "Evaluation",
+           "objective", "tune", "save_tuned", "load_tuned", "tuned_dir", "controller_overrides"]
 
 # law -> (controller section holding its gains, the gains searched)
 TUNABLE = {
@@ -45,8 +48,10 @@ TUNABLE = {
     "bsmc": ("bsmc", ("c1", "c2", "c3", "k4", "k5", "tilt_max", "filter_omega")),
 }
 TUNED_ON = {"ihsmc": "ihsmc", "bsmc": "bsmc"}       # law -> the controller the search runs
+GAIN_SETS = ("tuned", "shipped")
 DEFAULT_BUDGET = 40
 DEFAULT_TASKS = ("p2p", "line", "circle")
+GATE = ("team_12", "p2p")         # (robustness case, task) the tuned gains must survive
 SPREAD_START = 3.0
 SPREAD_END = 1.1
 MAX_REDRAWS = 100
@@ -87,6 +92,11 @@ def objective(controller: str, gains: dict[str, float], tasks=DEFAULT_TASKS) -> 
         if not all(math.isfinite(v) and v > 0 for v in values):
             return Evaluation(dict(gains), math.inf, metrics, f"{task}: non-finite index")
         logs.extend(math.log(v) for v in values)
+    from .robustness import build_case     # robustness builds on compare, which uses tuning
+    case, task = GATE
+    gate = build_case(case, task, controller, {"controller": {section: dict(gains)}}, "shipped")
+    if simulate(gate).fell:
+        return Evaluation(dict(gains), math.inf, metrics, f"{case} on {task}: fell")
     return Evaluation(dict(gains), float(np.mean(logs)), metrics)
 
 
@@ -143,6 +153,7 @@ def save_tuned(law: str, history: list[Evaluation], folder: Path, *, seed: int,
         "tuning": {"procedure": "iasbrr_bringup.tuning", "tuned_on": TUNED_ON[law],
                    "budget": len(history), "seed": seed,
                    "tasks": list(tasks), "objective": "mean log(ISE, IAE, ITAE, ITSE) over tasks",
+                   "gate": f"{GATE[0]} on {GATE[1]} stays upright",
                    "best_score": float(best.score), "shipped_score": float(history[0].score),
                    "fell": sum(1 for e in history if not math.isfinite(e.score))},
     }
@@ -161,3 +172,12 @@ def load_tuned(controller: str, folder: Path | None = None) -> dict | None:
         return None
     section, _ = TUNABLE[law]
     return {"name": controller, section: yaml.safe_load(path.read_text())[section]}
+
+
+def controller_overrides(controller: str, gains: str = "tuned") -> dict:
+    """The ``controller`` section that runs ``controller`` with the ``gains`` set: ``tuned``
+    (its law's tuned file, when there is one) or ``shipped`` (the scenario's gains)."""
+    if gains not in GAIN_SETS:
+        raise ValueError(f"--gains: unknown gain set {gains!r}; choose from {', '.join(GAIN_SETS)}")
+    tuned = load_tuned(controller) if gains == "tuned" else None
+    return tuned or {"name": controller}
