@@ -1,11 +1,11 @@
 bsmc:
-  c1: 0.811707
-  c2: 0.77057
-  c3: 4.51185
-  k4: 7.68289
-  k5: 6.68917
-  tilt_max: 0.256767
-  filter_omega: 8.64035
+  c1: 0.787375
+  c2: 1.09686
+  c3: 7.49054
+  k4: 5.70186
+  k5: 5.31531
+  tilt_max: 0.10315
+  filter_omega: 7.4417
 tuning:
   procedure: iasbrr_bringup.tuning
   tuned_on: bsmc
@@ -16,6 +16,7 @@ tuning:
   - line
   - circle
   objective: mean log(ISE, IAE, ITAE, ITSE) over tasks
-  best_score: -0.2945644187082632
+  gate: team_12 on p2p stays upright
+  best_score: -0.19293000015786266
   shipped_score: -0.010075825668724522
-  fell: 11
+  fell: 13

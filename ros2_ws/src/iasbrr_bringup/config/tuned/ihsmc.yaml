@@ -1,9 +1,9 @@
 gains:
-  k1: 1.62689
-  k2: 0.573707
-  k3: 0.862371
-  k4: 4.17457
-  k5: 28.8148
+  k1: 2.78865
+  k2: 0.667095
+  k3: 0.777473
+  k4: 5.15994
+  k5: 9.79693
 tuning:
   procedure: iasbrr_bringup.tuning
   tuned_on: ihsmc
@@ -14,6 +14,7 @@ tuning:
   - line
   - circle
   objective: mean log(ISE, IAE, ITAE, ITSE) over tasks
-  best_score: 0.7152484523578783
+  gate: team_12 on p2p stays upright
+  best_score: 1.0891496293442244
   shipped_score: 1.3411243926964886
-  fell: 16
+  fell: 28
