@@ -20,3 +20,21 @@ BUSY = {
                            {"name": "cart", "position": [-0.6, 1.3], "radius": 0.2,
                             "motion": "linear", "velocity": [0.0, -0.3]}]},
 }
+
+
+def assert_gradient_matches_central_differences(output, grad, p, h=1e-6, label=""):
+    """``grad`` (analytic dy/dp at ``p``) against central differences of ``output(p)``;
+    returns the finite-difference vector."""
+    import numpy as np
+    fd = np.empty(p.shape[0])
+    for j in range(p.shape[0]):
+        pp = p.copy()
+        pp[j] += h
+        yp = output(pp)
+        pp[j] = p[j] - h
+        fd[j] = (yp - output(pp)) / (2 * h)
+    err = np.abs(grad - fd)
+    worst = int(np.argmax(err - 1e-6 * np.abs(fd)))
+    assert np.all(err <= 1e-7 + 1e-6 * np.abs(fd)), (
+        f"{label}: worst index {worst}: analytic {grad[worst]}, fd {fd[worst]}")
+    return fd

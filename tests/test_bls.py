@@ -11,6 +11,8 @@ import itertools
 import numpy as np
 import pytest
 
+from _infra import assert_gradient_matches_central_differences
+
 from iasbrr_control.bls import (
     BlsConfig,
     BlsRates,
@@ -165,7 +167,6 @@ def test_gradient_matches_finite_differences(recurrent, act):
     lay = bls_layout(cfg)
     size = lay["W_o"].stop
     rng = np.random.default_rng(7 + 10 * recurrent + (act == "sigmoid"))
-    h = 1e-6
     for trial in range(3):
         p = random_params(cfg, rng)
         x = rng.uniform(-1.0, 1.0, cfg.n_inputs)
@@ -173,18 +174,8 @@ def test_gradient_matches_finite_differences(recurrent, act):
         grad = np.full(size, np.nan)
         y0 = bls_output_and_grad(p, x, y_prev, dims, grad)
         assert np.all(np.isfinite(grad))
-        fd = np.empty(size)
-        for j in range(size):
-            pp = p.copy()
-            pp[j] += h
-            yp = output(pp, x, y_prev, dims)
-            pp[j] = p[j] - h
-            ym = output(pp, x, y_prev, dims)
-            fd[j] = (yp - ym) / (2 * h)
-        err = np.abs(grad - fd)
-        worst = int(np.argmax(err - 1e-6 * np.abs(fd)))
-        assert np.all(err <= 1e-7 + 1e-6 * np.abs(fd)), (
-            f"trial {trial}: worst index {worst}: analytic {grad[worst]}, fd {fd[worst]}")
+        fd = assert_gradient_matches_central_differences(
+            lambda q: output(q, x, y_prev, dims), grad, p, label=f"trial {trial}")
         for name, sl in lay.items():
             if name == "W_out" and not recurrent:
                 # plain BLS: y does not depend on W_out at all

@@ -6,6 +6,8 @@ import itertools
 import numpy as np
 import pytest
 
+from _infra import assert_gradient_matches_central_differences
+
 from iasbrr_control.orfbls import (
     LearningRates,
     Orfbls,
@@ -140,7 +142,6 @@ def test_gradient_matches_finite_differences(order, act):
     dims = cfg.dims()
     size = cfg.layout().size
     rng = np.random.default_rng(7 + 10 * order + (act == "sigmoid"))
-    h = 1e-6
     for trial in range(3):
         p = random_params(cfg, rng)
         x = rng.uniform(-1.0, 1.0, cfg.n_inputs)
@@ -148,18 +149,8 @@ def test_gradient_matches_finite_differences(order, act):
         grad = np.full(size, np.nan)
         y0 = orfbls_output_and_grad(p, x, y_prev, dims, grad)
         assert np.all(np.isfinite(grad))
-        fd = np.empty(size)
-        for j in range(size):
-            pp = p.copy()
-            pp[j] += h
-            yp = orfbls_output(pp, x, y_prev, dims)
-            pp[j] = p[j] - h
-            ym = orfbls_output(pp, x, y_prev, dims)
-            fd[j] = (yp - ym) / (2 * h)
-        err = np.abs(grad - fd)
-        worst = int(np.argmax(err - 1e-6 * np.abs(fd)))
-        assert np.all(err <= 1e-7 + 1e-6 * np.abs(fd)), (
-            f"trial {trial}: worst index {worst}: analytic {grad[worst]}, fd {fd[worst]}")
+        assert_gradient_matches_central_differences(
+            lambda q: orfbls_output(q, x, y_prev, dims), grad, p, label=f"trial {trial}")
         # the gradient is not trivially zero in any group
         for name, sl in cfg.layout().slices.items():
             assert np.max(np.abs(grad[sl])) > 1e-6, name

@@ -32,12 +32,11 @@ from typing import Callable, Iterable
 import numba
 import numpy as np
 
-from iasbrr_control.ihsmc import N_DIAG, ihsmc_team_centralised
-from iasbrr_control.laws import team_distributed
+from iasbrr_control.ihsmc import N_DIAG
 from iasbrr_sim.model import STATE_X
 
 from .metrics import METRICS_DEFINITION, NAMES as INDEXES
-from .reference import RunResult, build_setup, simulate, summary
+from .reference import RunResult, build_setup, simulate, summary, team_control
 from .scenario import CONTROLLERS, Scenario, ScenarioError, load_scenario
 from .tuning import controller_overrides
 
@@ -102,14 +101,9 @@ def _control_loop(centralised, law, learner, gains, s_nom, p2m, tau_max, states,
             for p in range(2):
                 offsets[i, 0, p] = offset_pos[k, i, p]
         leader[:] = leader_log[k]
-        if centralised:
-            ihsmc_team_centralised(gains, s_nom, p2m, tau_max, meas, offsets, S, leader,
-                                   learner, lp, ly, rates, leakage, sigma_min, input_scale,
-                                   dims, dt, u, motors, diag)
-        else:
-            team_distributed(law, gains, s_nom, p2m, tau_max, meas, v_prev, offsets, A, b,
-                             leader, learner, lp, ly, rates, leakage, sigma_min, input_scale,
-                             dims, dt, k == 0, ctrl_mem, u, motors, diag)
+        team_control(centralised, law, gains, s_nom, p2m, tau_max, meas, v_prev, offsets, A, b,
+                     S, leader, learner, lp, ly, rates, leakage, sigma_min, input_scale, dims,
+                     dt, k == 0, ctrl_mem, u, motors, diag)
     return u.copy()
 
 

@@ -36,7 +36,8 @@ from obstacle_field.potential import STRATEGIES, field_step
 from .metrics import summarise
 from .scenario import Scenario
 
-__all__ = ["RunResult", "TeamSetup", "build_setup", "simulate", "summary", "save"]
+__all__ = ["RunResult", "TeamSetup", "build_setup", "team_control", "simulate", "summary",
+           "save"]
 
 
 @dataclass
@@ -108,6 +109,21 @@ def build_setup(sc: Scenario) -> TeamSetup:
 
 
 @numba.njit(cache=True)
+def team_control(centralised, law, gains, s_nom, p2m, tau_max, meas, v_prev, offsets, A, b, S,
+                 leader, learner, lp, ly, rates, leakage, sigma_min, input_scale, dims, dt,
+                 first, ctrl_mem, u, motors, diag):
+    """Step 3 of a period: every robot's command, in the scenario's solve form."""
+    if centralised:
+        ihsmc_team_centralised(gains, s_nom, p2m, tau_max, meas, offsets, S, leader, learner,
+                               lp, ly, rates, leakage, sigma_min, input_scale, dims, dt, u,
+                               motors, diag)
+    else:
+        team_distributed(law, gains, s_nom, p2m, tau_max, meas, v_prev, offsets, A, b, leader,
+                         learner, lp, ly, rates, leakage, sigma_min, input_scale, dims, dt,
+                         first, ctrl_mem, u, motors, diag)
+
+
+@numba.njit(cache=True)
 def _run_chunk(k0, k1, dt, n_sub, fall_limit, centralised, law, learner, st, s_true, s_nom,
                gyro, p2m, tau_max, gains, A, b, S, f_static, leader_ref, obstacles, obs_radii,
                field_strategy, field_params, pulses, noise, lp, ly, rates, leakage,
@@ -149,14 +165,9 @@ def _run_chunk(k0, k1, dt, n_sub, fall_limit, centralised, law, learner, st, s_t
             leader += leader_filter
             for i in range(n):
                 offsets[i] += robot_filters[i]
-        if centralised:
-            ihsmc_team_centralised(gains, s_nom, p2m, tau_max, meas, offsets, S, leader,
-                                   learner, lp, ly, rates, leakage, sigma_min, input_scale,
-                                   dims, dt, u, motors, diag)
-        else:
-            team_distributed(law, gains, s_nom, p2m, tau_max, meas, v_prev, offsets, A, b,
-                             leader, learner, lp, ly, rates, leakage, sigma_min, input_scale,
-                             dims, dt, k == 0, ctrl_mem, u, motors, diag)
+        team_control(centralised, law, gains, s_nom, p2m, tau_max, meas, v_prev, offsets, A, b,
+                     S, leader, learner, lp, ly, rates, leakage, sigma_min, input_scale, dims,
+                     dt, k == 0, ctrl_mem, u, motors, diag)
         for i in range(n):
             saturate_planar(u[i], p2m[i], tau_max[i], motors[i])     # the plant's own limit
         log_state[k] = st

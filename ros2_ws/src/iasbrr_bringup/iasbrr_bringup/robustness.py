@@ -32,7 +32,7 @@ from .compare import TASKS, controllers
 from .metrics import METRICS_DEFINITION, NAMES as INDEXES
 from .reference import simulate, summary
 from .scenario import CONTROLLERS, Scenario, ScenarioError, parse_scenario, scenario_dir
-from .tuning import GAIN_SETS, controller_overrides
+from .tuning import controller_overrides
 
 __all__ = ["FORMATION_THRESHOLD_M", "CASES", "Case", "case_names", "uses_ihsmc_gains",
            "team_data", "binary_tree_edges", "build_case", "study", "rows_markdown",

@@ -43,7 +43,7 @@ from iasbrr_sim.model import STATE_OMEGA, STATE_THETA, STATE_V, planar_bg
 from iasbrr_sim.omniwheel import saturate_planar
 
 from .ihsmc import (D_E1, D_E2, D_E3, D_E4, D_GAMMA, D_S1, D_S2, D_S3, D_U, D_UEQ, D_USW, D_UXI,
-                    D_XI, formation_errors)
+                    D_XI, formation_errors, own_weight)
 from .learners import xi_hat
 
 __all__ = ["BsmcGains", "bsmc_robot", "lean_map"]
@@ -103,9 +103,7 @@ def bsmc_robot(gains, P_nom, planar_to_motor, tau_max, own, own_offset, nb_w, nb
     """BSMC of robot i (both planes); arguments as `ihsmc.ihsmc_robot`, plus ``ctrl_mem``."""
     c1, c2, c3 = gains[B_C1], gains[B_C2], gains[B_C3]
     tilt_max, wf = gains[B_TILT_MAX], gains[B_OMEGA_F]
-    s_ii = pin
-    for j in range(nb_w.shape[0]):
-        s_ii += nb_w[j]
+    s_ii = own_weight(pin, nb_w)
     for p in range(2):
         e3, e4, acc = formation_errors(p, own, own_offset, nb_w, nb_state, nb_accel, nb_offset,
                                        pin, leader)

@@ -45,8 +45,8 @@ from iasbrr_sim.omniwheel import saturate_planar
 
 from .learners import xi_hat
 
-__all__ = ["IhsmcGains", "SIGN_POLICIES", "DIAG_NAMES", "N_DIAG", "formation_errors",
-           "ihsmc_robot", "ihsmc_team_centralised"]
+__all__ = ["IhsmcGains", "SIGN_POLICIES", "DIAG_NAMES", "N_DIAG", "own_weight",
+           "formation_errors", "ihsmc_robot", "ihsmc_team_centralised"]
 
 SIGN_POLICIES = {"fixed": 0, "switching": 1}
 
@@ -108,6 +108,15 @@ def _surfaces(gains, e1, e2, e3, e4):
 
 
 @numba.njit(cache=True)
+def own_weight(pin, nb_w):
+    """``s_ii = b_i + sum_j a_ij``, the diagonal of ``S`` for robot i."""
+    s_ii = pin
+    for j in range(nb_w.shape[0]):
+        s_ii += nb_w[j]
+    return s_ii
+
+
+@numba.njit(cache=True)
 def formation_errors(p, own, own_offset, nb_w, nb_state, nb_accel, nb_offset, pin, leader):
     """Plane ``p`` of eqs. (20)-(21) for robot i: ``(e3, e4, acc)``, ``acc`` being the known
     part of ``e4'`` (``(S v*')_i`` and the in-neighbours' accelerations), so that
@@ -142,9 +151,7 @@ def ihsmc_robot(gains, P_nom, planar_to_motor, tau_max, own, own_offset, nb_w, n
     estimator's parameters and previous outputs (`learners.xi_hat`, code ``learner``), updated
     in place.
     """
-    s_ii = pin
-    for j in range(nb_w.shape[0]):
-        s_ii += nb_w[j]
+    s_ii = own_weight(pin, nb_w)
     for p in range(2):
         e3, e4, acc = formation_errors(p, own, own_offset, nb_w, nb_state, nb_accel, nb_offset,
                                        pin, leader)

@@ -26,7 +26,7 @@ from iasbrr_sim.model import N_STATE, STATE_V
 from .bls import BlsConfig
 from .bsmc import BsmcGains, bsmc_robot
 from .ihsmc import IhsmcGains, ihsmc_robot
-from .learners import LEARNERS, LearnerSetup, learner_setup
+from .learners import LearnerSetup, learner_setup
 from .orfbls import OrfblsConfig
 
 __all__ = ["Controller", "CONTROLLERS", "LAWS", "RobotController", "robot_controller",
