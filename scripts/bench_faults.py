@@ -40,7 +40,19 @@ from iasbrr_bringup.scenario import load_scenario
 FELL_AT = re.compile(r"fell at t = ([0-9.]+) s")
 
 
-def run_point(sc, drop: float, delay: float, compensation: bool, root: Path) -> dict:
+def run_point(sc, drop: float, delay: float, compensation: bool, root: Path,
+              tries: int = 2) -> dict:
+    """One run; a run that failed for another reason than a fall is retried (then raises)."""
+    for attempt in range(tries):
+        try:
+            return _run_point(sc, drop, delay, compensation, root)
+        except NodeFailed as exc:
+            if attempt + 1 == tries:
+                raise
+            print(f"run failed ({str(exc).splitlines()[0]}); again", file=sys.stderr)
+
+
+def _run_point(sc, drop: float, delay: float, compensation: bool, root: Path) -> dict:
     out = Path(tempfile.mkdtemp(prefix=f"drop{drop:g}_delay{delay:g}_", dir=root))
     launch = Launch(sc, out, mode="realtime", drop=drop, delay=delay, record=False)
     for spec in launch.specs:
