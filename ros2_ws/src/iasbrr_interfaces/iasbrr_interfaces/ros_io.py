@@ -209,7 +209,9 @@ class IasbrrNode(Node):
         if self.params["mode"] == "realtime":
             if self.faults.active:
                 self.faults.offer(time.monotonic(), (name, k, msg))
-            else:
+            elif name not in self.latest or k >= self.latest[name][0]:
+                # Older than what we hold: reordered, or flushed late (after a cut the kernel
+                # sends what it queued for the unreachable host): the newest one counts.
                 self.latest[name] = (k, msg)
             return
         if k < self.k:
