@@ -38,6 +38,19 @@ if ! "$VPY" -c 'import sys; sys.exit(sys.version_info[:2] != (3, 11))'; then
     exit 1
 fi
 
+# tests/test_multihost.py builds its hosts from network namespaces with iproute2's `ip`
+# (it skips without it, or without root). Install it only when it is missing.
+if ! command -v ip >/dev/null 2>&1 && [ ! -x /usr/sbin/ip ] && [ ! -x /sbin/ip ]; then
+    if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then
+        echo "setup.sh: installing iproute2 (ip netns, for tests/test_multihost.py)"
+        apt-get install -y -qq iproute2 >/dev/null 2>&1 \
+            || { apt-get update -qq >/dev/null 2>&1 && apt-get install -y -qq iproute2 >/dev/null 2>&1; } \
+            || echo "setup.sh: warning: could not install iproute2; the multi-host test will skip" >&2
+    else
+        echo "setup.sh: note: iproute2 (ip) not found; tests/test_multihost.py will skip" >&2
+    fi
+fi
+
 # Requirements: skip pip entirely when requirements.txt is unchanged since the
 # last successful install (stamp holds its hash).
 STAMP="$VENV/.requirements.sha256"
