@@ -60,6 +60,19 @@ def test_exact_on_the_nominal_model():
         assert np.array_equal(out, log[k + d]), (k_s, k)
 
 
+def test_missed_ticks_hold_the_previous_command():
+    """Ticks the controller missed (no command issued) count as the previous command held, as
+    the plant holds it; before the first command the plant had zero."""
+    pred = StatePredictor(P_NOM, DT, cmd_delay=1)
+    pred.record(3, np.array([0.5, -0.5]))
+    pred.record(40, np.array([1.0, 2.0]))           # the controller stalled for 36 ticks
+    assert np.array_equal(pred.applied(3, 1), np.zeros(2))
+    assert np.array_equal(pred.applied(4, 1), [0.5, -0.5])
+    assert np.array_equal(pred.applied(40, 1), [0.5, -0.5])
+    assert np.array_equal(pred.applied(41, 1), [1.0, 2.0])
+    assert np.array_equal(pred.applied(45, 1), [1.0, 2.0])     # the latest is still held
+
+
 def test_forward_delay_estimate_follows_the_own_state_age():
     pred = StatePredictor(P_NOM, DT)
     assert pred.cmd_delay() == 1                    # realtime: one period at least

@@ -88,6 +88,7 @@ class StatePredictor:
         self.history = history
         self.u = np.zeros((history, 2))        # ring buffer: the command issued at tick k
         self.issued = np.full(history, -1)     # ... and that tick (-1: none)
+        self._last_k = -1                      # the latest tick recorded
         self.ws = PlantWorkspace(1)
         self.gyro = np.zeros(1)
         self._x = np.zeros((1, 2, 4))
@@ -97,9 +98,17 @@ class StatePredictor:
 
     # ------------------------------------------------------------------ bookkeeping
     def record(self, k: int, u: np.ndarray) -> None:
-        """The command this controller issued at tick ``k`` (after saturation)."""
-        self.u[k % self.history] = u
-        self.issued[k % self.history] = k
+        """The command this controller issued at tick ``k`` (after saturation). Ticks the
+        controller missed since the previous record keep the previous command, as the plant
+        does (zero-order hold)."""
+        h = self.history
+        if self._last_k >= 0:
+            for i in range(max(self._last_k + 1, k - h + 1), k):
+                self.u[i % h] = self.u[self._last_k % h]
+                self.issued[i % h] = i
+        self.u[k % h] = u
+        self.issued[k % h] = k
+        self._last_k = max(self._last_k, k)
 
     def observe_age(self, age: int) -> None:
         """Age (periods) of the own state used at this tick: feeds the forward-delay estimate."""
@@ -115,12 +124,12 @@ class StatePredictor:
 
     def applied(self, j: int, delay: int) -> np.ndarray:
         """The command the plant held in period ``j`` if commands take ``delay`` periods:
-        the latest one issued at or before ``j - delay`` (the plant holds the last command
-        through ticks the controller missed; zero before the first command)."""
-        for i in range(j - delay, max(-1, j - delay - 16), -1):
-            if self.issued[i % self.history] == i:
-                return self.u[i % self.history]
-        return np.zeros(2)
+        the one issued at ``j - delay``, the latest one if that is still to come, zero before
+        the first command (or beyond the history)."""
+        i = min(j - delay, self._last_k)
+        if i < 0 or self.issued[i % self.history] != i:
+            return np.zeros(2)
+        return self.u[i % self.history]
 
     def observe(self, state: np.ndarray, k_s: int, delay: int) -> None:
         """A new measurement of the own state (start of period ``k_s``): updates the filtered
