@@ -85,6 +85,13 @@ class Network:
 
     def destroy(self) -> None:
         """Kill (by PID) everything still inside our namespaces, then delete them."""
+        self.stop_processes()
+        for ns in reversed(self.made):
+            ip("netns", "del", ns, check=False)
+        self.made.clear()
+
+    def stop_processes(self) -> None:
+        """SIGTERM, then SIGKILL, every process inside our namespaces (by PID)."""
         for ns in self.made:
             for sig in (signal.SIGTERM, signal.SIGKILL):
                 pids = [int(p) for p in ip("netns", "pids", ns, check=False).stdout.split()]
@@ -99,9 +106,6 @@ class Network:
                     time.sleep(0.1)
                 if not pids:
                     break
-        for ns in reversed(self.made):
-            ip("netns", "del", ns, check=False)
-        self.made.clear()
 
     def leftovers(self) -> list[str]:
         listed = ip("netns", "list", check=False).stdout

@@ -64,17 +64,18 @@ def _start(team: Network, env: dict, scenario: str, out: Path, *extra: str
     return procs
 
 
-def _finish(procs: dict[str, subprocess.Popen], timeout: float) -> None:
+def _finish(team: Network, procs: dict[str, subprocess.Popen], timeout: float) -> None:
     deadline = time.monotonic() + timeout
     try:
         for host, proc in procs.items():
             _, err = proc.communicate(timeout=max(1.0, deadline - time.monotonic()))
             assert proc.returncode == 0, f"{host}: {err}"
     finally:
-        for proc in procs.values():          # the launcher stops its nodes; the fixture the rest
+        for proc in procs.values():
             if proc.poll() is None:
                 proc.kill()
                 proc.wait()
+        team.stop_processes()               # whatever a killed launcher left, by PID
 
 
 def _merged_logs(out: Path) -> Path:
@@ -147,7 +148,7 @@ def test_lockstep_split_over_three_hosts_is_exact_and_stays_on_the_bridge(team, 
                                 if "/dev/shm/fastrtps" in m or "/dev/shm/fastdds" in m], host
             time.sleep(0.2)
     finally:
-        _finish(procs, timeout=120)
+        _finish(team, procs, timeout=120)
     assert set(checked) == set(HOSTS), "nodes did not all come up"
     for host, sockets in checked.items():
         addresses = {s.rsplit(":", 1)[0] for socks in sockets.values() for s in socks}
@@ -205,7 +206,7 @@ def test_link_cuts_short_and_longer_than_the_lease(team, env, tmp_path):
                 events.append((action.__name__, time.monotonic() - t0))
     finally:
         team.restore("h1")
-        _finish(procs, timeout=DURATION + 60)
+        _finish(team, procs, timeout=DURATION + 60)
     logs = _merged_logs(tmp_path)
     run = result_from_logs(sc, logs, 0.0)
     ref = simulate(sc)
