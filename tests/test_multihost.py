@@ -181,11 +181,6 @@ def test_link_cuts_short_and_longer_than_the_lease(team, env, tmp_path):
     doc = yaml.safe_load((SRC / "iasbrr_bringup" / "config" / "scenarios" / "p2p.yaml")
                          .read_text())
     doc.update(name="p2p_realtime", control_rate=RATE, duration=DURATION)
-    # Start in formation, upright: the test is about the cuts, not the shipped scenario's
-    # initial transient (saturated commands, which a loaded machine can turn into a fall).
-    offsets = load_scenario("p2p").offsets
-    for robot, offset in zip(doc["robots"], offsets):
-        robot["initial"] = {"position": [float(v) for v in offset], "tilt": [0.0, 0.0]}
     scenario = tmp_path / "p2p_realtime.yaml"
     scenario.write_text(yaml.safe_dump(doc))
     sc = load_scenario(str(scenario))
