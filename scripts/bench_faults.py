@@ -9,8 +9,8 @@ Each point is one distributed realtime run (`iasbrr_bringup.launcher.Launch`, no
 the scenario (default p2p, three robots, 200 Hz, 6 s) with ``--drop P --delay S`` at every
 node's inputs (`iasbrr_interfaces.faults`: the delay is per link, so the plant -> controller ->
 plant loop sees twice it). Reported per point: whether a robot fell (and when), the largest
-|tilt|, the final formation error and the ISE relative to the fault-free run with the same
-compensation setting (``--repeat N``: falls out of N, medians of the runs that stayed up).
+|tilt|, the final formation error and the ISE relative to the fault-free runs (median of all
+that stayed up; ``--repeat N``: falls out of N, medians of the runs that stayed up).
 Default: the loss sweep at zero delay, the delay sweep at zero loss, and the points that
 combine 10 % loss with every delay; ``--grid``: every combination. ``--compensation``: the
 controller's delay compensation (`iasbrr_control.predictor`) on (default in realtime), off, or
@@ -157,7 +157,13 @@ def main() -> int:
     parser.add_argument("--repeat", type=int, default=1, help="runs per point")
     parser.add_argument("--png", help="write a plot of the two sweeps")
     parser.add_argument("--json", help="write the rows as JSON")
+    parser.add_argument("--table-from", metavar="JSON",
+                        help="print the table (and plot) of a sweep written with --json")
     args = parser.parse_args()
+    if args.table_from:
+        saved = json.loads(Path(args.table_from).read_text())
+        report(saved["rows"], saved["load"], args, saved.get("robots", 3))
+        return 0
     sc = load_scenario(args.scenario, {"duration": args.duration,
                                        "control_rate": args.rate})
     if args.grid:
@@ -181,23 +187,28 @@ def main() -> int:
                      else f"ISE {row['ISE']:.4f}")
             print(f"compensation {'on' if comp else 'off'}, loss {drop:g}, delay {delay:g} s: "
                   f"{state} ({time.perf_counter() - t0:.0f} s)", file=sys.stderr)
-    for comp in comps:
-        base = [b["ISE"] for b in rows if b["compensation"] == comp and b["drop"] == 0.0
-                and b["delay_s"] == 0.0 and not b["fell"]]
-        for r in rows:
-            if r["compensation"] == comp and not r["fell"]:
-                r["ISE_rel"] = r["ISE"] / statistics.median(base) if base else float("nan")
+    if args.json:
+        Path(args.json).write_text(json.dumps({"rows": rows, "load": load, "robots": sc.n},
+                                              indent=1))
+    report(rows, load, args, sc.n)
+    return 0
+
+
+def report(rows: list[dict], load: list[float], args, robots: int) -> None:
+    # One reference for both settings: the median ISE of every fault-free run that stayed up.
+    base = [b["ISE"] for b in rows if b["drop"] == 0.0 and b["delay_s"] == 0.0 and not b["fell"]]
+    for r in rows:
+        if not r["fell"]:
+            r["ISE_rel"] = r["ISE"] / statistics.median(base) if base else float("nan")
     rows.sort(key=lambda r: not r["compensation"])     # stable: the points keep their order
     groups = aggregate(rows)
-    print(f"{args.scenario}, {sc.n} robots, {args.rate:g} Hz realtime, {args.duration:g} s per "
-          f"run; load average (1 min) during the sweep {min(load):.1f}-{max(load):.1f} on "
+    print(f"{args.scenario}, {robots} robots, {args.rate:g} Hz realtime, {args.duration:g} s per "
+          f"run; fault-free ISE {statistics.median(base):.4f} (median of {len(base)}); load "
+          f"average (1 min) during the sweep {min(load):.1f}-{max(load):.1f} on "
           f"{os.cpu_count()} cores")
     print(table(groups))
     if args.png:
         plot(groups, args.png)
-    if args.json:
-        Path(args.json).write_text(json.dumps(rows, indent=1))
-    return 0
 
 
 if __name__ == "__main__":
