@@ -38,3 +38,13 @@ def assert_gradient_matches_central_differences(output, grad, p, h=1e-6, label="
     assert np.all(err <= 1e-7 + 1e-6 * np.abs(fd)), (
         f"{label}: worst index {worst}: analytic {grad[worst]}, fd {fd[worst]}")
     return fd
+
+
+def alive(pid: int) -> bool:
+    """True while process ``pid`` exists (signal 0 probes without sending anything)."""
+    import os
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    return True

@@ -16,19 +16,11 @@ from iasbrr_bringup.launcher import Launch, NodeFailed
 from iasbrr_bringup.scenario import load_scenario
 from iasbrr_interfaces.topics import step_of
 
-from _infra import ROOT
+from _infra import ROOT, alive
 
 DT_NS = 5_000_000                               # 200 Hz
 OVERRIDES = {"control_rate": 200.0, "duration": 60.0}
 VICTIMS = ["robot_2/controller", "robot_1/plant", "leader", "obstacle_field"]
-
-
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    return True
 
 
 class ClockWatch:
@@ -103,7 +95,7 @@ def test_a_killed_node_stops_the_run_and_the_bag_holds_everything_before(tmp_pat
         launch.stop()
         watch.close()
     for c in launch.children:
-        assert c.proc.poll() is not None and not _alive(c.proc.pid)
+        assert c.proc.poll() is not None and not alive(c.proc.pid)
     assert (launch.bag_dir / "metadata.yaml").exists()    # finalised by the recorder
     steps = _bag_steps(launch.bag_dir)
     per_period = [t for t in steps if t != "/scene" and not t.startswith(("/rosout",
@@ -154,9 +146,9 @@ def test_cli_exits_non_zero_naming_the_killed_node(tmp_path):
         assert "Traceback" not in err
         assert (tmp_path / "bag" / "metadata.yaml").exists()
         for pid in children:
-            assert not _alive(pid)
+            assert not alive(pid)
     finally:
         for pid in [proc.pid] + children:
-            if _alive(pid):
+            if alive(pid):
                 os.kill(pid, signal.SIGKILL)
         proc.wait()

@@ -18,22 +18,15 @@ from iasbrr_bringup.scenario import load_scenario
 from iasbrr_interfaces.topics import (LEADER_SHIFT_TOPIC, REFERENCE_TOPIC, correction_topic,
                                       state_topic)
 
-from _infra import BUSY, ROOT
+from _infra import BUSY, ROOT, alive
 
 LAUNCH = str(ROOT / "scripts" / "launch_formation.py")
-
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    return True
 
 
 def _no_child_left(launch: Launch) -> None:
     for child in launch.children:
         assert child.proc.poll() is not None
-        assert not _alive(child.proc.pid)
+        assert not alive(child.proc.pid)
 
 
 @pytest.fixture(scope="module")
@@ -189,13 +182,13 @@ def test_cli_signal_stops_every_node(tmp_path, sig, code):
         assert proc.returncode == code, err
         assert "Traceback" not in err
         for pid in children:
-            assert not _alive(pid)
+            assert not alive(pid)
         from iasbrr_bringup.bag import BagReader    # the recorder finalised its bag
         assert (tmp_path / "bag" / "metadata.yaml").exists()
         assert "/leader/reference" in BagReader(tmp_path / "bag").topics()
     finally:
         for pid in [proc.pid] + children:
-            if _alive(pid):
+            if alive(pid):
                 os.kill(pid, signal.SIGKILL)
         proc.wait()
 
