@@ -48,3 +48,15 @@ def alive(pid: int) -> bool:
     except ProcessLookupError:
         return False
     return True
+
+
+def random_own_state(rng, scale=1.0):
+    """A robot's measured state (2 planes x [x, theta, v, omega]) near upright, for algebra tests."""
+    import numpy as np
+    from iasbrr_sim.model import STATE_OMEGA, STATE_THETA, STATE_V, STATE_X
+    own = np.zeros((2, 4))
+    own[:, STATE_X] = rng.uniform(-1, 1, 2) * scale
+    own[:, STATE_THETA] = rng.uniform(-0.05, 0.05, 2) * scale
+    own[:, STATE_V] = rng.uniform(-0.5, 0.5, 2) * scale
+    own[:, STATE_OMEGA] = rng.uniform(-0.2, 0.2, 2) * scale
+    return own

@@ -37,7 +37,7 @@ from iasbrr_sim.omniwheel import Omniwheels
 from iasbrr_sim.plant import (TARGET_BODY, Disturbance, PlantWorkspace, disturbance_array,
                               disturbance_torques)
 
-from _infra import PACKAGES, ROOT, SRC
+from _infra import PACKAGES, ROOT, SRC, random_own_state
 
 D = {name: k for k, name in enumerate(DIAG_NAMES)}
 DT = 1e-3
@@ -207,15 +207,6 @@ def test_reaching_law_holds_on_exact_nominal_plant():
 
 # --------------------------------------------------------------------------- one-step algebra
 
-def _random_own(rng, scale=1.0):
-    own = np.zeros((2, 4))
-    own[:, STATE_X] = rng.uniform(-1, 1, 2) * scale
-    own[:, STATE_THETA] = rng.uniform(-0.05, 0.05, 2) * scale
-    own[:, STATE_V] = rng.uniform(-0.5, 0.5, 2) * scale
-    own[:, STATE_OMEGA] = rng.uniform(-0.2, 0.2, 2) * scale
-    return own
-
-
 def _random_bls(learner, rng, bls=BLS):
     ls = _setup(learner, bls)
     W_o = bls_layout(bls)["W_o"]
@@ -232,12 +223,12 @@ def test_one_step_algebra_and_exact_reaching_law(seed, learner):
     rng = np.random.default_rng(seed)
     g = BsmcGains(c1=0.7, c2=1.3, c3=12.0, k4=9.0, k5=4.0, sgn_width=0.05, tilt_max=0.15,
                   filter_omega=8.0)
-    own = _random_own(rng, 0.2)
+    own = random_own_state(rng, 0.2)
     offset = rng.uniform(-0.5, 0.5, (3, 2))
     nb_w = np.array([0.3, 0.2])
     pin = 0.8
     s_ii = pin + nb_w.sum()
-    nb_state = np.array([_random_own(rng, 0.2) for _ in range(2)])
+    nb_state = np.array([random_own_state(rng, 0.2) for _ in range(2)])
     nb_accel = rng.uniform(-0.3, 0.3, (2, 2))
     nb_offset = rng.uniform(-0.5, 0.5, (2, 3, 2))
     leader = rng.uniform(-0.5, 0.5, (3, 2))
@@ -474,9 +465,9 @@ def test_unknown_controller_name_lists_the_choices():
 
 
 def _law_inputs(rng):
-    own = _random_own(rng, 0.3)
+    own = random_own_state(rng, 0.3)
     return dict(own=own, own_offset=rng.uniform(-0.5, 0.5, (3, 2)), nb_w=np.array([0.6]),
-                nb_state=_random_own(rng, 0.3)[None], nb_accel=rng.uniform(-0.2, 0.2, (1, 2)),
+                nb_state=random_own_state(rng, 0.3)[None], nb_accel=rng.uniform(-0.2, 0.2, (1, 2)),
                 nb_offset=rng.uniform(-0.5, 0.5, (1, 3, 2)), pin=0.5,
                 leader=rng.uniform(-0.5, 0.5, (3, 2)))
 
@@ -551,7 +542,7 @@ def _team_call(name, meas, v_prev, offsets, leader, lp, ly, mem, first):
 
 
 def _team_state(rng, n):
-    meas = np.array([_random_own(rng, 0.5) for _ in range(n)])
+    meas = np.array([random_own_state(rng, 0.5) for _ in range(n)])
     return meas, rng.uniform(-0.5, 0.5, (n, 3, 2)), rng.uniform(-0.5, 0.5, (3, 2))
 
 
@@ -616,8 +607,8 @@ def test_team_distributed_is_per_robot_robot_law(name):
 
 def test_unpinned_robot_ignores_leader_even_if_nan():
     rng = np.random.default_rng(11)
-    own = _random_own(rng, 0.3)
-    kwargs = dict(nb_w=np.array([0.7]), nb_state=_random_own(rng, 0.3)[None],
+    own = random_own_state(rng, 0.3)
+    kwargs = dict(nb_w=np.array([0.7]), nb_state=random_own_state(rng, 0.3)[None],
                   nb_accel=rng.uniform(-0.2, 0.2, (1, 2)), nb_offset=rng.uniform(-1, 1, (1, 3, 2)),
                   offset=rng.uniform(-1, 1, (3, 2)), pin=0.0)
     u_nan, _, diag_nan = _bsmc_call(own, leader=np.full((3, 2), np.nan), **kwargs)

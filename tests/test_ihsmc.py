@@ -12,7 +12,8 @@ import pytest
 from numpy.testing import assert_allclose
 
 from formation_leader.graph import CommunicationGraph, tree
-from iasbrr_control.ihsmc import DIAG_NAMES, N_DIAG, IhsmcGains, ihsmc_robot, ihsmc_team_centralised
+from iasbrr_control.ihsmc import (DIAG_NAMES, N_DIAG, IhsmcGains, ihsmc_robot,
+                                  ihsmc_team_centralised)
 from iasbrr_control.laws import LAW_IHSMC, team_distributed
 from iasbrr_control.learners import L_NONE, L_ORFBLS
 from iasbrr_control.orfbls import LearningRates, OrfblsConfig, init_params, rates_vector
@@ -21,6 +22,8 @@ from iasbrr_sim.model import (PLANE_X, STATE_OMEGA, STATE_THETA, STATE_V, STATE_
 from iasbrr_sim.omniwheel import Omniwheels
 from iasbrr_sim.plant import (TARGET_BODY, Disturbance, PlantWorkspace, disturbance_array,
                               disturbance_torques)
+
+from _infra import random_own_state
 
 D = {name: k for k, name in enumerate(DIAG_NAMES)}
 DT = 1e-3
@@ -168,15 +171,6 @@ def test_reaching_law_holds_on_exact_nominal_plant():
 
 # --------------------------------------------------------------------------- one-step algebra
 
-def _random_own(rng, scale=1.0):
-    own = np.zeros((2, 4))
-    own[:, STATE_X] = rng.uniform(-1, 1, 2) * scale
-    own[:, STATE_THETA] = rng.uniform(-0.05, 0.05, 2) * scale
-    own[:, STATE_V] = rng.uniform(-0.5, 0.5, 2) * scale
-    own[:, STATE_OMEGA] = rng.uniform(-0.2, 0.2, 2) * scale
-    return own
-
-
 @pytest.mark.parametrize("seed", range(4))
 def test_command_decomposition_gamma_and_exact_reaching_law(seed):
     """u = u_eq + u_sw + u_xi, Gamma = k3 s_ii b_x + b_theta, and with this u the nominal model
@@ -185,12 +179,12 @@ def test_command_decomposition_gamma_and_exact_reaching_law(seed):
     rng = np.random.default_rng(seed)
     gains = _gains("fixed", width=0.05)
     g = gains
-    own = _random_own(rng, 0.2)
+    own = random_own_state(rng, 0.2)
     offset = rng.uniform(-0.5, 0.5, (3, 2))
     nb_w = np.array([0.3, 0.2])
     pin = 0.8
     s_ii = pin + nb_w.sum()
-    nb_state = np.array([_random_own(rng, 0.2) for _ in range(2)])
+    nb_state = np.array([random_own_state(rng, 0.2) for _ in range(2)])
     nb_accel = rng.uniform(-0.3, 0.3, (2, 2))
     nb_offset = rng.uniform(-0.5, 0.5, (2, 3, 2))
     leader = rng.uniform(-0.5, 0.5, (3, 2))
@@ -277,7 +271,7 @@ def _run_distributed_first(gains, meas, offsets, A, b, leader):
 
 
 def _team_state(rng, n):
-    meas = np.array([_random_own(rng, 0.5) for _ in range(n)])
+    meas = np.array([random_own_state(rng, 0.5) for _ in range(n)])
     offsets = rng.uniform(-0.5, 0.5, (n, 3, 2))
     leader = rng.uniform(-0.5, 0.5, (3, 2))
     return meas, offsets, leader
@@ -391,8 +385,8 @@ def test_orfbls_learns_constant_body_torque():
 
 def test_unpinned_robot_ignores_leader_even_if_nan():
     rng = np.random.default_rng(11)
-    own = _random_own(rng, 0.3)
-    kwargs = dict(nb_w=np.array([0.7]), nb_state=_random_own(rng, 0.3)[None],
+    own = random_own_state(rng, 0.3)
+    kwargs = dict(nb_w=np.array([0.7]), nb_state=random_own_state(rng, 0.3)[None],
                   nb_accel=rng.uniform(-0.2, 0.2, (1, 2)), nb_offset=rng.uniform(-1, 1, (1, 3, 2)),
                   offset=rng.uniform(-1, 1, (3, 2)), pin=0.0)
     u_nan, m_nan, diag_nan = _robot_call(_gains(), own, leader=np.full((3, 2), np.nan), **kwargs)
