@@ -12,47 +12,33 @@ runs) and DIR/fig6_<task>.png (the *_obstacles runs). --json prints one object
 """
 
 import argparse
-import math
 import sys
 import tempfile
 from pathlib import Path
 
 from iasbrr_bringup.cli import dump_json, run_main
-from iasbrr_bringup.compare import MODES, TASKS, compare, controllers, parse_list, splice_doc
+from iasbrr_bringup.compare import (MODES, TASKS, add_study_arguments, compare, controllers,
+                                    duration_overrides, parse_list, splice_doc)
 from iasbrr_bringup.scenario import ScenarioError
-from iasbrr_bringup.tuning import GAIN_SETS
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", help="folder for table.md, table.csv and the figures "
-                                      "(default: a new temporary folder)")
-    parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    add_study_arguments(parser, "table.md, table.csv and the figures")
     parser.add_argument("--mode", default="inprocess",
                         help=f"{' or '.join(MODES)} (default inprocess)")
-    parser.add_argument("--controllers", help=f"comma-separated, default all: "
-                                              f"{','.join(controllers())}")
     parser.add_argument("--tasks", help=f"comma-separated, default all: {','.join(TASKS)}")
-    parser.add_argument("--duration", type=float, help="override every scenario's duration [s]")
     parser.add_argument("--no-figures", action="store_true",
                         help="only the table (skips the obstacle runs)")
     parser.add_argument("--update-doc", metavar="MD",
                         help="also put table.md between the '<!-- BEGIN table1 -->' and "
                              "'<!-- END table1 -->' lines of MD (docs/results.md)")
-    parser.add_argument("--gains", default="tuned", choices=GAIN_SETS,
-                        help="each law's tuned gains (config/tuned, scripts/tune.py; default) "
-                             "or the scenarios' shipped gains")
-    parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
     args = parser.parse_args()
     names = parse_list(args.controllers, controllers(), "controllers")
     tasks = parse_list(args.tasks, TASKS, "tasks")
     if args.mode not in MODES:
         raise ScenarioError(f"--mode: unknown mode {args.mode!r}; choose from {', '.join(MODES)}")
-    overrides = {}
-    if args.duration is not None:
-        if not (math.isfinite(args.duration) and args.duration > 0):
-            raise ScenarioError(f"--duration: must be a positive number, got {args.duration}")
-        overrides["duration"] = args.duration
+    overrides = duration_overrides(args.duration)
     if args.update_doc:
         splice_doc(args.update_doc, "table1")              # fail before the runs, not after
     out = args.out or tempfile.mkdtemp(prefix="iasbrr_compare_")

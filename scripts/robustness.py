@@ -19,43 +19,30 @@ import tempfile
 from pathlib import Path
 
 from iasbrr_bringup.cli import dump_json, run_main
-from iasbrr_bringup.compare import TASKS, controllers, parse_list, splice_doc
+from iasbrr_bringup.compare import (TASKS, add_study_arguments, controllers, duration_overrides,
+                                    parse_list, splice_doc)
 from iasbrr_bringup.metrics import METRICS_DEFINITION
 from iasbrr_bringup.robustness import (CASES, FORMATION_THRESHOLD_M, case_names, rows_csv,
                                        rows_markdown, study)
 from iasbrr_bringup.scenario import ScenarioError
-from iasbrr_bringup.tuning import GAIN_SETS
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", help="folder for robustness.md and robustness.csv "
-                                      "(default: a new temporary folder)")
-    parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
-    parser.add_argument("--controllers", help=f"comma-separated, default all: "
-                                              f"{','.join(controllers())}")
+    add_study_arguments(parser, "robustness.md and robustness.csv")
     parser.add_argument("--tasks", default="p2p,line,circle",
                         help=f"comma-separated shipped tasks, default all: {','.join(TASKS)}")
     parser.add_argument("--cases", help=f"comma-separated, default all: {','.join(case_names())}")
-    parser.add_argument("--duration", type=float, help="override every scenario's duration [s]")
     parser.add_argument("--threshold", type=float, default=FORMATION_THRESHOLD_M,
                         help="final formation error that counts as in formation [m]")
     parser.add_argument("--update-doc", metavar="MD",
                         help="also put robustness.md between the '<!-- BEGIN robustness -->' "
                              "and '<!-- END robustness -->' lines of MD (docs/results.md)")
-    parser.add_argument("--gains", default="tuned", choices=GAIN_SETS,
-                        help="each law's tuned gains (config/tuned, scripts/tune.py; default) "
-                             "or the scenarios' shipped gains")
-    parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
     args = parser.parse_args()
     names = parse_list(args.controllers, controllers(), "controllers")
     tasks = parse_list(args.tasks, TASKS, "tasks")
     cases = parse_list(args.cases, case_names(), "cases")
-    overrides = {}
-    if args.duration is not None:
-        if not (math.isfinite(args.duration) and args.duration > 0):
-            raise ScenarioError(f"--duration: must be a positive number, got {args.duration}")
-        overrides["duration"] = args.duration
+    overrides = duration_overrides(args.duration)
     if not (math.isfinite(args.threshold) and args.threshold > 0):
         raise ScenarioError(f"--threshold: must be a positive number, got {args.threshold}")
     if args.update_doc:

@@ -40,7 +40,7 @@ from .reference import RunResult, build_setup, simulate, summary, team_control
 from .scenario import CONTROLLERS, Scenario, ScenarioError, load_scenario
 from .tuning import controller_overrides
 
-__all__ = ["TASKS", "MODES", "COMPUTE_DEFINITION", "ROW_KEYS", "controllers", "parse_list",
+__all__ = ["add_study_arguments", "duration_overrides", "TASKS", "MODES", "COMPUTE_DEFINITION", "ROW_KEYS", "controllers", "parse_list",
            "Run", "run_scenario", "control_cost_us", "lockstep_compute_us", "compare",
            "table_markdown", "table_csv", "best_marks", "formation_errors", "plot_task",
            "CompareResult", "splice_doc"]
@@ -420,6 +420,30 @@ def compare(names: Iterable[str] | None = None, tasks: Iterable[str] | None = No
         (out / "table.md").write_text(table_markdown(rows, extras, mode))
         (out / "table.csv").write_text(table_csv(rows, extras))
     return CompareResult(rows, extras, files, mode)
+
+
+def add_study_arguments(parser, outputs: str) -> None:
+    """The options `scripts/compare.py` and `scripts/robustness.py` share (``outputs``: what
+    ``--out`` receives)."""
+    from .tuning import GAIN_SETS
+    parser.add_argument("--out", help=f"folder for {outputs} (default: a new temporary folder)")
+    parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    parser.add_argument("--controllers", help=f"comma-separated, default all: "
+                                              f"{','.join(controllers())}")
+    parser.add_argument("--duration", type=float, help="override every scenario's duration [s]")
+    parser.add_argument("--gains", default="tuned", choices=GAIN_SETS,
+                        help="each law's tuned gains (config/tuned, scripts/tune.py; default) "
+                             "or the scenarios' shipped gains")
+    parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
+
+
+def duration_overrides(duration: float | None) -> dict:
+    """``{"duration": s}`` for ``--duration`` (empty when not given); refuses non-positive."""
+    if duration is None:
+        return {}
+    if not (math.isfinite(duration) and duration > 0):
+        raise ScenarioError(f"--duration: must be a positive number, got {duration}")
+    return {"duration": duration}
 
 
 def splice_doc(path: str | Path, block: str, text: str | None = None) -> None:
