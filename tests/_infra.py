@@ -60,3 +60,18 @@ def random_own_state(rng, scale=1.0):
     own[:, STATE_V] = rng.uniform(-0.5, 0.5, 2) * scale
     own[:, STATE_OMEGA] = rng.uniform(-0.2, 0.2, 2) * scale
     return own
+
+
+def random_neighbourhood(rng):
+    """Robot i with two weighted in-neighbours, pinned (b_i = 0.8), with moving offsets and
+    leader: ``(own, offset, nb_w, pin, nb_state, nb_accel, nb_offset, leader)`` for the laws'
+    one-step algebra tests."""
+    import numpy as np
+    own = random_own_state(rng, 0.2)
+    offset = rng.uniform(-0.5, 0.5, (3, 2))
+    nb_w = np.array([0.3, 0.2])
+    nb_state = np.array([random_own_state(rng, 0.2) for _ in range(2)])
+    nb_accel = rng.uniform(-0.3, 0.3, (2, 2))
+    nb_offset = rng.uniform(-0.5, 0.5, (2, 3, 2))
+    leader = rng.uniform(-0.5, 0.5, (3, 2))
+    return own, offset, nb_w, 0.8, nb_state, nb_accel, nb_offset, leader

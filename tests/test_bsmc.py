@@ -37,7 +37,7 @@ from iasbrr_sim.omniwheel import Omniwheels
 from iasbrr_sim.plant import (TARGET_BODY, Disturbance, PlantWorkspace, disturbance_array,
                               disturbance_torques)
 
-from _infra import PACKAGES, ROOT, SRC, random_own_state
+from _infra import PACKAGES, ROOT, SRC, random_neighbourhood, random_own_state
 
 D = {name: k for k, name in enumerate(DIAG_NAMES)}
 DT = 1e-3
@@ -223,15 +223,8 @@ def test_one_step_algebra_and_exact_reaching_law(seed, learner):
     rng = np.random.default_rng(seed)
     g = BsmcGains(c1=0.7, c2=1.3, c3=12.0, k4=9.0, k5=4.0, sgn_width=0.05, tilt_max=0.15,
                   filter_omega=8.0)
-    own = random_own_state(rng, 0.2)
-    offset = rng.uniform(-0.5, 0.5, (3, 2))
-    nb_w = np.array([0.3, 0.2])
-    pin = 0.8
+    own, offset, nb_w, pin, nb_state, nb_accel, nb_offset, leader = random_neighbourhood(rng)
     s_ii = pin + nb_w.sum()
-    nb_state = np.array([random_own_state(rng, 0.2) for _ in range(2)])
-    nb_accel = rng.uniform(-0.3, 0.3, (2, 2))
-    nb_offset = rng.uniform(-0.5, 0.5, (2, 3, 2))
-    leader = rng.uniform(-0.5, 0.5, (3, 2))
     ls = _random_bls(learner, rng)
     ly = rng.uniform(-0.5, 0.5, 2)
     mem0 = np.column_stack([rng.uniform(-0.05, 0.05, 2), rng.uniform(-0.1, 0.1, 2)])

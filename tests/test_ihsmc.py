@@ -23,7 +23,7 @@ from iasbrr_sim.omniwheel import Omniwheels
 from iasbrr_sim.plant import (TARGET_BODY, Disturbance, PlantWorkspace, disturbance_array,
                               disturbance_torques)
 
-from _infra import random_own_state
+from _infra import random_neighbourhood, random_own_state
 
 D = {name: k for k, name in enumerate(DIAG_NAMES)}
 DT = 1e-3
@@ -179,15 +179,8 @@ def test_command_decomposition_gamma_and_exact_reaching_law(seed):
     rng = np.random.default_rng(seed)
     gains = _gains("fixed", width=0.05)
     g = gains
-    own = random_own_state(rng, 0.2)
-    offset = rng.uniform(-0.5, 0.5, (3, 2))
-    nb_w = np.array([0.3, 0.2])
-    pin = 0.8
+    own, offset, nb_w, pin, nb_state, nb_accel, nb_offset, leader = random_neighbourhood(rng)
     s_ii = pin + nb_w.sum()
-    nb_state = np.array([random_own_state(rng, 0.2) for _ in range(2)])
-    nb_accel = rng.uniform(-0.3, 0.3, (2, 2))
-    nb_offset = rng.uniform(-0.5, 0.5, (2, 3, 2))
-    leader = rng.uniform(-0.5, 0.5, (3, 2))
     orf_p = _orf_params(seed=seed)
     orf_p[:, ORF.layout().W_o] = rng.uniform(-1, 1, (2, ORF.layout().W_o.stop
                                                      - ORF.layout().W_o.start))
