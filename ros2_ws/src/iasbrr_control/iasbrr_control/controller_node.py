@@ -116,7 +116,9 @@ class ControllerNode(IasbrrNode):
         self.log_motors = np.zeros((self.steps, 3))
         self.log_diag = np.zeros((self.steps, 2, N_DIAG))
         self.log_compute_ns = np.zeros(self.steps, dtype=np.int64)
-        self._predictor()       # build the delay compensation (and its kernel) before period 0
+        # Delay compensation, built (and its kernel loaded) before period 0; None in lockstep.
+        self._pred = self._build_predictor()
+        self._pred_last_k = -1
         self.step_inputs(required, self.compute)
 
     def compute(self, k: int, msgs: dict) -> None:
@@ -143,7 +145,7 @@ class ControllerNode(IasbrrNode):
         if self.pin > 0:
             leader[:] = np.array(vectors(msgs["reference"])) + np.array(
                 vectors(msgs["leader_shift"]))
-        if self._predictor() is not None:       # realtime delay compensation (never lockstep)
+        if self._pred is not None:              # realtime delay compensation (never lockstep)
             own, own_offset, leader = self._compensate(k, msgs, own, own_offset, leader)
         est = self.law.learner
         start = time.perf_counter_ns()
@@ -164,18 +166,15 @@ class ControllerNode(IasbrrNode):
                           compute_ns=self.log_compute_ns, **self.timing_report())
             self.finish([self.pub_cmd, self.pub_diag])
 
-    def _predictor(self) -> StatePredictor | None:
-        """The delay compensation, built on first use; ``None`` in lockstep or when disabled."""
-        if not hasattr(self, "_pred"):
-            p = self.params
-            self._pred = None
-            self._pred_last_k = -1
-            if p["mode"] == "realtime" and p["predictor.enable"]:
-                self._pred = StatePredictor(
-                    self.P_nom, self.dt, substeps=p["predictor.substeps"],
-                    cmd_delay=None if p["predictor.cmd_delay"] < 0 else p["predictor.cmd_delay"],
-                    residual_gain=p["predictor.residual_gain"])
-        return self._pred
+    def _build_predictor(self) -> StatePredictor | None:
+        """The delay compensation; ``None`` in lockstep or when disabled."""
+        p = self.params
+        if p["mode"] != "realtime" or not p["predictor.enable"]:
+            return None
+        return StatePredictor(
+            self.P_nom, self.dt, substeps=p["predictor.substeps"],
+            cmd_delay=None if p["predictor.cmd_delay"] < 0 else p["predictor.cmd_delay"],
+            residual_gain=p["predictor.residual_gain"])
 
     def _compensate(self, k: int, msgs: dict, own, own_offset, leader):
         """Move every input to period k + d, when the command computed now acts (d: command
@@ -198,10 +197,9 @@ class ControllerNode(IasbrrNode):
         pred.observe(own, k_s, d)
         own = pred.predict(own, max(k_s, target - horizon), target, d)
         own_offset = extrapolate_rows(own_offset, tau(msgs["correction"]))
-        held = getattr(self, "held_now", ())
         for j, name in enumerate(self.nb_names):
             msg = msgs[f"state:{name}"]
-            if f"state:{name}" not in held:     # a lost link's neighbour stays where it was
+            if f"state:{name}" not in self.held_now:     # a lost link's neighbour stays where it was
                 self.nb_state[j] = extrapolate_state(self.nb_state[j], self.nb_accel[j],
                                                      tau(msg))
             self.nb_offset[j] = extrapolate_rows(self.nb_offset[j],

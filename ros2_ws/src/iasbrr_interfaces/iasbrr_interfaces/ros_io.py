@@ -209,10 +209,8 @@ class IasbrrNode(Node):
         if self.params["mode"] == "realtime":
             if self.faults.active:
                 self.faults.offer(time.monotonic(), (name, k, msg))
-            elif name not in self.latest or k >= self.latest[name][0]:
-                # Older than what we hold: reordered, or flushed late (after a cut the kernel
-                # sends what it queued for the unreachable host): the newest one counts.
-                self.latest[name] = (k, msg)
+            else:
+                self._keep_newest(name, k, msg)
             return
         if k < self.k:
             return                  # a duplicate of a period already computed
@@ -222,6 +220,12 @@ class IasbrrNode(Node):
             self.k += 1
             self.on_step(k_now, self.inputs.pop(k_now))
             self.waiting_for(self._describe_missing)
+
+    def _keep_newest(self, name: str, k: int, msg) -> None:
+        """Realtime: hold the newest message per input. An older one was reordered, or flushed
+        late (after a cut the kernel sends what it queued for the unreachable host)."""
+        if name not in self.latest or k >= self.latest[name][0]:
+            self.latest[name] = (k, msg)
 
     def _clock_callback(self, msg: Clock) -> None:
         # The leader's last tick is t = steps * dt: a node that missed the tick of the last
@@ -247,8 +251,7 @@ class IasbrrNode(Node):
         if k <= self._last_tick or self.finished:
             return
         for name, step, item in self.faults.due(time.monotonic()):
-            if name not in self.latest or step >= self.latest[name][0]:
-                self.latest[name] = (step, item)
+            self._keep_newest(name, step, item)
         if self._last_tick >= 0:
             self.missed_ticks += k - self._last_tick - 1
         self._last_tick = k
