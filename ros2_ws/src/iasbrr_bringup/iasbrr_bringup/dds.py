@@ -189,6 +189,14 @@ def _address(text: str, what: str) -> str:
     return str(addr)
 
 
+def _endpoint_profiles_xml() -> str:
+    """The writer and reader profiles of the localhost profile (their repair timing is one
+    fact, kept in config/fastdds_localhost.xml)."""
+    text = fastdds_profile_path().read_text()
+    end = text.index("</data_reader>") + len("</data_reader>")
+    return text[text.index("<data_writer"):end]
+
+
 def network_profile_xml(interface: str, peers: list[str] | tuple[str, ...] = ()) -> str:
     """Fast DDS 2.14 profile for a team spread over hosts: UDPv4 on ``interface`` only (no
     SHM, no multicast), discovery by unicast to ``interface`` and every address of ``peers``
@@ -254,19 +262,7 @@ def network_profile_xml(interface: str, peers: list[str] | tuple[str, ...] = ())
         </defaultUnicastLocatorList>
       </rtps>
     </participant>
-    <data_writer profile_name="iasbrr_writer" is_default_profile="true">
-      <times>
-        <initialHeartbeatDelay><sec>0</sec><nanosec>1000000</nanosec></initialHeartbeatDelay>
-        <heartbeatPeriod><sec>0</sec><nanosec>20000000</nanosec></heartbeatPeriod>
-        <nackResponseDelay><sec>0</sec><nanosec>0</nanosec></nackResponseDelay>
-      </times>
-    </data_writer>
-    <data_reader profile_name="iasbrr_reader" is_default_profile="true">
-      <times>
-        <initialAcknackDelay><sec>0</sec><nanosec>1000000</nanosec></initialAcknackDelay>
-        <heartbeatResponseDelay><sec>0</sec><nanosec>0</nanosec></heartbeatResponseDelay>
-      </times>
-    </data_reader>
+    {_endpoint_profiles_xml()}
   </profiles>
 </dds>
 """
