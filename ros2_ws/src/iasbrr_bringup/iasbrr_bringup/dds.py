@@ -278,8 +278,7 @@ def network_env(domain_id: int, interface: str, peers: list[str] | tuple[str, ..
     path = Path(profile_path)
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(xml)
-    env = localhost_env(domain_id, base=base)
-    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'SYSTEM_DEFAULT'
+    env = localhost_env(domain_id, base=base)      # SYSTEM_DEFAULT range; profile replaced
     for key in _PROFILE_VARS:
         env[key] = str(path)
     return env
