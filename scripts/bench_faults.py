@@ -3,7 +3,7 @@
 
     scripts/bench_faults.py [SCENARIO] [--drops 0 0.1 0.2 0.3 0.5] [--delays 0 0.01 0.02 0.03 0.05]
         [--grid] [--duration S] [--rate HZ] [--compensation on|off|both] [--repeat N]
-        [--png FILE] [--json FILE]
+        [--rt-priority P] [--png FILE] [--json FILE]
 
 Each point is one distributed realtime run (`iasbrr_bringup.launcher.Launch`, no recorder) of
 the scenario (default p2p, three robots, 200 Hz, 6 s) with ``--drop P --delay S`` at every
@@ -14,8 +14,10 @@ that stayed up; ``--repeat N``: falls out of N, medians of the runs that stayed 
 Default: the loss sweep at zero delay, the delay sweep at zero loss, and the points that
 combine 10 % loss with every delay; ``--grid``: every combination. ``--compensation``: the
 controller's delay compensation (`iasbrr_control.predictor`) on (default in realtime), off, or
-both (back to back per point, under the same load). Falls depend on the machine's load as well
-(a starved process is a late process): the script prints the load average with the table.
+both (back to back per point, under the same load). The nodes run under SCHED_FIFO as the
+launcher starts them (``--rt-priority``, 0: the normal scheduler, where falls depend on the
+machine's load as well: a starved process is a late process); the script prints the
+scheduling and the load average with the table.
 Nothing here asserts.
 """
 
@@ -41,24 +43,27 @@ FELL_AT = re.compile(r"fell at t = ([0-9.]+) s")
 
 
 def run_point(sc, drop: float, delay: float, compensation: bool, root: Path,
-              tries: int = 2) -> dict:
+              rt_priority: int | None, tries: int = 2) -> dict:
     """One run; a run that failed for another reason than a fall is retried (then raises)."""
     for attempt in range(tries):
         try:
-            return _run_point(sc, drop, delay, compensation, root)
+            return _run_point(sc, drop, delay, compensation, root, rt_priority)
         except NodeFailed as exc:
             if attempt + 1 == tries:
                 raise
             print(f"run failed ({str(exc).splitlines()[0]}); again", file=sys.stderr)
 
 
-def _run_point(sc, drop: float, delay: float, compensation: bool, root: Path) -> dict:
+def _run_point(sc, drop: float, delay: float, compensation: bool, root: Path,
+               rt_priority: int | None) -> dict:
     out = Path(tempfile.mkdtemp(prefix=f"drop{drop:g}_delay{delay:g}_", dir=root))
-    launch = Launch(sc, out, mode="realtime", drop=drop, delay=delay, record=False)
+    launch = Launch(sc, out, mode="realtime", drop=drop, delay=delay, record=False,
+                    rt_priority=rt_priority)
     for spec in launch.specs:
         if spec.key.endswith("/controller"):
             spec.params["predictor.enable"] = compensation
-    row = {"drop": drop, "delay_s": delay, "compensation": compensation}
+    row = {"drop": drop, "delay_s": delay, "compensation": compensation,
+           "scheduling": launch.scheduling}
     try:
         wall = launch.run(timeout_s=120 + 4 * sc.duration)
     except NodeFailed as exc:
@@ -155,6 +160,9 @@ def main() -> int:
     parser.add_argument("--rate", type=float, default=200.0)
     parser.add_argument("--compensation", choices=("on", "off", "both"), default="on")
     parser.add_argument("--repeat", type=int, default=1, help="runs per point")
+    parser.add_argument("--rt-priority", type=int, default=None, metavar="P",
+                        help="SCHED_FIFO priority of the nodes (default: the launcher's, 50 "
+                             "where permitted; 0: the normal scheduler)")
     parser.add_argument("--png", help="write a plot of the two sweeps")
     parser.add_argument("--json", help="write the rows as JSON")
     parser.add_argument("--table-from", metavar="JSON",
@@ -180,7 +188,7 @@ def main() -> int:
     for drop, delay in [pt for pt in points for _ in range(args.repeat)]:
         for comp in comps:              # on/off back to back: the same machine load
             t0 = time.perf_counter()
-            row = run_point(sc, drop, delay, comp, root)
+            row = run_point(sc, drop, delay, comp, root, args.rt_priority)
             load.append(os.getloadavg()[0])
             rows.append(row)
             state = (f"fell at {row.get('fell_at_s')}" if row["fell"]
@@ -205,7 +213,8 @@ def report(rows: list[dict], load: list[float], args, robots: int) -> None:
     print(f"{args.scenario}, {robots} robots, {args.rate:g} Hz realtime, {args.duration:g} s per "
           f"run; fault-free ISE {statistics.median(base):.4f} (median of {len(base)}); load "
           f"average (1 min) during the sweep {min(load):.1f}-{max(load):.1f} on "
-          f"{os.cpu_count()} cores")
+          f"{os.cpu_count()} cores; scheduling "
+          f"{', '.join(sorted({r.get('scheduling', 'normal') for r in rows}))}")
     print(table(groups))
     if args.png:
         plot(groups, args.png)

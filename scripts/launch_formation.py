@@ -4,11 +4,13 @@
     scripts/launch_formation.py SCENARIO [--mode lockstep|realtime] [--controller NAME]
         [--duration S] [--out DIR] [--json] [--domain-id N] [--only NODE ...]
         [--wide-discovery | --interface ADDR [--peers ADDR,...]] [--drop P] [--delay S]
+        [--rt-priority P]
 
 Starts a plant and a controller per robot, the virtual leader and the obstacle node, with
 DDS kept on the loopback interface (``--wide-discovery`` opts into other hosts), shows
 progress, and prints the same metrics as scripts/simulate.py (``--json``: one object, with
-``mode`` set). Ctrl-C stops every node (exit 130), SIGTERM too (exit 143).
+``mode`` set). Ctrl-C stops every node (exit 130), SIGTERM too (exit 143). In realtime mode
+the loop's nodes run under SCHED_FIFO (``--rt-priority``, 50) when the user may.
 """
 
 import argparse
@@ -47,6 +49,9 @@ def main() -> int:
                         help="realtime: probability that a node loses an incoming message")
     parser.add_argument("--delay", type=float, default=0.0,
                         help="realtime: latency added to every incoming message [s]")
+    parser.add_argument("--rt-priority", type=int, default=None, metavar="P",
+                        help="realtime: SCHED_FIFO priority of every node but the recorder "
+                             "(default 50 where permitted; 0: the normal scheduler)")
     args = parser.parse_args()
     scenario = scenario_from_args(args)
     out = Path(args.out) if args.out else Path(tempfile.mkdtemp(prefix="iasbrr_run_"))
@@ -63,7 +68,8 @@ def main() -> int:
         launch = Launch(scenario, out, mode=args.mode, domain_id=args.domain_id,
                         wide_discovery=args.wide_discovery, only=args.only, drop=args.drop,
                         delay=args.delay, interface=args.interface,
-                        peers=tuple(p for p in args.peers.split(",") if p.strip()))
+                        peers=tuple(p for p in args.peers.split(",") if p.strip()),
+                        rt_priority=args.rt_priority)
     except ValueError as exc:
         raise ScenarioError(str(exc)) from None
     os.environ.update(launch.env)              # the progress node joins the run's domain
@@ -72,6 +78,8 @@ def main() -> int:
     signal.signal(signal.SIGTERM, _terminate)
     print(f"run folder {out}, ROS_DOMAIN_ID={launch.domain_id}, "
           f"{len(launch.specs)} nodes", file=sys.stderr)
+    if args.mode == "realtime":
+        print(f"realtime scheduling: {launch.scheduling}", file=sys.stderr)
     try:
         wall = launch.run(progress)
     except NodeFailed as exc:
@@ -82,12 +90,14 @@ def main() -> int:
     print(file=sys.stderr)
     if args.only:
         return 0
-    from iasbrr_bringup.run_logs import result_from_logs, timing_counts
+    from iasbrr_bringup.run_logs import result_from_logs, tick_latency, timing_counts
     result = result_from_logs(scenario, launch.log_dir, wall)
     report = summary(result, mode=args.mode)
     if args.mode == "realtime":
         report["realtime"] = {key: {"total": sum(v.values()), **v}
                               for key, v in timing_counts(scenario, launch.log_dir).items()}
+        report["realtime"].update(scheduling=launch.scheduling,
+                                  latency_ms=tick_latency(scenario, launch.log_dir))
     print_report(report, as_json=args.json)
     return 1 if result.fell else 0
 

@@ -7,7 +7,8 @@ the root namespace gets no interface). Every host runs `scripts/launch_formation
   every process is bound to its host's bridge address, with no shared memory mapped.
 * Realtime with link cuts: robot_1 (pinned, in-neighbour of the two others) loses its cable for
   3 s while the formation moves, and for 24 s (longer than the 20 s participant lease) while it
-  stands; nobody falls, and everyone is back within a measured time.
+  stands; nobody falls, and everyone is back within a measured time. The loop's nodes run
+  under SCHED_FIFO, as the launcher starts them by default.
 
 Needs root and `ip netns` (skipped otherwise).
 """
@@ -28,6 +29,7 @@ from iasbrr_bringup.reference import simulate
 from iasbrr_bringup.recovery import intervals, recovery_time
 from iasbrr_bringup.run_logs import result_from_logs
 from iasbrr_bringup.scenario import load_scenario
+from iasbrr_interfaces.sched import DEFAULT_PRIORITY, fifo_unavailable
 
 from _infra import ROOT, SRC
 from _netns import IP, Network, netns_unavailable
@@ -177,10 +179,9 @@ def _leader_started(log: Path) -> bool:
     return log.exists() and "realtime run started" in log.read_text(errors="replace")
 
 
-@pytest.mark.skipif(os.environ.get("IASBRR_LINKCUT_TEST") != "1",
-                    reason="opt-in (IASBRR_LINKCUT_TEST=1): a 54 s realtime run whose robots "
-                           "fell in 1 of 3 runs on an idle 2-core machine (a realtime stall of "
-                           "robot_1's controller 11 s after the short cut), see README")
+@pytest.mark.skipif(fifo_unavailable(DEFAULT_PRIORITY) is not None,
+                    reason="needs SCHED_FIFO: under the normal scheduler the 2-core machine "
+                           "starts nodes' periods up to 0.5 s late and robots fall (README)")
 def test_link_cuts_short_and_longer_than_the_lease(team, env, tmp_path):
     doc = yaml.safe_load((SRC / "iasbrr_bringup" / "config" / "scenarios" / "p2p.yaml")
                          .read_text())

@@ -44,6 +44,7 @@ class LeaderNode(IasbrrNode):
             Clock, CLOCK_TOPIC, self.qos if self.params["mode"] == "lockstep"
             else qos_profile(REALTIME_CLOCK_QOS))
         self.log_ref = np.zeros((self.steps, 3, 2))
+        self.log_clock_wall = np.full(self.steps, np.nan)   # realtime: wall time of each /clock
         if self.params["mode"] == "realtime":
             self.tick_k = 0
             self.ready_since: float | None = None
@@ -127,12 +128,13 @@ class LeaderNode(IasbrrNode):
         for skipped in range(self.tick_k, min(k, self.steps)):
             self.log_ref[skipped] = self.trajectory.sample(skipped * self.dt)
         if k < self.steps:
+            self.log_clock_wall[k] = now
             self.publish_reference(k)
             self.publish_clock(k)
             self.tick_k = k + 1
         else:
             self.publish_clock(k)
-            self.save_log(reference=self.log_ref)
+            self.save_log(reference=self.log_ref, clock_wall=self.log_clock_wall)
             self.finish([self.pub_ref, self.pub_clock])
 
 

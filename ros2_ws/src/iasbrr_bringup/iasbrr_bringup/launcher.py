@@ -24,6 +24,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
+from iasbrr_interfaces.sched import DEFAULT_PRIORITY, check_priority, fifo_unavailable
+
 from .dds import localhost_env, network_env, unique_domain_id
 from .node_params import NodeSpec, node_specs, write_params_file
 from .scenario import Scenario
@@ -78,15 +80,18 @@ class Launch:
     delay: float = 0.0              # realtime: added latency [s]
     interface: str | None = None    # several hosts: this host's address (UDP only, see dds.py)
     peers: tuple[str, ...] = ()     # several hosts: the other hosts' addresses
+    rt_priority: int | None = None  # realtime: SCHED_FIFO priority of the loop (None: default)
     children: list[_Child] = field(default_factory=list)
 
     def __post_init__(self) -> None:
         self.out = Path(self.out)
         if (self.drop or self.delay) and self.mode != "realtime":
             raise ValueError("--drop/--delay: message faults need --mode realtime")
+        self.scheduling = self._scheduling()
         bag = self.bag_dir if self.record else None
         self.specs = select_nodes(node_specs(self.scenario, self.mode, self.log_dir, bag,
-                                             self.drop, self.delay), self.only)
+                                             self.drop, self.delay, self.rt_priority),
+                                  self.only)
         if self.domain_id is None:
             self.domain_id = unique_domain_id()
         if self.interface is not None:
@@ -99,6 +104,30 @@ class Launch:
         else:
             self.env = localhost_env(self.domain_id, wide_discovery=self.wide_discovery)
         check_security_env(self.env)  # ROS_SECURITY_*: refuse before any node starts
+
+    def _scheduling(self) -> str:
+        """Resolve `rt_priority` (realtime: SCHED_FIFO 50 unless told otherwise; lockstep
+        needs none) and describe the scheduling the loop's nodes get. Without the permission
+        the run goes on normally scheduled and the description says why."""
+        if self.mode != "realtime":
+            if self.rt_priority:
+                raise ValueError("--rt-priority: realtime scheduling is for --mode realtime "
+                                 "(lockstep does not depend on timing)")
+            self.rt_priority = 0
+            return "normal"
+        if self.rt_priority is None:
+            self.rt_priority = DEFAULT_PRIORITY
+        if self.rt_priority == 0:
+            return "normal (--rt-priority 0)"
+        try:
+            check_priority(self.rt_priority)
+        except ValueError as exc:
+            raise ValueError(f"--rt-priority: {exc}") from None
+        reason = fifo_unavailable(self.rt_priority)
+        if reason is not None:
+            self.rt_priority = 0
+            return f"normal ({reason})"
+        return f"SCHED_FIFO {self.rt_priority}"
 
     @property
     def log_dir(self) -> Path:

@@ -52,16 +52,17 @@ def _obstacle_dicts(sc: Scenario) -> list[dict[str, Any]]:
 
 def node_specs(sc: Scenario, mode: str, log_dir: str | Path,
                bag_dir: str | Path | None = None, drop: float = 0.0,
-               delay: float = 0.0) -> list[NodeSpec]:
+               delay: float = 0.0, rt_priority: int = 0) -> list[NodeSpec]:
     """Every node of a scenario: a plant and a controller per robot, the leader, the field,
     and, with ``bag_dir``, the recorder. ``drop``/``delay``: message loss and latency injected
-    at every node's inputs (realtime mode only)."""
+    at every node's inputs (realtime mode only). ``rt_priority``: SCHED_FIFO priority of the
+    loop's nodes (not the recorder; 0: normal scheduling, see `iasbrr_interfaces.sched`)."""
     if sc.controller.solve != "distributed":
         raise ValueError("controller.solve: the distributed system runs the distributed form; "
                          "the centralised solve exists in the in-process run only")
     common = {"scenario": sc.name, "control_rate": sc.control_rate, "steps": sc.steps,
               "mode": mode, "fault.drop": float(drop), "fault.delay": float(delay),
-              "log_dir": str(log_dir)}
+              "log_dir": str(log_dir), "rt_priority": int(rt_priority)}
     names = node_names(sc.robot_names)
     specs = []
     graph = sc.graph

@@ -13,7 +13,7 @@ import numpy as np
 from .reference import RunResult
 from .scenario import Scenario
 
-__all__ = ["result_from_logs", "timing_counts"]
+__all__ = ["result_from_logs", "tick_latency", "timing_counts"]
 
 
 def _load(folder: Path, fqn: str) -> dict[str, np.ndarray]:
@@ -50,13 +50,37 @@ def result_from_logs(sc: Scenario, folder: str | Path, wall_time_s: float) -> Ru
         fell=fell)
 
 
+def _timed_nodes(sc: Scenario) -> list[str]:
+    return [f"/{r}/{kind}" for r in sc.robot_names for kind in ("plant", "controller")] + [
+        "/obstacle_field"]
+
+
 def timing_counts(sc: Scenario, folder: str | Path) -> dict[str, dict[str, int]]:
     """Realtime mode: missed ticks, stale and dropped inputs per node (0 in lockstep)."""
     out: dict[str, dict[str, int]] = {"missed_ticks": {}, "stale_inputs": {},
                                       "dropped_inputs": {}}
-    fqns = [f"/{r}/{kind}" for r in sc.robot_names for kind in ("plant", "controller")]
-    for fqn in fqns + ["/obstacle_field"]:
+    for fqn in _timed_nodes(sc):
         data = _load(Path(folder), fqn)
         for key in out:
             out[key][fqn] = int(data.get(key, 0))
+    return out
+
+
+def tick_latency(sc: Scenario, folder: str | Path) -> dict[str, dict[str, float]]:
+    """Realtime mode: how late each node started its periods after the leader sent their
+    ``/clock`` [ms] (median, 99th percentile, largest; periods it missed are not counted).
+    Wall times of one host: a run split over several hosts is measured on each."""
+    folder = Path(folder)
+    sent = _load(folder, "/leader").get("clock_wall")
+    out = {}
+    for fqn in _timed_nodes(sc):
+        ticked = _load(folder, fqn).get("tick_wall")
+        if sent is None or ticked is None:
+            continue
+        lag = ticked - sent[:len(ticked)]
+        late = lag[np.isfinite(lag)] * 1e3
+        if late.size:
+            p50, p99, worst = np.percentile(late, [50, 99, 100])
+            out[fqn] = {"p50": round(float(p50), 3), "p99": round(float(p99), 3),
+                        "max": round(float(worst), 3)}
     return out

@@ -27,6 +27,7 @@ from .faults import LinkFaults
 from .holdover import Rejoin, TickClock, held_inputs
 from .lockstep import StepInputs
 from .params import dataclass_kinds
+from .sched import fifo_unavailable, use_fifo
 from .topics import (CLOCK_TOPIC, LATEST_QOS, REALTIME_CLOCK_QOS, STEP_QOS, QosSpec, stamp_of,
                      step_of)
 
@@ -100,6 +101,8 @@ COMMON_PARAMS = {
     "rejoin_accel": Param(float, 0.3, "realtime: an input back after a cut is blended from its "
                                       "held value to the live one at about this acceleration "
                                       "[m/s^2]"),
+    "rt_priority": Param(int, 0, "SCHED_FIFO priority (1-99) of this node's threads; 0: the "
+                                 "normal scheduler (the launcher sets 50 in realtime mode)"),
 }
 
 
@@ -136,6 +139,14 @@ class IasbrrNode(Node):
         self._waiting: tuple[float, Callable[[], str]] | None = None
         self.wall_clock = RosClock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(1.0, self._watchdog, clock=self.wall_clock)
+        if self.params["rt_priority"]:
+            try:
+                use_fifo(self.params["rt_priority"])
+            except PermissionError:
+                raise ValueError(f"rt_priority: {fifo_unavailable(self.params['rt_priority'])}"
+                                 ) from None
+            except ValueError as exc:
+                raise ValueError(f"rt_priority: {exc}") from None
 
     def _declare(self, spec: dict[str, Param]) -> dict[str, Any]:
         values = {}
@@ -190,6 +201,7 @@ class IasbrrNode(Node):
         self._rejoin: dict[str, Rejoin] = {}  # realtime: inputs back after a cut, blending
         self.log_held = np.zeros(self.steps, dtype=np.int16)     # per period: inputs held
         self.log_local = np.zeros(self.steps, dtype=bool)        # per period: holdover tick
+        self.log_tick_wall = np.full(self.steps, np.nan)         # per period: when computed
         if self.params["mode"] == "realtime":
             self.create_subscription(Clock, CLOCK_TOPIC, self._clock_callback,
                                      qos_profile(REALTIME_CLOCK_QOS))
@@ -255,6 +267,7 @@ class IasbrrNode(Node):
         if self._last_tick >= 0:
             self.missed_ticks += k - self._last_tick - 1
         self._last_tick = k
+        self.log_tick_wall[k] = time.monotonic()
         self.on_tick(k)
 
     def on_tick(self, k: int) -> None:
@@ -293,7 +306,8 @@ class IasbrrNode(Node):
                   "stale_inputs": np.array(self.stale_inputs),
                   "dropped_inputs": np.array(self.faults.dropped)}
         if self.params["mode"] == "realtime":
-            report.update(held_inputs=self.log_held, holdover_ticks=self.log_local)
+            report.update(held_inputs=self.log_held, holdover_ticks=self.log_local,
+                          tick_wall=self.log_tick_wall)
         return report
 
     def waiting_for(self, describe: Callable[[], str] | None) -> None:
