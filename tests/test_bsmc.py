@@ -629,6 +629,14 @@ def test_tilt_max_below_a_right_angle():
     assert BsmcGains(tilt_max=1.5).tilt_max == 1.5
 
 
+@pytest.mark.parametrize("make", [lambda: BsmcGains(k4=True), lambda: IhsmcGains(k1=True),
+                                  lambda: BlsConfig(leakage=True),
+                                  lambda: BlsConfig(learning_rates={"W_o": False})])
+def test_a_bool_is_no_gain(make):
+    with pytest.raises(ValueError):
+        make()
+
+
 def test_gains_array_order():
     g = BsmcGains(c1=1, c2=2, c3=3, k4=4, k5=5, sgn_width=0.06, tilt_max=0.07, filter_omega=8)
     assert_array_equal(g.as_array(), [1, 2, 3, 4, 5, 0.06, 0.07, 8])
@@ -667,6 +675,11 @@ def test_centralised_solve_refused_for_bsmc_laws(name):
     ("bls", {"input_scale": [1.0, 1.0]}, "controller.bls.input_scale"),
     ("bls", {"learning_rates": {"W_o": -1.0}}, "controller.bls.learning_rates.W_o"),
     ("bls", {"learning_rates": {"alpha": 1.0}}, "controller.bls.learning_rates.alpha"),
+    # YAML's true is no number (bool is an int subclass in Python)
+    ("bsmc", {"k4": True}, "controller.bsmc.k4"),
+    ("bls", {"leakage": True}, "controller.bls.leakage"),
+    ("bls", {"learning_rates": {"W_o": True}}, "controller.bls.learning_rates.W_o"),
+    ("gains", {"k5": True}, "controller.gains.k5"),
 ])
 def test_bad_bsmc_and_bls_keys_are_named(section, patch, key):
     data = _p2p()

@@ -34,7 +34,7 @@ from typing import Mapping, Optional, Union
 import numba
 import numpy as np
 
-from .orfbls import ACTIVATIONS, FAST
+from .orfbls import ACTIVATIONS, FAST, is_real
 
 __all__ = ["BlsRates", "BlsConfig", "bls_layout", "bls_dims", "bls_rates_vector",
            "bls_init_params", "bls_output_and_grad", "bls_adapt", "bls_step"]
@@ -91,12 +91,12 @@ class BlsConfig:
                              f"got {type(lr).__name__}")
         for name in _RATE_NAMES:
             v = getattr(lr, name)
-            if not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
+            if not is_real(v) or not math.isfinite(v) or v < 0:
                 raise ValueError(f"learning_rates.{name} must be a finite number >= 0, got {v!r}")
         object.__setattr__(self, "learning_rates", lr)
         for name in ("leakage", "init_feature_scale", "init_weight_scale"):
             v = getattr(self, name)
-            if not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
+            if not is_real(v) or not math.isfinite(v) or v < 0:
                 raise ValueError(f"{name} must be a finite number >= 0, got {v!r}")
         scale = (1.0,) * self.n_inputs if self.input_scale is None else self.input_scale
         try:

@@ -45,6 +45,7 @@ from iasbrr_sim.omniwheel import saturate_planar
 from .ihsmc import (D_E1, D_E2, D_E3, D_E4, D_GAMMA, D_S1, D_S2, D_S3, D_U, D_UEQ, D_USW, D_UXI,
                     D_XI, formation_errors, own_weight)
 from .learners import xi_hat
+from .orfbls import is_real
 
 __all__ = ["BsmcGains", "bsmc_robot", "lean_map"]
 
@@ -69,7 +70,7 @@ class BsmcGains:
     def __post_init__(self) -> None:
         for name in ("c1", "c2", "c3", "k4", "k5", "sgn_width", "tilt_max", "filter_omega"):
             value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and np.isfinite(value) and value > 0):
+            if not (is_real(value) and np.isfinite(value) and value > 0):
                 raise ValueError(f"controller.bsmc.{name}: must be a positive finite number, "
                                  f"got {value!r}")
         if self.tilt_max >= 0.5 * np.pi:

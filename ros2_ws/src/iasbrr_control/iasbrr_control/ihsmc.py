@@ -44,6 +44,7 @@ from iasbrr_sim.model import STATE_OMEGA, STATE_THETA, STATE_V, STATE_X, planar_
 from iasbrr_sim.omniwheel import saturate_planar
 
 from .learners import xi_hat
+from .orfbls import is_real
 
 __all__ = ["IhsmcGains", "SIGN_POLICIES", "DIAG_NAMES", "N_DIAG", "own_weight",
            "formation_errors", "ihsmc_robot", "ihsmc_team_centralised"]
@@ -76,7 +77,7 @@ class IhsmcGains:
     def __post_init__(self) -> None:
         for name in ("k1", "k2", "k3", "k4", "k5", "sgn_width"):
             value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and np.isfinite(value) and value > 0):
+            if not (is_real(value) and np.isfinite(value) and value > 0):
                 raise ValueError(f"controller.gains.{name}: must be a positive finite number, "
                                  f"got {value!r}")
         if self.sign_policy not in SIGN_POLICIES:

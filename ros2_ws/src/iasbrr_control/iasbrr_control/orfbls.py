@@ -252,11 +252,13 @@ class LearningRates:
 _RATE_NAMES = tuple(f.name for f in fields(LearningRates))
 
 
-def _is_int(v) -> bool:
+def is_int(v) -> bool:
+    """An integer, not a bool (YAML's ``true`` is no count)."""
     return isinstance(v, (int, np.integer)) and not isinstance(v, (bool, np.bool_))
 
 
-def _is_real(v) -> bool:
+def is_real(v) -> bool:
+    """A real number, not a bool (YAML's ``true`` is no gain)."""
     return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, (bool, np.bool_))
 
 
@@ -292,9 +294,9 @@ class OrfblsConfig:
     def __post_init__(self):
         for name in ("n_inputs", "n_subsystems", "n_rules", "n_enhancement"):
             v = getattr(self, name)
-            if not _is_int(v) or v < 1:
+            if not is_int(v) or v < 1:
                 raise ValueError(f"{name} must be a positive integer, got {v!r}")
-        if not _is_int(self.consequent_order) or self.consequent_order not in (0, 1):
+        if not is_int(self.consequent_order) or self.consequent_order not in (0, 1):
             raise ValueError(f"consequent_order must be 0 or 1, got {self.consequent_order!r}")
         if self.activation not in ACTIVATIONS:
             raise ValueError(f"activation must be one of {sorted(ACTIVATIONS)}, got {self.activation!r}")
@@ -310,7 +312,7 @@ class OrfblsConfig:
             raise ValueError(f"learning_rates must be LearningRates or a mapping, got {type(lr).__name__}")
         for name in _RATE_NAMES:
             v = getattr(lr, name)
-            if not _is_real(v) or not math.isfinite(v) or v < 0:
+            if not is_real(v) or not math.isfinite(v) or v < 0:
                 raise ValueError(f"learning_rates.{name} must be a finite number >= 0, got {v!r}")
         object.__setattr__(self, "learning_rates", lr)
 
@@ -318,7 +320,7 @@ class OrfblsConfig:
                                ("init_center_spread", False), ("init_sigma", True),
                                ("init_weight_scale", False)):
             v = getattr(self, name)
-            if not _is_real(v) or not math.isfinite(v) or (v <= 0 if positive else v < 0):
+            if not is_real(v) or not math.isfinite(v) or (v <= 0 if positive else v < 0):
                 rel = "> 0" if positive else ">= 0"
                 raise ValueError(f"{name} must be a finite number {rel}, got {v!r}")
         if self.init_sigma < self.sigma_min:
@@ -337,7 +339,7 @@ class OrfblsConfig:
             raise ValueError(f"input_scale entries must be finite and > 0, got {scale!r}")
         object.__setattr__(self, "input_scale", scale)
 
-        if not _is_int(self.seed):
+        if not is_int(self.seed):
             raise ValueError(f"seed must be an integer, got {self.seed!r}")
 
     @property
