@@ -123,7 +123,7 @@ class LeaderNode(IasbrrNode):
             self.started = now
             self.get_logger().info(f"realtime run started, {self.listeners_now()} listeners")
         k = max(self.tick_k, int((now - self.started) / self.dt + 1e-9) - MAX_LAG)
-        if k // self.listen_every != self.tick_k // self.listen_every:
+        if k // self.listen_every != (self.tick_k - 1) // self.listen_every:
             self.listeners_now()            # twice a second: log lost / rediscovered nodes
         for skipped in range(self.tick_k, min(k, self.steps)):
             self.log_ref[skipped] = self.trajectory.sample(skipped * self.dt)
