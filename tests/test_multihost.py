@@ -25,6 +25,7 @@ import numpy as np
 import pytest
 import yaml
 
+from iasbrr_bringup.dds import LEASE_S
 from iasbrr_bringup.reference import simulate
 from iasbrr_bringup.recovery import intervals, recovery_time
 from iasbrr_bringup.run_logs import result_from_logs
@@ -199,11 +200,17 @@ def test_link_cuts_short_and_longer_than_the_lease(team, env, tmp_path):
             assert all(p.poll() is None for p in procs.values()), "a launcher ended early"
             time.sleep(0.05)
         t0 = time.monotonic()
-        for start, end in (SHORT, LONG):
-            for at, action in ((start, team.cut), (end, team.restore)):
-                time.sleep(max(0.0, t0 + at - time.monotonic()))
-                action("h1")
-                events.append((action.__name__, time.monotonic() - t0))
+        # Cut on time although the loop's nodes (SCHED_FIFO) keep the cores busy: the schedule
+        # (and the ip commands it runs) one priority above them.
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(DEFAULT_PRIORITY + 1))
+        try:
+            for start, end in (SHORT, LONG):
+                for at, action in ((start, team.cut), (end, team.restore)):
+                    time.sleep(max(0.0, t0 + at - time.monotonic()))
+                    action("h1")
+                    events.append((action.__name__, time.monotonic() - t0))
+        finally:
+            os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
     finally:
         team.restore("h1")
         _finish(team, procs, timeout=DURATION + 60)
@@ -230,16 +237,19 @@ def test_link_cuts_short_and_longer_than_the_lease(team, env, tmp_path):
     print(f"robot_1 plant on its own clock [s]: {[(s * dt, e * dt) for s, e in local]}")
     print(f"held-input intervals [s]: {lengths}")
     assert len(local) == 2 and all(len(v) == 2 for v in held.values()), (local, held)
+    # The cuts as made (wall time after the leader started, within a period or two of its
+    # sim time): what the nodes saw is compared with these.
+    short, long_ = (events[0][1], events[1][1]), (events[2][1], events[3][1])
     # /clock back after the short cut at once; after the long one once the hosts have
     # rediscovered each other (lease expired), within a few announcement periods.
-    back = [e * dt - ce for (_, e), (_, ce) in zip(local, (SHORT, LONG))]
+    back = [e * dt - ce for (_, e), (_, ce) in zip(local, (short, long_))]
     print(f"/clock back at robot_1 after the link returned: {[round(b, 2) for b in back]} s")
-    assert abs(local[0][0] * dt - SHORT[0]) < 0.3 and abs(local[1][0] * dt - LONG[0]) < 0.3
+    assert abs(local[0][0] * dt - short[0]) < 0.3 and abs(local[1][0] * dt - long_[0]) < 0.3
     assert -0.3 < back[0] < 0.5 and 0.0 < back[1] < 6.0
     for intervals_r in held.values():        # held from stale_timeout (0.5 s) after the cut
         (s1, e1), (s2, _) = intervals_r
-        assert abs(s1 * dt - SHORT[0] - 0.5) < 0.4 and abs(s2 * dt - LONG[0] - 0.5) < 0.4
-        assert abs(e1 * dt - SHORT[1]) < 0.5
+        assert abs(s1 * dt - short[0] - 0.5) < 0.4 and abs(s2 * dt - long_[0] - 0.5) < 0.4
+        assert abs(e1 * dt - short[1]) < 0.5
     # The plant of the cut robot integrated every period (it did not freeze).
     assert npz("robot_1__plant")["state"].shape[0] == sc.steps + 1
 
@@ -254,7 +264,7 @@ def test_link_cuts_short_and_longer_than_the_lease(team, env, tmp_path):
     rel = [np.linalg.norm((pos[s:e, j] - pos[s:e, 0]) - (sc.offsets[j] - sc.offsets[0]), axis=1)
            .max() for j in (1, 2)]
     returns = [e * dt for _, e in local]
-    rec = [recovery_time(t, deviation, returns[0], LONG[0], THRESHOLD_M),
+    rec = [recovery_time(t, deviation, returns[0], long_[0], THRESHOLD_M),
            recovery_time(t, deviation, returns[1], t[-1], THRESHOLD_M)]
     print(f"max |tilt| {tilt:.3f} rad; inter-robot formation error during the short cut "
           f"{[round(r, 3) for r in rel]} m; max deviation from the uncut run "
@@ -267,13 +277,13 @@ def test_link_cuts_short_and_longer_than_the_lease(team, env, tmp_path):
     assert max(rel) < 0.3
     # Short cut while moving: robot_1 stopped, the leader went on ~1.5 m; the way back is
     # blended at about rejoin_accel (0.3 m/s^2), some 11 s. Long cut while standing: at once.
-    assert rec[0] < LONG[0] - SHORT[1] and rec[1] < 5.0
+    assert rec[0] < long_[0] - short[1] and rec[1] < 5.0
     # The long cut outlived the participant lease (20 s): the leader's graph lost robot_1's
     # two /clock listeners about 20 s into it, and never during the short cut. (The ROS graph
     # view comes back seconds after the data: rediscovery is judged by the data below.)
-    # Not asserted: in one of three quiet runs the graph never showed the loss at all.
     lost = [float(line.rsplit("t = ", 1)[1].split()[0]) for line in lines if "8 -> 6 " in line]
     print(f"leader's graph lost robot_1's /clock listeners at t = {lost} s")
+    assert len(lost) == 1 and long_[0] + LEASE_S - 1.0 < lost[0] < long_[1]
     # The data came back after the lease had expired: /clock at robot_1 (above) and robot_1's
     # state in the bag on host 3, which has a hole exactly over each cut.
     from iasbrr_bringup.bag import BagReader
@@ -286,6 +296,6 @@ def test_link_cuts_short_and_longer_than_the_lease(team, env, tmp_path):
     stamps = np.array(stamps)
     holes = [(round(a, 2), round(b, 2)) for a, b in zip(stamps[:-1], stamps[1:]) if b - a > 0.5]
     print(f"bag on host 3: /robot_1/state missing over {holes} s")
-    assert len(holes) == 2 and stamps[-1] > LONG[1] + 5.0
-    for (a, b), (cs, ce) in zip(holes, (SHORT, LONG)):
+    assert len(holes) == 2 and stamps[-1] > long_[1] + 5.0
+    for (a, b), (cs, ce) in zip(holes, (short, long_)):
         assert abs(a - cs) < 0.3 and ce - 0.3 < b < ce + 6.0
