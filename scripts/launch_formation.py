@@ -21,7 +21,7 @@ import tempfile
 from pathlib import Path
 
 from iasbrr_bringup.cli import add_scenario_arguments, print_report, run_main, scenario_from_args
-from iasbrr_bringup.launcher import Launch, NodeFailed
+from iasbrr_bringup.launcher import SHUTDOWN_GRACE_S, Launch, NodeFailed
 from iasbrr_bringup.reference import summary
 from iasbrr_bringup.scenario import ScenarioError
 
@@ -87,6 +87,13 @@ def main() -> int:
         return 1
     finally:
         progress.close()
+        for fqn in launch.hung:
+            print(f"warning: node {fqn} completed its run but hung in its DDS shutdown; "
+                  f"stopped after {SHUTDOWN_GRACE_S:g} s", file=sys.stderr)
+        if launch.shm_cleaned.segments:
+            print(f"removed {launch.shm_cleaned.segments} Fast DDS shared-memory segments of "
+                  f"killed processes ({launch.shm_cleaned.bytes / 2**20:.1f} MiB)",
+                  file=sys.stderr)
     print(file=sys.stderr)
     if args.only:
         return 0

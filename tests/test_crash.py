@@ -52,6 +52,16 @@ class ClockWatch:
         self.rclpy.try_shutdown()
 
 
+def _shm_segments(pid: int) -> set[str]:
+    """The Fast DDS segments (``/dev/shm/fastrtps_<16 hex>``) process ``pid`` owns: mapped, and
+    with its lock file (other processes' segments it writes into are mapped too)."""
+    maps = {line.split()[-1] for line in open(f"/proc/{pid}/maps")
+            if "/dev/shm/fastrtps_" in line and "port" not in line}
+    return {path for path in maps if os.path.exists(path + "_el")
+            and any(os.readlink(f"/proc/{pid}/fd/{fd}") == path + "_el"
+                    for fd in os.listdir(f"/proc/{pid}/fd"))}
+
+
 def _bag_steps(bag) -> dict[str, list[int]]:
     """Every message of the bag deserialised by rosbags; the header steps per topic."""
     steps: dict[str, list[int]] = {}
@@ -83,6 +93,7 @@ def test_a_killed_node_stops_the_run_and_the_bag_holds_everything_before(tmp_pat
         watch.wait_for(200, launch)                       # 1 s of sim time has passed
         child = next(c for c in launch.children if c.spec.key == victim)
         k_kill = watch.step
+        segments = _shm_segments(child.proc.pid)
         os.kill(child.proc.pid, signal.SIGKILL)
         with pytest.raises(NodeFailed) as failed:
             deadline = time.monotonic() + 10
@@ -96,6 +107,9 @@ def test_a_killed_node_stops_the_run_and_the_bag_holds_everything_before(tmp_pat
         watch.close()
     for c in launch.children:
         assert c.proc.poll() is not None and not alive(c.proc.pid)
+    # The killed node's Fast DDS shared memory does not outlive it.
+    assert segments and not [p for p in segments if os.path.exists(p)]
+    assert launch.shm_cleaned.segments >= len(segments)
     assert (launch.bag_dir / "metadata.yaml").exists()    # finalised by the recorder
     steps = _bag_steps(launch.bag_dir)
     per_period = [t for t in steps if t != "/scene" and not t.startswith(("/rosout",
@@ -152,3 +166,43 @@ def test_cli_exits_non_zero_naming_the_killed_node(tmp_path):
             if alive(pid):
                 os.kill(pid, signal.SIGKILL)
         proc.wait()
+
+
+HANG_AFTER_LOG = """
+import sys, time, pathlib, yaml
+params = yaml.safe_load(open(sys.argv[sys.argv.index("--params-file") + 1]))
+log_dir = pathlib.Path(params["/fake"]["ros__parameters"]["log_dir"])
+(log_dir / "fake.npz").write_bytes(b"run log")
+if params["/fake"]["ros__parameters"]["exit_code"]:
+    sys.exit(params["/fake"]["ros__parameters"]["exit_code"])
+time.sleep(600)                     # as a node stuck in its DDS shutdown
+"""
+
+
+def _fake_run(tmp_path, monkeypatch, exit_code: int) -> Launch:
+    from iasbrr_bringup import launcher
+    from iasbrr_bringup.node_params import NodeSpec
+    monkeypatch.setattr(launcher, "SHUTDOWN_GRACE_S", 1.0)
+    (tmp_path / "hang_after_log.py").write_text(HANG_AFTER_LOG)
+    launch = Launch(load_scenario("p2p", {"duration": 1.0}), tmp_path / "run",
+                    domain_id=int(os.environ["ROS_DOMAIN_ID"]))
+    launch.env["PYTHONPATH"] = os.pathsep.join([str(tmp_path), launch.env.get("PYTHONPATH", "")])
+    launch.specs = [NodeSpec("fake", "/fake", "", "hang_after_log",
+                             {"log_dir": str(launch.log_dir), "exit_code": exit_code})]
+    return launch
+
+
+def test_a_node_hung_after_its_run_is_stopped_and_named(tmp_path, monkeypatch):
+    launch = _fake_run(tmp_path, monkeypatch, exit_code=0)
+    start = time.monotonic()
+    launch.run(timeout_s=60)                 # no NodeFailed: the run itself was complete
+    assert time.monotonic() - start < 30
+    assert launch.hung == ["/fake"]
+    assert not alive(launch.children[0].proc.pid)
+
+
+def test_a_node_failing_after_its_run_log_still_fails_the_run(tmp_path, monkeypatch):
+    launch = _fake_run(tmp_path, monkeypatch, exit_code=4)
+    with pytest.raises(NodeFailed, match=r"node /fake stopped \(exit code 4\)"):
+        launch.run(timeout_s=60)
+    assert launch.hung == []

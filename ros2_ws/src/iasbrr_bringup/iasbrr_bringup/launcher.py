@@ -30,10 +30,12 @@ from .dds import localhost_env, network_env, unique_domain_id
 from .node_params import NodeSpec, node_specs, write_params_file
 from .scenario import Scenario
 from .security import check_security_env
+from .shm import Cleaned, clean_dead_segments
 
 __all__ = ["Launch", "NodeFailed", "select_nodes"]
 
 STOP_GRACE_S = 5.0
+SHUTDOWN_GRACE_S = 10.0     # a node that wrote its run log and is still alive this long is hung
 
 
 class NodeFailed(RuntimeError):
@@ -63,6 +65,12 @@ class _Child:
     spec: NodeSpec
     proc: subprocess.Popen
     log_path: Path
+    done_at: float | None = None    # when its run log appeared
+    hung: bool = False              # stopped by the launcher after its run: shutdown hung
+
+    @property
+    def run_log(self) -> Path:
+        return self.log_path.with_suffix(".npz")
 
 
 @dataclass
@@ -82,6 +90,7 @@ class Launch:
     peers: tuple[str, ...] = ()     # several hosts: the other hosts' addresses
     rt_priority: int | None = None  # realtime: SCHED_FIFO priority of the loop (None: default)
     children: list[_Child] = field(default_factory=list)
+    shm_cleaned: Cleaned = Cleaned(0, 0)   # segments of killed nodes removed by `stop`
 
     def __post_init__(self) -> None:
         self.out = Path(self.out)
@@ -154,15 +163,31 @@ class Launch:
 
     def poll(self) -> bool:
         """True when every node has exited cleanly; raises `NodeFailed` when one failed.
-        Services (the recorder) run until `stop`."""
+        Services (the recorder) run until `stop`. A node that wrote its run log (its run is
+        complete) but is still alive `SHUTDOWN_GRACE_S` later hung in its DDS shutdown: it is
+        killed, counts as finished and is listed in `hung`."""
         done = True
         for child in self.children:
             code = child.proc.poll()
+            if code is None and not child.spec.service and self._hung(child):
+                os.killpg(child.proc.pid, signal.SIGKILL)
+                code = child.proc.wait()
+                child.hung = True
             if code is None:
                 done = done and child.spec.service
-            elif code != 0:
+            elif code != 0 and not child.hung:
                 raise NodeFailed(self._failure(child, code))
         return done
+
+    def _hung(self, child: _Child) -> bool:
+        if child.done_at is None and child.run_log.exists():
+            child.done_at = time.monotonic()
+        return child.done_at is not None and time.monotonic() - child.done_at > SHUTDOWN_GRACE_S
+
+    @property
+    def hung(self) -> list[str]:
+        """Nodes that completed their run but hung on the way out (killed by the launcher)."""
+        return [c.spec.fqn for c in self.children if c.hung]
 
     def _failure(self, child: _Child, code: int) -> str:
         tail = deque(child.log_path.read_text(errors="replace").splitlines(), maxlen=12)
@@ -179,7 +204,8 @@ class Launch:
     def stop(self) -> None:
         """SIGINT every child still running, then SIGKILL what is left after a grace period.
         The nodes go first and services (the recorder) last, so that the recorder takes
-        every message the nodes sent before it finalises the bag."""
+        every message the nodes sent before it finalises the bag. If a child died by a signal,
+        the shared-memory segments of dead owners are removed (`shm_cleaned`)."""
         for group in ([c for c in self.children if not c.spec.service],
                       [c for c in self.children if c.spec.service]):
             for child in group:
@@ -192,6 +218,9 @@ class Launch:
                 except subprocess.TimeoutExpired:
                     os.killpg(child.proc.pid, signal.SIGKILL)
                     child.proc.wait()
+        # A node killed by a signal could not unmap its Fast DDS shared memory (`shm`).
+        if any(c.proc.returncode is not None and c.proc.returncode < 0 for c in self.children):
+            self.shm_cleaned = clean_dead_segments()
 
     def run(self, progress: Callable[[], None] | None = None, poll_s: float = 0.05,
             timeout_s: float | None = None) -> float:

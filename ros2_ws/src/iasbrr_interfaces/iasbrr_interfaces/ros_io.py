@@ -27,7 +27,7 @@ from .faults import LinkFaults
 from .holdover import Rejoin, TickClock, held_inputs
 from .lockstep import StepInputs
 from .params import dataclass_kinds
-from .sched import fifo_unavailable, use_fifo
+from .sched import fifo_unavailable, use_fifo, use_normal
 from .topics import (CLOCK_TOPIC, LATEST_QOS, REALTIME_CLOCK_QOS, STEP_QOS, QosSpec, stamp_of,
                      step_of)
 
@@ -361,7 +361,7 @@ def _blended(msg: JointState, rejoin: Rejoin, t: float) -> JointState:
 def run_node(factory: Callable[[], IasbrrNode], args=None) -> None:
     """Create, spin until the node says it finished, shut down (Jazzy idiom); exits."""
     rclpy.init(args=args)
-    node = None
+    node = executor = None
     code = 0
     try:
         node = factory()
@@ -378,6 +378,10 @@ def run_node(factory: Callable[[], IasbrrNode], args=None) -> None:
         code = 2
     finally:
         if node is not None:
+            if node.params["rt_priority"]:
+                use_normal()                # the run is over: shut down normally scheduled
+            if executor is not None:
+                executor.shutdown()         # unhook its callbacks from DDS before the node goes
             node.destroy_node()
         rclpy.try_shutdown()
     sys.exit(code)

@@ -18,7 +18,7 @@ import os
 import resource
 from pathlib import Path
 
-__all__ = ["DEFAULT_PRIORITY", "check_priority", "fifo_unavailable", "use_fifo"]
+__all__ = ["DEFAULT_PRIORITY", "check_priority", "fifo_unavailable", "use_fifo", "use_normal"]
 
 DEFAULT_PRIORITY = 50           # the usual middle for control threads (ros2_control uses 50)
 _CAP_SYS_NICE = 23              # bit of CAP_SYS_NICE in /proc/<pid>/status CapEff
@@ -54,13 +54,24 @@ def fifo_unavailable(priority: int) -> str | None:
             f"/etc/security/limits.conf)")
 
 
+def _set_all_threads(policy: int, priority: int) -> None:
+    param = os.sched_param(priority)
+    for tid in os.listdir("/proc/self/task"):
+        try:
+            os.sched_setscheduler(int(tid), policy, param)
+        except ProcessLookupError:
+            continue                    # a thread that ended meanwhile
+
+
 def use_fifo(priority: int) -> None:
     """Put every thread of this process under ``SCHED_FIFO`` at ``priority``. Raises
     ``ValueError`` (bad priority) or ``PermissionError`` (see `fifo_unavailable`)."""
     check_priority(priority)
-    param = os.sched_param(priority)
-    for tid in os.listdir("/proc/self/task"):
-        try:
-            os.sched_setscheduler(int(tid), os.SCHED_FIFO, param)
-        except ProcessLookupError:
-            continue                    # a thread that ended meanwhile
+    _set_all_threads(os.SCHED_FIFO, priority)
+
+
+def use_normal() -> None:
+    """Every thread of this process back under the normal scheduler (always permitted). Nodes
+    do this once their run is over: DDS shutdown can busy-wait (see docs/design.md), and at a
+    realtime priority that would take a core from everything else."""
+    _set_all_threads(os.SCHED_OTHER, 0)
