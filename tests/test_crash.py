@@ -7,6 +7,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 from rosbags.highlevel import AnyReader
@@ -55,7 +56,7 @@ class ClockWatch:
 def _shm_segments(pid: int) -> set[str]:
     """The Fast DDS segments (``/dev/shm/fastrtps_<16 hex>``) process ``pid`` owns: mapped, and
     with its lock file (other processes' segments it writes into are mapped too)."""
-    maps = {line.split()[-1] for line in open(f"/proc/{pid}/maps")
+    maps = {line.split()[-1] for line in Path(f"/proc/{pid}/maps").read_text().splitlines()
             if "/dev/shm/fastrtps_" in line and "port" not in line}
     return {path for path in maps if os.path.exists(path + "_el")
             and any(os.readlink(f"/proc/{pid}/fd/{fd}") == path + "_el"

@@ -45,6 +45,7 @@ def test_only_unheld_old_segments_go(tmp_path):
     finally:
         owner.kill()
         owner.wait()
+        owner.stdout.close()
     assert not dead[0].exists() and not dead[1].exists()
     assert all(p.exists() for p in (*live, *young, *others))
     # The owner is gone now: its segment is dead as well; the young one still is not touched.
