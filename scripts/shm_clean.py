@@ -12,7 +12,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from iasbrr_bringup.shm import SHM_DIR, clean_dead_segments, dead_segments
+from iasbrr_bringup.shm import SHM_DIR, clean_dead_segments, dead_segments, segment_of
 
 
 def main() -> int:
@@ -23,7 +23,7 @@ def main() -> int:
     if args.dry_run:
         dead = dead_segments(args.dir)
         for lock in dead:
-            print(lock.with_name(lock.name[:-3]))
+            print(segment_of(lock))
         print(f"{len(dead)} segments of dead processes", file=sys.stderr)
         return 0
     cleaned = clean_dead_segments(args.dir)

@@ -18,7 +18,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-__all__ = ["SHM_DIR", "Cleaned", "clean_dead_segments", "dead_segments"]
+__all__ = ["SHM_DIR", "Cleaned", "clean_dead_segments", "dead_segments", "segment_of"]
 
 SHM_DIR = Path("/dev/shm")
 _LOCK = re.compile(r"^fastrtps_[0-9a-z]{16}_el$")
@@ -28,6 +28,11 @@ _LOCK = re.compile(r"^fastrtps_[0-9a-z]{16}_el$")
 class Cleaned:
     segments: int
     bytes: int
+
+
+def segment_of(lock: Path) -> Path:
+    """The segment a lock file ``<segment>_el`` belongs to."""
+    return lock.with_name(lock.name.removesuffix("_el"))
 
 
 def _held(lock: Path) -> bool:
@@ -65,8 +70,7 @@ def clean_dead_segments(shm_dir: Path = SHM_DIR, min_age_s: float = 1.0) -> Clea
     """Remove every segment (and its lock file) whose owner is gone."""
     segments = size = 0
     for lock in dead_segments(shm_dir, min_age_s):
-        segment = lock.with_name(lock.name[:-3])
-        for path in (segment, lock):
+        for path in (segment_of(lock), lock):
             try:
                 size += path.stat().st_size
                 path.unlink()

@@ -27,7 +27,7 @@ from .faults import LinkFaults
 from .holdover import Rejoin, TickClock, held_inputs
 from .lockstep import StepInputs
 from .params import dataclass_kinds
-from .sched import fifo_unavailable, use_fifo, use_normal
+from .sched import use_fifo, use_normal
 from .topics import (CLOCK_TOPIC, LATEST_QOS, REALTIME_CLOCK_QOS, STEP_QOS, QosSpec, stamp_of,
                      step_of)
 
@@ -142,10 +142,7 @@ class IasbrrNode(Node):
         if self.params["rt_priority"]:
             try:
                 use_fifo(self.params["rt_priority"])
-            except PermissionError:
-                raise ValueError(f"rt_priority: {fifo_unavailable(self.params['rt_priority'])}"
-                                 ) from None
-            except ValueError as exc:
+            except (ValueError, PermissionError) as exc:
                 raise ValueError(f"rt_priority: {exc}") from None
 
     def _declare(self, spec: dict[str, Param]) -> dict[str, Any]:

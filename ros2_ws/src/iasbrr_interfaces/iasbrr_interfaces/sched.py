@@ -65,8 +65,11 @@ def _set_all_threads(policy: int, priority: int) -> None:
 
 def use_fifo(priority: int) -> None:
     """Put every thread of this process under ``SCHED_FIFO`` at ``priority``. Raises
-    ``ValueError`` (bad priority) or ``PermissionError`` (see `fifo_unavailable`)."""
+    ``ValueError`` (bad priority) or ``PermissionError`` (why, from `fifo_unavailable`)."""
     check_priority(priority)
+    reason = fifo_unavailable(priority)
+    if reason is not None:
+        raise PermissionError(reason)
     _set_all_threads(os.SCHED_FIFO, priority)
 
 
