@@ -105,8 +105,17 @@ def main() -> int:
                               for key, v in timing_counts(scenario, launch.log_dir).items()}
         report["realtime"].update(scheduling=launch.scheduling,
                                   latency_ms=tick_latency(scenario, launch.log_dir))
+    lost = {}
+    if launch.record:
+        from iasbrr_bringup.run_logs import lost_messages
+        topics = launch.bag_topics()
+        report["bag"] = {"path": str(launch.bag_dir), "topics": topics}
+        lost = lost_messages(topics) if args.mode == "lockstep" else {}
     print_report(report, as_json=args.json)
-    return 1 if result.fell else 0
+    for topic, c in lost.items():
+        print(f"error: the bag holds {c['recorded']} messages of {topic}, its publisher sent "
+              f"{c['published']} (a lockstep bag must hold every message)", file=sys.stderr)
+    return 1 if result.fell or lost else 0
 
 
 if __name__ == "__main__":

@@ -1,5 +1,8 @@
 """Shared helpers and fixtures data of the tests (not a test module)."""
+import time
 from pathlib import Path
+
+from iasbrr_interfaces.topics import step_of
 
 ROOT = Path(__file__).resolve().parent.parent
 SRC = ROOT / 'ros2_ws' / 'src'
@@ -75,3 +78,44 @@ def random_neighbourhood(rng):
     nb_offset = rng.uniform(-0.5, 0.5, (2, 3, 2))
     leader = rng.uniform(-0.5, 0.5, (3, 2))
     return own, offset, nb_w, 0.8, nb_state, nb_accel, nb_offset, leader
+
+
+class ClockWatch:
+    """Follows /clock of the run from the test process (the run's progress in sim steps)."""
+
+    def __init__(self, dt_ns: int):
+        import rclpy
+        from rosgraph_msgs.msg import Clock
+        from iasbrr_interfaces.ros_io import qos_profile
+        from iasbrr_interfaces.topics import CLOCK_TOPIC, STEP_QOS
+        self.rclpy = rclpy
+        self.dt_ns = dt_ns
+        rclpy.init()
+        self.node = rclpy.create_node("crash_probe")
+        self.step = -1
+        self.node.create_subscription(Clock, CLOCK_TOPIC, self._on_clock, qos_profile(STEP_QOS))
+
+    def _on_clock(self, msg):
+        self.step = max(self.step, step_of(msg.clock.sec, msg.clock.nanosec, self.dt_ns))
+
+    def wait_for(self, step: int, launch, timeout: float = 90.0) -> None:
+        deadline = time.monotonic() + timeout
+        while self.step < step:
+            assert time.monotonic() < deadline, f"run did not reach step {step}"
+            self.spin(0.05)
+            launch.poll()
+
+    def spin(self, seconds: float) -> None:
+        """Take /clock messages for ``seconds`` of wall time."""
+        deadline = time.monotonic() + seconds
+        while True:
+            left = deadline - time.monotonic()
+            self.rclpy.spin_once(self.node, timeout_sec=max(0.0, min(0.05, left)))
+            if time.monotonic() >= deadline:
+                return
+
+    def close(self):
+        self.node.destroy_node()
+        self.rclpy.try_shutdown()
+
+

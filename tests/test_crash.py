@@ -17,40 +17,11 @@ from iasbrr_bringup.launcher import Launch, NodeFailed
 from iasbrr_bringup.scenario import load_scenario
 from iasbrr_interfaces.topics import step_of
 
-from _infra import ROOT, alive
+from _infra import ROOT, ClockWatch, alive
 
 DT_NS = 5_000_000                               # 200 Hz
 OVERRIDES = {"control_rate": 200.0, "duration": 60.0}
 VICTIMS = ["robot_2/controller", "robot_1/plant", "leader", "obstacle_field"]
-
-
-class ClockWatch:
-    """Follows /clock of the run from the test process (the run's progress in sim steps)."""
-
-    def __init__(self):
-        import rclpy
-        from rosgraph_msgs.msg import Clock
-        from iasbrr_interfaces.ros_io import qos_profile
-        from iasbrr_interfaces.topics import CLOCK_TOPIC, STEP_QOS
-        self.rclpy = rclpy
-        rclpy.init()
-        self.node = rclpy.create_node("crash_probe")
-        self.step = -1
-        self.node.create_subscription(Clock, CLOCK_TOPIC, self._on_clock, qos_profile(STEP_QOS))
-
-    def _on_clock(self, msg):
-        self.step = max(self.step, step_of(msg.clock.sec, msg.clock.nanosec, DT_NS))
-
-    def wait_for(self, step: int, launch: Launch, timeout: float = 90.0) -> None:
-        deadline = time.monotonic() + timeout
-        while self.step < step:
-            assert time.monotonic() < deadline, f"run did not reach step {step}"
-            self.rclpy.spin_once(self.node, timeout_sec=0.05)
-            launch.poll()
-
-    def close(self):
-        self.node.destroy_node()
-        self.rclpy.try_shutdown()
 
 
 def _shm_segments(pid: int) -> set[str]:
@@ -81,14 +52,15 @@ def _bag_steps(bag) -> dict[str, list[int]]:
 VICTIM_TOPICS = {"robot_2/controller": ["/robot_2/cmd", "/robot_2/controller_state"],
                  "robot_1/plant": ["/robot_1/state"],
                  "leader": ["/leader/reference", "/clock"],
-                 "obstacle_field": ["/leader/field_shift", "/robot_1/field_correction"]}
+                 "obstacle_field": ["/leader/field_shift", "/robot_1/field_correction",
+                                    "/robot_2/field_correction", "/robot_3/field_correction"]}
 
 
 @pytest.mark.parametrize("victim", VICTIMS)
 def test_a_killed_node_stops_the_run_and_the_bag_holds_everything_before(tmp_path, victim):
     sc = load_scenario("p2p", OVERRIDES)
     launch = Launch(sc, tmp_path, domain_id=int(os.environ["ROS_DOMAIN_ID"]))
-    watch = ClockWatch()
+    watch = ClockWatch(DT_NS)
     try:
         launch.start()
         watch.wait_for(200, launch)                       # 1 s of sim time has passed
@@ -133,6 +105,12 @@ def test_a_killed_node_stops_the_run_and_the_bag_holds_everything_before(tmp_pat
     print(victim, {t: k_kill - max(steps[t]) for t in dead})
     for topic in dead:
         assert max(steps[topic]) >= k_kill - 100, (topic, max(steps[topic]), k_kill)
+    # Every survivor's every message is in the bag (the recorder drains before they stop).
+    topics = launch.bag_topics()
+    survivors = {t: c for t, c in topics.items() if c["published"] is not None}
+    assert set(expected) - set(dead) <= set(survivors)
+    assert {t: c["recorded"] for t, c in survivors.items()} == {
+        t: c["published"] for t, c in survivors.items()}
     # The run stopped: the team waits for the dead node, nothing runs on far past the kill.
     last = [max(steps[t]) for t in per_period if t not in dead]
     assert max(last) - min(last) <= 10, {t: max(steps[t]) for t in per_period}

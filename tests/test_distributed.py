@@ -272,15 +272,11 @@ def test_only_splits_one_run_over_two_launchers(tmp_path):
 
 
 def test_the_bag_holds_every_message_every_node_sent(busy_run):
-    import json as _json
-    from iasbrr_bringup.bag import BagReader
     _, launch, _ = busy_run
-    recorded = BagReader(launch.bag_dir).counts()
-    sent = {}
-    for log in launch.log_dir.glob("*.npz"):
-        sent.update(_json.loads(str(np.load(log)["sent"])))
+    topics = launch.bag_topics()
+    sent = {t: c["published"] for t, c in topics.items() if c["published"] is not None}
     assert "/clock" in sent and "/scene" in sent and "/robot_2/controller_state" in sent
-    assert {topic: recorded.get(topic, 0) for topic in sent} == sent
+    assert {t: topics[t]["recorded"] for t in sent} == sent
 
 
 def test_realtime_survives_ten_percent_message_loss(tmp_path):

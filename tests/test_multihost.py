@@ -81,12 +81,13 @@ def _finish(team: Network, procs: dict[str, subprocess.Popen], timeout: float) -
         team.stop_processes()               # whatever a killed launcher left, by PID
 
 
-def _merged_logs(out: Path) -> Path:
+def _merged_logs(out: Path, pattern: str = "*.npz") -> Path:
+    """The run logs (``pattern``) of every host, in one folder ``<out>/nodes``."""
     merged = out / "nodes"
-    merged.mkdir()
+    merged.mkdir(exist_ok=True)
     for host in HOSTS:
-        for npz in (out / host / "nodes").glob("*.npz"):
-            shutil.copy(npz, merged / npz.name)
+        for log in (out / host / "nodes").glob(pattern):
+            shutil.copy(log, merged / log.name)
     return merged
 
 
@@ -163,8 +164,14 @@ def test_lockstep_split_over_three_hosts_is_exact_and_stays_on_the_bridge(team, 
         np.testing.assert_allclose(getattr(dist, name), getattr(ref, name), rtol=0, atol=1e-9,
                                    err_msg=name)
     from iasbrr_bringup.bag import BagReader
+    from iasbrr_bringup.run_logs import bag_topics, lost_messages, published_counts
     counts = BagReader(tmp_path / "h3" / "bag").counts()
     assert counts["/robot_1/state"] == counts["/robot_2/state"] == sc.steps + 1
+    # Every message any host's nodes published is in host 3's bag, exactly once.
+    topics = bag_topics(published_counts(_merged_logs(tmp_path, "*.sent.json")), counts)
+    published = {t for t, c in topics.items() if c["published"] is not None}
+    assert {"/robot_1/cmd", "/robot_2/controller_state", "/clock", "/scene"} <= published
+    assert lost_messages(topics) == {}
 
 
 # Realtime link-cut schedule, in seconds after the leader starts: a short cut while the

@@ -4,12 +4,15 @@
 
 Lockstep: the reference of period k+1 and ``/clock = t_k`` go out once every robot's state of
 period k has arrived, so the reference is always one period ahead of the robots that need it
-and ``/clock`` says how far the whole team is. Realtime: both on a wall-clock timer.
+and ``/clock`` says how far the whole team is; with a recorder (``recorder_window`` > 0) also
+not before the recorder holds period k - recorder_window on every lockstep topic, so that a
+slow recorder slows the run instead of losing messages. Realtime: both on a wall-clock timer.
 """
 
 from __future__ import annotations
 
 import time
+from collections import deque
 
 import numpy as np
 from rosgraph_msgs.msg import Clock
@@ -17,8 +20,9 @@ from sensor_msgs.msg import JointState
 
 from iasbrr_interfaces.params import from_json
 from iasbrr_interfaces.ros_io import IasbrrNode, Param, joint_state, qos_profile, run_node
-from iasbrr_interfaces.topics import (CLOCK_TOPIC, REALTIME_CLOCK_QOS, REFERENCE_TOPIC, XY_NAMES,
-                                      stamp_of, state_topic)
+from iasbrr_interfaces.topics import (CLOCK_TOPIC, PROGRESS_QOS, PROGRESS_TOPIC,
+                                      REALTIME_CLOCK_QOS, REFERENCE_TOPIC, XY_NAMES, stamp_of,
+                                      state_topic, step_of)
 
 from .trajectory import trajectory_from_dict
 
@@ -29,6 +33,9 @@ PARAMS = {
     "start_after": Param(int, 0, "start once this many subscribers listen (lockstep: to the "
                                  "reference; realtime: to /clock, plus 1 s for the rest of "
                                  "discovery)"),
+    "recorder_window": Param(int, 0, "lockstep: periods the team may run ahead of what the "
+                                     "recorder holds (its /_recorder/progress); 0: no "
+                                     "recorder to wait for"),
 }
 SETTLE_S = 1.0
 MAX_LAG = 10        # realtime: periods sim time may fall behind wall time (< TickClock.RESYNC)
@@ -58,6 +65,11 @@ class LeaderNode(IasbrrNode):
             self.create_subscription(JointState, topic,
                                      lambda msg, r=robot: self.input_callback(r, msg), self.qos)
         self.step_inputs(required, self.team_reached)
+        self.reached: deque[int] = deque()      # periods the team reached, not yet released
+        self.recorded = -1                      # newest period the recorder holds everywhere
+        if self.params["recorder_window"] > 0:
+            self.create_subscription(Clock, PROGRESS_TOPIC, self.progress_callback,
+                                     qos_profile(PROGRESS_QOS))
         self.gate = self.create_timer(0.01, self.open_gate, clock=self.wall_clock)
         self.waiting_for(lambda: f"{self.params['start_after']} listeners of {REFERENCE_TOPIC}"
                                  f" (have {self.pub_ref.get_subscription_count()})")
@@ -100,6 +112,28 @@ class LeaderNode(IasbrrNode):
 
     def team_reached(self, k: int, msgs: dict) -> None:
         """Lockstep: every robot has published its state of period k."""
+        self.reached.append(k)
+        self.release()
+
+    def progress_callback(self, msg: Clock) -> None:
+        self.recorded = step_of(msg.clock.sec, msg.clock.nanosec, self.dt_ns)
+        self.release()
+
+    def release(self) -> None:
+        """Lockstep: advance the team past every reached period the recorder allows."""
+        window = self.params["recorder_window"]
+        while self.reached and (window <= 0 or self.recorded >= self.reached[0] - window):
+            self.advance(self.reached.popleft())
+
+    def _describe_missing(self) -> str:
+        if self.reached:
+            k = self.reached[0]
+            return (f"the recorder: it holds period {self.recorded} on every lockstep topic, "
+                    f"period {k} needs {k - self.params['recorder_window']}")
+        return super()._describe_missing()
+
+    def advance(self, k: int) -> None:
+        """Lockstep: /clock = t_k and the reference of period k+1."""
         self.publish_clock(k)
         if k + 1 < self.steps:
             self.publish_reference(k + 1)

@@ -102,3 +102,7 @@ def print_report(report: dict[str, Any], as_json: bool = False) -> None:
     print(f"max |tilt| {report['max_abs_tilt_rad']:.4f} rad, final formation error "
           f"{report['final_formation_error_m'] * 100:.2f} cm, fell: {report['fell']}")
     print(f"({report['metrics_definition']})")
+    if "bag" in report:
+        topics = report["bag"]["topics"]
+        print(f"bag {report['bag']['path']}: {sum(c['recorded'] for c in topics.values())} "
+              f"messages on {len(topics)} topics")

@@ -8,8 +8,8 @@ run prints. Ctrl-C / SIGTERM stop every child by PID (exit 130 / 143).
 Crash policy: a node that exits with an error or is killed (any signal, SIGKILL included) is
 noticed at the next poll (every ``poll_s``, 50 ms) and stops the whole run: `NodeFailed` names
 the node, the reason (exit code, fall, or the signal) and shows the last lines of its log; the
-other nodes are stopped first and the recorder last, so the bag holds everything published up
-to the crash and is finalised. There is no "keep going" policy: see docs/design.md.
+recorder is stopped first, while the surviving nodes still run, then the others, so the bag
+holds everything published up to the crash and is finalised. There is no "keep going" policy: see docs/design.md.
 """
 
 from __future__ import annotations
@@ -26,8 +26,10 @@ from typing import Callable
 
 from iasbrr_interfaces.sched import DEFAULT_PRIORITY, check_priority, fifo_unavailable
 
+from .bag import BagReader
 from .dds import localhost_env, network_env, unique_domain_id
 from .node_params import NodeSpec, node_specs, write_params_file
+from .run_logs import bag_topics, published_counts
 from .scenario import Scenario
 from .security import check_security_env
 from .shm import Cleaned, clean_dead_segments
@@ -203,11 +205,14 @@ class Launch:
 
     def stop(self) -> None:
         """SIGINT every child still running, then SIGKILL what is left after a grace period.
-        The nodes go first and services (the recorder) last, so that the recorder takes
-        every message the nodes sent before it finalises the bag. If a child died by a signal,
-        the shared-memory segments of dead owners are removed (`shm_cleaned`)."""
-        for group in ([c for c in self.children if not c.spec.service],
-                      [c for c in self.children if c.spec.service]):
+        Services (the recorder) go first: after a complete run every node has already
+        exited, its last messages acknowledged by the recorder; after a failure or an
+        interrupt the surviving nodes are still alive while the recorder drains, so their
+        DDS writers can still repair whatever the recorder has not yet received, and the bag
+        holds everything they published. If a child died by a signal, the shared-memory
+        segments of dead owners are removed (`shm_cleaned`)."""
+        for group in ([c for c in self.children if c.spec.service],
+                      [c for c in self.children if not c.spec.service]):
             for child in group:
                 if child.proc.poll() is None:
                     os.killpg(child.proc.pid, signal.SIGINT)
@@ -221,6 +226,11 @@ class Launch:
         # A node killed by a signal could not unmap its Fast DDS shared memory (`shm`).
         if any(c.proc.returncode is not None and c.proc.returncode < 0 for c in self.children):
             self.shm_cleaned = clean_dead_segments()
+
+    def bag_topics(self) -> dict[str, dict[str, int | None]]:
+        """Per topic: messages this launcher's nodes published and messages the bag holds
+        (`run_logs.bag_topics`)."""
+        return bag_topics(published_counts(self.log_dir), BagReader(self.bag_dir).counts())
 
     def run(self, progress: Callable[[], None] | None = None, poll_s: float = 0.05,
             timeout_s: float | None = None) -> float:

@@ -15,7 +15,7 @@ import yaml
 
 from formation_leader.trajectory import TRAJECTORY_TYPES
 from iasbrr_interfaces.params import flatten, to_json
-from iasbrr_interfaces.topics import node_names
+from iasbrr_interfaces.topics import RECORDER_WINDOW, lockstep_topics, node_names
 from iasbrr_sim.model import state_to_message
 
 from .scenario import Scenario
@@ -104,9 +104,12 @@ def node_specs(sc: Scenario, mode: str, log_dir: str | Path,
     # reference (pinned controllers, obstacle node, recorder), realtime those of /clock.
     listeners = (sum(graph.pinned(i) for i in range(sc.n)) + 1 if mode == "lockstep"
                  else 2 * sc.n + 1) + (bag_dir is not None)
+    # Lockstep with a recorder: the team never runs more than RECORDER_WINDOW periods ahead of
+    # what the recorder holds (loss-free recording, docs/design.md).
+    paced = mode == "lockstep" and bag_dir is not None
     specs.append(NodeSpec("leader", names["leader"], "", "formation_leader.leader_node", {
         **common, "robots": list(sc.robot_names), "trajectory": to_json(_trajectory_dict(sc)),
-        "start_after": listeners}))
+        "start_after": listeners, "recorder_window": RECORDER_WINDOW if paced else 0}))
     field = {**common, "robots": list(sc.robot_names),
              "offsets": [float(v) for v in sc.offsets.ravel()],
              "field_enabled": sc.field is not None, "obstacles": to_json(_obstacle_dicts(sc)),
@@ -118,8 +121,13 @@ def node_specs(sc: Scenario, mode: str, log_dir: str | Path,
     for seed, spec in enumerate(specs):         # a different loss pattern for every node
         spec.params["fault.seed"] = sc.seed * 1000 + seed
     if bag_dir is not None:
+        recorder = {"output": str(bag_dir), "use_sim_time": True}
+        if paced:
+            recorder["lockstep_topics"] = list(lockstep_topics(
+                sc.robot_names, ground_truth=any(v > 0 for v in sc.sensor_noise)))
+            recorder["progress_period"] = RECORDER_WINDOW // 4 * sc.dt
         specs.append(NodeSpec("recorder", "/recorder", "", "iasbrr_bringup.recorder_node",
-                              {"output": str(bag_dir), "use_sim_time": True}, service=True))
+                              recorder, service=True))
     return specs
 
 

@@ -22,6 +22,12 @@ queue_depth (int, 1000)        keep_last depth of the recording subscriptions (a
 pre_clock_buffer (int, 100000) messages held while sim time has not started (see below).
 compression (string, 'zstd')   MCAP chunk compression: zstd, lz4 or none.
 chunk_size (int, 786432)       uncompressed MCAP chunk size in bytes.
+lockstep_topics (string[], []) lockstep: the topics with one stamped message per period
+                               (`iasbrr_interfaces.topics.lockstep_topics`); the recorder
+                               publishes on /_recorder/progress the newest stamp it holds on
+                               every one of them, which the leader waits for (loss-free
+                               recording, see docs/design.md).
+progress_period (double, 0.0)  sim seconds between progress messages (0: every change).
 
 Behaviour
 ---------
@@ -43,7 +49,11 @@ Behaviour
   running (checked on every message and every discovery tick), stamped with
   that first clock value. If the node stops without ever seeing /clock they
   are written with log_time 0 and a warning.
-* SIGINT/SIGTERM: stop subscriptions, finalise the bag (summary, indexes,
+* Lockstep progress: the header stamp of every message on a ``lockstep_topics`` topic is
+  read from its CDR bytes (a std_msgs/Header or a Clock comes first in every such message);
+  the minimum over the topics of the newest stamp is what the recorder holds everywhere.
+* SIGINT/SIGTERM: stop subscriptions, take what was already delivered (until no message came
+  for ``QUIET_S``), finalise the bag (summary, indexes,
   metadata.yaml with per-topic message counts), log the counts, exit 0.
 * Output folder cannot be created/written: one line ``recorder: error: ...`` on
   stderr and exit 2, before any subscription.
@@ -57,6 +67,7 @@ from __future__ import annotations
 import collections
 import re
 import signal
+import struct
 import sys
 import threading
 import time
@@ -69,6 +80,10 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
+from rosgraph_msgs.msg import Clock as ClockMsg
+
+from iasbrr_interfaces.ros_io import qos_profile
+from iasbrr_interfaces.topics import PROGRESS_QOS, PROGRESS_TOPIC
 
 from iasbrr_bringup.bag import BagWriteError, BagWriter, QosDescription
 from iasbrr_bringup.ros_msgdefs import (DefinitionNotFound, full_definition_text, message_class,
@@ -79,6 +94,16 @@ EXIT_WRITE_FAILED = 1
 EXIT_BAD_OUTPUT = 2
 
 PROG = 'recorder'
+QUIET_S = 0.25          # a stop drains delivered samples until none came for this long
+DRAIN_MAX_S = 5.0       # ... or for at most this long
+
+
+def cdr_stamp_ns(data: bytes) -> int:
+    """The stamp [ns] that opens a serialised message whose first field is a
+    builtin_interfaces/Time (a std_msgs/Header, or rosgraph_msgs/Clock)."""
+    little = data[1] == 1                   # encapsulation CDR_LE (0x0001) or CDR_BE (0x0000)
+    sec, nanosec = struct.unpack_from('<iI' if little else '>iI', data, 4)
+    return sec * 1_000_000_000 + nanosec
 
 
 def _is_hidden(topic: str) -> bool:
@@ -98,6 +123,8 @@ class Recorder(Node):
         self.declare_parameter('pre_clock_buffer', 100000)
         self.declare_parameter('compression', 'zstd')
         self.declare_parameter('chunk_size', 768 * 1024)
+        self.declare_parameter('lockstep_topics', Parameter.Type.STRING_ARRAY)
+        self.declare_parameter('progress_period', 0.0)
         p = self.get_parameter
         self.output = p('output').value
         try:
@@ -119,6 +146,17 @@ class Recorder(Node):
         self._compression = p('compression').value
         self._chunk_size = int(p('chunk_size').value)
         self._subs: dict[str, object] = {}
+        try:
+            paced = p('lockstep_topics').value or []
+        except ParameterUninitializedException:
+            paced = []
+        # Lockstep progress: newest stamp per paced topic (-1: nothing yet), last published.
+        self._newest = {t: -1 for t in paced}
+        self._progress_step = int(round(1e9 * float(p('progress_period').value)))
+        self._progress_sent = -1
+        self._pub_progress = (self.create_publisher(ClockMsg, PROGRESS_TOPIC,
+                                                    qos_profile(PROGRESS_QOS))
+                              if paced else None)
         self._skipped: set[str] = set()
         self._dirty = False
         self._closing = False
@@ -192,9 +230,10 @@ class Recorder(Node):
         except BagWriteError as exc:
             self._on_write_error(exc)
             return
+        paced = topic if topic in self._newest else None
         self._subs[topic] = self.create_subscription(
-            cls, topic, lambda data, info, cid=cid: self._on_message(cid, data, info), qos,
-            raw=True)
+            cls, topic, lambda data, info, cid=cid: self._on_message(cid, data, info, paced),
+            qos, raw=True)
         self.get_logger().info(
             f'recording {topic} [{type_name}] ({qos.reliability.name.lower()}, '
             f'{qos.durability.name.lower()}, depth {depth})')
@@ -221,9 +260,11 @@ class Recorder(Node):
             cid, data, pub = self._held.popleft()
             self._write(cid, data, log_time, pub)
 
-    def _on_message(self, cid: int, data: bytes, info: dict) -> None:
+    def _on_message(self, cid: int, data: bytes, info: dict, paced: str | None) -> None:
         if self._closing:
             return
+        if paced is not None:
+            self._advance(paced, cdr_stamp_ns(data))
         pub = int(info.get('source_timestamp') or 0)
         if self.use_sim_time:
             now = self._check_clock()
@@ -235,6 +276,20 @@ class Recorder(Node):
         else:
             now = int(info.get('received_timestamp') or 0) or time.time_ns()
         self._write(cid, data, now, pub)
+
+    def _advance(self, topic: str, stamp: int) -> None:
+        """Lockstep: note the newest stamp of a paced topic; publish the progress when the
+        minimum over all of them moved on by ``progress_period``."""
+        if stamp <= self._newest[topic]:
+            return
+        self._newest[topic] = stamp
+        held = min(self._newest.values())
+        if held >= 0 and (self._progress_sent < 0
+                          or held - self._progress_sent >= max(1, self._progress_step)):
+            self._progress_sent = held
+            msg = ClockMsg()
+            msg.clock.sec, msg.clock.nanosec = divmod(held, 1_000_000_000)
+            self._pub_progress.publish(msg)
 
     def _write(self, cid: int, data: bytes, log_time: int, pub: int) -> None:
         if self.write_error is not None:
@@ -259,16 +314,20 @@ class Recorder(Node):
             self.stop_requested.set()
 
     # -- shutdown --------------------------------------------------------------------------
-    def drain(self, executor, max_s: float = 1.0) -> None:
-        """After a stop request: take the samples already delivered, until quiet (<= max_s)."""
+    def drain(self, executor, max_s: float = DRAIN_MAX_S) -> None:
+        """After a stop request: take the samples already delivered, until none came for
+        `QUIET_S` (publishers still alive repair what the recorder has not acknowledged), at
+        most ``max_s``."""
         if self.writer is None or self.write_error is not None:
             return
         deadline = time.monotonic() + max_s
-        quiet = 0
-        while quiet < 3 and time.monotonic() < deadline and self.write_error is None:
+        last_new = time.monotonic()
+        while (time.monotonic() - last_new < QUIET_S and time.monotonic() < deadline
+               and self.write_error is None):
             before = self.writer.message_count + len(self._held)
             executor.spin_once(timeout_sec=0.02)
-            quiet = quiet + 1 if self.writer.message_count + len(self._held) == before else 0
+            if self.writer.message_count + len(self._held) != before:
+                last_new = time.monotonic()
 
     def finish(self) -> int:
         """Stop recording and finalise the bag. Returns the process exit code."""

@@ -6,6 +6,7 @@ lockstep run and of the reference run can be compared number for number.
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -13,7 +14,8 @@ import numpy as np
 from .reference import RunResult
 from .scenario import Scenario
 
-__all__ = ["result_from_logs", "tick_latency", "timing_counts"]
+__all__ = ["result_from_logs", "tick_latency", "timing_counts", "published_counts",
+           "bag_topics", "lost_messages"]
 
 
 def _load(folder: Path, fqn: str) -> dict[str, np.ndarray]:
@@ -84,3 +86,28 @@ def tick_latency(sc: Scenario, folder: str | Path) -> dict[str, dict[str, float]
             out[fqn] = {"p50": round(float(p50), 3), "p99": round(float(p99), 3),
                         "max": round(float(worst), 3)}
     return out
+
+
+def published_counts(folder: str | Path) -> dict[str, int]:
+    """Messages published per topic by the nodes whose logs are in ``folder`` (their
+    ``<node>.sent.json``, written however a node stopped)."""
+    out: dict[str, int] = {}
+    for path in sorted(Path(folder).glob("*.sent.json")):
+        for topic, n in json.loads(path.read_text()).items():
+            out[topic] = out.get(topic, 0) + int(n)
+    return out
+
+
+def bag_topics(published: dict[str, int], recorded: dict[str, int]
+               ) -> dict[str, dict[str, int | None]]:
+    """``{topic: {"published": n, "recorded": m}}`` for every topic either side knows;
+    ``published`` is None where no node of this run (this host) publishes the topic
+    (/rosout, /parameter_events, or a publisher on another host)."""
+    return {topic: {"published": published.get(topic), "recorded": recorded.get(topic, 0)}
+            for topic in sorted(set(published) | set(recorded))}
+
+
+def lost_messages(topics: dict[str, dict[str, int | None]]) -> dict[str, dict[str, int | None]]:
+    """The topics whose recorded count differs from a known published count."""
+    return {t: c for t, c in topics.items()
+            if c["published"] is not None and c["published"] != c["recorded"]}

@@ -106,6 +106,8 @@ COMMON_PARAMS = {
 }
 
 
+ACK_TIMEOUT_S = 10.0    # a finishing node waits this long at most for its readers' acks
+
 # Inputs from the robot's own other node (same host, never behind a cut): never held or
 # blended; when they are late, the node itself was late, and the newest one is the truth.
 OWN_INPUTS = frozenset({"state", "cmd"})
@@ -320,19 +322,33 @@ class IasbrrNode(Node):
             self.get_logger().warning(f"waited {waited:.1f} s for {describe()}")
             self._waiting = (time.monotonic(), describe)
 
-    def save_log(self, **arrays: np.ndarray) -> None:
+    def _log_path(self, suffix: str) -> Path | None:
         folder = self.params["log_dir"]
-        if folder:
-            path = Path(folder)
-            path.mkdir(parents=True, exist_ok=True)
-            name = self.get_fully_qualified_name().strip("/").replace("/", "__")
+        if not folder:
+            return None
+        Path(folder).mkdir(parents=True, exist_ok=True)
+        name = self.get_fully_qualified_name().strip("/").replace("/", "__")
+        return Path(folder) / f"{name}{suffix}"
+
+    def save_log(self, **arrays: np.ndarray) -> None:
+        """The run log (``<node>.npz``): written once, when the node's run is complete."""
+        path = self._log_path(".npz")
+        if path is not None:
+            np.savez(path, **arrays)
+
+    def save_sent(self) -> None:
+        """``<node>.sent.json``: messages published per topic, written whenever the node stops
+        (complete, interrupted or failed), for the comparison with the bag's counts."""
+        path = self._log_path(".sent.json")
+        if path is not None:
             sent = {t: n for t, n in self.sent.items()
                     if not t.startswith(("/rosout", "/parameter_events"))}
-            np.savez(path / f"{name}.npz", sent=np.array(json.dumps(sent)), **arrays)
+            path.write_text(json.dumps(sent, sort_keys=True))
 
     def finish(self, publishers=(), code: int = 0) -> None:
-        """End the run: wait (briefly) until the last messages are acknowledged, then stop."""
-        deadline = time.monotonic() + 2.0
+        """End the run: wait until the last messages are acknowledged (by the recorder too),
+        at most `ACK_TIMEOUT_S`, then stop."""
+        deadline = time.monotonic() + ACK_TIMEOUT_S
         for pub in publishers:
             pub.wait_for_all_acked(rclpy.duration.Duration(seconds=max(0.0, deadline -
                                                                           time.monotonic())))
@@ -375,6 +391,7 @@ def run_node(factory: Callable[[], IasbrrNode], args=None) -> None:
         code = 2
     finally:
         if node is not None:
+            node.save_sent()
             if node.params["rt_priority"]:
                 use_normal()                # the run is over: shut down normally scheduled
             if executor is not None:

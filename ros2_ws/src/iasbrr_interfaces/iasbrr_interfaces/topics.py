@@ -24,6 +24,8 @@ topic                                   layout
 ``/clock``                              rosgraph_msgs/Clock, sim time
 ``/scene``                              visualization_msgs/MarkerArray: robots, formation,
                                         obstacles and their safe radii
+``/_recorder/progress``                 rosgraph_msgs/Clock (hidden): the newest period the
+                                        recorder holds on every lockstep topic
 ======================================  ==========================================================
 """
 
@@ -34,7 +36,8 @@ from dataclasses import dataclass
 __all__ = ["STATE_NAMES", "CMD_NAMES", "XY_NAMES", "LEADER", "diag_names", "state_topic",
            "ground_truth_topic", "cmd_topic", "diag_topic", "correction_topic",
            "REFERENCE_TOPIC", "LEADER_SHIFT_TOPIC", "CLOCK_TOPIC", "SCENE_TOPIC", "QosSpec",
-           "STEP_QOS", "LATEST_QOS", "REALTIME_CLOCK_QOS", "step_of", "stamp_of", "node_names"]
+           "STEP_QOS", "LATEST_QOS", "REALTIME_CLOCK_QOS", "PROGRESS_QOS", "RECORDER_WINDOW",
+           "PROGRESS_TOPIC", "lockstep_topics", "step_of", "stamp_of", "node_names"]
 
 STATE_NAMES = ("x", "y", "tilt_x", "tilt_y")
 CMD_NAMES = ("u_x", "u_y", "motor_1", "motor_2", "motor_3")
@@ -45,6 +48,7 @@ REFERENCE_TOPIC = "/leader/reference"
 LEADER_SHIFT_TOPIC = "/leader/field_shift"
 CLOCK_TOPIC = "/clock"
 SCENE_TOPIC = "/scene"
+PROGRESS_TOPIC = "/_recorder/progress"
 
 
 def diag_names(per_plane: tuple[str, ...]) -> tuple[str, ...]:
@@ -72,6 +76,16 @@ def correction_topic(robot: str) -> str:
     return f"/{robot}/field_correction"
 
 
+def lockstep_topics(robots: tuple[str, ...], ground_truth: bool) -> tuple[str, ...]:
+    """The topics that carry one stamped message per control period in lockstep: the ones the
+    recorder's progress (`PROGRESS_TOPIC`) is measured on. ``ground_truth``: the plants
+    publish the true state too (they do when the measurement is noisy)."""
+    per_robot = ("state", "cmd", "controller_state", "field_correction") + (
+        ("ground_truth",) if ground_truth else ())
+    return tuple(f"/{r}/{kind}" for r in robots for kind in per_robot) + (
+        REFERENCE_TOPIC, LEADER_SHIFT_TOPIC, CLOCK_TOPIC)
+
+
 def node_names(robots: tuple[str, ...]) -> dict[str, str]:
     """Fully qualified node name of every node of a run, keyed by a short id."""
     names = {"leader": "/leader", "obstacle_field": "/obstacle_field"}
@@ -94,6 +108,15 @@ class QosSpec:
 # before discovery completes is still delivered (the start handshake); deep enough that the
 # recorder never loses a sample while it catches up.
 STEP_QOS = QosSpec("reliable", "transient_local", 1000)
+# Loss-free recording in lockstep (docs/design.md, "Recording"): the leader lets the team run
+# at most RECORDER_WINDOW periods ahead of what the recorder holds, so no publisher is ever
+# more than RECORDER_WINDOW + 2 samples ahead of the recorder on any lockstep topic, well
+# inside the writers' and the recorder's history depth: no sample is overwritten before the
+# recorder has taken it, however slow the recorder is.
+RECORDER_WINDOW = 64
+# The recorder's progress: only the newest value matters, and a leader that subscribes late
+# must still get it (latched).
+PROGRESS_QOS = QosSpec("reliable", "transient_local", 1)
 # Realtime mode: only the latest value matters (zero-order hold).
 LATEST_QOS = QosSpec("best_effort", "volatile", 1)
 # Realtime /clock: the latest tick, but delivered for sure, so that every node sees the end.
