@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
 # Run the whole test suite with the project venv. Extra args go to pytest.
+#   scripts/test.sh [--busy] [pytest args]   (--busy: beside scripts/busy_load.py)
 # DDS isolation (loopback-only Fast DDS profile, unique ROS_DOMAIN_ID) is applied
 # by tests/conftest.py via iasbrr_bringup.dds; the same env is exported here for
 # anything this script might start outside pytest.
@@ -19,10 +20,28 @@ fi
 unset ROS_LOCALHOST_ONLY ROS_STATIC_PEERS ROS_DISCOVERY_SERVER || true
 
 cd "$ROOT"
+# --busy: run the suite beside scripts/busy_load.py (two CPU hogs, disk writes, process churn:
+# what a package build beside the suite does), stopped by its PID when the suite ends.
+ARGS=()
+BUSY=0
+for a in "$@"; do
+    if [ "$a" = "--busy" ]; then BUSY=1; else ARGS+=("$a"); fi
+done
+set -- ${ARGS[@]+"${ARGS[@]}"}
+if [ "$BUSY" = 1 ]; then
+    "$VPY" "$ROOT/scripts/busy_load.py" &
+    LOAD_PID=$!
+    trap 'kill "$LOAD_PID" 2>/dev/null; wait "$LOAD_PID" 2>/dev/null' EXIT
+fi
 # Default target is the whole tests/ dir; if the caller names test paths
 # (e.g. tests/test_dds_env.py or tests/x.py::test_y), run just those.
 TARGET=("$ROOT/tests")
 for a in "$@"; do
     if [[ "$a" != -* ]] && { [ -e "${a%%::*}" ]; }; then TARGET=(); break; fi
 done
-exec "$VPY" -m pytest -q -rs -c "$ROOT/pytest.ini" "${TARGET[@]}" "$@"
+if [ "$BUSY" = 1 ]; then
+    rc=0
+    "$VPY" -m pytest -q -rs -c "$ROOT/pytest.ini" ${TARGET[@]+"${TARGET[@]}"} "$@" || rc=$?
+    exit "$rc"
+fi
+exec "$VPY" -m pytest -q -rs -c "$ROOT/pytest.ini" ${TARGET[@]+"${TARGET[@]}"} "$@"

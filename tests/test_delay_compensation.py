@@ -10,15 +10,18 @@ from iasbrr_bringup.reference import summary
 from iasbrr_bringup.run_logs import result_from_logs, timing_counts
 from iasbrr_bringup.scenario import load_scenario
 
+from _latency import judged_by_the_machine
+
 
 def test_ten_percent_loss_and_20_ms_delay_stay_upright(tmp_path):
     sc = load_scenario("p2p", {"control_rate": 200.0, "duration": 4.0})
-    launch = Launch(sc, tmp_path, mode="realtime", drop=0.1, delay=0.02, record=False,
-                    domain_id=int(os.environ["ROS_DOMAIN_ID"]))
-    assert all(s.params.get("predictor.enable", True) for s in launch.specs)   # the default
-    wall = launch.run(timeout_s=180)
-    report = summary(result_from_logs(sc, launch.log_dir, wall), mode="realtime")
-    assert not report["fell"] and report["max_abs_tilt_rad"] < 0.2
-    counts = timing_counts(sc, launch.log_dir)
-    assert sum(counts["dropped_inputs"].values()) > 0.05 * sc.steps      # the faults happened
-    assert sum(counts["stale_inputs"].values()) > sc.steps              # inputs were old
+    with judged_by_the_machine(sc.dt):
+        launch = Launch(sc, tmp_path, mode="realtime", drop=0.1, delay=0.02, record=False,
+                        domain_id=int(os.environ["ROS_DOMAIN_ID"]))
+        assert all(s.params.get("predictor.enable", True) for s in launch.specs)   # the default
+        wall = launch.run(timeout_s=180)
+        report = summary(result_from_logs(sc, launch.log_dir, wall), mode="realtime")
+        assert not report["fell"] and report["max_abs_tilt_rad"] < 0.2
+        counts = timing_counts(sc, launch.log_dir)
+        assert sum(counts["dropped_inputs"].values()) > 0.05 * sc.steps      # the faults happened
+        assert sum(counts["stale_inputs"].values()) > sc.steps              # inputs were old

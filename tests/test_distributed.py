@@ -19,6 +19,7 @@ from iasbrr_interfaces.topics import (LEADER_SHIFT_TOPIC, REFERENCE_TOPIC, corre
                                       state_topic)
 
 from _infra import BUSY, ROOT, alive
+from _latency import judged_by_the_machine
 
 LAUNCH = str(ROOT / "scripts" / "launch_formation.py")
 
@@ -206,45 +207,46 @@ def test_realtime_mode_stays_close_to_lockstep(tmp_path):
     """Wall-clock timers with zero-order hold at 200 Hz: the robots balance and the indexes stay
     within a few per cent of the deterministic run; missed ticks and stale inputs are counted."""
     sc = load_scenario("p2p", {"control_rate": 200.0, "duration": 4.0})
-    launch = Launch(sc, tmp_path, mode="realtime", domain_id=int(os.environ["ROS_DOMAIN_ID"]))
-    policies = {}
+    with judged_by_the_machine(sc.dt):
+        launch = Launch(sc, tmp_path, mode="realtime", domain_id=int(os.environ["ROS_DOMAIN_ID"]))
+        policies = {}
 
-    def threads_once_running():
-        """Once the run started (every node listens): the scheduling of every thread."""
-        log = launch.log_dir / "leader.log"
-        if policies or not (log.exists() and "realtime run started" in log.read_text()):
-            return
-        for child in launch.children:
-            seen = set()
-            for tid in os.listdir(f"/proc/{child.proc.pid}/task"):
-                try:
-                    seen.add((os.sched_getscheduler(int(tid)),
-                              os.sched_getparam(int(tid)).sched_priority))
-                except ProcessLookupError:
-                    pass
-            policies[child.spec.key] = seen
+        def threads_once_running():
+            """Once the run started (every node listens): the scheduling of every thread."""
+            log = launch.log_dir / "leader.log"
+            if policies or not (log.exists() and "realtime run started" in log.read_text()):
+                return
+            for child in launch.children:
+                seen = set()
+                for tid in os.listdir(f"/proc/{child.proc.pid}/task"):
+                    try:
+                        seen.add((os.sched_getscheduler(int(tid)),
+                                  os.sched_getparam(int(tid)).sched_priority))
+                    except ProcessLookupError:
+                        pass
+                policies[child.spec.key] = seen
 
-    wall = launch.run(threads_once_running, timeout_s=180)
-    _no_child_left(launch)
-    from iasbrr_bringup.run_logs import tick_latency, timing_counts
-    realtime = summary(result_from_logs(sc, launch.log_dir, wall), mode="realtime")
-    lockstep = summary(simulate(sc))
-    assert not realtime["fell"] and realtime["max_abs_tilt_rad"] < 0.2
-    for key in ("ISE", "IAE"):
-        assert realtime["metrics"][key] == pytest.approx(lockstep["metrics"][key], rel=0.05)
-    counts = timing_counts(sc, launch.log_dir)
-    assert set(counts) == {"missed_ticks", "stale_inputs", "dropped_inputs"}
-    assert all(v >= 0 for v in counts["stale_inputs"].values())
-    # Every thread of the loop's nodes under SCHED_FIFO 50 (where permitted), the recorder's
-    # normally scheduled; and how late each node started its periods.
-    loop = {key: seen for key, seen in policies.items() if key != "recorder"}
-    assert len(loop) == 8 and policies["recorder"] == {(os.SCHED_OTHER, 0)}
-    want = ({(os.SCHED_FIFO, 50)} if launch.scheduling == "SCHED_FIFO 50"
-            else {(os.SCHED_OTHER, 0)})
-    assert all(seen == want for seen in loop.values()), loop
-    latency = tick_latency(sc, launch.log_dir)
-    assert set(latency) == set(counts["missed_ticks"])
-    assert all(0 < v["p50"] <= v["p99"] <= v["max"] for v in latency.values())
+        wall = launch.run(threads_once_running, timeout_s=180)
+        _no_child_left(launch)
+        from iasbrr_bringup.run_logs import tick_latency, timing_counts
+        realtime = summary(result_from_logs(sc, launch.log_dir, wall), mode="realtime")
+        lockstep = summary(simulate(sc))
+        assert not realtime["fell"] and realtime["max_abs_tilt_rad"] < 0.2
+        for key in ("ISE", "IAE"):
+            assert realtime["metrics"][key] == pytest.approx(lockstep["metrics"][key], rel=0.05)
+        counts = timing_counts(sc, launch.log_dir)
+        assert set(counts) == {"missed_ticks", "stale_inputs", "dropped_inputs"}
+        assert all(v >= 0 for v in counts["stale_inputs"].values())
+        # Every thread of the loop's nodes under SCHED_FIFO 50 (where permitted), the recorder's
+        # normally scheduled; and how late each node started its periods.
+        loop = {key: seen for key, seen in policies.items() if key != "recorder"}
+        assert len(loop) == 8 and policies["recorder"] == {(os.SCHED_OTHER, 0)}
+        want = ({(os.SCHED_FIFO, 50)} if launch.scheduling == "SCHED_FIFO 50"
+                else {(os.SCHED_OTHER, 0)})
+        assert all(seen == want for seen in loop.values()), loop
+        latency = tick_latency(sc, launch.log_dir)
+        assert set(latency) == set(counts["missed_ticks"])
+        assert all(0 < v["p50"] <= v["p99"] <= v["max"] for v in latency.values())
 
 
 def test_only_splits_one_run_over_two_launchers(tmp_path):
@@ -282,13 +284,14 @@ def test_the_bag_holds_every_message_every_node_sent(busy_run):
 def test_realtime_survives_ten_percent_message_loss(tmp_path):
     from iasbrr_bringup.run_logs import timing_counts
     sc = load_scenario("p2p", {"control_rate": 200.0, "duration": 4.0})
-    launch = Launch(sc, tmp_path, mode="realtime", drop=0.1, record=False,
-                    domain_id=int(os.environ["ROS_DOMAIN_ID"]))
-    wall = launch.run(timeout_s=180)
-    report = summary(result_from_logs(sc, launch.log_dir, wall), mode="realtime")
-    assert not report["fell"] and report["max_abs_tilt_rad"] < 0.2
-    dropped = sum(timing_counts(sc, launch.log_dir)["dropped_inputs"].values())
-    assert dropped > 0.05 * sc.steps
+    with judged_by_the_machine(sc.dt):
+        launch = Launch(sc, tmp_path, mode="realtime", drop=0.1, record=False,
+                        domain_id=int(os.environ["ROS_DOMAIN_ID"]))
+        wall = launch.run(timeout_s=180)
+        report = summary(result_from_logs(sc, launch.log_dir, wall), mode="realtime")
+        assert not report["fell"] and report["max_abs_tilt_rad"] < 0.2
+        dropped = sum(timing_counts(sc, launch.log_dir)["dropped_inputs"].values())
+        assert dropped > 0.05 * sc.steps
 
 
 def test_a_fall_stops_the_run_with_a_report_and_an_intact_bag(tmp_path):

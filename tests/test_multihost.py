@@ -33,6 +33,7 @@ from iasbrr_bringup.scenario import load_scenario
 from iasbrr_interfaces.sched import DEFAULT_PRIORITY, fifo_unavailable
 
 from _infra import ROOT, SRC
+from _latency import judged_by_the_machine
 from _netns import IP, Network, netns_unavailable
 
 LAUNCH = str(ROOT / "scripts" / "launch_formation.py")
@@ -197,112 +198,118 @@ def test_link_cuts_short_and_longer_than_the_lease(team, env, tmp_path):
     scenario = tmp_path / "p2p_realtime.yaml"
     scenario.write_text(yaml.safe_dump(doc))
     sc = load_scenario(str(scenario))
-    procs = _start(team, env, str(scenario), tmp_path, "--mode", "realtime")
-    leader_log = tmp_path / "h3" / "nodes" / "leader.log"
-    events = []
-    try:
-        deadline = time.monotonic() + 120
-        while not _leader_started(leader_log):
-            assert time.monotonic() < deadline, "the run did not start"
-            assert all(p.poll() is None for p in procs.values()), "a launcher ended early"
-            time.sleep(0.05)
-        t0 = time.monotonic()
-        # Cut on time although the loop's nodes (SCHED_FIFO) keep the cores busy: the schedule
-        # (and the ip commands it runs) one priority above them.
-        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(DEFAULT_PRIORITY + 1))
+    with judged_by_the_machine(sc.dt):
+        procs = _start(team, env, str(scenario), tmp_path, "--mode", "realtime")
+        leader_log = tmp_path / "h3" / "nodes" / "leader.log"
+        events = []
         try:
-            for start, end in (SHORT, LONG):
-                for at, action in ((start, team.cut), (end, team.restore)):
-                    time.sleep(max(0.0, t0 + at - time.monotonic()))
-                    action("h1")
-                    events.append((action.__name__, time.monotonic() - t0))
+            deadline = time.monotonic() + 120
+            while not _leader_started(leader_log):
+                assert time.monotonic() < deadline, "the run did not start"
+                assert all(p.poll() is None for p in procs.values()), "a launcher ended early"
+                time.sleep(0.05)
+            t0 = time.monotonic()
+            # Cut on time although the loop's nodes (SCHED_FIFO) keep the cores busy: the schedule
+            # (and the ip commands it runs) one priority above them.
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(DEFAULT_PRIORITY + 1))
+            try:
+                for start, end in (SHORT, LONG):
+                    for at, action in ((start, team.cut), (end, team.restore)):
+                        time.sleep(max(0.0, t0 + at - time.monotonic()))
+                        begun = time.monotonic()
+                        action("h1")                # in effect while the command runs
+                        events.append((action.__name__, begun - t0))
+            finally:
+                os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
         finally:
-            os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
-    finally:
-        team.restore("h1")
-        _finish(team, procs, timeout=DURATION + 60)
-    logs = _merged_logs(tmp_path)
-    run = result_from_logs(sc, logs, 0.0)
-    ref = simulate(sc)
-    assert run.steps_done == sc.steps and not run.fell
-    tilt = np.abs(run.state[:, :, :, 1]).max()
-    assert tilt < 0.2
+            team.restore("h1")
+            _finish(team, procs, timeout=DURATION + 60)
+        logs = _merged_logs(tmp_path)
+        run = result_from_logs(sc, logs, 0.0)
+        ref = simulate(sc)
+        assert run.steps_done == sc.steps and not run.fell
+        tilt = np.abs(run.state[:, :, :, 1]).max()
+        assert tilt < 0.2
 
-    def npz(name):
-        with np.load(logs / f"{name}.npz") as data:
-            return dict(data)
+        def npz(name):
+            with np.load(logs / f"{name}.npz") as data:
+                return dict(data)
 
-    # Where the cuts landed, from the nodes' own logs: robot_1's plant kept time on its own
-    # clock (holdover), robot_2's and robot_3's controllers held robot_1's state.
-    dt = sc.dt
-    local = intervals(npz("robot_1__plant")["holdover_ticks"], min_len=int(1.0 / dt),
-                      merge_gap=int(0.2 / dt))
-    held = {r: intervals(npz(f"{r}__controller")["held_inputs"] > 0, min_len=int(1.0 / dt),
-                         merge_gap=int(0.2 / dt)) for r in ("robot_1", "robot_2", "robot_3")}
-    lengths = {k: [round((e - s) * dt, 2) for s, e in v] for k, v in held.items()}
-    print(f"\ncut events (wall s after start): {events}")
-    print(f"robot_1 plant on its own clock [s]: {[(s * dt, e * dt) for s, e in local]}")
-    print(f"held-input intervals [s]: {lengths}")
-    assert len(local) == 2 and all(len(v) == 2 for v in held.values()), (local, held)
-    # The cuts as made (wall time after the leader started, within a period or two of its
-    # sim time): what the nodes saw is compared with these.
-    short, long_ = (events[0][1], events[1][1]), (events[2][1], events[3][1])
-    # /clock back after the short cut at once; after the long one once the hosts have
-    # rediscovered each other (lease expired), within a few announcement periods.
-    back = [e * dt - ce for (_, e), (_, ce) in zip(local, (short, long_))]
-    print(f"/clock back at robot_1 after the link returned: {[round(b, 2) for b in back]} s")
-    assert abs(local[0][0] * dt - short[0]) < 0.3 and abs(local[1][0] * dt - long_[0]) < 0.3
-    assert -0.3 < back[0] < 0.5 and 0.0 < back[1] < 6.0
-    for intervals_r in held.values():        # held from stale_timeout (0.5 s) after the cut
-        (s1, e1), (s2, _) = intervals_r
-        assert abs(s1 * dt - short[0] - 0.5) < 0.4 and abs(s2 * dt - long_[0] - 0.5) < 0.4
-        assert abs(e1 * dt - short[1]) < 0.5
-    # The plant of the cut robot integrated every period (it did not freeze).
-    assert npz("robot_1__plant")["state"].shape[0] == sc.steps + 1
+        # Where the cuts landed, from the nodes' own logs: robot_1's plant kept time on its own
+        # clock (holdover), robot_2's and robot_3's controllers held robot_1's state.
+        dt = sc.dt
+        local = intervals(npz("robot_1__plant")["holdover_ticks"], min_len=int(1.0 / dt),
+                          merge_gap=int(0.2 / dt))
+        held = {r: intervals(npz(f"{r}__controller")["held_inputs"] > 0, min_len=int(1.0 / dt),
+                             merge_gap=int(0.2 / dt)) for r in ("robot_1", "robot_2", "robot_3")}
+        lengths = {k: [round((e - s) * dt, 2) for s, e in v] for k, v in held.items()}
+        print(f"\ncut events (wall s after start): {events}")
+        print(f"robot_1 plant on its own clock [s]: {[(s * dt, e * dt) for s, e in local]}")
+        print(f"held-input intervals [s]: {lengths}")
+        assert len(local) == 2 and all(len(v) == 2 for v in held.values()), (local, held)
+        # The cuts as made (wall time after the leader started, within a period or two of its
+        # sim time): what the nodes saw is compared with these.
+        short, long_ = (events[0][1], events[1][1]), (events[2][1], events[3][1])
+        # /clock back after the short cut at once; after the long one once the hosts have
+        # rediscovered each other (lease expired), within a few announcement periods.
+        back = [e * dt - ce for (_, e), (_, ce) in zip(local, (short, long_))]
+        print(f"/clock back at robot_1 after the link returned: {[round(b, 2) for b in back]} s")
+        assert abs(local[0][0] * dt - short[0]) < 0.3 and abs(local[1][0] * dt - long_[0]) < 0.3
+        assert -0.3 < back[0] < 0.5 and 0.0 < back[1] < 6.0
+        for intervals_r in held.values():        # held from stale_timeout (0.5 s) after the cut
+            (s1, e1), (s2, _) = intervals_r
+            assert abs(s1 * dt - short[0] - 0.5) < 0.4 and abs(s2 * dt - long_[0] - 0.5) < 0.4
+            assert abs(e1 * dt - short[1]) < 0.5
+        # The plant of the cut robot integrated every period (it did not freeze).
+        assert npz("robot_1__plant")["state"].shape[0] == sc.steps + 1
 
-    t = run.t
-    pos = run.state[:, :, :, 0]                          # (steps, robot, plane)
-    pos_ref = ref.state[:sc.steps, :, :, 0]
-    deviation = np.linalg.norm(pos - pos_ref, axis=2).max(axis=1)
-    formation = np.linalg.norm(pos - run.target, axis=2).max(axis=1)
-    formation_ref = np.linalg.norm(pos_ref - ref.target, axis=2).max(axis=1)
-    # During the short cut, robots 2 and 3 keep formation around robot_1's last position.
-    s, e = held["robot_2"][0]
-    rel = [np.linalg.norm((pos[s:e, j] - pos[s:e, 0]) - (sc.offsets[j] - sc.offsets[0]), axis=1)
-           .max() for j in (1, 2)]
-    returns = [e * dt for _, e in local]
-    rec = [recovery_time(t, deviation, returns[0], long_[0], THRESHOLD_M),
-           recovery_time(t, deviation, returns[1], t[-1], THRESHOLD_M)]
-    print(f"max |tilt| {tilt:.3f} rad; inter-robot formation error during the short cut "
-          f"{[round(r, 3) for r in rel]} m; max deviation from the uncut run "
-          f"{deviation.max():.3f} m; max formation error {formation.max():.3f} m "
-          f"(uncut {formation_ref.max():.3f} m)")
-    print(f"link back at t = {returns[0]:.2f} s and {returns[1]:.2f} s; back within "
-          f"{THRESHOLD_M * 100:.0f} cm of the uncut run after {rec[0]:.2f} s and {rec[1]:.2f} s")
-    lines = [line for line in leader_log.read_text().splitlines() if "/clock listeners" in line]
-    print("leader: " + " | ".join(line.split("]: ")[-1] for line in lines))
-    assert max(rel) < 0.3
-    # Short cut while moving: robot_1 stopped, the leader went on ~1.5 m; the way back is
-    # blended at about rejoin_accel (0.3 m/s^2), some 11 s. Long cut while standing: at once.
-    assert rec[0] < long_[0] - short[1] and rec[1] < 5.0
-    # The long cut outlived the participant lease (20 s): the leader's graph lost robot_1's
-    # two /clock listeners about 20 s into it, and never during the short cut. (The ROS graph
-    # view comes back seconds after the data: rediscovery is judged by the data below.)
-    lost = [float(line.rsplit("t = ", 1)[1].split()[0]) for line in lines if "8 -> 6 " in line]
-    print(f"leader's graph lost robot_1's /clock listeners at t = {lost} s")
-    assert len(lost) == 1 and long_[0] + LEASE_S - 1.0 < lost[0] < long_[1]
-    # The data came back after the lease had expired: /clock at robot_1 (above) and robot_1's
-    # state in the bag on host 3, which has a hole exactly over each cut.
-    from iasbrr_bringup.bag import BagReader
-    from rclpy.serialization import deserialize_message
-    from sensor_msgs.msg import JointState
-    stamps = []
-    for m in BagReader(tmp_path / "h3" / "bag").messages(["/robot_1/state"]):
-        st = deserialize_message(m.data, JointState).header.stamp
-        stamps.append(st.sec + 1e-9 * st.nanosec)
-    stamps = np.array(stamps)
-    holes = [(round(a, 2), round(b, 2)) for a, b in zip(stamps[:-1], stamps[1:]) if b - a > 0.5]
-    print(f"bag on host 3: /robot_1/state missing over {holes} s")
-    assert len(holes) == 2 and stamps[-1] > long_[1] + 5.0
-    for (a, b), (cs, ce) in zip(holes, (short, long_)):
-        assert abs(a - cs) < 0.3 and ce - 0.3 < b < ce + 6.0
+        t = run.t
+        pos = run.state[:, :, :, 0]                          # (steps, robot, plane)
+        pos_ref = ref.state[:sc.steps, :, :, 0]
+        deviation = np.linalg.norm(pos - pos_ref, axis=2).max(axis=1)
+        formation = np.linalg.norm(pos - run.target, axis=2).max(axis=1)
+        formation_ref = np.linalg.norm(pos_ref - ref.target, axis=2).max(axis=1)
+        # During the short cut, robots 2 and 3 keep formation around robot_1's last position.
+        s, e = held["robot_2"][0]
+        rel = [np.linalg.norm((pos[s:e, j] - pos[s:e, 0]) - (sc.offsets[j] - sc.offsets[0]),
+                              axis=1)
+               .max() for j in (1, 2)]
+        returns = [e * dt for _, e in local]
+        rec = [recovery_time(t, deviation, returns[0], long_[0], THRESHOLD_M),
+               recovery_time(t, deviation, returns[1], t[-1], THRESHOLD_M)]
+        print(f"max |tilt| {tilt:.3f} rad; inter-robot formation error during the short cut "
+              f"{[round(r, 3) for r in rel]} m; max deviation from the uncut run "
+              f"{deviation.max():.3f} m; max formation error {formation.max():.3f} m "
+              f"(uncut {formation_ref.max():.3f} m)")
+        print(f"link back at t = {returns[0]:.2f} s and {returns[1]:.2f} s; back within "
+              f"{THRESHOLD_M * 100:.0f} cm of the uncut run after {rec[0]:.2f} s and "
+              f"{rec[1]:.2f} s")
+        lines = [line for line in leader_log.read_text().splitlines()
+                 if "/clock listeners" in line]
+        print("leader: " + " | ".join(line.split("]: ")[-1] for line in lines))
+        assert max(rel) < 0.3
+        # Short cut while moving: robot_1 stopped, the leader went on ~1.5 m; the way back is
+        # blended at about rejoin_accel (0.3 m/s^2), some 11 s. Long cut while standing: at once.
+        assert rec[0] < long_[0] - short[1] and rec[1] < 5.0
+        # The long cut outlived the participant lease (20 s): the leader's graph lost robot_1's
+        # two /clock listeners about 20 s into it, and never during the short cut. (The ROS graph
+        # view comes back seconds after the data: rediscovery is judged by the data below.)
+        lost = [float(line.rsplit("t = ", 1)[1].split()[0]) for line in lines if "8 -> 6 " in line]
+        print(f"leader's graph lost robot_1's /clock listeners at t = {lost} s")
+        assert len(lost) == 1 and long_[0] + LEASE_S - 1.0 < lost[0] < long_[1]
+        # The data came back after the lease had expired: /clock at robot_1 (above) and robot_1's
+        # state in the bag on host 3, which has a hole exactly over each cut.
+        from iasbrr_bringup.bag import BagReader
+        from rclpy.serialization import deserialize_message
+        from sensor_msgs.msg import JointState
+        stamps = []
+        for m in BagReader(tmp_path / "h3" / "bag").messages(["/robot_1/state"]):
+            st = deserialize_message(m.data, JointState).header.stamp
+            stamps.append(st.sec + 1e-9 * st.nanosec)
+        stamps = np.array(stamps)
+        holes = [(round(a, 2), round(b, 2)) for a, b in zip(stamps[:-1], stamps[1:])
+                 if b - a > 0.5]
+        print(f"bag on host 3: /robot_1/state missing over {holes} s")
+        assert len(holes) == 2 and stamps[-1] > long_[1] + 5.0
+        for (a, b), (cs, ce) in zip(holes, (short, long_)):
+            assert abs(a - cs) < 0.3 and ce - 0.3 < b < ce + 6.0
