@@ -22,7 +22,8 @@ from iasbrr_interfaces.params import from_json
 from iasbrr_interfaces.ros_io import IasbrrNode, Param, joint_state, qos_profile, run_node
 from iasbrr_interfaces.topics import (CLOCK_TOPIC, PROGRESS_QOS, PROGRESS_TOPIC,
                                       REALTIME_CLOCK_QOS, REFERENCE_TOPIC, XY_NAMES, stamp_of,
-                                      state_topic, step_of)
+                                      step_of)
+from iasbrr_interfaces.wiring import leader_inputs
 
 from .trajectory import trajectory_from_dict
 
@@ -30,9 +31,9 @@ PARAMS = {
     "robots": Param("strings", None, "names of the robots whose states mark the team's step"),
     "trajectory": Param(str, None, "JSON of the trajectory (type p2p|line|circle|stationary "
                                    "and its fields, as in a scenario file)"),
-    "start_after": Param(int, 0, "start once this many subscribers listen (lockstep: to the "
-                                 "reference; realtime: to /clock, plus 1 s for the rest of "
-                                 "discovery)"),
+    "start_after": Param(int, 0, "realtime: start once this many nodes listen to /clock, "
+                                 "plus 1 s for the rest of discovery (lockstep starts on "
+                                 "the start barrier of every node)"),
     "recorder_window": Param(int, 0, "lockstep: periods the team may run ahead of what the "
                                      "recorder holds (its /_recorder/progress); 0: no "
                                      "recorder to wait for"),
@@ -60,27 +61,18 @@ class LeaderNode(IasbrrNode):
             self.started = 0.0          # wall time of period 0
             self.create_timer(self.dt, self.wall_tick, clock=self.wall_clock)
             return
-        required = {robot: state_topic(robot) for robot in robots}
+        required = leader_inputs(robots)
         for robot, topic in required.items():
             self.create_subscription(JointState, topic,
                                      lambda msg, r=robot: self.input_callback(r, msg), self.qos)
-        self.step_inputs(required, self.team_reached)
         self.reached: deque[int] = deque()      # periods the team reached, not yet released
         self.recorded = -1                      # newest period the recorder holds everywhere
         if self.params["recorder_window"] > 0:
             self.create_subscription(Clock, PROGRESS_TOPIC, self.progress_callback,
                                      qos_profile(PROGRESS_QOS))
-        self.gate = self.create_timer(0.01, self.open_gate, clock=self.wall_clock)
-        self.waiting_for(lambda: f"{self.params['start_after']} listeners of {REFERENCE_TOPIC}"
-                                 f" (have {self.pub_ref.get_subscription_count()})")
-
-    def open_gate(self) -> None:
-        """Lockstep: the first reference goes out once every expected listener is there, so
-        that the recorder misses nothing; everything else follows from it."""
-        if self.pub_ref.get_subscription_count() >= self.params["start_after"]:
-            self.destroy_timer(self.gate)
-            self.publish_reference(0)
-            self.waiting_for(self._describe_missing)
+        # The first reference goes out once every listener is matched (the start barrier);
+        # everything else follows from it.
+        self.step_inputs(required, self.team_reached, first=lambda: self.publish_reference(0))
 
     def clock_listeners(self) -> int:
         """Realtime: the nodes listening to /clock, not counting launchers' progress displays

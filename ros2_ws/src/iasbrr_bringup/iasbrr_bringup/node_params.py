@@ -16,6 +16,8 @@ import yaml
 from formation_leader.trajectory import TRAJECTORY_TYPES
 from iasbrr_interfaces.params import flatten, to_json
 from iasbrr_interfaces.topics import RECORDER_WINDOW, lockstep_topics, node_names
+from iasbrr_interfaces.wiring import (controller_inputs, leader_inputs, obstacle_inputs,
+                                      plant_inputs, subscriber_counts)
 from iasbrr_sim.model import state_to_message
 
 from .scenario import Scenario
@@ -100,10 +102,9 @@ def node_specs(sc: Scenario, mode: str, log_dir: str | Path,
                               "iasbrr_sim.plant_node", plant))
         specs.append(NodeSpec(f"{robot}/controller", names[f"{robot}/controller"], f"/{robot}",
                               "iasbrr_control.controller_node", controller))
-    # The leader starts the run once everybody listens: lockstep counts the subscribers of the
-    # reference (pinned controllers, obstacle node, recorder), realtime those of /clock.
-    listeners = (sum(graph.pinned(i) for i in range(sc.n)) + 1 if mode == "lockstep"
-                 else 2 * sc.n + 1) + (bag_dir is not None)
+    # Realtime: the leader starts the run once every node listens to /clock (lockstep: every
+    # node waits for its own subscribers, `_start_barrier`).
+    listeners = 2 * sc.n + 1 + (bag_dir is not None) if mode == "realtime" else 0
     # Lockstep with a recorder: the team never runs more than RECORDER_WINDOW periods ahead of
     # what the recorder holds (loss-free recording, docs/design.md).
     paced = mode == "lockstep" and bag_dir is not None
@@ -120,6 +121,8 @@ def node_specs(sc: Scenario, mode: str, log_dir: str | Path,
                           "obstacle_field.obstacle_node", field))
     for seed, spec in enumerate(specs):         # a different loss pattern for every node
         spec.params["fault.seed"] = sc.seed * 1000 + seed
+    if mode == "lockstep":
+        _start_barrier(sc, specs, recorded=bag_dir is not None)
     if bag_dir is not None:
         recorder = {"output": str(bag_dir), "use_sim_time": True}
         if paced:
@@ -129,6 +132,24 @@ def node_specs(sc: Scenario, mode: str, log_dir: str | Path,
         specs.append(NodeSpec("recorder", "/recorder", "", "iasbrr_bringup.recorder_node",
                               recorder, service=True))
     return specs
+
+
+def _start_barrier(sc: Scenario, specs: list[NodeSpec], recorded: bool) -> None:
+    """Lockstep: tell every node how many subscribers each of its topics has among the
+    others (`iasbrr_interfaces.wiring`), and whether the recorder is one more: a node
+    publishes nothing before they are all matched (the per-period topics are volatile)."""
+    graph = sc.graph
+    inputs = [plant_inputs(r) for r in sc.robot_names]
+    inputs += [controller_inputs(r, [sc.robot_names[j] for j in graph.neighbour_weights(i)[0]],
+                                 pinned=graph.pin_weight(i) > 0)
+               for i, r in enumerate(sc.robot_names)]
+    inputs += [leader_inputs(sc.robot_names), obstacle_inputs(sc.robot_names)]
+    counts = subscriber_counts(inputs)
+    for spec in specs:
+        if not spec.service:
+            spec.params["subscribers.topics"] = list(counts)
+            spec.params["subscribers.counts"] = list(counts.values())
+            spec.params["recorded"] = recorded
 
 
 def write_params_file(specs: list[NodeSpec], path: str | Path) -> Path:

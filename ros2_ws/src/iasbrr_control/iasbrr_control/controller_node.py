@@ -20,9 +20,8 @@ from sensor_msgs.msg import JointState
 from iasbrr_interfaces.params import build, from_json
 from iasbrr_interfaces.ros_io import IasbrrNode, Param, dataclass_params, joint_state, \
     run_node, step_of_msg, vectors
-from iasbrr_interfaces.topics import (CMD_NAMES, LEADER_SHIFT_TOPIC, REFERENCE_TOPIC,
-                                      cmd_topic, correction_topic, diag_names, diag_topic,
-                                      state_topic)
+from iasbrr_interfaces.topics import CMD_NAMES, cmd_topic, diag_names, diag_topic
+from iasbrr_interfaces.wiring import controller_inputs
 from iasbrr_sim.model import STATE_V, preset, state_from_message
 from iasbrr_sim.omniwheel import Omniwheels
 
@@ -100,12 +99,7 @@ class ControllerNode(IasbrrNode):
                   est.sigma_min, est.input_scale, est.dims, self.dt, self.law.mem.copy(),
                   np.zeros(2), np.zeros(3), np.zeros((2, N_DIAG)), self.est_x, self.grad.copy())
         robot = p["robot"]
-        required = {"state": state_topic(robot), "correction": correction_topic(robot)}
-        for name in self.nb_names:
-            required[f"state:{name}"] = state_topic(name)
-            required[f"correction:{name}"] = correction_topic(name)
-        if self.pin > 0:
-            required.update(reference=REFERENCE_TOPIC, leader_shift=LEADER_SHIFT_TOPIC)
+        required = controller_inputs(robot, self.nb_names, pinned=self.pin > 0)
         for name, topic in required.items():
             self.create_subscription(JointState, topic,
                                      lambda msg, name=name: self.input_callback(name, msg),

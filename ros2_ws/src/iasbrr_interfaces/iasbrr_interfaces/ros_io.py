@@ -103,6 +103,14 @@ COMMON_PARAMS = {
                                       "[m/s^2]"),
     "rt_priority": Param(int, 0, "SCHED_FIFO priority (1-99) of this node's threads; 0: the "
                                  "normal scheduler (the launcher sets 50 in realtime mode)"),
+    "subscribers.topics": Param("strings", [], "lockstep: the topics the run's nodes "
+                                               "subscribe to (the start barrier)"),
+    "subscribers.counts": Param("ints", [], "lockstep: how many of the run's nodes subscribe "
+                                           "to each of subscribers.topics; a node publishes "
+                                           "nothing before its topics have them matched"),
+    "recorded": Param(bool, False, "lockstep: a recorder records the run: every topic of this "
+                                   "node has it as one more subscriber (two on /clock) before "
+                                   "the node publishes"),
 }
 
 
@@ -123,6 +131,7 @@ class IasbrrNode(Node):
 
     def __init__(self, name: str, params: dict[str, Param], namespace: str = "") -> None:
         self.sent: dict[str, int] = {}
+        self.publishers_made: list = []
         super().__init__(name, namespace=namespace)
         self.params = self._declare({**COMMON_PARAMS, **params})
         if self.params["mode"] not in ("lockstep", "realtime"):
@@ -153,21 +162,24 @@ class IasbrrNode(Node):
             descriptor = ParameterDescriptor(type=_TYPES[p.kind], description=p.description,
                                              read_only=True)
             default = p.default
-            if default is None:
+            if default is None or default == []:        # required, or an optional array
                 param = self.declare_parameter(key, rclpy.Parameter.Type(_TYPES[p.kind]),
                                                descriptor)
             else:
                 param = self.declare_parameter(key, default, descriptor)
-            if param.value is None:
-                raise ValueError(f"parameter {key!r} is required ({p.description})")
             value = param.value
+            if value is None and default is None:
+                raise ValueError(f"parameter {key!r} is required ({p.description})")
+            if value is None:
+                value = []
             values[key] = list(value) if isinstance(value, (list, tuple, np.ndarray)) else value
         return values
 
     def create_publisher(self, msg_type, topic, qos_profile, **kwargs):
-        """A publisher that also counts what it sends (saved in the run log as ``sent``)."""
+        """A publisher that also counts what it sends (saved as ``<node>.sent.json``)."""
         pub = super().create_publisher(msg_type, topic, qos_profile, **kwargs)
         self.sent.setdefault(pub.topic_name, 0)
+        self.publishers_made.append(pub)
         publish = pub.publish
 
         def counted(msg, _publish=publish, _topic=pub.topic_name):
@@ -178,11 +190,15 @@ class IasbrrNode(Node):
         return pub
 
     # ------------------------------------------------------------------ inputs and steps
-    def step_inputs(self, required: dict[str, str], on_step: Callable[[int, dict], None]) -> None:
-        """Declare the inputs every period needs (name -> topic, for messages) and the handler
-        ``on_step(k, msgs)`` that computes period k.
+    def step_inputs(self, required: dict[str, str], on_step: Callable[[int, dict], None],
+                    first: Callable[[], None] | None = None) -> None:
+        """Declare the inputs every period needs (name -> topic, for messages), the handler
+        ``on_step(k, msgs)`` that computes period k, and ``first``, what the node publishes
+        before any input (period 0 of its own outputs).
 
-        Lockstep: ``on_step`` runs once every input stamped k has arrived, for k = 0, 1, ...
+        Lockstep: nothing is published before every topic of the node has the subscribers
+        the launcher counted (`start_barrier`); then ``first`` runs, and ``on_step`` runs once
+        every input stamped k has arrived, for k = 0, 1, ...
         Realtime: it runs on every ``/clock`` tick with the latest input of each kind (zero-order
         hold); ticks skipped because the node was late count as missed deadlines, inputs older
         than the previous period as stale.
@@ -206,8 +222,48 @@ class IasbrrNode(Node):
                                      qos_profile(REALTIME_CLOCK_QOS))
             self.tick_clock = TickClock(self.dt, self.params["clock_timeout"])
             self.create_timer(self.dt, self._holdover_timer, clock=self.wall_clock)
+        self.first = first
+        self.ready = self.params["mode"] == "realtime"
+        if self.ready:
+            if first is not None:
+                first()
         else:
-            self.waiting_for(self._describe_missing)
+            self.barrier = self.start_barrier()
+            self._gate = self.create_timer(0.01, self._open_gate, clock=self.wall_clock)
+            self.waiting_for(self._describe_barrier)
+
+    def start_barrier(self) -> dict[Any, int]:
+        """Lockstep: the subscribers each of this node's publishers needs before the node
+        publishes: the other nodes' inputs the launcher counted, plus the recorder (one
+        subscription per topic, two on /clock: its recording and its sim-time clock)."""
+        counts = dict(zip(self.params["subscribers.topics"], self.params["subscribers.counts"]))
+        barrier = {}
+        for pub in self.publishers_made:
+            topic = pub.topic_name
+            if topic == "/parameter_events":
+                continue
+            recorder = 0
+            if self.params["recorded"] and not any(t.startswith("_") for t in topic.split("/")):
+                recorder = 2 if topic == CLOCK_TOPIC else 1
+            barrier[pub] = counts.get(topic, 0) + recorder
+        return barrier
+
+    def _describe_barrier(self) -> str:
+        short = [f"{pub.topic_name} ({pub.get_subscription_count()} of {n})"
+                 for pub, n in self.barrier.items() if pub.get_subscription_count() < n]
+        return "subscribers of " + ", ".join(short)
+
+    def _open_gate(self) -> None:
+        """Lockstep: start once every publisher has its subscribers matched; a volatile
+        reliable writer delivers every later message to them."""
+        if any(pub.get_subscription_count() < n for pub, n in self.barrier.items()):
+            return
+        self.destroy_timer(self._gate)
+        self.ready = True
+        self.waiting_for(self._describe_missing)
+        if self.first is not None:
+            self.first()
+        self._run_complete_steps()
 
     def _describe_missing(self) -> str:
         return f"step {self.k}: " + ", ".join(self.input_topics[m]
@@ -226,7 +282,11 @@ class IasbrrNode(Node):
         if k < self.k:
             return                  # a duplicate of a period already computed
         self.inputs.put(name, k, msg)
-        while not self.finished and self.inputs.complete(self.k):
+        self._run_complete_steps()
+
+    def _run_complete_steps(self) -> None:
+        """Lockstep: compute every period whose inputs have all arrived, in order."""
+        while self.ready and not self.finished and self.inputs.complete(self.k):
             k_now = self.k
             self.k += 1
             self.on_step(k_now, self.inputs.pop(k_now))

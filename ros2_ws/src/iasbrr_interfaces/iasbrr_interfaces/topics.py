@@ -104,10 +104,13 @@ class QosSpec:
     depth: int
 
 
-# Per-step data in lockstep: reliable, and kept for late joiners so that a message published
-# before discovery completes is still delivered (the start handshake); deep enough that the
-# recorder never loses a sample while it catches up.
-STEP_QOS = QosSpec("reliable", "transient_local", 1000)
+# Per-step data in lockstep: reliable, so that every subscriber gets every period, and
+# volatile, so that a late `ros2 topic echo` (which adopts the publishers' durability) starts at
+# the present instead of replaying old periods and reporting the trimmed history as lost. No
+# node publishes before its subscribers are matched (the start barrier, `ros_io`), so nothing
+# relies on late-joiner history; the depth bounds how far behind a reader may fall
+# (RECORDER_WINDOW keeps the recorder well inside it).
+STEP_QOS = QosSpec("reliable", "volatile", 1000)
 # Loss-free recording in lockstep (docs/design.md, "Recording"): the leader lets the team run
 # at most RECORDER_WINDOW periods ahead of what the recorder holds, so no publisher is ever
 # more than RECORDER_WINDOW + 2 samples ahead of the recorder on any lockstep topic, well

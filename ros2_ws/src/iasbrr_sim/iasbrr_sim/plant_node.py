@@ -16,7 +16,8 @@ from sensor_msgs.msg import JointState
 from iasbrr_interfaces.params import build, from_json
 from iasbrr_interfaces.ros_io import IasbrrNode, Param, dataclass_params, joint_state, \
     run_node, vectors
-from iasbrr_interfaces.topics import STATE_NAMES, cmd_topic, ground_truth_topic, state_topic
+from iasbrr_interfaces.topics import STATE_NAMES, ground_truth_topic, state_topic
+from iasbrr_interfaces.wiring import plant_inputs
 
 from .model import STATE_THETA, preset, state_from_message, state_to_message
 from .omniwheel import Omniwheels, saturate_planar
@@ -76,14 +77,14 @@ class PlantNode(IasbrrNode):
         self.pub_state = self.create_publisher(JointState, state_topic(robot), self.qos)
         self.pub_truth = (self.create_publisher(JointState, ground_truth_topic(robot), self.qos)
                           if np.any(self.noise_std > 0) else None)
-        self.create_subscription(JointState, cmd_topic(robot),
+        inputs = plant_inputs(robot)
+        self.create_subscription(JointState, inputs["cmd"],
                                  lambda msg: self.input_callback("cmd", msg), self.qos)
         self.log_state = np.zeros((self.steps + 1, 2, 4))
         self.log_u = np.zeros((self.steps, 2))
         self.fell = False
         self.next_period = 0            # realtime: the next period to integrate
-        self.publish_state(0)
-        self.step_inputs({"cmd": cmd_topic(robot)}, self.apply)
+        self.step_inputs(inputs, self.apply, first=lambda: self.publish_state(0))
 
     def publish_state(self, k: int) -> None:
         """Publish the (measured) state of period k."""

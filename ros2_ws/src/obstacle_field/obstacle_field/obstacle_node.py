@@ -18,8 +18,9 @@ from visualization_msgs.msg import Marker, MarkerArray
 from iasbrr_interfaces.params import build, from_json
 from iasbrr_interfaces.ros_io import IasbrrNode, Param, dataclass_params, joint_state, \
     run_node, vectors
-from iasbrr_interfaces.topics import (LEADER_SHIFT_TOPIC, REFERENCE_TOPIC, SCENE_TOPIC,
-                                      XY_NAMES, correction_topic, stamp_of, state_topic)
+from iasbrr_interfaces.topics import (LEADER_SHIFT_TOPIC, SCENE_TOPIC, XY_NAMES,
+                                      correction_topic, stamp_of)
+from iasbrr_interfaces.wiring import obstacle_inputs
 
 from .potential import FieldConfig, field_step, obstacles_from_list
 
@@ -59,8 +60,7 @@ class ObstacleNode(IasbrrNode):
                          for r in self.robots]
         self.pub_shift = self.create_publisher(JointState, LEADER_SHIFT_TOPIC, self.qos)
         self.pub_scene = self.create_publisher(MarkerArray, SCENE_TOPIC, self.qos)
-        required = {robot: state_topic(robot) for robot in self.robots}
-        required["reference"] = REFERENCE_TOPIC
+        required = obstacle_inputs(self.robots)
         for name, topic in required.items():
             self.create_subscription(JointState, topic,
                                      lambda msg, name=name: self.input_callback(name, msg),
@@ -69,8 +69,7 @@ class ObstacleNode(IasbrrNode):
         self.log_shift = np.zeros((self.steps, 3, 2))
         self.log_obstacles = np.zeros((self.steps, len(self.obstacles), 2))
         self.marker_every = max(1, int(round(p["marker_period"] / self.dt)))
-        self.publish(0)
-        self.step_inputs(required, self.advance)
+        self.step_inputs(required, self.advance, first=lambda: self.publish(0))
 
     def _obstacle_centres(self, k: int) -> np.ndarray:
         t = k * self.dt
