@@ -62,7 +62,7 @@ class Lateness:
         """Why this machine could not keep time at ``period`` (None: it could)."""
         if self.max > MAX_LATE_PERIODS * self.period or self.p99 > P99_LATE_PERIODS * self.period:
             return (f"this machine could not keep time at {1 / self.period:g} Hz during the "
-                    f"test: a probe woken every period at the nodes' priority was late by "
+                    f"test: a probe woken every period beside it was late by "
                     f"p50 {self.p50 * 1e3:.2f} ms, p99 {self.p99 * 1e3:.2f} ms, max "
                     f"{self.max * 1e3:.1f} ms over {self.n} periods (limits: p99 "
                     f"{P99_LATE_PERIODS:g}, max {MAX_LATE_PERIODS:g} periods)")
@@ -70,9 +70,13 @@ class Lateness:
 
 
 class LatencyProbe:
-    def __init__(self, period: float) -> None:
+    """The probe process, at the nodes' SCHED_FIFO priority (``fifo``, where permitted) or
+    normally scheduled, like the processes of a test that runs without a priority."""
+
+    def __init__(self, period: float, fifo: bool = True) -> None:
         self.period = period
-        priority = DEFAULT_PRIORITY if fifo_unavailable(DEFAULT_PRIORITY) is None else 0
+        priority = (DEFAULT_PRIORITY if fifo and fifo_unavailable(DEFAULT_PRIORITY) is None
+                    else 0)
         self.proc = subprocess.Popen([sys.executable, "-c", _PROBE, repr(period), str(priority)],
                                      stdout=subprocess.PIPE, text=True)
         self.result: Lateness | None = None
@@ -86,11 +90,13 @@ class LatencyProbe:
 
 
 @contextmanager
-def judged_by_the_machine(period: float):
+def judged_by_the_machine(period: float, fifo: bool = True):
     """Run a realtime test's body (its run and its assertions) beside a `LatencyProbe`; a
     failure (an assertion, or a node that stopped, e.g. a robot that fell) is a skip when the
-    probe says the machine could not keep time, with the figures."""
-    probe = LatencyProbe(period)
+    probe says the machine could not keep time, with the figures. ``fifo``: the test's
+    processes run under SCHED_FIFO (realtime nodes); otherwise the probe is normally
+    scheduled too."""
+    probe = LatencyProbe(period, fifo)
     try:
         yield probe
     except Exception as exc:

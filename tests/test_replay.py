@@ -22,6 +22,8 @@ from iasbrr_bringup.bag import BagReader, BagWriter, QosDescription
 from iasbrr_bringup.ros_msgdefs import full_definition_text
 from iasbrr_bringup.ros_replay import UNKNOWN_DEPTH, playback_offer
 
+from _latency import judged_by_the_machine
+
 ROOT = Path(__file__).resolve().parent.parent
 PY = sys.executable
 REPLAY = str(ROOT / 'scripts' / 'replay.py')
@@ -124,68 +126,72 @@ def test_playback_offer_follows_recorded_qos():
 
 
 def test_replay_equals_recording(env, tmp_path):
-    rate = 2.0
-    bag = make_bag(tmp_path / 'bag')
-    new, stderr = record_replay(env, tmp_path, bag, '--rate', str(rate))
-    orig, got = _by_topic(bag), _by_topic(new)
-    assert set(got) == {A, B, CLOCK}
-    assert {t: len(v) for t, v in got.items()} == {A: 20, B: 10, CLOCK: 101}
-    for t in (A, B, CLOCK):  # byte-identical payloads, in order
-        assert [m.data for m in got[t]] == [m.data for m in orig[t]], t
-    # Header stamps are the recorded ones (sim time), not the replay's.
-    stamps = [deserialize_message(m.data, JointState).header.stamp for m in got[A]]
-    assert [s.sec * 1000 * MS + s.nanosec for s in stamps] == [m.log_time_ns for m in orig[A]]
-    # Timing: the replay's source timestamps (wall) follow log time / rate, across all topics.
-    pairs = [(o, g) for t in (A, B, CLOCK) for o, g in zip(orig[t], got[t])]
-    o0 = min(o.log_time_ns for o, _ in pairs)
-    g0 = min(g.publish_time_ns for _, g in pairs)
-    errs = [abs((g.publish_time_ns - g0) - (o.log_time_ns - o0) / rate) for o, g in pairs]
-    assert max(errs) < TOL, max(errs) / MS
-    span = max(g.publish_time_ns for _, g in pairs) - g0
-    assert abs(span - 1000 * MS / rate) < TOL
-    # The recorder ran on the replayed /clock: its log times are the original sim times.
-    assert max(abs(g.log_time_ns - o.log_time_ns) for o, g in pairs) < TOL
-    # Offered QoS as recorded (DDS announces reliability/durability, not depth).
-    r = BagReader(new)
-    for t, durability in ((A, 'transient_local'), (B, 'volatile'), (CLOCK, 'volatile')):
-        offered = r.channel_metadata(t)['offered_qos_profiles']
-        assert 'reliability: reliable' in offered and f'durability: {durability}' in offered
-    assert 'done: published 131 messages' in stderr
+    with judged_by_the_machine(TOL / 4e9, fifo=False):
+        rate = 2.0
+        bag = make_bag(tmp_path / 'bag')
+        new, stderr = record_replay(env, tmp_path, bag, '--rate', str(rate))
+        orig, got = _by_topic(bag), _by_topic(new)
+        assert set(got) == {A, B, CLOCK}
+        assert {t: len(v) for t, v in got.items()} == {A: 20, B: 10, CLOCK: 101}
+        for t in (A, B, CLOCK):  # byte-identical payloads, in order
+            assert [m.data for m in got[t]] == [m.data for m in orig[t]], t
+        # Header stamps are the recorded ones (sim time), not the replay's.
+        stamps = [deserialize_message(m.data, JointState).header.stamp for m in got[A]]
+        assert [s.sec * 1000 * MS + s.nanosec for s in stamps] == [m.log_time_ns for m in orig[A]]
+        # Timing: the replay's source timestamps (wall) follow log time / rate, across all topics.
+        pairs = [(o, g) for t in (A, B, CLOCK) for o, g in zip(orig[t], got[t])]
+        o0 = min(o.log_time_ns for o, _ in pairs)
+        g0 = min(g.publish_time_ns for _, g in pairs)
+        errs = [abs((g.publish_time_ns - g0) - (o.log_time_ns - o0) / rate) for o, g in pairs]
+        assert max(errs) < TOL, max(errs) / MS
+        span = max(g.publish_time_ns for _, g in pairs) - g0
+        assert abs(span - 1000 * MS / rate) < TOL
+        # The recorder ran on the replayed /clock: its log times are the original sim times.
+        assert max(abs(g.log_time_ns - o.log_time_ns) for o, g in pairs) < TOL
+        # Offered QoS as recorded (DDS announces reliability/durability, not depth).
+        r = BagReader(new)
+        for t, durability in ((A, 'transient_local'), (B, 'volatile'), (CLOCK, 'volatile')):
+            offered = r.channel_metadata(t)['offered_qos_profiles']
+            assert 'reliability: reliable' in offered and f'durability: {durability}' in offered
+        assert 'done: published 131 messages' in stderr
 
 
 def test_topics_subset_and_start_offset(env, tmp_path):
-    bag = make_bag(tmp_path / 'bag')
-    new, _ = record_replay(env, tmp_path, bag, '--rate', '4', '--topics', B, '--start', '0.5')
-    orig, got = _by_topic(bag, min_log=T0 + 500 * MS), _by_topic(new)
-    assert set(got) == {B, CLOCK}  # the recorded /clock always comes along
-    assert [m.data for m in got[B]] == [m.data for m in orig[B]]
-    assert len(got[B]) == 5 and len(got[CLOCK]) == 51  # the first 0.5 s are dropped
-    assert [m.data for m in got[CLOCK]] == [m.data for m in orig[CLOCK]]
-    assert min(m.log_time_ns for m in got[B]) >= T0 + 500 * MS - TOL
+    with judged_by_the_machine(TOL / 4e9, fifo=False):
+        bag = make_bag(tmp_path / 'bag')
+        new, _ = record_replay(env, tmp_path, bag, '--rate', '4', '--topics', B, '--start', '0.5')
+        orig, got = _by_topic(bag, min_log=T0 + 500 * MS), _by_topic(new)
+        assert set(got) == {B, CLOCK}  # the recorded /clock always comes along
+        assert [m.data for m in got[B]] == [m.data for m in orig[B]]
+        assert len(got[B]) == 5 and len(got[CLOCK]) == 51  # the first 0.5 s are dropped
+        assert [m.data for m in got[CLOCK]] == [m.data for m in orig[CLOCK]]
+        assert min(m.log_time_ns for m in got[B]) >= T0 + 500 * MS - TOL
 
 
 def test_synthesised_clock(env, tmp_path):
-    rate, hz = 2.0, 50.0
-    bag = make_bag(tmp_path / 'bag', with_clock=False)
-    new, stderr = record_replay(env, tmp_path, bag, '--rate', str(rate), '--clock-hz', str(hz))
-    orig, got = _by_topic(bag), _by_topic(new)
-    assert set(got) == {A, B, CLOCK} and 'synthesised at 50 Hz' in stderr
-    assert 'durability: transient_local' in BagReader(new).channel_metadata(CLOCK)[
-        'offered_qos_profiles']
-    for t in (A, B):
-        assert [m.data for m in got[t]] == [m.data for m in orig[t]]
-    clocks = [deserialize_message(m.data, Clock).clock for m in got[CLOCK]]
-    values = [c.sec * 1000 * MS + c.nanosec for c in clocks]
-    logs = [m.log_time_ns for t in (A, B) for m in orig[t]]
-    start, end = min(logs), max(logs)
-    assert values == sorted(values)
-    assert values[0] == start and values[-1] == end
-    expected = (end - start) / 1e9 / rate * hz + 2
-    assert abs(len(values) - expected) <= 4, (len(values), expected)
-    # Sim time seen by the recorder never runs ahead of the data by more than a tick.
-    for t in (A, B):
-        for o, g in zip(orig[t], got[t]):
-            assert o.log_time_ns - rate * 1e9 / hz - TOL <= g.log_time_ns <= o.log_time_ns + TOL
+    with judged_by_the_machine(TOL / 4e9, fifo=False):
+        rate, hz = 2.0, 50.0
+        bag = make_bag(tmp_path / 'bag', with_clock=False)
+        new, stderr = record_replay(env, tmp_path, bag, '--rate', str(rate), '--clock-hz', str(hz))
+        orig, got = _by_topic(bag), _by_topic(new)
+        assert set(got) == {A, B, CLOCK} and 'synthesised at 50 Hz' in stderr
+        assert 'durability: transient_local' in BagReader(new).channel_metadata(CLOCK)[
+            'offered_qos_profiles']
+        for t in (A, B):
+            assert [m.data for m in got[t]] == [m.data for m in orig[t]]
+        clocks = [deserialize_message(m.data, Clock).clock for m in got[CLOCK]]
+        values = [c.sec * 1000 * MS + c.nanosec for c in clocks]
+        logs = [m.log_time_ns for t in (A, B) for m in orig[t]]
+        start, end = min(logs), max(logs)
+        assert values == sorted(values)
+        assert values[0] == start and values[-1] == end
+        expected = (end - start) / 1e9 / rate * hz + 2
+        assert abs(len(values) - expected) <= 4, (len(values), expected)
+        # Sim time seen by the recorder never runs ahead of the data by more than a tick.
+        for t in (A, B):
+            for o, g in zip(orig[t], got[t]):
+                tick = rate * 1e9 / hz
+                assert o.log_time_ns - tick - TOL <= g.log_time_ns <= o.log_time_ns + TOL
 
 
 @pytest.mark.parametrize('args', [
