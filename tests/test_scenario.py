@@ -385,6 +385,6 @@ def test_gains_that_make_gamma_vanish_are_refused():
 
 def test_a_run_too_long_to_log_is_refused():
     data = _p2p()
-    data["duration"] = 1e9
+    data["duration"] = 9000.0             # 9e6 periods of 3 robots: within the step limit
     with pytest.raises(ScenarioError, match=r"^duration: .*GiB"):
         parse_scenario(data)

@@ -416,8 +416,6 @@ def test_out_of_range_numbers_name_their_key(case):
     assert message is not None, f"{_dotted(path)} = {value!r} was accepted"
     assert "\n" not in message, repr(message)
     expected = _dotted(path)
-    if path == ("control_rate",) and value > 0:    # too many periods: the log-size check
-        expected = "duration"                      # names the duration (and the rate)
     assert message.startswith(expected + ":"), (path, value, message)
 
 

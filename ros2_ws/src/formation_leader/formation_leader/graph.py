@@ -191,7 +191,7 @@ class CommunicationGraph:
             label = f"edge {source} -> {target}"
             try:
                 weight = float(edge[2]) if len(edge) == 3 else 1.0
-            except (TypeError, ValueError):
+            except (TypeError, ValueError, OverflowError):    # 10**400 has no float
                 raise GraphError(f"{label}: weight must be a number, got {edge[2]!r}") from None
             for endpoint in (source, target):
                 if endpoint not in index:
@@ -213,7 +213,7 @@ class CommunicationGraph:
                 raise GraphError(f"pinned: unknown robot {name!r}")
             try:
                 weight = float(weight)
-            except (TypeError, ValueError):
+            except (TypeError, ValueError, OverflowError):    # 10**400 has no float
                 raise GraphError(f"pinned {name}: weight must be a number, got {weight!r}") from None
             if not np.isfinite(weight) or weight <= 0.0:
                 raise GraphError(f"pinned {name}: weight must be finite and > 0, got {weight}")

@@ -4,7 +4,9 @@ A scenario holds the robots and their initial states, the communication graph, t
 offsets, the plant preset and its uncertainties, the controller and its gains, the ORFBLs sizes,
 the leader's trajectory, the obstacles and potential field, the duration and the step sizes.
 Every problem is reported as one `ScenarioError` naming the offending key (``controller.gains.k4:
-must be a positive finite number``); unknown keys are errors, so typos never pass silently.
+must be a positive finite number``); unknown keys are errors, so typos never pass silently. Every
+size and count is checked against `iasbrr_interfaces.validate.LIMITS` before anything is sized by
+it, and no YAML value at any key raises anything but `ScenarioError`.
 Shipped scenarios live in ``iasbrr_bringup/config/scenarios`` and are found by name.
 """
 
@@ -25,6 +27,8 @@ from iasbrr_control.bls import BlsConfig, BlsRates
 from iasbrr_control.bsmc import BsmcGains
 from iasbrr_control.ihsmc import IhsmcGains
 from iasbrr_control.laws import CONTROLLERS
+from iasbrr_control.learners import check_inputs
+from iasbrr_interfaces.validate import LIMITS, at_most, count
 from iasbrr_control.orfbls import LearningRates, OrfblsConfig
 from iasbrr_sim.model import PLANE_X, PLANE_Y, RobotParams, planar_bg, preset
 from iasbrr_sim.plant import TARGET_BALL, TARGET_BODY, Disturbance, Friction, Uncertainty
@@ -36,7 +40,6 @@ __all__ = ["ScenarioError", "Scenario", "ControllerConfig", "load_scenario", "pa
 FILEVERSION = 1
 GAMMA_MIN_FRACTION = 0.2          # |Gamma_i| must exceed this fraction of |b_theta|
 LOG_BYTES_PER_ROBOT_STEP = 8 * (8 + 2 + 3 + 2 * 13 + 4)   # what the reference run logs
-MAX_LOG_BYTES = 8 * 2**30
 SOLVE_FORMS = ("distributed", "centralised")
 PLANES = {"x": PLANE_X, "y": PLANE_Y}
 TARGETS = {"ball": TARGET_BALL, "body": TARGET_BODY}
@@ -151,6 +154,9 @@ class _Node:
     def child(self, name: str, default: Any = ...) -> "_Node":
         return _Node(self.raw(name, default), self.key(name))
 
+    def count(self, name: str, default: Any, limit: str, *, minimum: int = 1) -> int:
+        return _checked(count, self.raw(name, default), self.key(name), limit, minimum=minimum)
+
     def vector(self, name: str, length: int, default: Any = ...) -> np.ndarray:
         value = self.raw(name, default)
         return _vector(value, self.key(name), length)
@@ -184,6 +190,25 @@ def _number(value: Any, key: str, *, positive=False, nonneg=False, integer=False
     if nonneg and value < 0:
         raise ScenarioError(f"{key}: must be non-negative, got {value!r}")
     return int(value) if integer else float(value)
+
+
+def _checked(check, *args, **kwargs) -> Any:
+    """A `iasbrr_interfaces.validate` check whose ValueError becomes a ScenarioError."""
+    try:
+        return check(*args, **kwargs)
+    except ValueError as exc:
+        raise ScenarioError(str(exc)) from None
+
+
+def _name(value: Any, key: str) -> str:
+    """A robot's name: an identifier (ROS names, topics) of at most LIMITS name_chars."""
+    if not isinstance(value, str):
+        raise ScenarioError(f"{key}: expected a string, got {value!r}")
+    _checked(at_most, len(value), key, "name_chars", f"a name of {len(value)} characters")
+    if not value.isidentifier():
+        raise ScenarioError(f"{key}: {value!r} is not a valid ROS name "
+                            "(letters, digits, underscores)")
+    return value
 
 
 def _vector(value: Any, key: str, length: int) -> np.ndarray:
@@ -243,6 +268,8 @@ def _plant(node: _Node, names: tuple[str, ...]) -> tuple[str, RobotParams, Uncer
     if not isinstance(entries, list):
         raise ScenarioError(f"{unc.key('disturbances')}: expected a list of disturbances, "
                             f"got {entries!r}")
+    _checked(at_most, len(entries), unc.key("disturbances"), "disturbances",
+             f"{len(entries)} disturbances")
     disturbances = []
     for k, d in enumerate(entries):
         dn = _Node(d, f"{unc.key('disturbances')}[{k}]")
@@ -275,13 +302,11 @@ def _plant(node: _Node, names: tuple[str, ...]) -> tuple[str, RobotParams, Uncer
 def _robots(entries: Any) -> tuple[tuple[str, ...], np.ndarray]:
     if not isinstance(entries, list) or not entries:
         raise ScenarioError("robots: expected a non-empty list of robots")
+    _checked(at_most, len(entries), "robots", "robots", f"{len(entries)} robots")
     names, states = [], []
     for k, entry in enumerate(entries):
         node = _Node(entry, f"robots[{k}]")
-        name = node.string("name")
-        if not name.isidentifier():
-            raise ScenarioError(f"{node.key('name')}: {name!r} is not a valid ROS name "
-                                "(letters, digits, underscores)")
+        name = _name(node.raw("name"), node.key("name"))
         if name in names:
             raise ScenarioError(f"{node.key('name')}: duplicate robot name {name!r}")
         names.append(name)
@@ -320,6 +345,12 @@ def _graph(node: _Node, names: tuple[str, ...]) -> CommunicationGraph:
     if not isinstance(pinned, (list, dict)):
         raise ScenarioError("graph.pinned: expected a list of robot names or a mapping "
                             "name: weight")
+    n = len(names)                  # longer lists repeat an edge or a robot: refused unread
+    if len(edges) > n * (n - 1):
+        raise ScenarioError(f"graph.edges: {len(edges)} edges, but {n} robots have at most "
+                            f"n (n - 1) = {n * (n - 1)}")
+    if len(pinned) > n:
+        raise ScenarioError(f"graph.pinned: {len(pinned)} entries for {n} robots")
     node.finish()
     # Names are checked here, with repr: the graph's own messages print them raw (a name with a
     # newline would break the one-line error) and fail on unhashable ones (TypeError).
@@ -352,6 +383,10 @@ def _controller(node: _Node) -> ControllerConfig:
     bnode = node.child("bls", {})
     bls_rates = _dataclass_from(bnode.child("learning_rates", {}), BlsRates)
     bls = _dataclass_from(bnode, BlsConfig, skip=("learning_rates",), learning_rates=bls_rates)
+    try:
+        check_inputs(orfbls, bls)
+    except ValueError as exc:
+        raise ScenarioError(f"{node.path}.{exc}") from None
     node.finish()
     return ControllerConfig(name=name, solve=solve, gains=gains, orfbls=orfbls, bsmc=bsmc,
                             bls=bls)
@@ -393,6 +428,16 @@ def _check_gamma(sc: Scenario) -> None:
                         f"into {name}")
 
 
+def _check_upright(sc: Scenario) -> None:
+    """An initial tilt the run would already judge a fall (``|theta| >= fall_limit``, as the
+    plant checks it) is bad input, not a fall at t = 0."""
+    for i, state in enumerate(sc.initial_states):
+        for p, tilt in enumerate(state[:, 1]):
+            if not abs(tilt) < sc.fall_limit:
+                raise ScenarioError(f"robots[{i}].initial.tilt[{p}]: {tilt:g} rad is already "
+                                    f"past fall_limit ({sc.fall_limit:g} rad)")
+
+
 # --------------------------------------------------------------------------- entry points
 
 def parse_scenario(data: Any, name: str = "scenario") -> Scenario:
@@ -418,27 +463,33 @@ def parse_scenario(data: Any, name: str = "scenario") -> Scenario:
         field_cfg, obstacles = None, ()
     control_rate = root.number("control_rate", 1000.0, positive=True)
     duration = root.number("duration", positive=True)
+    _checked(at_most, control_rate, "control_rate", "control_rate", f"{control_rate:g} Hz")
+    _checked(at_most, duration, "duration", "duration", f"{duration:g} s")
     if duration * control_rate < 1:
         raise ScenarioError("duration: shorter than one control period")
+    _checked(at_most, round(duration * control_rate), "duration", "steps",
+             f"{duration:g} s at {control_rate:g} Hz, {round(duration * control_rate)} periods,")
     substeps = root.number("plant_substeps", 2, positive=True, integer=True)
+    _checked(count, substeps, "plant_substeps", "substeps")
+    seed = root.number("seed", 0, nonneg=True, integer=True)
+    _checked(count, seed, "seed", "seed", minimum=0)
     scenario = Scenario(
-        name=root.string("name", name), seed=root.number("seed", 0, nonneg=True, integer=True),
-        duration=duration, control_rate=control_rate, plant_substeps=substeps,
+        name=root.string("name", name), seed=seed, duration=duration, control_rate=control_rate, plant_substeps=substeps,
         fall_limit=root.number("fall_limit", 0.5, positive=True), robot_names=names,
         initial_states=initial, offsets=offsets, graph=graph, trajectory=trajectory,
         nominal_name=nominal_name, nominal=nominal, uncertainty=uncertainty, sensor_noise=noise, controller=controller,
         field=field_cfg, obstacles=obstacles)
     root.finish()
     _check_gamma(scenario)
-    # in floats: duration * control_rate may overflow to inf, which scenario.steps cannot round
-    log_bytes = duration * control_rate * scenario.n * LOG_BYTES_PER_ROBOT_STEP
-    if log_bytes > MAX_LOG_BYTES:
+    log_bytes = scenario.steps * scenario.n * LOG_BYTES_PER_ROBOT_STEP
+    if log_bytes > LIMITS["log_bytes"].maximum:
         raise ScenarioError(f"duration: {duration:g} s at {control_rate:g} Hz would log "
                             f"{log_bytes / 2**30:.4g} GiB for {scenario.n} robots (limit "
-                            f"{MAX_LOG_BYTES / 2**30:.0f} GiB)")
+                            f"{LIMITS['log_bytes'].maximum / 2**30:.0f} GiB)")
     if scenario.fall_limit >= math.pi / 2:
         raise ScenarioError("fall_limit: must be below pi/2 rad (the body would lie on the "
                             "ground)")
+    _check_upright(scenario)
     return scenario
 
 
@@ -452,6 +503,10 @@ def load_scenario(spec: str | Path, overrides: dict[str, Any] | None = None) -> 
             raise ScenarioError(f"scenario: no shipped scenario named {spec!r}; shipped: "
                                 f"{', '.join(shipped_scenarios())}")
     try:
+        size = path.stat().st_size
+        if size > LIMITS["scenario_bytes"].maximum:
+            raise ScenarioError(f"scenario: {path} has {size} bytes, more than the limit of "
+                                f"{LIMITS['scenario_bytes'].maximum} for a scenario file")
         text = path.read_text()
     except OSError as exc:
         raise ScenarioError(f"scenario: cannot read {path}: {exc.strerror}") from None

@@ -34,6 +34,8 @@ from typing import Mapping, Optional, Union
 import numba
 import numpy as np
 
+from iasbrr_interfaces.validate import at_most, count
+
 from .orfbls import ACTIVATIONS, FAST, is_real
 
 __all__ = ["BlsRates", "BlsConfig", "bls_layout", "bls_dims", "bls_rates_vector",
@@ -73,9 +75,9 @@ class BlsConfig:
 
     def __post_init__(self) -> None:
         for name in ("n_inputs", "n_groups", "n_nodes", "n_enhancement"):
-            v = getattr(self, name)
-            if not isinstance(v, (int, np.integer)) or isinstance(v, bool) or v < 1:
-                raise ValueError(f"{name} must be a positive integer, got {v!r}")
+            count(getattr(self, name), name, "learner_dim")
+        size = bls_layout(self)["W_o"].stop
+        at_most(size, "n_groups", "learner_params", f"{size} weights")
         if self.activation not in ACTIVATIONS:
             raise ValueError(f"activation must be one of {sorted(ACTIVATIONS)}, "
                              f"got {self.activation!r}")

@@ -25,6 +25,7 @@ from iasbrr_interfaces.topics import (CMD_NAMES, LEADER_SHIFT_TOPIC, REFERENCE_T
                                       state_topic)
 from iasbrr_sim.model import STATE_V, preset, state_from_message
 from iasbrr_sim.omniwheel import Omniwheels
+from iasbrr_interfaces.validate import at_most, non_negative
 
 from .bls import BlsConfig
 from .bsmc import BsmcGains
@@ -81,6 +82,7 @@ class ControllerNode(IasbrrNode):
         self.offset = np.asarray(p["offset"], dtype=float)
         self.pin = p["pin"]
         neighbours = from_json(p["in_neighbours"], "in_neighbours")
+        at_most(len(neighbours), "in_neighbours", "robots", f"{len(neighbours)} neighbours")
         self.nb_names = [nb["name"] for nb in neighbours]
         self.nb_w = np.array([nb["weight"] for nb in neighbours], dtype=float)
         self.nb_f = np.array([nb["offset"] for nb in neighbours], dtype=float).reshape(-1, 2)
@@ -171,6 +173,7 @@ class ControllerNode(IasbrrNode):
         p = self.params
         if p["mode"] != "realtime" or not p["predictor.enable"]:
             return None
+        non_negative(p["predictor.max_horizon"], "predictor.max_horizon")
         return StatePredictor(
             self.P_nom, self.dt, substeps=p["predictor.substeps"],
             cmd_delay=None if p["predictor.cmd_delay"] < 0 else p["predictor.cmd_delay"],

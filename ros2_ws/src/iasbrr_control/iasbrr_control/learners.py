@@ -16,10 +16,20 @@ import numpy as np
 from .bls import BlsConfig, bls_dims, bls_init_params, bls_rates_vector, bls_step
 from .orfbls import OrfblsConfig, init_params, orfbls_step, rates_vector
 
-__all__ = ["LEARNERS", "LearnerSetup", "learner_setup", "xi_hat"]
+__all__ = ["LEARNERS", "N_INPUTS", "LearnerSetup", "check_inputs", "learner_setup", "xi_hat"]
 
 LEARNERS = {"none": 0, "orfbls": 1, "bls": 2, "orbls": 3}
 L_NONE, L_ORFBLS, L_BLS, L_ORBLS = range(4)
+N_INPUTS = 4                  # e1, e2, e3, e4: what `xi_hat` feeds every estimator
+
+
+def check_inputs(orfbls: OrfblsConfig, bls: BlsConfig) -> None:
+    """Refuse estimators sized for another number of inputs than the controller feeds (the
+    kernels would read past the four inputs)."""
+    for prefix, cfg in (("orfbls", orfbls), ("bls", bls)):
+        if cfg.n_inputs != N_INPUTS:
+            raise ValueError(f"{prefix}.n_inputs: the estimators take the controller's "
+                             f"{N_INPUTS} errors (e1, e2, e3, e4), got {cfg.n_inputs}")
 
 
 @dataclass
@@ -41,6 +51,7 @@ def learner_setup(kind: str, orfbls: OrfblsConfig, bls: BlsConfig, seed: int,
     controller node draws what the in-process run draws. ``none`` carries the (unused) ORFBLs
     arrays so that every kernel sees well-formed buffers."""
     code = LEARNERS[kind]
+    check_inputs(orfbls, bls)
     if code in (L_BLS, L_ORBLS):
         recurrent = code == L_ORBLS
         p = np.array([bls_init_params(bls, recurrent, np.random.default_rng([seed, robot, plane]))

@@ -93,6 +93,8 @@ from typing import Mapping, Optional, Union
 import numba
 import numpy as np
 
+from iasbrr_interfaces.validate import at_most, count
+
 __all__ = [
     "ACTIVATIONS",
     "LearningRates",
@@ -293,11 +295,11 @@ class OrfblsConfig:
 
     def __post_init__(self):
         for name in ("n_inputs", "n_subsystems", "n_rules", "n_enhancement"):
-            v = getattr(self, name)
-            if not is_int(v) or v < 1:
-                raise ValueError(f"{name} must be a positive integer, got {v!r}")
+            count(getattr(self, name), name, "learner_dim")
         if not is_int(self.consequent_order) or self.consequent_order not in (0, 1):
             raise ValueError(f"consequent_order must be 0 or 1, got {self.consequent_order!r}")
+        at_most(self.layout().size, "n_subsystems", "learner_params",
+                f"{self.layout().size} weights")
         if self.activation not in ACTIVATIONS:
             raise ValueError(f"activation must be one of {sorted(ACTIVATIONS)}, got {self.activation!r}")
 
@@ -339,8 +341,7 @@ class OrfblsConfig:
             raise ValueError(f"input_scale entries must be finite and > 0, got {scale!r}")
         object.__setattr__(self, "input_scale", scale)
 
-        if not is_int(self.seed):
-            raise ValueError(f"seed must be an integer, got {self.seed!r}")
+        count(self.seed, "seed", "seed", minimum=0)
 
     @property
     def activation_code(self) -> int:

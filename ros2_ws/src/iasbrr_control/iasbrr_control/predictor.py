@@ -31,6 +31,7 @@ from collections import deque
 
 import numpy as np
 
+from iasbrr_interfaces.validate import count
 from iasbrr_sim.model import P_BM, P_CK, STATE_OMEGA, STATE_THETA, STATE_V, STATE_X
 from iasbrr_sim.plant import PlantWorkspace
 
@@ -71,10 +72,10 @@ class StatePredictor:
     def __init__(self, P_nom: np.ndarray, dt: float, substeps: int = 2,
                  cmd_delay: int | None = None, residual_gain: float = 0.3, window: int = 50,
                  history: int = 512) -> None:
-        if substeps < 1:
-            raise ValueError(f"predictor.substeps: must be >= 1, got {substeps!r}")
-        if cmd_delay is not None and cmd_delay < 0:
-            raise ValueError(f"predictor.cmd_delay: must be >= 0, got {cmd_delay!r}")
+        count(substeps, "predictor.substeps", "substeps")
+        if cmd_delay is not None and not 0 <= cmd_delay < history:
+            raise ValueError(f"predictor.cmd_delay: must be in 0..{history - 1} (the periods "
+                             f"of issued commands kept), got {cmd_delay!r}")
         if not 0.0 <= residual_gain <= 1.0:
             raise ValueError(f"predictor.residual_gain: must be in [0, 1], got {residual_gain!r}")
         self.residual_gain = float(residual_gain)

@@ -30,6 +30,7 @@ from .params import dataclass_kinds
 from .sched import use_fifo, use_normal
 from .topics import (CLOCK_TOPIC, LATEST_QOS, REALTIME_CLOCK_QOS, STEP_QOS, QosSpec, stamp_of,
                      step_of)
+from .validate import at_most, count, positive
 
 __all__ = ["Param", "IasbrrNode", "dataclass_params", "qos_profile", "joint_state", "vectors", "step_of_msg",
            "run_node"]
@@ -125,6 +126,10 @@ class IasbrrNode(Node):
         self.params = self._declare({**COMMON_PARAMS, **params})
         if self.params["mode"] not in ("lockstep", "realtime"):
             raise ValueError(f"mode: unknown mode {self.params['mode']!r}")
+        positive(self.params["control_rate"], "control_rate")
+        at_most(self.params["control_rate"], "control_rate", "control_rate",
+                f"{self.params['control_rate']:g} Hz")
+        count(self.params["steps"], "steps", "steps")       # sizes every per-period log
         self.dt = 1.0 / self.params["control_rate"]
         self.dt_ns = int(round(1e9 * self.dt))
         self.steps = self.params["steps"]

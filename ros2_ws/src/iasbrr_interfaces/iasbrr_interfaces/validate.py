@@ -1,13 +1,62 @@
-"""Checks for configuration values that name the offending key."""
+"""Checks for configuration values that name the offending key, and the limits of every size.
+
+``LIMITS`` is the one table of the largest size or count a scenario or a node parameter may set
+(anything that sizes an allocation or a loop); `count` checks a value against its entry before
+anything is allocated. docs/design.md prints the table (a test keeps the two equal).
+"""
 
 from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["number", "positive", "non_negative", "vec2", "checked_keys"]
+__all__ = ["number", "positive", "non_negative", "vec2", "checked_keys", "Limit", "LIMITS",
+           "count", "at_most"]
+
+
+@dataclass(frozen=True)
+class Limit:
+    maximum: int | float
+    sizes: str                    # what the value sizes (the docs' table says it)
+
+
+LIMITS = {
+    "scenario_bytes": Limit(2**20, "bytes of a scenario file, checked before it is read"),
+    "robots": Limit(64, "robots; each runs as two node processes"),
+    "name_chars": Limit(64, "characters of a robot's name"),
+    "obstacles": Limit(1000, "obstacles; the field loops over robots x obstacles each period"),
+    "disturbances": Limit(1000, "torque pulses; the plant checks each one every period"),
+    "duration": Limit(10**6, "seconds; message stamps hold int32 seconds"),
+    "control_rate": Limit(10**5, "Hz; a control period of at least 10 us"),
+    "steps": Limit(10**7, "control periods, duration x control_rate; every node logs each"),
+    "log_bytes": Limit(8 * 2**30, "bytes the reference run logs, periods x robots"),
+    "substeps": Limit(100, "RK4 sub-steps per period: plant_substeps, predictor.substeps"),
+    "seed": Limit(2**32 - 1, "seeds of the noise, message-loss and weight generators"),
+    "learner_dim": Limit(256, "inputs, subsystems, rules, groups, nodes, enhancement nodes "
+                              "of an estimator"),
+    "learner_params": Limit(10**5, "weights of one estimator, per robot and plane"),
+}
+
+
+def count(value, key: str, limit: str, *, minimum: int = 1) -> int:
+    """``value`` as an int in ``minimum..LIMITS[limit].maximum`` (a bool is no count)."""
+    maximum = LIMITS[limit].maximum
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+        raise ValueError(f"{key}: expected an integer, got {value!r}")
+    if not minimum <= value <= maximum:
+        raise ValueError(f"{key}: must be an integer in {minimum}..{maximum}, got {value}")
+    return int(value)
+
+
+def at_most(size: int | float, key: str, limit: str, what: str = "") -> None:
+    """Refuse a derived size (a length, a product) beyond ``LIMITS[limit]``."""
+    maximum = LIMITS[limit].maximum
+    if size > maximum:
+        raise ValueError(f"{key}: {what or size} is more than the limit of {maximum} "
+                         f"({LIMITS[limit].sizes})")
 
 
 def number(value, key: str, *, allow_inf: bool = False) -> float:

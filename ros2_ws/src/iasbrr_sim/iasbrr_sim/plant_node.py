@@ -17,6 +17,7 @@ from iasbrr_interfaces.params import build, from_json
 from iasbrr_interfaces.ros_io import IasbrrNode, Param, dataclass_params, joint_state, \
     run_node, vectors
 from iasbrr_interfaces.topics import STATE_NAMES, cmd_topic, ground_truth_topic, state_topic
+from iasbrr_interfaces.validate import at_most, count
 
 from .model import STATE_THETA, preset, state_from_message, state_to_message
 from .omniwheel import Omniwheels, saturate_planar
@@ -49,13 +50,17 @@ class PlantNode(IasbrrNode):
     def __init__(self) -> None:
         super().__init__("plant", PARAMS)
         p = self.params
+        count(p["plant_substeps"], "plant_substeps", "substeps")
+        disturbances = from_json(p["disturbances"], "disturbances")
+        at_most(len(disturbances), "disturbances", "disturbances",
+                f"{len(disturbances)} disturbances")
         unc = Uncertainty(
             body_mass=p["uncertainty.body_mass"], ball_mass=p["uncertainty.ball_mass"],
             com_height=p["uncertainty.com_height"], body_inertia=p["uncertainty.body_inertia"],
             gyro_momentum=p["uncertainty.gyro_momentum"],
             friction=build(Friction, p, "uncertainty.friction"),
             disturbances=tuple(Disturbance(robot=0, **d)
-                               for d in from_json(p["disturbances"], "disturbances")))
+                               for d in disturbances))
         nominal = preset(p["preset"])
         self.params_arr = true_params(nominal, unc).as_array()[None]
         self.gyro = np.array([unc.gyro_momentum])
@@ -63,6 +68,9 @@ class PlantNode(IasbrrNode):
         drive = Omniwheels(nominal.planes[0].r_k, nominal.planes[0].r_w, nominal.alpha)
         self.p2m, self.tau_max = drive.planar_to_motor, nominal.tau_max
         init = np.asarray(p["initial_state"], dtype=float)
+        if init.shape != (8,) or not np.all(np.abs(init[2:4]) < p["fall_limit"]):
+            raise ValueError(f"initial_state: expected 8 numbers with |tilt| below fall_limit "
+                             f"({p['fall_limit']:g} rad), got {p['initial_state']}")
         self.state = state_from_message(init[:4], init[4:])[None]
         self.noise_std = np.asarray(p["sensor_noise"], dtype=float)
         self.rng = noise_generator(p["seed"], p["robot_index"])

@@ -54,7 +54,7 @@ from dataclasses import dataclass, fields
 import numba
 import numpy as np
 
-from iasbrr_interfaces.validate import checked_keys, non_negative, number, positive, vec2
+from iasbrr_interfaces.validate import at_most, checked_keys, non_negative, number, positive, vec2
 
 STRATEGY_FORMATION = 0
 STRATEGY_INDEPENDENT = 1
@@ -460,6 +460,7 @@ def obstacles_from_list(items, where: str = "obstacles") -> tuple[Obstacle, ...]
     """
     if isinstance(items, (str, bytes, Mapping)) or not isinstance(items, Sequence):
         raise ValueError(f"{where}: expected a list of mappings, got {type(items).__name__}")
+    at_most(len(items), where, "obstacles", f"{len(items)} obstacles")
     allowed = [f.name for f in fields(Obstacle)]
     result: list[Obstacle] = []
     for k, item in enumerate(items):
