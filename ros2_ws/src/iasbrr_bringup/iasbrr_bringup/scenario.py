@@ -346,9 +346,9 @@ def _graph(node: _Node, names: tuple[str, ...]) -> CommunicationGraph:
         raise ScenarioError("graph.pinned: expected a list of robot names or a mapping "
                             "name: weight")
     n = len(names)                  # longer lists repeat an edge or a robot: refused unread
-    if len(edges) > n * (n - 1):
-        raise ScenarioError(f"graph.edges: {len(edges)} edges, but {n} robots have at most "
-                            f"n (n - 1) = {n * (n - 1)}")
+    if len(edges) > n * n:
+        raise ScenarioError(f"graph.edges: {len(edges)} edges, but {n} robots make only "
+                            f"n^2 = {n * n} ordered pairs")
     if len(pinned) > n:
         raise ScenarioError(f"graph.pinned: {len(pinned)} entries for {n} robots")
     node.finish()
