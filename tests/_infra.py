@@ -75,3 +75,56 @@ def random_neighbourhood(rng):
     nb_offset = rng.uniform(-0.5, 0.5, (2, 3, 2))
     leader = rng.uniform(-0.5, 0.5, (3, 2))
     return own, offset, nb_w, 0.8, nb_state, nb_accel, nb_offset, leader
+
+
+# --------------------------------------------------------------------------- property tests
+PROFILE_ENV = 'IASBRR_HYPOTHESIS_PROFILE'     # "suite" (default) or "fuzz" (scripts/fuzz.py)
+FUZZ_FACTOR = 10                              # fuzz: examples per run, times the suite's
+REGRESSIONS = ROOT / 'tests' / 'regressions'
+
+
+def examples(n: int) -> int:
+    """A property test's example count: ``n`` in the suite, FUZZ_FACTOR times that when fuzzing
+    (the profiles are in tests/conftest.py)."""
+    import os
+    return n * (FUZZ_FACTOR if os.environ.get(PROFILE_ENV) == 'fuzz' else 1)
+
+
+def _yaml():
+    """A safe YAML dumper and loader that also keep tuples (arguments compare with them)."""
+    import yaml
+
+    class Dumper(yaml.SafeDumper):
+        pass
+
+    class Loader(yaml.SafeLoader):
+        pass
+
+    tag = 'tag:yaml.org,2002:python/tuple'
+    Dumper.add_representer(tuple, lambda d, v: d.represent_sequence(tag, v))
+    Loader.add_constructor(tag, lambda loader, node: tuple(loader.construct_sequence(node, deep=True)))
+    return yaml, Dumper, Loader
+
+
+def save_regression(nodeid: str, kwargs: dict, note: str) -> Path:
+    """Write one failing example as tests/regressions/<test>-<hash>.yaml (replayed by
+    tests/test_regressions.py); returns the path (the same example, the same file)."""
+    import hashlib
+    yaml, Dumper, _ = _yaml()
+    module, _, test = nodeid.partition('::')
+    test = test.split('[')[0]
+    body = yaml.dump({'test': f'{Path(module).stem}::{test}', 'kwargs': kwargs}, Dumper=Dumper,
+                     sort_keys=False, allow_unicode=False, width=100)
+    digest = hashlib.sha1(body.encode()).hexdigest()[:10]
+    REGRESSIONS.mkdir(exist_ok=True)
+    path = REGRESSIONS / f'{test}-{digest}.yaml'
+    path.write_text('# ' + ' '.join(note.split()) + '\n' + body)
+    return path
+
+
+def load_regression(path: Path) -> tuple[str, str, dict]:
+    """(module, test function, keyword arguments) of a saved regression case."""
+    yaml, _, Loader = _yaml()
+    case = yaml.load(path.read_text(), Loader=Loader)
+    module, _, test = case['test'].partition('::')
+    return module, test, case['kwargs']

@@ -28,3 +28,88 @@ def env(ros_env, tmp_path) -> dict[str, str]:
     e['ROS_LOG_DIR'] = str(tmp_path / 'roslog')
     e['PYTHONUNBUFFERED'] = '1'
     return e
+
+
+# --------------------------------------------------------------------------- property tests
+# Every hypothesis test runs under one of two profiles. "suite" (the default, scripts/test.sh):
+# a fixed, derandomised set of examples, the same on every machine and every run, no example
+# database, no shrinking (a failure is reported as drawn, never minimised for minutes), a
+# deadline per example. "fuzz" (scripts/fuzz.py sets IASBRR_HYPOTHESIS_PROFILE=fuzz): new random
+# examples on every run, FUZZ_FACTOR times as many, and every failure saved as a regression case
+# in tests/regressions/ that tests/test_regressions.py replays in the suite.
+import resource
+from pathlib import Path
+
+from hypothesis import HealthCheck, Phase, settings
+
+from _infra import PROFILE_ENV, save_regression
+
+_COMMON = dict(database=None, phases=(Phase.explicit, Phase.generate),
+               suppress_health_check=[HealthCheck.too_slow], print_blob=False)
+settings.register_profile('suite', derandomize=True, deadline=20_000, **_COMMON)
+settings.register_profile('fuzz', derandomize=False, deadline=60_000, **_COMMON)
+PROFILE = os.environ.get(PROFILE_ENV, 'suite')
+settings.load_profile(PROFILE)
+
+MEMORY_HEADROOM = 2 * 2**30     # bytes a property test may allocate beyond what the process has
+
+
+def _data_bytes() -> int:
+    for line in Path('/proc/self/status').read_text().splitlines():
+        if line.startswith('VmData:'):
+            return int(line.split()[1]) * 1024
+    return 0
+
+
+@pytest.fixture
+def memory_guard():
+    """Cap this process's data segment (RLIMIT_DATA) at its present size plus MEMORY_HEADROOM
+    for the test: an oversized allocation is a MemoryError of that test, not a machine
+    brought down."""
+    soft, hard = resource.getrlimit(resource.RLIMIT_DATA)
+    cap = _data_bytes() + MEMORY_HEADROOM
+    if hard != resource.RLIM_INFINITY:
+        cap = min(cap, hard)
+    resource.setrlimit(resource.RLIMIT_DATA, (cap, hard))
+    try:
+        yield
+    finally:
+        resource.setrlimit(resource.RLIMIT_DATA, (soft, hard))
+
+
+def pytest_collection_modifyitems(items):
+    for item in items:
+        test = getattr(item, 'obj', None)
+        if getattr(test, 'is_hypothesis_test', False):
+            item.fixturenames.append('memory_guard')
+            if PROFILE == 'fuzz':
+                _record_failures(item, test)
+
+
+def _record_failures(item, test) -> None:
+    """Fuzz: remember the arguments of the last failing example (the one Hypothesis reports)."""
+    inner = test.hypothesis.inner_test
+
+    def recorded(*args, **kwargs):
+        try:
+            return inner(*args, **kwargs)
+        except Exception:
+            item.stash[_FAILED] = kwargs
+            raise
+
+    test.hypothesis.inner_test = recorded
+
+
+_FAILED = pytest.StashKey[dict]()
+
+
+@pytest.hookimpl(wrapper=True)
+def pytest_runtest_makereport(item, call):
+    report = yield
+    if report.when == 'call' and report.failed and _FAILED in item.stash:
+        error = call.excinfo.value if call.excinfo else None
+        first = (str(error).splitlines() or [type(error).__name__])[0][:300]
+        path = save_regression(item.nodeid, item.stash[_FAILED],
+                               f'found by scripts/fuzz.py: {type(error).__name__}: {first}')
+        report.sections.append(('fuzz', f'saved as regression case {path}'))
+    return report

@@ -6,6 +6,9 @@ communication graph rewired, numbers pushed out of range.  Whatever happens, the
 accepts the document or raises exactly one `ScenarioError` whose one-line message starts with
 the dotted key at fault -- never another exception.  Only `parse_scenario`/`load_scenario` run
 here (no simulation); three runs of ``scripts/simulate.py`` check the command-line contract.
+
+The examples are fixed (the "suite" profile of tests/conftest.py: derandomised, no shrinking);
+``scripts/fuzz.py`` draws new ones and saves any failure to tests/regressions/.
 """
 
 import ast
@@ -19,21 +22,24 @@ import tempfile
 from pathlib import Path
 
 import yaml
-from hypothesis import HealthCheck, Phase, assume, given, settings
+from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from iasbrr_bringup.scenario import ScenarioError, load_scenario, parse_scenario, scenario_dir
 
-from _infra import PACKAGES, ROOT, SRC
+from _infra import PACKAGES, ROOT, SRC, examples
 
 SIMULATE = ROOT / "scripts" / "simulate.py"
 P2P_TEXT = (scenario_dir() / "p2p.yaml").read_text()
 P2P = yaml.safe_load(P2P_TEXT)
 NAMES = tuple(r["name"] for r in P2P["robots"])
 
+parse_scenario(P2P)         # the first parse loads the kernels: not inside a timed example
+
+
 def fast(n: int) -> settings:
-    """``n`` examples, no deadline (a parse takes a few ms, its first call longer)."""
-    return settings(max_examples=n, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+    """``n`` examples (more when fuzzing); everything else from the loaded profile."""
+    return settings(max_examples=examples(n))
 
 
 def _p2p() -> dict:
@@ -419,6 +425,30 @@ def test_out_of_range_numbers_name_their_key(case):
     assert message.startswith(expected + ":"), (path, value, message)
 
 
+fall_limits = st.floats(0.05, 1.5)
+tilt_pairs = st.tuples(st.integers(0, len(NAMES) - 1), st.integers(0, 1),
+                       st.floats(allow_nan=False, allow_infinity=False) | st.integers(-10**6, 10**6))
+
+
+@fast(200)
+@given(fall_limit=fall_limits, case=tilt_pairs)
+def test_initial_tilt_is_judged_by_fall_limit(fall_limit, case):
+    """An initial |tilt| at or past fall_limit is refused naming robots[i].initial.tilt[p];
+    one below it is accepted."""
+    robot, plane, tilt = case
+    data = _p2p()
+    data["fall_limit"] = fall_limit
+    initial = data["robots"][robot].setdefault("initial", {})
+    initial["tilt"] = [0.0, 0.0]
+    initial["tilt"][plane] = tilt
+    message = _parse(data)
+    if abs(tilt) < fall_limit:
+        assert message is None, message
+    else:
+        assert message is not None and message.startswith(
+            f"robots[{robot}].initial.tilt[{plane}]: "), message
+
+
 # --------------------------------------------------------------------------- 7. command line
 
 def _env():
@@ -450,8 +480,7 @@ def bad_files(draw):
     return kind, body
 
 
-@settings(max_examples=3, deadline=None, phases=[Phase.generate], database=None,
-          suppress_health_check=list(HealthCheck))
+@settings(max_examples=examples(3), deadline=None, suppress_health_check=list(HealthCheck))
 @given(bad=bad_files())
 def test_cli_refuses_bad_files_with_one_error_line(bad):
     kind, body = bad
