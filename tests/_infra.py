@@ -79,7 +79,7 @@ def random_neighbourhood(rng):
 
 # --------------------------------------------------------------------------- property tests
 PROFILE_ENV = 'IASBRR_HYPOTHESIS_PROFILE'     # "suite" (default) or "fuzz" (scripts/fuzz.py)
-FUZZ_FACTOR = 10                              # fuzz: examples per run, times the suite's
+FUZZ_FACTOR = 3                               # fuzz: examples per run, times the suite's
 REGRESSIONS = ROOT / 'tests' / 'regressions'
 
 

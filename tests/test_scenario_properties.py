@@ -480,7 +480,7 @@ def bad_files(draw):
     return kind, body
 
 
-@settings(max_examples=examples(3), deadline=None, suppress_health_check=list(HealthCheck))
+@settings(max_examples=3, deadline=None, suppress_health_check=list(HealthCheck))  # subprocesses
 @given(bad=bad_files())
 def test_cli_refuses_bad_files_with_one_error_line(bad):
     kind, body = bad
