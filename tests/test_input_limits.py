@@ -174,3 +174,30 @@ def test_a_node_given_an_oversized_value_is_one_named_error(tmp_path, env, key, 
     errors = [line for line in proc.stderr.splitlines() if line.startswith("error:")]
     assert errors == [errors[0]] and errors[0].startswith(match), proc.stderr
     assert "Traceback" not in proc.stderr and "MemoryError" not in proc.stderr
+
+
+def _alias_bomb(levels: int = 8) -> str:
+    lines = ["x_0: &a0 [1, 1, 1, 1, 1, 1, 1, 1, 1, 1]"]
+    lines += [f"x_{i}: &a{i} [" + ", ".join([f"*a{i - 1}"] * 10) + "]" for i in range(1, levels + 1)]
+    return "\n".join(lines) + "\n"
+
+
+@pytest.mark.parametrize("key", ["duration", "robots", "trajectory"])
+def test_nested_yaml_aliases_are_refused_before_any_value_is_used(tmp_path, key):
+    """2 kB of aliases stand for 10^9 values: refused as a whole, not expanded by an error's repr
+    (this hung the loader)."""
+    text = (scenario_dir() / "p2p.yaml").read_text()
+    text = re.sub(rf"^{key}:.*(\n[ -].*)*", f"{key}: *a8", text, count=1, flags=re.M)
+    path = tmp_path / "aliases.yaml"
+    path.write_text(_alias_bomb() + text)
+    with pytest.raises(ScenarioError, match=r"^scenario: more than 100000 keys and values"):
+        load_scenario(path)
+
+
+def test_an_override_of_a_section_that_is_no_mapping_names_the_section(tmp_path):
+    data = copy.deepcopy(P2P)
+    data["controller"] = [1, 2]             # gave a TypeError with --controller before
+    path = tmp_path / "list.yaml"
+    path.write_text(yaml.safe_dump(data))
+    with pytest.raises(ScenarioError, match=r"^controller: expected a mapping, got list"):
+        load_scenario(path, {"controller": {"name": "ihsmc"}})

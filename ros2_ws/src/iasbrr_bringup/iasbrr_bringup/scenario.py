@@ -440,8 +440,28 @@ def _check_upright(sc: Scenario) -> None:
 
 # --------------------------------------------------------------------------- entry points
 
+def _check_size(data: Any) -> None:
+    """Refuse a document with more values than LIMITS scenario_values, aliases counted each time
+    they are used: a few lines of nested YAML aliases stand for billions of values (which one
+    error message's repr would expand), and a recursive alias for infinitely many."""
+    limit = LIMITS["scenario_values"].maximum
+    stack, seen = [data], 0
+    while stack:
+        node = stack.pop()
+        seen += 1
+        if seen > limit:
+            raise ScenarioError(f"scenario: more than {limit} keys and values (YAML aliases "
+                                f"expanded)")
+        if isinstance(node, dict):
+            stack.extend(node)
+            stack.extend(node.values())
+        elif isinstance(node, (list, tuple)):
+            stack.extend(node)
+
+
 def parse_scenario(data: Any, name: str = "scenario") -> Scenario:
     """Validate a scenario given as plain data (what ``yaml.safe_load`` returns)."""
+    _check_size(data)
     root = _Node(data, "")
     version = root.number("fileversion", integer=True)
     if version != FILEVERSION:
@@ -521,8 +541,10 @@ def load_scenario(spec: str | Path, overrides: dict[str, Any] | None = None) -> 
         first = (str(exc).splitlines() or [type(exc).__name__])[0]
         raise ScenarioError(f"scenario: {path} is not valid YAML: {first}") from None
     for key, patch in (overrides or {}).items():
-        if isinstance(patch, dict) and isinstance(data, dict):
+        if not isinstance(data, dict):
+            break                           # parse_scenario names what the document is
+        if isinstance(patch, dict) and isinstance(data.get(key) or {}, dict):
             data[key] = {**(data.get(key) or {}), **patch}
-        elif isinstance(data, dict):
-            data[key] = patch
+        elif not isinstance(patch, dict) or key not in data:
+            data[key] = patch               # (a section that is no mapping stays, and is named)
     return parse_scenario(data, name=path.stem)

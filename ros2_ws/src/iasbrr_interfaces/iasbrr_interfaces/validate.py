@@ -25,6 +25,7 @@ class Limit:
 
 LIMITS = {
     "scenario_bytes": Limit(2**20, "bytes of a scenario file, checked before it is read"),
+    "scenario_values": Limit(10**5, "keys and values of a scenario, YAML aliases expanded"),
     "robots": Limit(64, "robots; each runs as two node processes"),
     "name_chars": Limit(64, "characters of a robot's name"),
     "obstacles": Limit(1000, "obstacles; the field loops over robots x obstacles each period"),
