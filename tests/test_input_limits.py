@@ -161,6 +161,8 @@ def test_cli_refuses_the_issue_cases_with_exit_2(tmp_path, path, value, key):
     ("plant_substeps", 10**9, "error: plant_substeps: must be an integer in 1..100"),
     ("initial_state", [0.0, 0.0, 0.0, -1000.0, 0.0, 0.0, 0.0, 0.0],
      "error: initial_state: expected 8 numbers with |tilt| below fall_limit (0.5 rad)"),
+    ("steps", "many", "error: steps: "),
+    ("plant_substeps", 2.5, "error: plant_substeps: "),
 ])
 def test_a_node_given_an_oversized_value_is_one_named_error(tmp_path, env, key, value, match):
     sc = load_scenario("p2p", {"duration": 0.01})

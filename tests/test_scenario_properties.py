@@ -22,7 +22,7 @@ import tempfile
 from pathlib import Path
 
 import yaml
-from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import HealthCheck, assume, example, given, settings
 from hypothesis import strategies as st
 
 from iasbrr_bringup.scenario import ScenarioError, load_scenario, parse_scenario, scenario_dir
@@ -258,6 +258,9 @@ def _load_text(payload):
     return None
 
 
+# 2 kB of nested aliases standing for 10^9 values (hung the loader in an error's repr)
+ALIAS_BOMB = "".join([f"x_{i}: &a{i} [" + ", ".join([f"*a{i - 1}" if i else "1"] * 10) + "]\n"
+                      for i in range(9)])
 utf8_chars = st.characters(blacklist_categories=("Cs",))     # no lone surrogates
 yaml_noise = st.sampled_from(list(":-[]{}&*!|>'\"%@`#,?\t\n ")) | utf8_chars
 payloads = st.one_of(
@@ -272,14 +275,16 @@ payloads = st.one_of(
     # scalars that the YAML constructor itself refuses with ValueError, and deep nesting
     st.sampled_from(["seed: 2001-13-45", "seed: 2001-02-30 10:00:00", "seed: !!float abc",
                      "seed: 1" + "0" * 5000, "seed: " + "[" * 5000 + "]" * 5000,
-                     "robots: &r [*r]", "a: &x {b: *x}"])
-    .map(lambda line: P2P_TEXT.replace("seed: 0", line) if line.startswith("seed")
+                     "robots: &r [*r]", "a: &x {b: *x}", "seed: *a8"])
+    .map(lambda line: ALIAS_BOMB + P2P_TEXT.replace("seed: 0", line) if line == "seed: *a8"
+         else P2P_TEXT.replace("seed: 0", line) if line.startswith("seed")
          else P2P_TEXT + line + "\n"),
 )
 
 
 @fast(300)
 @given(payload=payloads)
+@example(payload=ALIAS_BOMB + P2P_TEXT.replace("seed: 0", "seed: *a8"))
 def test_malformed_yaml_is_one_line_error(payload):
     message = _load_text(payload)
     if message is not None:

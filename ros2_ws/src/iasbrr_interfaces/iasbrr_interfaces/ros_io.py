@@ -16,6 +16,7 @@ import rclpy
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 from rclpy.clock import Clock as RosClock
 from rclpy.clock import ClockType
+from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
@@ -156,11 +157,15 @@ class IasbrrNode(Node):
             descriptor = ParameterDescriptor(type=_TYPES[p.kind], description=p.description,
                                              read_only=True)
             default = p.default
-            if default is None:
-                param = self.declare_parameter(key, rclpy.Parameter.Type(_TYPES[p.kind]),
-                                               descriptor)
-            else:
-                param = self.declare_parameter(key, default, descriptor)
+            try:
+                if default is None:
+                    param = self.declare_parameter(key, rclpy.Parameter.Type(_TYPES[p.kind]),
+                                                   descriptor)
+                else:
+                    param = self.declare_parameter(key, default, descriptor)
+            except ParameterException as exc:    # a value of another type in the params file
+                reason = str(exc).rsplit(":", 1)[0]
+                raise ValueError(f"{key}: {' '.join(reason.split())}") from None
             if param.value is None:
                 raise ValueError(f"parameter {key!r} is required ({p.description})")
             value = param.value
