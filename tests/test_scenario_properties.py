@@ -140,6 +140,11 @@ wrong_values = st.one_of(
                      1e-308, 5e-324, HUGE_INT, -HUGE_INT, 2 ** 63, -(2 ** 63), 10 ** 30]),
     st.floats(allow_nan=True, allow_infinity=True),
     st.integers(min_value=-10 ** 30, max_value=10 ** 30),
+    st.integers(min_value=2 ** 62, max_value=2 ** 65),              # around int64's end
+    st.recursive(st.none() | st.booleans() | st.integers() | st.floats() | st.text(max_size=4),
+                 lambda inner: st.lists(inner, max_size=3)
+                 | st.dictionaries(st.text(max_size=3), inner, max_size=3),
+                 max_leaves=8),                                     # nested junk
 )
 
 # Keys that the loader knows somewhere (inserting one of these may legitimately be accepted).
@@ -347,6 +352,21 @@ def spanning_trees(draw):
         else:
             edges.append((parent, order[k]))
     return edges, pinned
+
+
+weights = st.one_of(st.floats(0.1, 10.0), st.sampled_from(
+    [HUGE_INT, -HUGE_INT, 2 ** 63, math.nan, math.inf, -1.0, 0, "1", None, [], True]))
+
+
+@fast(200)
+@given(edges=edge_lists, pinned=pin_sets.filter(bool), edge_w=st.lists(weights, max_size=6),
+       pin_w=st.lists(weights, max_size=3))
+def test_any_edge_or_pin_weight_is_accepted_or_one_named_error(edges, pinned, edge_w, pin_w):
+    edges = [(*e, w) for e, w in zip(edges, edge_w)] + list(edges[len(edge_w):])
+    pins = dict(zip(pinned, pin_w + [1.0] * len(pinned)))
+    message = _parse(_with_graph(edges, pins))
+    if message is not None:
+        _assert_names_document_key(message, _with_graph(edges, pins))
 
 
 @fast(100)

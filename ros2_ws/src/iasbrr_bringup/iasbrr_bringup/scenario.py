@@ -28,8 +28,8 @@ from iasbrr_control.bsmc import BsmcGains
 from iasbrr_control.ihsmc import IhsmcGains
 from iasbrr_control.laws import CONTROLLERS
 from iasbrr_control.learners import check_inputs
-from iasbrr_interfaces.validate import LIMITS, at_most, count
 from iasbrr_control.orfbls import LearningRates, OrfblsConfig
+from iasbrr_interfaces.validate import LIMITS, at_most, count
 from iasbrr_sim.model import PLANE_X, PLANE_Y, RobotParams, planar_bg, preset
 from iasbrr_sim.plant import TARGET_BALL, TARGET_BODY, Disturbance, Friction, Uncertainty
 from obstacle_field.potential import FieldConfig, Obstacle, obstacles_from_list
@@ -153,9 +153,6 @@ class _Node:
 
     def child(self, name: str, default: Any = ...) -> "_Node":
         return _Node(self.raw(name, default), self.key(name))
-
-    def count(self, name: str, default: Any, limit: str, *, minimum: int = 1) -> int:
-        return _checked(count, self.raw(name, default), self.key(name), limit, minimum=minimum)
 
     def vector(self, name: str, length: int, default: Any = ...) -> np.ndarray:
         value = self.raw(name, default)
@@ -438,8 +435,6 @@ def _check_upright(sc: Scenario) -> None:
                                     f"past fall_limit ({sc.fall_limit:g} rad)")
 
 
-# --------------------------------------------------------------------------- entry points
-
 def _check_size(data: Any) -> None:
     """Refuse a document with more values than LIMITS scenario_values, aliases counted each time
     they are used: a few lines of nested YAML aliases stand for billions of values (which one
@@ -458,6 +453,8 @@ def _check_size(data: Any) -> None:
         elif isinstance(node, (list, tuple)):
             stack.extend(node)
 
+
+# --------------------------------------------------------------------------- entry points
 
 def parse_scenario(data: Any, name: str = "scenario") -> Scenario:
     """Validate a scenario given as plain data (what ``yaml.safe_load`` returns)."""
