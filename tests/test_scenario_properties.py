@@ -505,7 +505,8 @@ def bad_files(draw):
     return kind, body
 
 
-@settings(max_examples=3, deadline=None, suppress_health_check=list(HealthCheck))  # subprocesses
+@settings(max_examples=3, deadline=120_000,        # three subprocesses, whatever the profile
+          suppress_health_check=list(HealthCheck))
 @given(bad=bad_files())
 def test_cli_refuses_bad_files_with_one_error_line(bad):
     kind, body = bad
