@@ -6,6 +6,9 @@ communication graph rewired, numbers pushed out of range.  Whatever happens, the
 accepts the document or raises exactly one `ScenarioError` whose one-line message starts with
 the dotted key at fault -- never another exception.  Only `parse_scenario`/`load_scenario` run
 here (no simulation); three runs of ``scripts/simulate.py`` check the command-line contract.
+
+The examples are fixed (the "suite" profile of tests/conftest.py: derandomised, no shrinking);
+``scripts/fuzz.py`` draws new ones and saves any failure to tests/regressions/.
 """
 
 import ast
@@ -19,21 +22,24 @@ import tempfile
 from pathlib import Path
 
 import yaml
-from hypothesis import HealthCheck, Phase, assume, given, settings
+from hypothesis import HealthCheck, assume, example, given, settings
 from hypothesis import strategies as st
 
 from iasbrr_bringup.scenario import ScenarioError, load_scenario, parse_scenario, scenario_dir
 
-from _infra import PACKAGES, ROOT, SRC
+from _infra import PACKAGES, ROOT, SRC, examples
 
 SIMULATE = ROOT / "scripts" / "simulate.py"
 P2P_TEXT = (scenario_dir() / "p2p.yaml").read_text()
 P2P = yaml.safe_load(P2P_TEXT)
 NAMES = tuple(r["name"] for r in P2P["robots"])
 
+parse_scenario(P2P)         # the first parse loads the kernels: not inside a timed example
+
+
 def fast(n: int) -> settings:
-    """``n`` examples, no deadline (a parse takes a few ms, its first call longer)."""
-    return settings(max_examples=n, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+    """``n`` examples (more when fuzzing); everything else from the loaded profile."""
+    return settings(max_examples=examples(n))
 
 
 def _p2p() -> dict:
@@ -134,6 +140,11 @@ wrong_values = st.one_of(
                      1e-308, 5e-324, HUGE_INT, -HUGE_INT, 2 ** 63, -(2 ** 63), 10 ** 30]),
     st.floats(allow_nan=True, allow_infinity=True),
     st.integers(min_value=-10 ** 30, max_value=10 ** 30),
+    st.integers(min_value=2 ** 62, max_value=2 ** 65),              # around int64's end
+    st.recursive(st.none() | st.booleans() | st.integers() | st.floats() | st.text(max_size=4),
+                 lambda inner: st.lists(inner, max_size=3)
+                 | st.dictionaries(st.text(max_size=3), inner, max_size=3),
+                 max_leaves=8),                                     # nested junk
 )
 
 # Keys that the loader knows somewhere (inserting one of these may legitimately be accepted).
@@ -252,6 +263,9 @@ def _load_text(payload):
     return None
 
 
+# 2 kB of nested aliases standing for 10^9 values (hung the loader in an error's repr)
+ALIAS_BOMB = "".join([f"x_{i}: &a{i} [" + ", ".join([f"*a{i - 1}" if i else "1"] * 10) + "]\n"
+                      for i in range(9)])
 utf8_chars = st.characters(blacklist_categories=("Cs",))     # no lone surrogates
 yaml_noise = st.sampled_from(list(":-[]{}&*!|>'\"%@`#,?\t\n ")) | utf8_chars
 payloads = st.one_of(
@@ -266,14 +280,16 @@ payloads = st.one_of(
     # scalars that the YAML constructor itself refuses with ValueError, and deep nesting
     st.sampled_from(["seed: 2001-13-45", "seed: 2001-02-30 10:00:00", "seed: !!float abc",
                      "seed: 1" + "0" * 5000, "seed: " + "[" * 5000 + "]" * 5000,
-                     "robots: &r [*r]", "a: &x {b: *x}"])
-    .map(lambda line: P2P_TEXT.replace("seed: 0", line) if line.startswith("seed")
+                     "robots: &r [*r]", "a: &x {b: *x}", "seed: *a8"])
+    .map(lambda line: ALIAS_BOMB + P2P_TEXT.replace("seed: 0", line) if line == "seed: *a8"
+         else P2P_TEXT.replace("seed: 0", line) if line.startswith("seed")
          else P2P_TEXT + line + "\n"),
 )
 
 
 @fast(300)
 @given(payload=payloads)
+@example(payload=ALIAS_BOMB + P2P_TEXT.replace("seed: 0", "seed: *a8"))
 def test_malformed_yaml_is_one_line_error(payload):
     message = _load_text(payload)
     if message is not None:
@@ -336,6 +352,21 @@ def spanning_trees(draw):
         else:
             edges.append((parent, order[k]))
     return edges, pinned
+
+
+weights = st.one_of(st.floats(0.1, 10.0), st.sampled_from(
+    [HUGE_INT, -HUGE_INT, 2 ** 63, math.nan, math.inf, -1.0, 0, "1", None, [], True]))
+
+
+@fast(200)
+@given(edges=edge_lists, pinned=pin_sets.filter(bool), edge_w=st.lists(weights, max_size=6),
+       pin_w=st.lists(weights, max_size=3))
+def test_any_edge_or_pin_weight_is_accepted_or_one_named_error(edges, pinned, edge_w, pin_w):
+    edges = [(*e, w) for e, w in zip(edges, edge_w)] + list(edges[len(edge_w):])
+    pins = dict(zip(pinned, pin_w + [1.0] * len(pinned)))
+    message = _parse(_with_graph(edges, pins))
+    if message is not None:
+        _assert_names_document_key(message, _with_graph(edges, pins))
 
 
 @fast(100)
@@ -416,9 +447,31 @@ def test_out_of_range_numbers_name_their_key(case):
     assert message is not None, f"{_dotted(path)} = {value!r} was accepted"
     assert "\n" not in message, repr(message)
     expected = _dotted(path)
-    if path == ("control_rate",) and value > 0:    # too many periods: the log-size check
-        expected = "duration"                      # names the duration (and the rate)
     assert message.startswith(expected + ":"), (path, value, message)
+
+
+fall_limits = st.floats(0.05, 1.5)
+tilt_pairs = st.tuples(st.integers(0, len(NAMES) - 1), st.integers(0, 1),
+                       st.floats(allow_nan=False, allow_infinity=False) | st.integers(-10**6, 10**6))
+
+
+@fast(200)
+@given(fall_limit=fall_limits, case=tilt_pairs)
+def test_initial_tilt_is_judged_by_fall_limit(fall_limit, case):
+    """An initial |tilt| at or past fall_limit is refused naming robots[i].initial.tilt[p];
+    one below it is accepted."""
+    robot, plane, tilt = case
+    data = _p2p()
+    data["fall_limit"] = fall_limit
+    initial = data["robots"][robot].setdefault("initial", {})
+    initial["tilt"] = [0.0, 0.0]
+    initial["tilt"][plane] = tilt
+    message = _parse(data)
+    if abs(tilt) < fall_limit:
+        assert message is None, message
+    else:
+        assert message is not None and message.startswith(
+            f"robots[{robot}].initial.tilt[{plane}]: "), message
 
 
 # --------------------------------------------------------------------------- 7. command line
@@ -452,7 +505,7 @@ def bad_files(draw):
     return kind, body
 
 
-@settings(max_examples=3, deadline=None, phases=[Phase.generate], database=None,
+@settings(max_examples=3, deadline=120_000,        # three subprocesses, whatever the profile
           suppress_health_check=list(HealthCheck))
 @given(bad=bad_files())
 def test_cli_refuses_bad_files_with_one_error_line(bad):

@@ -16,6 +16,7 @@ import rclpy
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 from rclpy.clock import Clock as RosClock
 from rclpy.clock import ClockType
+from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
@@ -30,6 +31,7 @@ from .params import dataclass_kinds
 from .sched import use_fifo, use_normal
 from .topics import (CLOCK_TOPIC, LATEST_QOS, REALTIME_CLOCK_QOS, STEP_QOS, QosSpec, stamp_of,
                      step_of)
+from .validate import at_most, count, positive
 
 __all__ = ["Param", "IasbrrNode", "dataclass_params", "qos_profile", "joint_state", "vectors", "step_of_msg",
            "run_node"]
@@ -136,6 +138,10 @@ class IasbrrNode(Node):
         self.params = self._declare({**COMMON_PARAMS, **params})
         if self.params["mode"] not in ("lockstep", "realtime"):
             raise ValueError(f"mode: unknown mode {self.params['mode']!r}")
+        positive(self.params["control_rate"], "control_rate")
+        at_most(self.params["control_rate"], "control_rate", "control_rate",
+                f"{self.params['control_rate']:g} Hz")
+        count(self.params["steps"], "steps", "steps")       # sizes every per-period log
         self.dt = 1.0 / self.params["control_rate"]
         self.dt_ns = int(round(1e9 * self.dt))
         self.steps = self.params["steps"]
@@ -162,11 +168,15 @@ class IasbrrNode(Node):
             descriptor = ParameterDescriptor(type=_TYPES[p.kind], description=p.description,
                                              read_only=True)
             default = p.default
-            if default is None or default == []:        # required, or an optional array
-                param = self.declare_parameter(key, rclpy.Parameter.Type(_TYPES[p.kind]),
-                                               descriptor)
-            else:
-                param = self.declare_parameter(key, default, descriptor)
+            try:
+                if default is None or default == []:    # required, or an optional array
+                    param = self.declare_parameter(key, rclpy.Parameter.Type(_TYPES[p.kind]),
+                                                   descriptor)
+                else:
+                    param = self.declare_parameter(key, default, descriptor)
+            except ParameterException as exc:    # a value of another type in the params file
+                reason = str(exc).rsplit(":", 1)[0]
+                raise ValueError(f"{key}: {' '.join(reason.split())}") from None
             value = param.value
             if value is None and default is None:
                 raise ValueError(f"parameter {key!r} is required ({p.description})")
