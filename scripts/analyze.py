@@ -8,7 +8,8 @@ contains ``bag/``; scenario facts the bag does not carry (formation offsets, obs
 controller, mode) come from the run folder's ``params.yaml`` (see iasbrr_bringup.analysis).
 Prints the metrics table (``--json``: one object, the contract of simulate.py --json and
 launch_formation.py --json; ``mode`` from params.yaml, ``wall_time_s`` the publish-time span
-of the bag). ``--out DIR`` also writes metrics.json, the figures (PNG) and report.md there.
+of the bag; ``scenario_time_s`` the scenario's duration and ``cut_short`` true when the bag
+covers less, e.g. a run stopped with Ctrl-C). ``--out DIR`` also writes metrics.json, the figures (PNG) and report.md there.
 A missing or unreadable bag gives one line on stderr and exit code 2.
 """
 
@@ -39,13 +40,18 @@ def main() -> int:
         print(f"note: params.yaml does not name the scenario; called it "
               f"{data.scenario.name!r} after its trajectory (--scenario-name to set it)",
               file=sys.stderr)
+    if report["cut_short"]:
+        print(f"warning: cut short: the run covers {report['sim_time_s']:.2f} s of the "
+              f"scenario's {report['scenario_time_s']:.2f} s", file=sys.stderr)
     if args.out:
         path = write_report(data, args.out)
         print(f"report written to {path}", file=sys.stderr)
     if not args.json:
         print(f"bag {data.path}: {sum(data.counts.values())} messages, "
               f"{len(data.robots)} robots, ground truth: "
-              f"{'yes' if data.has_ground_truth else 'no'}")
+              f"{'yes' if data.has_ground_truth else 'no'}, covers "
+              f"{report['sim_time_s']:.2f} s of {report['scenario_time_s']:.2f} s"
+              + (" (cut short)" if report["cut_short"] else ""))
     print_report(report, as_json=args.json)
     return 0
 

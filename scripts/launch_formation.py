@@ -21,6 +21,7 @@ import tempfile
 from pathlib import Path
 
 from iasbrr_bringup.cli import add_scenario_arguments, print_report, run_main, scenario_from_args
+from iasbrr_bringup.dds import watch_command
 from iasbrr_bringup.launcher import SHUTDOWN_GRACE_S, Launch, NodeFailed
 from iasbrr_bringup.reference import summary
 from iasbrr_bringup.scenario import ScenarioError
@@ -30,11 +31,28 @@ def _terminate(signum, frame):
     raise SystemExit(143)
 
 
+def _stop_line(signame: str, launch: Launch, sim_time: float, duration: float) -> str:
+    """What a stop by signal leaves behind, in one line."""
+    if not launch.record or not any(s.service for s in launch.specs):
+        bag = "no bag recorded by this launcher"
+    elif launch.bag_finalised:
+        bag = f"bag {launch.bag_dir} finalised"
+    else:
+        bag = (f"bag {launch.bag_dir} NOT finalised (recover it with scripts/bag_recover.py "
+               f"{launch.bag_dir}/bag_0.mcap NEW_BAG)")
+    return f"stopped by {signame} at sim time t = {sim_time:.2f} s of {duration:.2f} s; {bag}"
+
+
 def main() -> int:
+    # Ctrl-C works even when the launcher was started with SIGINT ignored (``&`` in a
+    # script); the nodes then inherit the default disposition, not the ignored one.
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     add_scenario_arguments(parser)
     parser.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep")
-    parser.add_argument("--domain-id", type=int, help="ROS_DOMAIN_ID (default: a free one)")
+    parser.add_argument("--domain-id", type=int, metavar="N",
+                        help="ROS domain of the run, 0-232 (default: ROS_DOMAIN_ID of the "
+                             "environment, else a free one in 10-101)")
     parser.add_argument("--only", nargs="+", metavar="NODE",
                         help="start only these: a robot name, leader, obstacle_field, or "
                              "robot/plant, robot/controller")
@@ -78,6 +96,15 @@ def main() -> int:
     signal.signal(signal.SIGTERM, _terminate)
     print(f"run folder {out}, ROS_DOMAIN_ID={launch.domain_id}, "
           f"{len(launch.specs)} nodes", file=sys.stderr)
+    print(f"watch it from another shell (ROS 2 Jazzy sourced): {watch_command(launch.env)}",
+          file=sys.stderr)
+    if not args.only:           # with --only, the rest of the team is expected in the domain
+        others = progress.others()
+        if others:
+            shown = ", ".join(others[:5]) + (" ..." if len(others) > 5 else "")
+            print(f"warning: ROS_DOMAIN_ID={launch.domain_id} already has {len(others)} "
+                  f"node(s) ({shown}); they may disturb this run: choose another domain "
+                  f"with --domain-id", file=sys.stderr)
     if args.mode == "realtime":
         print(f"realtime scheduling: {launch.scheduling}", file=sys.stderr)
     try:
@@ -85,6 +112,11 @@ def main() -> int:
     except NodeFailed as exc:
         print(f"\nerror: {exc}", file=sys.stderr)
         return 1
+    except (KeyboardInterrupt, SystemExit) as exc:    # every node is stopped by now
+        signame = "SIGTERM" if isinstance(exc, SystemExit) else "SIGINT"
+        print("\n" + _stop_line(signame, launch, progress.sim_time, scenario.duration),
+              file=sys.stderr)
+        raise
     finally:
         progress.close()
         for fqn in launch.hung:

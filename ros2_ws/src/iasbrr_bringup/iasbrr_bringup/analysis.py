@@ -666,13 +666,23 @@ def run_result(data: BagData, scenario=None, *, wall_time_s: float | None = None
                                             else wall_time_s), fell=fell)
 
 
+def coverage(result: RunResult) -> dict[str, Any]:
+    """How much of its scenario a recorded run covers: ``scenario_time_s`` (the scenario's
+    duration), and ``cut_short`` when the bag ends before it (the run was stopped, or a robot
+    fell); ``sim_time_s`` of the summary is the time covered."""
+    sc = result.scenario
+    return {"scenario_time_s": float(sc.steps * sc.dt),
+            "cut_short": bool(result.steps_done < int(sc.steps))}
+
+
 def bag_summary(data: BagData, scenario=None, *, mode: str | None = None,
                 wall_time_s: float | None = None) -> dict[str, Any]:
-    """The ``--json`` object of the run (`reference.summary` of `run_result`)."""
+    """The ``--json`` object of the run (`reference.summary` of `run_result`, with
+    `coverage`)."""
     result = run_result(data, scenario, wall_time_s=wall_time_s)
     if mode is None:
         mode = data.scenario.mode if data.scenario is not None else "lockstep"
-    return summary(result, mode=mode)
+    return {**summary(result, mode=mode), **coverage(result)}
 
 
 # --------------------------------------------------------------------------- plots
@@ -849,6 +859,10 @@ def _markdown(report: dict[str, Any], data: BagData, sc, images: dict[str, str])
              f"| controller | {report['controller']} |", f"| mode | {report['mode']} |",
              f"| robots | {', '.join(sc.robot_names)} |",
              f"| steps | {report['steps']} ({report['sim_time_s']:.3f} s simulated) |",
+             f"| covered | {report['sim_time_s']:.3f} s of the scenario's "
+             f"{report['scenario_time_s']:.3f} s"
+             + (": **cut short** (the run stopped early)" if report["cut_short"] else "")
+             + " |",
              f"| wall time | {report['wall_time_s']:.2f} s (publish-time span of the bag), "
              f"real-time factor {report['real_time_factor']:.3g} |",
              f"| ground truth | {'yes (sensor noise on)' if data.has_ground_truth else 'no'} |",
@@ -901,7 +915,7 @@ def write_report(bag_path: str | os.PathLike | BagData, out_dir: str | os.PathLi
     sc = result.scenario
     if mode is None:
         mode = data.scenario.mode if data.scenario is not None else "lockstep"
-    report = summary(result, mode=mode)
+    report = {**summary(result, mode=mode), **coverage(result)}
     out = Path(out_dir)
     try:
         out.mkdir(parents=True, exist_ok=True)

@@ -53,20 +53,33 @@ def run_main(main: Callable[[], int]) -> None:
     sys.exit(code)
 
 
+# Progress on stderr: on a terminal one live line, redrawn at most every LIVE_PERIOD_S; in a
+# log file or CI (stderr not a terminal) one line every LOG_PERIOD_S of wall time (a dozen
+# lines for a one-minute run), and the last one.
+LIVE_PERIOD_S = 0.5
+LOG_PERIOD_S = 5.0
+
+
 class Progress:
-    """Prints ``sim time / duration, real-time factor`` on stderr, on one updating line."""
+    """Prints ``sim time / duration, real-time factor`` on stderr: a live line on a terminal,
+    otherwise a line every `LOG_PERIOD_S` wall seconds and at the end."""
 
     def __init__(self, duration: float, dt: float, enabled: bool = True) -> None:
-        self.duration, self.dt, self.enabled = duration, dt, enabled and sys.stderr.isatty()
-        self.enabled_plain = enabled and not sys.stderr.isatty()
+        self.duration, self.dt, self.enabled = duration, dt, enabled
+        self.live = sys.stderr.isatty()
+        self.period = LIVE_PERIOD_S if self.live else LOG_PERIOD_S
+        self._last = -math.inf          # wall time of the last line
 
     def __call__(self, k: int, steps: int, wall: float) -> None:
+        if not self.enabled or (k < steps and wall - self._last < self.period):
+            return
+        self._last = wall
         sim = k * self.dt
         rtf = sim / wall if wall > 0 else float("inf")
         line = f"t = {sim:7.2f} / {self.duration:.2f} s   real-time factor {rtf:7.1f}x"
-        if self.enabled:
+        if self.live:
             print("\r" + line, end="" if k < steps else "\n", file=sys.stderr, flush=True)
-        elif self.enabled_plain and (k >= steps or int(sim) % 10 == 0):
+        else:
             print(line, file=sys.stderr, flush=True)
 
 

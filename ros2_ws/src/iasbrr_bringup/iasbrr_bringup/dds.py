@@ -40,6 +40,9 @@ PROFILE_NAME = 'fastdds_localhost.xml'
 # ephemeral socket can never sit on a port a participant needs.
 DOMAIN_ID_MIN = 10
 DOMAIN_ID_MAX = 101
+# The largest id a user may choose: with the RTPS port formula every port of domain 232 is
+# still below 65536 (Fast DDS refuses 233 and above: "Calculated port number is too high").
+DOMAIN_ID_LIMIT = 232
 
 # Variables that would override or fight the profile; removed from the env.
 _CONFLICTING = (
@@ -130,6 +133,42 @@ def unique_domain_id(seed: str | None = None) -> int:
         if _port_free(dom) and _try_lock(dom):
             return dom
     return DOMAIN_ID_MIN + start  # everything busy: best effort
+
+
+def check_domain_id(value: int | str, what: str = '--domain-id') -> int:
+    """``value`` as a ROS domain id (0..DOMAIN_ID_LIMIT); ValueError naming ``what``."""
+    try:
+        domain = int(str(value).strip())
+    except ValueError:
+        raise ValueError(f'{what}: must be an integer 0-{DOMAIN_ID_LIMIT}, got {value!r}') from None
+    if not 0 <= domain <= DOMAIN_ID_LIMIT:
+        raise ValueError(f'{what}: must be 0-{DOMAIN_ID_LIMIT} (DDS ports above 65535 '
+                         f'otherwise), got {domain}')
+    return domain
+
+
+def user_domain_id(explicit: int | None, base: Mapping[str, str] | None = None) -> int | None:
+    """The domain the user chose: ``explicit`` (``--domain-id``) over ``ROS_DOMAIN_ID`` of
+    ``base`` (default os.environ); None when neither is set (then pick a free one)."""
+    if explicit is not None:
+        return check_domain_id(explicit)
+    text = (os.environ if base is None else base).get('ROS_DOMAIN_ID', '').strip()
+    return check_domain_id(text, 'ROS_DOMAIN_ID') if text else None
+
+
+# What a stock ROS 2 shell on this host needs to join a run: the run's domain and the same
+# discovery (these variables of the run's environment; the rest is the shell's own).
+WATCH_VARS = ('ROS_DOMAIN_ID', 'RMW_IMPLEMENTATION', 'ROS_AUTOMATIC_DISCOVERY_RANGE',
+              'FASTRTPS_DEFAULT_PROFILES_FILE')
+
+
+def watch_command(env: Mapping[str, str]) -> str:
+    """The line to paste into another shell (a sourced ROS 2 Jazzy) to watch a run that uses
+    ``env``: ``export`` of the domain, the rmw and the run's Fast DDS profile, so that
+    ``ros2 topic list`` there discovers the nodes over loopback only, as they do."""
+    import shlex
+    return 'export ' + ' '.join(f'{key}={shlex.quote(env[key])}'
+                                for key in WATCH_VARS if env.get(key))
 
 
 def localhost_env(

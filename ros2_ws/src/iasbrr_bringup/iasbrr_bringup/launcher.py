@@ -26,7 +26,7 @@ from typing import Callable
 
 from iasbrr_interfaces.sched import DEFAULT_PRIORITY, check_priority, fifo_unavailable
 
-from .dds import localhost_env, network_env, unique_domain_id
+from .dds import localhost_env, network_env, unique_domain_id, user_domain_id
 from .node_params import NodeSpec, node_specs, write_params_file
 from .scenario import Scenario
 from .security import check_security_env
@@ -80,7 +80,7 @@ class Launch:
     scenario: Scenario
     out: Path
     mode: str = "lockstep"
-    domain_id: int | None = None
+    domain_id: int | None = None   # None: ROS_DOMAIN_ID of the environment, else a free id
     wide_discovery: bool = False
     only: list[str] | None = None
     record: bool = True
@@ -101,8 +101,9 @@ class Launch:
         self.specs = select_nodes(node_specs(self.scenario, self.mode, self.log_dir, bag,
                                              self.drop, self.delay, self.rt_priority),
                                   self.only)
-        if self.domain_id is None:
-            self.domain_id = unique_domain_id()
+        # The user's domain: domain_id (--domain-id) over ROS_DOMAIN_ID, else a free one.
+        chosen = user_domain_id(self.domain_id)
+        self.domain_id = unique_domain_id() if chosen is None else chosen
         if self.interface is not None:
             if self.wide_discovery:
                 raise ValueError("--interface: cannot be combined with --wide-discovery")
@@ -145,6 +146,13 @@ class Launch:
     @property
     def bag_dir(self) -> Path:
         return self.out / "bag"
+
+    @property
+    def bag_finalised(self) -> bool:
+        """The recorder ran here, exited cleanly and wrote the bag's metadata.yaml."""
+        rec = [c for c in self.children if c.spec.service]
+        return bool(rec) and all(c.proc.returncode == 0 for c in rec) \
+            and (self.bag_dir / "metadata.yaml").is_file()
 
     def start(self) -> None:
         self.log_dir.mkdir(parents=True, exist_ok=True)

@@ -10,6 +10,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 
+from iasbrr_bringup.cli import LIVE_PERIOD_S, LOG_PERIOD_S
 from iasbrr_interfaces.ros_io import qos_profile
 from iasbrr_interfaces.topics import CLOCK_TOPIC, LATEST_QOS
 
@@ -17,7 +18,8 @@ __all__ = ["ProgressNode"]
 
 
 class ProgressNode:
-    """Call it regularly: it spins without blocking and prints sim time and real-time factor."""
+    """Call it regularly: it spins without blocking and prints sim time and real-time factor
+    (on a terminal one live line; otherwise a line every `LOG_PERIOD_S` wall seconds)."""
 
     def __init__(self, duration: float, quiet: bool = False) -> None:
         # No rclpy signal handlers: Ctrl-C must reach the launcher as KeyboardInterrupt.
@@ -31,6 +33,8 @@ class ProgressNode:
         self.sim_time = 0.0
         self.start = time.perf_counter()
         self._last_print = 0.0
+        self.live = sys.stderr.isatty()
+        self.period = LIVE_PERIOD_S if self.live else LOG_PERIOD_S
 
     def _clock(self, msg: Clock) -> None:
         self.sim_time = msg.clock.sec + 1e-9 * msg.clock.nanosec
@@ -38,14 +42,25 @@ class ProgressNode:
     def __call__(self) -> None:
         self.executor.spin_once(timeout_sec=0.0)
         now = time.perf_counter()
-        if self.quiet or now - self._last_print < 0.5:
+        if self.quiet or now - self._last_print < self.period:
             return
         self._last_print = now
         wall = now - self.start
         rtf = self.sim_time / wall if wall > 0 else 0.0
-        end = "\r" if sys.stderr.isatty() else "\n"
+        end = "\r" if self.live else "\n"
         print(f"t = {self.sim_time:7.2f} / {self.duration:.2f} s   real-time factor "
               f"{rtf:6.2f}x", end=end, file=sys.stderr, flush=True)
+
+    def others(self, wait_s: float = 0.5) -> list[str]:
+        """The nodes (not hidden ones such as the ros2 CLI daemon) already in this domain:
+        the graph after discovering for ``wait_s`` wall seconds."""
+        deadline = time.monotonic() + wait_s
+        while time.monotonic() < deadline:
+            self.executor.spin_once(timeout_sec=0.05)
+        names = [(name, ns) for name, ns in self.node.get_node_names_and_namespaces()
+                 if not name.startswith("_")]
+        names.remove((self.node.get_name(), self.node.get_namespace()))     # this one
+        return sorted(f"{ns.rstrip('/')}/{name}" for name, ns in names)
 
     def close(self) -> None:
         self.node.destroy_node()

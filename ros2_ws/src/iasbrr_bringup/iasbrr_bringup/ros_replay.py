@@ -60,6 +60,7 @@ from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 
 from iasbrr_bringup.bag import INFINITE_NS, BagReader, QosDescription, qos_from_yaml
+from iasbrr_bringup.cli import LOG_PERIOD_S
 from iasbrr_bringup.ros_msgdefs import DefinitionNotFound, message_class
 from iasbrr_bringup.scenario import ScenarioError
 
@@ -308,6 +309,8 @@ class Player:
         self.published: Counter[str] = Counter()
         self.loops_done = 0
         self._tty = sys.stderr.isatty()
+        # Progress: a live line each wall second on a terminal, else a line per LOG_PERIOD_S.
+        self._report_ns = _NS if self._tty else int(LOG_PERIOD_S * _NS)
         self._node = None
         self._pubs: dict = {}
         self._clock_pub = None
@@ -468,7 +471,7 @@ class Player:
             _err(text)
 
     def _report(self, now: int, force: bool = False) -> None:
-        if not force and now - self._last_report < _NS:
+        if not force and now - self._last_report < self._report_ns:
             return
         self._last_report = now
         p = self.plan
