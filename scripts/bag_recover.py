@@ -20,7 +20,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     ap.add_argument('src', help='bag directory or .mcap file to recover')
     ap.add_argument('dst', help='new bag directory to write')
-    ap.add_argument('--compression', default='zstd', choices=('zstd', 'lz4', 'none'))
+    ap.add_argument('--compression', default='zstd', choices=('zstd', 'lz4', 'none'),
+                    help='chunk compression of the recovered bag (default zstd)')
     args = ap.parse_args(argv)
     info: dict = {}
     try:

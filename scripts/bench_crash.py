@@ -97,11 +97,16 @@ def one(sc, victim: str, poll_s: float, root: Path, domain: int, watch: ClockWat
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("scenario", nargs="?", default="p2p")
-    parser.add_argument("--repeat", type=int, default=3)
-    parser.add_argument("--poll", type=float, default=0.05)
-    parser.add_argument("--rate", type=float, default=200.0)
-    parser.add_argument("--victims", nargs="+", default=list(VICTIM_TOPIC))
+    parser.add_argument("scenario", nargs="?", default="p2p",
+                        help="shipped scenario or YAML path (default p2p; run for 60 s)")
+    parser.add_argument("--repeat", type=int, default=3, help="kills per node type")
+    parser.add_argument("--poll", type=float, default=0.05,
+                        help="the launcher's poll interval [s]")
+    parser.add_argument("--rate", type=float, default=200.0, help="control rate [Hz]")
+    parser.add_argument("--victims", nargs="+", default=list(VICTIM_TOPIC),
+                        choices=list(VICTIM_TOPIC), metavar="NODE",
+                        help=f"nodes to kill, one at a time (default all: "
+                             f"{', '.join(VICTIM_TOPIC)})")
     args = parser.parse_args()
     sc = load_scenario(args.scenario, {"duration": 60.0, "control_rate": args.rate})
     root = Path(tempfile.mkdtemp(prefix="iasbrr_bench_crash_"))

@@ -536,11 +536,14 @@ def main() -> None:
     if len(sys.argv) >= 3 and sys.argv[1] == "--role":
         _barrier_main(sys.argv[2:])
         return
+    from iasbrr_control.laws import CONTROLLERS
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--robots", type=int, nargs="+", default=[3, 6, 12])
+    parser.add_argument("--robots", type=int, nargs="+", default=[3, 6, 12],
+                        help="team sizes to measure")
     parser.add_argument("--rate", type=float, default=200.0, help="control rate [Hz]")
     parser.add_argument("--duration", type=float, default=5.0, help="simulated seconds")
-    parser.add_argument("--controller", default="orfbls_ihsmc")
+    parser.add_argument("--controller", default="orfbls_ihsmc", choices=CONTROLLERS,
+                        help="control law of the real run")
     parser.add_argument("--repeat", type=int, default=1, help="runs of each kind per team "
                         "(median [min-max] is printed)")
     parser.add_argument("--skip", type=int, default=None,

@@ -151,14 +151,20 @@ def plot(rows: list[dict], path: str) -> None:
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("scenario", nargs="?", default="p2p")
-    parser.add_argument("--drops", type=float, nargs="+", default=[0.0, 0.1, 0.2, 0.3, 0.5])
+    parser.add_argument("scenario", nargs="?", default="p2p",
+                        help="shipped scenario or YAML path (default p2p)")
+    parser.add_argument("--drops", type=float, nargs="+", default=[0.0, 0.1, 0.2, 0.3, 0.5],
+                        help="message-loss probabilities to sweep")
     parser.add_argument("--delays", type=float, nargs="+",
-                        default=[0.0, 0.01, 0.02, 0.03, 0.05])
+                        default=[0.0, 0.01, 0.02, 0.03, 0.05],
+                        help="latencies per link to sweep [s]")
     parser.add_argument("--grid", action="store_true", help="every loss x delay combination")
-    parser.add_argument("--duration", type=float, default=6.0)
-    parser.add_argument("--rate", type=float, default=200.0)
-    parser.add_argument("--compensation", choices=("on", "off", "both"), default="on")
+    parser.add_argument("--duration", type=float, default=6.0,
+                        help="simulated seconds per run")
+    parser.add_argument("--rate", type=float, default=200.0, help="control rate [Hz]")
+    parser.add_argument("--compensation", choices=("on", "off", "both"), default="on",
+                        help="the controllers' delay compensation (both: each point twice, "
+                             "on and off back to back)")
     parser.add_argument("--repeat", type=int, default=1, help="runs per point")
     parser.add_argument("--rt-priority", type=int, default=None, metavar="P",
                         help="SCHED_FIFO priority of the nodes (default: the launcher's, 50 "

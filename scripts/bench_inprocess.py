@@ -16,6 +16,7 @@ import numpy as np
 import yaml
 
 from iasbrr_bringup.scenario import parse_scenario, scenario_dir
+from iasbrr_control.laws import CONTROLLERS
 from formation_leader.trajectory import triangle_offsets
 
 
@@ -36,10 +37,12 @@ def team_scenario(n: int, duration: float, rate: float, controller: str) -> dict
 def main() -> None:
     from iasbrr_bringup.reference import simulate
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--robots", type=int, nargs="+", default=[3, 10, 30])
+    parser.add_argument("--robots", type=int, nargs="+", default=[3, 10, 30],
+                        help="team sizes to measure")
     parser.add_argument("--duration", type=float, default=10.0, help="simulated seconds")
     parser.add_argument("--rate", type=float, default=1000.0, help="control rate [Hz]")
-    parser.add_argument("--controller", default="orfbls_ihsmc")
+    parser.add_argument("--controller", default="orfbls_ihsmc", choices=CONTROLLERS,
+                        help="control law")
     args = parser.parse_args()
     print(f"controller {args.controller}, control rate {args.rate:g} Hz, "
           f"{args.duration:g} s simulated per team")

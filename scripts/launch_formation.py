@@ -48,14 +48,20 @@ def main() -> int:
     # script); the nodes then inherit the default disposition, not the ignored one.
     signal.signal(signal.SIGINT, signal.default_int_handler)
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    add_scenario_arguments(parser)
-    parser.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep")
+    add_scenario_arguments(parser, out_help="run folder: bag/, params.yaml, nodes/ (each "
+                                            "node's log and run log); default a new "
+                                            "temporary folder")
+    parser.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep",
+                        help="lockstep (default): every node computes period k from inputs "
+                             "stamped k, deterministic, equal to simulate.py; realtime: "
+                             "wall-clock /clock, latest inputs held")
     parser.add_argument("--domain-id", type=int, metavar="N",
                         help="ROS domain of the run, 0-232 (default: ROS_DOMAIN_ID of the "
                              "environment, else a free one in 10-101)")
     parser.add_argument("--only", nargs="+", metavar="NODE",
-                        help="start only these: a robot name, leader, obstacle_field, or "
-                             "robot/plant, robot/controller")
+                        help="start only these (one host of a team on several): a robot "
+                             "name (its plant and controller), robot/plant, robot/controller, "
+                             "leader, obstacle_field, recorder")
     parser.add_argument("--wide-discovery", action="store_true",
                         help="discover over every interface (several hosts in one domain)")
     parser.add_argument("--interface", metavar="ADDR",
@@ -63,9 +69,9 @@ def main() -> int:
                              "this interface only (no shared memory, no multicast)")
     parser.add_argument("--peers", metavar="ADDR,...", default="",
                         help="several hosts: the other hosts' addresses (unicast discovery)")
-    parser.add_argument("--drop", type=float, default=0.0,
+    parser.add_argument("--drop", type=float, default=0.0, metavar="P",
                         help="realtime: probability that a node loses an incoming message")
-    parser.add_argument("--delay", type=float, default=0.0,
+    parser.add_argument("--delay", type=float, default=0.0, metavar="S",
                         help="realtime: latency added to every incoming message [s]")
     parser.add_argument("--rt-priority", type=int, default=None, metavar="P",
                         help="realtime: SCHED_FIFO priority of every node but the recorder "

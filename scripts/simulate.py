@@ -16,7 +16,8 @@ from iasbrr_bringup.reference import save, simulate, summary
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    add_scenario_arguments(parser)
+    add_scenario_arguments(parser, out_help="write the time series (timeseries.npz) to this "
+                                            "folder")
     args = parser.parse_args()
     scenario = scenario_from_args(args)
     result = simulate(scenario, progress=Progress(scenario.duration, scenario.dt,

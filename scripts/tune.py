@@ -26,7 +26,8 @@ def main(argv=None) -> int:
                         help="comma-separated control laws (default: all)")
     parser.add_argument("--budget", type=int, default=DEFAULT_BUDGET,
                         help="evaluations per controller (each runs every task)")
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--seed", type=int, default=0,
+                        help="seed of the random search (recorded in the tuned file)")
     parser.add_argument("--out", type=Path, default=None, help="folder for the tuned files")
     args = parser.parse_args(argv)
     names = [c for c in args.laws.split(",") if c]

@@ -21,13 +21,23 @@ __all__ = ["add_scenario_arguments", "scenario_from_args", "run_main", "Progress
            "print_report"]
 
 
-def add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("scenario", help="name of a shipped scenario or path to a YAML file")
-    parser.add_argument("--controller", choices=CONTROLLERS, help="override the controller")
-    parser.add_argument("--duration", type=float, help="override the duration [s]")
-    parser.add_argument("--out", help="folder for the time series and figures")
-    parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+def add_scenario_arguments(parser: argparse.ArgumentParser, out_help: str) -> None:
+    """SCENARIO, --controller, --duration, --out (its help: what this command writes there),
+    --json, --quiet; the epilog lists the shipped scenarios and the controllers."""
+    from .scenario import scenario_dir, shipped_scenarios
+    shipped = ", ".join(shipped_scenarios())
+    parser.add_argument("scenario", help=f"a shipped scenario ({shipped}) or the path of a "
+                                         f"YAML file")
+    parser.add_argument("--controller", choices=CONTROLLERS,
+                        help="override the scenario's controller (controller.name)")
+    parser.add_argument("--duration", type=float, metavar="S",
+                        help="override the scenario's duration [s of sim time]")
+    parser.add_argument("--out", metavar="DIR", help=out_help)
+    parser.add_argument("--json", action="store_true",
+                        help="print one JSON object (the metrics) on stdout and nothing else")
     parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    parser.epilog = (f"shipped scenarios: {shipped} (in {scenario_dir()}; copy one to start "
+                     f"your own). controllers: {', '.join(CONTROLLERS)}.")
 
 
 def scenario_from_args(args: argparse.Namespace) -> Scenario:
