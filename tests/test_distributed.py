@@ -277,8 +277,9 @@ def test_the_bag_holds_every_message_every_node_sent(busy_run):
     _, launch, _ = busy_run
     recorded = BagReader(launch.bag_dir).counts()
     sent = {}
-    for log in launch.log_dir.glob("*.npz"):
-        sent.update(_json.loads(str(np.load(log)["sent"])))
+    for log in launch.log_dir.glob("*.npz"):       # /tf has a publisher in every plant
+        for topic, count in _json.loads(str(np.load(log)["sent"])).items():
+            sent[topic] = sent.get(topic, 0) + count
     assert "/clock" in sent and "/scene" in sent and "/robot_2/controller_state" in sent
     assert {topic: recorded.get(topic, 0) for topic in sent} == sent
 

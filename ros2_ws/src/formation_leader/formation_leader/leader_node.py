@@ -11,14 +11,19 @@ from __future__ import annotations
 
 import time
 
+import math
+
 import numpy as np
+from geometry_msgs.msg import PoseStamped
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from iasbrr_interfaces.params import from_json
 from iasbrr_interfaces.ros_io import IasbrrNode, Param, joint_state, qos_profile, run_node
-from iasbrr_interfaces.topics import (CLOCK_TOPIC, REALTIME_CLOCK_QOS, REFERENCE_TOPIC, XY_NAMES,
-                                      stamp_of, state_topic)
+from iasbrr_interfaces.frames import WORLD_FRAME, yaw_quaternion
+from iasbrr_interfaces.topics import (CLOCK_TOPIC, LEADER_POSE_TOPIC, REALTIME_CLOCK_QOS,
+                                      REFERENCE_TOPIC, VIEW_QOS, XY_NAMES, stamp_of,
+                                      state_topic, viz_every)
 
 from .trajectory import trajectory_from_dict
 
@@ -26,6 +31,8 @@ PARAMS = {
     "robots": Param("strings", None, "names of the robots whose states mark the team's step"),
     "trajectory": Param(str, None, "JSON of the trajectory (type p2p|line|circle|stationary "
                                    "and its fields, as in a scenario file)"),
+    "viz_rate": Param(float, 50.0, "rate of /leader/pose (x_d, heading along v_d, for RViz "
+                                   "and Foxglove) [Hz of sim time]; 0: off"),
     "start_after": Param(int, 0, "start once this many subscribers listen (lockstep: to the "
                                  "reference; realtime: to /clock, plus 1 s for the rest of "
                                  "discovery)"),
@@ -43,6 +50,10 @@ class LeaderNode(IasbrrNode):
         self.pub_clock = self.create_publisher(
             Clock, CLOCK_TOPIC, self.qos if self.params["mode"] == "lockstep"
             else qos_profile(REALTIME_CLOCK_QOS))
+        self.pub_pose = self.create_publisher(PoseStamped, LEADER_POSE_TOPIC,
+                                              qos_profile(VIEW_QOS))
+        self.viz_every = viz_every(self.params["control_rate"], self.params["viz_rate"])
+        self.heading = 0.0              # of the pose: along v_d, kept while v_d = 0
         self.log_ref = np.zeros((self.steps, 3, 2))
         self.log_clock_wall = np.full(self.steps, np.nan)   # realtime: wall time of each /clock
         if self.params["mode"] == "realtime":
@@ -92,6 +103,16 @@ class LeaderNode(IasbrrNode):
         x, v, a = self.trajectory.sample(k * self.dt)
         self.log_ref[k] = (x, v, a)
         self.pub_ref.publish(joint_state(k, self.dt_ns, XY_NAMES, x, v, a))
+        if self.viz_every and k % self.viz_every == 0:
+            if math.hypot(v[0], v[1]) > 1e-9:
+                self.heading = math.atan2(v[1], v[0])
+            pose = PoseStamped()
+            pose.header.stamp.sec, pose.header.stamp.nanosec = stamp_of(k, self.dt_ns)
+            pose.header.frame_id = WORLD_FRAME
+            pose.pose.position.x, pose.pose.position.y = float(x[0]), float(x[1])
+            (pose.pose.orientation.x, pose.pose.orientation.y, pose.pose.orientation.z,
+             pose.pose.orientation.w) = yaw_quaternion(self.heading)
+            self.pub_pose.publish(pose)
 
     def publish_clock(self, k: int) -> None:
         clock = Clock()
@@ -105,7 +126,7 @@ class LeaderNode(IasbrrNode):
             self.publish_reference(k + 1)
         if k == self.steps:
             self.save_log(reference=self.log_ref)
-            self.finish([self.pub_ref, self.pub_clock])
+            self.finish([self.pub_ref, self.pub_clock, self.pub_pose])
 
     def wall_tick(self) -> None:
         """Realtime: one period per timer tick, but never more than `MAX_LAG` periods behind
@@ -135,7 +156,7 @@ class LeaderNode(IasbrrNode):
         else:
             self.publish_clock(k)
             self.save_log(reference=self.log_ref, clock_wall=self.log_clock_wall)
-            self.finish([self.pub_ref, self.pub_clock])
+            self.finish([self.pub_ref, self.pub_clock, self.pub_pose])
 
 
 def main(args=None) -> None:

@@ -121,12 +121,17 @@ def _canonical(type_name: str) -> str:
 
 
 def message_class(type_name: str):
-    """The Python message class for 'pkg/msg/Type' (or 'pkg/Type')."""
+    """The Python message class for 'pkg/msg/Type' (or 'pkg/Type'). Without the tf2_msgs
+    package, tf2_msgs/msg/TFMessage is the raw-only stand-in of iasbrr_interfaces.ros_tf,
+    whose typesupport embeds its definition like any other."""
     pkg, name = _split(type_name)
     try:
         module = importlib.import_module(f'{pkg}.msg')
         cls = getattr(module, name)
     except (ImportError, AttributeError) as exc:
+        if (pkg, name) == ('tf2_msgs', 'TFMessage'):
+            from iasbrr_interfaces.ros_tf import TFMessage
+            return TFMessage
         raise DefinitionNotFound(f'no message class for {type_name!r}: {exc}') from exc
     return cls
 

@@ -34,6 +34,7 @@ from dataclasses import dataclass
 __all__ = ["STATE_NAMES", "CMD_NAMES", "XY_NAMES", "LEADER", "diag_names", "state_topic",
            "ground_truth_topic", "cmd_topic", "diag_topic", "correction_topic",
            "REFERENCE_TOPIC", "LEADER_SHIFT_TOPIC", "CLOCK_TOPIC", "SCENE_TOPIC", "QosSpec",
+           "TF_TOPIC", "LEADER_POSE_TOPIC", "odom_topic", "VIEW_QOS", "viz_every",
            "STEP_QOS", "LATEST_QOS", "REALTIME_CLOCK_QOS", "step_of", "stamp_of", "node_names"]
 
 STATE_NAMES = ("x", "y", "tilt_x", "tilt_y")
@@ -45,6 +46,8 @@ REFERENCE_TOPIC = "/leader/reference"
 LEADER_SHIFT_TOPIC = "/leader/field_shift"
 CLOCK_TOPIC = "/clock"
 SCENE_TOPIC = "/scene"
+TF_TOPIC = "/tf"
+LEADER_POSE_TOPIC = "/leader/pose"
 
 
 def diag_names(per_plane: tuple[str, ...]) -> tuple[str, ...]:
@@ -72,6 +75,16 @@ def correction_topic(robot: str) -> str:
     return f"/{robot}/field_correction"
 
 
+def odom_topic(robot: str) -> str:
+    return f"/{robot}/odom"
+
+
+def viz_every(control_rate: float, viz_rate: float) -> int:
+    """Publish the viewer topics every this many control periods (``viz_rate`` [Hz], at most
+    the control rate); 0 (never) for ``viz_rate <= 0``."""
+    return max(1, int(round(control_rate / viz_rate))) if viz_rate > 0 else 0
+
+
 def node_names(robots: tuple[str, ...]) -> dict[str, str]:
     """Fully qualified node name of every node of a run, keyed by a short id."""
     names = {"leader": "/leader", "obstacle_field": "/obstacle_field"}
@@ -96,6 +109,10 @@ class QosSpec:
 STEP_QOS = QosSpec("reliable", "transient_local", 1000)
 # Realtime mode: only the latest value matters (zero-order hold).
 LATEST_QOS = QosSpec("best_effort", "volatile", 1)
+# Viewer topics (/tf, odometry, the leader's pose), in either mode: reliable, as tf2 listeners
+# (RViz) and the recorder ask, and kept for late joiners so that the recorder gets the first
+# ones too; 100 samples are 2 s at 50 Hz.
+VIEW_QOS = QosSpec("reliable", "transient_local", 100)
 # Realtime /clock: the latest tick, but delivered for sure, so that every node sees the end.
 REALTIME_CLOCK_QOS = QosSpec("reliable", "volatile", 1)
 

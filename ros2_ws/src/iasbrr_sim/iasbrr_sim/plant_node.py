@@ -11,12 +11,17 @@ Same kernels and order of operations as `iasbrr_bringup.reference`.
 from __future__ import annotations
 
 import numpy as np
+from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
 
 from iasbrr_interfaces.params import build, from_json
+from iasbrr_interfaces.frames import WORLD_FRAME, base_frame, body_frame, body_quaternion
 from iasbrr_interfaces.ros_io import IasbrrNode, Param, dataclass_params, joint_state, \
-    run_node, vectors
-from iasbrr_interfaces.topics import STATE_NAMES, cmd_topic, ground_truth_topic, state_topic
+    qos_profile, run_node, vectors
+from iasbrr_interfaces.ros_tf import TFMessage, tf_cdr
+from iasbrr_interfaces.topics import (STATE_NAMES, TF_TOPIC, VIEW_QOS, cmd_topic,
+                                      ground_truth_topic, odom_topic, stamp_of, state_topic,
+                                      viz_every)
 
 from .model import STATE_THETA, preset, state_from_message, state_to_message
 from .omniwheel import Omniwheels, saturate_planar
@@ -30,6 +35,8 @@ PARAMS = {
     "preset": Param(str, "kugle", "nominal robot parameters (kugle or cmu)"),
     "plant_substeps": Param(int, 2, "RK4 sub-steps per control period"),
     "fall_limit": Param(float, 0.5, "|tilt| that counts as a fall and stops the robot [rad]"),
+    "viz_rate": Param(float, 50.0, "rate of /tf and <robot>/odom (the true state, for RViz "
+                                   "and Foxglove) [Hz of sim time]; 0: off"),
     "initial_state": Param("floats", None, "initial [x, y, tilt_x, tilt_y, v_x, v_y, "
                                            "omega_x, omega_y] [m, rad, m/s, rad/s]"),
     "sensor_noise": Param("floats", [0.0, 0.0, 0.0, 0.0],
@@ -78,6 +85,12 @@ class PlantNode(IasbrrNode):
                           if np.any(self.noise_std > 0) else None)
         self.create_subscription(JointState, cmd_topic(robot),
                                  lambda msg: self.input_callback("cmd", msg), self.qos)
+        # Viewer topics (REP-105 frames, `iasbrr_interfaces.frames`), every `viz_every` periods.
+        self.viz_every = viz_every(self.params["control_rate"], self.params["viz_rate"])
+        self.ball_radius = nominal.planes[0].r_k
+        self.frames = (base_frame(robot), body_frame(robot))
+        self.pub_tf = self.create_publisher(TFMessage, TF_TOPIC, qos_profile(VIEW_QOS))
+        self.pub_odom = self.create_publisher(Odometry, odom_topic(robot), qos_profile(VIEW_QOS))
         self.log_state = np.zeros((self.steps + 1, 2, 4))
         self.log_u = np.zeros((self.steps, 2))
         self.fell = False
@@ -94,6 +107,25 @@ class PlantNode(IasbrrNode):
         if self.pub_truth is not None:
             self.pub_truth.publish(joint_state(k, self.dt_ns, STATE_NAMES,
                                                *state_to_message(self.state[0])))
+        if self.viz_every and k % self.viz_every == 0:
+            self.publish_viz(k)
+
+    def publish_viz(self, k: int) -> None:
+        """/tf (world -> base_link -> body) and odometry of the true state of period k."""
+        (x, y, tilt_x, tilt_y), (v_x, v_y, _, _) = state_to_message(self.state[0])
+        sec, nanosec = stamp_of(k, self.dt_ns)
+        base, body = self.frames
+        self.pub_tf.publish(tf_cdr(sec, nanosec, [
+            (WORLD_FRAME, base, (x, y, self.ball_radius), (0.0, 0.0, 0.0, 1.0)),
+            (base, body, (0.0, 0.0, 0.0), body_quaternion(tilt_x, tilt_y))]))
+        odom = Odometry()
+        odom.header.stamp.sec, odom.header.stamp.nanosec = sec, nanosec
+        odom.header.frame_id, odom.child_frame_id = WORLD_FRAME, base
+        odom.pose.pose.position.x, odom.pose.pose.position.y = float(x), float(y)
+        odom.pose.pose.position.z = float(self.ball_radius)
+        odom.pose.pose.orientation.w = 1.0
+        odom.twist.twist.linear.x, odom.twist.twist.linear.y = float(v_x), float(v_y)
+        self.pub_odom.publish(odom)
 
     def on_tick(self, k: int) -> None:
         """Realtime: the robot moves whether or not a command came (zero until the first), and
@@ -124,7 +156,8 @@ class PlantNode(IasbrrNode):
     def end(self, k: int) -> None:
         self.save_log(state=self.log_state[:k + 1], u=self.log_u[:k], fell=np.array(self.fell),
                       **self.timing_report())
-        pubs = [self.pub_state] + ([self.pub_truth] if self.pub_truth else [])
+        pubs = [self.pub_state, self.pub_tf, self.pub_odom] + (
+            [self.pub_truth] if self.pub_truth else [])
         self.finish(pubs, code=3 if self.fell else 0)
 
 
