@@ -743,7 +743,21 @@ def plot_paths(result: RunResult, n_snapshots: int = 6):
         ax.plot(*pos[0, i], "o", color=colors[i], ms=5)
         ax.plot(*pos[-1, i], "s", color=colors[i], ms=5)
     span = max(np.ptp(pos[:, :, 0]), np.ptp(pos[:, :, 1]), 1e-9)
-    labelled: list[np.ndarray] = []
+    # Snapshot times, one label per place: instants whose formations sit together (a team
+    # that has stopped) share one label, "15, 20, 25 s", beside the first of them.
+    groups: list[tuple[np.ndarray, list[float], float]] = []
+    for s_i, k in enumerate(snaps):
+        where = pos[k].mean(axis=0)
+        near = [g for g in groups if np.linalg.norm(where - g[0]) < 0.08 * span]
+        if near:
+            near[0][1].append(result.t[k])
+        else:
+            groups.append((where, [result.t[k]], 0.3 + 0.7 * s_i / max(1, len(snaps) - 1)))
+    for where, times, shade in groups:
+        ax.annotate(", ".join(f"{t:.3g}" for t in times) + " s", where, fontsize=7,
+                    ha="left", va="bottom", xytext=(6, 6), textcoords="offset points",
+                    color=(0, 0, 0, max(shade, 0.6)), zorder=5,
+                    bbox=dict(boxstyle="round,pad=0.15", fc="white", ec="none", alpha=0.7))
     for s_i, k in enumerate(snaps):
         shade = 0.3 + 0.7 * s_i / max(1, len(snaps) - 1)
         if sc.n >= 2:
@@ -751,12 +765,6 @@ def plot_paths(result: RunResult, n_snapshots: int = 6):
                                  lw=1.0, label="formation" if s_i == 0 else None))
         ax.plot(*result.leader[k, 0], "x", color="black", ms=6,
                 label="leader at the snapshots" if s_i == 0 else None)
-        where = pos[k].mean(axis=0)            # label the snapshot at its centroid
-        if all(np.linalg.norm(where - p) > 0.06 * span for p in labelled):
-            ax.annotate(f"{result.t[k]:.1f} s", where, fontsize=7, ha="center", xytext=(0, 9),
-                        textcoords="offset points",
-                        va="center", color=(0, 0, 0, shade), zorder=5)
-            labelled.append(where)
     if sc.n >= 2:
         ax.add_patch(Polygon(result.target[-1], closed=True, fill=False, ls=":", color="green",
                              lw=1.2, label="formation target (end)"))
@@ -771,10 +779,31 @@ def plot_paths(result: RunResult, n_snapshots: int = 6):
     return fig
 
 
-def _per_robot_rows(result: RunResult, series: list[tuple[str, np.ndarray]], title: str):
-    """One subplot per (ylabel, (N, n) array), a line per robot, shared time axis."""
+def robust_limits(t: np.ndarray, values: np.ndarray, settle_s: float = 0.5,
+                  spread: float = 3.0) -> tuple[float, float] | None:
+    """y-limits that show the run rather than its start-up spike: the 0.5-99.5 % range of the
+    values after ``settle_s`` (at most a tenth of the run), padded by 10 %; None when the whole
+    range is within ``spread`` times that (nothing to hide)."""
+    v = np.asarray(values, dtype=float)
+    later = v[t >= min(settle_s, 0.1 * t[-1])] if t.size else v
+    later = later[np.isfinite(later)]
+    if later.size < 2:
+        return None
+    lo, hi = np.percentile(later, [0.5, 99.5])
+    width = max(hi - lo, 1e-12)
+    full = np.nanmax(v) - np.nanmin(v)
+    if full <= spread * width:
+        return None
+    return lo - 0.1 * width, hi + 0.1 * width
+
+
+def _per_robot_rows(result: RunResult, series: list[tuple[str, np.ndarray]], title: str,
+                    robust: bool = False):
+    """One subplot per (ylabel, (N, n) array), a line per robot, shared time axis. With
+    ``robust``, an axis whose start-up spike would flatten the rest is limited to
+    `robust_limits` and says so."""
     sc = result.scenario
-    fig = _figure(figsize=(9.0, 2.4 * len(series) + 0.6), layout="constrained")
+    fig = _figure(figsize=(9.0, max(3.6, 2.4 * len(series) + 0.6)), layout="constrained")
     axes = fig.subplots(len(series), 1, sharex=True, squeeze=False)[:, 0]
     colors = _colors(sc.n)
     for ax, (label, values) in zip(axes, series):
@@ -782,6 +811,12 @@ def _per_robot_rows(result: RunResult, series: list[tuple[str, np.ndarray]], tit
             ax.plot(result.t, values[:, i], color=colors[i], lw=1.0, label=name)
         ax.set_ylabel(label)
         ax.grid(True, alpha=0.3)
+        limits = robust_limits(result.t, values) if robust else None
+        if limits is not None:
+            ax.set_ylim(*limits)
+            ax.text(0.99, 0.04, f"start-up peak {np.abs(values).max():.3g} clipped",
+                    transform=ax.transAxes, ha="right", va="bottom", fontsize=7,
+                    color="gray")
     axes[0].legend(loc="best", fontsize=8, ncols=min(sc.n, 4))
     axes[-1].set_xlabel("time t [s]")
     fig.suptitle(f"{sc.name} ({sc.controller.name}): {title}")
@@ -819,16 +854,23 @@ def plot_sliding(result: RunResult):
     return _per_robot_rows(result, [
         ("S3, x plane [rad/s]", d[:, :, 0, s3]), ("S3, y plane [rad/s]", d[:, :, 1, s3]),
         ("ξ̂, x plane [rad/s²]", d[:, :, 0, xi]), ("ξ̂, y plane [rad/s²]", d[:, :, 1, xi])],
-        "sliding surface S3 and ORFBLs estimate ξ̂ (units of Ṡ3)")
+        "sliding surface S3 and ORFBLs estimate ξ̂ (units of Ṡ3)", robust=True)
 
 
 def plot_errors(result: RunResult):
-    """Distance to the tracked reference (with field shifts) and to the formation target."""
+    """Distance to the tracked reference x* (with field shifts) and to the formation target
+    x_d + f_i; one panel when they are the same (no field shift in the run)."""
     pos = result.state[:, :, :, 0]
-    return _per_robot_rows(result, [
-        ("|x − x*| to tracked reference [m]", np.linalg.norm(pos - result.reference, axis=2)),
-        ("|x − (x_d + f_i)| to formation target [m]",
-         np.linalg.norm(pos - result.target, axis=2))], "position errors")
+    tracking = np.linalg.norm(pos - result.reference, axis=2)
+    formation = np.linalg.norm(pos - result.target, axis=2)
+    if np.abs(result.reference - result.target).max(initial=0.0) < 1e-9:
+        return _per_robot_rows(result, [("position error [m]", formation)],
+                               "position error |x − (x_d + f_i)|\n(no field shift: the "
+                               "tracked reference is the formation target)")
+    return _per_robot_rows(result, [("tracking error [m]", tracking),
+                                    ("formation error [m]", formation)],
+                           "position errors\ntracking |x − x*| (x* with the field "
+                           "shifts), formation |x − (x_d + f_i)|")
 
 
 PLOTS = {"paths": plot_paths, "tilt": plot_tilt, "commands": plot_commands,

@@ -340,11 +340,16 @@ def plot_task(runs: list[Run], title: str):
                      label=run.controller)
         ax_track.plot(res.t, track, **style)
         ax_shape.plot(res.t, shape, **style)
-    ax_track.set_ylabel("tracking error max_i |x_i − x_i*| [m]", fontsize=8)
+    # Short axis labels (the panels are low); the definitions go into the panel titles.
+    ax_track.set_ylabel("tracking error [m]")
+    ax_track.set_title("tracking error max_i |x_i − x_i*| (x_i*: the reference robot i "
+                       "tracks, with the field shifts)", fontsize=8, loc="left")
     ax_track.set_yscale("log")
     ax_track.grid(True, alpha=0.3, which="both")
     ax_track.legend(fontsize=8, ncols=min(k, 5))
-    ax_shape.set_ylabel("shape error max_i |(x_i − x̄) − (f_i − f̄)| [m]", fontsize=8)
+    ax_shape.set_ylabel("shape error [m]")
+    ax_shape.set_title("shape error max_i |(x_i − x̄) − (f_i − f̄)| (x̄, f̄: team means)",
+                       fontsize=8, loc="left")
     ax_shape.set_yscale("log")
     ax_shape.grid(True, alpha=0.3, which="both")
     ax_shape.set_xlabel("time t [s]")
