@@ -57,6 +57,9 @@ DIAG_NAMES = ("e1", "e2", "e3", "e4", "S1", "S2", "S3", "u_eq", "u_sw", "u_xi", 
 (D_E1, D_E2, D_E3, D_E4, D_S1, D_S2, D_S3, D_UEQ, D_USW, D_UXI, D_XI, D_GAMMA,
  D_U) = range(len(DIAG_NAMES))
 N_DIAG = len(DIAG_NAMES)
+# Their units in the IHSMC laws (the BSMC laws reuse slots: see `bsmc`).
+DIAG_UNITS = ("rad", "rad/s", "m", "m/s", "rad/s", "rad/s", "rad/s", "N m", "N m", "N m",
+              "rad/s^2", "rad/(s^2 N m)", "N m")
 
 # Layout of the gains array the kernels read.
 G_K1, G_K2, G_K3, G_K4, G_K5, G_WIDTH, G_POLICY = range(7)

@@ -87,14 +87,15 @@ COMMON_PARAMS = {
     "steps": Param(int, None, "number of control periods of the run"),
     "mode": Param(str, "lockstep", "lockstep (deterministic, driven by message stamps) or "
                                    "realtime (wall-clock timers, zero-order hold)"),
-    "input_timeout": Param(float, 5.0, "wall seconds a lockstep node waits for an input before "
-                                       "it logs which input it is missing"),
+    "input_timeout": Param(float, 5.0, "wall time a lockstep node waits for an input before "
+                                       "it logs which input it is missing [s]"),
     "log_dir": Param(str, "", "folder for this node's run log (.npz); empty: none"),
-    "fault.drop": Param(float, 0.0, "realtime: probability that an incoming message is lost"),
+    "fault.drop": Param(float, 0.0, "realtime: probability that an incoming message is lost "
+                                    "[-]"),
     "fault.delay": Param(float, 0.0, "realtime: latency added to every incoming message [s]"),
     "fault.seed": Param(int, 0, "seed of the message-loss pattern"),
-    "clock_timeout": Param(float, 0.01, "realtime: wall seconds without /clock after which the "
-                                        "node keeps time on its own clock (holdover)"),
+    "clock_timeout": Param(float, 0.01, "realtime: wall time without /clock after which the "
+                                        "node keeps time on its own clock (holdover) [s]"),
     "stale_timeout": Param(float, 0.5, "realtime: an input from another robot or node older "
                                        "than this [s] is held: its last position kept, its "
                                        "rates taken as zero"),
@@ -384,7 +385,13 @@ def run_node(factory: Callable[[], IasbrrNode], args=None) -> None:
     sys.exit(code)
 
 
-def dataclass_params(cls: type, prefix: str, what: str) -> dict[str, Param]:
-    """Parameters for every field of a config dataclass (see `params.flatten`)."""
-    return {key: Param(kind, default, f"{what}: {key.split('.', 1)[1]}")
-            for key, (kind, default) in dataclass_kinds(cls, prefix).items()}
+def dataclass_params(cls: type, prefix: str, what: str,
+                     docs: dict[str, str] | None = None) -> dict[str, Param]:
+    """Parameters for every field of a config dataclass (see `params.flatten`); ``docs``
+    (keyed by the field path below ``prefix``) says what each is, with its unit."""
+    docs = docs or {}
+    out = {}
+    for key, (kind, default) in dataclass_kinds(cls, prefix).items():
+        name = key[len(prefix) + 1:]
+        out[key] = Param(kind, default, f"{what}: {docs.get(name, name)}")
+    return out

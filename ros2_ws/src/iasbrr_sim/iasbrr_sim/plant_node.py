@@ -40,15 +40,22 @@ PARAMS = {
     "initial_state": Param("floats", None, "initial [x, y, tilt_x, tilt_y, v_x, v_y, "
                                            "omega_x, omega_y] [m, rad, m/s, rad/s]"),
     "sensor_noise": Param("floats", [0.0, 0.0, 0.0, 0.0],
-                          "measurement noise std of [x, theta, v, omega]"),
-    "disturbances": Param(str, "[]", "JSON list of torque pulses {plane, target, start, "
-                                     "duration, torque} on this robot"),
-    "uncertainty.body_mass": Param(float, 0.0, "relative body-mass variation"),
-    "uncertainty.ball_mass": Param(float, 0.0, "relative ball-mass variation"),
-    "uncertainty.com_height": Param(float, 0.0, "relative COM-height variation"),
-    "uncertainty.body_inertia": Param(float, 0.0, "relative body-inertia variation"),
+                          "measurement noise std of [x, theta, v, omega], each plane "
+                          "[m, rad, m/s, rad/s]"),
+    "disturbances": Param(str, "[]", "JSON list of torque pulses {plane (0: x, 1: y), target "
+                                     "(0: ball, 1: body), start [s], duration [s], torque "
+                                     "[N m]} on this robot"),
+    "uncertainty.body_mass": Param(float, 0.0, "relative body-mass variation (0.15: +15 %) "
+                                               "[-]"),
+    "uncertainty.ball_mass": Param(float, 0.0, "relative ball-mass variation [-]"),
+    "uncertainty.com_height": Param(float, 0.0, "relative COM-height variation [-]"),
+    "uncertainty.body_inertia": Param(float, 0.0, "relative body-inertia variation [-]"),
     "uncertainty.gyro_momentum": Param(float, 0.0, "gyro flywheel momentum h [N m s]"),
-    **dataclass_params(Friction, "uncertainty.friction", "true-plant friction"),
+    **dataclass_params(Friction, "uncertainty.friction", "true-plant friction", {
+        "b_m": "motor viscous [N m s/rad]", "b_k": "ball-ground viscous [N m s/rad]",
+        "b_b": "body viscous [N m s/rad]", "c_m": "motor Coulomb [N m]",
+        "c_k": "ball-ground Coulomb [N m]",
+        "coulomb_eps": "rate that smooths the Coulomb sign [rad/s]"}),
 }
 
 

@@ -1,0 +1,42 @@
+"""Every numeric node parameter and every controller_state entry states its unit (issue 14)."""
+
+import re
+
+import pytest
+
+from _infra import ROOT
+
+
+def _all_params():
+    from formation_leader.leader_node import PARAMS as leader
+    from iasbrr_control.controller_node import PARAMS as controller
+    from iasbrr_interfaces.ros_io import COMMON_PARAMS
+    from iasbrr_sim.plant_node import PARAMS as plant
+    from obstacle_field.obstacle_node import PARAMS as obstacle
+    for node, params in [("common", COMMON_PARAMS), ("plant", plant),
+                         ("controller", controller), ("leader", leader),
+                         ("obstacle_field", obstacle)]:
+        for key, p in params.items():
+            yield pytest.param(key, p, id=f"{node}:{key}")
+
+
+UNIT = re.compile(r"\[[^\]]+\]")
+
+
+@pytest.mark.parametrize("key, param", list(_all_params()))
+def test_numeric_parameters_state_their_unit(key, param):
+    if param.kind in (float, "floats"):
+        assert UNIT.search(param.description), f"{key}: no [unit] in {param.description!r}"
+    # a description says more than the parameter's own name
+    assert param.description.split(": ")[-1].strip() != key.split(".")[-1]
+
+
+def test_every_controller_state_entry_has_a_unit_in_the_docs():
+    from iasbrr_control.ihsmc import DIAG_NAMES, DIAG_UNITS
+    assert len(DIAG_UNITS) == len(DIAG_NAMES) and all(DIAG_UNITS)
+    row = next(line for line in (ROOT / "README.md").read_text().splitlines()
+               if line.startswith("| `/<robot>/controller_state`"))
+    for name, unit in zip(DIAG_NAMES, DIAG_UNITS):
+        assert name in row, name
+        shown = unit.replace("^2", "²")
+        assert f"[{shown}]" in row, (name, unit)
