@@ -159,7 +159,7 @@ def _barrier_main(spec_paths: list[str]) -> None:
             def __init__(self) -> None:
                 super().__init__("controller", spec["namespace"])
                 robot = p["robot"]
-                nb_names = [nb["name"] for nb in json.loads(p["in_neighbours"])]
+                nb_names = p.get("in_neighbours.names", [])
                 topics = {"state": state_topic(robot), "correction": correction_topic(robot)}
                 for name in nb_names:
                     topics[f"state:{name}"] = state_topic(name)

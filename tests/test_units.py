@@ -40,3 +40,24 @@ def test_every_controller_state_entry_has_a_unit_in_the_docs():
         assert name in row, name
         shown = unit.replace("^2", "²")
         assert f"[{shown}]" in row, (name, unit)
+
+
+def test_neighbours_and_trajectory_are_ros_parameter_arrays():
+    """in_neighbours and the trajectory travel as typed ROS parameters, not JSON strings."""
+    from iasbrr_bringup.node_params import node_specs
+    from iasbrr_bringup.scenario import load_scenario
+    sc = load_scenario("line", {"graph": {"edges": [["robot_1", "robot_2"],
+                                                    ["robot_2", "robot_3"]],
+                                          "pinned": ["robot_1"]}})
+    specs = {s.key: s.params for s in node_specs(sc, "lockstep", "/tmp/unused")}
+    assert "in_neighbours.names" not in specs["robot_1/controller"]     # none: left out
+    c3 = specs["robot_3/controller"]
+    assert c3["in_neighbours.names"] == ["robot_2"]
+    assert c3["in_neighbours.weights"] == [1.0]
+    assert c3["in_neighbours.offsets"] == [float(v) for v in sc.offsets[1]]
+    leader = specs["leader"]
+    assert leader["trajectory.type"] == "line"
+    assert leader["trajectory.velocity"] == [float(v) for v in sc.trajectory.velocity]
+    assert all(isinstance(leader[k], float) for k in ("trajectory.t0", "trajectory.ramp"))
+    for params in specs.values():
+        assert "in_neighbours" not in params and "trajectory" not in params

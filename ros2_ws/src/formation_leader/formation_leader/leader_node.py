@@ -9,33 +9,40 @@ and ``/clock`` says how far the whole team is. Realtime: both on a wall-clock ti
 
 from __future__ import annotations
 
-import time
-
+import dataclasses
 import math
+import time
 
 import numpy as np
 from geometry_msgs.msg import PoseStamped
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
-from iasbrr_interfaces.params import from_json
-from iasbrr_interfaces.ros_io import IasbrrNode, Param, joint_state, qos_profile, run_node
 from iasbrr_interfaces.frames import WORLD_FRAME, yaw_quaternion
+from iasbrr_interfaces.ros_io import IasbrrNode, Param, joint_state, qos_profile, run_node
 from iasbrr_interfaces.topics import (CLOCK_TOPIC, LEADER_POSE_TOPIC, REALTIME_CLOCK_QOS,
                                       REFERENCE_TOPIC, VIEW_QOS, XY_NAMES, stamp_of,
                                       state_topic, viz_every)
 
-from .trajectory import trajectory_from_dict
+from .trajectory import TRAJECTORY_TYPES, trajectory_from_dict
 
 PARAMS = {
     "robots": Param("strings", None, "names of the robots whose states mark the team's step"),
-    "trajectory": Param(str, None, "JSON of the trajectory (type p2p|line|circle|stationary "
-                                   "and its fields, as in a scenario file)"),
+    "trajectory.type": Param(str, None, "trajectory: p2p, line, circle or stationary; its "
+                                        "fields are the trajectory.* parameters"),
     "viz_rate": Param(float, 50.0, "rate of /leader/pose (x_d, heading along v_d, for RViz "
                                    "and Foxglove) [Hz of sim time]; 0: off"),
     "start_after": Param(int, 0, "start once this many subscribers listen (lockstep: to the "
                                  "reference; realtime: to /clock, plus 1 s for the rest of "
                                  "discovery)"),
+}
+# The fields of each trajectory type (`trajectory.TRAJECTORY_TYPES`), with their units.
+TRAJECTORY_DOCS = {
+    "start": "start position [m]", "goal": "goal position [m]", "t0": "start time [s]",
+    "T": "duration of the move [s]", "velocity": "cruise velocity [m/s]",
+    "ramp": "duration of the speed ramp [s]", "center": "centre [m]", "radius": "radius [m]",
+    "angular_speed": "angular speed (> 0: counter-clockwise) [rad/s]",
+    "phase0": "angle at t0 [rad]", "position": "position [m]",
 }
 SETTLE_S = 1.0
 MAX_LAG = 10        # realtime: periods sim time may fall behind wall time (< TickClock.RESYNC)
@@ -44,7 +51,7 @@ MAX_LAG = 10        # realtime: periods sim time may fall behind wall time (< Ti
 class LeaderNode(IasbrrNode):
     def __init__(self) -> None:
         super().__init__("leader", PARAMS)
-        self.trajectory = trajectory_from_dict(from_json(self.params["trajectory"], "trajectory"))
+        self.trajectory = self._trajectory()
         robots = self.params["robots"]
         self.pub_ref = self.create_publisher(JointState, REFERENCE_TOPIC, self.qos)
         self.pub_clock = self.create_publisher(
@@ -72,6 +79,26 @@ class LeaderNode(IasbrrNode):
         self.gate = self.create_timer(0.01, self.open_gate, clock=self.wall_clock)
         self.waiting_for(lambda: f"{self.params['start_after']} listeners of {REFERENCE_TOPIC}"
                                  f" (have {self.pub_ref.get_subscription_count()})")
+
+    def _trajectory(self):
+        """The trajectory of ``trajectory.type`` from its ``trajectory.<field>`` parameters
+        (declared once the type is known)."""
+        kind = self.params["trajectory.type"]
+        if kind not in TRAJECTORY_TYPES:
+            raise ValueError(f"trajectory.type: unknown {kind!r} (allowed: "
+                             f"{', '.join(TRAJECTORY_TYPES)})")
+        spec = {}
+        for f in dataclasses.fields(TRAJECTORY_TYPES[kind]):
+            vector = "tuple" in str(f.type)
+            default = None if f.default is dataclasses.MISSING else (
+                list(f.default) if vector else float(f.default))
+            spec[f"trajectory.{f.name}"] = Param("floats" if vector else float, default,
+                                                 f"{kind} trajectory: "
+                                                 f"{TRAJECTORY_DOCS.get(f.name, f.name)}")
+        values = self._declare(spec)
+        self.params.update(values)
+        return trajectory_from_dict({"type": kind, **{k.split(".", 1)[1]: v
+                                                      for k, v in values.items()}})
 
     def open_gate(self) -> None:
         """Lockstep: the first reference goes out once every expected listener is there, so

@@ -185,7 +185,8 @@ def scenario_from_params(path: str | os.PathLike, *, scenario_name: str | None =
     field_cfg = {f: getattr(FieldConfig(), f) for f in FieldConfig.__dataclass_fields__}
     field_cfg.update(field_p.get("field") or {})
     leader = (doc.get("/leader") or {}).get("ros__parameters") or {}
-    trajectory = json.loads(leader["trajectory"]) if "trajectory" in leader else {}
+    trajectory = leader.get("trajectory") or {}      # older runs: one JSON string
+    trajectory = json.loads(trajectory) if isinstance(trajectory, str) else dict(trajectory)
     preset_name = str(plants[0].get("preset", "kugle"))
     # The scenario's name: every node of a launcher run carries it as a parameter.
     source = "argument"

@@ -38,11 +38,23 @@ class NodeSpec:
     service: bool = False   # runs until stopped (the recorder), not until the run's end
 
 
-def _trajectory_dict(sc: Scenario) -> dict[str, Any]:
+def _trajectory_params(sc: Scenario) -> dict[str, Any]:
+    """``trajectory.type`` and ``trajectory.<field>`` (floats; vectors as float arrays)."""
     kind = next(k for k, cls in TRAJECTORY_TYPES.items() if isinstance(sc.trajectory, cls))
-    fields = {k: list(v) if isinstance(v, tuple) else v
+    fields = {f"trajectory.{k}": [float(x) for x in v] if isinstance(v, tuple) else float(v)
               for k, v in dataclasses.asdict(sc.trajectory).items()}
-    return {"type": kind, **fields}
+    return {"trajectory.type": kind, **fields}
+
+
+def _neighbour_params(sc: Scenario, i: int) -> dict[str, Any]:
+    """``in_neighbours.names/weights/offsets`` of robot i; none without in-neighbours (a
+    parameters file cannot hold an empty array)."""
+    idx, weights = sc.graph.neighbour_weights(i)
+    if not len(idx):
+        return {}
+    return {"in_neighbours.names": [sc.robot_names[j] for j in idx],
+            "in_neighbours.weights": [float(w) for w in weights],
+            "in_neighbours.offsets": [float(v) for j in idx for v in sc.offsets[j]]}
 
 
 def _obstacle_dicts(sc: Scenario) -> list[dict[str, Any]]:
@@ -85,14 +97,11 @@ def node_specs(sc: Scenario, mode: str, log_dir: str | Path,
             "uncertainty.gyro_momentum": unc.gyro_momentum,
             **flatten(unc.friction, "uncertainty.friction"),
         }
-        idx, weights = graph.neighbour_weights(i)
         controller = {
             **common, "robot": robot, "robot_index": i, "seed": sc.seed,
             "preset": sc.nominal_name, "controller": sc.controller.name,
             "offset": [float(v) for v in sc.offsets[i]], "pin": float(graph.pin_weight(i)),
-            "in_neighbours": to_json([{"name": sc.robot_names[j], "weight": float(w),
-                                       "offset": [float(v) for v in sc.offsets[j]]}
-                                      for j, w in zip(idx, weights)]),
+            **_neighbour_params(sc, i),
             **flatten(sc.controller.gains, "gains"), **flatten(sc.controller.orfbls, "orfbls"),
             **flatten(sc.controller.bsmc, "bsmc"), **flatten(sc.controller.bls, "bls"),
         }
@@ -105,7 +114,7 @@ def node_specs(sc: Scenario, mode: str, log_dir: str | Path,
     listeners = (sum(graph.pinned(i) for i in range(sc.n)) + 1 if mode == "lockstep"
                  else 2 * sc.n + 1) + (bag_dir is not None)
     specs.append(NodeSpec("leader", names["leader"], "", "formation_leader.leader_node", {
-        **common, "robots": list(sc.robot_names), "trajectory": to_json(_trajectory_dict(sc)),
+        **common, "robots": list(sc.robot_names), **_trajectory_params(sc),
         "start_after": listeners}))
     field = {**common, "robots": list(sc.robot_names),
              "offsets": [float(v) for v in sc.offsets.ravel()],

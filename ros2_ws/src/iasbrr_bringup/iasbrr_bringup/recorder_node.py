@@ -62,6 +62,7 @@ import threading
 import time
 
 import rclpy
+from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import ParameterUninitializedException
 from rclpy.executors import SingleThreadedExecutor
@@ -88,16 +89,19 @@ def _is_hidden(topic: str) -> bool:
 class Recorder(Node):
     def __init__(self):
         super().__init__('recorder')
-        self.declare_parameter('output', '')
-        self.declare_parameter('topics', Parameter.Type.STRING_ARRAY)
-        self.declare_parameter('exclude', '')
-        self.declare_parameter('include_hidden', False)
-        self.declare_parameter('discovery_period', 0.2)
-        self.declare_parameter('flush_period', 1.0)
-        self.declare_parameter('queue_depth', 1000)
-        self.declare_parameter('pre_clock_buffer', 100000)
-        self.declare_parameter('compression', 'zstd')
-        self.declare_parameter('chunk_size', 768 * 1024)
+        for name, default, text in (
+                ('output', '', 'bag directory to create (must not exist or be empty)'),
+                ('topics', Parameter.Type.STRING_ARRAY, 'record only these topics (default all)'),
+                ('exclude', '', 'regex (re.search) of topics not to record'),
+                ('include_hidden', False, 'also record hidden topics (a token starting with _)'),
+                ('discovery_period', 0.2, 'wall time between graph polls [s]'),
+                ('flush_period', 1.0, 'wall time between chunk flushes; 0: when full [s]'),
+                ('queue_depth', 1000, 'keep_last depth of the recording subscriptions '
+                                      '[messages]'),
+                ('pre_clock_buffer', 100000, 'messages held before sim time starts [messages]'),
+                ('compression', 'zstd', 'MCAP chunk compression: zstd, lz4 or none'),
+                ('chunk_size', 768 * 1024, 'uncompressed MCAP chunk size [bytes]')):
+            self.declare_parameter(name, default, ParameterDescriptor(description=text))
         p = self.get_parameter
         self.output = p('output').value
         try:

@@ -17,7 +17,7 @@ import time
 import numpy as np
 from sensor_msgs.msg import JointState
 
-from iasbrr_interfaces.params import build, from_json
+from iasbrr_interfaces.params import build
 from iasbrr_interfaces.ros_io import IasbrrNode, Param, dataclass_params, joint_state, \
     run_node, step_of_msg, vectors
 from iasbrr_interfaces.topics import (CMD_NAMES, LEADER_SHIFT_TOPIC, REFERENCE_TOPIC,
@@ -94,8 +94,12 @@ PARAMS = {
                                              + ", ".join(CONTROLLERS)),
     "offset": Param("floats", None, "formation offset f_i [m]"),
     "pin": Param(float, 0.0, "b_i: weight of the leader's reference (0: not pinned) [-]"),
-    "in_neighbours": Param(str, "[]", "JSON list of {name, weight, offset}: the robots this "
-                                      "one receives from (a_ij > 0), in index order"),
+    "in_neighbours.names": Param("strings", (), "the robots this one receives from "
+                                                "(a_ij > 0), in index order; none if unset"),
+    "in_neighbours.weights": Param("floats", (), "a_ij of each in-neighbour, in that order "
+                                                 "[-]"),
+    "in_neighbours.offsets": Param("floats", (), "formation offset f_j of each in-neighbour, "
+                                                 "flattened [x1, y1, x2, ...] [m]"),
     **dataclass_params(IhsmcGains, "gains", "IHSMC", IHSMC_DOCS),
     **dataclass_params(OrfblsConfig, "orfbls", "ORFBLs", ORFBLS_DOCS),
     **dataclass_params(BsmcGains, "bsmc", "BSMC", BSMC_DOCS),
@@ -133,11 +137,14 @@ class ControllerNode(IasbrrNode):
         self.est_x, self.grad = np.empty(4), np.empty(est.p.shape[1])
         self.offset = np.asarray(p["offset"], dtype=float)
         self.pin = p["pin"]
-        neighbours = from_json(p["in_neighbours"], "in_neighbours")
-        self.nb_names = [nb["name"] for nb in neighbours]
-        self.nb_w = np.array([nb["weight"] for nb in neighbours], dtype=float)
-        self.nb_f = np.array([nb["offset"] for nb in neighbours], dtype=float).reshape(-1, 2)
-        k = len(neighbours)
+        self.nb_names = list(p["in_neighbours.names"])
+        k = len(self.nb_names)
+        self.nb_w = np.array(p["in_neighbours.weights"], dtype=float)
+        self.nb_f = np.array(p["in_neighbours.offsets"], dtype=float)
+        if self.nb_w.size != k or self.nb_f.size != 2 * k:
+            raise ValueError(f"in_neighbours: {k} names need {k} weights and {2 * k} offset "
+                             f"values, got {self.nb_w.size} and {self.nb_f.size}")
+        self.nb_f = self.nb_f.reshape(k, 2)
         self.nb_state = np.zeros((k, 2, 4))
         self.nb_accel = np.zeros((k, 2))
         self.nb_offset = np.zeros((k, 3, 2))

@@ -2,8 +2,11 @@
 
 Scalar and tuple fields become parameters named ``prefix.field`` (nested dataclasses nest:
 ``orfbls.learning_rates.W_o``), the layout a ROS 2 params YAML file writes as nested mappings.
-Lists of records (obstacles, neighbours, disturbances) travel as one JSON string parameter:
-ROS parameter files cannot hold empty arrays or arrays of mappings.
+A list of records whose fields are all numbers or names travels as one array parameter per
+field (``in_neighbours.names``, ``.weights``, ``.offsets`` flattened), left out when the list
+is empty: ROS parameter files cannot hold empty arrays. Lists of records with optional or
+nested fields (obstacles with their motion, disturbance pulses) travel as one JSON string:
+parameters cannot hold arrays of mappings.
 """
 
 from __future__ import annotations

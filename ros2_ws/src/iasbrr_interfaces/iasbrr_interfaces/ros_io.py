@@ -45,7 +45,9 @@ _TYPES = {
 @dataclass(frozen=True)
 class Param:
     """A node parameter: its type (bool/int/float/str or "floats"/"strings"/"ints"), default
-    (``None`` = must be given) and description. All are read-only once the node runs."""
+    (``None`` = must be given; ``()`` for an array: empty unless given, since a ROS 2
+    parameters file cannot hold an empty array) and description. All are read-only once the
+    node runs."""
 
     kind: Any
     default: Any
@@ -152,11 +154,14 @@ class IasbrrNode(Node):
             descriptor = ParameterDescriptor(type=_TYPES[p.kind], description=p.description,
                                              read_only=True)
             default = p.default
-            if default is None:
+            if default is None or default == ():
                 param = self.declare_parameter(key, rclpy.Parameter.Type(_TYPES[p.kind]),
                                                descriptor)
             else:
                 param = self.declare_parameter(key, default, descriptor)
+            if param.value is None and default == ():
+                values[key] = []
+                continue
             if param.value is None:
                 raise ValueError(f"parameter {key!r} is required ({p.description})")
             value = param.value
