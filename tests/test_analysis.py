@@ -135,6 +135,8 @@ def test_command_line_json_equals_the_live_json(run):
     assert proc.returncode == 0, proc.stderr
     got = json.loads(proc.stdout)                         # exactly one object
     live = json.loads(dump_json(run[3]))                  # infinities as null, as printed
+    # The bag's coverage of its scenario: a complete run, not cut short.
+    assert got.pop("cut_short") is False and got.pop("scenario_time_s") == live["sim_time_s"]
     assert set(got) == set(live)
     _assert_same_numbers(got, live, rel=1e-12)
     for key in set(live) - set(NOT_FROM_BAG) - {"metrics", "tilt_metrics", "robots"}:

@@ -145,29 +145,56 @@ def test_sigint_stops_a_run_started_with_sigint_ignored_and_says_where(env, tmp_
     assert "**cut short**" in (tmp_path / "report" / "report.md").read_text()
 
 
-def test_the_watch_line_joins_the_run_from_a_stock_environment(env, tmp_path):
-    run = tmp_path / "run"
-    proc = _cli(["p2p", "--duration", "60", "--quiet", "--out", str(run)], env)
-    probe = None
+_INTRUDER = textwrap.dedent("""
+    import rclpy
+    rclpy.init()
+    node = rclpy.create_node("intruder")
+    print("up", flush=True)
     try:
-        watch = None
+        rclpy.spin(node)
+    except KeyboardInterrupt:
+        pass
+""")
+
+
+def test_the_watch_line_joins_the_run_from_a_stock_environment(env, tmp_path):
+    """A node already in the domain is named in a warning; the printed watch line, alone,
+    lets a process with no ROS environment of its own see the whole team."""
+    intruder = subprocess.Popen([sys.executable, "-c", _INTRUDER], env=env,
+                                stdout=subprocess.PIPE, text=True)
+    proc = None
+    try:
+        assert intruder.stdout.readline().strip() == "up"
+        run = tmp_path / "run"
+        proc = _cli(["p2p", "--duration", "60", "--quiet", "--out", str(run)], env)
+        head = []
         deadline = time.monotonic() + 60
-        while watch is None and time.monotonic() < deadline:
-            line = proc.stderr.readline()
-            if "watch it from another shell" in line:
-                watch = line.split(": ", 1)[1].strip()
-        assert watch and f"ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']} " in watch
+        while time.monotonic() < deadline and not any("warning: ROS_DOMAIN_ID" in line
+                                                      for line in head):
+            head.append(proc.stderr.readline())
+        watch = next(line.split(": ", 1)[1].strip() for line in head
+                     if "watch it from another shell" in line)
+        assert f"ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']} " in watch
+        warning = next(line for line in head if "warning: ROS_DOMAIN_ID" in line)
+        assert "/intruder" in warning
         probe = subprocess.run([sys.executable, "-c", _PROBE], env=_stock_env(env, watch),
                                capture_output=True, text=True, timeout=90)
         assert probe.returncode == 0, probe.stderr
     finally:
-        proc.send_signal(signal.SIGTERM)
+        intruder.send_signal(signal.SIGINT)
         try:
-            proc.communicate(timeout=60)
-        finally:
-            if proc.poll() is None:
-                proc.kill()
-                proc.wait()
+            intruder.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            intruder.kill()
+            intruder.wait()
+        if proc is not None:
+            proc.send_signal(signal.SIGTERM)
+            try:
+                proc.communicate(timeout=60)
+            finally:
+                if proc.poll() is None:
+                    proc.kill()
+                    proc.wait()
     assert proc.returncode == 143
 
 

@@ -51,7 +51,7 @@ class ProgressNode:
         print(f"t = {self.sim_time:7.2f} / {self.duration:.2f} s   real-time factor "
               f"{rtf:6.2f}x", end=end, file=sys.stderr, flush=True)
 
-    def others(self, wait_s: float = 0.5) -> list[str]:
+    def others(self, wait_s: float = 1.0) -> list[str]:
         """The nodes (not hidden ones such as the ros2 CLI daemon) already in this domain:
         the graph after discovering for ``wait_s`` wall seconds."""
         deadline = time.monotonic() + wait_s
