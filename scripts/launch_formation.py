@@ -9,8 +9,11 @@
 Starts a plant and a controller per robot, the virtual leader and the obstacle node, with
 DDS kept on the loopback interface (``--wide-discovery`` opts into other hosts), shows
 progress, and prints the same metrics as scripts/simulate.py (``--json``: one object, with
-``mode`` set). Ctrl-C stops every node (exit 130), SIGTERM too (exit 143). In realtime mode
-the loop's nodes run under SCHED_FIFO (``--rt-priority``, 50) when the user may.
+``mode`` set). The run's domain is ``--domain-id``, else the environment's ROS_DOMAIN_ID, else
+a free one; at start it prints the line that lets another shell watch the run. Ctrl-C stops
+every node (exit 130), SIGTERM too (exit 143), with one line saying the sim time reached and
+the bag. In realtime mode the loop's nodes run under SCHED_FIFO (``--rt-priority``, 50) when
+the user may.
 """
 
 import argparse

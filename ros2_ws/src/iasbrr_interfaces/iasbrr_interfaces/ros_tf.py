@@ -26,7 +26,7 @@ import ctypes
 import struct
 from typing import Sequence
 
-__all__ = ["TFMessage", "TF_TYPE", "TF_MSG_TEXT", "TF_TYPE_HASH", "tf_cdr", "is_stand_in"]
+__all__ = ["TFMessage", "TF_TYPE", "TF_MSG_TEXT", "TF_TYPE_HASH", "tf_cdr"]
 
 TF_TYPE = "tf2_msgs/msg/TFMessage"
 # tf2_msgs/msg/TFMessage.msg (geometry2, Jazzy): one field.
@@ -245,10 +245,6 @@ def _stand_in():
         __module__ = "tf2_msgs.msg"
 
     return TFMessage
-
-
-def is_stand_in(cls) -> bool:
-    return getattr(cls, "__doc__", "").startswith("Stand-in")
 
 
 try:
