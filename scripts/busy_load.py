@@ -15,7 +15,6 @@ the suite beside it.
 from __future__ import annotations
 
 import argparse
-import os
 import signal
 import subprocess
 import sys

@@ -277,6 +277,7 @@ def test_the_bag_holds_every_message_every_node_sent(busy_run):
     _, launch, _ = busy_run
     topics = launch.bag_topics()
     sent = {t: c["published"] for t, c in topics.items() if c["published"] is not None}
+    assert "/tf" in sent                           # (a publisher in every plant: summed)
     assert "/clock" in sent and "/scene" in sent and "/robot_2/controller_state" in sent
     assert {t: topics[t]["recorded"] for t in sent} == sent
 

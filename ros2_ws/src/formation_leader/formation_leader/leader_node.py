@@ -11,32 +11,45 @@ slow recorder slows the run instead of losing messages. Realtime: both on a wall
 
 from __future__ import annotations
 
+import dataclasses
+import math
 import time
 from collections import deque
 
 import numpy as np
+from geometry_msgs.msg import PoseStamped
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
-from iasbrr_interfaces.params import from_json
+from iasbrr_interfaces.frames import WORLD_FRAME, yaw_quaternion
 from iasbrr_interfaces.ros_io import IasbrrNode, Param, joint_state, qos_profile, run_node
-from iasbrr_interfaces.topics import (CLOCK_TOPIC, PROGRESS_QOS, PROGRESS_TOPIC,
-                                      REALTIME_CLOCK_QOS, REFERENCE_TOPIC, XY_NAMES, stamp_of,
-                                      step_of)
+from iasbrr_interfaces.topics import (CLOCK_TOPIC, LEADER_POSE_TOPIC, PROGRESS_QOS,
+                                      PROGRESS_TOPIC, REALTIME_CLOCK_QOS, REFERENCE_TOPIC,
+                                      VIEW_QOS, XY_NAMES, stamp_of, step_of, viz_every)
 from iasbrr_interfaces.wiring import leader_inputs
 
-from .trajectory import trajectory_from_dict
+from .trajectory import TRAJECTORY_TYPES, trajectory_from_dict
 
 PARAMS = {
     "robots": Param("strings", None, "names of the robots whose states mark the team's step"),
-    "trajectory": Param(str, None, "JSON of the trajectory (type p2p|line|circle|stationary "
-                                   "and its fields, as in a scenario file)"),
+    "trajectory.type": Param(str, None, "trajectory: p2p, line, circle or stationary; its "
+                                        "fields are the trajectory.* parameters"),
+    "viz_rate": Param(float, 50.0, "rate of /leader/pose (x_d, heading along v_d, for RViz "
+                                   "and Foxglove) [Hz of sim time]; 0: off"),
     "start_after": Param(int, 0, "realtime: start once this many nodes listen to /clock, "
                                  "plus 1 s for the rest of discovery (lockstep starts on "
                                  "the start barrier of every node)"),
     "recorder_window": Param(int, 0, "lockstep: periods the team may run ahead of what the "
                                      "recorder holds (its /_recorder/progress); 0: no "
                                      "recorder to wait for"),
+}
+# The fields of each trajectory type (`trajectory.TRAJECTORY_TYPES`), with their units.
+TRAJECTORY_DOCS = {
+    "start": "start position [m]", "goal": "goal position [m]", "t0": "start time [s]",
+    "T": "duration of the move [s]", "velocity": "cruise velocity [m/s]",
+    "ramp": "duration of the speed ramp [s]", "center": "centre [m]", "radius": "radius [m]",
+    "angular_speed": "angular speed (> 0: counter-clockwise) [rad/s]",
+    "phase0": "angle at t0 [rad]", "position": "position [m]",
 }
 SETTLE_S = 1.0
 MAX_LAG = 10        # realtime: periods sim time may fall behind wall time (< TickClock.RESYNC)
@@ -45,12 +58,16 @@ MAX_LAG = 10        # realtime: periods sim time may fall behind wall time (< Ti
 class LeaderNode(IasbrrNode):
     def __init__(self) -> None:
         super().__init__("leader", PARAMS)
-        self.trajectory = trajectory_from_dict(from_json(self.params["trajectory"], "trajectory"))
+        self.trajectory = self._trajectory()
         robots = self.params["robots"]
         self.pub_ref = self.create_publisher(JointState, REFERENCE_TOPIC, self.qos)
         self.pub_clock = self.create_publisher(
             Clock, CLOCK_TOPIC, self.qos if self.params["mode"] == "lockstep"
             else qos_profile(REALTIME_CLOCK_QOS))
+        self.pub_pose = self.create_publisher(PoseStamped, LEADER_POSE_TOPIC,
+                                              qos_profile(VIEW_QOS))
+        self.viz_every = viz_every(self.params["control_rate"], self.params["viz_rate"])
+        self.heading = 0.0              # of the pose: along v_d, kept while v_d = 0
         self.log_ref = np.zeros((self.steps, 3, 2))
         self.log_clock_wall = np.full(self.steps, np.nan)   # realtime: wall time of each /clock
         if self.params["mode"] == "realtime":
@@ -74,6 +91,26 @@ class LeaderNode(IasbrrNode):
         # everything else follows from it.
         self.step_inputs(required, self.team_reached, first=lambda: self.publish_reference(0))
 
+    def _trajectory(self):
+        """The trajectory of ``trajectory.type`` from its ``trajectory.<field>`` parameters
+        (declared once the type is known)."""
+        kind = self.params["trajectory.type"]
+        if kind not in TRAJECTORY_TYPES:
+            raise ValueError(f"trajectory.type: unknown {kind!r} (allowed: "
+                             f"{', '.join(TRAJECTORY_TYPES)})")
+        spec = {}
+        for f in dataclasses.fields(TRAJECTORY_TYPES[kind]):
+            vector = "tuple" in str(f.type)
+            default = None if f.default is dataclasses.MISSING else (
+                list(f.default) if vector else float(f.default))
+            spec[f"trajectory.{f.name}"] = Param("floats" if vector else float, default,
+                                                 f"{kind} trajectory: "
+                                                 f"{TRAJECTORY_DOCS.get(f.name, f.name)}")
+        values = self._declare(spec)
+        self.params.update(values)
+        return trajectory_from_dict({"type": kind, **{k.split(".", 1)[1]: v
+                                                      for k, v in values.items()}})
+
     def clock_listeners(self) -> int:
         """Realtime: the nodes listening to /clock, not counting launchers' progress displays
         (a team split over several launchers has one per launcher), each node once (the
@@ -96,6 +133,16 @@ class LeaderNode(IasbrrNode):
         x, v, a = self.trajectory.sample(k * self.dt)
         self.log_ref[k] = (x, v, a)
         self.pub_ref.publish(joint_state(k, self.dt_ns, XY_NAMES, x, v, a))
+        if self.viz_every and k % self.viz_every == 0:
+            if math.hypot(v[0], v[1]) > 1e-9:
+                self.heading = math.atan2(v[1], v[0])
+            pose = PoseStamped()
+            pose.header.stamp.sec, pose.header.stamp.nanosec = stamp_of(k, self.dt_ns)
+            pose.header.frame_id = WORLD_FRAME
+            pose.pose.position.x, pose.pose.position.y = float(x[0]), float(x[1])
+            (pose.pose.orientation.x, pose.pose.orientation.y, pose.pose.orientation.z,
+             pose.pose.orientation.w) = yaw_quaternion(self.heading)
+            self.pub_pose.publish(pose)
 
     def publish_clock(self, k: int) -> None:
         clock = Clock()
@@ -131,7 +178,7 @@ class LeaderNode(IasbrrNode):
             self.publish_reference(k + 1)
         if k == self.steps:
             self.save_log(reference=self.log_ref)
-            self.finish([self.pub_ref, self.pub_clock])
+            self.finish([self.pub_ref, self.pub_clock, self.pub_pose])
 
     def wall_tick(self) -> None:
         """Realtime: one period per timer tick, but never more than `MAX_LAG` periods behind
@@ -161,7 +208,7 @@ class LeaderNode(IasbrrNode):
         else:
             self.publish_clock(k)
             self.save_log(reference=self.log_ref, clock_wall=self.log_clock_wall)
-            self.finish([self.pub_ref, self.pub_clock])
+            self.finish([self.pub_ref, self.pub_clock, self.pub_pose])
 
 
 def main(args=None) -> None:

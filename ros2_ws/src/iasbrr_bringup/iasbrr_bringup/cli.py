@@ -21,13 +21,23 @@ __all__ = ["add_scenario_arguments", "scenario_from_args", "run_main", "Progress
            "print_report"]
 
 
-def add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("scenario", help="name of a shipped scenario or path to a YAML file")
-    parser.add_argument("--controller", choices=CONTROLLERS, help="override the controller")
-    parser.add_argument("--duration", type=float, help="override the duration [s]")
-    parser.add_argument("--out", help="folder for the time series and figures")
-    parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+def add_scenario_arguments(parser: argparse.ArgumentParser, out_help: str) -> None:
+    """SCENARIO, --controller, --duration, --out (its help: what this command writes there),
+    --json, --quiet; the epilog lists the shipped scenarios and the controllers."""
+    from .scenario import scenario_dir, shipped_scenarios
+    shipped = ", ".join(shipped_scenarios())
+    parser.add_argument("scenario", help=f"a shipped scenario ({shipped}) or the path of a "
+                                         f"YAML file")
+    parser.add_argument("--controller", choices=CONTROLLERS,
+                        help="override the scenario's controller (controller.name)")
+    parser.add_argument("--duration", type=float, metavar="S",
+                        help="override the scenario's duration [s of sim time]")
+    parser.add_argument("--out", metavar="DIR", help=out_help)
+    parser.add_argument("--json", action="store_true",
+                        help="print one JSON object (the metrics) on stdout and nothing else")
     parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    parser.epilog = (f"shipped scenarios: {shipped} (in {scenario_dir()}; copy one to start "
+                     f"your own). controllers: {', '.join(CONTROLLERS)}.")
 
 
 def scenario_from_args(args: argparse.Namespace) -> Scenario:
@@ -53,20 +63,33 @@ def run_main(main: Callable[[], int]) -> None:
     sys.exit(code)
 
 
+# Progress on stderr: on a terminal one live line, redrawn at most every LIVE_PERIOD_S; in a
+# log file or CI (stderr not a terminal) one line every LOG_PERIOD_S of wall time (a dozen
+# lines for a one-minute run), and the last one.
+LIVE_PERIOD_S = 0.5
+LOG_PERIOD_S = 5.0
+
+
 class Progress:
-    """Prints ``sim time / duration, real-time factor`` on stderr, on one updating line."""
+    """Prints ``sim time / duration, real-time factor`` on stderr: a live line on a terminal,
+    otherwise a line every `LOG_PERIOD_S` wall seconds and at the end."""
 
     def __init__(self, duration: float, dt: float, enabled: bool = True) -> None:
-        self.duration, self.dt, self.enabled = duration, dt, enabled and sys.stderr.isatty()
-        self.enabled_plain = enabled and not sys.stderr.isatty()
+        self.duration, self.dt, self.enabled = duration, dt, enabled
+        self.live = sys.stderr.isatty()
+        self.period = LIVE_PERIOD_S if self.live else LOG_PERIOD_S
+        self._last = -math.inf          # wall time of the last line
 
     def __call__(self, k: int, steps: int, wall: float) -> None:
+        if not self.enabled or (k < steps and wall - self._last < self.period):
+            return
+        self._last = wall
         sim = k * self.dt
         rtf = sim / wall if wall > 0 else float("inf")
         line = f"t = {sim:7.2f} / {self.duration:.2f} s   real-time factor {rtf:7.1f}x"
-        if self.enabled:
+        if self.live:
             print("\r" + line, end="" if k < steps else "\n", file=sys.stderr, flush=True)
-        elif self.enabled_plain and (k >= steps or int(sim) % 10 == 0):
+        else:
             print(line, file=sys.stderr, flush=True)
 
 

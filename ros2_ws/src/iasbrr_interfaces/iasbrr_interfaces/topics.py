@@ -37,7 +37,8 @@ __all__ = ["STATE_NAMES", "CMD_NAMES", "XY_NAMES", "LEADER", "diag_names", "stat
            "ground_truth_topic", "cmd_topic", "diag_topic", "correction_topic",
            "REFERENCE_TOPIC", "LEADER_SHIFT_TOPIC", "CLOCK_TOPIC", "SCENE_TOPIC", "QosSpec",
            "STEP_QOS", "LATEST_QOS", "REALTIME_CLOCK_QOS", "PROGRESS_QOS", "RECORDER_WINDOW",
-           "PROGRESS_TOPIC", "lockstep_topics", "step_of", "stamp_of", "node_names"]
+           "PROGRESS_TOPIC", "lockstep_topics", "TF_TOPIC", "LEADER_POSE_TOPIC", "odom_topic",
+           "VIEW_QOS", "viz_every", "step_of", "stamp_of", "node_names"]
 
 STATE_NAMES = ("x", "y", "tilt_x", "tilt_y")
 CMD_NAMES = ("u_x", "u_y", "motor_1", "motor_2", "motor_3")
@@ -49,6 +50,8 @@ LEADER_SHIFT_TOPIC = "/leader/field_shift"
 CLOCK_TOPIC = "/clock"
 SCENE_TOPIC = "/scene"
 PROGRESS_TOPIC = "/_recorder/progress"
+TF_TOPIC = "/tf"
+LEADER_POSE_TOPIC = "/leader/pose"
 
 
 def diag_names(per_plane: tuple[str, ...]) -> tuple[str, ...]:
@@ -84,6 +87,16 @@ def lockstep_topics(robots: tuple[str, ...], ground_truth: bool) -> tuple[str, .
         ("ground_truth",) if ground_truth else ())
     return tuple(f"/{r}/{kind}" for r in robots for kind in per_robot) + (
         REFERENCE_TOPIC, LEADER_SHIFT_TOPIC, CLOCK_TOPIC)
+
+
+def odom_topic(robot: str) -> str:
+    return f"/{robot}/odom"
+
+
+def viz_every(control_rate: float, viz_rate: float) -> int:
+    """Publish the viewer topics every this many control periods (``viz_rate`` [Hz], at most
+    the control rate); 0 (never) for ``viz_rate <= 0``."""
+    return max(1, int(round(control_rate / viz_rate))) if viz_rate > 0 else 0
 
 
 def node_names(robots: tuple[str, ...]) -> dict[str, str]:
@@ -122,6 +135,10 @@ RECORDER_WINDOW = 64
 PROGRESS_QOS = QosSpec("reliable", "transient_local", 1)
 # Realtime mode: only the latest value matters (zero-order hold).
 LATEST_QOS = QosSpec("best_effort", "volatile", 1)
+# Viewer topics (/tf, odometry, the leader's pose), in either mode: reliable and volatile, as
+# tf2 broadcasters offer and RViz asks (a late viewer starts at the present); the start barrier
+# makes sure the recorder gets the first ones in lockstep. 100 samples are 2 s at 50 Hz.
+VIEW_QOS = QosSpec("reliable", "volatile", 100)
 # Realtime /clock: the latest tick, but delivered for sure, so that every node sees the end.
 REALTIME_CLOCK_QOS = QosSpec("reliable", "volatile", 1)
 
