@@ -105,9 +105,12 @@ def test_a_killed_node_stops_the_run_and_the_bag_holds_everything_before(tmp_pat
     print(victim, {t: k_kill - max(steps[t]) for t in dead})
     for topic in dead:
         assert max(steps[topic]) >= k_kill - 100, (topic, max(steps[topic]), k_kill)
-    # Every survivor's every message is in the bag (the recorder drains before they stop).
+    # Every survivor's every message is in the bag (the recorder drains before they stop); /tf
+    # has a publisher in every plant, the dead one's unknown.
     topics = launch.bag_topics()
-    survivors = {t: c for t, c in topics.items() if c["published"] is not None}
+    shared = {"/tf"} if victim.endswith("/plant") else set()
+    survivors = {t: c for t, c in topics.items()
+                 if c["published"] is not None and t not in shared}
     assert set(expected) - set(dead) <= set(survivors)
     assert {t: c["recorded"] for t, c in survivors.items()} == {
         t: c["published"] for t, c in survivors.items()}

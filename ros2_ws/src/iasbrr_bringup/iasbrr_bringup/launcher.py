@@ -9,7 +9,7 @@ Crash policy: a node that exits with an error or is killed (any signal, SIGKILL 
 noticed at the next poll (every ``poll_s``, 50 ms) and stops the whole run: `NodeFailed` names
 the node, the reason (exit code, fall, or the signal) and shows the last lines of its log; the
 recorder is stopped first, while the surviving nodes still run, then the others, so the bag
-holds everything published up to the crash and is finalised. There is no "keep going" policy: see docs/design.md.
+holds everything they published and is finalised. There is no "keep going" policy: see docs/design.md.
 """
 
 from __future__ import annotations
@@ -93,6 +93,7 @@ class Launch:
     rt_priority: int | None = None  # realtime: SCHED_FIFO priority of the loop (None: default)
     children: list[_Child] = field(default_factory=list)
     shm_cleaned: Cleaned = Cleaned(0, 0)   # segments of killed nodes removed by `stop`
+    failed: bool = False            # a node failed (`poll` raised `NodeFailed`)
 
     def __post_init__(self) -> None:
         self.out = Path(self.out)
@@ -186,6 +187,7 @@ class Launch:
             if code is None:
                 done = done and child.spec.service
             elif code != 0 and not child.hung:
+                self.failed = True
                 raise NodeFailed(self._failure(child, code))
         return done
 
@@ -213,14 +215,15 @@ class Launch:
 
     def stop(self) -> None:
         """SIGINT every child still running, then SIGKILL what is left after a grace period.
-        Services (the recorder) go first: after a complete run every node has already
-        exited, its last messages acknowledged by the recorder; after a failure or an
-        interrupt the surviving nodes are still alive while the recorder drains, so their
-        DDS writers can still repair whatever the recorder has not yet received, and the bag
-        holds everything they published. If a child died by a signal, the shared-memory
-        segments of dead owners are removed (`shm_cleaned`)."""
-        for group in ([c for c in self.children if c.spec.service],
-                      [c for c in self.children if not c.spec.service]):
+        After a failure the recorder goes first: the surviving nodes, stalled in lockstep, are
+        still alive while it drains, so their DDS writers can still repair whatever it has not
+        received, and the bag holds everything they published. Otherwise (a complete run, whose
+        nodes have exited with their messages acknowledged, or an interrupt) the nodes go first,
+        so that nothing is published after the recorder stopped. If a child died by a signal,
+        the shared-memory segments of dead owners are removed (`shm_cleaned`)."""
+        nodes = [c for c in self.children if not c.spec.service]
+        services = [c for c in self.children if c.spec.service]
+        for group in ((services, nodes) if self.failed else (nodes, services)):
             for child in group:
                 if child.proc.poll() is None:
                     os.killpg(child.proc.pid, signal.SIGINT)
@@ -254,6 +257,7 @@ class Launch:
                 if timeout_s is not None and time.perf_counter() - start > timeout_s:
                     running = [c.spec.fqn for c in self.children
                                if c.proc.poll() is None and not c.spec.service]
+                    self.failed = True
                     raise NodeFailed(f"run not finished after {timeout_s:g} s; still running: "
                                      f"{', '.join(running)}")
                 time.sleep(poll_s)

@@ -96,7 +96,7 @@ EXIT_BAD_OUTPUT = 2
 
 PROG = 'recorder'
 QUIET_S = 0.25          # a stop drains delivered samples until none came for this long
-DRAIN_MAX_S = 5.0       # ... or for at most this long
+DRAIN_MAX_S = 2.0       # ... or for at most this long (well inside the launcher's 5 s grace)
 
 
 def cdr_stamp_ns(data: bytes) -> int:
