@@ -7,7 +7,8 @@
 
 Writes DIR/table.md (best value per task bold), DIR/table.csv, DIR/fig5_<task>.png (formation
 runs) and DIR/fig6_<task>.png (the *_obstacles runs). --json prints one object
-{"table": [{"task", "controller", "ISE", "IAE", "ITAE", "ITSE", "compute_us_per_step"}, ...],
+{"table": [{"task", "controller", "ISE", "IAE", "ITAE", "ITSE", "effort", "chattering",
+"r2_mean", "compute_us_per_step"}, ...],
 ...} on stdout; progress goes to stderr. Unknown controllers or tasks: one error line, exit 2.
 """
 

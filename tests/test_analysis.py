@@ -120,7 +120,8 @@ def test_report_and_figures(run, bag, tmp_path):
     assert report == tmp_path / "report" / "report.md" and report.exists()
     text = report.read_text()
     pngs = sorted((tmp_path / "report").glob("*.png"))
-    assert {p.stem for p in pngs} == {"paths", "tilt", "commands", "sliding", "errors"}
+    assert {p.stem for p in pngs} == {"paths", "tilt", "commands", "sliding", "estimation",
+                                      "errors"}
     for png in pngs:
         assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
         assert png.stat().st_size > 30_000, png.name

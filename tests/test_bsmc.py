@@ -494,7 +494,7 @@ def test_robot_law_dispatches_to_the_law_kernel(name):
                 DT)
         tail = (u2, m2, d2, np.empty(4), np.empty(ls.p.shape[1]))
         if CONTROLLERS[name].law == "ihsmc":
-            ihsmc_robot(b.gains, *args, *tail)
+            ihsmc_robot(b.gains, *args, b.mem, *tail)
         else:
             bsmc_robot(b.gains, *args, b.mem, *tail)
         assert_array_equal(u, u2)
@@ -528,7 +528,8 @@ def _team_call(name, meas, v_prev, offsets, leader, lp, ly, mem, first):
     ls = rc.learner
     u, motors, diag = np.zeros((n, 2)), np.zeros((n, 3)), np.zeros((n, 2, N_DIAG))
     team_distributed(rc.law, rc.gains, np.repeat(P_NOM[None], n, 0), np.repeat(P2M[None], n, 0),
-                     np.full(n, ROBOT.tau_max), meas, v_prev, offsets, GRAPH.A, GRAPH.b, leader,
+                     np.full(n, ROBOT.tau_max), meas, v_prev, np.zeros((n, 2)), offsets, GRAPH.A,
+                     GRAPH.b, leader,
                      ls.code, lp, ly, ls.rates, ls.leakage, ls.sigma_min, ls.input_scale,
                      ls.dims, DT, first, mem, u, motors, diag)
     return u, motors, diag
@@ -638,8 +639,9 @@ def test_a_bool_is_no_gain(make):
 
 
 def test_gains_array_order():
-    g = BsmcGains(c1=1, c2=2, c3=3, k4=4, k5=5, sgn_width=0.06, tilt_max=0.07, filter_omega=8)
-    assert_array_equal(g.as_array(), [1, 2, 3, 4, 5, 0.06, 0.07, 8])
+    g = BsmcGains(c1=1, c2=2, c3=3, k4=4, k5=5, sgn_width=0.06, tilt_max=0.07, filter_omega=8,
+                  nb_accel="filtered", nb_accel_tau=0.02)
+    assert_array_equal(g.as_array(), [1, 2, 3, 4, 5, 0.06, 0.07, 8, 1, 0.02])
     assert g.as_array().dtype == np.float64
 
 

@@ -15,7 +15,7 @@ import pytest
 from formation_leader.trajectory import trajectory_from_dict
 from iasbrr_bringup import compare as cmp
 from iasbrr_bringup import robustness as rob
-from iasbrr_bringup.metrics import NAMES as INDEXES
+from iasbrr_bringup.metrics import NAMES as INDEXES, SMOOTHNESS
 from iasbrr_bringup.reference import build_setup, simulate
 from iasbrr_bringup.tuning import controller_overrides
 from iasbrr_bringup.scenario import ScenarioError, load_scenario
@@ -66,7 +66,7 @@ def test_json_rows_equal_the_in_process_run(compare_run):
                                      "controller": controller_overrides(row["controller"])})
     from iasbrr_bringup.reference import summary
     m = summary(simulate(sc))["metrics"]
-    for key in INDEXES:
+    for key in INDEXES + SMOOTHNESS:
         assert row[key] == pytest.approx(m[key], rel=1e-12)
 
 
@@ -78,7 +78,7 @@ def test_csv_and_markdown_hold_the_table(compare_run):
     assert len(rows) == len(table)
     for r, j in zip(rows, table):
         assert (r["task"], r["controller"]) == (j["task"], j["controller"])
-        for key in INDEXES + ("compute_us_per_step",):
+        for key in INDEXES + SMOOTHNESS + ("compute_us_per_step",):
             assert float(r[key]) == j[key]                      # repr round-trips exactly
         assert r["fell"] == "False"
     md = (out / "table.md").read_text()
@@ -89,7 +89,8 @@ def test_csv_and_markdown_hold_the_table(compare_run):
     # per task and index exactly the lowest value(s) are bold
     for task in ("p2p", "line"):
         trows = [j for j in table if j["task"] == task]
-        for col, key in enumerate(INDEXES + ("compute_us_per_step",), start=2):
+        for key in cmp.MARKED:
+            col = cmp.ROW_KEYS.index(key)
             low = min(j[key] for j in trows)
             for j, line in zip(table, body):
                 if j["task"] != task:

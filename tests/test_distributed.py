@@ -16,7 +16,7 @@ from iasbrr_bringup.reference import simulate, summary
 from iasbrr_bringup.run_logs import result_from_logs
 from iasbrr_bringup.scenario import load_scenario
 from iasbrr_interfaces.topics import (LEADER_SHIFT_TOPIC, REFERENCE_TOPIC, correction_topic,
-                                      state_topic)
+                                      state_topic, uncertainty_topic)
 
 from _infra import BUSY, ROOT, alive
 
@@ -44,9 +44,24 @@ def test_lockstep_reproduces_the_in_process_run(busy_run):
     ref = simulate(sc)
     assert dist.steps_done == ref.steps_done == sc.steps
     assert np.abs(ref.reference[..., 0] - ref.target[..., 0]).max() > 1e-3   # field active
-    for name in ("state", "u", "motors", "diag", "reference", "target", "leader", "obstacles"):
+    for name in ("state", "u", "motors", "diag", "reference", "target", "leader", "obstacles",
+                 "model_residual", "xi_true"):
         np.testing.assert_allclose(getattr(dist, name), getattr(ref, name), rtol=0, atol=1e-9,
                                    err_msg=name)
+
+
+def test_the_bag_keeps_the_ground_truth_of_the_learner(busy_run):
+    """The plants' /<robot>/uncertainty is recorded, and the analysis of the bag alone gives
+    the in-process xi_true and the same estimation report."""
+    from iasbrr_bringup.analysis import bag_summary, load_bag, run_result
+    sc, launch, _ = busy_run
+    data = load_bag(launch.out)
+    ref = simulate(sc)
+    got = run_result(data, sc)
+    np.testing.assert_allclose(got.xi_true, ref.xi_true, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(got.model_residual, ref.model_residual, rtol=0, atol=1e-9)
+    a, b = bag_summary(data, sc)["estimation"], summary(ref)["estimation"]
+    assert a["r2_mean"] == pytest.approx(b["r2_mean"], rel=1e-9)
 
 
 def test_lockstep_reproduces_a_baseline_controller(tmp_path):
@@ -57,7 +72,7 @@ def test_lockstep_reproduces_a_baseline_controller(tmp_path):
     wall = launch.run(timeout_s=120)
     dist, ref = result_from_logs(sc, launch.log_dir, wall), simulate(sc)
     assert np.abs(ref.diag[..., 10]).max() > 0            # xi_hat: the estimator is on
-    for name in ("state", "u", "diag"):
+    for name in ("state", "u", "diag", "xi_true"):
         np.testing.assert_allclose(getattr(dist, name), getattr(ref, name), rtol=0, atol=1e-9,
                                    err_msg=name)
     for robot in sc.robot_names:
@@ -116,6 +131,10 @@ def test_subscriptions_follow_the_communication_graph(tmp_path):
                     continue
                 seen[robot] = {name for name, _ in subs if name != "/parameter_events"}
         assert seen == expected
+        for robot in sc.robot_names:        # the learner's ground truth is for analysis only
+            truth = node.get_subscriptions_info_by_topic(uncertainty_topic(robot))
+            assert not [s for s in truth if s.node_name == "controller"]
+            assert node.get_publishers_info_by_topic(uncertainty_topic(robot))
         assert REFERENCE_TOPIC not in seen["robot_3"] and state_topic("robot_1") not in \
             seen["robot_3"]
     finally:

@@ -62,7 +62,8 @@ def _robot_call(gains, own, *, offset=None, nb_w=NO_W, nb_state=NO_STATE, nb_acc
                 nb_offset, pin, np.zeros((3, 2)) if leader is None else leader,
                 L_ORFBLS if learn else L_NONE, orf_p,
                 orf_y, rates_vector(cfg), cfg.leakage, cfg.sigma_min,
-                np.asarray(cfg.input_scale), cfg.dims(), DT, u, motors, diag, np.empty(4),
+                np.asarray(cfg.input_scale), cfg.dims(), DT, np.zeros((2, 2)), u, motors, diag,
+                np.empty(4),
                 np.empty(orf_p.shape[1]))
     return u, motors, diag
 
@@ -83,6 +84,7 @@ def _pinned_loop(gains, x0, theta0, duration, *, true_params=P_NOM, pulses=None,
     rates, scale = rates_vector(cfg), np.asarray(cfg.input_scale)
     u, motors, diag = np.zeros(2), np.zeros(3), np.zeros((2, N_DIAG))
     orf_x, grad = np.empty(4), np.empty(orf_p.shape[1])
+    mem = np.zeros((2, 2))
     plant, gyro = PlantWorkspace(1), np.zeros(1)
     params = np.asarray(true_params)[None]
     pulses = np.zeros((0, 6)) if pulses is None else pulses
@@ -92,7 +94,7 @@ def _pinned_loop(gains, x0, theta0, duration, *, true_params=P_NOM, pulses=None,
         ihsmc_robot(g, P_NOM, P2M, tau_max, st[0], offset, NO_W, NO_STATE, NO_ACC, NO_OFF, 1.0,
                     leader, L_ORFBLS if learn else L_NONE, orf_p, orf_y, rates, cfg.leakage,
                     cfg.sigma_min, scale,
-                    cfg.dims(), dt, u, motors, diag, orf_x, grad)
+                    cfg.dims(), dt, mem, u, motors, diag, orf_x, grad)
         log_state[k], log_diag[k], log_motor[k] = st[0], diag, motors
         disturbance_torques(k * dt, pulses, 0, plant.tau_ext)
         plant.step(params, gyro, st, u[None], dt, 1)
@@ -256,7 +258,8 @@ def _run_distributed_first(gains, meas, offsets, A, b, leader):
     orf_p = np.repeat(_orf_params()[None], n, axis=0)
     v_prev = np.full((n, 2), np.nan)                 # must not be read on the first step
     team_distributed(LAW_IHSMC, gains.as_array(), p_nom, p2m, np.full(n, NO_LIMIT), meas,
-                     v_prev, offsets, A, b, leader, L_NONE, orf_p, np.zeros((n, 2)),
+                     v_prev, np.zeros((n, 2)), offsets, A, b, leader, L_NONE, orf_p,
+                     np.zeros((n, 2)),
                      rates_vector(ORF), ORF.leakage, ORF.sigma_min, np.ones(4), DIMS, DT, True,
                      np.zeros((n, 2, 2)), u, motors, diag)
     assert_allclose(v_prev, meas[:, :, STATE_V], rtol=0, atol=0)

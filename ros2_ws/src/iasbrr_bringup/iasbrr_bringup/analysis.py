@@ -61,9 +61,10 @@ import numpy as np
 import yaml
 
 from iasbrr_interfaces.topics import (CLOCK_TOPIC, CMD_NAMES, LEADER, LEADER_SHIFT_TOPIC,
-                                      REFERENCE_TOPIC, STATE_NAMES, XY_NAMES, cmd_topic,
-                                      correction_topic, diag_topic, ground_truth_topic,
-                                      state_topic, step_of)
+                                      REFERENCE_TOPIC, STATE_NAMES, UNCERTAINTY_NAMES,
+                                      XY_NAMES, cmd_topic, correction_topic, diag_topic,
+                                      ground_truth_topic, state_topic, step_of,
+                                      uncertainty_topic)
 
 from .bag import BagReader
 from .reference import RunResult, summary
@@ -71,7 +72,7 @@ from .scenario import ScenarioError
 
 __all__ = ["AnalysisError", "BagData", "RunScenario", "load_bag", "find_bag", "run_result",
            "bag_summary", "plot_paths", "plot_tilt", "plot_commands", "plot_sliding",
-           "plot_errors", "write_report", "PLOTS"]
+           "plot_errors", "plot_estimation", "write_report", "PLOTS"]
 
 JOINT_STATE = "sensor_msgs/msg/JointState"
 CLOCK_TYPE = "rosgraph_msgs/msg/Clock"
@@ -252,6 +253,8 @@ class BagData:
     conflicts: dict[str, int]           # {topic: repeated stamps with different content}
     publish_span_s: float               # last - first publish time of the per-step messages
     warnings: list[str] = field(default_factory=list)
+    # (K, n, 6) /<robot>/uncertainty position (UNCERTAINTY_NAMES); None if not recorded
+    uncertainty: np.ndarray | None = None
 
     @property
     def n(self) -> int:
@@ -420,6 +423,8 @@ def load_bag(path: str | os.PathLike, *, params: str | os.PathLike | None = None
         per_step[cmd_topic(r)] = "e"
         per_step[diag_topic(r)] = "p"
         per_step[correction_topic(r)] = "xyz"
+        per_step[uncertainty_topic(r)] = "p"
+    optional = {t(r) for r in robots for t in (ground_truth_topic, uncertainty_topic)}
     wanted = [t for t in list(per_step) + [CLOCK_TOPIC] if t in topics]
     for t in wanted:
         if t != CLOCK_TOPIC and topics[t] != JOINT_STATE:
@@ -464,7 +469,8 @@ def load_bag(path: str | os.PathLike, *, params: str | os.PathLike | None = None
 
     expected = {"pv": STATE_NAMES, "e": CMD_NAMES, "xyz": XY_NAMES}
     for t, names in labels.items():
-        want = expected.get(per_step[t])
+        want = UNCERTAINTY_NAMES if t in optional and per_step[t] == "p" else \
+            expected.get(per_step[t])
         if want is not None and names != want:
             raise AnalysisError(f"{bag_path}: {t} has names {names}, expected {want}")
 
@@ -520,7 +526,7 @@ def load_bag(path: str | os.PathLike, *, params: str | os.PathLike | None = None
         if missing.size:
             gaps[t] = _ranges(missing)
     for t in per_step:
-        if t not in present and t not in (ground_truth_topic(r) for r in robots):
+        if t not in present and t not in optional:
             gaps[t] = [(0, K - 1)] if K else []
             present[t] = np.zeros(K, dtype=bool)
     n = len(robots)
@@ -546,6 +552,7 @@ def load_bag(path: str | os.PathLike, *, params: str | os.PathLike | None = None
     has_truth = any(ground_truth_topic(r) in dense for r in robots)
     if has_truth and not all(ground_truth_topic(r) in dense for r in robots):
         warnings.append("only some robots recorded /ground_truth")
+    has_xi = all(uncertainty_topic(r) in dense for r in robots)
     state = robot_stack(state_topic, (8,))
     truth = robot_stack(ground_truth_topic, (8,)) if has_truth else None
     if not any(state_topic(r) in dense for r in robots):
@@ -565,7 +572,9 @@ def load_bag(path: str | os.PathLike, *, params: str | os.PathLike | None = None
         clock=np.array(stamps.get(CLOCK_TOPIC, []), dtype=np.int64) * 1e-9,
         present=present, gaps=gaps, duplicates=dups, conflicts=conflicts,
         publish_span_s=((pub_last - pub_first) * 1e-9 if pub_first is not None else 0.0),
-        warnings=warnings)
+        warnings=warnings,
+        uncertainty=robot_stack(uncertainty_topic, (len(UNCERTAINTY_NAMES),)) if has_xi
+        else None)
 
 
 # --------------------------------------------------------------------------- RunResult
@@ -659,11 +668,19 @@ def run_result(data: BagData, scenario=None, *, wall_time_s: float | None = None
         for k in range(steps):
             obstacles[k] = np.array([o.positions(k * dt) for o in sc.obstacles],
                                     dtype=float).reshape(-1, 2)
+    # The plants' ground truth of the learner (`iasbrr_sim.plant_node`), when recorded.
+    xi = residual = None
+    if data.uncertainty is not None and all(data.present[uncertainty_topic(r)][:steps].all()
+                                            for r in names):
+        unc = data.uncertainty[:steps][:, idx]
+        xi = unc[..., 0:2]
+        residual = np.stack([unc[..., 2:4], unc[..., 4:6]], axis=-1)
     return RunResult(
         scenario=sc, t=np.arange(steps) * sc.dt, state=state, u=u, motors=motors, diag=diag,
         reference=reference, target=target, leader=leader_mod, obstacles=obstacles,
         steps_done=steps, wall_time_s=float(data.publish_span_s if wall_time_s is None
-                                            else wall_time_s), fell=fell)
+                                            else wall_time_s), fell=fell,
+        model_residual=residual, xi_true=xi)
 
 
 def bag_summary(data: BagData, scenario=None, *, mode: str | None = None,
@@ -821,8 +838,32 @@ def plot_errors(result: RunResult):
          np.linalg.norm(pos - result.target, axis=2))], "position errors")
 
 
+def plot_estimation(result: RunResult):
+    """The estimate xi_hat over the lumped uncertainty xi_true it should cancel, per robot and
+    plane (a flat line when the run recorded no ground truth)."""
+    sc = result.scenario
+    truth = result.xi_true
+    fig = _figure(figsize=(9.0, 2.2 * sc.n + 0.6), layout="constrained")
+    axes = fig.subplots(sc.n, 2, sharex=True, squeeze=False)
+    for i, name in enumerate(sc.robot_names):
+        for p, plane in enumerate(XY_NAMES):
+            ax = axes[i, p]
+            if truth is not None:
+                ax.plot(result.t, truth[:, i, p], color="0.55", lw=1.0, label="ξ true")
+            ax.plot(result.t, result.xi_hat[:, i, p], color="C3", lw=1.0, label="ξ̂ estimate")
+            ax.set_ylabel(f"{name}, {plane} plane")
+            ax.grid(True, alpha=0.3)
+    axes[0, 0].legend(loc="best", fontsize=8)
+    for ax in axes[-1]:
+        ax.set_xlabel("time t [s]")
+    fig.suptitle(f"{sc.name} ({sc.controller.name}): estimate ξ̂ over the lumped uncertainty "
+                 f"ξ (units of the sliding variable's rate)"
+                 + ("" if truth is not None else "; no ground truth recorded"))
+    return fig
+
+
 PLOTS = {"paths": plot_paths, "tilt": plot_tilt, "commands": plot_commands,
-         "sliding": plot_sliding, "errors": plot_errors}
+         "sliding": plot_sliding, "estimation": plot_estimation, "errors": plot_errors}
 
 
 # --------------------------------------------------------------------------- report

@@ -35,7 +35,7 @@ import numpy as np
 from iasbrr_control.ihsmc import N_DIAG
 from iasbrr_sim.model import STATE_X
 
-from .metrics import METRICS_DEFINITION, NAMES as INDEXES
+from .metrics import ESTIMATION_DEFINITION, METRICS_DEFINITION, NAMES as INDEXES, SMOOTHNESS
 from .reference import RunResult, build_setup, simulate, summary, team_control
 from .scenario import CONTROLLERS, Scenario, ScenarioError, load_scenario
 from .tuning import controller_overrides
@@ -47,7 +47,9 @@ __all__ = ["add_study_arguments", "duration_overrides", "TASKS", "MODES", "COMPU
 
 TASKS = ("p2p", "line", "circle")
 MODES = ("inprocess", "lockstep")
-ROW_KEYS = ("task", "controller", "ISE", "IAE", "ITAE", "ITSE", "compute_us_per_step")
+ROW_KEYS = ("task", "controller", "ISE", "IAE", "ITAE", "ITSE", "effort", "chattering",
+            "r2_mean", "compute_us_per_step")
+MARKED = INDEXES + SMOOTHNESS + ("compute_us_per_step",)   # lower is better
 COMPUTE_DEFINITION = (
     "compute_us_per_step: mean wall time of one robot's control-law evaluation per control "
     "period [us], plant excluded; in-process: the compiled team control kernel re-run over the "
@@ -93,6 +95,7 @@ def _control_loop(centralised, law, learner, gains, s_nom, p2m, tau_max, states,
     diag = np.zeros((n, 2, N_DIAG))
     ly = np.zeros((n, 2))
     v_prev = np.zeros((n, 2))
+    nb_est = np.zeros((n, 2))
     ctrl_mem = np.zeros((n, 2, 2))
     leader = np.empty((3, 2))
     for k in range(N):
@@ -101,8 +104,8 @@ def _control_loop(centralised, law, learner, gains, s_nom, p2m, tau_max, states,
             for p in range(2):
                 offsets[i, 0, p] = offset_pos[k, i, p]
         leader[:] = leader_log[k]
-        team_control(centralised, law, gains, s_nom, p2m, tau_max, meas, v_prev, offsets, A, b,
-                     S, leader, learner, lp, ly, rates, leakage, sigma_min, input_scale, dims,
+        team_control(centralised, law, gains, s_nom, p2m, tau_max, meas, v_prev, nb_est, offsets,
+                     A, b, S, leader, learner, lp, ly, rates, leakage, sigma_min, input_scale, dims,
                      dt, k == 0, ctrl_mem, u, motors, diag)
     return u.copy()
 
@@ -195,8 +198,11 @@ def run_scenario(sc: Scenario, task: str, mode: str = "inprocess",
 
 def _row(run: Run) -> dict:
     m = run.report["metrics"]
+    est = run.report.get("estimation")
     return {"task": run.task, "controller": run.controller,
-            **{k: float(m[k]) for k in INDEXES}, "compute_us_per_step": float(run.compute_us)}
+            **{k: float(m[k]) for k in INDEXES + SMOOTHNESS},
+            "r2_mean": float(est["r2_mean"]) if est else float("nan"),
+            "compute_us_per_step": float(run.compute_us)}
 
 
 def _extra(run: Run) -> dict:
@@ -212,7 +218,7 @@ def _extra(run: Run) -> dict:
 # --------------------------------------------------------------------------- tables
 
 def best_marks(rows: list[dict], fell: dict[tuple[str, str], bool] | None = None,
-               keys: tuple[str, ...] = INDEXES + ("compute_us_per_step",)) -> set:
+               keys: tuple[str, ...] = MARKED) -> set:
     """``{(task, controller, key)}`` of the smallest value per task and key, among runs that
     did not fall (a fallen run's integrals stop early and would look best). Ties all marked."""
     fell = fell or {}
@@ -220,12 +226,12 @@ def best_marks(rows: list[dict], fell: dict[tuple[str, str], bool] | None = None
     for task in dict.fromkeys(r["task"] for r in rows):
         ok = [r for r in rows if r["task"] == task and not fell.get((task, r["controller"]))]
         for key in keys:
-            vals = [r[key] for r in ok if math.isfinite(r[key])]
+            vals = [r[key] for r in ok if math.isfinite(r.get(key, math.nan))]
             if not vals:
                 continue
             low = min(vals)
             for r in ok:
-                if math.isfinite(r[key]) and r[key] <= low * (1 + 1e-12):
+                if math.isfinite(r.get(key, math.nan)) and r[key] <= low * (1 + 1e-12):
                     marks.add((task, r["controller"], key))
     return marks
 
@@ -233,7 +239,7 @@ def best_marks(rows: list[dict], fell: dict[tuple[str, str], bool] | None = None
 def _fmt(v: float, key: str) -> str:
     if not math.isfinite(v):
         return "n/a"
-    if key == "compute_us_per_step":
+    if key in ("compute_us_per_step", "r2_mean"):
         return f"{v:.2f}"
     return f"{v:.6g}"
 
@@ -244,14 +250,15 @@ def table_markdown(rows: list[dict], extras: list[dict] | None = None, mode: str
     fell = {(e["task"], e["controller"]): e["fell"] for e in extras or []}
     ext = {(e["task"], e["controller"]): e for e in extras or []}
     marks = best_marks(rows, fell)
-    head = ["task", "controller", *INDEXES, "compute [µs/step]"]
+    head = ["task", "controller", *INDEXES, "effort [N²m²s]", "chattering [N m]", "ξ̂ R²",
+            "compute [µs/step]"]
     if extras:
         head += ["max \\|tilt\\| [rad]", "final formation error [cm]", "fell"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in rows:
         cells = [r["task"], r["controller"]]
-        for key in INDEXES + ("compute_us_per_step",):
-            text = _fmt(r[key], key)
+        for key in INDEXES + SMOOTHNESS + ("r2_mean", "compute_us_per_step"):
+            text = _fmt(r.get(key, math.nan), key)
             cells.append(f"**{text}**" if (r["task"], r["controller"], key) in marks else text)
         if extras:
             e = ext[(r["task"], r["controller"])]
@@ -259,7 +266,9 @@ def table_markdown(rows: list[dict], extras: list[dict] | None = None, mode: str
                       f"yes (t = {e['sim_time_s']:.2f} s)" if e["fell"] else "no"]
         lines.append("| " + " | ".join(cells) + " |")
     lines += ["", f"Mode: {mode}. Bold: the lowest value per task among runs that did not "
-              "fall.", "", f"Indexes: {METRICS_DEFINITION}.", "", f"{COMPUTE_DEFINITION}."]
+              "fall (ξ̂ R²: higher is better, not marked).", "", f"Indexes: {METRICS_DEFINITION}.",
+              "", f"ξ̂ R²: {ESTIMATION_DEFINITION}; without an estimator ξ̂ = 0.", "",
+              f"{COMPUTE_DEFINITION}."]
     return "\n".join(lines) + "\n"
 
 

@@ -8,7 +8,15 @@ number as ``METRICS_DEFINITION``):
 * ``ISE = int e^2 dt``, ``IAE = int |e| dt``, ``ITAE = int t |e| dt``, ``ITSE = int t e^2 dt``
   over the whole run, trapezoidal rule on the control-rate samples, time from the run's start;
 * per robot: the sum over its two planes; team totals: the sum over robots;
-* tilt angles are reported apart (same four indexes on ``theta``, in rad).
+* tilt angles are reported apart (same four indexes on ``theta``, in rad);
+* smoothness of the command ``u`` (planar torques applied, N m): ``effort = int u^2 dt``
+  (trapezoid) and ``chattering = sum_k |u_k+1 - u_k|``, the total variation ``int |du/dt| dt``
+  of the piecewise-constant command, summed like the others;
+* ``estimation``: how well the estimator's output ``xi_hat`` follows the lumped uncertainty
+  ``xi_true`` it should cancel (`iasbrr_control.uncertainty`), after a warm-up (``ESTIMATION_
+  WARMUP_S``), per robot and plane: ``r2 = 1 - mean((xi_hat - xi)^2) / var(xi)``,
+  ``nrmse = rms(xi_hat - xi) / rms(xi)``, ``corr`` (Pearson; 0 when either is constant);
+  ``r2_mean`` the mean of ``r2`` over robots and planes.
 """
 
 from __future__ import annotations
@@ -17,14 +25,22 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["METRICS_DEFINITION", "indexes", "summarise"]
+__all__ = ["METRICS_DEFINITION", "ESTIMATION_DEFINITION", "NAMES", "SMOOTHNESS", "indexes",
+           "smoothness", "estimation", "summarise"]
 
 METRICS_DEFINITION = (
     "position error e = x - x* per robot and plane [m], x* = tracked reference incl. field "
     "shifts; ISE=int e^2, IAE=int |e|, ITAE=int t|e|, ITSE=int t e^2 dt (trapezoid, control "
     "rate, t from run start); robot value = sum of its 2 planes, team value = sum over robots; "
-    "tilt indexes computed the same way on theta [rad]")
+    "tilt indexes computed the same way on theta [rad]; effort=int u^2 dt [N^2 m^2 s], "
+    "chattering=sum |u_k+1 - u_k| [N m] on the applied planar torques, summed alike")
 NAMES = ("ISE", "IAE", "ITAE", "ITSE")
+SMOOTHNESS = ("effort", "chattering")
+ESTIMATION_WARMUP_S = 2.0
+ESTIMATION_DEFINITION = (
+    "xi_hat against xi_true (the lumped uncertainty in the slot the estimate cancels) after "
+    f"{ESTIMATION_WARMUP_S:g} s per robot and plane: r2 = 1 - mean((xi_hat-xi)^2)/var(xi), "
+    "nrmse = rms(xi_hat-xi)/rms(xi), corr = Pearson; r2_mean over robots and planes")
 
 
 def indexes(t: np.ndarray, e: np.ndarray) -> dict[str, np.ndarray]:
@@ -36,6 +52,44 @@ def indexes(t: np.ndarray, e: np.ndarray) -> dict[str, np.ndarray]:
     return {"ISE": np.trapezoid(e ** 2, t, axis=0), "IAE": np.trapezoid(np.abs(e), t, axis=0),
             "ITAE": np.trapezoid(tt * np.abs(e), t, axis=0),
             "ITSE": np.trapezoid(tt * e ** 2, t, axis=0)}
+
+
+def smoothness(t: np.ndarray, u: np.ndarray) -> dict[str, np.ndarray]:
+    """``effort`` and ``chattering`` of ``u`` (time on axis 0) for every trailing index."""
+    if len(t) < 2:
+        zero = np.zeros(u.shape[1:])
+        return {"effort": zero, "chattering": zero}
+    return {"effort": np.trapezoid(u ** 2, t, axis=0),
+            "chattering": np.abs(np.diff(u, axis=0)).sum(axis=0)}
+
+
+def _fit(est: np.ndarray, truth: np.ndarray) -> dict[str, float]:
+    err = est - truth
+    var = float(np.var(truth))
+    rms = float(np.sqrt(np.mean(truth ** 2)))
+    sd = float(np.std(est)) * float(np.std(truth))
+    return {"r2": 1.0 - float(np.mean(err ** 2)) / var if var > 0 else float("nan"),
+            "nrmse": float(np.sqrt(np.mean(err ** 2))) / rms if rms > 0 else float("nan"),
+            "corr": float(np.mean((est - est.mean()) * (truth - truth.mean()))) / sd
+            if sd > 0 else 0.0}
+
+
+def estimation(t: np.ndarray, xi_hat: np.ndarray, xi_true: np.ndarray,
+               names: tuple[str, ...]) -> dict[str, Any]:
+    """The ``estimation`` object of a run: fit of xi_hat (N, n, 2) to xi_true (N, n, 2)."""
+    keep = t >= ESTIMATION_WARMUP_S
+    if keep.sum() < 2:
+        keep = np.ones_like(t, dtype=bool)
+    robots = []
+    for i, name in enumerate(names):
+        planes = {plane: _fit(xi_hat[keep, i, p], xi_true[keep, i, p])
+                  for p, plane in enumerate(("x", "y"))}
+        robots.append({"name": name, **planes,
+                       "rms_xi_true": float(np.sqrt(np.mean(xi_true[keep, i] ** 2))),
+                       "rms_xi_hat": float(np.sqrt(np.mean(xi_hat[keep, i] ** 2)))})
+    r2 = [r[p]["r2"] for r in robots for p in ("x", "y")]
+    return {"r2_mean": float(np.mean(r2)), "robots": robots,
+            "warmup_s": ESTIMATION_WARMUP_S, "definition": ESTIMATION_DEFINITION}
 
 
 def _min_pair_distance(pos: np.ndarray) -> float:
@@ -51,13 +105,13 @@ def _min_pair_distance(pos: np.ndarray) -> float:
 def summarise(*, scenario: str, controller: str, mode: str, names: tuple[str, ...],
               t: np.ndarray, position: np.ndarray, reference: np.ndarray, target: np.ndarray,
               tilt: np.ndarray, obstacles: np.ndarray, obstacle_radii: np.ndarray,
-              steps: int, wall_time_s: float, fell: bool) -> dict[str, Any]:
+              steps: int, wall_time_s: float, fell: bool, u: np.ndarray) -> dict[str, Any]:
     """The ``--json`` object of a run (the contract shared by every command).
 
-    position, reference, target, tilt: (N, n, 2); obstacles (N, k, 2), obstacle_radii (k,).
+    position, reference, target, tilt, u: (N, n, 2); obstacles (N, k, 2), obstacle_radii (k,).
     """
     e = position - reference
-    per_robot = {k: v.sum(axis=1) for k, v in indexes(t, e).items()}          # (n,)
+    per_robot = {k: v.sum(axis=1) for k, v in {**indexes(t, e), **smoothness(t, u)}.items()}
     tilt_idx = {k: float(v.sum()) for k, v in indexes(t, tilt).items()}
     final_err = np.linalg.norm(position[-1] - target[-1], axis=1)             # (n,)
     max_tilt = np.abs(tilt).max(axis=(0, 2))                                   # (n,)
@@ -78,7 +132,7 @@ def summarise(*, scenario: str, controller: str, mode: str, names: tuple[str, ..
         "min_robot_distance_m": _min_pair_distance(position),
         "min_obstacle_distance_m": clearance,
         "fell": bool(fell),
-        "robots": [{"name": name, **{k: float(per_robot[k][i]) for k in NAMES},
+        "robots": [{"name": name, **{k: float(per_robot[k][i]) for k in NAMES + SMOOTHNESS},
                     "max_abs_tilt_rad": float(max_tilt[i]),
                     "final_position_error_m": float(final_err[i])}
                    for i, name in enumerate(names)],

@@ -11,9 +11,12 @@ import dataclasses
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import yaml
 
 from formation_leader.trajectory import TRAJECTORY_TYPES
+from iasbrr_control.ihsmc import N_DIAG
+from iasbrr_control.uncertainty import slot_weights
 from iasbrr_interfaces.params import flatten, to_json
 from iasbrr_interfaces.topics import node_names
 from iasbrr_sim.model import state_to_message
@@ -50,6 +53,16 @@ def _obstacle_dicts(sc: Scenario) -> list[dict[str, Any]]:
              for k, v in dataclasses.asdict(o).items() if v is not None} for o in sc.obstacles]
 
 
+def _xi_weight(sc: Scenario, i: int) -> float:
+    """Robot i's weight of the ball row in its law's lumped uncertainty (the plant publishes
+    xi with it): ``k3 s_ii`` for the distributed IHSMC (with the paper's switching signs the
+    sign varies per step; the analysis takes it from the logged S2, e4), 0 for the BSMC."""
+    c = sc.controller
+    gains = c.gains.as_array() if c.law == "ihsmc" else c.bsmc.as_array()
+    upright = np.zeros((1, sc.n, 2, N_DIAG))        # sgn(0) = +1: the fixed-sign weight
+    return float(slot_weights(c.law, gains, sc.graph.S, upright)[0, i, 0])
+
+
 def node_specs(sc: Scenario, mode: str, log_dir: str | Path,
                bag_dir: str | Path | None = None, drop: float = 0.0,
                delay: float = 0.0, rt_priority: int = 0) -> list[NodeSpec]:
@@ -84,6 +97,7 @@ def node_specs(sc: Scenario, mode: str, log_dir: str | Path,
             "uncertainty.body_inertia": unc.body_inertia,
             "uncertainty.gyro_momentum": unc.gyro_momentum,
             **flatten(unc.friction, "uncertainty.friction"),
+            "xi_weight": _xi_weight(sc, i),
         }
         idx, weights = graph.neighbour_weights(i)
         controller = {

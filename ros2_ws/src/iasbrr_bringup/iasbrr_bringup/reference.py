@@ -25,18 +25,19 @@ from typing import Callable
 import numba
 import numpy as np
 
-from iasbrr_control.ihsmc import DIAG_NAMES, N_DIAG, ihsmc_team_centralised
+from iasbrr_control.ihsmc import D_XI, DIAG_NAMES, N_DIAG, ihsmc_team_centralised
 from iasbrr_control.laws import robot_controller, team_distributed
+from iasbrr_control.uncertainty import xi_true
 from iasbrr_sim.model import STATE_THETA, STATE_X
 from iasbrr_sim.omniwheel import Omniwheels, saturate_planar
 from iasbrr_sim.plant import (disturbance_array, disturbance_torques, measurement_noise,
-                              noise_generator, team_rk4, true_params)
+                              noise_generator, team_model_residual, team_rk4, true_params)
 from obstacle_field.potential import STRATEGIES, field_step
 
-from .metrics import summarise
+from .metrics import estimation, summarise
 from .scenario import Scenario
 
-__all__ = ["RunResult", "TeamSetup", "build_setup", "team_control", "simulate", "summary",
+__all__ = ["RunResult", "TeamSetup", "lumped_uncertainty", "build_setup", "team_control", "simulate", "summary",
            "save"]
 
 
@@ -57,6 +58,25 @@ class RunResult:
     steps_done: int
     wall_time_s: float
     fell: bool
+    # (N, n, 2, 2) [d_theta, d_x] per plane: what the nominal model misses at the applied u
+    # (`iasbrr_sim.plant.team_model_residual`); None when the run did not record it
+    model_residual: np.ndarray | None = None
+    # (N, n, 2) the lumped uncertainty the estimate should cancel (`lumped_uncertainty`)
+    xi_true: np.ndarray | None = None
+
+    @property
+    def xi_hat(self) -> np.ndarray:
+        """(N, n, 2) the estimator's output per robot and plane."""
+        return self.diag[..., D_XI]
+
+
+def lumped_uncertainty(sc: Scenario, diag: np.ndarray, residual: np.ndarray) -> np.ndarray:
+    """xi_true (N, n, 2) of a run of ``sc`` from its diagnostics and model residuals, in the
+    slot of the scenario's law (`iasbrr_control.uncertainty`)."""
+    c = sc.controller
+    gains = c.gains.as_array() if c.law == "ihsmc" else c.bsmc.as_array()
+    return xi_true(c.law, gains, sc.graph.S, diag, residual,
+                   centralised=c.solve == "centralised")
 
 
 @dataclass
@@ -109,8 +129,8 @@ def build_setup(sc: Scenario) -> TeamSetup:
 
 
 @numba.njit(cache=True)
-def team_control(centralised, law, gains, s_nom, p2m, tau_max, meas, v_prev, offsets, A, b, S,
-                 leader, learner, lp, ly, rates, leakage, sigma_min, input_scale, dims, dt,
+def team_control(centralised, law, gains, s_nom, p2m, tau_max, meas, v_prev, nb_est, offsets, A,
+                 b, S, leader, learner, lp, ly, rates, leakage, sigma_min, input_scale, dims, dt,
                  first, ctrl_mem, u, motors, diag):
     """Step 3 of a period: every robot's command, in the scenario's solve form."""
     if centralised:
@@ -118,8 +138,8 @@ def team_control(centralised, law, gains, s_nom, p2m, tau_max, meas, v_prev, off
                                lp, ly, rates, leakage, sigma_min, input_scale, dims, dt, u,
                                motors, diag)
     else:
-        team_distributed(law, gains, s_nom, p2m, tau_max, meas, v_prev, offsets, A, b, leader,
-                         learner, lp, ly, rates, leakage, sigma_min, input_scale, dims, dt,
+        team_distributed(law, gains, s_nom, p2m, tau_max, meas, v_prev, nb_est, offsets, A, b,
+                         leader, learner, lp, ly, rates, leakage, sigma_min, input_scale, dims, dt,
                          first, ctrl_mem, u, motors, diag)
 
 
@@ -127,9 +147,9 @@ def team_control(centralised, law, gains, s_nom, p2m, tau_max, meas, v_prev, off
 def _run_chunk(k0, k1, dt, n_sub, fall_limit, centralised, law, learner, st, s_true, s_nom,
                gyro, p2m, tau_max, gains, A, b, S, f_static, leader_ref, obstacles, obs_radii,
                field_strategy, field_params, pulses, noise, lp, ly, rates, leakage,
-               sigma_min, input_scale, dims, v_prev, ctrl_mem, positions, robot_filters,
+               sigma_min, input_scale, dims, v_prev, nb_est, ctrl_mem, positions, robot_filters,
                leader_filter, log_state, log_u, log_motor, log_diag, log_ref, log_target,
-               log_leader):
+               log_leader, log_resid):
     """Advance the team from step k0 to k1; returns the first step not done (a fall stops)."""
     n = st.shape[0]
     meas = np.empty_like(st)
@@ -165,8 +185,8 @@ def _run_chunk(k0, k1, dt, n_sub, fall_limit, centralised, law, learner, st, s_t
             leader += leader_filter
             for i in range(n):
                 offsets[i] += robot_filters[i]
-        team_control(centralised, law, gains, s_nom, p2m, tau_max, meas, v_prev, offsets, A, b,
-                     S, leader, learner, lp, ly, rates, leakage, sigma_min, input_scale, dims,
+        team_control(centralised, law, gains, s_nom, p2m, tau_max, meas, v_prev, nb_est, offsets,
+                     A, b, S, leader, learner, lp, ly, rates, leakage, sigma_min, input_scale, dims,
                      dt, k == 0, ctrl_mem, u, motors, diag)
         for i in range(n):
             saturate_planar(u[i], p2m[i], tau_max[i], motors[i])     # the plant's own limit
@@ -180,6 +200,7 @@ def _run_chunk(k0, k1, dt, n_sub, fall_limit, centralised, law, learner, st, s_t
                 log_ref[k, i, p] = leader[0, p] + offsets[i, 0, p]
                 log_target[k, i, p] = leader_ref[k, 0, p] + f_static[i, p]
         disturbance_torques(t, pulses, 0, tau_ext)
+        team_model_residual(s_true, s_nom, gyro, st, u, tau_ext, log_resid[k])
         team_rk4(s_true, gyro, st, u, tau_ext, dt, n_sub, k1b, k2b, k3b, k4b, tmp)
         for i in range(n):
             for p in range(2):
@@ -209,9 +230,11 @@ def simulate(sc: Scenario, *, progress: Callable[[int, int, float], None] | None
     log_ref = np.zeros((N, n, 2))
     log_target = np.zeros((N, n, 2))
     log_leader = np.zeros((N, 3, 2))
+    log_resid = np.zeros((N, n, 2, 2))
     lp = setup.learner_p.copy()
     ly = np.zeros((n, 2))
     v_prev = np.zeros((n, 2))
+    nb_est = np.zeros((n, 2))
     ctrl_mem = np.zeros((n, 2, 2))
     positions = np.zeros((n, 2))          # last period's measured positions, for the field
     robot_filters = np.zeros((n, 3, 2))
@@ -231,9 +254,10 @@ def simulate(sc: Scenario, *, progress: Callable[[int, int, float], None] | None
             setup.tau_max, setup.gains, sc.graph.A, sc.graph.b, sc.graph.S, sc.offsets,
             leader_ref, obstacles, setup.obstacle_radii, setup.field_strategy,
             setup.field_params, setup.pulses, noise, lp, ly, setup.learner_rates,
-            setup.leakage, setup.sigma_min, setup.input_scale, setup.dims, v_prev, ctrl_mem,
+            setup.leakage, setup.sigma_min, setup.input_scale, setup.dims, v_prev, nb_est,
+            ctrl_mem,
             positions, robot_filters, leader_filter, log_state, log_u, log_motor, log_diag, log_ref, log_target,
-            log_leader)
+            log_leader, log_resid)
         if progress is not None:
             progress(done, N, time.perf_counter() - start)
         if done < k_end:
@@ -244,20 +268,26 @@ def simulate(sc: Scenario, *, progress: Callable[[int, int, float], None] | None
     return RunResult(scenario=sc, t=t[:m], state=log_state[:m], u=log_u[:m],
                      motors=log_motor[:m], diag=log_diag[:m], reference=log_ref[:m],
                      target=log_target[:m], leader=log_leader[:m], obstacles=obstacles[:m],
-                     steps_done=m, wall_time_s=wall, fell=m < N)
+                     steps_done=m, wall_time_s=wall, fell=m < N,
+                     model_residual=log_resid[:m],
+                     xi_true=lumped_uncertainty(sc, log_diag[:m], log_resid[:m]))
 
 
 def summary(result: RunResult, mode: str = "inprocess") -> dict:
     """The ``--json`` metrics object of a run (`metrics.summarise`)."""
     sc = result.scenario
-    return summarise(
+    report = summarise(
         scenario=sc.name, controller=sc.controller.name, mode=mode, names=sc.robot_names,
         t=result.t, position=result.state[:, :, :, STATE_X], reference=result.reference,
         target=result.target, tilt=result.state[:, :, :, STATE_THETA],
         obstacles=result.obstacles,
         obstacle_radii=np.array([o.radius for o in sc.obstacles], dtype=float).reshape(-1)
         + sc.nominal.body_radius, steps=result.steps_done, wall_time_s=result.wall_time_s,
-        fell=result.fell)
+        fell=result.fell, u=result.u)
+    truth = result.xi_true
+    if truth is not None:
+        report["estimation"] = estimation(result.t, result.xi_hat, truth, sc.robot_names)
+    return report
 
 
 def save(result: RunResult, folder: str | Path) -> Path:
@@ -268,6 +298,10 @@ def save(result: RunResult, folder: str | Path) -> Path:
     np.savez_compressed(path, t=result.t, state=result.state, u=result.u, motors=result.motors,
                         diag=result.diag, reference=result.reference, target=result.target,
                         leader=result.leader, obstacles=result.obstacles,
+                        **({} if result.xi_true is None else
+                           {"xi_true": result.xi_true, "xi_hat": result.xi_hat}),
+                        **({} if result.model_residual is None else
+                           {"model_residual": result.model_residual}),
                         robot_names=np.array(result.scenario.robot_names),
                         diag_names=np.array(DIAG_NAMES))
     return path

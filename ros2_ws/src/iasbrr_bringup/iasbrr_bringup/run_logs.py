@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .reference import RunResult
+from .reference import RunResult, lumped_uncertainty
 from .scenario import Scenario
 
 __all__ = ["result_from_logs", "tick_latency", "timing_counts"]
@@ -40,14 +40,17 @@ def result_from_logs(sc: Scenario, folder: str | Path, wall_time_s: float) -> Ru
     for i in range(sc.n):
         reference[:, i] = leader_mod[:, 0] + (sc.offsets[i] + corr[:, i, 0])
         target[:, i] = leader[:steps, 0] + sc.offsets[i]
+    diag = np.stack([c["diag"][:steps] for c in controllers], axis=1)
+    residual = (np.stack([p["model_residual"][:steps] for p in plants], axis=1)
+                if all("model_residual" in p for p in plants) else None)
     return RunResult(
         scenario=sc, t=np.arange(steps) * sc.dt, state=state,
         u=np.stack([p["u"][:steps] for p in plants], axis=1),
         motors=np.stack([c["motors"][:steps] for c in controllers], axis=1),
-        diag=np.stack([c["diag"][:steps] for c in controllers], axis=1),
-        reference=reference, target=target, leader=leader_mod,
+        diag=diag, reference=reference, target=target, leader=leader_mod,
         obstacles=field["obstacles"][:steps], steps_done=steps, wall_time_s=wall_time_s,
-        fell=fell)
+        fell=fell, model_residual=residual,
+        xi_true=None if residual is None else lumped_uncertainty(sc, diag, residual))
 
 
 def _timed_nodes(sc: Scenario) -> list[str]:

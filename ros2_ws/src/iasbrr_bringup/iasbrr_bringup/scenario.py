@@ -344,6 +344,10 @@ def _controller(node: _Node) -> ControllerConfig:
         raise ScenarioError(f"controller.solve: the centralised solve exists for the IHSMC laws "
                             f"only; {name} is distributed")
     gains = _dataclass_from(node.child("gains", {}), IhsmcGains)
+    if solve == "centralised" and (gains.lean_reference != "none"
+                                   or gains.nb_accel != "difference"):
+        raise ScenarioError("controller.gains.lean_reference: the centralised solve has no lean "
+                            "reference or neighbour-acceleration options (distributed only)")
     onode = node.child("orfbls", {})
     rates = _dataclass_from(onode.child("learning_rates", {}), LearningRates)
     orfbls = _dataclass_from(onode, OrfblsConfig, skip=("learning_rates",),

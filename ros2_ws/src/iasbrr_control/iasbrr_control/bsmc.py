@@ -44,13 +44,13 @@ from iasbrr_sim.omniwheel import saturate_planar
 
 from .ihsmc import (D_E1, D_E2, D_E3, D_E4, D_GAMMA, D_S1, D_S2, D_S3, D_U, D_UEQ, D_USW, D_UXI,
                     D_XI, formation_errors, own_weight)
+from .lean import NB_ACCEL, command_filter, lean_map, lean_reference
 from .learners import xi_hat
 from .orfbls import is_real
 
-__all__ = ["BsmcGains", "bsmc_robot", "lean_map"]
+__all__ = ["BsmcGains", "bsmc_robot", "check_nb_accel", "lean_map"]
 
-B_C1, B_C2, B_C3, B_K4, B_K5, B_WIDTH, B_TILT_MAX, B_OMEGA_F = range(8)
-_LEAN_STEP = 1e-3          # [rad] central difference for kappa
+B_C1, B_C2, B_C3, B_K4, B_K5, B_WIDTH, B_TILT_MAX, B_OMEGA_F, B_NB, B_NB_TAU = range(10)
 
 
 @dataclass(frozen=True)
@@ -66,6 +66,8 @@ class BsmcGains:
     sgn_width: float = 0.05
     tilt_max: float = 0.1     # lean limit of the formation loop [rad]
     filter_omega: float = 10.0  # command-filter bandwidth [rad/s]
+    nb_accel: str = "difference"   # in-neighbours' accelerations (`lean.neighbour_accel`)
+    nb_accel_tau: float = 0.0      # low-pass time constant of ``filtered`` [s]
 
     def __post_init__(self) -> None:
         for name in ("c1", "c2", "c3", "k4", "k5", "sgn_width", "tilt_max", "filter_omega"):
@@ -75,26 +77,21 @@ class BsmcGains:
                                  f"got {value!r}")
         if self.tilt_max >= 0.5 * np.pi:
             raise ValueError("controller.bsmc.tilt_max: must be below pi/2 rad")
+        check_nb_accel(self.nb_accel, self.nb_accel_tau, "controller.bsmc")
 
     def as_array(self) -> np.ndarray:
         return np.array([self.c1, self.c2, self.c3, self.k4, self.k5, self.sgn_width,
-                         self.tilt_max, self.filter_omega], dtype=np.float64)
+                         self.tilt_max, self.filter_omega, NB_ACCEL[self.nb_accel],
+                         self.nb_accel_tau], dtype=np.float64)
 
 
-@numba.njit(cache=True)
-def _sustained_accel(P, theta, v):
-    """``h``: the ball acceleration a held lean ``theta`` produces at speed ``v``."""
-    b_th, g_th, b_x, g_x = planar_bg(P, theta, 0.0, v)
-    return g_x - b_x / b_th * g_th
-
-
-@numba.njit(cache=True)
-def lean_map(P, v):
-    """``(h0, kappa)``: ``h(theta, v) ~ h0 + kappa theta`` near upright."""
-    h0 = _sustained_accel(P, 0.0, v)
-    kappa = (_sustained_accel(P, _LEAN_STEP, v) - _sustained_accel(P, -_LEAN_STEP, v)) \
-        / (2.0 * _LEAN_STEP)
-    return h0, kappa
+def check_nb_accel(source, tau, where: str) -> None:
+    """The neighbour-acceleration options of a law's gains (shared by both laws)."""
+    if source not in NB_ACCEL:
+        raise ValueError(f"{where}.nb_accel: unknown source {source!r}; choose one of "
+                         f"{', '.join(NB_ACCEL)}")
+    if not (is_real(tau) and np.isfinite(tau) and tau >= 0):
+        raise ValueError(f"{where}.nb_accel_tau: must be a finite number >= 0, got {tau!r}")
 
 
 @numba.njit(cache=True)
@@ -113,11 +110,8 @@ def bsmc_robot(gains, P_nom, planar_to_motor, tau_max, own, own_offset, nb_w, nb
         z1 = e3
         z2 = e4 + c1 * z1
         a_req = (acc - c1 * e4 - c2 * z2 - z1) / s_ii
-        h0, kappa = lean_map(P_nom[p], own[p, STATE_V])
-        theta_d = tilt_max * np.tanh((a_req - h0) / (kappa * tilt_max))
-        th_f = ctrl_mem[p, 0]
-        th_f_dot = ctrl_mem[p, 1]
-        th_f_ddot = wf * wf * (theta_d - th_f) - 2.0 * wf * th_f_dot
+        theta_d = lean_reference(P_nom[p], own[p, STATE_V], a_req, tilt_max)
+        th_f, th_f_dot, th_f_ddot = command_filter(ctrl_mem[p], theta_d, wf, dt)
         z3 = theta - th_f
         s = (omega - th_f_dot) + c3 * z3
         b_th, g_th, b_x, g_x = planar_bg(P_nom[p], theta, omega, own[p, STATE_V])
@@ -127,8 +121,6 @@ def bsmc_robot(gains, P_nom, planar_to_motor, tau_max, own, own_offset, nb_w, nb
         u_sw = -(gains[B_K4] * s + gains[B_K5] * np.tanh(s / gains[B_WIDTH])) / b_th
         u_xi = -xi / b_th
         u_out[p] = u_eq + u_sw + u_xi
-        ctrl_mem[p, 1] = th_f_dot + dt * th_f_ddot          # semi-implicit Euler
-        ctrl_mem[p, 0] = th_f + dt * ctrl_mem[p, 1]
         d = diag[p]
         d[D_E1], d[D_E2], d[D_E3], d[D_E4] = theta, omega, e3, e4
         d[D_S1], d[D_S2], d[D_S3] = z2, th_f, s

@@ -23,13 +23,14 @@ from iasbrr_interfaces.ros_io import IasbrrNode, Param, dataclass_params, joint_
 from iasbrr_interfaces.topics import (CMD_NAMES, LEADER_SHIFT_TOPIC, REFERENCE_TOPIC,
                                       cmd_topic, correction_topic, diag_names, diag_topic,
                                       state_topic)
-from iasbrr_sim.model import STATE_V, preset, state_from_message
+from iasbrr_sim.model import STATE_THETA, STATE_V, preset, state_from_message
 from iasbrr_sim.omniwheel import Omniwheels
 
 from .bls import BlsConfig
 from .bsmc import BsmcGains
 from .ihsmc import D_S3, DIAG_NAMES, N_DIAG, IhsmcGains
-from .laws import CONTROLLERS, robot_controller, robot_law
+from .laws import CONTROLLERS, nb_accel_options, robot_controller, robot_law
+from .lean import neighbour_accel
 from .orfbls import OrfblsConfig
 from .predictor import StatePredictor, extrapolate_rows, extrapolate_state
 
@@ -74,6 +75,7 @@ class ControllerNode(IasbrrNode):
         est = self.law.learner
         nominal = preset(p["preset"])
         self.P_nom = nominal.as_array()
+        self.nb_source, self.nb_tau = nb_accel_options(self.law.law, self.law.gains)
         drive = Omniwheels(nominal.planes[0].r_k, nominal.planes[0].r_w, nominal.alpha)
         self.p2m, self.tau_max = drive.planar_to_motor, nominal.tau_max
         self.est_y = np.zeros(2)
@@ -131,11 +133,15 @@ class ControllerNode(IasbrrNode):
             # in lockstep); a repeated message (realtime, zero-order hold) keeps the estimate.
             k_j = step_of_msg(msg, self.dt_ns)
             if k_j != self.nb_k_prev[j]:
+                span = (k_j - self.nb_k_prev[j]) * self.dt
                 for p in range(2):
                     v = self.nb_state[j, p, STATE_V]
-                    self.nb_accel[j, p] = ((v - self.nb_v_prev[j, p])
-                                           / ((k_j - self.nb_k_prev[j]) * self.dt)
-                                           if self.nb_k_prev[j] >= 0 else 0.0)
+                    diff = ((v - self.nb_v_prev[j, p]) / span if self.nb_k_prev[j] >= 0
+                            else 0.0)
+                    self.nb_accel[j, p] = neighbour_accel(
+                        self.nb_source, self.nb_tau, span if self.nb_k_prev[j] >= 0 else self.dt,
+                        diff, self.nb_accel[j, p], self.P_nom[p], v,
+                        self.nb_state[j, p, STATE_THETA])
                     self.nb_v_prev[j, p] = v
                 self.nb_k_prev[j] = k_j
             if f"state:{name}" in self.held_now:    # realtime, link lost: held, at rest

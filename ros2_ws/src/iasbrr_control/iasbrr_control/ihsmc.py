@@ -19,6 +19,13 @@ Gain signs. ``fixed`` (default) uses ``k = +k_bar``, matched to the plant's sign
 comparison and stalls the position loop (anchors Sec. 2.4; `tests/test_ihsmc.py` pins that).
 ``sgn(S3)`` in eq. (30) is smoothed to ``tanh(S3 / width)``.
 
+Lean reference (ours, issue 13; ``lean_reference: filtered``, default ``none`` = the paper's
+``theta* = 0``): the acceleration robot i must have for ``e4' = 0``, ``a = acc / s_ii``, asks for
+the lean that sustains it (`lean.lean_reference`, limited to ``tilt_max``), a command filter of
+bandwidth ``filter_omega`` gives ``theta*, theta*', theta*''``; then ``e1 = theta - theta*``,
+``e2 = theta' - theta*'`` and ``theta*''`` enters ``u_eq`` (``e2' = theta'' - theta*''``). The
+filter state lives in ``ctrl_mem``. xi's slot is unchanged (`uncertainty`).
+
 Two solve forms:
 
 * ``centralised``: the paper's stacked solve, ``u = Gamma^-1 [...]`` for all robots of a plane at
@@ -43,6 +50,7 @@ import numpy as np
 from iasbrr_sim.model import STATE_OMEGA, STATE_THETA, STATE_V, STATE_X, planar_bg
 from iasbrr_sim.omniwheel import saturate_planar
 
+from .lean import NB_ACCEL, command_filter, lean_reference
 from .learners import xi_hat
 from .orfbls import is_real
 
@@ -50,6 +58,7 @@ __all__ = ["IhsmcGains", "SIGN_POLICIES", "DIAG_NAMES", "N_DIAG", "own_weight",
            "formation_errors", "ihsmc_robot", "ihsmc_team_centralised"]
 
 SIGN_POLICIES = {"fixed": 0, "switching": 1}
+LEAN_REFERENCES = {"none": 0, "filtered": 1}
 
 # Per-plane diagnostics the kernels write (and the ROS controller node publishes).
 DIAG_NAMES = ("e1", "e2", "e3", "e4", "S1", "S2", "S3", "u_eq", "u_sw", "u_xi", "xi_hat",
@@ -59,7 +68,8 @@ DIAG_NAMES = ("e1", "e2", "e3", "e4", "S1", "S2", "S3", "u_eq", "u_sw", "u_xi", 
 N_DIAG = len(DIAG_NAMES)
 
 # Layout of the gains array the kernels read.
-G_K1, G_K2, G_K3, G_K4, G_K5, G_WIDTH, G_POLICY = range(7)
+G_K1, G_K2, G_K3, G_K4, G_K5, G_WIDTH, G_POLICY, G_LEAN, G_TILT_MAX, G_OMEGA_F, G_NB, \
+    G_NB_TAU = range(12)
 
 
 @dataclass(frozen=True)
@@ -73,9 +83,14 @@ class IhsmcGains:
     k5: float = 5.5
     sign_policy: str = "fixed"
     sgn_width: float = 0.05      # tanh width replacing sgn(S3) in eq. (30)
+    lean_reference: str = "none"   # theta*: "none" (paper, 0) or "filtered" (ours)
+    tilt_max: float = 0.1          # lean limit of the lean reference [rad]
+    filter_omega: float = 10.0     # its command-filter bandwidth [rad/s]
+    nb_accel: str = "difference"   # in-neighbours' accelerations (`lean.neighbour_accel`)
+    nb_accel_tau: float = 0.0      # low-pass time constant of ``filtered`` [s]
 
     def __post_init__(self) -> None:
-        for name in ("k1", "k2", "k3", "k4", "k5", "sgn_width"):
+        for name in ("k1", "k2", "k3", "k4", "k5", "sgn_width", "tilt_max", "filter_omega"):
             value = getattr(self, name)
             if not (is_real(value) and np.isfinite(value) and value > 0):
                 raise ValueError(f"controller.gains.{name}: must be a positive finite number, "
@@ -83,10 +98,24 @@ class IhsmcGains:
         if self.sign_policy not in SIGN_POLICIES:
             raise ValueError(f"controller.gains.sign_policy: unknown policy "
                              f"{self.sign_policy!r}; choose one of {sorted(SIGN_POLICIES)}")
+        if self.lean_reference not in LEAN_REFERENCES:
+            raise ValueError(f"controller.gains.lean_reference: unknown value "
+                             f"{self.lean_reference!r}; choose one of {', '.join(LEAN_REFERENCES)}")
+        if self.tilt_max >= 0.5 * np.pi:
+            raise ValueError("controller.gains.tilt_max: must be below pi/2 rad")
+        if self.nb_accel not in NB_ACCEL:
+            raise ValueError(f"controller.gains.nb_accel: unknown source {self.nb_accel!r}; "
+                             f"choose one of {', '.join(NB_ACCEL)}")
+        if not (is_real(self.nb_accel_tau) and np.isfinite(self.nb_accel_tau)
+                and self.nb_accel_tau >= 0):
+            raise ValueError(f"controller.gains.nb_accel_tau: must be a finite number >= 0, "
+                             f"got {self.nb_accel_tau!r}")
 
     def as_array(self) -> np.ndarray:
         return np.array([self.k1, self.k2, self.k3, self.k4, self.k5, self.sgn_width,
-                         SIGN_POLICIES[self.sign_policy]], dtype=np.float64)
+                         SIGN_POLICIES[self.sign_policy], LEAN_REFERENCES[self.lean_reference],
+                         self.tilt_max, self.filter_omega, NB_ACCEL[self.nb_accel],
+                         self.nb_accel_tau], dtype=np.float64)
 
 
 @numba.njit(cache=True)
@@ -142,7 +171,7 @@ def formation_errors(p, own, own_offset, nb_w, nb_state, nb_accel, nb_offset, pi
 @numba.njit(cache=True)
 def ihsmc_robot(gains, P_nom, planar_to_motor, tau_max, own, own_offset, nb_w, nb_state,
                 nb_accel, nb_offset, pin, leader, learner, orf_p, orf_y, orf_rates, leakage,
-                sigma_min, input_scale, dims, dt, u_out, motor_out, diag, orf_x, grad):
+                sigma_min, input_scale, dims, dt, ctrl_mem, u_out, motor_out, diag, orf_x, grad):
     """Distributed IHSMC of robot i (both planes); writes ``u_out`` (2,) and ``diag`` (2, N_DIAG).
 
     own (2, 4) measured state; own_offset (3, 2) rows ``[p, p', p'']`` of the robot's formation
@@ -150,7 +179,7 @@ def ihsmc_robot(gains, P_nom, planar_to_motor, tau_max, own, own_offset, nb_w, n
     nb_accel (k, 2) their acceleration estimates, nb_offset (k, 3, 2); pin = b_i; leader (3, 2)
     rows ``[x_L, v_L, a_L]`` (ignored when ``pin == 0``). orf_p (2, n_params), orf_y (2,) are the
     estimator's parameters and previous outputs (`learners.xi_hat`, code ``learner``), updated
-    in place.
+    in place; ctrl_mem (2, 2) the lean reference's filter state per plane.
     """
     s_ii = own_weight(pin, nb_w)
     for p in range(2):
@@ -158,12 +187,21 @@ def ihsmc_robot(gains, P_nom, planar_to_motor, tau_max, own, own_offset, nb_w, n
                                        pin, leader)
         e1 = own[p, STATE_THETA]
         e2 = own[p, STATE_OMEGA]
-        b_th, g_th, b_x, g_x = planar_bg(P_nom[p], e1, e2, own[p, STATE_V])
+        th_ddot_ref = 0.0
+        if gains[G_LEAN] == 1.0:                  # ours: theta* from the needed acceleration
+            theta_d = lean_reference(P_nom[p], own[p, STATE_V], acc / s_ii, gains[G_TILT_MAX])
+            th_ref, th_dot_ref, th_ddot_ref = command_filter(ctrl_mem[p], theta_d,
+                                                             gains[G_OMEGA_F], dt)
+            e1 -= th_ref
+            e2 -= th_dot_ref
+        b_th, g_th, b_x, g_x = planar_bg(P_nom[p], own[p, STATE_THETA], own[p, STATE_OMEGA],
+                                         own[p, STATE_V])
         k2, k3, s1, s2, s3 = _surfaces(gains, e1, e2, e3, e4)
         gamma = k3 * s_ii * b_x + b_th
         xi = xi_hat(learner, orf_p, orf_y, p, e1, e2, e3, e4, s3, input_scale, orf_rates,
                     leakage, sigma_min, dt, dims, orf_x, grad)
-        u_eq = (k3 * (acc - s_ii * g_x) - k2 * e4 - gains[G_K1] * e2 - g_th) / gamma  # (29)
+        u_eq = (k3 * (acc - s_ii * g_x) - k2 * e4 - gains[G_K1] * e2 - g_th
+                + th_ddot_ref) / gamma                                                   # (29)
         u_sw = -(gains[G_K4] * s3 + gains[G_K5] * np.tanh(s3 / gains[G_WIDTH])) / gamma  # (30)
         u_xi = -xi / gamma                                                               # (31)
         u_out[p] = u_eq + u_sw + u_xi

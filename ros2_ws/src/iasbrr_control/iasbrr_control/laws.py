@@ -21,16 +21,17 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from iasbrr_sim.model import N_STATE, STATE_V
+from iasbrr_sim.model import N_STATE, STATE_THETA, STATE_V
 
 from .bls import BlsConfig
-from .bsmc import BsmcGains, bsmc_robot
-from .ihsmc import IhsmcGains, ihsmc_robot
+from .bsmc import B_NB, BsmcGains, bsmc_robot
+from .ihsmc import G_NB, IhsmcGains, ihsmc_robot
+from .lean import neighbour_accel
 from .learners import LearnerSetup, learner_setup
 from .orfbls import OrfblsConfig
 
 __all__ = ["Controller", "CONTROLLERS", "LAWS", "RobotController", "robot_controller",
-           "robot_law", "team_distributed"]
+           "robot_law", "nb_accel_options", "team_distributed"]
 
 LAWS = {"ihsmc": 0, "bsmc": 1}
 LAW_IHSMC, LAW_BSMC = range(2)
@@ -73,6 +74,14 @@ def robot_controller(name: str, ihsmc: IhsmcGains, bsmc: BsmcGains, orfbls: Orfb
 
 
 @numba.njit(cache=True)
+def nb_accel_options(law, gains):
+    """``(source, tau)`` of the in-neighbour acceleration estimate (`lean.neighbour_accel`)
+    in either law's gain array."""
+    k = G_NB if law == LAW_IHSMC else B_NB
+    return int(gains[k]), gains[k + 1]
+
+
+@numba.njit(cache=True)
 def robot_law(law, gains, P_nom, planar_to_motor, tau_max, own, own_offset, nb_w, nb_state,
               nb_accel, nb_offset, pin, leader, learner, lp, ly, rates, leakage, sigma_min,
               input_scale, dims, dt, ctrl_mem, u_out, motor_out, diag, lx, grad):
@@ -80,7 +89,7 @@ def robot_law(law, gains, P_nom, planar_to_motor, tau_max, own, own_offset, nb_w
     if law == LAW_IHSMC:
         ihsmc_robot(gains, P_nom, planar_to_motor, tau_max, own, own_offset, nb_w, nb_state,
                     nb_accel, nb_offset, pin, leader, learner, lp, ly, rates, leakage, sigma_min,
-                    input_scale, dims, dt, u_out, motor_out, diag, lx, grad)
+                    input_scale, dims, dt, ctrl_mem, u_out, motor_out, diag, lx, grad)
     else:
         bsmc_robot(gains, P_nom, planar_to_motor, tau_max, own, own_offset, nb_w, nb_state,
                    nb_accel, nb_offset, pin, leader, learner, lp, ly, rates, leakage, sigma_min,
@@ -88,16 +97,24 @@ def robot_law(law, gains, P_nom, planar_to_motor, tau_max, own, own_offset, nb_w
 
 
 @numba.njit(cache=True)
-def team_distributed(law, gains, P_nom, planar_to_motor, tau_max, meas, v_prev, offsets, A, b,
-                     leader, learner, lp, ly, rates, leakage, sigma_min, input_scale, dims, dt,
-                     first, ctrl_mem, u, motors, diag):
+def team_distributed(law, gains, P_nom, planar_to_motor, tau_max, meas, v_prev, nb_est, offsets,
+                     A, b, leader, learner, lp, ly, rates, leakage, sigma_min, input_scale, dims,
+                     dt, first, ctrl_mem, u, motors, diag):
     """Every robot's `robot_law`, gathering its in-neighbours from the team arrays.
 
-    meas (n, 2, 4) measured states; v_prev (n, 2) last step's measured velocities (updated
-    here); offsets (n, 3, 2); A (n, n), b (n,) the graph; lp (n, 2, n_params), ly (n, 2),
+    meas (n, 2, 4) measured states; v_prev (n, 2) last step's measured velocities and nb_est
+    (n, 2) every robot's acceleration estimate as its listeners see it (both updated here);
+    offsets (n, 3, 2); A (n, n), b (n,) the graph; lp (n, 2, n_params), ly (n, 2),
     ctrl_mem (n, 2, 2); u (n, 2), motors (n, 3), diag (n, 2, N_DIAG) outputs.
     """
     n = meas.shape[0]
+    source, tau = nb_accel_options(law, gains)
+    for j in range(n):          # what every controller listening to j estimates, alike
+        for p in range(2):
+            v = meas[j, p, STATE_V]
+            diff = 0.0 if first else (v - v_prev[j, p]) / dt
+            nb_est[j, p] = neighbour_accel(source, tau, dt, diff, nb_est[j, p], P_nom[j, p], v,
+                                           meas[j, p, STATE_THETA])
     nb_w = np.empty(n)
     nb_state = np.empty((n, 2, N_STATE))
     nb_accel = np.empty((n, 2))
@@ -111,7 +128,7 @@ def team_distributed(law, gains, P_nom, planar_to_motor, tau_max, meas, v_prev, 
                 nb_w[k] = A[i, j]
                 nb_state[k] = meas[j]
                 for p in range(2):
-                    nb_accel[k, p] = 0.0 if first else (meas[j, p, STATE_V] - v_prev[j, p]) / dt
+                    nb_accel[k, p] = nb_est[j, p]
                 nb_offset[k] = offsets[j]
                 k += 1
         robot_law(law, gains, P_nom[i], planar_to_motor[i], tau_max[i], meas[i], offsets[i],

@@ -79,6 +79,11 @@ Choices made where the paper is silent or ambiguous
   zero at t = 0, and dy/dW_o,def = y_def = 0 too, so only the enhancement
   part of W_o moves in the first step; the other groups join once W_o != 0.
   This is normal for a gradient-adapted network with zero output layer.
+  Issue 13 option (ours): ``init_output_weight`` w0 > 0 sets every W_o entry to w0 and
+  ``init_alpha_scale`` a > 0 draws alpha ~ U(-a, a) (after the draws above, so the defaults
+  0, 0 keep today's parameters bit for bit). Then every group has a gradient from the first
+  step (alpha through W_o,def; c and sigma through alpha; beta, W_out and W_sub through
+  W_o,enh), at the price of a small non-zero initial output.
 * Input scaling: ``OrfblsConfig.input_scale`` is only stored here; the
   controller divides its inputs by it before calling these functions (none of
   the functions in this module scale inputs).
@@ -289,6 +294,8 @@ class OrfblsConfig:
     init_center_spread: float = 1.0
     init_sigma: float = 1.0
     init_weight_scale: float = 0.1
+    init_output_weight: float = 0.0      # W_o = w0 at the start (0: the output starts at 0)
+    init_alpha_scale: float = 0.0        # alpha ~ U(-a, a) at the start (0: alpha = 0)
     seed: int = 0
 
     def __post_init__(self):
@@ -318,7 +325,8 @@ class OrfblsConfig:
 
         for name, positive in (("sigma_min", True), ("leakage", False),
                                ("init_center_spread", False), ("init_sigma", True),
-                               ("init_weight_scale", False)):
+                               ("init_weight_scale", False), ("init_output_weight", False),
+                               ("init_alpha_scale", False)):
             v = getattr(self, name)
             if not is_real(v) or not math.isfinite(v) or (v <= 0 if positive else v < 0):
                 rel = "> 0" if positive else ">= 0"
@@ -384,7 +392,10 @@ def init_params(config: OrfblsConfig, rng: np.random.Generator) -> np.ndarray:
     p[lay.W_sub] = rng.uniform(-ws, ws, size=lay.n_W_sub)
     p[lay.beta] = rng.uniform(-ws, ws, size=h)
     p[lay.W_out] = rng.uniform(-ws, ws, size=h)
-    p[lay.W_o] = 0.0
+    p[lay.W_o] = config.init_output_weight
+    if config.init_alpha_scale > 0.0:
+        a = float(config.init_alpha_scale)
+        p[lay.alpha] = rng.uniform(-a, a, size=lay.n_alpha)
     return p
 
 

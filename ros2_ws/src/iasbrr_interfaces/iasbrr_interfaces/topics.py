@@ -12,6 +12,11 @@ topic                                   layout
                                         [m, rad], velocity ``[v_x, v_y, omega_x, omega_y]``;
                                         the measured state (true state plus sensor noise)
 ``/<robot>/ground_truth``               same layout, the true state (only with sensor noise)
+``/<robot>/uncertainty``                names ``UNCERTAINTY_NAMES``; position: the lumped
+                                        uncertainty xi_true per plane in the slot of the
+                                        controller's law, and the nominal model's residuals
+                                        d_theta, d_x it is made of (analysis only: no
+                                        controller subscribes)
 ``/<robot>/cmd``                        names ``CMD_NAMES``; effort: planar torques and the three
                                         motor torques [N m]
 ``/<robot>/controller_state``           names ``diag_names()``; position: the controller's
@@ -31,7 +36,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-__all__ = ["STATE_NAMES", "CMD_NAMES", "XY_NAMES", "LEADER", "diag_names", "state_topic",
+__all__ = ["STATE_NAMES", "CMD_NAMES", "UNCERTAINTY_NAMES", "uncertainty_topic", "XY_NAMES", "LEADER", "diag_names", "state_topic",
            "ground_truth_topic", "cmd_topic", "diag_topic", "correction_topic",
            "REFERENCE_TOPIC", "LEADER_SHIFT_TOPIC", "CLOCK_TOPIC", "SCENE_TOPIC", "QosSpec",
            "STEP_QOS", "LATEST_QOS", "REALTIME_CLOCK_QOS", "step_of", "stamp_of", "node_names"]
@@ -39,6 +44,7 @@ __all__ = ["STATE_NAMES", "CMD_NAMES", "XY_NAMES", "LEADER", "diag_names", "stat
 STATE_NAMES = ("x", "y", "tilt_x", "tilt_y")
 CMD_NAMES = ("u_x", "u_y", "motor_1", "motor_2", "motor_3")
 XY_NAMES = ("x", "y")
+UNCERTAINTY_NAMES = ("x.xi", "y.xi", "x.d_theta", "y.d_theta", "x.d_x", "y.d_x")
 LEADER = "leader"
 
 REFERENCE_TOPIC = "/leader/reference"
@@ -58,6 +64,10 @@ def state_topic(robot: str) -> str:
 
 def ground_truth_topic(robot: str) -> str:
     return f"/{robot}/ground_truth"
+
+
+def uncertainty_topic(robot: str) -> str:
+    return f"/{robot}/uncertainty"
 
 
 def cmd_topic(robot: str) -> str:

@@ -23,10 +23,12 @@ from dataclasses import dataclass, field, replace
 import numba
 import numpy as np
 
-from .model import N_STATE, PLANE_X, STATE_OMEGA, STATE_V, RobotParams, planar_accel
+from .model import (N_STATE, PLANE_X, STATE_OMEGA, STATE_THETA, STATE_V, RobotParams,
+                    planar_accel, planar_bg)
 
 __all__ = ["Friction", "Disturbance", "Uncertainty", "true_params", "disturbance_array",
-           "disturbance_torques", "team_derivative", "team_rk4", "noise_generator",
+           "disturbance_torques", "team_derivative", "team_rk4", "team_model_residual", "lumped",
+           "noise_generator",
            "measurement_noise", "PlantWorkspace"]
 
 TARGET_BALL = 0
@@ -104,6 +106,43 @@ def disturbance_torques(t, pulses, robot_offset, out):
 
 
 @numba.njit(cache=True)
+def _true_accel(params, gyro, state, u, tau_ext, r, p):
+    """``(x'', theta'')`` of robot r's plane p in the true plant, gyro and external torques in."""
+    # Gyroscopic torque on this plane's tilt from the other plane's tilt rate.
+    sign = -1.0 if p == PLANE_X else 1.0
+    tau_gyro = sign * gyro[r] * state[r, 1 - p, STATE_OMEGA]
+    return planar_accel(params[r, p], state[r, p], u[r, p], tau_ext[r, p, TARGET_BALL],
+                        tau_ext[r, p, TARGET_BODY] + tau_gyro)
+
+
+@numba.njit(cache=True)
+def team_model_residual(params, nominal, gyro, state, u, tau_ext, out):
+    """What the controller's nominal model (paper eq. 1) misses, per robot and plane.
+
+    ``out[r, p] = [theta''_true - (g_theta + b_theta u), x''_true - (g_x + b_x u)]`` with the
+    true accelerations of the plant at ``state`` under the applied ``u`` (gyro and external
+    torques included) and ``b, g`` of the ``nominal`` parameters at the same state
+    (`model.planar_bg`). The lumped uncertainty of a control law is a weighted sum of the two
+    rows (`iasbrr_control.uncertainty`). out (n, 2, 2).
+    """
+    for r in range(state.shape[0]):
+        for p in range(2):
+            x_dd, theta_dd = _true_accel(params, gyro, state, u, tau_ext, r, p)
+            s = state[r, p]
+            b_th, g_th, b_x, g_x = planar_bg(nominal[r, p], s[STATE_THETA], s[STATE_OMEGA],
+                                             s[STATE_V])
+            out[r, p, 0] = theta_dd - (g_th + b_th * u[r, p])
+            out[r, p, 1] = x_dd - (g_x + b_x * u[r, p])
+
+
+def lumped(residual: np.ndarray, weight) -> np.ndarray:
+    """The lumped uncertainty ``xi = d_theta + w d_x`` of a law whose sliding variable weighs
+    the ball row by ``w`` (`iasbrr_control.uncertainty.slot_weights`); residual (..., 2) with
+    ``[d_theta, d_x]`` last (`team_model_residual`)."""
+    return residual[..., 0] + np.asarray(weight) * residual[..., 1]
+
+
+@numba.njit(cache=True)
 def team_derivative(params, gyro, state, u, tau_ext, out):
     """Time derivative of the team state.
 
@@ -112,14 +151,7 @@ def team_derivative(params, gyro, state, u, tau_ext, out):
     """
     for r in range(state.shape[0]):
         for p in range(2):
-            other = 1 - p
-            # Gyroscopic torque on this plane's tilt from the other plane's tilt rate.
-            sign = -1.0 if p == PLANE_X else 1.0
-            tau_gyro = sign * gyro[r] * state[r, other, STATE_OMEGA]
-            P = params[r, p]
-            tau_phi = tau_ext[r, p, TARGET_BALL]
-            tau_theta = tau_ext[r, p, TARGET_BODY] + tau_gyro
-            x_dd, theta_dd = planar_accel(P, state[r, p], u[r, p], tau_phi, tau_theta)
+            x_dd, theta_dd = _true_accel(params, gyro, state, u, tau_ext, r, p)
             out[r, p, 0] = state[r, p, STATE_V]
             out[r, p, 1] = state[r, p, STATE_OMEGA]
             out[r, p, 2] = x_dd

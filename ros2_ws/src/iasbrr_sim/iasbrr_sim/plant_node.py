@@ -6,6 +6,11 @@ Lockstep: publishes the state of period 0, then for every ``/<robot>/cmd`` of pe
 integrates ``[t_k, t_k+1)`` and publishes the state of period k+1, until period ``steps``.
 Realtime: a sim-time timer integrates with the latest command held (zero-order hold).
 Same kernels and order of operations as `iasbrr_bringup.reference`.
+
+With each command the node also publishes, stamped with period k, the ground truth of the
+learner on ``/<robot>/uncertainty``: what the nominal model misses at the applied command
+(`plant.team_model_residual`) and the lumped uncertainty ``xi = d_theta + xi_weight d_x``
+(`iasbrr_control.uncertainty`) in the slot of the controller's law. For analysis only.
 """
 
 from __future__ import annotations
@@ -16,12 +21,14 @@ from sensor_msgs.msg import JointState
 from iasbrr_interfaces.params import build, from_json
 from iasbrr_interfaces.ros_io import IasbrrNode, Param, dataclass_params, joint_state, \
     run_node, vectors
-from iasbrr_interfaces.topics import STATE_NAMES, cmd_topic, ground_truth_topic, state_topic
+from iasbrr_interfaces.topics import (STATE_NAMES, UNCERTAINTY_NAMES, cmd_topic,
+                                      ground_truth_topic, state_topic, uncertainty_topic)
 
 from .model import STATE_THETA, preset, state_from_message, state_to_message
 from .omniwheel import Omniwheels, saturate_planar
 from .plant import (Disturbance, Friction, PlantWorkspace, Uncertainty, disturbance_array,
-                    disturbance_torques, measurement_noise, noise_generator, true_params)
+                    disturbance_torques, measurement_noise, noise_generator,
+                    lumped, team_model_residual, true_params)
 
 PARAMS = {
     "robot": Param(str, None, "robot name (also the namespace)"),
@@ -36,6 +43,9 @@ PARAMS = {
                           "measurement noise std of [x, theta, v, omega]"),
     "disturbances": Param(str, "[]", "JSON list of torque pulses {plane, target, start, "
                                      "duration, torque} on this robot"),
+    "xi_weight": Param(float, 0.0, "weight w of the x row in the published lumped "
+                                   "uncertainty xi = d_theta + w d_x (k3 s_ii for the IHSMC, "
+                                   "0 for the BSMC)"),
     "uncertainty.body_mass": Param(float, 0.0, "relative body-mass variation"),
     "uncertainty.ball_mass": Param(float, 0.0, "relative ball-mass variation"),
     "uncertainty.com_height": Param(float, 0.0, "relative COM-height variation"),
@@ -58,6 +68,8 @@ class PlantNode(IasbrrNode):
                                for d in from_json(p["disturbances"], "disturbances")))
         nominal = preset(p["preset"])
         self.params_arr = true_params(nominal, unc).as_array()[None]
+        self.nominal_arr = nominal.as_array()[None]
+        self.residual = np.zeros((1, 2, 2))
         self.gyro = np.array([unc.gyro_momentum])
         self.pulses = disturbance_array(unc.disturbances)
         drive = Omniwheels(nominal.planes[0].r_k, nominal.planes[0].r_w, nominal.alpha)
@@ -72,14 +84,18 @@ class PlantNode(IasbrrNode):
         self.ws.step(self.params_arr, self.gyro, self.state.copy(), np.zeros((1, 2)), self.dt, 1)
         saturate_planar(np.zeros(2), self.p2m, self.tau_max, self.motors)
         disturbance_torques(0.0, self.pulses, 0, self.ws.tau_ext)
+        team_model_residual(self.params_arr, self.nominal_arr, self.gyro, self.state,
+                            np.zeros((1, 2)), self.ws.tau_ext, self.residual)
         robot = p["robot"]
         self.pub_state = self.create_publisher(JointState, state_topic(robot), self.qos)
         self.pub_truth = (self.create_publisher(JointState, ground_truth_topic(robot), self.qos)
                           if np.any(self.noise_std > 0) else None)
+        self.pub_xi = self.create_publisher(JointState, uncertainty_topic(robot), self.qos)
         self.create_subscription(JointState, cmd_topic(robot),
                                  lambda msg: self.input_callback("cmd", msg), self.qos)
         self.log_state = np.zeros((self.steps + 1, 2, 4))
         self.log_u = np.zeros((self.steps, 2))
+        self.log_residual = np.zeros((self.steps, 2, 2))
         self.fell = False
         self.next_period = 0            # realtime: the next period to integrate
         self.publish_state(0)
@@ -94,6 +110,16 @@ class PlantNode(IasbrrNode):
         if self.pub_truth is not None:
             self.pub_truth.publish(joint_state(k, self.dt_ns, STATE_NAMES,
                                                *state_to_message(self.state[0])))
+
+    def publish_uncertainty(self, k: int, u: np.ndarray) -> None:
+        """The ground truth of period k (state k, applied command u_k, torques of t_k)."""
+        team_model_residual(self.params_arr, self.nominal_arr, self.gyro, self.state, u[None],
+                            self.ws.tau_ext, self.residual)
+        r = self.residual[0]
+        self.log_residual[k] = r
+        xi = lumped(r, self.params["xi_weight"])
+        self.pub_xi.publish(joint_state(k, self.dt_ns, UNCERTAINTY_NAMES,
+                                        np.concatenate([xi, r[:, 0], r[:, 1]])))
 
     def on_tick(self, k: int) -> None:
         """Realtime: the robot moves whether or not a command came (zero until the first), and
@@ -111,6 +137,7 @@ class PlantNode(IasbrrNode):
         saturate_planar(u, self.p2m, self.tau_max, self.motors)      # the motors' own limit
         self.log_u[k] = u
         disturbance_torques(k * self.dt, self.pulses, 0, self.ws.tau_ext)
+        self.publish_uncertainty(k, u)
         self.ws.step(self.params_arr, self.gyro, self.state, u[None], self.dt,
                      self.params["plant_substeps"])
         tilt = self.state[0, :, STATE_THETA]
@@ -122,9 +149,10 @@ class PlantNode(IasbrrNode):
             self.end(k + 1)
 
     def end(self, k: int) -> None:
-        self.save_log(state=self.log_state[:k + 1], u=self.log_u[:k], fell=np.array(self.fell),
+        self.save_log(state=self.log_state[:k + 1], u=self.log_u[:k],
+                      model_residual=self.log_residual[:k], fell=np.array(self.fell),
                       **self.timing_report())
-        pubs = [self.pub_state] + ([self.pub_truth] if self.pub_truth else [])
+        pubs = [self.pub_state, self.pub_xi] + ([self.pub_truth] if self.pub_truth else [])
         self.finish(pubs, code=3 if self.fell else 0)
 
 
