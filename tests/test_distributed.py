@@ -80,6 +80,23 @@ def test_lockstep_reproduces_a_baseline_controller(tmp_path):
         assert compute.shape == (sc.steps,) and np.all(compute > 0)
 
 
+@pytest.mark.parametrize("name, overrides", [
+    ("p2p_learning", {}),            # lean reference, lean neighbour accelerations, learner options
+    ("p2p", {"controller": {"name": "orbls_bsmc",
+                            "bsmc": {"nb_accel": "filtered", "nb_accel_tau": 0.02}}}),
+])
+def test_lockstep_reproduces_the_issue_13_options(tmp_path, name, overrides):
+    """Every new option of issue 13 runs in the nodes exactly as in-process."""
+    sc = load_scenario(name, {**BUSY, "duration": 0.4, **overrides})
+    launch = Launch(sc, tmp_path, domain_id=int(os.environ["ROS_DOMAIN_ID"]), record=False)
+    wall = launch.run(timeout_s=120)
+    dist, ref = result_from_logs(sc, launch.log_dir, wall), simulate(sc)
+    assert np.abs(ref.xi_hat).max() > 0
+    for name in ("state", "u", "diag", "xi_true"):
+        np.testing.assert_allclose(getattr(dist, name), getattr(ref, name), rtol=0, atol=1e-9,
+                                   err_msg=name)
+
+
 def test_lockstep_metrics_equal_in_process_metrics(busy_run):
     sc, _, dist = busy_run
     a, b = summary(dist, mode="lockstep"), summary(simulate(sc))

@@ -70,6 +70,7 @@ class BlsConfig:
     input_scale: Optional[tuple] = None
     init_feature_scale: float = 1.0      # W_f, b_f ~ U(-s, s): BLS's random feature windows
     init_weight_scale: float = 0.1       # W_sub, beta, W_out ~ U(-s, s); W_o = 0
+    adapt_limit: float = 0.0             # |s| bound of the adaptation signal (0: none)
 
     def __post_init__(self) -> None:
         for name in ("n_inputs", "n_groups", "n_nodes", "n_enhancement"):
@@ -94,7 +95,7 @@ class BlsConfig:
             if not is_real(v) or not math.isfinite(v) or v < 0:
                 raise ValueError(f"learning_rates.{name} must be a finite number >= 0, got {v!r}")
         object.__setattr__(self, "learning_rates", lr)
-        for name in ("leakage", "init_feature_scale", "init_weight_scale"):
+        for name in ("leakage", "init_feature_scale", "init_weight_scale", "adapt_limit"):
             v = getattr(self, name)
             if not is_real(v) or not math.isfinite(v) or v < 0:
                 raise ValueError(f"{name} must be a finite number >= 0, got {v!r}")

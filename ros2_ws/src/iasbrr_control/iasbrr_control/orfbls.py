@@ -296,6 +296,7 @@ class OrfblsConfig:
     init_weight_scale: float = 0.1
     init_output_weight: float = 0.0      # W_o = w0 at the start (0: the output starts at 0)
     init_alpha_scale: float = 0.0        # alpha ~ U(-a, a) at the start (0: alpha = 0)
+    adapt_limit: float = 0.0             # |S3| bound of the adaptation signal (0: none)
     seed: int = 0
 
     def __post_init__(self):
@@ -326,7 +327,7 @@ class OrfblsConfig:
         for name, positive in (("sigma_min", True), ("leakage", False),
                                ("init_center_spread", False), ("init_sigma", True),
                                ("init_weight_scale", False), ("init_output_weight", False),
-                               ("init_alpha_scale", False)):
+                               ("init_alpha_scale", False), ("adapt_limit", False)):
             v = getattr(self, name)
             if not is_real(v) or not math.isfinite(v) or (v <= 0 if positive else v < 0):
                 rel = "> 0" if positive else ">= 0"
