@@ -5,8 +5,8 @@
         [--workers N] [--update-doc MD] [--quiet]
 
 Runs the ORFBLs law (orfbls_ihsmc) against the same gains without estimator (ihsmc) on the
-*_learning scenarios over the grid of iasbrr_bringup.learning_study (rates x1, x100, x1000,
-x3000 of the paper's 0.05; k5 x1, x0.1, x0.001 of the paper's 5.5; six uncertainties), plus
+*_learning scenarios over the grid of iasbrr_bringup.learning_study (rates x1, x100, x1000
+of the paper's 0.05; k5 x1, x0.1, x0.001 of the paper's 5.5; six uncertainties), plus
 the paper's literal settings once per task and uncertainty. Writes DIR/cases.json,
 DIR/table.md and the heatmaps DIR/learning_{itae_ratio,chattering_ratio,r2,fell}.png.
 --json prints {"cases": [{"task", "controller", "rate_scale", "k5_scale", "uncertainty",

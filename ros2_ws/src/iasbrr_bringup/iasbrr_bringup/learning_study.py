@@ -38,7 +38,7 @@ __all__ = ["GRID", "UNCERTAINTIES", "CASE_KEYS", "study_cases", "run_case", "run
            "plot_heatmaps", "table_markdown"]
 
 TASKS = ("p2p", "line", "circle")
-RATE_SCALES = (1.0, 100.0, 1000.0, 3000.0)
+RATE_SCALES = (1.0, 100.0, 1000.0)
 K5_SCALES = (1.0, 0.1, 0.001)
 PAPER_RATE = 0.05
 PAPER_K5 = 5.5

@@ -337,8 +337,22 @@ def _graph(node: _Node, names: tuple[str, ...]) -> CommunicationGraph:
         raise ScenarioError(f"graph: {exc}") from None
 
 
+def _with_settings(node: _Node, name: str) -> None:
+    """A variant's settings (`laws.Controller.settings`) over the scenario's sections."""
+    node.data = dict(node.data)
+    for section, values in CONTROLLERS[name].settings.items():
+        given = node.data.get(section) or {}
+        if isinstance(given, dict):
+            merged = {**given, **values}
+            for key, value in values.items():
+                if isinstance(value, dict) and isinstance(given.get(key), dict):
+                    merged[key] = {**given[key], **value}
+            node.data[section] = merged
+
+
 def _controller(node: _Node) -> ControllerConfig:
     name = node.string("name", "orfbls_ihsmc", choices=tuple(CONTROLLERS))
+    _with_settings(node, name)
     solve = node.string("solve", "distributed", choices=SOLVE_FORMS)
     if solve == "centralised" and CONTROLLERS[name].law != "ihsmc":
         raise ScenarioError(f"controller.solve: the centralised solve exists for the IHSMC laws "

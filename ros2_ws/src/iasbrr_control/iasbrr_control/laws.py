@@ -10,13 +10,21 @@ name               law                                     estimator of xi
 ``bsmc``           backstepping SMC                        none
 =================  ======================================  =========================
 
+Variants (ours, issue 13): the same laws and estimators with the options of `VARIANT_SETTINGS`
+applied over the scenario's controller section (`Controller.settings`):
+``ihsmc_ff`` (lean reference and lean-based neighbour accelerations, no estimator),
+``orfbls_ihsmc_learn`` (the learner options and k5 sized to the residual, lean-based neighbour
+accelerations, ``theta* = 0``), ``orfbls_ihsmc_ff`` (both: the ``*_learning`` scenarios),
+``bsmc_lean`` (the BSMC with the same neighbour accelerations) and ``orbls_bsmc_learn`` (that,
+with its estimator given the same learner options).
+
 `robot_law` evaluates robot i's command whatever the controller, so the in-process run, the
 ROS controller node and the comparison scripts share one call.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numba
 import numpy as np
@@ -41,7 +49,19 @@ LAW_IHSMC, LAW_BSMC = range(2)
 class Controller:
     law: str       # key of LAWS
     learner: str   # key of learners.LEARNERS
+    # controller-section settings a variant imposes over the scenario's ({"gains": {...}, ...})
+    settings: dict = field(default_factory=dict)
 
+
+_LEAN = {"lean_reference": "filtered", "nb_accel": "lean"}
+_LEARN = {"input_scale": [0.02, 0.05, 0.2, 0.1], "init_output_weight": 1.0,
+          "init_alpha_scale": 0.01, "adapt_limit": 0.005, "leakage": 1e-4,
+          "learning_rates": {"W_o": 50.0, "W_sub": 50.0, "W_out": 50.0, "beta": 50.0,
+                             "alpha": 50.0, "c": 0.05, "sigma": 0.05}}
+_LEARN_BLS = {"input_scale": [0.02, 0.05, 0.2, 0.1], "adapt_limit": 0.005, "leakage": 1e-4,
+              "learning_rates": {"W_o": 50.0, "W_sub": 50.0, "beta": 50.0, "W_out": 50.0,
+                                 "W_f": 0.05, "b_f": 0.05}}     # as the ORFBLs's c, sigma
+K5_SIZED = 0.0055          # the paper's 5.5 x 0.001: sized to the residual after learning
 
 CONTROLLERS = {
     "orfbls_ihsmc": Controller("ihsmc", "orfbls"),
@@ -49,6 +69,14 @@ CONTROLLERS = {
     "orbls_bsmc": Controller("bsmc", "orbls"),
     "bls_bsmc": Controller("bsmc", "bls"),
     "bsmc": Controller("bsmc", "none"),
+    "ihsmc_ff": Controller("ihsmc", "none", {"gains": dict(_LEAN)}),
+    "orfbls_ihsmc_learn": Controller("ihsmc", "orfbls", {
+        "gains": {"nb_accel": "lean", "k5": K5_SIZED}, "orfbls": _LEARN}),
+    "orfbls_ihsmc_ff": Controller("ihsmc", "orfbls", {
+        "gains": {**_LEAN, "k5": K5_SIZED}, "orfbls": _LEARN}),
+    "bsmc_lean": Controller("bsmc", "none", {"bsmc": {"nb_accel": "lean"}}),
+    "orbls_bsmc_learn": Controller("bsmc", "orbls", {
+        "bsmc": {"nb_accel": "lean"}, "bls": _LEARN_BLS}),
 }
 
 

@@ -1,0 +1,73 @@
+"""Issue 13's options: the lean reference, the neighbour-acceleration sources and the named
+variants that bundle them (`iasbrr_control.laws.CONTROLLERS`)."""
+
+import numpy as np
+import pytest
+
+from iasbrr_bringup.scenario import ScenarioError, load_scenario
+from iasbrr_control.laws import CONTROLLERS, K5_SIZED
+from iasbrr_control.lean import (NB_DIFFERENCE, NB_FILTERED, NB_LEAN, lean_map, lean_reference,
+                                 neighbour_accel)
+from iasbrr_sim.model import preset
+
+P = preset("kugle").planes[0].as_array()
+
+
+def test_filtered_with_zero_tau_is_the_difference_bit_for_bit():
+    rng = np.random.default_rng(3)
+    for diff, prev in rng.normal(size=(50, 2)) * [1e3, 1e-3]:
+        assert neighbour_accel(NB_FILTERED, 0.0, 1e-3, diff, prev, P, 0.1, 0.01) == diff
+        assert neighbour_accel(NB_DIFFERENCE, 0.5, 1e-3, diff, prev, P, 0.1, 0.01) == diff
+
+
+def test_filtered_is_a_first_order_low_pass():
+    dt, tau, a = 1e-3, 0.05, 0.0
+    for _ in range(int(round(tau / dt))):                 # a unit step for one time constant
+        a = neighbour_accel(NB_FILTERED, tau, dt, 1.0, a, P, 0.0, 0.0)
+    assert a == pytest.approx(1.0 - np.exp(-1.0), abs=0.01)
+
+
+def test_lean_source_is_the_acceleration_the_lean_sustains():
+    h0, kappa = lean_map(P, 0.2)
+    assert neighbour_accel(NB_LEAN, 0.0, 1e-3, 123.0, 0.0, P, 0.2, 0.03) == h0 + kappa * 0.03
+    assert kappa > 5.0                       # about 7.3 m/s^2 per rad on the Kugle robot
+
+
+def test_lean_reference_inverts_the_lean_map_and_is_limited():
+    h0, kappa = lean_map(P, 0.0)
+    theta = lean_reference(P, 0.0, h0 + kappa * 0.001, 0.1)   # tanh(0.01): linear to 3e-5
+    assert theta == pytest.approx(0.001, rel=1e-4)
+    assert abs(lean_reference(P, 0.0, 100.0, 0.1)) <= 0.1
+
+
+def test_variants_impose_their_settings_over_the_scenario():
+    sc = load_scenario("p2p", {"controller": {"name": "orfbls_ihsmc_ff"}})
+    g, o = sc.controller.gains, sc.controller.orfbls
+    assert (g.lean_reference, g.nb_accel, g.k5) == ("filtered", "lean", K5_SIZED)
+    assert g.k1 == 2.0                                   # the scenario's other gains stay
+    assert o.adapt_limit > 0 and o.learning_rates.W_o == 50.0 and o.learning_rates.c == 0.05
+    plain = load_scenario("p2p", {"controller": {"name": "orfbls_ihsmc"}})
+    assert (plain.controller.gains.lean_reference, plain.controller.gains.k5) == ("none", 5.5)
+    assert load_scenario("p2p", {"controller": {"name": "bsmc_lean"}}).controller.bsmc.nb_accel \
+        == "lean"
+    for name in CONTROLLERS:
+        if CONTROLLERS[name].learner == "orfbls":
+            assert name.startswith("orfbls_ihsmc")
+
+
+def test_the_learning_scenarios_load_with_the_recommended_settings():
+    for task in ("p2p", "line", "circle"):
+        sc = load_scenario(f"{task}_learning")
+        assert sc.controller.name == "orfbls_ihsmc"
+        assert sc.controller.gains.lean_reference == "filtered"
+        assert sc.controller.orfbls.input_scale == (0.02, 0.05, 0.2, 0.1)
+
+
+def test_bad_options_name_their_key():
+    with pytest.raises(ScenarioError, match="controller.gains.nb_accel"):
+        load_scenario("p2p", {"controller": {"gains": {"nb_accel": "guess"}}})
+    with pytest.raises(ScenarioError, match="controller.bsmc.nb_accel_tau"):
+        load_scenario("p2p", {"controller": {"name": "bsmc", "bsmc": {"nb_accel_tau": -1.0}}})
+    with pytest.raises(ScenarioError, match="lean_reference"):
+        load_scenario("p2p", {"controller": {"solve": "centralised",
+                                             "gains": {"lean_reference": "filtered"}}})
