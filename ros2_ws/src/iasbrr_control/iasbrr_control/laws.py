@@ -15,6 +15,7 @@ applied over the scenario's controller section (`Controller.settings`):
 ``ihsmc_ff`` (lean reference and lean-based neighbour accelerations, no estimator),
 ``orfbls_ihsmc_learn`` (the learner options and k5 sized to the residual, lean-based neighbour
 accelerations, ``theta* = 0``), ``orfbls_ihsmc_ff`` (both: the ``*_learning`` scenarios),
+``orfbls_ihsmc_ff_k5`` (both, but the law's own k5 instead of the sized one),
 ``bsmc_lean`` (the BSMC with the same neighbour accelerations) and ``orbls_bsmc_learn`` (that,
 with its estimator given the same learner options).
 
@@ -74,6 +75,7 @@ CONTROLLERS = {
         "gains": {"nb_accel": "lean", "k5": K5_SIZED}, "orfbls": _LEARN}),
     "orfbls_ihsmc_ff": Controller("ihsmc", "orfbls", {
         "gains": {**_LEAN, "k5": K5_SIZED}, "orfbls": _LEARN}),
+    "orfbls_ihsmc_ff_k5": Controller("ihsmc", "orfbls", {"gains": dict(_LEAN), "orfbls": _LEARN}),
     "bsmc_lean": Controller("bsmc", "none", {"bsmc": {"nb_accel": "lean"}}),
     "orbls_bsmc_learn": Controller("bsmc", "orbls", {
         "bsmc": {"nb_accel": "lean"}, "bls": _LEARN_BLS}),
