@@ -442,7 +442,7 @@ def test_learner_setup_bls_kinds(kind):
     np.testing.assert_array_equal(ls.rates, bls_rates_vector(bls, recurrent))
     np.testing.assert_array_equal(ls.dims, bls_dims(bls, recurrent))
     assert ls.leakage == 0.02 and ls.sigma_min == 0.0
-    np.testing.assert_array_equal(ls.input_scale, [0.1, 0.5, 1.0, 2.0])
+    np.testing.assert_array_equal(ls.input_scale, [0.1, 0.5, 1.0, 2.0, 0.0])   # + adapt_limit
     other = learner_setup(kind, OrfblsConfig(), bls, seed=7, robot=3)
     assert not np.array_equal(other.p, ls.p)
 

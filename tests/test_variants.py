@@ -71,3 +71,24 @@ def test_bad_options_name_their_key():
     with pytest.raises(ScenarioError, match="lean_reference"):
         load_scenario("p2p", {"controller": {"solve": "centralised",
                                              "gains": {"lean_reference": "filtered"}}})
+
+
+def test_adapt_limit_bounds_the_adaptation_signal():
+    """With the bound, a large sliding variable adapts like one at the bound; 0 means none."""
+    from iasbrr_control.learners import L_ORFBLS, conditioning, xi_hat
+    from iasbrr_control.orfbls import OrfblsConfig, init_params, rates_vector
+    cfg = OrfblsConfig(init_output_weight=1.0, init_alpha_scale=0.01)
+    p0 = np.array([init_params(cfg, np.random.default_rng(1))] * 2)
+
+    def adapted(s, limit):
+        p, y = p0.copy(), np.array([0.3, 0.0])       # y(t-1) != 0: W_out has a gradient
+        xi_hat(L_ORFBLS, p, y, 0, 0.1, 0.2, 0.3, 0.4, s, conditioning(cfg.input_scale, limit),
+               rates_vector(cfg), 0.0, cfg.sigma_min, 1e-3, cfg.dims(), np.empty(4),
+               np.empty(p.shape[1]))
+        return p
+    np.testing.assert_array_equal(adapted(5.0, 0.01), adapted(0.01, 0.01))
+    np.testing.assert_array_equal(adapted(-5.0, 0.01), adapted(-0.01, 0.0))
+    assert not np.array_equal(adapted(5.0, 0.0), adapted(0.01, 0.0))
+    moved = (adapted(0.01, 0.0) - p0)[0] != 0.0          # with this init every group moves
+    for name, sl in cfg.layout().slices.items():
+        assert moved[sl].any(), name

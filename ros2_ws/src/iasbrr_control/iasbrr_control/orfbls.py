@@ -83,7 +83,8 @@ Choices made where the paper is silent or ambiguous
   ``init_alpha_scale`` a > 0 draws alpha ~ U(-a, a) (after the draws above, so the defaults
   0, 0 keep today's parameters bit for bit). Then every group has a gradient from the first
   step (alpha through W_o,def; c and sigma through alpha; beta, W_out and W_sub through
-  W_o,enh), at the price of a small non-zero initial output.
+  W_o,enh; W_out once y(t-1) != 0, i.e. from the second step), at the price of a small
+  non-zero initial output.
 * Input scaling: ``OrfblsConfig.input_scale`` is only stored here; the
   controller divides its inputs by it before calling these functions (none of
   the functions in this module scale inputs).
