@@ -79,7 +79,7 @@ def _bag_steps(bag) -> dict[str, list[int]]:
 
 
 VICTIM_TOPICS = {"robot_2/controller": ["/robot_2/cmd", "/robot_2/controller_state"],
-                 "robot_1/plant": ["/robot_1/state"],
+                 "robot_1/plant": ["/robot_1/state", "/robot_1/uncertainty"],
                  "leader": ["/leader/reference", "/clock"],
                  "obstacle_field": ["/leader/field_shift", "/robot_1/field_correction"]}
 
