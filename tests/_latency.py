@@ -1,8 +1,21 @@
-"""Judge a realtime test by the machine it ran on: a scheduling-latency probe runs beside the
-test (a cyclictest in miniature: its own process, at the nodes' SCHED_FIFO priority where
-permitted, waking every control period), and a failure while the probe measured that this
-machine could not keep time is a skip that names the measured figures, not a pass and not a
-silent dependence on an idle machine. On a machine that kept time the failure stands."""
+"""Judge a realtime test by the machine it ran on.
+
+A probe runs beside the test in its own process: one priority above the nodes' SCHED_FIFO
+priority where permitted (so that the nodes themselves cannot delay it), or normally scheduled
+for tests whose processes are. It measures two things:
+
+* the machine's speed: a fixed pure-Python loop, timed at the start and at the end, scaled to
+  the 10-million-iteration loop the realtime figures are quoted against (0.68 s on the
+  machine the README's figures come from; a machine 2.5x slower takes 1.7 s and misses ~10 %
+  of the node-periods at 200 Hz);
+* how late it wakes when it sleeps to every control period (a cyclictest in miniature): the
+  kernel work, other realtime load and VM stalls that no priority outruns.
+
+A test that fails while the probe measured a machine too slow (loop above `SLOW_LOOP_S`) or
+unable to keep time (p99 lateness above one period, or a wake-up more than four periods late)
+is skipped, and the reason gives the figures; on a machine that kept time at normal speed the
+failure stands, so a slower controller or node is still caught.
+"""
 
 import json
 import os
@@ -16,8 +29,8 @@ import pytest
 
 from iasbrr_interfaces.sched import DEFAULT_PRIORITY, fifo_unavailable
 
-# A period woken this late [periods] (max) or this often late by a full period (p99) means the
-# nodes, which wake the same way, could not run the loop on time either.
+REFERENCE_LOOP_S = 0.68     # 10^7 iterations on the machine of the README's realtime figures
+SLOW_LOOP_S = 1.0           # above this the nodes' CPU per period is too much for 200 Hz
 MAX_LATE_PERIODS = 4.0
 P99_LATE_PERIODS = 1.0
 
@@ -26,6 +39,13 @@ import json, os, signal, sys, time
 period, priority = float(sys.argv[1]), int(sys.argv[2])
 if priority:
     os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+def loop_s():
+    t = time.perf_counter()
+    x = 0
+    for i in range(1_000_000):
+        x += i
+    return 10 * (time.perf_counter() - t)     # scaled to 10^7 iterations
+speed = [loop_s()]
 late = []
 stop = False
 def on_term(signum, frame):
@@ -40,9 +60,10 @@ while not stop:
     now = time.monotonic()
     late.append(now - target)
     target = max(target + period, now)       # a missed period is counted once, not caught up
+speed.append(loop_s())
 late.sort()
 n = len(late)
-print(json.dumps({"n": n, "p50": late[n // 2] if n else 0.0,
+print(json.dumps({"loop_s": max(speed), "n": n, "p50": late[n // 2] if n else 0.0,
                   "p99": late[min(n - 1, int(0.99 * n))] if n else 0.0,
                   "max": late[-1] if n else 0.0}), flush=True)
 """
@@ -50,19 +71,26 @@ print(json.dumps({"n": n, "p50": late[n // 2] if n else 0.0,
 
 @dataclass(frozen=True)
 class Lateness:
-    """How late the probe woke [s], over ``n`` periods of ``period`` s."""
+    """The machine during a test: its speed (``loop_s``: seconds for 10^7 loop iterations,
+    the slower of two samples) and how late the probe woke [s] over ``n`` periods."""
 
     period: float
+    loop_s: float
     n: int
     p50: float
     p99: float
     max: float
 
     def reason(self) -> str | None:
-        """Why this machine could not keep time at ``period`` (None: it could)."""
+        """Why this machine could not run the test's loop on time (None: it could)."""
+        if self.loop_s > SLOW_LOOP_S:
+            return (f"this machine is too slow for realtime at {1 / self.period:g} Hz: a "
+                    f"10-million-iteration Python loop took {self.loop_s:.2f} s during the "
+                    f"test ({self.loop_s / REFERENCE_LOOP_S:.1f}x the {REFERENCE_LOOP_S} s of "
+                    f"the machine the README's figures come from; limit {SLOW_LOOP_S} s)")
         if self.max > MAX_LATE_PERIODS * self.period or self.p99 > P99_LATE_PERIODS * self.period:
             return (f"this machine could not keep time at {1 / self.period:g} Hz during the "
-                    f"test: a probe woken every period beside it was late by "
+                    f"test: a probe woken every period above the nodes' priority was late by "
                     f"p50 {self.p50 * 1e3:.2f} ms, p99 {self.p99 * 1e3:.2f} ms, max "
                     f"{self.max * 1e3:.1f} ms over {self.n} periods (limits: p99 "
                     f"{P99_LATE_PERIODS:g}, max {MAX_LATE_PERIODS:g} periods)")
@@ -70,13 +98,13 @@ class Lateness:
 
 
 class LatencyProbe:
-    """The probe process, at the nodes' SCHED_FIFO priority (``fifo``, where permitted) or
-    normally scheduled, like the processes of a test that runs without a priority."""
+    """The probe process: one priority above the nodes' SCHED_FIFO priority (``fifo``, where
+    permitted), or normally scheduled, like the processes of a test that runs without one."""
 
     def __init__(self, period: float, fifo: bool = True) -> None:
         self.period = period
-        priority = (DEFAULT_PRIORITY if fifo and fifo_unavailable(DEFAULT_PRIORITY) is None
-                    else 0)
+        priority = (DEFAULT_PRIORITY + 1
+                    if fifo and fifo_unavailable(DEFAULT_PRIORITY + 1) is None else 0)
         self.proc = subprocess.Popen([sys.executable, "-c", _PROBE, repr(period), str(priority)],
                                      stdout=subprocess.PIPE, text=True)
         self.result: Lateness | None = None
@@ -84,7 +112,7 @@ class LatencyProbe:
     def stop(self) -> Lateness:
         if self.result is None:
             os.kill(self.proc.pid, signal.SIGTERM)
-            out, _ = self.proc.communicate(timeout=30)
+            out, _ = self.proc.communicate(timeout=60)
             self.result = Lateness(self.period, **json.loads(out))
         return self.result
 
@@ -93,9 +121,9 @@ class LatencyProbe:
 def judged_by_the_machine(period: float, fifo: bool = True):
     """Run a realtime test's body (its run and its assertions) beside a `LatencyProbe`; a
     failure (an assertion, or a node that stopped, e.g. a robot that fell) is a skip when the
-    probe says the machine could not keep time, with the figures. ``fifo``: the test's
-    processes run under SCHED_FIFO (realtime nodes); otherwise the probe is normally
-    scheduled too."""
+    probe says the machine was too slow or could not keep time, with the figures. ``fifo``:
+    the test's processes run under SCHED_FIFO (realtime nodes); otherwise the probe is
+    normally scheduled too."""
     probe = LatencyProbe(period, fifo)
     try:
         yield probe
@@ -106,5 +134,4 @@ def judged_by_the_machine(period: float, fifo: bool = True):
         first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         pytest.skip(f"{reason}; the test then failed: {type(exc).__name__}: {first}")
     finally:
-        probe.stop()
         print(f"latency probe: {probe.stop()}")

@@ -45,6 +45,13 @@ IHSMC_DOCS = {
     "k5": "k5 of the reaching law, eq. (30) [rad/s^2]",
     "sign_policy": "signs of k2, k3: fixed (default) or switching (the paper's literal rule)",
     "sgn_width": "width w of tanh(S3 / w) replacing sgn(S3) in eq. (30) [rad/s]",
+    "lean_reference": "theta*: none (the paper's theta* = 0) or filtered (ours: the lean the "
+                      "reference acceleration needs, command-filtered, docs/design.md)",
+    "tilt_max": "lean limit of the filtered lean reference [rad]",
+    "filter_omega": "bandwidth of the lean reference's command filter [rad/s]",
+    "nb_accel": "neighbour accelerations: difference (of velocities), filtered (that "
+                "difference low-passed) or lean (from the neighbour's measured lean)",
+    "nb_accel_tau": "time constant of the filtered difference; 0: the difference [s]",
 }
 BSMC_DOCS = {
     "c1": "formation position gain c1, z2 = e4 + c1 e3 [1/s]",
@@ -54,6 +61,9 @@ BSMC_DOCS = {
     "sgn_width": "width w of tanh(s / w) [rad/s]",
     "tilt_max": "lean limit of the formation loop [rad]",
     "filter_omega": "bandwidth of the lean command filter [rad/s]",
+    "nb_accel": "neighbour accelerations: difference (of velocities), filtered (that "
+                "difference low-passed) or lean (from the neighbour's measured lean)",
+    "nb_accel_tau": "time constant of the filtered difference; 0: the difference [s]",
 }
 _LEARNER_DOCS = {
     "n_inputs": "inputs of the network (e1..e4) [-]",
@@ -63,6 +73,8 @@ _LEARNER_DOCS = {
     "input_scale": "divisors of the inputs [e1, e2, e3, e4] [rad, rad/s, m, m/s]",
     "init_weight_scale": "initial W_sub, beta, W_out ~ U(-s, s) [the weights' units; the "
                          "output xi_hat is in rad/s^2]",
+    "adapt_limit": "bound L of the adaptation signal: the learner adapts with clip(S3, -L, L); "
+                   "0: unbounded, eq. (35) [rad/s]",
 }
 ORFBLS_DOCS = {
     **_LEARNER_DOCS,
@@ -73,6 +85,9 @@ ORFBLS_DOCS = {
     "init_center_spread": "initial centres c ~ U(-s, s) [scaled input units, -]",
     "init_sigma": "initial widths sigma [scaled input units, -]",
     "seed": "seed of the initial weights (combined with the scenario seed and robot index)",
+    "init_output_weight": "initial value w0 of every W_o entry (0: the paper's zero start) "
+                          "[rad/s^2]",
+    "init_alpha_scale": "initial recurrent weights alpha ~ U(-a, a) (0: zero) [-]",
     **{f"learning_rates.{g}": f"learning rate r of {g} in eq. (35) [{_RATE}]"
        for g in ("W_o", "W_sub", "W_out", "beta", "alpha", "c", "sigma")},
 }
