@@ -71,7 +71,7 @@ CLOCK_TOPIC = '/clock'
 PROG = 'replay'
 # Offer of the synthesised /clock: reliable + transient_local match every reliability/durability
 # request (rclpy's TimeSource asks best_effort/volatile, the project's nodes ask for the leader's
-# per-period QoS, reliable/transient_local, in lockstep mode); a late joiner gets the last ticks.
+# per-period QoS, reliable/volatile, in lockstep mode); a late joiner gets the last ticks.
 SYNTH_CLOCK_QOS = QosDescription(history='keep_last', depth=10, reliability='reliable',
                                  durability='transient_local')
 _DEFAULT_OFFER = QosDescription()  # reliable, volatile, keep_last 10: rosbag2's default offer
