@@ -84,7 +84,7 @@ from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock as ClockMsg
 
 from iasbrr_interfaces.ros_io import qos_profile
-from iasbrr_interfaces.topics import PROGRESS_QOS, PROGRESS_TOPIC
+from iasbrr_interfaces.topics import PROGRESS_QOS, PROGRESS_TOPIC, is_hidden
 
 from iasbrr_bringup.bag import BagWriteError, BagWriter, QosDescription
 from iasbrr_bringup.ros_msgdefs import (DefinitionNotFound, full_definition_text, message_class,
@@ -105,10 +105,6 @@ def cdr_stamp_ns(data: bytes) -> int:
     little = data[1] == 1                   # encapsulation CDR_LE (0x0001) or CDR_BE (0x0000)
     sec, nanosec = struct.unpack_from('<iI' if little else '>iI', data, 4)
     return sec * 1_000_000_000 + nanosec
-
-
-def _is_hidden(topic: str) -> bool:
-    return any(tok.startswith('_') for tok in topic.split('/') if tok)
 
 
 class Recorder(Node):
@@ -190,7 +186,7 @@ class Recorder(Node):
     def _wanted(self, topic: str) -> bool:
         if self.only is not None and topic not in self.only:
             return False
-        if not self.include_hidden and _is_hidden(topic):
+        if not self.include_hidden and is_hidden(topic):
             return False
         if self.exclude is not None and self.exclude.search(topic):
             return False

@@ -29,8 +29,8 @@ from .holdover import Rejoin, TickClock, held_inputs
 from .lockstep import StepInputs
 from .params import dataclass_kinds
 from .sched import use_fifo, use_normal
-from .topics import (CLOCK_TOPIC, LATEST_QOS, REALTIME_CLOCK_QOS, STEP_QOS, QosSpec, stamp_of,
-                     step_of)
+from .topics import (CLOCK_TOPIC, LATEST_QOS, REALTIME_CLOCK_QOS, STEP_QOS, QosSpec, is_hidden,
+                     stamp_of, step_of)
 from .validate import at_most, count, positive
 
 __all__ = ["Param", "IasbrrNode", "dataclass_params", "qos_profile", "joint_state", "vectors", "step_of_msg",
@@ -256,7 +256,7 @@ class IasbrrNode(Node):
             if topic == "/parameter_events":
                 continue
             recorder = 0
-            if self.params["recorded"] and not any(t.startswith("_") for t in topic.split("/")):
+            if self.params["recorded"] and not is_hidden(topic):
                 recorder = 2 if topic == CLOCK_TOPIC else 1
             barrier[pub] = counts.get(topic, 0) + recorder
         return barrier

@@ -38,12 +38,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-__all__ = ["STATE_NAMES", "CMD_NAMES", "UNCERTAINTY_NAMES", "uncertainty_topic", "XY_NAMES", "LEADER", "diag_names", "state_topic",
+__all__ = ["STATE_NAMES", "CMD_NAMES", "UNCERTAINTY_NAMES", "uncertainty_topic", "XY_NAMES",
+           "LEADER", "diag_names", "state_topic",
            "ground_truth_topic", "cmd_topic", "diag_topic", "correction_topic",
            "REFERENCE_TOPIC", "LEADER_SHIFT_TOPIC", "CLOCK_TOPIC", "SCENE_TOPIC", "QosSpec",
            "STEP_QOS", "LATEST_QOS", "REALTIME_CLOCK_QOS", "PROGRESS_QOS", "RECORDER_WINDOW",
            "PROGRESS_TOPIC", "lockstep_topics", "TF_TOPIC", "LEADER_POSE_TOPIC", "odom_topic",
-           "VIEW_QOS", "viz_every", "step_of", "stamp_of", "node_names"]
+           "VIEW_QOS", "viz_every", "is_hidden", "step_of", "stamp_of", "node_names"]
 
 STATE_NAMES = ("x", "y", "tilt_x", "tilt_y")
 CMD_NAMES = ("u_x", "u_y", "motor_1", "motor_2", "motor_3")
@@ -87,6 +88,12 @@ def diag_topic(robot: str) -> str:
 
 def correction_topic(robot: str) -> str:
     return f"/{robot}/field_correction"
+
+
+def is_hidden(topic: str) -> bool:
+    """A hidden topic (a name token starts with ``_``): `ros2 topic list` and the recorder
+    leave it out unless asked."""
+    return any(tok.startswith("_") for tok in topic.split("/") if tok)
 
 
 def lockstep_topics(robots: tuple[str, ...], ground_truth: bool) -> tuple[str, ...]:
