@@ -138,8 +138,13 @@ def test_subscriptions_follow_the_communication_graph(tmp_path):
                 topics |= {REFERENCE_TOPIC, LEADER_SHIFT_TOPIC}
             expected[robot] = topics
         seen = {}
+
+        def truth_published():          # the plants' publishers are discovered on their own
+            return all(node.get_publishers_info_by_topic(uncertainty_topic(r))
+                       for r in sc.robot_names)
+
         deadline = time.monotonic() + 30
-        while time.monotonic() < deadline and seen != expected:
+        while time.monotonic() < deadline and (seen != expected or not truth_published()):
             rclpy.spin_once(node, timeout_sec=0.2)
             launch.poll()
             for robot in sc.robot_names:
@@ -149,10 +154,10 @@ def test_subscriptions_follow_the_communication_graph(tmp_path):
                     continue
                 seen[robot] = {name for name, _ in subs if name != "/parameter_events"}
         assert seen == expected
+        assert truth_published()
         for robot in sc.robot_names:        # the learner's ground truth is for analysis only
             truth = node.get_subscriptions_info_by_topic(uncertainty_topic(robot))
             assert not [s for s in truth if s.node_name == "controller"]
-            assert node.get_publishers_info_by_topic(uncertainty_topic(robot))
         assert REFERENCE_TOPIC not in seen["robot_3"] and state_topic("robot_1") not in \
             seen["robot_3"]
     finally:
