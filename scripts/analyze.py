@@ -5,7 +5,7 @@
 
 BAG is a bag directory (metadata.yaml + .mcap), an .mcap file, or a launcher run folder that
 contains ``bag/``; scenario facts the bag does not carry (formation offsets, obstacles,
-controller, mode) come from the run folder's ``params.yaml`` (see iasbrr_bringup.analysis).
+controller, mode) come from the run folder's ``params.yaml`` (see iasbrr_studies.analysis).
 Prints the metrics table (``--json``: one object, the contract of simulate.py --json and
 launch_formation.py --json; ``mode`` from params.yaml, ``wall_time_s`` the publish-time span
 of the bag; ``scenario_time_s`` the scenario's duration and ``cut_short`` true when the bag
@@ -16,7 +16,9 @@ A missing or unreadable bag gives one line on stderr and exit code 2.
 import argparse
 import sys
 
-from iasbrr_bringup.cli import print_report, run_main
+from iasbrr_bringup.cli import print_report
+
+from iasbrr_common.console import run_main
 
 
 def main() -> int:
@@ -28,7 +30,7 @@ def main() -> int:
                         help="the scenario's name (params.yaml does not hold it; default "
                              "inferred from the trajectory and obstacles)")
     args = parser.parse_args()
-    from iasbrr_bringup.analysis import bag_summary, load_bag, write_report
+    from iasbrr_studies.analysis import bag_summary, load_bag, write_report
     data = load_bag(args.bag, scenario_name=args.scenario_name)
     report = bag_summary(data)
     for note in data.warnings:

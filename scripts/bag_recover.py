@@ -13,7 +13,7 @@ Exit codes: 0 recovered, 1 nothing recoverable / bad input, 2 usage.
 import argparse
 import sys
 
-from iasbrr_bringup.bag import recover
+from iasbrr_recording.bag import recover
 
 
 def main(argv=None) -> int:

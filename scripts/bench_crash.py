@@ -24,7 +24,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from iasbrr_bringup.bag import BagReader
+from iasbrr_recording.bag import BagReader
 from iasbrr_bringup.dds import localhost_env, unique_domain_id
 from iasbrr_bringup.launcher import Launch, NodeFailed
 from iasbrr_bringup.scenario import load_scenario
@@ -40,8 +40,8 @@ class ClockWatch:
         os.environ.update(env)
         import rclpy
         from rosgraph_msgs.msg import Clock
-        from iasbrr_interfaces.ros_io import qos_profile
-        from iasbrr_interfaces.topics import CLOCK_TOPIC, STEP_QOS, step_of
+        from iasbrr_common.ros_io import qos_profile
+        from iasbrr_common.topics import CLOCK_TOPIC, STEP_QOS, step_of
         self.rclpy, self.step_of, self.dt_ns = rclpy, step_of, dt_ns
         rclpy.init()
         self.node = rclpy.create_node("crash_bench_probe")

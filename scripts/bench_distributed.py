@@ -78,9 +78,9 @@ def _barrier_main(spec_paths: list[str]) -> None:
     from sensor_msgs.msg import JointState
     from visualization_msgs.msg import Marker, MarkerArray
 
-    from iasbrr_interfaces.lockstep import StepInputs
-    from iasbrr_interfaces.ros_io import joint_state, qos_profile, step_of_msg
-    from iasbrr_interfaces.topics import (CLOCK_TOPIC, CMD_NAMES, LEADER_SHIFT_TOPIC,
+    from iasbrr_common.lockstep import StepInputs
+    from iasbrr_common.ros_io import joint_state, qos_profile, step_of_msg
+    from iasbrr_common.topics import (CLOCK_TOPIC, CMD_NAMES, LEADER_SHIFT_TOPIC,
                                           REFERENCE_TOPIC, SCENE_TOPIC, STATE_NAMES, STEP_QOS,
                                           XY_NAMES, QosSpec, correction_topic, diag_names,
                                           diag_topic, stamp_of, state_topic, cmd_topic)
@@ -322,7 +322,7 @@ class ClockObserver:
         from rclpy.executors import SingleThreadedExecutor
         from rosgraph_msgs.msg import Clock
 
-        from iasbrr_interfaces.topics import CLOCK_TOPIC
+        from iasbrr_common.topics import CLOCK_TOPIC
         self.skip, self.dt_ns, self.sample_every = skip, dt_ns, sample_every
         self.pids: dict[int, str] = {}           # pid -> node kind
         # (step, arrival time, CPU ticks per pid) from step `skip` on, every `sample_every`

@@ -7,7 +7,7 @@
 
 Each point is one distributed realtime run (`iasbrr_bringup.launcher.Launch`, no recorder) of
 the scenario (default p2p, three robots, 200 Hz, 6 s) with ``--drop P --delay S`` at every
-node's inputs (`iasbrr_interfaces.faults`: the delay is per link, so the plant -> controller ->
+node's inputs (`iasbrr_common.faults`: the delay is per link, so the plant -> controller ->
 plant loop sees twice it). Reported per point: whether a robot fell (and when), the largest
 |tilt|, the final formation error and the ISE relative to the fault-free runs (median of all
 that stayed up; ``--repeat N``: falls out of N, medians of the runs that stayed up).
@@ -35,7 +35,7 @@ import time
 from pathlib import Path
 
 from iasbrr_bringup.launcher import Launch, NodeFailed
-from iasbrr_bringup.reference import summary
+from iasbrr_bringup.inprocess import summary
 from iasbrr_bringup.run_logs import result_from_logs
 from iasbrr_bringup.scenario import load_scenario
 

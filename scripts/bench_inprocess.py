@@ -35,7 +35,7 @@ def team_scenario(n: int, duration: float, rate: float, controller: str) -> dict
 
 
 def main() -> None:
-    from iasbrr_bringup.reference import simulate
+    from iasbrr_bringup.inprocess import simulate
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--robots", type=int, nargs="+", default=[3, 10, 30],
                         help="team sizes to measure")

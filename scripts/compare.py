@@ -17,9 +17,9 @@ import sys
 import tempfile
 from pathlib import Path
 
-from iasbrr_bringup.cli import dump_json, run_main
-from iasbrr_bringup.compare import (MODES, TASKS, add_study_arguments, compare, controllers,
-                                    duration_overrides, parse_list, splice_doc)
+from iasbrr_common.console import dump_json, run_main
+from iasbrr_studies.cases import TASKS, controllers, duration_overrides, parse_list
+from iasbrr_studies.compare import MODES, add_study_arguments, compare, splice_doc
 from iasbrr_bringup.scenario import ScenarioError
 
 

@@ -23,10 +23,12 @@ import sys
 import tempfile
 from pathlib import Path
 
-from iasbrr_bringup.cli import add_scenario_arguments, print_report, run_main, scenario_from_args
+from iasbrr_bringup.cli import add_scenario_arguments, print_report, scenario_from_args
+
+from iasbrr_common.console import run_main
 from iasbrr_bringup.dds import watch_command
 from iasbrr_bringup.launcher import SHUTDOWN_GRACE_S, Launch, NodeFailed
-from iasbrr_bringup.reference import summary
+from iasbrr_bringup.inprocess import summary
 from iasbrr_bringup.scenario import ScenarioError
 
 

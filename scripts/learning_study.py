@@ -5,7 +5,7 @@
         [--workers N] [--update-doc MD] [--quiet]
 
 Runs the ORFBLs law (orfbls_ihsmc) against the same gains without estimator (ihsmc) on the
-*_learning scenarios over the grid of iasbrr_bringup.learning_study (rates x1, x100, x1000
+*_learning scenarios over the grid of iasbrr_studies.learning_study (rates x1, x100, x1000
 of the paper's 0.05; k5 x1, x0.1, x0.001 of the paper's 5.5; six uncertainties), plus
 the paper's literal settings once per task and uncertainty. Writes DIR/cases.json,
 DIR/table.md and the heatmaps DIR/learning_{itae_ratio,chattering_ratio,r2,fell}.png.
@@ -19,9 +19,9 @@ import sys
 import tempfile
 from pathlib import Path
 
-from iasbrr_bringup.cli import dump_json, run_main
-from iasbrr_bringup.compare import parse_list, splice_doc
-from iasbrr_bringup.learning_study import (GRID, TASKS, plot_heatmaps, run_study, study_cases,
+from iasbrr_common.console import dump_json, run_main
+from iasbrr_studies.compare import parse_list, splice_doc
+from iasbrr_studies.learning_study import (GRID, TASKS, plot_heatmaps, run_study, study_cases,
                                            table_markdown)
 from iasbrr_bringup.scenario import ScenarioError
 

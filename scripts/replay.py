@@ -11,7 +11,7 @@ divided by ``--rate``, starting ``--start`` seconds after the bag's first messag
 own /clock is replayed with everything else (also when --topics leaves it out), so tools with
 use_sim_time (``ros2 topic echo``, RViz, scripts/analyze.py on a new recording) see the run as
 if it were live; a bag without /clock gets one synthesised from log time at ``--clock-hz``
-(default 100, 0 = none). See iasbrr_bringup.ros_replay for the details.
+(default 100, 0 = none). See iasbrr_recording.ros_replay for the details.
 
 DDS environment: with ``--domain-id N`` the project's localhost-only environment
 (iasbrr_bringup.dds.localhost_env: loopback-only Fast DDS profile) on domain N; else, if
@@ -29,7 +29,7 @@ import signal
 import sys
 from pathlib import Path
 
-from iasbrr_bringup.cli import run_main
+from iasbrr_common.console import run_main
 from iasbrr_bringup.dds import apply_localhost_env
 
 PROG = 'replay'
@@ -75,7 +75,7 @@ def main() -> int:
     parser.add_argument('--quiet', action='store_true', help='no progress on stderr')
     args = parser.parse_args()
 
-    from iasbrr_bringup.ros_replay import ReplayError
+    from iasbrr_recording.ros_replay import ReplayError
 
     if args.domain_id is not None and not 0 <= args.domain_id <= 232:
         raise ReplayError(f'--domain-id: must be in 0..232, got {args.domain_id}')
@@ -94,7 +94,7 @@ def main() -> int:
                  f'listen with ROS_DOMAIN_ID={env["ROS_DOMAIN_ID"]} on this host, or pass '
                  f'--domain-id)')
 
-    from iasbrr_bringup.ros_replay import Player, plan_replay
+    from iasbrr_recording.ros_replay import Player, plan_replay
     plan = plan_replay(_resolve_bag(args.bag), rate=args.rate, start=args.start,
                        topics=args.topics, loop=args.loop, clock_hz=args.clock_hz)
     if not args.quiet:

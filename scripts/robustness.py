@@ -18,13 +18,12 @@ import sys
 import tempfile
 from pathlib import Path
 
-from iasbrr_bringup.cli import dump_json, run_main
-from iasbrr_bringup.compare import (TASKS, add_study_arguments, controllers, duration_overrides,
-                                    parse_list, splice_doc)
+from iasbrr_common.console import dump_json, run_main
 from iasbrr_bringup.metrics import METRICS_DEFINITION
-from iasbrr_bringup.robustness import (CASES, FORMATION_THRESHOLD_M, case_names, rows_csv,
-                                       rows_markdown, study)
 from iasbrr_bringup.scenario import ScenarioError
+from iasbrr_studies.cases import CASES, TASKS, case_names, controllers, duration_overrides, parse_list
+from iasbrr_studies.compare import add_study_arguments, splice_doc
+from iasbrr_studies.robustness import FORMATION_THRESHOLD_M, rows_csv, rows_markdown, study
 
 
 def main() -> int:

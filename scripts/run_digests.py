@@ -22,10 +22,10 @@ from pathlib import Path
 
 import numpy as np
 
-from iasbrr_bringup.analysis import load_bag, run_result
-from iasbrr_bringup.cli import run_main
+from iasbrr_studies.analysis import load_bag, run_result
+from iasbrr_common.console import run_main
 from iasbrr_bringup.launcher import Launch
-from iasbrr_bringup.reference import simulate, summary
+from iasbrr_bringup.inprocess import simulate, summary
 from iasbrr_bringup.scenario import load_scenario, shipped_scenarios
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -62,10 +62,13 @@ def lockstep(sc, tmp: Path):
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--scenarios", default=",".join(shipped_scenarios()))
-    parser.add_argument("--modes", default="inprocess,lockstep")
-    parser.add_argument("--compare", action="store_true")
-    parser.add_argument("--out", help="write the JSON here too")
+    parser.add_argument("--scenarios", default=",".join(shipped_scenarios()),
+                        help="comma-separated shipped scenarios (default: all)")
+    parser.add_argument("--modes", default="inprocess,lockstep",
+                        help="comma-separated: inprocess, lockstep (default: both)")
+    parser.add_argument("--compare", action="store_true",
+                        help="also digest compare.py --json (all controllers, tasks)")
+    parser.add_argument("--out", metavar="FILE", help="write the JSON here too")
     args = parser.parse_args()
     report: dict[str, dict] = {}
     for name in args.scenarios.split(","):

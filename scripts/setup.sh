@@ -16,7 +16,7 @@ set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 VENV="$ROOT/.venv"
 REQ="$ROOT/requirements.txt"
-PKGS=(iasbrr_interfaces iasbrr_sim formation_leader obstacle_field iasbrr_control iasbrr_bringup)
+PKGS=(iasbrr_common iasbrr_sim formation_leader obstacle_field iasbrr_control iasbrr_recording iasbrr_bringup iasbrr_studies)
 
 PY="${PYTHON:-python3.11}"
 if [ ! -x "$VENV/bin/python" ]; then

@@ -9,9 +9,10 @@ SCENARIO is a shipped scenario name (p2p, line, circle, p2p_obstacles, ...) or a
 import argparse
 import sys
 
-from iasbrr_bringup.cli import (Progress, add_scenario_arguments, print_report, run_main,
-                                scenario_from_args)
-from iasbrr_bringup.reference import save, simulate, summary
+from iasbrr_bringup.cli import add_scenario_arguments, print_report, scenario_from_args
+
+from iasbrr_common.console import Progress, run_main
+from iasbrr_bringup.inprocess import save, simulate, summary
 
 
 def main() -> int:

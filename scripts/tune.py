@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Tune every control law's gains with the same procedure and budget (`iasbrr_bringup.tuning`).
+"""Tune every control law's gains with the same procedure and budget (`iasbrr_studies.tuning`).
 
     scripts/tune.py [--laws ihsmc,bsmc] [--budget N] [--seed S] [--out DIR]
 
@@ -16,8 +16,8 @@ import sys
 import time
 from pathlib import Path
 
-from iasbrr_bringup.tuning import DEFAULT_BUDGET, DEFAULT_TASKS, TUNABLE, save_tuned, tune, \
-    tuned_dir
+from iasbrr_studies.cases import TASKS, TUNABLE, tuned_dir
+from iasbrr_studies.tuning import DEFAULT_BUDGET, save_tuned, tune
 
 
 def main(argv=None) -> int:
@@ -48,7 +48,7 @@ def main(argv=None) -> int:
                   f"{time.perf_counter() - start:6.1f} s", file=sys.stderr, flush=True)
 
         history = tune(name, budget=args.budget, seed=args.seed, progress=report)
-        path = save_tuned(name, history, out, seed=args.seed, tasks=DEFAULT_TASKS)
+        path = save_tuned(name, history, out, seed=args.seed, tasks=TASKS)
         print(f"{name}: {path}", flush=True)
     return 0
 

@@ -2,11 +2,12 @@
 import time
 from pathlib import Path
 
-from iasbrr_interfaces.topics import step_of
+from iasbrr_common.topics import step_of
 
 ROOT = Path(__file__).resolve().parent.parent
 SRC = ROOT / 'ros2_ws' / 'src'
-PACKAGES = ('iasbrr_interfaces', 'iasbrr_sim', 'formation_leader', 'obstacle_field', 'iasbrr_control', 'iasbrr_bringup')
+PACKAGES = ('iasbrr_common', 'iasbrr_sim', 'formation_leader', 'obstacle_field', 'iasbrr_control',
+            'iasbrr_recording', 'iasbrr_bringup', 'iasbrr_studies')
 
 # Noise, a disturbance pulse, an obstacle in reach from the start and a chain graph: every path
 # through the nodes that must agree bit for bit with the in-process kernels.
@@ -86,8 +87,8 @@ class ClockWatch:
     def __init__(self, dt_ns: int):
         import rclpy
         from rosgraph_msgs.msg import Clock
-        from iasbrr_interfaces.ros_io import qos_profile
-        from iasbrr_interfaces.topics import CLOCK_TOPIC, STEP_QOS
+        from iasbrr_common.ros_io import qos_profile
+        from iasbrr_common.topics import CLOCK_TOPIC, STEP_QOS
         self.rclpy = rclpy
         self.dt_ns = dt_ns
         rclpy.init()

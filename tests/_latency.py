@@ -27,7 +27,7 @@ from dataclasses import dataclass
 
 import pytest
 
-from iasbrr_interfaces.sched import DEFAULT_PRIORITY, fifo_unavailable
+from iasbrr_common.sched import DEFAULT_PRIORITY, fifo_unavailable
 
 REFERENCE_LOOP_S = 0.68     # 10^7 iterations on the machine of the README's realtime figures
 SLOW_LOOP_S = 1.0           # above this the nodes' CPU per period is too much for 200 Hz

@@ -10,12 +10,12 @@ import sys
 import numpy as np
 import pytest
 
-from iasbrr_bringup.analysis import (AnalysisError, bag_summary, load_bag, run_result,
+from iasbrr_studies.analysis import (AnalysisError, bag_summary, load_bag, run_result,
                                      write_report)
-from iasbrr_bringup.bag import BagReader
-from iasbrr_bringup.cli import dump_json
+from iasbrr_recording.bag import BagReader
+from iasbrr_common.console import dump_json
 from iasbrr_bringup.launcher import Launch
-from iasbrr_bringup.reference import summary
+from iasbrr_bringup.inprocess import summary
 from iasbrr_bringup.run_logs import result_from_logs
 from iasbrr_bringup.scenario import load_scenario
 

@@ -12,7 +12,7 @@ compile once, ~20 s, and are cached).
 import numpy as np
 import pytest
 
-from iasbrr_bringup.reference import simulate, summary
+from iasbrr_bringup.inprocess import simulate, summary
 from iasbrr_bringup.scenario import load_scenario
 
 OBSTACLE_SCENARIOS = ("p2p_obstacles", "line_obstacles", "circle_obstacles")

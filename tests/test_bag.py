@@ -1,4 +1,4 @@
-"""iasbrr_bringup.bag (ROS-free MCAP bags) + ros_msgdefs: format checks, readers, recovery.
+"""iasbrr_recording.bag (ROS-free MCAP bags) + ros_msgdefs: format checks, readers, recovery.
 
 ROS is used only to make real CDR bytes (rclpy.serialization with real message
 classes) and for the definition text/hash under test; no DDS traffic.
@@ -25,9 +25,9 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import ColorRGBA, Float64MultiArray, MultiArrayDimension
 from visualization_msgs.msg import Marker, MarkerArray
 
-from iasbrr_bringup import bag as bagmod
-from iasbrr_bringup import ros_msgdefs
-from iasbrr_bringup.bag import (BagReader, BagWriteError, BagWriter, QosDescription, qos_from_yaml,
+from iasbrr_recording import bag as bagmod
+from iasbrr_recording import ros_msgdefs
+from iasbrr_recording.bag import (BagReader, BagWriteError, BagWriter, QosDescription, qos_from_yaml,
                                 qos_to_yaml, read_metadata, recover)
 
 QOS_KEYS = {'history', 'depth', 'reliability', 'durability', 'deadline', 'lifespan', 'liveliness',

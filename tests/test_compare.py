@@ -13,11 +13,12 @@ import numpy as np
 import pytest
 
 from formation_leader.trajectory import trajectory_from_dict
-from iasbrr_bringup import compare as cmp
-from iasbrr_bringup import robustness as rob
+from iasbrr_studies import cases
+from iasbrr_studies import compare as cmp
+from iasbrr_studies import robustness as rob
 from iasbrr_bringup.metrics import NAMES as INDEXES, SMOOTHNESS
-from iasbrr_bringup.reference import build_setup, simulate
-from iasbrr_bringup.tuning import controller_overrides
+from iasbrr_bringup.inprocess import build_setup, simulate
+from iasbrr_studies.cases import controller_overrides
 from iasbrr_bringup.scenario import ScenarioError, load_scenario
 from iasbrr_sim.plant import true_params
 
@@ -38,7 +39,7 @@ def _run(script, *args, timeout=240):
 def compare_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("compare")
     proc = _run(COMPARE, "--out", str(out), "--json", "--tasks", "line,p2p",
-                "--duration", "0.3", "--controllers", ",".join(cmp.controllers()[:3]))
+                "--duration", "0.3", "--controllers", ",".join(cases.controllers()[:3]))
     assert proc.returncode == 0, proc.stderr
     return out, proc
 
@@ -47,7 +48,7 @@ def test_json_contract(compare_run):
     _, proc = compare_run
     doc = json.loads(proc.stdout)                     # the whole stdout is one object
     assert isinstance(doc, dict) and isinstance(doc["table"], list)
-    names = cmp.controllers()[:3]
+    names = cases.controllers()[:3]
     assert [(r["task"], r["controller"]) for r in doc["table"]] == \
         [(t, c) for t in ("line", "p2p") for c in names]
     for row in doc["table"]:
@@ -64,7 +65,7 @@ def test_json_rows_equal_the_in_process_run(compare_run):
     row = json.loads(proc.stdout)["table"][0]
     sc = load_scenario(row["task"], {"duration": 0.3,
                                      "controller": controller_overrides(row["controller"])})
-    from iasbrr_bringup.reference import summary
+    from iasbrr_bringup.inprocess import summary
     m = summary(simulate(sc))["metrics"]
     for key in INDEXES + SMOOTHNESS:
         assert row[key] == pytest.approx(m[key], rel=1e-12)
@@ -164,11 +165,11 @@ def test_lockstep_cost_reads_the_nodes_compute_ns(tmp_path):
 
 
 def test_parse_list():
-    assert cmp.parse_list(None, ("a", "b"), "x") == ("a", "b")
-    assert cmp.parse_list(" b ,a", ("a", "b"), "x") == ("b", "a")
+    assert cases.parse_list(None, ("a", "b"), "x") == ("a", "b")
+    assert cases.parse_list(" b ,a", ("a", "b"), "x") == ("b", "a")
     for bad in ("c", "a,a", ""):
         with pytest.raises(ScenarioError, match="^--x: "):
-            cmp.parse_list(bad, ("a", "b"), "x")
+            cases.parse_list(bad, ("a", "b"), "x")
 
 
 # --------------------------------------------------------------------------- robustness
@@ -176,7 +177,7 @@ def test_parse_list():
 def test_mass_case_changes_the_true_plant_only():
     base = load_scenario("line")
     for case, factor in (("mass_+30", 1.30), ("mass_-30", 0.70)):
-        sc = rob.build_case(case, "line", "ihsmc")
+        sc = cases.build_case(case, "line", "ihsmc")
         assert sc.uncertainty.body_mass == pytest.approx(factor - 1.0)
         true = true_params(sc.nominal, sc.uncertainty)
         for p_true, p_nom, p_base in zip(true.planes, sc.nominal.planes, base.nominal.planes):
@@ -192,30 +193,30 @@ def test_mass_case_changes_the_true_plant_only():
 
 def test_friction_gyro_noise_pulses_and_switching_cases():
     base = load_scenario("p2p")
-    fr = rob.build_case("friction_x3", "p2p", "ihsmc").uncertainty.friction
-    for key in rob.FRICTION_KEYS:
+    fr = cases.build_case("friction_x3", "p2p", "ihsmc").uncertainty.friction
+    for key in cases.FRICTION_KEYS:
         assert getattr(fr, key) == pytest.approx(3 * getattr(base.uncertainty.friction, key))
     assert fr.coulomb_eps == base.uncertainty.friction.coulomb_eps
     assert base.uncertainty.gyro_momentum > 0
-    assert rob.build_case("gyro_off", "p2p", "ihsmc").uncertainty.gyro_momentum == 0.0
-    assert rob.build_case("gyro_x3", "p2p", "ihsmc").uncertainty.gyro_momentum == \
+    assert cases.build_case("gyro_off", "p2p", "ihsmc").uncertainty.gyro_momentum == 0.0
+    assert cases.build_case("gyro_x3", "p2p", "ihsmc").uncertainty.gyro_momentum == \
         pytest.approx(3 * base.uncertainty.gyro_momentum)
-    noisy = rob.build_case("noise", "p2p", "ihsmc")
+    noisy = cases.build_case("noise", "p2p", "ihsmc")
     assert np.all(noisy.sensor_noise > 0) and not np.any(base.sensor_noise)
-    pulses = rob.build_case("pulses", "p2p", "ihsmc").uncertainty.disturbances
+    pulses = cases.build_case("pulses", "p2p", "ihsmc").uncertainty.disturbances
     assert len(pulses) == 3 and {d.robot for d in pulses} == {0, 1, 2}
     assert all(d.start + d.duration < base.duration for d in pulses)
-    sw = rob.build_case("sign_switching", "p2p", "orfbls_ihsmc")
+    sw = cases.build_case("sign_switching", "p2p", "orfbls_ihsmc")
     assert sw.controller.gains.sign_policy == "switching" and sw.controller.learns
-    for name in cmp.controllers():
-        case = rob.build_case("sign_switching", "p2p", name)
-        assert (case is None) == (not rob.uses_ihsmc_gains(name))
-    assert rob.uses_ihsmc_gains("ihsmc") and not rob.uses_ihsmc_gains("bls_bsmc")
+    for name in cases.controllers():
+        case = cases.build_case("sign_switching", "p2p", name)
+        assert (case is None) == (not cases.uses_ihsmc_gains(name))
+    assert cases.uses_ihsmc_gains("ihsmc") and not cases.uses_ihsmc_gains("bls_bsmc")
 
 
 @pytest.mark.parametrize("n", [6, 12])
 def test_team_cases_build_a_reachable_spanning_tree(n):
-    sc = rob.build_case(f"team_{n}", "circle", "orfbls_ihsmc")
+    sc = cases.build_case(f"team_{n}", "circle", "orfbls_ihsmc")
     assert sc.n == n and sc.robot_names[0] == "robot_1"
     g = sc.graph
     assert g.reachable_from_leader().all()
@@ -238,15 +239,15 @@ def test_team_cases_build_a_reachable_spanning_tree(n):
 
 
 def test_every_case_builds_for_every_controller_and_task():
-    for task in cmp.TASKS:
-        for case in rob.case_names():
-            for name in cmp.controllers():
-                sc = rob.build_case(case, task, name, {"duration": 1.0})
+    for task in cases.TASKS:
+        for case in cases.case_names():
+            for name in cases.controllers():
+                sc = cases.build_case(case, task, name, {"duration": 1.0})
                 assert sc is None or (sc.controller.name == name and sc.duration == 1.0)
 
 
 def test_study_rows_flag_falls_and_non_applicable_cases():
-    bsmc_like = [c for c in cmp.controllers() if not rob.uses_ihsmc_gains(c)][:1]
+    bsmc_like = [c for c in cases.controllers() if not cases.uses_ihsmc_gains(c)][:1]
     names = ("ihsmc", *bsmc_like)
     kick = {"duration": 1.5, "plant": {"uncertainty": {"disturbances": [
         {"robot": "robot_2", "plane": "x", "target": "body", "start": 0.2, "duration": 0.3,

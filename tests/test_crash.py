@@ -15,7 +15,7 @@ from rosbags.typesys import Stores, get_typestore
 
 from iasbrr_bringup.launcher import Launch, NodeFailed
 from iasbrr_bringup.scenario import load_scenario
-from iasbrr_interfaces.topics import step_of
+from iasbrr_common.topics import step_of
 
 from _infra import ROOT, ClockWatch, alive
 

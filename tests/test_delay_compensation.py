@@ -6,7 +6,7 @@ compensation (`iasbrr_control.predictor`); without it the followers fall within 
 import os
 
 from iasbrr_bringup.launcher import Launch
-from iasbrr_bringup.reference import summary
+from iasbrr_bringup.inprocess import summary
 from iasbrr_bringup.run_logs import result_from_logs, timing_counts
 from iasbrr_bringup.scenario import load_scenario
 

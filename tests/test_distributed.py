@@ -12,10 +12,10 @@ import numpy as np
 import pytest
 
 from iasbrr_bringup.launcher import Launch, NodeFailed
-from iasbrr_bringup.reference import simulate, summary
+from iasbrr_bringup.inprocess import simulate, summary
 from iasbrr_bringup.run_logs import result_from_logs
 from iasbrr_bringup.scenario import load_scenario
-from iasbrr_interfaces.topics import (LEADER_SHIFT_TOPIC, REFERENCE_TOPIC, correction_topic,
+from iasbrr_common.topics import (LEADER_SHIFT_TOPIC, REFERENCE_TOPIC, correction_topic,
                                       state_topic, uncertainty_topic)
 
 from _infra import BUSY, ROOT, alive
@@ -54,7 +54,7 @@ def test_lockstep_reproduces_the_in_process_run(busy_run):
 def test_the_bag_keeps_the_ground_truth_of_the_learner(busy_run):
     """The plants' /<robot>/uncertainty is recorded, and the analysis of the bag alone gives
     the in-process xi_true and the same estimation report."""
-    from iasbrr_bringup.analysis import bag_summary, load_bag, run_result
+    from iasbrr_studies.analysis import bag_summary, load_bag, run_result
     sc, launch, _ = busy_run
     data = load_bag(launch.out)
     ref = simulate(sc)
@@ -226,7 +226,7 @@ def test_cli_signal_stops_every_node(tmp_path, sig, code):
         assert "Traceback" not in err
         for pid in children:
             assert not alive(pid)
-        from iasbrr_bringup.bag import BagReader    # the recorder finalised its bag
+        from iasbrr_recording.bag import BagReader    # the recorder finalised its bag
         assert (tmp_path / "bag" / "metadata.yaml").exists()
         assert "/leader/reference" in BagReader(tmp_path / "bag").topics()
     finally:
@@ -310,7 +310,7 @@ def test_only_splits_one_run_over_two_launchers(tmp_path):
                 proc.wait()
     assert sorted(p.name for p in (tmp_path / "a" / "nodes").glob("*.npz")) == [
         "robot_2__controller.npz", "robot_2__plant.npz"]
-    from iasbrr_bringup.bag import BagReader
+    from iasbrr_recording.bag import BagReader
     counts = BagReader(tmp_path / "b" / "bag").counts()
     assert counts["/robot_2/state"] == 501 and counts["/robot_2/cmd"] == 500
 
@@ -338,7 +338,7 @@ def test_realtime_survives_ten_percent_message_loss(tmp_path):
 
 
 def test_a_fall_stops_the_run_with_a_report_and_an_intact_bag(tmp_path):
-    from iasbrr_bringup.bag import BagReader
+    from iasbrr_recording.bag import BagReader
     sc = load_scenario("p2p", {"duration": 5.0, "fall_limit": 0.03})
     launch = Launch(sc, tmp_path, domain_id=int(os.environ["ROS_DOMAIN_ID"]))
     with pytest.raises(NodeFailed, match=r"/robot_\d/plant stopped \(the robot fell\)"):

@@ -13,7 +13,7 @@ from sensor_msgs.msg import JointState
 
 from iasbrr_bringup.launcher import Launch
 from iasbrr_bringup.scenario import load_scenario
-from iasbrr_interfaces.topics import state_topic, step_of
+from iasbrr_common.topics import state_topic, step_of
 
 from _infra import ClockWatch
 

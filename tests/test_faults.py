@@ -6,7 +6,7 @@ import pytest
 
 from iasbrr_bringup.launcher import Launch
 from iasbrr_bringup.scenario import load_scenario
-from iasbrr_interfaces.faults import LinkFaults
+from iasbrr_common.faults import LinkFaults
 
 
 def test_loss_rate_and_repeatable_pattern():

@@ -4,8 +4,8 @@ redundant panels, y-limits that show the run rather than its start-up spike."""
 import numpy as np
 import pytest
 
-from iasbrr_bringup.analysis import plot_errors, plot_paths, plot_sliding, robust_limits
-from iasbrr_bringup.reference import simulate
+from iasbrr_studies.analysis import plot_errors, plot_paths, plot_sliding, robust_limits
+from iasbrr_bringup.inprocess import simulate
 from iasbrr_bringup.scenario import load_scenario
 
 
@@ -67,7 +67,7 @@ def test_path_snapshot_labels_do_not_overlap(runs, name):
 
 
 def test_comparison_error_panels_have_short_labels_that_do_not_collide(runs):
-    from iasbrr_bringup.compare import Run, plot_task
+    from iasbrr_studies.compare import Run, plot_task
     res = runs["p2p_obstacles"]
     run = Run(task="p2p_obstacles", controller="orfbls_ihsmc", scenario=res.scenario,
               result=res, report={"fell": False}, compute_us=0.0)

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from iasbrr_bringup import dds
-from iasbrr_bringup.recovery import intervals, recovery_time
-from iasbrr_interfaces.holdover import TickClock, held_inputs
+from _recovery import intervals, recovery_time
+from iasbrr_common.holdover import TickClock, held_inputs
 
 NS = '{http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles}'
 DT = 0.005
@@ -116,7 +116,7 @@ def test_recovery_time():
 
 
 def test_rejoin_blends_from_held_at_rest_to_live():
-    from iasbrr_interfaces.holdover import Rejoin
+    from iasbrr_common.holdover import Rejoin
     held = np.array([1.0, 2.0])
     r = Rejoin(held, t0=10.0, duration=4.0)
     live = lambda t: (np.array([3.0 + 0.5 * t, 2.0]), np.array([0.5, 0.0]), np.array([0.0, 0.0]))
@@ -143,7 +143,7 @@ def test_rejoin_blends_from_held_at_rest_to_live():
 
 
 def test_rejoin_sized_to_the_gap():
-    from iasbrr_interfaces.holdover import Rejoin
+    from iasbrr_common.holdover import Rejoin
     r = Rejoin.sized([0.0, 0.0], [0.9, 0.0], [0.5, 0.0], t0=0.0, accel=0.3)
     # peak acceleration of the blend ~ accel when the live input keeps its speed
     live = lambda t: (np.array([0.9 + 0.5 * t, 0.0]), np.array([0.5, 0.0]), np.zeros(2))

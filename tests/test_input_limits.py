@@ -1,5 +1,5 @@
 """Bounded input: every size a scenario or a node parameter sets is checked against
-`iasbrr_interfaces.validate.LIMITS` before anything is sized by it, and refused as one named
+`iasbrr_common.validate.LIMITS` before anything is sized by it, and refused as one named
 error (`ScenarioError` in the loader, one ``error:`` line and exit 2 on the command line and in
 a node)."""
 
@@ -15,7 +15,7 @@ from iasbrr_bringup.node_params import node_specs, write_params_file
 from iasbrr_bringup.scenario import ScenarioError, load_scenario, parse_scenario, scenario_dir
 from iasbrr_control.bls import BlsConfig
 from iasbrr_control.orfbls import OrfblsConfig
-from iasbrr_interfaces.validate import LIMITS
+from iasbrr_common.validate import LIMITS
 
 from _infra import ROOT
 

@@ -4,7 +4,7 @@ import math
 import subprocess
 import sys
 
-from iasbrr_bringup.learning_study import (Case, UNCERTAINTIES, case_scenario, run_case,
+from iasbrr_studies.learning_study import (Case, UNCERTAINTIES, case_scenario, run_case,
                                            study_cases, with_ratios)
 
 from _infra import ROOT

@@ -26,11 +26,11 @@ import pytest
 import yaml
 
 from iasbrr_bringup.dds import LEASE_S
-from iasbrr_bringup.reference import simulate
-from iasbrr_bringup.recovery import intervals, recovery_time
+from iasbrr_bringup.inprocess import simulate
+from _recovery import intervals, recovery_time
 from iasbrr_bringup.run_logs import result_from_logs
 from iasbrr_bringup.scenario import load_scenario
-from iasbrr_interfaces.sched import DEFAULT_PRIORITY, fifo_unavailable
+from iasbrr_common.sched import DEFAULT_PRIORITY, fifo_unavailable
 
 from _infra import ROOT, SRC
 from _latency import judged_by_the_machine
@@ -164,7 +164,7 @@ def test_lockstep_split_over_three_hosts_is_exact_and_stays_on_the_bridge(team, 
     for name in ("state", "u", "motors", "diag", "reference", "target", "leader"):
         np.testing.assert_allclose(getattr(dist, name), getattr(ref, name), rtol=0, atol=1e-9,
                                    err_msg=name)
-    from iasbrr_bringup.bag import BagReader
+    from iasbrr_recording.bag import BagReader
     from iasbrr_bringup.run_logs import bag_topics, lost_messages, published_counts
     counts = BagReader(tmp_path / "h3" / "bag").counts()
     assert counts["/robot_1/state"] == counts["/robot_2/state"] == sc.steps + 1
@@ -299,7 +299,7 @@ def test_link_cuts_short_and_longer_than_the_lease(team, env, tmp_path):
         assert len(lost) == 1 and long_[0] + LEASE_S - 1.0 < lost[0] < long_[1]
         # The data came back after the lease had expired: /clock at robot_1 (above) and robot_1's
         # state in the bag on host 3, which has a hole exactly over each cut.
-        from iasbrr_bringup.bag import BagReader
+        from iasbrr_recording.bag import BagReader
         from rclpy.serialization import deserialize_message
         from sensor_msgs.msg import JointState
         stamps = []

@@ -1,4 +1,6 @@
-"""The five ament_python packages are well formed and `colcon build` installs them."""
+"""The ament_python packages are well formed, each package.xml declares exactly what the package
+imports, and `colcon build` installs them."""
+import ast
 import configparser
 import os
 import shutil
@@ -13,6 +15,26 @@ import pytest
 from _infra import PACKAGES, SRC
 
 
+# rosdep keys of the Python libraries the packages import (mcap, rosbags and numba install from
+# requirements.txt here); ROS packages keep their own names.
+ROSDEP_KEYS = {'numpy': 'python3-numpy', 'scipy': 'python3-scipy', 'yaml': 'python3-yaml',
+               'matplotlib': 'python3-matplotlib', 'numba': 'python3-numba',
+               'mcap': 'python3-mcap', 'rosbags': 'python3-rosbags'}
+
+
+def imported_dependencies(pkg: str) -> set[str]:
+    """The dependency keys of every top-level module ``pkg``'s modules import, stdlib excluded."""
+    names = set()
+    for path in (SRC / pkg / pkg).glob('*.py'):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Import):
+                names |= {a.name.split('.')[0] for a in node.names}
+            elif isinstance(node, ast.ImportFrom) and node.level == 0:
+                names.add(node.module.split('.')[0])
+    names -= set(sys.stdlib_module_names) | {pkg}
+    return {ROSDEP_KEYS.get(n, n) for n in names}
+
+
 @pytest.mark.parametrize('pkg', PACKAGES)
 def test_package_layout(pkg):
     d = SRC / pkg
@@ -21,7 +43,7 @@ def test_package_layout(pkg):
     assert root.findtext('name') == pkg
     assert root.findtext('export/build_type') == 'ament_python'
     exec_deps = {e.text for e in root.findall('exec_depend')}
-    assert {'rclpy', 'std_msgs', 'geometry_msgs', 'sensor_msgs'} <= exec_deps
+    assert exec_deps == imported_dependencies(pkg)
     assert 'python3-pytest' in {e.text for e in root.findall('test_depend')}
 
     assert (d / 'setup.py').is_file()

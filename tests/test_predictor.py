@@ -4,7 +4,7 @@ model, and a smaller error than the stale input on a delayed closed-loop traject
 import numpy as np
 import pytest
 
-from iasbrr_bringup.reference import simulate
+from iasbrr_bringup.inprocess import simulate
 from iasbrr_bringup.scenario import load_scenario
 from iasbrr_control.predictor import StatePredictor, extrapolate_rows, extrapolate_state
 from iasbrr_sim.model import STATE_V, STATE_X, preset

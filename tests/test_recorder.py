@@ -22,7 +22,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from visualization_msgs.msg import MarkerArray
 
-from iasbrr_bringup.bag import BagReader, read_metadata
+from iasbrr_recording.bag import BagReader, read_metadata
 
 ROOT = Path(__file__).resolve().parent.parent
 PY = sys.executable
@@ -159,7 +159,7 @@ class Proc:
 
 
 def recorder(env, out: Path, *extra, **kw) -> Proc:
-    return Proc([PY, '-m', 'iasbrr_bringup.recorder_node', '--ros-args',
+    return Proc([PY, '-m', 'iasbrr_recording.recorder_node', '--ros-args',
                  '-p', f'output:={out}', '-p', 'use_sim_time:=true',
                  '-p', 'exclude:=^/(rosout|parameter_events)$', *extra], env, **kw)
 

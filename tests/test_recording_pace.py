@@ -8,7 +8,7 @@ import signal
 from iasbrr_bringup.launcher import Launch
 from iasbrr_bringup.run_logs import lost_messages
 from iasbrr_bringup.scenario import load_scenario
-from iasbrr_interfaces.topics import RECORDER_WINDOW, STEP_QOS
+from iasbrr_common.topics import RECORDER_WINDOW, STEP_QOS
 
 from _infra import ClockWatch, alive
 

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from iasbrr_bringup.reference import simulate, summary
+from iasbrr_bringup.inprocess import simulate, summary
 from iasbrr_bringup.scenario import load_scenario
 
 FINAL_ERROR_LIMIT = {"p2p": 0.02, "line": 0.02, "circle": 0.05}     # [m], issue 2 targets

@@ -18,9 +18,9 @@ from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
-from iasbrr_bringup.bag import BagReader, BagWriter, QosDescription
-from iasbrr_bringup.ros_msgdefs import full_definition_text
-from iasbrr_bringup.ros_replay import UNKNOWN_DEPTH, playback_offer
+from iasbrr_recording.bag import BagReader, BagWriter, QosDescription
+from iasbrr_recording.ros_msgdefs import full_definition_text
+from iasbrr_recording.ros_replay import UNKNOWN_DEPTH, playback_offer
 
 from _latency import judged_by_the_machine
 
@@ -83,7 +83,7 @@ def _spawn(args, env, log: Path) -> subprocess.Popen:
 def record_replay(env, tmp_path: Path, bag: Path, *replay_args) -> tuple[Path, str]:
     """Record what `replay.py bag *replay_args` publishes; returns (new bag, replay stderr)."""
     out = tmp_path / 'rerecorded'
-    rec = _spawn([PY, '-m', 'iasbrr_bringup.recorder_node', '--ros-args',
+    rec = _spawn([PY, '-m', 'iasbrr_recording.recorder_node', '--ros-args',
                   '-p', f'output:={out}', '-p', 'use_sim_time:=true',
                   '-p', 'exclude:=^/(rosout|parameter_events)$'], env, tmp_path / 'rec.log')
     rep = None

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 from rosbags.typesys import Stores, get_typestore
 
-from iasbrr_interfaces.frames import base_frame, body_frame, body_quaternion, yaw_quaternion
-from iasbrr_interfaces.topics import viz_every
+from iasbrr_common.frames import base_frame, body_frame, body_quaternion, yaw_quaternion
+from iasbrr_common.topics import viz_every
 
 STORE = get_typestore(Stores.ROS2_JAZZY)
 
@@ -40,7 +40,7 @@ def test_viz_rate_decimates_the_control_rate():
 
 
 def test_tf_bytes_are_the_cdr_of_a_tfmessage():
-    from iasbrr_interfaces.ros_tf import tf_cdr
+    from iasbrr_common.ros_tf import tf_cdr
     transforms = [("world", "robot_1/base_link", (1.5, -2.0, 0.129), (0.0, 0.0, 0.0, 1.0)),
                   ("robot_1/base_link", "robot_1/body", (0.0, 0.0, 0.0),
                    body_quaternion(0.03, -0.02)),
@@ -57,8 +57,8 @@ def test_tf_bytes_are_the_cdr_of_a_tfmessage():
 
 
 def test_tfmessage_definition_and_hash_match_rosidl():
-    from iasbrr_bringup.ros_msgdefs import full_definition_text, type_hash
-    from iasbrr_interfaces.ros_tf import TF_MSG_TEXT, TF_TYPE_HASH
+    from iasbrr_recording.ros_msgdefs import full_definition_text, type_hash
+    from iasbrr_common.ros_tf import TF_MSG_TEXT, TF_TYPE_HASH
     assert TF_TYPE_HASH == STORE.hash_rihs01("tf2_msgs/msg/TFMessage")
     assert type_hash("tf2_msgs/msg/TFMessage") == TF_TYPE_HASH
     text = full_definition_text("tf2_msgs/msg/TFMessage")

@@ -1,4 +1,4 @@
-"""Realtime scheduling (`iasbrr_interfaces.sched`): who may use SCHED_FIFO, that every thread
+"""Realtime scheduling (`iasbrr_common.sched`): who may use SCHED_FIFO, that every thread
 of a process gets it, and the launcher's choice for the loop's nodes."""
 
 import os
@@ -12,8 +12,8 @@ import pytest
 from iasbrr_bringup import launcher
 from iasbrr_bringup.launcher import Launch
 from iasbrr_bringup.scenario import load_scenario
-from iasbrr_interfaces import sched
-from iasbrr_interfaces.sched import DEFAULT_PRIORITY, check_priority, fifo_unavailable, use_fifo
+from iasbrr_common import sched
+from iasbrr_common.sched import DEFAULT_PRIORITY, check_priority, fifo_unavailable, use_fifo
 
 from _infra import ROOT
 
@@ -52,7 +52,7 @@ def test_permission_from_capability_or_rlimit(monkeypatch, cap, rtprio, allowed)
 # A process with one thread started before `use_fifo` and one after: both end up FIFO.
 PROBE = textwrap.dedent("""
     import os, sys, threading
-    from iasbrr_interfaces.sched import fifo_unavailable, use_fifo
+    from iasbrr_common.sched import fifo_unavailable, use_fifo
     if len(sys.argv) > 1:
         os.setuid(int(sys.argv[1]))
     print("unavailable:", fifo_unavailable(42))

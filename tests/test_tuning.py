@@ -1,4 +1,4 @@
-"""The one tuning procedure every controller gets (`iasbrr_bringup.tuning`)."""
+"""The one tuning procedure every controller gets (`iasbrr_studies.tuning`)."""
 
 import math
 import subprocess
@@ -7,8 +7,8 @@ import sys
 import pytest
 
 from iasbrr_bringup.scenario import load_scenario
-from iasbrr_bringup.tuning import (TUNABLE, TUNED_ON, controller_overrides, load_tuned, objective,
-                                   save_tuned, tune, tuned_dir)
+from iasbrr_studies.cases import TUNABLE, controller_overrides, load_tuned, tuned_dir
+from iasbrr_studies.tuning import TUNED_ON, objective, save_tuned, tune
 from iasbrr_control.laws import CONTROLLERS
 
 from _infra import ROOT

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from iasbrr_bringup.metrics import estimation
-from iasbrr_bringup.reference import simulate, summary
+from iasbrr_bringup.inprocess import simulate, summary
 from iasbrr_bringup.scenario import load_scenario
 from iasbrr_control.ihsmc import DIAG_NAMES
 from iasbrr_control.uncertainty import lumped, slot_weights
@@ -89,7 +89,7 @@ def test_estimation_report():
 
 
 def test_summary_and_timeseries_carry_the_truth(run, tmp_path):
-    from iasbrr_bringup.reference import save
+    from iasbrr_bringup.inprocess import save
     report = summary(run)
     est = report["estimation"]
     assert [r["name"] for r in est["robots"]] == list(run.scenario.robot_names)

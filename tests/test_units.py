@@ -10,7 +10,7 @@ from _infra import ROOT
 def _all_params():
     from formation_leader.leader_node import PARAMS as leader
     from iasbrr_control.controller_node import PARAMS as controller
-    from iasbrr_interfaces.ros_io import COMMON_PARAMS
+    from iasbrr_common.ros_io import COMMON_PARAMS
     from iasbrr_sim.plant_node import PARAMS as plant
     from obstacle_field.obstacle_node import PARAMS as obstacle
     for node, params in [("common", COMMON_PARAMS), ("plant", plant),

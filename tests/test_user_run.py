@@ -11,7 +11,7 @@ import time
 
 import pytest
 
-from iasbrr_bringup.cli import LOG_PERIOD_S, Progress
+from iasbrr_common.console import LOG_PERIOD_S, Progress
 from iasbrr_bringup.dds import DOMAIN_ID_MAX, DOMAIN_ID_MIN, check_domain_id, user_domain_id
 from iasbrr_bringup.launcher import Launch
 from iasbrr_bringup.scenario import load_scenario

@@ -3,26 +3,22 @@
 <package format="3">
   <name>iasbrr_bringup</name>
   <version>0.1.0</version>
-  <description>Scenario loader, in-process reference run, metrics, DDS environment helper, scenarios and Fast DDS profile.</description>
+  <description>One run of the IASBRR formation system: scenario loader, in-process reference run, metrics, launcher and node parameters, DDS environment, shipped scenarios and the Fast DDS profile.</description>
   <maintainer email="dev@iasbrr.invalid">IASBRR developers</maintainer>
   <license>Apache-2.0</license>
 
+  <exec_depend>iasbrr_common</exec_depend>
   <exec_depend>iasbrr_sim</exec_depend>
   <exec_depend>iasbrr_control</exec_depend>
   <exec_depend>formation_leader</exec_depend>
   <exec_depend>obstacle_field</exec_depend>
-  <exec_depend>iasbrr_interfaces</exec_depend>
+  <exec_depend>iasbrr_recording</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
   <exec_depend>rclpy</exec_depend>
-  <exec_depend>std_msgs</exec_depend>
-  <exec_depend>geometry_msgs</exec_depend>
-  <exec_depend>sensor_msgs</exec_depend>
-  <exec_depend>nav_msgs</exec_depend>
-  <exec_depend>visualization_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>python3-numba</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
-  <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
-  <exec_depend>python3-matplotlib</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

@@ -14,18 +14,15 @@ setup(
         # Shipped scenarios and the Fast DDS profile (see iasbrr_bringup/dds.py).
         ('share/' + package_name + '/config', sorted(glob('config/*.xml'))),
         ('share/' + package_name + '/config/scenarios', sorted(glob('config/scenarios/*.yaml'))),
-        # Gains of every control law from scripts/tune.py (see iasbrr_bringup/tuning.py).
-        ('share/' + package_name + '/config/tuned', sorted(glob('config/tuned/*.yaml'))),
     ],
     install_requires=['setuptools'],
     zip_safe=True,
     maintainer='IASBRR developers',
     maintainer_email='dev@iasbrr.invalid',
-    description='Scenario loader, in-process reference run, metrics, tuning and comparison, DDS environment helper, scenarios, tuned gains and Fast DDS profile.',
+    description='One run of the IASBRR formation system: scenario loader, in-process reference run, metrics, launcher and node parameters, DDS environment, shipped scenarios and the Fast DDS profile.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'recorder_node = iasbrr_bringup.recorder_node:main',
         ],
     },
 )

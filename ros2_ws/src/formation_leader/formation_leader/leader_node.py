@@ -21,12 +21,12 @@ from geometry_msgs.msg import PoseStamped
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
-from iasbrr_interfaces.frames import WORLD_FRAME, yaw_quaternion
-from iasbrr_interfaces.ros_io import IasbrrNode, Param, joint_state, qos_profile, run_node
-from iasbrr_interfaces.topics import (CLOCK_TOPIC, LEADER_POSE_TOPIC, PROGRESS_QOS,
+from iasbrr_common.frames import WORLD_FRAME, yaw_quaternion
+from iasbrr_common.ros_io import IasbrrNode, Param, joint_state, qos_profile, run_node
+from iasbrr_common.topics import (CLOCK_TOPIC, LEADER_POSE_TOPIC, PROGRESS_QOS,
                                       PROGRESS_TOPIC, REALTIME_CLOCK_QOS, REFERENCE_TOPIC,
                                       VIEW_QOS, XY_NAMES, stamp_of, step_of, viz_every)
-from iasbrr_interfaces.wiring import leader_inputs
+from iasbrr_common.wiring import leader_inputs
 
 from .trajectory import TRAJECTORY_TYPES, trajectory_from_dict
 

@@ -26,7 +26,7 @@ from dataclasses import MISSING, dataclass, fields
 
 import numpy as np
 
-from iasbrr_interfaces.validate import checked_keys, non_negative, number, positive, vec2
+from iasbrr_common.validate import checked_keys, non_negative, number, positive, vec2
 
 #: Default duration of a point-to-point move [s] (paper does not specify).
 DEFAULT_P2P_DURATION = 8.0

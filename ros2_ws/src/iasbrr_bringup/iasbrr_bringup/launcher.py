@@ -24,9 +24,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
-from iasbrr_interfaces.sched import DEFAULT_PRIORITY, check_priority, fifo_unavailable
+from iasbrr_common.sched import DEFAULT_PRIORITY, check_priority, fifo_unavailable
 
-from .bag import BagReader
+from iasbrr_recording.bag import BagReader
 from .dds import localhost_env, network_env, unique_domain_id, user_domain_id
 from .node_params import NodeSpec, node_specs, write_params_file
 from .run_logs import bag_topics, published_counts

@@ -17,9 +17,9 @@ import yaml
 from formation_leader.trajectory import TRAJECTORY_TYPES
 from iasbrr_control.ihsmc import N_DIAG
 from iasbrr_control.uncertainty import slot_weights
-from iasbrr_interfaces.params import flatten, to_json
-from iasbrr_interfaces.topics import RECORDER_WINDOW, lockstep_topics, node_names
-from iasbrr_interfaces.wiring import (controller_inputs, leader_inputs, obstacle_inputs,
+from iasbrr_common.params import flatten, to_json
+from iasbrr_common.topics import RECORDER_WINDOW, lockstep_topics, node_names
+from iasbrr_common.wiring import (controller_inputs, leader_inputs, obstacle_inputs,
                                       plant_inputs, subscriber_counts)
 from iasbrr_sim.model import state_to_message
 
@@ -83,7 +83,7 @@ def node_specs(sc: Scenario, mode: str, log_dir: str | Path,
     """Every node of a scenario: a plant and a controller per robot, the leader, the field,
     and, with ``bag_dir``, the recorder. ``drop``/``delay``: message loss and latency injected
     at every node's inputs (realtime mode only). ``rt_priority``: SCHED_FIFO priority of the
-    loop's nodes (not the recorder; 0: normal scheduling, see `iasbrr_interfaces.sched`)."""
+    loop's nodes (not the recorder; 0: normal scheduling, see `iasbrr_common.sched`)."""
     if sc.controller.solve != "distributed":
         raise ValueError("controller.solve: the distributed system runs the distributed form; "
                          "the centralised solve exists in the in-process run only")
@@ -152,14 +152,14 @@ def node_specs(sc: Scenario, mode: str, log_dir: str | Path,
             recorder["lockstep_topics"] = list(lockstep_topics(
                 sc.robot_names, ground_truth=any(v > 0 for v in sc.sensor_noise)))
             recorder["progress_period"] = RECORDER_WINDOW // 4 * sc.dt
-        specs.append(NodeSpec("recorder", "/recorder", "", "iasbrr_bringup.recorder_node",
+        specs.append(NodeSpec("recorder", "/recorder", "", "iasbrr_recording.recorder_node",
                               recorder, service=True))
     return specs
 
 
 def _start_barrier(sc: Scenario, specs: list[NodeSpec], recorded: bool) -> None:
     """Lockstep: tell every node how many subscribers each of its topics has among the
-    others (`iasbrr_interfaces.wiring`), and whether the recorder is one more: a node
+    others (`iasbrr_common.wiring`), and whether the recorder is one more: a node
     publishes nothing before they are all matched (the per-period topics are volatile)."""
     graph = sc.graph
     inputs = [plant_inputs(r) for r in sc.robot_names]

@@ -10,9 +10,9 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 
-from iasbrr_bringup.cli import LIVE_PERIOD_S, LOG_PERIOD_S
-from iasbrr_interfaces.ros_io import qos_profile
-from iasbrr_interfaces.topics import CLOCK_TOPIC, LATEST_QOS
+from iasbrr_common.console import LIVE_PERIOD_S, LOG_PERIOD_S
+from iasbrr_common.ros_io import qos_profile
+from iasbrr_common.topics import CLOCK_TOPIC, LATEST_QOS
 
 __all__ = ["ProgressNode"]
 

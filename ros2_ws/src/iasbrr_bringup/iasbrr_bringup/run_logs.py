@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .reference import RunResult, lumped_uncertainty
+from iasbrr_bringup.inprocess import RunResult, lumped_uncertainty
 from .scenario import Scenario
 
 __all__ = ["result_from_logs", "tick_latency", "timing_counts", "published_counts",

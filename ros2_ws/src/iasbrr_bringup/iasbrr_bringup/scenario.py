@@ -5,7 +5,7 @@ offsets, the plant preset and its uncertainties, the controller and its gains, t
 the leader's trajectory, the obstacles and potential field, the duration and the step sizes.
 Every problem is reported as one `ScenarioError` naming the offending key (``controller.gains.k4:
 must be a positive finite number``); unknown keys are errors, so typos never pass silently. Every
-size and count is checked against `iasbrr_interfaces.validate.LIMITS` before anything is sized by
+size and count is checked against `iasbrr_common.validate.LIMITS` before anything is sized by
 it, and no YAML value at any key raises anything but `ScenarioError`.
 Shipped scenarios live in ``iasbrr_bringup/config/scenarios`` and are found by name.
 """
@@ -29,7 +29,8 @@ from iasbrr_control.ihsmc import IhsmcGains
 from iasbrr_control.laws import CONTROLLERS
 from iasbrr_control.learners import check_inputs
 from iasbrr_control.orfbls import LearningRates, OrfblsConfig
-from iasbrr_interfaces.validate import LIMITS, at_most, count
+from iasbrr_common.console import InputError
+from iasbrr_common.validate import LIMITS, at_most, count
 from iasbrr_sim.model import PLANE_X, PLANE_Y, RobotParams, planar_bg, preset
 from iasbrr_sim.plant import TARGET_BALL, TARGET_BODY, Disturbance, Friction, Uncertainty
 from obstacle_field.potential import FieldConfig, Obstacle, obstacles_from_list
@@ -45,7 +46,7 @@ PLANES = {"x": PLANE_X, "y": PLANE_Y}
 TARGETS = {"ball": TARGET_BALL, "body": TARGET_BODY}
 
 
-class ScenarioError(ValueError):
+class ScenarioError(InputError):
     """A scenario that cannot be run; the message starts with the dotted key at fault."""
 
 
@@ -190,7 +191,7 @@ def _number(value: Any, key: str, *, positive=False, nonneg=False, integer=False
 
 
 def _checked(check, *args, **kwargs) -> Any:
-    """A `iasbrr_interfaces.validate` check whose ValueError becomes a ScenarioError."""
+    """A `iasbrr_common.validate` check whose ValueError becomes a ScenarioError."""
     try:
         return check(*args, **kwargs)
     except ValueError as exc:

@@ -34,7 +34,7 @@ from typing import Mapping, Optional, Union
 import numba
 import numpy as np
 
-from iasbrr_interfaces.validate import at_most, count
+from iasbrr_common.validate import at_most, count
 
 from .orfbls import ACTIVATIONS, FAST, is_real
 

@@ -17,14 +17,14 @@ import time
 import numpy as np
 from sensor_msgs.msg import JointState
 
-from iasbrr_interfaces.params import build
-from iasbrr_interfaces.ros_io import IasbrrNode, Param, dataclass_params, joint_state, \
+from iasbrr_common.params import build
+from iasbrr_common.ros_io import IasbrrNode, Param, dataclass_params, joint_state, \
     run_node, step_of_msg, vectors
-from iasbrr_interfaces.topics import CMD_NAMES, cmd_topic, diag_names, diag_topic
-from iasbrr_interfaces.wiring import controller_inputs
+from iasbrr_common.topics import CMD_NAMES, cmd_topic, diag_names, diag_topic
+from iasbrr_common.wiring import controller_inputs
 from iasbrr_sim.model import STATE_THETA, STATE_V, preset, state_from_message
 from iasbrr_sim.omniwheel import Omniwheels
-from iasbrr_interfaces.validate import at_most, non_negative
+from iasbrr_common.validate import at_most, non_negative
 
 from .bls import BlsConfig
 from .bsmc import BsmcGains

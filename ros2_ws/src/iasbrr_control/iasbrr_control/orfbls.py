@@ -99,7 +99,7 @@ from typing import Mapping, Optional, Union
 import numba
 import numpy as np
 
-from iasbrr_interfaces.validate import at_most, count
+from iasbrr_common.validate import at_most, count
 
 __all__ = [
     "ACTIVATIONS",

@@ -31,7 +31,7 @@ from collections import deque
 
 import numpy as np
 
-from iasbrr_interfaces.validate import count
+from iasbrr_common.validate import count
 from iasbrr_sim.model import P_BM, P_CK, STATE_OMEGA, STATE_THETA, STATE_V, STATE_X
 from iasbrr_sim.plant import PlantWorkspace
 

@@ -223,7 +223,7 @@ def planar_energy(P: np.ndarray, x_state: np.ndarray) -> float:
 
 def state_to_message(state: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """A robot state (2, 4) as the position and velocity vectors of its ``/<robot>/state``
-    message (layout ``iasbrr_interfaces.topics.STATE_NAMES``: x, y, tilt_x, tilt_y)."""
+    message (layout ``iasbrr_common.topics.STATE_NAMES``: x, y, tilt_x, tilt_y)."""
     position = np.concatenate([state[:, STATE_X], state[:, STATE_THETA]])
     velocity = np.concatenate([state[:, STATE_V], state[:, STATE_OMEGA]])
     return position, velocity

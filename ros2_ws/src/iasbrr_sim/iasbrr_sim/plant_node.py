@@ -5,7 +5,7 @@
 Lockstep: publishes the state of period 0, then for every ``/<robot>/cmd`` of period k
 integrates ``[t_k, t_k+1)`` and publishes the state of period k+1, until period ``steps``.
 Realtime: a sim-time timer integrates with the latest command held (zero-order hold).
-Same kernels and order of operations as `iasbrr_bringup.reference`.
+Same kernels and order of operations as `iasbrr_bringup.inprocess`.
 
 With each command the node also publishes, stamped with period k, the ground truth of the
 learner on ``/<robot>/uncertainty``: what the nominal model misses at the applied command
@@ -19,16 +19,16 @@ import numpy as np
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
 
-from iasbrr_interfaces.params import build, from_json
-from iasbrr_interfaces.frames import WORLD_FRAME, base_frame, body_frame, body_quaternion
-from iasbrr_interfaces.ros_io import IasbrrNode, Param, dataclass_params, joint_state, \
+from iasbrr_common.params import build, from_json
+from iasbrr_common.frames import WORLD_FRAME, base_frame, body_frame, body_quaternion
+from iasbrr_common.ros_io import IasbrrNode, Param, dataclass_params, joint_state, \
     qos_profile, run_node, vectors
-from iasbrr_interfaces.ros_tf import TFMessage, tf_cdr
-from iasbrr_interfaces.topics import (STATE_NAMES, TF_TOPIC, UNCERTAINTY_NAMES, VIEW_QOS,
+from iasbrr_common.ros_tf import TFMessage, tf_cdr
+from iasbrr_common.topics import (STATE_NAMES, TF_TOPIC, UNCERTAINTY_NAMES, VIEW_QOS,
                                       ground_truth_topic, odom_topic, stamp_of, state_topic,
                                       uncertainty_topic, viz_every)
-from iasbrr_interfaces.validate import at_most, count
-from iasbrr_interfaces.wiring import plant_inputs
+from iasbrr_common.validate import at_most, count
+from iasbrr_common.wiring import plant_inputs
 
 from .model import STATE_THETA, preset, state_from_message, state_to_message
 from .omniwheel import Omniwheels, saturate_planar
@@ -116,7 +116,7 @@ class PlantNode(IasbrrNode):
         inputs = plant_inputs(robot)
         self.create_subscription(JointState, inputs["cmd"],
                                  lambda msg: self.input_callback("cmd", msg), self.qos)
-        # Viewer topics (REP-105 frames, `iasbrr_interfaces.frames`), every `viz_every` periods.
+        # Viewer topics (REP-105 frames, `iasbrr_common.frames`), every `viz_every` periods.
         self.viz_every = viz_every(self.params["control_rate"], self.params["viz_rate"])
         self.ball_radius = nominal.planes[0].r_k
         self.frames = (base_frame(robot), body_frame(robot))

@@ -54,7 +54,7 @@ from dataclasses import dataclass, fields
 import numba
 import numpy as np
 
-from iasbrr_interfaces.validate import at_most, checked_keys, non_negative, number, positive, vec2
+from iasbrr_common.validate import at_most, checked_keys, non_negative, number, positive, vec2
 
 STRATEGY_FORMATION = 0
 STRATEGY_INDEPENDENT = 1

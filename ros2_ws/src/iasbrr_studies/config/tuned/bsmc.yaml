@@ -7,7 +7,7 @@ bsmc:
   tilt_max: 0.10315
   filter_omega: 7.4417
 tuning:
-  procedure: iasbrr_bringup.tuning
+  procedure: iasbrr_studies.tuning
   tuned_on: bsmc
   budget: 40
   seed: 0

@@ -1,6 +1,6 @@
 """Analysis of a recorded run: the bag as numpy arrays, the run's metrics, plots, a report.
 
-ROS-free (no rclpy, no *_msgs): the bag is read with `iasbrr_bringup.bag.BagReader` (mcap) and
+ROS-free (no rclpy, no *_msgs): the bag is read with `iasbrr_recording.bag.BagReader` (mcap) and
 the CDR payloads are decoded with the ``rosbags`` library. The type store is built from the
 bag's OWN schemas (every channel carries its full ``ros2msg`` definition, exactly as the
 recorder wrote it; parsed with ``rosbags.typesys.get_types_from_msg`` into an empty store, as
@@ -36,8 +36,8 @@ the run without process start-up.
 
 Usage (a notebook)::
 
-    from iasbrr_bringup.analysis import load_bag, run_result, write_report
-    from iasbrr_bringup.reference import summary
+    from iasbrr_studies.analysis import load_bag, run_result, write_report
+    from iasbrr_bringup.inprocess import summary
     bag = load_bag("runs/p2p/bag")          # or the run folder "runs/p2p"
     bag.robots, bag.t.shape                 # ('robot_1', 'robot_2', 'robot_3'), (K,)
     xy = bag.position                       # (K, n, 2) true x, y [m]; NaN where not recorded
@@ -60,15 +60,15 @@ from typing import Any
 import numpy as np
 import yaml
 
-from iasbrr_interfaces.topics import (CLOCK_TOPIC, CMD_NAMES, LEADER, LEADER_SHIFT_TOPIC,
+from iasbrr_common.topics import (CLOCK_TOPIC, CMD_NAMES, LEADER, LEADER_SHIFT_TOPIC,
                                       REFERENCE_TOPIC, STATE_NAMES, UNCERTAINTY_NAMES,
                                       XY_NAMES, cmd_topic, correction_topic, diag_topic,
                                       ground_truth_topic, state_topic, step_of,
                                       uncertainty_topic)
 
-from .bag import BagReader
-from .reference import RunResult, summary
-from .scenario import ScenarioError
+from iasbrr_recording.bag import BagReader
+from iasbrr_bringup.inprocess import RunResult, summary
+from iasbrr_bringup.scenario import ScenarioError
 
 __all__ = ["AnalysisError", "BagData", "RunScenario", "load_bag", "find_bag", "run_result",
            "bag_summary", "plot_paths", "plot_tilt", "plot_commands", "plot_sliding",
@@ -155,7 +155,7 @@ def _need(params: dict[str, Any], key: str, fqn: str, path: Path) -> Any:
 def scenario_from_params(path: str | os.PathLike, *, scenario_name: str | None = None,
                          custom_data: dict[str, Any] | None = None) -> RunScenario:
     """The `RunScenario` of a launcher's ``params.yaml`` (raises `AnalysisError`)."""
-    from iasbrr_interfaces.params import from_json
+    from iasbrr_common.params import from_json
     from iasbrr_sim.model import preset
     from obstacle_field.potential import FieldConfig, obstacles_from_list
 
@@ -992,7 +992,7 @@ def write_report(bag_path: str | os.PathLike | BagData, out_dir: str | os.PathLi
                  dpi: int = 120) -> Path:
     """Analyse a bag (a path for `load_bag`, or a loaded `BagData`); write ``metrics.json``,
     one PNG per `PLOTS` entry and ``report.md`` (returned) to ``out_dir``."""
-    from .cli import dump_json
+    from iasbrr_common.console import dump_json
     data = (bag_path if isinstance(bag_path, BagData)
             else load_bag(bag_path, scenario_name=scenario_name))
     result = run_result(data, scenario)

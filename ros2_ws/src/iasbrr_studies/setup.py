@@ -1,6 +1,8 @@
+from glob import glob
+
 from setuptools import find_packages, setup
 
-package_name = 'iasbrr_interfaces'
+package_name = 'iasbrr_studies'
 
 setup(
     name=package_name,
@@ -9,15 +11,18 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
+        # Gains of every control law from scripts/tune.py (see iasbrr_studies/tuning.py).
+        ('share/' + package_name + '/config/tuned', sorted(glob('config/tuned/*.yaml'))),
     ],
     install_requires=['setuptools'],
     zip_safe=True,
     maintainer='IASBRR developers',
     maintainer_email='dev@iasbrr.invalid',
-    description='The ROS interface of the IASBRR formation system: topics, message layouts, QoS, lockstep.',
+    description='Studies across many runs of the IASBRR system: bag analysis and reports, controller comparison (Table I), tuning, robustness and learning studies, and the tuned gains.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
+            
         ],
     },
 )

@@ -11,7 +11,7 @@ mcap_storage.cpp, rosbag2_storage yaml.hpp / qos.cpp, and
 
 * MCAP header profile ``ros2``; library string naming this project.
 * One schema per type: name ``pkg/msg/Type``, encoding ``ros2msg``, data = the
-  full definition text as rosbag2 builds it (see iasbrr_bringup.ros_msgdefs,
+  full definition text as rosbag2 builds it (see iasbrr_recording.ros_msgdefs,
   which produces it; this module takes it as a string).
 * One channel per topic: message encoding ``cdr``, metadata
   ``offered_qos_profiles`` (YAML string in Jazzy's metadata-version-9 layout,
@@ -32,7 +32,7 @@ mcap_storage.cpp, rosbag2_storage yaml.hpp / qos.cpp, and
 Timestamps (all int nanoseconds)
 --------------------------------
 * ``log_time`` = when the recorder received the message, on the recorder's
-  clock. The recorder node (iasbrr_bringup.recorder_node) runs with
+  clock. The recorder node (iasbrr_recording.recorder_node) runs with
   ``use_sim_time`` like every node of this project, so log_time is the SIM
   time of reception (this is what ``ros2 bag play`` paces by and what
   ``ros2 bag info`` reports as duration). Without use_sim_time it is the DDS
@@ -103,7 +103,7 @@ def _library() -> str:
         v = _pkg_version('mcap')
     except PackageNotFoundError:  # pragma: no cover
         v = 'unknown'
-    return f'iasbrr_bringup.bag (IASBRR ball-riding robot formation sim; python mcap {v})'
+    return f'iasbrr_recording.bag (IASBRR ball-riding robot formation sim; python mcap {v})'
 
 
 # ---------------------------------------------------------------------------------------------

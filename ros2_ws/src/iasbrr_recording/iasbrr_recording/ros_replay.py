@@ -14,7 +14,7 @@ What is published
   receive byte-identical samples (header stamps included).
 * Timing: message i is published at ``wall0 + (log_time_i - log_time_start) / rate`` (monotonic
   clock). ``log_time`` is the recorder's reception time, i.e. sim time in this project's bags
-  (see iasbrr_bringup.bag), which is also what ``ros2 bag play`` paces by. A replay that falls
+  (see iasbrr_recording.bag), which is also what ``ros2 bag play`` paces by. A replay that falls
   behind (slow machine, huge rate) publishes late but never drops or reorders.
 * ``/clock``: if the bag holds ``/clock`` it is replayed as data (the recorded messages, at
   their log times), always, whether or not ``--topics`` names it, so use_sim_time consumers
@@ -59,10 +59,9 @@ from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSPro
 from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 
-from iasbrr_bringup.bag import INFINITE_NS, BagReader, QosDescription, qos_from_yaml
-from iasbrr_bringup.cli import LOG_PERIOD_S
-from iasbrr_bringup.ros_msgdefs import DefinitionNotFound, message_class
-from iasbrr_bringup.scenario import ScenarioError
+from iasbrr_common.console import LOG_PERIOD_S, InputError
+from iasbrr_recording.bag import INFINITE_NS, BagReader, QosDescription, qos_from_yaml
+from iasbrr_recording.ros_msgdefs import DefinitionNotFound, message_class
 
 __all__ = ['ReplayError', 'ReplayPlan', 'plan_replay', 'playback_offer', 'playback_qos', 'Player',
            'CLOCK_TOPIC', 'SYNTH_CLOCK_QOS', 'UNKNOWN_DEPTH']
@@ -77,7 +76,7 @@ SYNTH_CLOCK_QOS = QosDescription(history='keep_last', depth=10, reliability='rel
 _DEFAULT_OFFER = QosDescription()  # reliable, volatile, keep_last 10: rosbag2's default offer
 # Depth offered when the recorded offers do not say (history 'unknown', depth 0: what a recorder
 # gets from DDS discovery, which does not carry history/depth; rosbag2 records the same). The
-# project's per-period topics are keep_last 1000 (iasbrr_interfaces.topics.STEP_QOS), and a
+# project's per-period topics are keep_last 1000 (iasbrr_common.topics.STEP_QOS), and a
 # deep writer history keeps a fast replay from overwriting samples a slow reader has not acked.
 UNKNOWN_DEPTH = 1000
 _NS = 1_000_000_000
@@ -86,7 +85,7 @@ _NS = 1_000_000_000
 _DURATION_INFINITE_FROM = (2**31 - 1) * _NS
 
 
-class ReplayError(ScenarioError):
+class ReplayError(InputError):
     """The replay cannot start (missing bag, unknown topic, bad option): one line, exit 2."""
 
 

@@ -5,7 +5,7 @@ gains:
   k4: 5.15994
   k5: 9.79693
 tuning:
-  procedure: iasbrr_bringup.tuning
+  procedure: iasbrr_studies.tuning
   tuned_on: ihsmc
   budget: 40
   seed: 0

@@ -30,14 +30,13 @@ from typing import Callable
 
 import numpy as np
 
-from .reference import simulate, summary
-from .robustness import FRICTION_KEYS, _merge, scenario_data
-from .scenario import parse_scenario
+from iasbrr_bringup.inprocess import simulate, summary
+from .cases import FRICTION_KEYS, TASKS, merge, scenario_data
+from iasbrr_bringup.scenario import parse_scenario
 
 __all__ = ["GRID", "UNCERTAINTIES", "CASE_KEYS", "study_cases", "run_case", "run_study",
            "plot_heatmaps", "table_markdown"]
 
-TASKS = ("p2p", "line", "circle")
 RATE_SCALES = (1.0, 100.0, 1000.0)
 K5_SCALES = (1.0, 0.1, 0.001)
 PAPER_RATE = 0.05
@@ -65,10 +64,10 @@ def _constant_torque(target: str, torque: float) -> Callable[[dict], dict]:
 def _all(data: dict) -> dict:
     out: dict = {}
     for name in ("mass_+50", "friction_x5"):
-        out = _merge(out, UNCERTAINTIES[name](data))
+        out = merge(out, UNCERTAINTIES[name](data))
     slope = _constant_torque("ball", -0.5)(data)["plant"]["uncertainty"]["disturbances"]
     body = _constant_torque("body", 1.0)(data)["plant"]["uncertainty"]["disturbances"]
-    return _merge(out, {"plant": {"uncertainty": {"disturbances": slope + body}}})
+    return merge(out, {"plant": {"uncertainty": {"disturbances": slope + body}}})
 
 
 UNCERTAINTIES: dict[str, Callable[[dict], dict]] = {
@@ -110,13 +109,13 @@ def case_scenario(case: Case, duration: float | None = None):
     """The scenario of a case: its base scenario deep-merged with the case's patches."""
     base = case.task if case.setup == "paper" else f"{case.task}_learning"
     data = scenario_data(base)
-    data = _merge(data, UNCERTAINTIES[case.uncertainty](data))
+    data = merge(data, UNCERTAINTIES[case.uncertainty](data))
     patch: dict = {"controller": {"name": case.controller}}
     if case.setup == "learning":
         rate = PAPER_RATE * case.rate_scale if math.isfinite(case.rate_scale) else PAPER_RATE
         patch["controller"]["gains"] = {"k5": PAPER_K5 * case.k5_scale}
         patch["controller"]["orfbls"] = {"learning_rates": {g: rate for g in LEARNED_GROUPS}}
-    data = _merge(data, patch)
+    data = merge(data, patch)
     if duration is not None:
         data["duration"] = duration
     return parse_scenario(data, name=f"{base}")

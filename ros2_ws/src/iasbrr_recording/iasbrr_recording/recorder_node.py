@@ -1,10 +1,10 @@
 """``recorder`` node: records every topic into a rosbag2-compatible MCAP bag directory.
 
     ros2 run iasbrr_bringup recorder_node --ros-args -p output:=DIR -p use_sim_time:=true
-    python -m iasbrr_bringup.recorder_node --ros-args -p output:=DIR ...
+    python -m iasbrr_recording.recorder_node --ros-args -p output:=DIR ...
 
 The file format and the timestamp convention are documented in
-iasbrr_bringup.bag (log_time = reception time on this node's clock, i.e. sim
+iasbrr_recording.bag (log_time = reception time on this node's clock, i.e. sim
 time with use_sim_time; publish_time = DDS source timestamp of the sample).
 
 Parameters
@@ -23,7 +23,7 @@ pre_clock_buffer (int, 100000) messages held while sim time has not started (see
 compression (string, 'zstd')   MCAP chunk compression: zstd, lz4 or none.
 chunk_size (int, 786432)       uncompressed MCAP chunk size in bytes.
 lockstep_topics (string[], []) lockstep: the topics with one stamped message per period
-                               (`iasbrr_interfaces.topics.lockstep_topics`); the recorder
+                               (`iasbrr_common.topics.lockstep_topics`); the recorder
                                publishes on /_recorder/progress the newest stamp it holds on
                                every one of them, which the leader waits for (loss-free
                                recording, see docs/design.md).
@@ -83,11 +83,11 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock as ClockMsg
 
-from iasbrr_interfaces.ros_io import qos_profile
-from iasbrr_interfaces.topics import PROGRESS_QOS, PROGRESS_TOPIC, is_hidden
+from iasbrr_common.ros_io import qos_profile
+from iasbrr_common.topics import PROGRESS_QOS, PROGRESS_TOPIC, is_hidden
 
-from iasbrr_bringup.bag import BagWriteError, BagWriter, QosDescription
-from iasbrr_bringup.ros_msgdefs import (DefinitionNotFound, full_definition_text, message_class,
+from iasbrr_recording.bag import BagWriteError, BagWriter, QosDescription
+from iasbrr_recording.ros_msgdefs import (DefinitionNotFound, full_definition_text, message_class,
                                         type_hash)
 
 EXIT_OK = 0
@@ -172,7 +172,7 @@ class Recorder(Node):
             raise ValueError('parameter "output" (bag directory) is required')
         self.writer = BagWriter(
             self.output, compression=self._compression, chunk_size=self._chunk_size,
-            custom_data={'recorded_by': 'iasbrr_bringup/recorder_node',
+            custom_data={'recorded_by': 'iasbrr_recording/recorder_node',
                          'log_time_clock': 'ros (sim time)' if self.use_sim_time else 'system'})
 
     def start(self) -> None:

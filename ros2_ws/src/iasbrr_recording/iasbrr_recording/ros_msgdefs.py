@@ -1,7 +1,7 @@
 """Message definition text and type hash for 'pkg/msg/Type', read from the typesupport.
 
 ROS side of the bag layer (imports message packages, hence the ``ros_`` prefix;
-see tests/test_core_is_ros_free.py). iasbrr_bringup.bag itself stays ROS-free
+see tests/test_core_is_ros_free.py). iasbrr_recording.bag itself stays ROS-free
 and takes the text built here as a plain string.
 
 Where the text comes from
@@ -122,7 +122,7 @@ def _canonical(type_name: str) -> str:
 
 def message_class(type_name: str):
     """The Python message class for 'pkg/msg/Type' (or 'pkg/Type'). Without the tf2_msgs
-    package, tf2_msgs/msg/TFMessage is the raw-only stand-in of iasbrr_interfaces.ros_tf,
+    package, tf2_msgs/msg/TFMessage is the raw-only stand-in of iasbrr_common.ros_tf,
     whose typesupport embeds its definition like any other."""
     pkg, name = _split(type_name)
     try:
@@ -130,7 +130,7 @@ def message_class(type_name: str):
         cls = getattr(module, name)
     except (ImportError, AttributeError) as exc:
         if (pkg, name) == ('tf2_msgs', 'TFMessage'):
-            from iasbrr_interfaces.ros_tf import TFMessage
+            from iasbrr_common.ros_tf import TFMessage
             return TFMessage
         raise DefinitionNotFound(f'no message class for {type_name!r}: {exc}') from exc
     return cls

@@ -33,24 +33,19 @@ from typing import Callable
 import numpy as np
 import yaml
 
+from iasbrr_bringup.inprocess import simulate, summary
+from iasbrr_bringup.metrics import NAMES as INDEXES
+from iasbrr_bringup.scenario import ScenarioError, load_scenario
+
 from iasbrr_control.laws import CONTROLLERS
 
-from .metrics import NAMES as INDEXES
-from .reference import simulate, summary
-from .scenario import ScenarioError, load_scenario
+from .cases import TASKS, TUNABLE, build_case
 
-__all__ = ["TUNABLE", "TUNED_ON", "GAIN_SETS", "DEFAULT_BUDGET", "DEFAULT_TASKS", "Evaluation",
-           "objective", "tune", "save_tuned", "load_tuned", "tuned_dir", "controller_overrides"]
+__all__ = ["TUNED_ON", "DEFAULT_BUDGET", "Evaluation",
+           "objective", "tune", "save_tuned"]
 
-# law -> (controller section holding its gains, the gains searched)
-TUNABLE = {
-    "ihsmc": ("gains", ("k1", "k2", "k3", "k4", "k5")),
-    "bsmc": ("bsmc", ("c1", "c2", "c3", "k4", "k5", "tilt_max", "filter_omega")),
-}
 TUNED_ON = {"ihsmc": "ihsmc", "bsmc": "bsmc"}       # law -> the controller the search runs
-GAIN_SETS = ("tuned", "shipped")
 DEFAULT_BUDGET = 40
-DEFAULT_TASKS = ("p2p", "line", "circle")
 GATE = ("team_12", "p2p")         # (robustness case, task) the tuned gains must survive
 SPREAD_START = 3.0
 SPREAD_END = 1.1
@@ -74,7 +69,7 @@ def _check_law(law: str) -> None:
         raise ValueError(f"unknown law {law!r}; choose one of {', '.join(TUNABLE)}")
 
 
-def objective(controller: str, gains: dict[str, float], tasks=DEFAULT_TASKS) -> Evaluation:
+def objective(controller: str, gains: dict[str, float], tasks=TASKS) -> Evaluation:
     """Run the tasks in-process with these gains; the score is the mean log index."""
     section, _ = _section(controller)
     logs, metrics = [], {}
@@ -92,7 +87,6 @@ def objective(controller: str, gains: dict[str, float], tasks=DEFAULT_TASKS) -> 
         if not all(math.isfinite(v) and v > 0 for v in values):
             return Evaluation(dict(gains), math.inf, metrics, f"{task}: non-finite index")
         logs.extend(math.log(v) for v in values)
-    from .robustness import build_case     # robustness builds on compare, which uses tuning
     case, task = GATE
     gate = build_case(case, task, controller, {"controller": {section: dict(gains)}}, "shipped")
     if simulate(gate).fell:
@@ -107,7 +101,7 @@ def _shipped_gains(controller: str, task: str) -> dict[str, float]:
     return {name: float(getattr(obj, name)) for name in names}
 
 
-def tune(law: str, *, budget: int = DEFAULT_BUDGET, seed: int = 0, tasks=DEFAULT_TASKS,
+def tune(law: str, *, budget: int = DEFAULT_BUDGET, seed: int = 0, tasks=TASKS,
          progress: Callable[[int, Evaluation, Evaluation], None] | None = None
          ) -> list[Evaluation]:
     """The search of the module docstring for one law; returns every evaluation in order."""
@@ -137,20 +131,15 @@ def tune(law: str, *, budget: int = DEFAULT_BUDGET, seed: int = 0, tasks=DEFAULT
     return history
 
 
-def tuned_dir() -> Path:
-    from .scenario import scenario_dir
-    return scenario_dir().parent / "tuned"
-
-
 def save_tuned(law: str, history: list[Evaluation], folder: Path, *, seed: int,
-               tasks=DEFAULT_TASKS) -> Path:
+               tasks=TASKS) -> Path:
     """``folder/<law>.yaml``: the best gains as the law's gains section, plus the record."""
     _check_law(law)
     best = min(history, key=lambda e: e.score)
     section, _ = TUNABLE[law]
     doc = {
         section: {k: float(f"{v:.6g}") for k, v in best.gains.items()},
-        "tuning": {"procedure": "iasbrr_bringup.tuning", "tuned_on": TUNED_ON[law],
+        "tuning": {"procedure": "iasbrr_studies.tuning", "tuned_on": TUNED_ON[law],
                    "budget": len(history), "seed": seed,
                    "tasks": list(tasks), "objective": "mean log(ISE, IAE, ITAE, ITSE) over tasks",
                    "gate": f"{GATE[0]} on {GATE[1]} stays upright",
@@ -163,21 +152,3 @@ def save_tuned(law: str, history: list[Evaluation], folder: Path, *, seed: int,
     return path
 
 
-def load_tuned(controller: str, folder: Path | None = None) -> dict | None:
-    """The ``controller`` override section that gives ``controller`` its law's tuned gains, or
-    None when that law has no tuned file."""
-    law = CONTROLLERS[controller].law
-    path = (folder or tuned_dir()) / f"{law}.yaml"
-    if not path.exists():
-        return None
-    section, _ = TUNABLE[law]
-    return {"name": controller, section: yaml.safe_load(path.read_text())[section]}
-
-
-def controller_overrides(controller: str, gains: str = "tuned") -> dict:
-    """The ``controller`` section that runs ``controller`` with the ``gains`` set: ``tuned``
-    (its law's tuned file, when there is one) or ``shipped`` (the scenario's gains)."""
-    if gains not in GAIN_SETS:
-        raise ValueError(f"--gains: unknown gain set {gains!r}; choose from {', '.join(GAIN_SETS)}")
-    tuned = load_tuned(controller) if gains == "tuned" else None
-    return tuned or {"name": controller}

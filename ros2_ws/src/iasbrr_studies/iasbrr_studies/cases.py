@@ -1,8 +1,8 @@
-"""Robustness study of every controller, ROS-free: plant variations, disturbances, noise, the
-paper's gain-sign rule and larger teams.
+"""What the studies share: the tasks, the controllers, the gain sets (shipped or tuned) and the
+scenario cases built from the shipped scenarios (ROS-free).
 
-Each case patches a shipped scenario's data (deep merge) and goes through the strict loader
-(`scenario.parse_scenario`), so only keys the loader knows are used:
+The robustness cases patch a shipped scenario's data (deep merge) and go through the strict
+loader (`scenario.parse_scenario`), so only keys the loader knows are used:
 
 * ``plant.uncertainty.body_mass`` (relative), ``friction.{b_m, b_k, b_b, c_m, c_k}``,
   ``gyro_momentum``, ``disturbances`` (torque pulses on ball or body), ``plant.sensor_noise``;
@@ -11,44 +11,108 @@ Each case patches a shipped scenario's data (deep merge) and goes through the st
 * ``robots`` / ``formation: {shape: triangle}`` (the loader's triangular lattice for any n) /
   ``graph`` (a binary spanning tree rooted at the pinned robot_1) for teams of 6 and 12.
 
-A run passes when no robot falls (every ``|theta| < fall_limit`` for the whole run) and the
-final formation error (largest distance between a robot and its formation target) is below
-`FORMATION_THRESHOLD_M`.
+Tuned gains are one YAML file per law in this package's ``config/tuned`` (`tuning`).
 """
 
 from __future__ import annotations
 
 import copy
-import csv
-import io
 import math
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, Callable, Iterable
 
 import numpy as np
 import yaml
 
-from .compare import TASKS, controllers
-from .metrics import METRICS_DEFINITION, NAMES as INDEXES
-from .reference import simulate, summary
-from .scenario import CONTROLLERS, Scenario, ScenarioError, parse_scenario, scenario_dir
-from .tuning import controller_overrides
+from formation_leader.trajectory import trajectory_from_dict, triangle_offsets
+from iasbrr_bringup.scenario import CONTROLLERS, Scenario, ScenarioError, parse_scenario, scenario_dir
 
-__all__ = ["FORMATION_THRESHOLD_M", "CASES", "Case", "case_names", "uses_ihsmc_gains",
-           "team_data", "binary_tree_edges", "build_case", "study", "rows_markdown",
-           "rows_csv", "ROW_KEYS"]
+__all__ = ["TASKS", "controllers", "parse_list", "duration_overrides", "TUNABLE", "GAIN_SETS",
+           "tuned_dir", "load_tuned", "controller_overrides", "FRICTION_KEYS", "merge",
+           "scenario_data", "uses_ihsmc_gains", "binary_tree_edges", "team_data", "PULSES",
+           "NOISE", "Case", "CASES", "case_names", "find_case", "build_case"]
 
-FORMATION_THRESHOLD_M = 0.05     # the shipped circle keeps ~3 cm by design (docs/design.md)
+
+TASKS = ("p2p", "line", "circle")
+
+
+def controllers() -> tuple[str, ...]:
+    """The controller names the scenario loader accepts, in its order."""
+    return tuple(CONTROLLERS)
+
+
+def parse_list(text: str | None, allowed: Iterable[str], what: str) -> tuple[str, ...]:
+    """``"a,b"`` -> ``("a", "b")`` checked against ``allowed`` (None: all of them); an unknown
+    name raises `ScenarioError` (one line, exit 2 in the commands)."""
+    allowed = tuple(allowed)
+    if text is None:
+        return allowed
+    names = tuple(s.strip() for s in text.split(",") if s.strip())
+    if not names:
+        raise ScenarioError(f"--{what}: empty list; choose from {', '.join(allowed)}")
+    for name in names:
+        if name not in allowed:
+            raise ScenarioError(f"--{what}: unknown name {name!r}; choose from "
+                                f"{', '.join(allowed)}")
+    if len(set(names)) != len(names):
+        raise ScenarioError(f"--{what}: a name is listed twice: {text!r}")
+    return names
+
+
+def duration_overrides(duration: float | None) -> dict:
+    """``{"duration": s}`` for ``--duration`` (empty when not given); refuses non-positive."""
+    if duration is None:
+        return {}
+    if not (math.isfinite(duration) and duration > 0):
+        raise ScenarioError(f"--duration: must be a positive number, got {duration}")
+    return {"duration": duration}
+
+
+# law -> (controller section holding its gains, the gains searched)
+TUNABLE = {
+    "ihsmc": ("gains", ("k1", "k2", "k3", "k4", "k5")),
+    "bsmc": ("bsmc", ("c1", "c2", "c3", "k4", "k5", "tilt_max", "filter_omega")),
+}
+
+
+GAIN_SETS = ("tuned", "shipped")
+
+
+def tuned_dir() -> Path:
+    """The shipped tuned gains (this package's config/tuned)."""
+    return Path(__file__).resolve().parent.parent / "config" / "tuned"
+
+
+def load_tuned(controller: str, folder: Path | None = None) -> dict | None:
+    """The ``controller`` override section that gives ``controller`` its law's tuned gains, or
+    None when that law has no tuned file."""
+    law = CONTROLLERS[controller].law
+    path = (folder or tuned_dir()) / f"{law}.yaml"
+    if not path.exists():
+        return None
+    section, _ = TUNABLE[law]
+    return {"name": controller, section: yaml.safe_load(path.read_text())[section]}
+
+
+def controller_overrides(controller: str, gains: str = "tuned") -> dict:
+    """The ``controller`` section that runs ``controller`` with the ``gains`` set: ``tuned``
+    (its law's tuned file, when there is one) or ``shipped`` (the scenario's gains)."""
+    if gains not in GAIN_SETS:
+        raise ValueError(f"--gains: unknown gain set {gains!r}; choose from {', '.join(GAIN_SETS)}")
+    tuned = load_tuned(controller) if gains == "tuned" else None
+    return tuned or {"name": controller}
+
+
 FRICTION_KEYS = ("b_m", "b_k", "b_b", "c_m", "c_k")
-ROW_KEYS = ("case", "task", "controller", "applicable", "fell", "fall_time_s", "upright",
-            "in_formation", "passed", "max_abs_tilt_rad", "final_formation_error_m", *INDEXES)
 
 
-def _merge(base: dict, patch: dict) -> dict:
+def merge(base: dict, patch: dict) -> dict:
+    """``base`` with ``patch`` deep-merged into it (dicts merge, anything else replaces)."""
     out = dict(base)
     for key, value in patch.items():
         if isinstance(value, dict) and isinstance(out.get(key), dict):
-            out[key] = _merge(out[key], value)
+            out[key] = merge(out[key], value)
         else:
             out[key] = value
     return out
@@ -75,7 +139,6 @@ def team_data(data: dict, n: int, side: float = 1.0, spread: float = 0.2) -> dic
     """``data`` with ``n`` robots on the loader's triangular lattice (spacing ``side``), each
     starting ``spread`` m from its formation target in a fixed direction (golden-angle spiral),
     with small tilts, and a binary spanning-tree graph pinned at robot_1."""
-    from formation_leader.trajectory import trajectory_from_dict, triangle_offsets
     names = [f"robot_{k + 1}" for k in range(n)]
     offsets = triangle_offsets(n, side=side)
     start = trajectory_from_dict(data["trajectory"]).sample(np.zeros(1))[0][0]
@@ -108,6 +171,8 @@ PULSES = [   # [N m] on body or ball, in the middle of every task (all last >= 2
     {"robot": "robot_3", "plane": "x", "target": "ball", "start": 10.0, "duration": 0.2,
      "torque": 8.0},
 ]
+
+
 NOISE = {"x": 0.001, "theta": 0.001, "v": 0.005, "omega": 0.005}   # std [m, rad, m/s, rad/s]
 
 
@@ -154,7 +219,8 @@ def case_names() -> tuple[str, ...]:
     return tuple(c.name for c in CASES)
 
 
-def _case(name: str) -> Case:
+def find_case(name: str) -> Case:
+    """The case called ``name``; an unknown name is a `ScenarioError` listing the cases."""
     for c in CASES:
         if c.name == name:
             return c
@@ -167,7 +233,7 @@ def build_case(case: str, task: str, controller: str, overrides: dict | None = N
     set (`tuning.controller_overrides`); None when the case does not apply to the controller
     (``sign_switching`` on a non-IHSMC law). ``overrides`` deep-merge last (e.g.
     ``{"duration": 2.0}``)."""
-    c = _case(case)
+    c = find_case(case)
     if c.ihsmc_only and not uses_ihsmc_gains(controller):
         return None
     data = scenario_data(task)
@@ -175,109 +241,11 @@ def build_case(case: str, task: str, controller: str, overrides: dict | None = N
     team = patch.pop("__team__", None)
     if team is not None:
         data = team_data(data, team)
-    data = _merge(data, patch)
+    data = merge(data, patch)
     try:
         section = controller_overrides(controller, gains)
     except ValueError as exc:
         raise ScenarioError(str(exc)) from None
-    data = _merge(data, {"controller": section, "name": f"{task}_{case}"})
-    data = _merge(data, overrides or {})
+    data = merge(data, {"controller": section, "name": f"{task}_{case}"})
+    data = merge(data, overrides or {})
     return parse_scenario(data, name=f"{task}_{case}")
-
-
-def _row(case: str, task: str, controller: str, report: dict | None,
-         threshold: float) -> dict:
-    if report is None:
-        return {"case": case, "task": task, "controller": controller, "applicable": False,
-                **{k: None for k in ROW_KEYS[4:]}}
-    fell = bool(report["fell"])
-    err = float(report["final_formation_error_m"])
-    in_formation = (not fell) and err < threshold
-    return {"case": case, "task": task, "controller": controller, "applicable": True,
-            "fell": fell, "fall_time_s": report["sim_time_s"] if fell else None,
-            "upright": not fell, "in_formation": in_formation,
-            "passed": (not fell) and in_formation,
-            "max_abs_tilt_rad": float(report["max_abs_tilt_rad"]),
-            "final_formation_error_m": err,
-            **{k: float(report["metrics"][k]) for k in INDEXES}}
-
-
-def study(names: Iterable[str] | None = None, tasks: Iterable[str] = ("line",),
-          cases: Iterable[str] | None = None, *, overrides: dict | None = None,
-          threshold: float = FORMATION_THRESHOLD_M, gains: str = "tuned",
-          progress: Callable[[str], None] | None = None) -> list[dict]:
-    """One row per case, task and controller (`ROW_KEYS`); metrics None when n/a."""
-    names = tuple(names) if names is not None else controllers()
-    cases = tuple(cases) if cases is not None else case_names()
-    for c in cases:
-        _case(c)
-    rows = []
-    for task in tasks:
-        if task not in TASKS:
-            raise ScenarioError(f"--tasks: unknown name {task!r}; choose from {', '.join(TASKS)}")
-        for case in cases:
-            for name in names:
-                sc = build_case(case, task, name, overrides, gains)
-                report = None if sc is None else summary(simulate(sc))
-                row = _row(case, task, name, report, threshold)
-                rows.append(row)
-                if progress:
-                    state = "n/a" if sc is None else (
-                        "PASS" if row["passed"] else
-                        f"FAIL (fell at {row['fall_time_s']:.2f} s)" if row["fell"] else
-                        f"FAIL (final error {100 * row['final_formation_error_m']:.1f} cm)")
-                    progress(f"{task:<7} {case:<15} {name:<14} {state}")
-    return rows
-
-
-def _cell(r: dict) -> str:
-    if not r["applicable"]:
-        return "n/a"
-    if r["fell"]:
-        return f"✗ fell at {r['fall_time_s']:.2f} s"
-    mark = "✓" if r["passed"] else "✗"
-    return f"{mark} {100 * r['final_formation_error_m']:.2f} cm"
-
-
-def rows_markdown(rows: list[dict], threshold: float = FORMATION_THRESHOLD_M) -> str:
-    """Per task: a pass/fail matrix (cases x controllers) and the full table."""
-    lines = [f"Pass (✓): no robot falls (|θ| stays below the fall limit, 0.5 rad) and the final "
-             f"formation error is below {100 * threshold:g} cm. Cell: final formation error "
-             "(largest robot distance to its formation target at the end).", ""]
-    descr = {c.name: c.description for c in CASES}
-    for task in dict.fromkeys(r["task"] for r in rows):
-        trows = [r for r in rows if r["task"] == task]
-        names = list(dict.fromkeys(r["controller"] for r in trows))
-        cases = list(dict.fromkeys(r["case"] for r in trows))
-        lines += [f"### {task}", "", "| case | " + " | ".join(names) + " |",
-                  "|---|" + "---|" * len(names)]
-        for case in cases:
-            cells = [_cell(next(r for r in trows if r["case"] == case and r["controller"] == n))
-                     for n in names]
-            lines.append(f"| {case} | " + " | ".join(cells) + " |")
-        lines += ["", "| case | controller | max \\|tilt\\| [rad] | final error [cm] | "
-                  + " | ".join(INDEXES) + " |", "|---|---|---|---|" + "---|" * len(INDEXES)]
-        for r in trows:
-            if not r["applicable"]:
-                lines.append(f"| {r['case']} | {r['controller']} | n/a | n/a | "
-                             + " | ".join("n/a" for _ in INDEXES) + " |")
-                continue
-            fell = f" (fell {r['fall_time_s']:.2f} s)" if r["fell"] else ""
-            lines.append(f"| {r['case']} | {r['controller']} | {r['max_abs_tilt_rad']:.3f}"
-                         f"{fell} | {100 * r['final_formation_error_m']:.2f} | "
-                         + " | ".join(f"{r[k]:.6g}" for k in INDEXES) + " |")
-        lines.append("")
-    lines += ["Cases:", ""] + [f"* `{c}`: {descr[c]}" for c in
-                               dict.fromkeys(r["case"] for r in rows)]
-    lines += ["", f"Indexes: {METRICS_DEFINITION}. A run that falls stops at the fall, so its "
-              "integrals are over a shorter horizon and not comparable."]
-    return "\n".join(lines) + "\n"
-
-
-def rows_csv(rows: list[dict]) -> str:
-    buf = io.StringIO()
-    writer = csv.writer(buf, lineterminator="\n")
-    writer.writerow(ROW_KEYS)
-    for r in rows:
-        writer.writerow(["" if r[k] is None else r[k] for k in ROW_KEYS])
-    return buf.getvalue()

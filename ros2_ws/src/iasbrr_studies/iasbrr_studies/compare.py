@@ -35,17 +35,17 @@ import numpy as np
 from iasbrr_control.ihsmc import N_DIAG
 from iasbrr_sim.model import STATE_X
 
-from .metrics import ESTIMATION_DEFINITION, METRICS_DEFINITION, NAMES as INDEXES, SMOOTHNESS
-from .reference import RunResult, build_setup, simulate, summary, team_control
-from .scenario import CONTROLLERS, Scenario, ScenarioError, load_scenario
-from .tuning import controller_overrides
+from iasbrr_bringup.metrics import ESTIMATION_DEFINITION, METRICS_DEFINITION, NAMES as INDEXES, SMOOTHNESS
+from iasbrr_bringup.inprocess import RunResult, build_setup, simulate, summary, team_control
+from iasbrr_bringup.scenario import Scenario, ScenarioError, load_scenario
 
-__all__ = ["add_study_arguments", "duration_overrides", "TASKS", "MODES", "COMPUTE_DEFINITION", "ROW_KEYS", "controllers", "parse_list",
+from .cases import GAIN_SETS, TASKS, controller_overrides, controllers, parse_list
+
+__all__ = ["add_study_arguments", "MODES", "COMPUTE_DEFINITION", "ROW_KEYS",
            "Run", "run_scenario", "control_cost_us", "lockstep_compute_us", "compare",
            "table_markdown", "table_csv", "best_marks", "formation_errors", "plot_task",
            "CompareResult", "splice_doc"]
 
-TASKS = ("p2p", "line", "circle")
 MODES = ("inprocess", "lockstep")
 ROW_KEYS = ("task", "controller", "ISE", "IAE", "ITAE", "ITSE", "effort", "chattering",
             "r2_mean", "compute_us_per_step")
@@ -55,29 +55,6 @@ COMPUTE_DEFINITION = (
     "period [us], plant excluded; in-process: the compiled team control kernel re-run over the "
     "run's logged states, the whole loop timed on the thread CPU clock (best of 3) / (steps x "
     "robots); lockstep: mean of the controller nodes' logged wall-clock compute_ns")
-
-
-def controllers() -> tuple[str, ...]:
-    """The controller names the scenario loader accepts, in its order."""
-    return tuple(CONTROLLERS)
-
-
-def parse_list(text: str | None, allowed: Iterable[str], what: str) -> tuple[str, ...]:
-    """``"a,b"`` -> ``("a", "b")`` checked against ``allowed`` (None: all of them); an unknown
-    name raises `ScenarioError` (one line, exit 2 in the commands)."""
-    allowed = tuple(allowed)
-    if text is None:
-        return allowed
-    names = tuple(s.strip() for s in text.split(",") if s.strip())
-    if not names:
-        raise ScenarioError(f"--{what}: empty list; choose from {', '.join(allowed)}")
-    for name in names:
-        if name not in allowed:
-            raise ScenarioError(f"--{what}: unknown name {name!r}; choose from "
-                                f"{', '.join(allowed)}")
-    if len(set(names)) != len(names):
-        raise ScenarioError(f"--{what}: a name is listed twice: {text!r}")
-    return names
 
 
 # --------------------------------------------------------------------------- controller cost
@@ -182,8 +159,8 @@ def run_scenario(sc: Scenario, task: str, mode: str = "inprocess",
         result = simulate(sc)
         cost = control_cost_us(sc, result)
     elif mode == "lockstep":
-        from .launcher import Launch
-        from .run_logs import result_from_logs
+        from iasbrr_bringup.launcher import Launch
+        from iasbrr_bringup.run_logs import result_from_logs
         import tempfile
         out = Path(workdir) if workdir is not None else Path(
             tempfile.mkdtemp(prefix=f"iasbrr_cmp_{sc.name}_{sc.controller.name}_"))
@@ -439,7 +416,6 @@ def compare(names: Iterable[str] | None = None, tasks: Iterable[str] | None = No
 def add_study_arguments(parser, outputs: str) -> None:
     """The options `scripts/compare.py` and `scripts/robustness.py` share (``outputs``: what
     ``--out`` receives)."""
-    from .tuning import GAIN_SETS
     parser.add_argument("--out", help=f"folder for {outputs} (default: a new temporary folder)")
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     parser.add_argument("--controllers", help=f"comma-separated, default all: "
@@ -449,15 +425,6 @@ def add_study_arguments(parser, outputs: str) -> None:
                         help="each law's tuned gains (config/tuned, scripts/tune.py; default) "
                              "or the scenarios' shipped gains")
     parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
-
-
-def duration_overrides(duration: float | None) -> dict:
-    """``{"duration": s}`` for ``--duration`` (empty when not given); refuses non-positive."""
-    if duration is None:
-        return {}
-    if not (math.isfinite(duration) and duration > 0):
-        raise ScenarioError(f"--duration: must be a positive number, got {duration}")
-    return {"duration": duration}
 
 
 def splice_doc(path: str | Path, block: str, text: str | None = None) -> None:

@@ -1,0 +1,75 @@
+"""Command-line plumbing every IASBRR command shares: one-line errors with exit code 2, progress
+on stderr, JSON on stdout.
+
+Every command takes its input (a scenario, a bag, options), prints progress on stderr and, with
+``--json``, exactly one JSON object on stdout.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+from typing import Any, Callable
+
+__all__ = ["InputError", "run_main", "Progress", "dump_json", "LIVE_PERIOD_S", "LOG_PERIOD_S"]
+
+
+class InputError(ValueError):
+    """Input a command cannot run with; the message says what is at fault."""
+
+
+def run_main(main: Callable[[], int]) -> None:
+    """Run a command; an `InputError` (a bad scenario, option or bag) becomes one line on
+    stderr and exit code 2."""
+    try:
+        code = main()
+    except InputError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        code = 2
+    except KeyboardInterrupt:
+        code = 130
+    sys.exit(code)
+
+
+# Progress on stderr: on a terminal one live line, redrawn at most every LIVE_PERIOD_S; in a
+# log file or CI (stderr not a terminal) one line every LOG_PERIOD_S of wall time (a dozen
+# lines for a one-minute run), and the last one.
+LIVE_PERIOD_S = 0.5
+LOG_PERIOD_S = 5.0
+
+
+class Progress:
+    """Prints ``sim time / duration, real-time factor`` on stderr: a live line on a terminal,
+    otherwise a line every `LOG_PERIOD_S` wall seconds and at the end."""
+
+    def __init__(self, duration: float, dt: float, enabled: bool = True) -> None:
+        self.duration, self.dt, self.enabled = duration, dt, enabled
+        self.live = sys.stderr.isatty()
+        self.period = LIVE_PERIOD_S if self.live else LOG_PERIOD_S
+        self._last = -math.inf          # wall time of the last line
+
+    def __call__(self, k: int, steps: int, wall: float) -> None:
+        if not self.enabled or (k < steps and wall - self._last < self.period):
+            return
+        self._last = wall
+        sim = k * self.dt
+        rtf = sim / wall if wall > 0 else float("inf")
+        line = f"t = {sim:7.2f} / {self.duration:.2f} s   real-time factor {rtf:7.1f}x"
+        if self.live:
+            print("\r" + line, end="" if k < steps else "\n", file=sys.stderr, flush=True)
+        else:
+            print(line, file=sys.stderr, flush=True)
+
+
+def dump_json(obj: dict[str, Any]) -> str:
+    """JSON with infinities as null (JSON has none)."""
+    def clean(v: Any) -> Any:
+        if isinstance(v, float) and not math.isfinite(v):
+            return None
+        if isinstance(v, dict):
+            return {k: clean(x) for k, x in v.items()}
+        if isinstance(v, list):
+            return [clean(x) for x in v]
+        return v
+    return json.dumps(clean(obj), indent=2)

@@ -1,0 +1,23 @@
+from setuptools import find_packages, setup
+
+package_name = 'iasbrr_common'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test', 'test.*', 'tests', 'tests.*']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='IASBRR developers',
+    maintainer_email='dev@iasbrr.invalid',
+    description='What every IASBRR node shares: the wire contract (topic names, layouts of the standard messages, QoS, frames, lockstep), the node runtime (base class, scheduling, holdover, faults), input limits and command-line plumbing.',
+    license='Apache-2.0',
+    entry_points={
+        'console_scripts': [
+        ],
+    },
+)

@@ -1,1 +1,0 @@
-"""The ROS interface of the IASBRR system: topic names, message layouts, QoS, lockstep."""

@@ -1,0 +1,24 @@
+from setuptools import find_packages, setup
+
+package_name = 'iasbrr_recording'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test', 'test.*', 'tests', 'tests.*']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='IASBRR developers',
+    maintainer_email='dev@iasbrr.invalid',
+    description='MCAP recording of the IASBRR system: the ROS-free bag writer and reader, ROS 2 message definitions, the recorder node and bag replay.',
+    license='Apache-2.0',
+    entry_points={
+        'console_scripts': [
+            'recorder_node = iasbrr_recording.recorder_node:main',
+        ],
+    },
+)

@@ -1,0 +1,123 @@
+"""Robustness study of every controller, ROS-free: plant variations, disturbances, noise, the
+paper's gain-sign rule and larger teams (the cases are `cases.CASES`).
+
+A run passes when no robot falls (every ``|theta| < fall_limit`` for the whole run) and the
+final formation error (largest distance between a robot and its formation target) is below
+`FORMATION_THRESHOLD_M`.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+from typing import Callable, Iterable
+
+from iasbrr_bringup.inprocess import simulate, summary
+from iasbrr_bringup.metrics import METRICS_DEFINITION, NAMES as INDEXES
+from iasbrr_bringup.scenario import ScenarioError
+
+from .cases import CASES, TASKS, build_case, case_names, controllers, find_case
+
+__all__ = ["FORMATION_THRESHOLD_M", "study", "rows_markdown", "rows_csv", "ROW_KEYS"]
+
+FORMATION_THRESHOLD_M = 0.05     # the shipped circle keeps ~3 cm by design (docs/design.md)
+ROW_KEYS = ("case", "task", "controller", "applicable", "fell", "fall_time_s", "upright",
+            "in_formation", "passed", "max_abs_tilt_rad", "final_formation_error_m", *INDEXES)
+
+
+def _row(case: str, task: str, controller: str, report: dict | None,
+         threshold: float) -> dict:
+    if report is None:
+        return {"case": case, "task": task, "controller": controller, "applicable": False,
+                **{k: None for k in ROW_KEYS[4:]}}
+    fell = bool(report["fell"])
+    err = float(report["final_formation_error_m"])
+    in_formation = (not fell) and err < threshold
+    return {"case": case, "task": task, "controller": controller, "applicable": True,
+            "fell": fell, "fall_time_s": report["sim_time_s"] if fell else None,
+            "upright": not fell, "in_formation": in_formation,
+            "passed": (not fell) and in_formation,
+            "max_abs_tilt_rad": float(report["max_abs_tilt_rad"]),
+            "final_formation_error_m": err,
+            **{k: float(report["metrics"][k]) for k in INDEXES}}
+
+
+def study(names: Iterable[str] | None = None, tasks: Iterable[str] = ("line",),
+          cases: Iterable[str] | None = None, *, overrides: dict | None = None,
+          threshold: float = FORMATION_THRESHOLD_M, gains: str = "tuned",
+          progress: Callable[[str], None] | None = None) -> list[dict]:
+    """One row per case, task and controller (`ROW_KEYS`); metrics None when n/a."""
+    names = tuple(names) if names is not None else controllers()
+    cases = tuple(cases) if cases is not None else case_names()
+    for c in cases:
+        find_case(c)
+    rows = []
+    for task in tasks:
+        if task not in TASKS:
+            raise ScenarioError(f"--tasks: unknown name {task!r}; choose from {', '.join(TASKS)}")
+        for case in cases:
+            for name in names:
+                sc = build_case(case, task, name, overrides, gains)
+                report = None if sc is None else summary(simulate(sc))
+                row = _row(case, task, name, report, threshold)
+                rows.append(row)
+                if progress:
+                    state = "n/a" if sc is None else (
+                        "PASS" if row["passed"] else
+                        f"FAIL (fell at {row['fall_time_s']:.2f} s)" if row["fell"] else
+                        f"FAIL (final error {100 * row['final_formation_error_m']:.1f} cm)")
+                    progress(f"{task:<7} {case:<15} {name:<14} {state}")
+    return rows
+
+
+def _cell(r: dict) -> str:
+    if not r["applicable"]:
+        return "n/a"
+    if r["fell"]:
+        return f"✗ fell at {r['fall_time_s']:.2f} s"
+    mark = "✓" if r["passed"] else "✗"
+    return f"{mark} {100 * r['final_formation_error_m']:.2f} cm"
+
+
+def rows_markdown(rows: list[dict], threshold: float = FORMATION_THRESHOLD_M) -> str:
+    """Per task: a pass/fail matrix (cases x controllers) and the full table."""
+    lines = [f"Pass (✓): no robot falls (|θ| stays below the fall limit, 0.5 rad) and the final "
+             f"formation error is below {100 * threshold:g} cm. Cell: final formation error "
+             "(largest robot distance to its formation target at the end).", ""]
+    descr = {c.name: c.description for c in CASES}
+    for task in dict.fromkeys(r["task"] for r in rows):
+        trows = [r for r in rows if r["task"] == task]
+        names = list(dict.fromkeys(r["controller"] for r in trows))
+        cases = list(dict.fromkeys(r["case"] for r in trows))
+        lines += [f"### {task}", "", "| case | " + " | ".join(names) + " |",
+                  "|---|" + "---|" * len(names)]
+        for case in cases:
+            cells = [_cell(next(r for r in trows if r["case"] == case and r["controller"] == n))
+                     for n in names]
+            lines.append(f"| {case} | " + " | ".join(cells) + " |")
+        lines += ["", "| case | controller | max \\|tilt\\| [rad] | final error [cm] | "
+                  + " | ".join(INDEXES) + " |", "|---|---|---|---|" + "---|" * len(INDEXES)]
+        for r in trows:
+            if not r["applicable"]:
+                lines.append(f"| {r['case']} | {r['controller']} | n/a | n/a | "
+                             + " | ".join("n/a" for _ in INDEXES) + " |")
+                continue
+            fell = f" (fell {r['fall_time_s']:.2f} s)" if r["fell"] else ""
+            lines.append(f"| {r['case']} | {r['controller']} | {r['max_abs_tilt_rad']:.3f}"
+                         f"{fell} | {100 * r['final_formation_error_m']:.2f} | "
+                         + " | ".join(f"{r[k]:.6g}" for k in INDEXES) + " |")
+        lines.append("")
+    lines += ["Cases:", ""] + [f"* `{c}`: {descr[c]}" for c in
+                               dict.fromkeys(r["case"] for r in rows)]
+    lines += ["", f"Indexes: {METRICS_DEFINITION}. A run that falls stops at the fall, so its "
+              "integrals are over a shorter horizon and not comparable."]
+    return "\n".join(lines) + "\n"
+
+
+def rows_csv(rows: list[dict]) -> str:
+    buf = io.StringIO()
+    writer = csv.writer(buf, lineterminator="\n")
+    writer.writerow(ROW_KEYS)
+    for r in rows:
+        writer.writerow(["" if r[k] is None else r[k] for k in ROW_KEYS])
+    return buf.getvalue()
