@@ -1,23 +1,24 @@
 #!/usr/bin/env python3
 """Analyse a recorded run: the metrics of the live run, from its bag alone.
 
-    scripts/analyze.py BAG [--out DIR] [--json] [--scenario-name NAME]
+    scripts/analyze.py BAG [--out DIR] [--json] [--scenario SCENARIO]
 
 BAG is a bag directory (metadata.yaml + .mcap), an .mcap file, or a launcher run folder that
 contains ``bag/``; scenario facts the bag does not carry (formation offsets, obstacles,
-controller, mode) come from the run folder's ``params.yaml`` (see iasbrr_studies.analysis).
-Prints the metrics table (``--json``: one object, the contract of simulate.py --json and
-launch_formation.py --json; ``mode`` from params.yaml, ``wall_time_s`` the publish-time span
-of the bag; ``scenario_time_s`` the scenario's duration and ``cut_short`` true when the bag
-covers less, e.g. a run stopped with Ctrl-C). ``--out DIR`` also writes metrics.json, the figures (PNG) and report.md there.
-A missing or unreadable bag gives one line on stderr and exit code 2.
+controller) come from the run folder's ``scenario.yaml``, the resolved scenario the launcher
+wrote (see iasbrr_studies.analysis), or from ``--scenario`` for a bag without one. Prints the
+metrics table (``--json``: one object, the contract of simulate.py --json and
+launch_formation.py --json; ``mode`` from the bag's metadata, ``wall_time_s`` the
+publish-time span of the bag; ``scenario_time_s`` the scenario's duration and ``cut_short``
+true when the bag covers less, e.g. a run stopped with Ctrl-C). ``--out DIR`` also writes
+metrics.json, the figures (PNG) and report.md there. A missing or unreadable bag gives one
+line on stderr and exit code 2.
 """
 
 import argparse
 import sys
 
 from iasbrr_bringup.cli import print_report
-
 from iasbrr_common.console import run_main
 
 
@@ -26,21 +27,17 @@ def main() -> int:
     parser.add_argument("bag", help="bag directory, .mcap file, or run folder with bag/")
     parser.add_argument("--out", help="write metrics.json, the PNG figures and report.md here")
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
-    parser.add_argument("--scenario-name",
-                        help="the scenario's name (params.yaml does not hold it; default "
-                             "inferred from the trajectory and obstacles)")
+    parser.add_argument("--scenario", help="the scenario the run was started from (a shipped "
+                                           "name or a YAML path), for a bag without the run "
+                                           "folder's scenario.yaml")
     args = parser.parse_args()
     from iasbrr_studies.analysis import bag_summary, load_bag, write_report
-    data = load_bag(args.bag, scenario_name=args.scenario_name)
+    data = load_bag(args.bag, scenario=args.scenario)
     report = bag_summary(data)
     for note in data.warnings:
         print(f"warning: {note}", file=sys.stderr)
     for topic, ranges in sorted(data.gaps.items()):
         print(f"warning: {topic} misses {sum(b - a + 1 for a, b in ranges)} steps",
-              file=sys.stderr)
-    if data.scenario is not None and data.scenario.name_source == "inferred":
-        print(f"note: params.yaml does not name the scenario; called it "
-              f"{data.scenario.name!r} after its trajectory (--scenario-name to set it)",
               file=sys.stderr)
     if report["cut_short"]:
         print(f"warning: cut short: the run covers {report['sim_time_s']:.2f} s of the "

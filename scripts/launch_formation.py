@@ -53,9 +53,9 @@ def main() -> int:
     # script); the nodes then inherit the default disposition, not the ignored one.
     signal.signal(signal.SIGINT, signal.default_int_handler)
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    add_scenario_arguments(parser, out_help="run folder: bag/, params.yaml, nodes/ (each "
-                                            "node's log and run log); default a new "
-                                            "temporary folder")
+    add_scenario_arguments(parser, out_help="run folder: scenario.yaml, params.yaml, bag/, "
+                                            "nodes/ (each node's log and run log); default "
+                                            "a new temporary folder")
     parser.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep",
                         help="lockstep (default): every node computes period k from inputs "
                              "stamped k, deterministic, equal to simulate.py; realtime: "

@@ -70,7 +70,7 @@ def _assert_same_numbers(got, want, rel=1e-9):
 
 
 def test_bag_reproduces_the_live_run(run, bag):
-    sc, _, live, live_json = run
+    sc, out, live, live_json = run
     assert bag.has_ground_truth and bag.robots == sc.robot_names
     assert not bag.gaps and not bag.duplicates and not bag.warnings
     assert bag.state_position.shape == (sc.steps + 1, sc.n, 4)
@@ -84,11 +84,12 @@ def test_bag_reproduces_the_live_run(run, bag):
                  "obstacles"):
         np.testing.assert_array_equal(getattr(rebuilt, name), getattr(live, name), name)
     _assert_same_numbers(summary(rebuilt, mode="lockstep"), live_json)
-    # params.yaml alone (no Scenario): the same numbers and the scenario name
-    from_params = bag_summary(bag)
-    _assert_same_numbers(from_params, live_json)
-    assert from_params["mode"] == "lockstep"
-    assert bag.scenario.name_source == "params" and from_params["scenario"] == "p2p"
+    # The run folder's scenario.yaml alone (no Scenario given): the same numbers and names,
+    # the mode from the bag's metadata
+    from_file = bag_summary(bag)
+    _assert_same_numbers(from_file, live_json)
+    assert from_file["mode"] == bag.mode == "lockstep"
+    assert bag.run_dir == out and from_file["scenario"] == bag.scenario.name == "p2p"
 
 
 def test_every_message_decodes_with_rosbags(run):
@@ -104,15 +105,18 @@ def test_every_message_decodes_with_rosbags(run):
     assert counts["/robot_1/ground_truth"] == counts["/robot_1/state"] == 1 + run[0].steps
 
 
-def test_bag_without_params_needs_the_scenario(run, tmp_path):
+def test_bag_without_its_scenario_needs_the_scenario(run, tmp_path):
     sc, out, _, live_json = run
     shutil.copytree(out / "bag", tmp_path / "bag")
     data = load_bag(tmp_path / "bag")
     assert data.scenario is None and data.robots == sc.robot_names
     assert data.dt_ns == 1_000_000                        # from the stamps
-    with pytest.raises(AnalysisError, match="params.yaml"):
+    with pytest.raises(AnalysisError, match="scenario.yaml"):
         run_result(data)
     _assert_same_numbers(bag_summary(data, sc), live_json)
+    # ... or the scenario given as a file: the one the launcher wrote, loaded the same way
+    given = load_bag(tmp_path / "bag", scenario=out / "scenario.yaml")
+    _assert_same_numbers(bag_summary(given), live_json)
 
 
 def test_report_and_figures(run, bag, tmp_path):
@@ -132,7 +136,7 @@ def test_report_and_figures(run, bag, tmp_path):
 
 
 def test_command_line_json_equals_the_live_json(run):
-    proc = _analyze(run[1], "--json", "--scenario-name", "p2p")
+    proc = _analyze(run[1], "--json")
     assert proc.returncode == 0, proc.stderr
     got = json.loads(proc.stdout)                         # exactly one object
     live = json.loads(dump_json(run[3]))                  # infinities as null, as printed

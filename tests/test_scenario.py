@@ -1,6 +1,7 @@
 """Scenario loader (`iasbrr_bringup.scenario`) and the `scripts/simulate.py` command line."""
 
 import copy
+import dataclasses
 import json
 import math
 import os
@@ -14,7 +15,8 @@ import yaml
 from formation_leader.graph import CommunicationGraph
 from formation_leader.trajectory import Trajectory
 from iasbrr_bringup.scenario import (ControllerConfig, Scenario, ScenarioError, load_scenario,
-                                     parse_scenario, scenario_dir, shipped_scenarios)
+                                     parse_scenario, scenario_dir, shipped_scenarios,
+                                     write_scenario)
 from iasbrr_control.ihsmc import IhsmcGains
 from iasbrr_control.laws import CONTROLLERS
 from iasbrr_control.orfbls import OrfblsConfig
@@ -389,3 +391,19 @@ def test_a_run_too_long_to_log_is_refused():
     data["duration"] = 9000.0             # 9e6 periods of 3 robots: within the step limit
     with pytest.raises(ScenarioError, match=r"^duration: .*GiB"):
         parse_scenario(data)
+
+
+@pytest.mark.parametrize("name", shipped_scenarios())
+def test_the_written_scenario_loads_back_as_the_same_scenario(name, tmp_path):
+    """`write_scenario` (what the launcher puts in a run folder) saves the resolved scenario:
+    overrides merged, and every field of the loaded copy equal to the original."""
+    sc = load_scenario(name, {"controller": {"name": "bsmc"}, "duration": 3.0, "seed": 7})
+    back = load_scenario(write_scenario(sc, tmp_path / "scenario.yaml"))
+    assert back.data == sc.data and back.name == name
+    assert (back.controller.name, back.duration, back.seed) == ("bsmc", 3.0, 7)
+    for f in dataclasses.fields(sc):
+        a, b = getattr(sc, f.name), getattr(back, f.name)
+        if isinstance(a, np.ndarray):
+            np.testing.assert_array_equal(a, b, f.name)
+        else:
+            assert a == b, f.name

@@ -30,7 +30,7 @@ from iasbrr_recording.bag import BagReader
 from .dds import localhost_env, network_env, unique_domain_id, user_domain_id
 from .node_params import NodeSpec, node_specs, write_params_file
 from .run_logs import bag_topics, published_counts
-from .scenario import Scenario
+from .scenario import SCENARIO_FILE, Scenario, write_scenario
 from .security import check_security_env
 from .shm import Cleaned, clean_dead_segments
 
@@ -160,6 +160,7 @@ class Launch:
     def start(self) -> None:
         self.log_dir.mkdir(parents=True, exist_ok=True)
         params = write_params_file(self.specs, self.out / "params.yaml")
+        write_scenario(self.scenario, self.out / SCENARIO_FILE)
         for spec in self.specs:
             log_path = self.log_dir / f"{spec.key.replace('/', '__')}.log"
             cmd = [sys.executable, "-m", spec.module, "--ros-args", "--params-file",

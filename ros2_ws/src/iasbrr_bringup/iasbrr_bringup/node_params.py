@@ -22,6 +22,7 @@ from iasbrr_common.topics import RECORDER_WINDOW, lockstep_topics, node_names
 from iasbrr_common.wiring import (controller_inputs, leader_inputs, obstacle_inputs,
                                       plant_inputs, subscriber_counts)
 from iasbrr_sim.model import state_to_message
+from iasbrr_sim.plant import UNCERTAINTY_JSON
 
 from .scenario import Scenario
 
@@ -106,11 +107,7 @@ def node_specs(sc: Scenario, mode: str, log_dir: str | Path,
                 {"plane": d.plane, "target": d.target, "start": d.start,
                  "duration": d.duration, "torque": d.torque}
                 for d in unc.disturbances if d.robot == i]),
-            "uncertainty.body_mass": unc.body_mass, "uncertainty.ball_mass": unc.ball_mass,
-            "uncertainty.com_height": unc.com_height,
-            "uncertainty.body_inertia": unc.body_inertia,
-            "uncertainty.gyro_momentum": unc.gyro_momentum,
-            **flatten(unc.friction, "uncertainty.friction"),
+            **flatten(unc, "uncertainty", skip=UNCERTAINTY_JSON),
             "xi_weight": _xi_weight(sc, i),
         }
         controller = {
@@ -147,7 +144,8 @@ def node_specs(sc: Scenario, mode: str, log_dir: str | Path,
     if mode == "lockstep":
         _start_barrier(sc, specs, recorded=bag_dir is not None)
     if bag_dir is not None:
-        recorder = {"output": str(bag_dir), "use_sim_time": True}
+        recorder = {"output": str(bag_dir), "use_sim_time": True,
+                    "custom_data": to_json({"scenario": sc.name, "mode": mode})}
         if paced:
             recorder["lockstep_topics"] = list(lockstep_topics(
                 sc.robot_names, ground_truth=any(v > 0 for v in sc.sensor_noise)))

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 import re
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field as dataclass_field, fields
 from pathlib import Path
 from typing import Any
 
@@ -36,9 +36,10 @@ from iasbrr_sim.plant import TARGET_BALL, TARGET_BODY, Disturbance, Friction, Un
 from obstacle_field.potential import FieldConfig, Obstacle, obstacles_from_list
 
 __all__ = ["ScenarioError", "Scenario", "ControllerConfig", "load_scenario", "parse_scenario",
-           "shipped_scenarios", "scenario_dir", "FILEVERSION"]
+           "write_scenario", "shipped_scenarios", "scenario_dir", "FILEVERSION", "SCENARIO_FILE"]
 
 FILEVERSION = 1
+SCENARIO_FILE = "scenario.yaml"   # the resolved scenario in a launcher's run folder
 GAMMA_MIN_FRACTION = 0.2          # |Gamma_i| must exceed this fraction of |b_theta|
 LOG_BYTES_PER_ROBOT_STEP = 8 * (8 + 2 + 3 + 2 * 13 + 4)   # what the reference run logs
 SOLVE_FORMS = ("distributed", "centralised")
@@ -88,6 +89,9 @@ class Scenario:
     controller: ControllerConfig
     field: FieldConfig | None
     obstacles: tuple[Obstacle, ...]
+    # The plain data this scenario was parsed from, overrides merged and the name set:
+    # `write_scenario` saves it, and `load_scenario` of that file gives this scenario back.
+    data: dict[str, Any] = dataclass_field(default_factory=dict, repr=False, compare=False)
 
     @property
     def n(self) -> int:
@@ -514,7 +518,7 @@ def parse_scenario(data: Any, name: str = "scenario") -> Scenario:
         fall_limit=root.number("fall_limit", 0.5, positive=True), robot_names=names,
         initial_states=initial, offsets=offsets, graph=graph, trajectory=trajectory,
         nominal_name=nominal_name, nominal=nominal, uncertainty=uncertainty, sensor_noise=noise, controller=controller,
-        field=field_cfg, obstacles=obstacles)
+        field=field_cfg, obstacles=obstacles, data=_plain({**data, "name": root.string("name", name)}))
     root.finish()
     _check_gamma(scenario)
     log_bytes = scenario.steps * scenario.n * LOG_BYTES_PER_ROBOT_STEP
@@ -564,3 +568,25 @@ def load_scenario(spec: str | Path, overrides: dict[str, Any] | None = None) -> 
         elif not isinstance(patch, dict) or key not in data:
             data[key] = patch               # (a section that is no mapping stays, and is named)
     return parse_scenario(data, name=path.stem)
+
+
+def write_scenario(sc: Scenario, path: str | Path) -> Path:
+    """Save the resolved scenario (`Scenario.data`): ``load_scenario(path)`` gives ``sc`` back,
+    whatever overrides made it. The launcher writes one into every run folder
+    (`SCENARIO_FILE`), from which the analysis of the run's bag reads the scenario."""
+    path = Path(path)
+    path.write_text(f"# The resolved scenario {sc.name!r}: shipped file and overrides merged.\n"
+                    + yaml.safe_dump(sc.data, sort_keys=False))
+    return path
+
+
+def _plain(value: Any) -> Any:
+    """``value`` as data `yaml.safe_dump` writes: tuples and numpy values become lists and
+    Python numbers, mappings and lists are copied (the scenario keeps its own)."""
+    if isinstance(value, dict):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple, np.ndarray)):
+        return [_plain(v) for v in value]
+    if isinstance(value, np.generic):
+        return value.item()
+    return value

@@ -18,10 +18,13 @@ from typing import Any
 __all__ = ["flatten", "build", "dataclass_kinds", "to_json", "from_json"]
 
 
-def flatten(obj: Any, prefix: str) -> dict[str, Any]:
-    """``{"prefix.field": value}`` for every field of a dataclass instance (tuples as lists)."""
+def flatten(obj: Any, prefix: str, skip: tuple[str, ...] = ()) -> dict[str, Any]:
+    """``{"prefix.field": value}`` for every field of a dataclass instance (tuples as lists),
+    but the top-level fields named in ``skip`` (those that travel as JSON)."""
     out: dict[str, Any] = {}
     for f in dataclasses.fields(obj):
+        if f.name in skip:
+            continue
         value = getattr(obj, f.name)
         key = f"{prefix}.{f.name}"
         if dataclasses.is_dataclass(value):
@@ -33,11 +36,15 @@ def flatten(obj: Any, prefix: str) -> dict[str, Any]:
     return out
 
 
-def dataclass_kinds(cls: type, prefix: str) -> dict[str, tuple[Any, Any]]:
-    """``{"prefix.field": (kind, default)}`` of a dataclass type, kinds as in `ros_io.Param`."""
+def dataclass_kinds(cls: type, prefix: str,
+                    skip: tuple[str, ...] = ()) -> dict[str, tuple[Any, Any]]:
+    """``{"prefix.field": (kind, default)}`` of a dataclass type, kinds as in `ros_io.Param`,
+    the top-level fields in ``skip`` left out (as in `flatten`)."""
     out: dict[str, tuple[Any, Any]] = {}
     instance = cls()
     for f in dataclasses.fields(cls):
+        if f.name in skip:
+            continue
         value = getattr(instance, f.name)
         key = f"{prefix}.{f.name}"
         if dataclasses.is_dataclass(value):

@@ -474,13 +474,13 @@ def run_node(factory: Callable[[], IasbrrNode], args=None) -> None:
     sys.exit(code)
 
 
-def dataclass_params(cls: type, prefix: str, what: str,
-                     docs: dict[str, str] | None = None) -> dict[str, Param]:
-    """Parameters for every field of a config dataclass (see `params.flatten`); ``docs``
-    (keyed by the field path below ``prefix``) says what each is, with its unit."""
+def dataclass_params(cls: type, prefix: str, what: str, docs: dict[str, str] | None = None,
+                     skip: tuple[str, ...] = ()) -> dict[str, Param]:
+    """Parameters for every field of a config dataclass but ``skip`` (see `params.flatten`);
+    ``docs`` (keyed by the field path below ``prefix``) says what each is, with its unit."""
     docs = docs or {}
     out = {}
-    for key, (kind, default) in dataclass_kinds(cls, prefix).items():
+    for key, (kind, default) in dataclass_kinds(cls, prefix, skip).items():
         name = key[len(prefix) + 1:]
         out[key] = Param(kind, default, f"{what}: {docs.get(name, name)}")
     return out

@@ -65,6 +65,7 @@ Behaviour
 from __future__ import annotations
 
 import collections
+import json
 import re
 import signal
 import struct
@@ -107,6 +108,18 @@ def cdr_stamp_ns(data: bytes) -> int:
     return sec * 1_000_000_000 + nanosec
 
 
+def _custom_data(text: str) -> dict[str, str]:
+    """The ``custom_data`` parameter: a JSON object of text values (rosbag2 metadata holds a
+    string-to-string map)."""
+    try:
+        value = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise ValueError(f'custom_data: not valid JSON ({exc.msg})') from None
+    if not isinstance(value, dict) or not all(isinstance(v, str) for v in value.values()):
+        raise ValueError('custom_data: must be a JSON object of text values')
+    return value
+
+
 class Recorder(Node):
     def __init__(self):
         super().__init__('recorder')
@@ -125,7 +138,9 @@ class Recorder(Node):
                 ('lockstep_topics', Parameter.Type.STRING_ARRAY,
                  'lockstep: the per-period topics the progress is measured on'),
                 ('progress_period', 0.0, 'sim time between progress messages; 0: every '
-                                         'change [s]')):
+                                         'change [s]'),
+                ('custom_data', '{}', 'JSON object of text entries added to the custom_data '
+                                      'of metadata.yaml (the launcher writes scenario, mode)')):
             self.declare_parameter(name, default, ParameterDescriptor(description=text))
         p = self.get_parameter
         self.output = p('output').value
@@ -145,6 +160,7 @@ class Recorder(Node):
         self._held_dropped = 0
         self._clock_started = not self.use_sim_time
         self.writer: BagWriter | None = None
+        self._custom = _custom_data(p('custom_data').value)
         self._compression = p('compression').value
         self._chunk_size = int(p('chunk_size').value)
         self._subs: dict[str, object] = {}
@@ -172,7 +188,7 @@ class Recorder(Node):
             raise ValueError('parameter "output" (bag directory) is required')
         self.writer = BagWriter(
             self.output, compression=self._compression, chunk_size=self._chunk_size,
-            custom_data={'recorded_by': 'iasbrr_recording/recorder_node',
+            custom_data={**self._custom, 'recorded_by': 'iasbrr_recording/recorder_node',
                          'log_time_clock': 'ros (sim time)' if self.use_sim_time else 'system'})
 
     def start(self) -> None:

@@ -26,7 +26,7 @@ import numpy as np
 from .model import (N_STATE, PLANE_X, STATE_OMEGA, STATE_THETA, STATE_V, RobotParams,
                     planar_accel, planar_bg)
 
-__all__ = ["Friction", "Disturbance", "Uncertainty", "true_params", "disturbance_array",
+__all__ = ["Friction", "Disturbance", "Uncertainty", "UNCERTAINTY_JSON", "true_params", "disturbance_array",
            "disturbance_torques", "team_derivative", "team_rk4", "team_model_residual", "lumped",
            "noise_generator",
            "measurement_noise", "PlantWorkspace"]
@@ -61,7 +61,10 @@ class Disturbance:
 
 @dataclass(frozen=True)
 class Uncertainty:
-    """How the true plant differs from the nominal one (relative variations are fractions)."""
+    """How the true plant differs from the nominal one (relative variations are fractions).
+
+    As ROS parameters (`iasbrr_common.params.flatten`) every field is one parameter but
+    ``UNCERTAINTY_JSON``, which travels as one JSON string per robot."""
 
     body_mass: float = 0.0
     ball_mass: float = 0.0
@@ -70,6 +73,9 @@ class Uncertainty:
     friction: Friction = field(default_factory=Friction)
     gyro_momentum: float = 0.0      # h = J_f Omega [N m s]
     disturbances: tuple[Disturbance, ...] = ()
+
+
+UNCERTAINTY_JSON = ("disturbances",)     # Uncertainty fields a parameter file cannot hold
 
 
 def true_params(nominal: RobotParams, unc: Uncertainty) -> RobotParams:

@@ -15,6 +15,8 @@ learner on ``/<robot>/uncertainty``: what the nominal model misses at the applie
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
@@ -32,7 +34,8 @@ from iasbrr_common.wiring import plant_inputs
 
 from .model import STATE_THETA, preset, state_from_message, state_to_message
 from .omniwheel import Omniwheels, saturate_planar
-from .plant import (Disturbance, Friction, PlantWorkspace, Uncertainty, disturbance_array,
+from .plant import (UNCERTAINTY_JSON, Disturbance, PlantWorkspace, Uncertainty,
+                    disturbance_array,
                     disturbance_torques, measurement_noise, noise_generator,
                     lumped, team_model_residual, true_params)
 
@@ -56,17 +59,19 @@ PARAMS = {
     "xi_weight": Param(float, 0.0, "weight w of the x row in the published lumped "
                                    "uncertainty xi = d_theta + w d_x (k3 s_ii for the IHSMC, "
                                    "0 for the BSMC) [rad/m]"),
-    "uncertainty.body_mass": Param(float, 0.0, "relative body-mass variation (0.15: +15 %) "
-                                               "[-]"),
-    "uncertainty.ball_mass": Param(float, 0.0, "relative ball-mass variation [-]"),
-    "uncertainty.com_height": Param(float, 0.0, "relative COM-height variation [-]"),
-    "uncertainty.body_inertia": Param(float, 0.0, "relative body-inertia variation [-]"),
-    "uncertainty.gyro_momentum": Param(float, 0.0, "gyro flywheel momentum h [N m s]"),
-    **dataclass_params(Friction, "uncertainty.friction", "true-plant friction", {
-        "b_m": "motor viscous [N m s/rad]", "b_k": "ball-ground viscous [N m s/rad]",
-        "b_b": "body viscous [N m s/rad]", "c_m": "motor Coulomb [N m]",
-        "c_k": "ball-ground Coulomb [N m]",
-        "coulomb_eps": "rate that smooths the Coulomb sign [rad/s]"}),
+    **dataclass_params(Uncertainty, "uncertainty", "true plant", {
+        "body_mass": "relative body-mass variation (0.15: +15 %) [-]",
+        "ball_mass": "relative ball-mass variation [-]",
+        "com_height": "relative COM-height variation [-]",
+        "body_inertia": "relative body-inertia variation [-]",
+        "gyro_momentum": "gyro flywheel momentum h [N m s]",
+        "friction.b_m": "motor viscous friction [N m s/rad]",
+        "friction.b_k": "ball-ground viscous friction [N m s/rad]",
+        "friction.b_b": "body viscous friction [N m s/rad]",
+        "friction.c_m": "motor Coulomb friction [N m]",
+        "friction.c_k": "ball-ground Coulomb friction [N m]",
+        "friction.coulomb_eps": "rate that smooths the Coulomb sign [rad/s]"},
+        skip=UNCERTAINTY_JSON),
 }
 
 
@@ -78,13 +83,8 @@ class PlantNode(IasbrrNode):
         disturbances = from_json(p["disturbances"], "disturbances")
         at_most(len(disturbances), "disturbances", "disturbances",
                 f"{len(disturbances)} disturbances")
-        unc = Uncertainty(
-            body_mass=p["uncertainty.body_mass"], ball_mass=p["uncertainty.ball_mass"],
-            com_height=p["uncertainty.com_height"], body_inertia=p["uncertainty.body_inertia"],
-            gyro_momentum=p["uncertainty.gyro_momentum"],
-            friction=build(Friction, p, "uncertainty.friction"),
-            disturbances=tuple(Disturbance(robot=0, **d)
-                               for d in disturbances))
+        unc = replace(build(Uncertainty, p, "uncertainty"),
+                      disturbances=tuple(Disturbance(robot=0, **d) for d in disturbances))
         nominal = preset(p["preset"])
         self.params_arr = true_params(nominal, unc).as_array()[None]
         self.nominal_arr = nominal.as_array()[None]

@@ -17,16 +17,16 @@ Every per-period topic is stamped with the sim time ``t_k = k / control_rate`` o
 True positions come from ``/<robot>/ground_truth`` when it exists (runs with sensor noise),
 otherwise from ``/<robot>/state`` (measurement = truth without noise).
 
-Scenario facts that no topic carries are read from ``params.yaml`` of the run folder, the
-parent of the bag directory (the launcher writes ``<out>/params.yaml`` and ``<out>/bag/``):
-control rate and steps, mode, robot order, formation offsets ``f_i`` (controllers'
-``offset``), obstacles (``/obstacle_field`` ``obstacles`` JSON: radii and motion, so their
-centres at every step are recomputed exactly as the obstacle node does), the field's
-``rho0_oa`` and ``robot_radius`` (safe circles), the plant ``preset`` (motor limit, body
-radius), ``fall_limit``, the controller name and the scenario's name (every node's
-``scenario`` parameter); ``scenario=`` (a `Scenario`) or ``scenario_name=`` override them. Without
-``params.yaml`` `load_bag` still works (robot order sorted, control rate from the stamps), but
-`run_result` needs ``scenario=`` and raises `AnalysisError` naming what is missing otherwise.
+Scenario facts that no topic carries (control rate and steps, robot order, formation offsets
+``f_i``, obstacles with their motion, the field's safe radii, the plant's motor limit and body
+radius, ``fall_limit``, the controller and the scenario's names) come from the resolved scenario
+the launcher writes into the run folder, the parent of the bag directory
+(``<out>/scenario.yaml`` beside ``<out>/bag/``), read with the same loader as any scenario
+(`iasbrr_bringup.scenario.load_scenario`); the run's mode comes from the bag's metadata
+(``custom_data.mode``, written by the recorder). ``scenario=`` (a `Scenario`, a shipped name
+or a YAML path) gives the scenario of a bag without one, e.g. one recorded by ``ros2 bag
+record``. Without any `load_bag` still works (robot order sorted, control rate from the
+stamps), but `run_result` raises `AnalysisError` naming what is missing.
 
 `run_result` rebuilds the `RunResult` that `run_logs.result_from_logs` assembles from the
 nodes' run logs, with the same array operations, so `reference.summary` gives the same numbers
@@ -42,7 +42,7 @@ Usage (a notebook)::
     bag.robots, bag.t.shape                 # ('robot_1', 'robot_2', 'robot_3'), (K,)
     xy = bag.position                       # (K, n, 2) true x, y [m]; NaN where not recorded
     s3 = bag.diag_series("S3")              # (K, n, 2) per plane x, y
-    print(summary(run_result(bag), mode=bag.scenario.mode)["metrics"])
+    print(summary(run_result(bag), mode=bag.mode)["metrics"])
     write_report("runs/p2p", "runs/p2p/analysis")   # metrics.json, *.png, report.md
 
 Command line: ``scripts/analyze.py BAG [--out DIR] [--json]``.
@@ -50,7 +50,6 @@ Command line: ``scripts/analyze.py BAG [--out DIR] [--json]``.
 
 from __future__ import annotations
 
-import json
 import math
 import os
 from dataclasses import dataclass, field
@@ -68,15 +67,14 @@ from iasbrr_common.topics import (CLOCK_TOPIC, CMD_NAMES, LEADER, LEADER_SHIFT_T
 
 from iasbrr_recording.bag import BagReader
 from iasbrr_bringup.inprocess import RunResult, summary
-from iasbrr_bringup.scenario import ScenarioError
+from iasbrr_bringup.scenario import SCENARIO_FILE, Scenario, ScenarioError, load_scenario
 
-__all__ = ["AnalysisError", "BagData", "RunScenario", "load_bag", "find_bag", "run_result",
+__all__ = ["AnalysisError", "BagData", "load_bag", "find_bag", "run_result",
            "bag_summary", "plot_paths", "plot_tilt", "plot_commands", "plot_sliding",
            "plot_errors", "plot_estimation", "write_report", "PLOTS"]
 
 JOINT_STATE = "sensor_msgs/msg/JointState"
 CLOCK_TYPE = "rosgraph_msgs/msg/Clock"
-PARAMS_FILE = "params.yaml"
 _YAML_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)   # libyaml when available
 
 
@@ -90,133 +88,6 @@ class AnalysisError(ScenarioError):
     A `ScenarioError`, so `cli.run_main` turns it into one stderr line and exit code 2."""
 
 
-# --------------------------------------------------------------------------- scenario facts
-
-@dataclass(frozen=True)
-class ControllerInfo:
-    name: str
-
-
-@dataclass(frozen=True)
-class RunScenario:
-    """The scenario facts of a run folder's ``params.yaml`` (duck-types `Scenario` for
-    `reference.summary`: ``name``, ``controller.name``, ``robot_names``, ``obstacles``,
-    ``nominal.body_radius``, ``offsets``, ``dt``, ``n``)."""
-
-    name: str
-    name_source: str              # "params" | "bag metadata" | "argument" | "inferred"
-    controller: ControllerInfo
-    mode: str                     # "lockstep" | "realtime"
-    control_rate: float           # [Hz]
-    steps: int                    # periods the run was to last
-    robot_names: tuple[str, ...]
-    offsets: np.ndarray           # (n, 2) formation offsets f_i [m]
-    obstacles: tuple              # obstacle_field.potential.Obstacle
-    field_enabled: bool
-    field: dict[str, Any]         # potential-field parameters (rho0_oa, robot_radius, ...)
-    preset: str                   # plant preset name
-    nominal: Any                  # iasbrr_sim.model.RobotParams of the preset
-    fall_limit: float             # [rad]
-    sensor_noise: np.ndarray      # (n, 4)
-    trajectory: dict[str, Any]    # the leader's trajectory parameters
-
-    @property
-    def n(self) -> int:
-        return len(self.robot_names)
-
-    @property
-    def dt(self) -> float:
-        return 1.0 / self.control_rate
-
-    @property
-    def duration(self) -> float:
-        return self.steps * self.dt
-
-    @property
-    def safe_radii(self) -> np.ndarray:
-        """Radius of each obstacle's field boundary for a robot centre: r + R + rho0_oa [m]."""
-        return np.array([o.radius + self.field["robot_radius"] + self.field["rho0_oa"]
-                         for o in self.obstacles], dtype=float)
-
-
-def _ros_params(doc: dict, fqn: str, path: Path) -> dict[str, Any]:
-    node = doc.get(fqn)
-    if not isinstance(node, dict) or not isinstance(node.get("ros__parameters"), dict):
-        raise AnalysisError(f"{path}: no parameters of node {fqn}")
-    return node["ros__parameters"]
-
-
-def _need(params: dict[str, Any], key: str, fqn: str, path: Path) -> Any:
-    if key not in params:
-        raise AnalysisError(f"{path}: node {fqn} has no parameter {key!r}")
-    return params[key]
-
-
-def scenario_from_params(path: str | os.PathLike, *, scenario_name: str | None = None,
-                         custom_data: dict[str, Any] | None = None) -> RunScenario:
-    """The `RunScenario` of a launcher's ``params.yaml`` (raises `AnalysisError`)."""
-    from iasbrr_common.params import from_json
-    from iasbrr_sim.model import preset
-    from obstacle_field.potential import FieldConfig, obstacles_from_list
-
-    path = Path(path)
-    try:
-        doc = _read_yaml(path)
-    except (OSError, yaml.YAMLError) as exc:
-        raise AnalysisError(f"{path}: cannot read: {exc}") from None
-    if not isinstance(doc, dict):
-        raise AnalysisError(f"{path}: not a ROS 2 parameters file")
-    field_p = _ros_params(doc, "/obstacle_field", path)
-    robots = tuple(str(r) for r in _need(field_p, "robots", "/obstacle_field", path))
-    if not robots:
-        raise AnalysisError(f"{path}: /obstacle_field lists no robots")
-    plants = [_ros_params(doc, f"/{r}/plant", path) for r in robots]
-    ctrls = [_ros_params(doc, f"/{r}/controller", path) for r in robots]
-    offsets = np.array([[float(v) for v in _need(c, "offset", f"/{r}/controller", path)]
-                        for r, c in zip(robots, ctrls)], dtype=float).reshape(len(robots), 2)
-    names = {str(_need(c, "controller", f"/{r}/controller", path))
-             for r, c in zip(robots, ctrls)}
-    if len(names) != 1:
-        raise AnalysisError(f"{path}: the controllers run different controllers {sorted(names)}")
-    try:
-        obstacles = obstacles_from_list(from_json(
-            _need(field_p, "obstacles", "/obstacle_field", path), "obstacles"))
-    except ValueError as exc:
-        raise AnalysisError(f"{path}: /obstacle_field {exc}") from None
-    field_cfg = {f: getattr(FieldConfig(), f) for f in FieldConfig.__dataclass_fields__}
-    field_cfg.update(field_p.get("field") or {})
-    leader = (doc.get("/leader") or {}).get("ros__parameters") or {}
-    trajectory = leader.get("trajectory") or {}      # older runs: one JSON string
-    trajectory = json.loads(trajectory) if isinstance(trajectory, str) else dict(trajectory)
-    preset_name = str(plants[0].get("preset", "kugle"))
-    # The scenario's name: every node of a launcher run carries it as a parameter.
-    source = "argument"
-    name = scenario_name
-    if name is None:
-        for params in doc.values():
-            value = (params or {}).get("ros__parameters", {}).get("scenario")
-            if isinstance(value, str) and value:
-                name, source = value, "params"
-                break
-    if name is None and custom_data and isinstance(custom_data.get("scenario"), str):
-        name, source = custom_data["scenario"], "bag metadata"
-    if name is None:
-        kind = str(trajectory.get("type", "run"))
-        name, source = kind + ("_obstacles" if obstacles else ""), "inferred"
-    return RunScenario(
-        name=name, name_source=source, controller=ControllerInfo(names.pop()),
-        mode=str(field_p.get("mode", "lockstep")),
-        control_rate=float(_need(field_p, "control_rate", "/obstacle_field", path)),
-        steps=int(_need(field_p, "steps", "/obstacle_field", path)),
-        robot_names=robots, offsets=offsets, obstacles=obstacles,
-        field_enabled=bool(field_p.get("field_enabled", False)), field=field_cfg,
-        preset=preset_name, nominal=preset(preset_name),
-        fall_limit=float(plants[0].get("fall_limit", 0.5)),
-        sensor_noise=np.array([[float(v) for v in p.get("sensor_noise", [0.0] * 4)]
-                               for p in plants], dtype=float),
-        trajectory=trajectory)
-
-
 # --------------------------------------------------------------------------- the bag
 
 @dataclass
@@ -224,15 +95,16 @@ class BagData:
     """A bag as arrays indexed by control step ``k`` (axis 0, length K = last step + 1).
 
     Entries of steps a topic did not record are NaN (``present[topic]`` is False there).
-    ``n`` robots in ``robots`` order (the scenario's order when ``params.yaml`` is there).
+    ``n`` robots in ``robots`` order (the scenario's order when the scenario is known).
     """
 
     path: Path                          # the bag directory (or .mcap file)
-    run_dir: Path | None                # folder holding params.yaml, if found
+    run_dir: Path | None                # folder holding scenario.yaml, if found
     topics: dict[str, str]              # {topic: type}
     counts: dict[str, int]              # {topic: messages in the bag}
     metadata: dict[str, Any] | None     # metadata.yaml (rosbag2_bagfile_information)
-    scenario: RunScenario | None        # facts from params.yaml (None without it)
+    scenario: Scenario | None           # the run's scenario (None without scenario.yaml)
+    mode: str                           # "lockstep" | "realtime" (bag metadata)
     robots: tuple[str, ...]             # (n,) robot names
     dt_ns: int                          # control period [ns]
     step: np.ndarray                    # (K,) int, 0..K-1
@@ -375,12 +247,12 @@ def _discover_robots(topics: dict[str, str]) -> list[str]:
     return sorted(set(names), key=natural)
 
 
-def load_bag(path: str | os.PathLike, *, params: str | os.PathLike | None = None,
-             scenario_name: str | None = None) -> BagData:
+def load_bag(path: str | os.PathLike, *, scenario: Scenario | str | os.PathLike | None = None
+             ) -> BagData:
     """Read a bag (directory, .mcap file, or run folder with ``bag/``) into a `BagData`.
 
-    ``params``: the ``params.yaml`` to use (default: the one next to the bag directory, if
-    any). ``scenario_name``: the scenario's name (``params.yaml`` does not hold it).
+    ``scenario``: the run's scenario (a `Scenario`, a shipped name or a YAML path); default the
+    ``scenario.yaml`` next to the bag directory, if any.
     """
     bag_path = find_bag(path)
     try:
@@ -399,19 +271,20 @@ def load_bag(path: str | os.PathLike, *, params: str | os.PathLike | None = None
         except yaml.YAMLError as exc:
             warnings.append(f"metadata.yaml unreadable: {exc}")
     custom = ((metadata or {}).get("rosbag2_bagfile_information") or {}).get("custom_data")
-    params_path = Path(params) if params is not None else folder.parent / PARAMS_FILE
-    if params is not None and not params_path.is_file():
-        raise AnalysisError(f"{params_path}: no such parameters file")
-    scenario = (scenario_from_params(params_path, scenario_name=scenario_name,
-                                     custom_data=custom if isinstance(custom, dict) else None)
-                if params_path.is_file() else None)
+    mode = str(custom.get("mode", "lockstep")) if isinstance(custom, dict) else "lockstep"
+    run_dir = None
+    if scenario is None and (folder.parent / SCENARIO_FILE).is_file():
+        run_dir = folder.parent
+        scenario = run_dir / SCENARIO_FILE
+    if scenario is not None and not isinstance(scenario, Scenario):
+        scenario = load_scenario(scenario)
     topics = reader.topics()
     discovered = _discover_robots(topics)
     if scenario is not None:
         robots = list(scenario.robot_names)
         extra = sorted(set(discovered) - set(robots))
         if extra:
-            warnings.append(f"robots in the bag but not in params.yaml: {extra}")
+            warnings.append(f"robots in the bag but not in the scenario: {extra}")
     else:
         robots = discovered
     if not robots:
@@ -475,7 +348,7 @@ def load_bag(path: str | os.PathLike, *, params: str | os.PathLike | None = None
         if want is not None and names != want:
             raise AnalysisError(f"{bag_path}: {t} has names {names}, expected {want}")
 
-    # Control period: params.yaml, else the most common difference of the reference stamps.
+    # Control period: the scenario's, else the most common difference of the reference stamps.
     if scenario is not None:
         dt_ns = int(round(1e9 * scenario.dt))
     else:
@@ -483,7 +356,7 @@ def load_bag(path: str | os.PathLike, *, params: str | os.PathLike | None = None
                      if t != CLOCK_TOPIC and len(set(stamps[t])) > 1), None)
         if base is None:
             raise AnalysisError(f"{bag_path}: too few stamped messages to find the control "
-                                f"period (and no {PARAMS_FILE} next to the bag)")
+                                f"period (and no {SCENARIO_FILE} next to the bag)")
         diffs = np.diff(np.unique(np.array(stamps[base], dtype=np.int64)))
         vals, counts = np.unique(diffs, return_counts=True)
         dt_ns = int(vals[np.argmax(counts)])
@@ -559,8 +432,8 @@ def load_bag(path: str | os.PathLike, *, params: str | os.PathLike | None = None
     if not any(state_topic(r) in dense for r in robots):
         raise AnalysisError(f"{bag_path}: no /<robot>/state message in the bag")
     return BagData(
-        path=bag_path, run_dir=params_path.parent if scenario is not None else None,
-        topics=topics, counts=reader.counts(), metadata=metadata, scenario=scenario,
+        path=bag_path, run_dir=run_dir,
+        topics=topics, counts=reader.counts(), metadata=metadata, scenario=scenario, mode=mode,
         robots=tuple(robots), dt_ns=dt_ns, step=np.arange(K), t=np.arange(K) * (dt_ns * 1e-9)
         if scenario is None else np.arange(K) * scenario.dt,
         state_position=state[:, :, :4], state_velocity=state[:, :, 4:],
@@ -589,17 +462,17 @@ def _contiguous(present: np.ndarray) -> int:
 def run_result(data: BagData, scenario=None, *, wall_time_s: float | None = None) -> RunResult:
     """The `RunResult` `run_logs.result_from_logs` builds for this run, from the bag alone.
 
-    ``scenario``: a `Scenario` (``load_scenario(...)``) or `RunScenario`; default the one of
-    ``params.yaml``. ``wall_time_s``: default the publish-time span of the bag.
+    ``scenario``: a `Scenario` (``load_scenario(...)``); default the bag's (`load_bag`).
+    ``wall_time_s``: default the publish-time span of the bag.
     """
     from iasbrr_sim.model import STATE_OMEGA, STATE_THETA, STATE_V, STATE_X
     from iasbrr_sim.omniwheel import Omniwheels, saturate_planar
 
     sc = scenario if scenario is not None else data.scenario
     if sc is None:
-        raise AnalysisError(f"{data.path}: no {PARAMS_FILE} next to the bag: the formation "
+        raise AnalysisError(f"{data.path}: no {SCENARIO_FILE} next to the bag: the formation "
                             f"offsets f_i, obstacles, scenario and controller names are not "
-                            f"in the bag; pass scenario=load_scenario(...)")
+                            f"in the bag; give the scenario the run was started from")
     names = tuple(sc.robot_names)
     missing = [r for r in names if r not in data.robots]
     if missing:
@@ -699,7 +572,7 @@ def bag_summary(data: BagData, scenario=None, *, mode: str | None = None,
     `coverage`)."""
     result = run_result(data, scenario, wall_time_s=wall_time_s)
     if mode is None:
-        mode = data.scenario.mode if data.scenario is not None else "lockstep"
+        mode = data.mode
     return {**summary(result, mode=mode), **coverage(result)}
 
 
@@ -727,10 +600,8 @@ def plot_paths(result: RunResult, n_snapshots: int = 6):
     snaps = np.unique(np.linspace(0, N - 1, max(2, n_snapshots)).round().astype(int))
     colors = _colors(sc.n)
     pos = result.state[:, :, :, 0]                      # (N, n, 2)
-    field = getattr(sc, "field", None)
-    if isinstance(field, dict):
-        extra = field.get("robot_radius", 0.25) + field.get("rho0_oa", 0.6)
-    elif field is not None:
+    field = sc.field
+    if field is not None:
         extra = field.robot_radius + field.rho0_oa
     else:
         extra = None
@@ -934,12 +805,10 @@ def _fmt(v: Any) -> str:
 def _markdown(report: dict[str, Any], data: BagData, sc, images: dict[str, str]) -> str:
     m, tm = report["metrics"], report["tilt_metrics"]
     lines = [f"# Run analysis: {report['scenario']}", "",
-             f"Bag `{data.path}`" + (f", parameters `{data.run_dir / PARAMS_FILE}`"
+             f"Bag `{data.path}`" + (f", scenario `{data.run_dir / SCENARIO_FILE}`"
                                      if data.run_dir else ""), "",
              "| | |", "|---|---|",
-             f"| scenario | {report['scenario']}"
-             + (" (name inferred from the trajectory; params.yaml does not name it)"
-                if getattr(sc, "name_source", "") == "inferred" else "") + " |",
+             f"| scenario | {report['scenario']} |",
              f"| controller | {report['controller']} |", f"| mode | {report['mode']} |",
              f"| robots | {', '.join(sc.robot_names)} |",
              f"| steps | {report['steps']} ({report['sim_time_s']:.3f} s simulated) |",
@@ -988,17 +857,17 @@ def _markdown(report: dict[str, Any], data: BagData, sc, images: dict[str, str])
 
 
 def write_report(bag_path: str | os.PathLike | BagData, out_dir: str | os.PathLike, *,
-                 scenario=None, scenario_name: str | None = None, mode: str | None = None,
+                 scenario: Scenario | str | os.PathLike | None = None, mode: str | None = None,
                  dpi: int = 120) -> Path:
     """Analyse a bag (a path for `load_bag`, or a loaded `BagData`); write ``metrics.json``,
     one PNG per `PLOTS` entry and ``report.md`` (returned) to ``out_dir``."""
     from iasbrr_common.console import dump_json
     data = (bag_path if isinstance(bag_path, BagData)
-            else load_bag(bag_path, scenario_name=scenario_name))
-    result = run_result(data, scenario)
+            else load_bag(bag_path, scenario=scenario))
+    result = run_result(data, scenario if isinstance(scenario, Scenario) else None)
     sc = result.scenario
     if mode is None:
-        mode = data.scenario.mode if data.scenario is not None else "lockstep"
+        mode = data.mode
     report = {**summary(result, mode=mode), **coverage(result)}
     out = Path(out_dir)
     try:
