@@ -85,7 +85,8 @@ from mcap.writer import CompressionType, IndexType, Writer
 __all__ = [
     'QosDescription', 'BagWriter', 'BagReader', 'BagMessage', 'BagWriteError', 'recover',
     'qos_to_yaml', 'qos_from_yaml', 'INFINITE_NS', 'METADATA_VERSION', 'ROS_DISTRO',
-    'DEFAULT_CHUNK_SIZE', 'dump_metadata_yaml', 'read_metadata',
+    'DEFAULT_CHUNK_SIZE', 'dump_metadata_yaml', 'read_metadata', 'HISTORY_POLICIES',
+    'RELIABILITY_POLICIES', 'DURABILITY_POLICIES', 'LIVELINESS_POLICIES',
 ]
 
 METADATA_VERSION = 9
@@ -109,10 +110,12 @@ def _library() -> str:
 # ---------------------------------------------------------------------------------------------
 # QoS
 # ---------------------------------------------------------------------------------------------
-_HISTORY = ('system_default', 'keep_last', 'keep_all', 'unknown')
-_RELIABILITY = ('system_default', 'reliable', 'best_effort', 'unknown', 'best_available')
-_DURABILITY = ('system_default', 'transient_local', 'volatile', 'unknown', 'best_available')
-_LIVELINESS = ('system_default', 'automatic', 'manual_by_node', 'manual_by_topic', 'unknown',
+# The QoS policy names of rosbag2's metadata, each at the index of its rmw enum value (rclpy's
+# policy enums have the same values).
+HISTORY_POLICIES = ('system_default', 'keep_last', 'keep_all', 'unknown')
+RELIABILITY_POLICIES = ('system_default', 'reliable', 'best_effort', 'unknown', 'best_available')
+DURABILITY_POLICIES = ('system_default', 'transient_local', 'volatile', 'unknown', 'best_available')
+LIVELINESS_POLICIES = ('system_default', 'automatic', 'manual_by_node', 'manual_by_topic', 'unknown',
                'best_available')  # index = rmw enum value (manual_by_node deprecated, 2)
 
 
@@ -154,11 +157,11 @@ class QosDescription:
     avoid_ros_namespace_conventions: bool = False
 
     def __post_init__(self):
-        object.__setattr__(self, 'history', _policy(self.history, _HISTORY, 'history'))
+        object.__setattr__(self, 'history', _policy(self.history, HISTORY_POLICIES, 'history'))
         object.__setattr__(self, 'reliability',
-                           _policy(self.reliability, _RELIABILITY, 'reliability'))
-        object.__setattr__(self, 'durability', _policy(self.durability, _DURABILITY, 'durability'))
-        object.__setattr__(self, 'liveliness', _policy(self.liveliness, _LIVELINESS, 'liveliness'))
+                           _policy(self.reliability, RELIABILITY_POLICIES, 'reliability'))
+        object.__setattr__(self, 'durability', _policy(self.durability, DURABILITY_POLICIES, 'durability'))
+        object.__setattr__(self, 'liveliness', _policy(self.liveliness, LIVELINESS_POLICIES, 'liveliness'))
         for f in ('deadline_ns', 'lifespan_ns', 'liveliness_lease_duration_ns'):
             object.__setattr__(self, f, _duration_ns(getattr(self, f)))
         object.__setattr__(self, 'depth', int(self.depth))

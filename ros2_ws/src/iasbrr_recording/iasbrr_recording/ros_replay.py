@@ -60,7 +60,9 @@ from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 
 from iasbrr_common.console import LOG_PERIOD_S, InputError
-from iasbrr_recording.bag import INFINITE_NS, BagReader, QosDescription, qos_from_yaml
+from iasbrr_recording.bag import (DURABILITY_POLICIES, HISTORY_POLICIES, INFINITE_NS,
+                                  LIVELINESS_POLICIES, RELIABILITY_POLICIES, BagReader,
+                                  QosDescription, qos_from_yaml)
 from iasbrr_recording.ros_msgdefs import DefinitionNotFound, message_class
 
 __all__ = ['ReplayError', 'ReplayPlan', 'plan_replay', 'playback_offer', 'playback_qos', 'Player',
@@ -92,20 +94,17 @@ class ReplayError(InputError):
 # ---------------------------------------------------------------------------------------------
 # QoS
 # ---------------------------------------------------------------------------------------------
-_HISTORY = {'keep_last': HistoryPolicy.KEEP_LAST, 'keep_all': HistoryPolicy.KEEP_ALL,
-            'system_default': HistoryPolicy.SYSTEM_DEFAULT}
-_RELIABILITY = {'reliable': ReliabilityPolicy.RELIABLE,
-                'best_effort': ReliabilityPolicy.BEST_EFFORT,
-                'system_default': ReliabilityPolicy.SYSTEM_DEFAULT,
-                'best_available': ReliabilityPolicy.BEST_AVAILABLE}
-_DURABILITY = {'transient_local': DurabilityPolicy.TRANSIENT_LOCAL,
-               'volatile': DurabilityPolicy.VOLATILE,
-               'system_default': DurabilityPolicy.SYSTEM_DEFAULT,
-               'best_available': DurabilityPolicy.BEST_AVAILABLE}
-_LIVELINESS = {'automatic': LivelinessPolicy.AUTOMATIC,
-               'manual_by_topic': LivelinessPolicy.MANUAL_BY_TOPIC,
-               'system_default': LivelinessPolicy.SYSTEM_DEFAULT,
-               'best_available': LivelinessPolicy.BEST_AVAILABLE}
+def _policies(names: tuple[str, ...], policy) -> dict:
+    """The bag's policy names (`bag`, at the index of their rmw value) -> rclpy's enum;
+    ``unknown`` is left out (the offer then takes the default of `_to_profile`)."""
+    values = {m.value for m in policy}
+    return {n: policy(i) for i, n in enumerate(names) if n != 'unknown' and i in values}
+
+
+_HISTORY = _policies(HISTORY_POLICIES, HistoryPolicy)
+_RELIABILITY = _policies(RELIABILITY_POLICIES, ReliabilityPolicy)
+_DURABILITY = _policies(DURABILITY_POLICIES, DurabilityPolicy)
+_LIVELINESS = _policies(LIVELINESS_POLICIES, LivelinessPolicy)
 
 
 def _finite(ns: int) -> bool:
