@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Directed communication graph of the follower robots (paper Sec. II-B).
+"""
+Directed communication graph of the follower robots (paper Sec. II-B).
 
 This module is THE place where the graph convention of the project is
 defined; every other module must obtain A, L, B and S from here.
@@ -99,7 +100,8 @@ def _names_of(names: Iterable[str], indices: Iterable[int]) -> str:
 
 @dataclass(frozen=True, eq=False)
 class CommunicationGraph:
-    """Weighted directed graph of ``n`` followers plus the virtual leader.
+    """
+    Weighted directed graph of ``n`` followers plus the virtual leader.
 
     Parameters
     ----------
@@ -122,6 +124,7 @@ class CommunicationGraph:
     Notes
     -----
     Instances are immutable; ``==`` compares names and weights exactly.
+
     """
 
     names: tuple[str, ...]
@@ -167,7 +170,8 @@ class CommunicationGraph:
         edges: Iterable[tuple],
         pinned: Mapping[str, float] | Iterable[str],
     ) -> CommunicationGraph:
-        """Build a graph from named edges.
+        """
+        Build a graph from named edges.
 
         Parameters
         ----------
@@ -191,6 +195,7 @@ class CommunicationGraph:
             Unknown names, duplicate edges, self-loops, non-positive or
             non-finite weights (message names the edge/robot), plus every
             check of the constructor.
+
         """
         names = _checked_names(names)
         index = {name: i for i, name in enumerate(names)}
@@ -262,7 +267,8 @@ class CommunicationGraph:
 
     @property
     def q(self) -> np.ndarray:
-        """``q = S^{-1} 1`` (positive for a valid graph), shape (n,).
+        """
+        ``q = S^{-1} 1`` (positive for a valid graph), shape (n,).
 
         The paper writes ``[1/a_1 ... 1/a_n]^T = S^{-1} 1`` (Sec. II-B).
         """
@@ -279,7 +285,8 @@ class CommunicationGraph:
         return self.lyapunov_certificate("paper")[1]
 
     def lyapunov_certificate(self, kind: str = "paper") -> tuple[np.ndarray, np.ndarray]:
-        """Diagonal Lyapunov weight ``P`` and ``Q = P S + S^T P``.
+        """
+        Diagonal Lyapunov weight ``P`` and ``Q = P S + S^T P``.
 
         Parameters
         ----------
@@ -292,6 +299,7 @@ class CommunicationGraph:
         Returns
         -------
         P, Q : numpy.ndarray, shape (n, n)
+
         """
         S = self.S
         q = np.linalg.solve(S, np.ones(self.n))
@@ -305,7 +313,8 @@ class CommunicationGraph:
         return P, P @ S + S.T @ P
 
     def lyapunov_margin(self, kind: str = "paper") -> float:
-        """Smallest eigenvalue of ``Q`` for the certificate ``kind``.
+        """
+        Smallest eigenvalue of ``Q`` for the certificate ``kind``.
 
         Positive iff the certificate proves ``P S + S^T P > 0``.  See
         :meth:`lyapunov_certificate` for ``kind``.
@@ -325,7 +334,8 @@ class CommunicationGraph:
         return tuple(int(j) for j in np.flatnonzero(self.A[i] > 0.0))
 
     def neighbour_weights(self, i: int) -> tuple[tuple[int, ...], np.ndarray]:
-        """In-neighbours of robot ``i`` and their weights ``a_ij``.
+        """
+        In-neighbours of robot ``i`` and their weights ``a_ij``.
 
         Returns
         -------
@@ -333,6 +343,7 @@ class CommunicationGraph:
             As :meth:`in_neighbours`.
         weights : numpy.ndarray, shape (len(indices),)
             ``A[i, indices]``.
+
         """
         indices = self.in_neighbours(i)
         return indices, self.A[i, list(indices)].copy()
@@ -346,7 +357,8 @@ class CommunicationGraph:
         return bool(self.b[i] > 0.0)
 
     def reachable_from_leader(self) -> np.ndarray:
-        """Boolean mask, shape (n,): robots with a directed path from the leader.
+        """
+        Boolean mask, shape (n,): robots with a directed path from the leader.
 
         Information flows leader -> pinned robots and ``j -> i`` whenever
         ``a_ij > 0``.
@@ -361,7 +373,8 @@ class CommunicationGraph:
         return reached
 
     def validate(self) -> None:
-        """Check Assumption 1 and its consequences (called by the constructor).
+        """
+        Check Assumption 1 and its consequences (called by the constructor).
 
         Raises
         ------
@@ -369,6 +382,7 @@ class CommunicationGraph:
             If some robot has no directed path from the leader (message lists
             them), if ``S`` is numerically singular (``cond(S) > MAX_CONDITION``)
             or if the general diagonal Lyapunov certificate fails numerically.
+
         """
         unreachable = np.flatnonzero(~self.reachable_from_leader())
         if unreachable.size:
@@ -399,7 +413,8 @@ class CommunicationGraph:
 
 # ------------------------------------------------------------------ factories
 def tree(names: Iterable[str]) -> CommunicationGraph:
-    """Leader -> ``names[0]``, ``names[0]`` -> every other robot.
+    """
+    Leader -> ``names[0]``, ``names[0]`` -> every other robot.
 
     This is the project's default for the paper's Fig. 3, whose topology is
     not specified in the text (a choice, not the paper's).  With three robots
@@ -416,7 +431,8 @@ def chain(names: Iterable[str]) -> CommunicationGraph:
 
 
 def ring_with_pin(names: Iterable[str]) -> CommunicationGraph:
-    """Directed ring ``names[k] -> names[k+1]`` (cyclic) with ``names[0]`` pinned.
+    """
+    Directed ring ``names[k] -> names[k+1]`` (cyclic) with ``names[0]`` pinned.
 
     Needs at least two robots.
     """

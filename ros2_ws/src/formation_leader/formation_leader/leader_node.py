@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Virtual-leader node: publishes the reference (x_d, v_d, a_d) and the sim clock.
+"""
+Virtual-leader node: publishes the reference (x_d, v_d, a_d) and the sim clock.
 
     ros2 run formation_leader leader_node --ros-args --params-file run.yaml
 
@@ -106,8 +107,10 @@ class LeaderNode(IasbrrNode):
         self.step_inputs(required, self.team_reached, first=lambda: self.publish_reference(0))
 
     def _trajectory(self):
-        """The trajectory of ``trajectory.type`` from its ``trajectory.<field>`` parameters
-        (declared once the type is known)."""
+        """
+        The trajectory of ``trajectory.type`` from its ``trajectory.<field>`` parameters
+        (declared once the type is known).
+        """
         kind = self.params["trajectory.type"]
         if kind not in TRAJECTORY_TYPES:
             raise ValueError(f"trajectory.type: unknown {kind!r} (allowed: "
@@ -126,16 +129,20 @@ class LeaderNode(IasbrrNode):
                                                       for k, v in values.items()}})
 
     def clock_listeners(self) -> int:
-        """Realtime: the nodes listening to /clock, not counting launchers' progress displays
+        """
+        Realtime: the nodes listening to /clock, not counting launchers' progress displays
         (a team split over several launchers has one per launcher), each node once (the
-        recorder has two: its recording and its sim-time subscription)."""
+        recorder has two: its recording and its sim-time subscription).
+        """
         return len({(e.node_namespace, e.node_name)
                     for e in self.get_subscriptions_info_by_topic(CLOCK_TOPIC)
                     if e.node_name != "launcher"})
 
     def listeners_now(self) -> int:
-        """Realtime: count the /clock subscribers, logging a change (a host lost after its
-        DDS lease ran out, or rediscovered)."""
+        """
+        Realtime: count the /clock subscribers, logging a change (a host lost after its
+        DDS lease ran out, or rediscovered).
+        """
         count = self.clock_listeners()
         if count != self.listeners and self.tick_k > 0:
             self.get_logger().info(f"/clock listeners {self.listeners} -> {count} at "
@@ -195,11 +202,13 @@ class LeaderNode(IasbrrNode):
             self.finish([self.pub_ref, self.pub_clock, self.pub_pose])
 
     def wall_tick(self) -> None:
-        """Realtime: one period per timer tick, but never more than `MAX_LAG` periods behind
+        """
+        Realtime: one period per timer tick, but never more than `MAX_LAG` periods behind
         wall time since the start: a briefly late timer stretches sim time (the whole team
         waits, which keeps the loop intact under load), a timer late for longer skips periods.
         Every host's own clock, which a node falls back on when /clock stops
-        (`holdover.TickClock`), therefore agrees with /clock to within MAX_LAG periods."""
+        (`holdover.TickClock`), therefore agrees with /clock to within MAX_LAG periods.
+        """
         now = time.monotonic()
         if self.ready_since is None or now - self.ready_since < SETTLE_S:
             if (self.ready_since is None

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Virtual-leader reference trajectories and formation offsets.
+"""
+Virtual-leader reference trajectories and formation offsets.
 
 The virtual leader (paper eq. 2) has ``theta = omega = 0``, ``x = x_d``,
 ``v = v_d``.  Each follower's desired state is ``x_i* = x_L + f_i`` and
@@ -66,7 +67,8 @@ def _finish(scalar: bool, *arrays: np.ndarray) -> tuple[np.ndarray, ...]:
 
 
 def _quintic(tau: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Minimum-jerk blend on ``tau in [0, 1]`` (clipped by the caller).
+    """
+    Minimum-jerk blend on ``tau in [0, 1]`` (clipped by the caller).
 
     Returns ``s = 10 tau^3 - 15 tau^4 + 6 tau^5``, ``ds/dtau``, ``d2s/dtau2``
     and ``int_0^tau s`` (= 1/2 at ``tau = 1``).
@@ -80,7 +82,8 @@ def _quintic(tau: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.nd
 
 
 def _ramp(t: np.ndarray, t0: float, ramp: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Smooth 0 -> 1 speed factor starting at ``t0`` over ``ramp`` seconds.
+    """
+    Smooth 0 -> 1 speed factor starting at ``t0`` over ``ramp`` seconds.
 
     Returns the integral ``I(t) = int_{t0}^{t} sigma`` [s], ``sigma`` [-] and
     ``sigma_dot`` [1/s].  ``sigma`` is the quintic blend, so ``sigma_dot`` is
@@ -101,7 +104,8 @@ class Trajectory(ABC):
 
     @abstractmethod
     def sample(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Evaluate the reference.
+        """
+        Evaluate the reference.
 
         Parameters
         ----------
@@ -113,12 +117,14 @@ class Trajectory(ABC):
         x_d, v_d, a_d : numpy.ndarray
             Position [m], velocity [m/s], acceleration [m/s^2]; shape (N, 2)
             for an array ``t`` and (2,) for a scalar ``t``.
+
         """
 
     @property
     @abstractmethod
     def duration_hint(self) -> float:
-        """Time [s] at which the reference reaches its steady regime.
+        """
+        Time [s] at which the reference reaches its steady regime.
 
         A suggested minimum simulation length: end of the move (p2p), end of
         the ramp (line), end of the ramp plus one revolution (circle), 0 for
@@ -128,7 +134,8 @@ class Trajectory(ABC):
 
 @dataclass(frozen=True)
 class PointToPoint(Trajectory):
-    """Rest-to-rest minimum-jerk (quintic) move from ``start`` to ``goal``.
+    """
+    Rest-to-rest minimum-jerk (quintic) move from ``start`` to ``goal``.
 
     Constant ``start`` before ``t0`` and ``goal`` after ``t0 + T``; velocity
     and acceleration are zero at both ends (jerk is not).
@@ -141,6 +148,7 @@ class PointToPoint(Trajectory):
         Start time [s].
     T : float
         Duration [s], > 0.
+
     """
 
     start: tuple[float, float]
@@ -171,7 +179,8 @@ class PointToPoint(Trajectory):
 
 @dataclass(frozen=True)
 class Line(Trajectory):
-    """Straight line at constant ``velocity`` after a smooth speed ramp.
+    """
+    Straight line at constant ``velocity`` after a smooth speed ramp.
 
     At rest at ``start`` before ``t0``; the speed factor ramps 0 -> 1 with
     the quintic blend over ``ramp`` seconds, so ``a_d`` is continuous and
@@ -189,6 +198,7 @@ class Line(Trajectory):
         Start time [s].
     ramp : float
         Ramp duration [s], >= 0.
+
     """
 
     start: tuple[float, float]
@@ -215,7 +225,8 @@ class Line(Trajectory):
 
 @dataclass(frozen=True)
 class Circle(Trajectory):
-    """Circle about ``center``; the angular speed ramps smoothly from 0.
+    """
+    Circle about ``center``; the angular speed ramps smoothly from 0.
 
     ``phi(t) = phase0 + angular_speed * I(t)`` with ``I`` the analytic
     integral of the quintic speed ramp (at rest at ``phase0`` before
@@ -236,6 +247,7 @@ class Circle(Trajectory):
         Start time [s].
     ramp : float
         Ramp duration [s], >= 0.
+
     """
 
     center: tuple[float, float]
@@ -303,7 +315,8 @@ TRAJECTORY_TYPES: dict[str, type[Trajectory]] = {
 
 
 def trajectory_from_dict(d: Mapping, where: str = "trajectory") -> Trajectory:
-    """Build a trajectory from a configuration mapping.
+    """
+    Build a trajectory from a configuration mapping.
 
     Parameters
     ----------
@@ -320,6 +333,7 @@ def trajectory_from_dict(d: Mapping, where: str = "trajectory") -> Trajectory:
         Unknown type, unknown or missing keys, non-numeric/non-finite values,
         non-positive ``T`` or ``radius`` etc.; the message names the key,
         e.g. ``"trajectory.radius: missing"``.
+
     """
     if not isinstance(d, Mapping):
         raise ValueError(f"{where}: expected a mapping, got {type(d).__name__}")
@@ -350,7 +364,8 @@ def _count(names_or_n) -> int:
 
 
 def triangle_offsets(names_or_n, side: float = 1.0, heading: float = 0.0) -> np.ndarray:
-    """Formation offsets ``f_i`` on a triangular lattice, centroid at the leader.
+    """
+    Formation offsets ``f_i`` on a triangular lattice, centroid at the leader.
 
     For three robots: an equilateral triangle of edge ``side`` whose centroid
     is the virtual leader (paper Fig. 6: "the center is the virtual leader"),
@@ -374,6 +389,7 @@ def triangle_offsets(names_or_n, side: float = 1.0, heading: float = 0.0) -> np.
     -------
     numpy.ndarray, shape (n, 2)
         Constant offsets in the world frame [m].
+
     """
     n = _count(names_or_n)
     side = positive(side, "side")
@@ -398,7 +414,8 @@ def formation_radius(offsets: np.ndarray) -> float:
 
 
 def offsets_from_dict(d: Mapping, names: Sequence[str], where: str = "formation") -> np.ndarray:
-    """Formation offsets from a configuration mapping.
+    """
+    Formation offsets from a configuration mapping.
 
     Parameters
     ----------
@@ -421,6 +438,7 @@ def offsets_from_dict(d: Mapping, names: Sequence[str], where: str = "formation"
     ------
     ValueError
         Naming the offending key, e.g. ``"formation.offsets.robot_4: missing"``.
+
     """
     names = tuple(names)
     if not isinstance(d, Mapping):

@@ -12,9 +12,11 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Command-line plumbing of the commands that run one scenario: the SCENARIO argument with its
+"""
+Command-line plumbing of the commands that run one scenario: the SCENARIO argument with its
 ``--controller``/``--duration`` overrides, and the metrics report (the rest is
-`iasbrr_common.console`)."""
+`iasbrr_common.console`).
+"""
 
 from __future__ import annotations
 
@@ -32,8 +34,10 @@ __all__ = ["add_scenario_arguments", "scenario_from_args", "print_report"]
 
 
 def add_scenario_arguments(parser: argparse.ArgumentParser, out_help: str) -> None:
-    """SCENARIO, --controller, --duration, --out (its help: what this command writes there),
-    --json, --quiet; the epilog lists the shipped scenarios and the controllers."""
+    """
+    SCENARIO, --controller, --duration, --out (its help: what this command writes there),
+    --json, --quiet; the epilog lists the shipped scenarios and the controllers.
+    """
     shipped = ", ".join(shipped_scenarios())
     parser.add_argument("scenario", help=f"a shipped scenario ({shipped}) or the path of a "
                                          f"YAML file")

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""DDS environment hygiene: keep ROS 2 traffic on this host, one domain per run.
+"""
+DDS environment hygiene: keep ROS 2 traffic on this host, one domain per run.
 
 ROS-free on purpose (no rclpy, no *_msgs): tests, scripts and CI use it to
 build the environment *before* any ROS process starts.
@@ -109,8 +110,10 @@ def _port_free(domain_id: int) -> bool:
 
 
 def _try_lock(domain_id: int) -> bool:
-    """Hold an exclusive lock on a per-domain file for the rest of this process; False when
-    the domain is taken, by another process or already by this one."""
+    """
+    Hold an exclusive lock on a per-domain file for the rest of this process; False when
+    the domain is taken, by another process or already by this one.
+    """
     if domain_id in _held_locks:
         return False
     import fcntl  # POSIX only; imported lazily
@@ -129,7 +132,8 @@ def _try_lock(domain_id: int) -> bool:
 
 
 def unique_domain_id(seed: str | None = None) -> int:
-    """A ROS domain id in [DOMAIN_ID_MIN, DOMAIN_ID_MAX].
+    """
+    A ROS domain id in [DOMAIN_ID_MIN, DOMAIN_ID_MAX].
 
     With ``seed``: a pure function of the seed (no locks, no probing).
     Without: starts from a pid+time hash and takes the first id whose lock file
@@ -162,8 +166,10 @@ def check_domain_id(value: int | str, what: str = '--domain-id') -> int:
 
 
 def user_domain_id(explicit: int | None, base: Mapping[str, str] | None = None) -> int | None:
-    """The domain the user chose: ``explicit`` (``--domain-id``) over ``ROS_DOMAIN_ID`` of
-    ``base`` (default os.environ); None when neither is set (then pick a free one)."""
+    """
+    The domain the user chose: ``explicit`` (``--domain-id``) over ``ROS_DOMAIN_ID`` of
+    ``base`` (default os.environ); None when neither is set (then pick a free one).
+    """
     if explicit is not None:
         return check_domain_id(explicit)
     text = (os.environ if base is None else base).get('ROS_DOMAIN_ID', '').strip()
@@ -177,9 +183,11 @@ WATCH_VARS = ('ROS_DOMAIN_ID', 'RMW_IMPLEMENTATION', 'ROS_AUTOMATIC_DISCOVERY_RA
 
 
 def watch_command(env: Mapping[str, str]) -> str:
-    """The line to paste into another shell (a sourced ROS 2 Jazzy) to watch a run that uses
+    """
+    The line to paste into another shell (a sourced ROS 2 Jazzy) to watch a run that uses
     ``env``: ``export`` of the domain, the rmw and the run's Fast DDS profile, so that
-    ``ros2 topic list`` there discovers the nodes over loopback only, as they do."""
+    ``ros2 topic list`` there discovers the nodes over loopback only, as they do.
+    """
     import shlex
     return 'export ' + ' '.join(f'{key}={shlex.quote(env[key])}'
                                 for key in WATCH_VARS if env.get(key))
@@ -190,7 +198,8 @@ def localhost_env(
     base: Mapping[str, str] | None = None,
     wide_discovery: bool = False,
 ) -> dict[str, str]:
-    """Copy of ``base`` (default os.environ) set up for host-local ROS 2 traffic.
+    """
+    Copy of ``base`` (default os.environ) set up for host-local ROS 2 traffic.
 
     ``wide_discovery=True`` gives plain Jazzy SUBNET discovery without the
     profile (for talking to other machines on purpose).
@@ -243,18 +252,22 @@ def _address(text: str, what: str) -> str:
 
 
 def _endpoint_profiles_xml() -> str:
-    """The writer and reader profiles of the localhost profile (their repair timing is one
-    fact, kept in config/fastdds_localhost.xml)."""
+    """
+    The writer and reader profiles of the localhost profile (their repair timing is one
+    fact, kept in config/fastdds_localhost.xml).
+    """
     text = fastdds_profile_path().read_text()
     end = text.index("</data_reader>") + len("</data_reader>")
     return text[text.index("<data_writer"):end]
 
 
 def network_profile_xml(interface: str, peers: list[str] | tuple[str, ...] = ()) -> str:
-    """Fast DDS 2.14 profile for a team spread over hosts: UDPv4 on ``interface`` only (no
+    """
+    Fast DDS 2.14 profile for a team spread over hosts: UDPv4 on ``interface`` only (no
     SHM, no multicast), discovery by unicast to ``interface`` and every address of ``peers``
     (the other hosts), lease LEASE_S, announcements every ANNOUNCE_S; the writer and reader
-    timing of the localhost profile."""
+    timing of the localhost profile.
+    """
     own = _address(interface, "--interface")
     hosts = [own] + [a for a in dict.fromkeys(_address(p, "--peers") for p in peers) if a != own]
 
@@ -324,9 +337,11 @@ def network_profile_xml(interface: str, peers: list[str] | tuple[str, ...] = ())
 def network_env(domain_id: int, interface: str, peers: list[str] | tuple[str, ...],
                 profile_path: str | Path, base: Mapping[str, str] | None = None
                 ) -> dict[str, str]:
-    """Environment for the nodes of one host of a multi-host team: writes
+    """
+    Environment for the nodes of one host of a multi-host team: writes
     network_profile_xml(interface, peers) to ``profile_path`` and points Fast DDS at it
-    (``SYSTEM_DEFAULT`` discovery range, as with the localhost profile)."""
+    (``SYSTEM_DEFAULT`` discovery range, as with the localhost profile).
+    """
     xml = network_profile_xml(interface, peers)
     path = Path(profile_path)
     path.parent.mkdir(parents=True, exist_ok=True)

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Performance indexes of a run (paper Table I), as pure functions on time series.
+"""
+Performance indexes of a run (paper Table I), as pure functions on time series.
 
 The paper does not say how ISE, IAE, ITAE and ITSE are aggregated. Here (written next to every
 number as ``METRICS_DEFINITION``):
@@ -120,7 +121,8 @@ def summarise(*, scenario: str, controller: str, mode: str, names: tuple[str, ..
               t: np.ndarray, position: np.ndarray, reference: np.ndarray, target: np.ndarray,
               tilt: np.ndarray, obstacles: np.ndarray, obstacle_radii: np.ndarray,
               steps: int, wall_time_s: float, fell: bool, u: np.ndarray) -> dict[str, Any]:
-    """The ``--json`` object of a run (the contract shared by every command).
+    """
+    The ``--json`` object of a run (the contract shared by every command).
 
     position, reference, target, tilt, u: (N, n, 2); obstacles (N, k, 2), obstacle_radii (k,).
     """

@@ -32,8 +32,10 @@ __all__ = ["ProgressNode"]
 
 
 class ProgressNode:
-    """Call it regularly: it spins without blocking and prints sim time and real-time factor
-    (on a terminal one live line; otherwise a line every `LOG_PERIOD_S` wall seconds)."""
+    """
+    Call it regularly: it spins without blocking and prints sim time and real-time factor
+    (on a terminal one live line; otherwise a line every `LOG_PERIOD_S` wall seconds).
+    """
 
     def __init__(self, duration: float, quiet: bool = False) -> None:
         # No rclpy signal handlers: Ctrl-C must reach the launcher as KeyboardInterrupt.
@@ -66,8 +68,10 @@ class ProgressNode:
               f"{rtf:6.2f}x", end=end, file=sys.stderr, flush=True)
 
     def others(self, wait_s: float = 1.0) -> list[str]:
-        """The nodes (not hidden ones such as the ros2 CLI daemon) already in this domain:
-        the graph after discovering for ``wait_s`` wall seconds."""
+        """
+        The nodes (not hidden ones such as the ros2 CLI daemon) already in this domain:
+        the graph after discovering for ``wait_s`` wall seconds.
+        """
         deadline = time.monotonic() + wait_s
         while time.monotonic() < deadline:
             self.executor.spin_once(timeout_sec=0.05)

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Assemble the run logs the nodes write (``<out>/nodes/*.npz``) into a `RunResult`.
+"""
+Assemble the run logs the nodes write (``<out>/nodes/*.npz``) into a `RunResult`.
 
 The arrays are combined exactly as the in-process run combines them, so the metrics of a
 lockstep run and of the reference run can be compared number for number.
@@ -86,9 +87,11 @@ def timing_counts(sc: Scenario, folder: str | Path) -> dict[str, dict[str, int]]
 
 
 def tick_latency(sc: Scenario, folder: str | Path) -> dict[str, dict[str, float]]:
-    """Realtime mode: how late each node started its periods after the leader sent their
+    """
+    Realtime mode: how late each node started its periods after the leader sent their
     ``/clock`` [ms] (median, 99th percentile, largest; periods it missed are not counted).
-    Wall times of one host: a run split over several hosts is measured on each."""
+    Wall times of one host: a run split over several hosts is measured on each.
+    """
     folder = Path(folder)
     sent = _load(folder, "/leader").get("clock_wall")
     out = {}
@@ -106,8 +109,10 @@ def tick_latency(sc: Scenario, folder: str | Path) -> dict[str, dict[str, float]
 
 
 def published_counts(folder: str | Path) -> dict[str, int]:
-    """Messages published per topic by the nodes whose logs are in ``folder`` (their
-    ``<node>.sent.json``, written however a node stopped)."""
+    """
+    Messages published per topic by the nodes whose logs are in ``folder`` (their
+    ``<node>.sent.json``, written however a node stopped).
+    """
     out: dict[str, int] = {}
     for path in sorted(Path(folder).glob("*.sent.json")):
         for topic, n in json.loads(path.read_text()).items():
@@ -117,9 +122,11 @@ def published_counts(folder: str | Path) -> dict[str, int]:
 
 def bag_topics(published: dict[str, int], recorded: dict[str, int]
                ) -> dict[str, dict[str, int | None]]:
-    """``{topic: {"published": n, "recorded": m}}`` for every topic either side knows;
+    """
+    ``{topic: {"published": n, "recorded": m}}`` for every topic either side knows;
     ``published`` is None where no node of this run (this host) publishes the topic
-    (/rosout, /parameter_events, or a publisher on another host)."""
+    (/rosout, /parameter_events, or a publisher on another host).
+    """
     return {topic: {"published": published.get(topic), "recorded": recorded.get(topic, 0)}
             for topic in sorted(set(published) | set(recorded))}
 

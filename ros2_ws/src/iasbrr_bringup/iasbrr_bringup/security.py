@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""DDS security (SROS2 enclaves): can the installed middleware do it, and is it asked for?
+"""
+DDS security (SROS2 enclaves): can the installed middleware do it, and is it asked for?
 
 ROS-free on purpose, like ``dds``: it reads the installed libraries and headers as files and
 loads nothing, so the launcher can refuse a secured run before any node starts.
@@ -127,8 +128,10 @@ def _needed(path: Path) -> tuple[str, ...]:
 
 
 def security_support(prefixes: list[Path] | None = None) -> SecuritySupport:
-    """Inspect the Fast DDS and rmw_fastrtps libraries under ``prefixes`` (default: this
-    interpreter's prefix, i.e. the venv with the wheels, then ``AMENT_PREFIX_PATH``)."""
+    """
+    Inspect the Fast DDS and rmw_fastrtps libraries under ``prefixes`` (default: this
+    interpreter's prefix, i.e. the venv with the wheels, then ``AMENT_PREFIX_PATH``).
+    """
     dirs = _lib_dirs(prefixes)
     lib = _first(dirs, ("libfastdds.so*", "libfastrtps.so*"))
     rmw = _first(dirs, ("librmw_fastrtps_shared_cpp.so*",))
@@ -152,15 +155,19 @@ def security_support(prefixes: list[Path] | None = None) -> SecuritySupport:
 
 
 def security_requested(env: Mapping[str, str]) -> bool:
-    """True when rcl would try to secure a process started with ``env`` (rcl compares the
-    variable with exactly ``true``)."""
+    """
+    True when rcl would try to secure a process started with ``env`` (rcl compares the
+    variable with exactly ``true``).
+    """
     return env.get("ROS_SECURITY_ENABLE") == "true"
 
 
 def check_security_env(env: Mapping[str, str], support: SecuritySupport | None = None) -> None:
-    """Raise `SecurityUnavailable` when ``env`` asks for DDS security that the installed
+    """
+    Raise `SecurityUnavailable` when ``env`` asks for DDS security that the installed
     middleware cannot give. Refused in Permissive mode too: there, a missing enclave would
-    run in the clear and a present one would still fail in the rmw."""
+    run in the clear and a present one would still fail in the rmw.
+    """
     if not security_requested(env):
         return
     support = security_support() if support is None else support

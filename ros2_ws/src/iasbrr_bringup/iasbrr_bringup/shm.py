@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Shared-memory segments of dead Fast DDS processes (what `fastdds shm clean` does).
+"""
+Shared-memory segments of dead Fast DDS processes (what `fastdds shm clean` does).
 
 Fast DDS's shared-memory transport maps a segment ``/dev/shm/fastrtps_<16 hex>`` per
 participant, next to a lock file ``<segment>_el`` that the owner holds (``flock``) while it

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Command-line plumbing every IASBRR command shares: one-line errors with exit code 2, progress
+"""
+Command-line plumbing every IASBRR command shares: one-line errors with exit code 2, progress
 on stderr, JSON on stdout.
 
 Every command takes its input (a scenario, a bag, options), prints progress on stderr and, with
@@ -34,8 +35,10 @@ class InputError(ValueError):
 
 
 def run_main(main: Callable[[], int]) -> None:
-    """Run a command; an `InputError` (a bad scenario, option or bag) becomes one line on
-    stderr and exit code 2."""
+    """
+    Run a command; an `InputError` (a bad scenario, option or bag) becomes one line on
+    stderr and exit code 2.
+    """
     try:
         code = main()
     except InputError as exc:
@@ -54,8 +57,10 @@ LOG_PERIOD_S = 5.0
 
 
 class Progress:
-    """Prints ``sim time / duration, real-time factor`` on stderr: a live line on a terminal,
-    otherwise a line every `LOG_PERIOD_S` wall seconds and at the end."""
+    """
+    Prints ``sim time / duration, real-time factor`` on stderr: a live line on a terminal,
+    otherwise a line every `LOG_PERIOD_S` wall seconds and at the end.
+    """
 
     def __init__(self, duration: float, dt: float, enabled: bool = True) -> None:
         self.duration, self.dt, self.enabled = duration, dt, enabled

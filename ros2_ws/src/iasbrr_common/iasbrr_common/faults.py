@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Application-level fault injection on a node's incoming messages (realtime mode, ROS-free).
+"""
+Application-level fault injection on a node's incoming messages (realtime mode, ROS-free).
 
 The kernel here has no netem, so loss and latency are injected where a node receives: each
 message is dropped with probability ``drop`` and otherwise handed over ``delay`` seconds after it

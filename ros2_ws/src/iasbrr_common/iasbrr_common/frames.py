@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Coordinate frames of the standard robot topics (``/tf``, odometry, the leader's pose), ROS-free.
+"""
+Coordinate frames of the standard robot topics (``/tf``, odometry, the leader's pose), ROS-free.
 
 REP-103 axes (x forward, y left, z up; SI units, right-handed) and REP-105 names:
 

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Realtime mode without the network: local clock holdover and held inputs (ROS-free).
+"""
+Realtime mode without the network: local clock holdover and held inputs (ROS-free).
 
 In realtime mode the leader's ``/clock`` says which control period the team is in. On real
 machines every host has its own (NTP-synchronised) clock, so a host whose link is cut keeps
@@ -52,9 +53,11 @@ class TickClock:
         self.holdover_ticks = 0
 
     def on_clock(self, k: int, now: float) -> int | None:
-        """A ``/clock`` of period k arrived at wall time ``now``: the period to tick, or None.
+        """
+        A ``/clock`` of period k arrived at wall time ``now``: the period to tick, or None.
         A ``/clock`` at most `RESYNC` periods behind the local count (the link is back, the
-        two clocks agree) ends the holdover without a tick; one further behind is ignored."""
+        two clocks agree) ends the holdover without a tick; one further behind is ignored.
+        """
         if k <= self.last:
             if k >= self.last - self.RESYNC:
                 self.anchor = (k, now)
@@ -79,8 +82,10 @@ class TickClock:
 
 
 def held_inputs(steps: Mapping[str, int], k: int, max_age: int) -> set[str]:
-    """Names of the inputs whose latest message (period ``steps[name]``) is more than
-    ``max_age`` periods older than period k."""
+    """
+    Names of the inputs whose latest message (period ``steps[name]``) is more than
+    ``max_age`` periods older than period k.
+    """
     return {name for name, step in steps.items() if k - step > max_age}
 
 
@@ -92,7 +97,8 @@ def _min_jerk(tau: float) -> tuple[float, float, float]:
 
 
 class Rejoin:
-    """An input back after a cut: blend from its held value (at rest) to the live one.
+    """
+    An input back after a cut: blend from its held value (at rest) to the live one.
 
     With the live input ``(x, v, a)`` (position, rate and its rate, element-wise) and the held
     position ``x_h``, the input passed on is ``x_b = x_h + s (x - x_h)`` with the minimum-jerk
@@ -109,9 +115,11 @@ class Rejoin:
 
     @classmethod
     def sized(cls, held, x, v, t0: float, accel: float, min_duration: float = 0.5) -> "Rejoin":
-        """A blend long enough that its acceleration stays near ``accel``: a minimum-jerk
+        """
+        A blend long enough that its acceleration stays near ``accel``: a minimum-jerk
         move over a distance D peaks at 5.77 D / T^2, and D is the gap at ``t0`` plus what
-        the live input covers meanwhile at its current rate ``v``."""
+        the live input covers meanwhile at its current rate ``v``.
+        """
         held = np.asarray(held, dtype=float)
         gap = float(np.max(np.abs(np.asarray(x, dtype=float) - held), initial=0.0))
         v = np.asarray(v, dtype=float)

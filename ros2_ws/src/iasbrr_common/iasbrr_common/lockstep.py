@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Collect the inputs of one control period before computing it (lockstep mode, ROS-free).
+"""
+Collect the inputs of one control period before computing it (lockstep mode, ROS-free).
 
 A lockstep node computes period ``k`` only from inputs stamped for ``k``: `StepInputs` keeps
 what arrived per step and input name, says when a step is complete and which inputs it still

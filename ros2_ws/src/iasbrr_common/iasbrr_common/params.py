@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Config dataclasses as flat ROS parameters and back (ROS-free).
+"""
+Config dataclasses as flat ROS parameters and back (ROS-free).
 
 Scalar and tuple fields become parameters named ``prefix.field`` (nested dataclasses nest:
 ``orfbls.learning_rates.W_o``), the layout a ROS 2 params YAML file writes as nested mappings.

@@ -12,8 +12,10 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""rclpy plumbing shared by the nodes: parameters with descriptors, QoS, JointState packing,
-the lockstep watchdog, run-log files and the Jazzy spin/shutdown idiom."""
+"""
+rclpy plumbing shared by the nodes: parameters with descriptors, QoS, JointState packing,
+the lockstep watchdog, run-log files and the Jazzy spin/shutdown idiom.
+"""
 
 from __future__ import annotations
 
@@ -60,10 +62,12 @@ _TYPES = {
 
 @dataclass(frozen=True)
 class Param:
-    """A node parameter: its type (bool/int/float/str or "floats"/"strings"/"ints"), default
+    """
+    A node parameter: its type (bool/int/float/str or "floats"/"strings"/"ints"), default
     (``None`` = must be given; ``()`` for an array: empty unless given, since a ROS 2
     parameters file cannot hold an empty array) and description. All are read-only once the
-    node runs."""
+    node runs.
+    """
 
     kind: Any
     default: Any
@@ -141,7 +145,8 @@ OWN_INPUTS = frozenset({"state", "cmd"})
 
 
 class IasbrrNode(Node):
-    """Base of the plant, controller, leader and obstacle nodes.
+    """
+    Base of the plant, controller, leader and obstacle nodes.
 
     Declares ``COMMON_PARAMS`` plus the node's own, exposes them as ``self.params``, knows the
     period (``self.dt``, ``self.dt_ns``), QoS of the mode, and runs a wall-clock watchdog that
@@ -219,7 +224,8 @@ class IasbrrNode(Node):
     # ------------------------------------------------------------------ inputs and steps
     def step_inputs(self, required: dict[str, str], on_step: Callable[[int, dict], None],
                     first: Callable[[], None] | None = None) -> None:
-        """Declare the inputs every period needs (name -> topic, for messages), the handler
+        """
+        Declare the inputs every period needs (name -> topic, for messages), the handler
         ``on_step(k, msgs)`` that computes period k, and ``first``, what the node publishes
         before any input (period 0 of its own outputs).
 
@@ -260,9 +266,11 @@ class IasbrrNode(Node):
             self.waiting_for(self._describe_barrier)
 
     def start_barrier(self) -> dict[Any, int]:
-        """Lockstep: the subscribers each of this node's publishers needs before the node
+        """
+        Lockstep: the subscribers each of this node's publishers needs before the node
         publishes: the other nodes' inputs the launcher counted, plus the recorder (one
-        subscription per topic, two on /clock: its recording and its sim-time clock)."""
+        subscription per topic, two on /clock: its recording and its sim-time clock).
+        """
         counts = dict(zip(self.params["subscribers.topics"], self.params["subscribers.counts"]))
         barrier = {}
         for pub in self.publishers_made:
@@ -281,8 +289,10 @@ class IasbrrNode(Node):
         return "subscribers of " + ", ".join(short)
 
     def _open_gate(self) -> None:
-        """Lockstep: start once every publisher has its subscribers matched; a volatile
-        reliable writer delivers every later message to them."""
+        """
+        Lockstep: start once every publisher has its subscribers matched; a volatile
+        reliable writer delivers every later message to them.
+        """
         if any(pub.get_subscription_count() < n for pub, n in self.barrier.items()):
             return
         self.destroy_timer(self._gate)
@@ -320,8 +330,10 @@ class IasbrrNode(Node):
             self.waiting_for(self._describe_missing)
 
     def _keep_newest(self, name: str, k: int, msg) -> None:
-        """Realtime: hold the newest message per input. An older one was reordered, or flushed
-        late (after a cut the kernel sends what it queued for the unreachable host)."""
+        """
+        Realtime: hold the newest message per input. An older one was reordered, or flushed
+        late (after a cut the kernel sends what it queued for the unreachable host).
+        """
         if name not in self.latest or k >= self.latest[name][0]:
             self.latest[name] = (k, msg)
 
@@ -424,8 +436,10 @@ class IasbrrNode(Node):
             np.savez(path, **arrays)
 
     def save_sent(self) -> None:
-        """``<node>.sent.json``: messages published per topic, written whenever the node stops
-        (complete, interrupted or failed), for the comparison with the bag's counts."""
+        """
+        ``<node>.sent.json``: messages published per topic, written whenever the node stops
+        (complete, interrupted or failed), for the comparison with the bag's counts.
+        """
         path = self._log_path(".sent.json")
         if path is not None:
             sent = {t: n for t, n in self.sent.items()
@@ -433,8 +447,10 @@ class IasbrrNode(Node):
             path.write_text(json.dumps(sent, sort_keys=True))
 
     def finish(self, publishers=(), code: int = 0) -> None:
-        """End the run: wait until the last messages are acknowledged (by the recorder too),
-        at most `ACK_TIMEOUT_S`, then stop."""
+        """
+        End the run: wait until the last messages are acknowledged (by the recorder too),
+        at most `ACK_TIMEOUT_S`, then stop.
+        """
         deadline = time.monotonic() + ACK_TIMEOUT_S
         for pub in publishers:
             pub.wait_for_all_acked(rclpy.duration.Duration(seconds=max(0.0, deadline -
@@ -444,15 +460,19 @@ class IasbrrNode(Node):
 
 
 def _held_copy(msg: JointState) -> JointState:
-    """A held input (older than ``stale_timeout``): the same message with the rates (velocity,
-    effort: velocities and accelerations of states, references and shifts) set to zero."""
+    """
+    A held input (older than ``stale_timeout``): the same message with the rates (velocity,
+    effort: velocities and accelerations of states, references and shifts) set to zero.
+    """
     return JointState(header=msg.header, name=list(msg.name), position=list(msg.position),
                       velocity=[0.0] * len(msg.velocity), effort=[0.0] * len(msg.effort))
 
 
 def _blended(msg: JointState, rejoin: Rejoin, t: float) -> JointState:
-    """An input back after a cut, blended by `holdover.Rejoin` (position, velocity, effort as
-    value, rate and its rate)."""
+    """
+    An input back after a cut, blended by `holdover.Rejoin` (position, velocity, effort as
+    value, rate and its rate).
+    """
     x, v, a = rejoin.blend(t, msg.position, msg.velocity, msg.effort)
     return JointState(header=msg.header, name=list(msg.name), position=x.tolist(),
                       velocity=v.tolist(), effort=a.tolist())
@@ -490,8 +510,10 @@ def run_node(factory: Callable[[], IasbrrNode], args=None) -> None:
 
 def dataclass_params(cls: type, prefix: str, what: str,
                      docs: dict[str, str] | None = None) -> dict[str, Param]:
-    """Parameters for every field of a config dataclass (see `params.flatten`); ``docs``
-    (keyed by the field path below ``prefix``) says what each is, with its unit."""
+    """
+    Parameters for every field of a config dataclass (see `params.flatten`); ``docs``
+    (keyed by the field path below ``prefix``) says what each is, with its unit.
+    """
     docs = docs or {}
     out = {}
     for key, (kind, default) in dataclass_kinds(cls, prefix).items():

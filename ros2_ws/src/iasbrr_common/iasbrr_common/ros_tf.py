@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""``tf2_msgs/msg/TFMessage`` for ``/tf``, with or without the tf2_msgs package.
+"""
+``tf2_msgs/msg/TFMessage`` for ``/tf``, with or without the tf2_msgs package.
 
 A full ROS 2 install has tf2_msgs; the PyPI wheels (ros-jazzy-common-interfaces) do not, and
 nothing on PyPI ships it. Without it, `TFMessage` is a raw-only stand-in: a message class
@@ -54,8 +55,10 @@ Transform = tuple[str, str, Sequence[float], Sequence[float]]
 
 
 def tf_cdr(sec: int, nanosec: int, transforms: Sequence[Transform]) -> bytes:
-    """The serialised TFMessage: every transform (parent, child, translation, rotation)
-    stamped ``sec, nanosec``."""
+    """
+    The serialised TFMessage: every transform (parent, child, translation, rotation)
+    stamped ``sec, nanosec``.
+    """
     out = bytearray(b"\x00\x01\x00\x00")          # encapsulation: CDR, little endian
 
     def align(n: int) -> None:                   # relative to the data after the header

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Realtime scheduling of the control loop's processes: Linux ``SCHED_FIFO`` (ROS-free).
+"""
+Realtime scheduling of the control loop's processes: Linux ``SCHED_FIFO`` (ROS-free).
 
 In realtime mode every node acts on each ``/clock`` tick. Under the fair scheduler a woken
 node waits behind whatever else is runnable: with the eight loop nodes and the recorder on two
@@ -55,9 +56,11 @@ def _has_cap_sys_nice() -> bool:
 
 
 def fifo_unavailable(priority: int) -> str | None:
-    """Why this process may not run threads under ``SCHED_FIFO`` at ``priority`` (a valid
+    """
+    Why this process may not run threads under ``SCHED_FIFO`` at ``priority`` (a valid
     one, see `check_priority`); None if it may (CAP_SYS_NICE, e.g. root, or an
-    RLIMIT_RTPRIO of at least ``priority``)."""
+    RLIMIT_RTPRIO of at least ``priority``).
+    """
     if _has_cap_sys_nice():
         return None
     soft, _ = resource.getrlimit(resource.RLIMIT_RTPRIO)
@@ -78,8 +81,10 @@ def _set_all_threads(policy: int, priority: int) -> None:
 
 
 def use_fifo(priority: int) -> None:
-    """Put every thread of this process under ``SCHED_FIFO`` at ``priority``. Raises
-    ``ValueError`` (bad priority) or ``PermissionError`` (why, from `fifo_unavailable`)."""
+    """
+    Put every thread of this process under ``SCHED_FIFO`` at ``priority``. Raises
+    ``ValueError`` (bad priority) or ``PermissionError`` (why, from `fifo_unavailable`).
+    """
     check_priority(priority)
     reason = fifo_unavailable(priority)
     if reason is not None:
@@ -88,7 +93,9 @@ def use_fifo(priority: int) -> None:
 
 
 def use_normal() -> None:
-    """Every thread of this process back under the normal scheduler (always permitted). Nodes
+    """
+    Every thread of this process back under the normal scheduler (always permitted). Nodes
     do this once their run is over: DDS shutdown can busy-wait (see docs/design.md), and at a
-    realtime priority that would take a core from everything else."""
+    realtime priority that would take a core from everything else.
+    """
     _set_all_threads(os.SCHED_OTHER, 0)

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Topic names, message layouts and QoS of the distributed system (ROS-free: plain data).
+"""
+Topic names, message layouts and QoS of the distributed system (ROS-free: plain data).
 
 Every topic carries a standard message (the wheels have no rosidl toolchain): named, stamped
 vectors travel as ``sensor_msgs/JointState`` whose ``name`` field labels each entry, so that
@@ -105,15 +106,19 @@ def correction_topic(robot: str) -> str:
 
 
 def is_hidden(topic: str) -> bool:
-    """A hidden topic (a name token starts with ``_``): `ros2 topic list` and the recorder
-    leave it out unless asked."""
+    """
+    A hidden topic (a name token starts with ``_``): `ros2 topic list` and the recorder
+    leave it out unless asked.
+    """
     return any(tok.startswith("_") for tok in topic.split("/") if tok)
 
 
 def lockstep_topics(robots: tuple[str, ...], ground_truth: bool) -> tuple[str, ...]:
-    """The topics that carry one stamped message per control period in lockstep: the ones the
+    """
+    The topics that carry one stamped message per control period in lockstep: the ones the
     recorder's progress (`PROGRESS_TOPIC`) is measured on. ``ground_truth``: the plants
-    publish the true state too (they do when the measurement is noisy)."""
+    publish the true state too (they do when the measurement is noisy).
+    """
     per_robot = ("state", "cmd", "controller_state", "field_correction") + (
         ("ground_truth",) if ground_truth else ())
     return tuple(f"/{r}/{kind}" for r in robots for kind in per_robot) + (
@@ -125,8 +130,10 @@ def odom_topic(robot: str) -> str:
 
 
 def viz_every(control_rate: float, viz_rate: float) -> int:
-    """Publish the viewer topics every this many control periods (``viz_rate`` [Hz], at most
-    the control rate); 0 (never) for ``viz_rate <= 0``."""
+    """
+    Publish the viewer topics every this many control periods (``viz_rate`` [Hz], at most
+    the control rate); 0 (never) for ``viz_rate <= 0``.
+    """
     return max(1, int(round(control_rate / viz_rate))) if viz_rate > 0 else 0
 
 

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Checks for configuration values that name the offending key, and the limits of every size.
+"""
+Checks for configuration values that name the offending key, and the limits of every size.
 
 ``LIMITS`` is the one table of the largest size or count a scenario or a node parameter may set
 (anything that sizes an allocation or a loop); `count` checks a value against its entry before

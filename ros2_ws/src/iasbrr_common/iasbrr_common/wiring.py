@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Who listens to whom: the inputs of every node kind, ``{input name: topic}`` (ROS-free).
+"""
+Who listens to whom: the inputs of every node kind, ``{input name: topic}`` (ROS-free).
 
 The nodes subscribe to exactly these, and the launcher counts them (`subscriber_counts`) to
 tell every lockstep node how many subscribers each of its topics must have before it may
@@ -38,8 +39,10 @@ def plant_inputs(robot: str) -> dict[str, str]:
 
 
 def controller_inputs(robot: str, neighbours: Iterable[str], pinned: bool) -> dict[str, str]:
-    """The controller: its own state and field correction, those of its in-neighbours in the
-    communication graph, and, when pinned to the leader, the reference and its shift."""
+    """
+    The controller: its own state and field correction, those of its in-neighbours in the
+    communication graph, and, when pinned to the leader, the reference and its shift.
+    """
     inputs = {"state": state_topic(robot), "correction": correction_topic(robot)}
     for name in neighbours:
         inputs[f"state:{name}"] = state_topic(name)

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""rosbag2-compatible MCAP bags, written and read without ROS (no rclpy, no *_msgs).
+"""
+rosbag2-compatible MCAP bags, written and read without ROS (no rclpy, no *_msgs).
 
 A bag is a DIRECTORY, as ``ros2 bag record`` makes it::
 
@@ -366,7 +367,8 @@ class BagWriteError(OSError):
 
 
 class _RawSink:
-    """Unbuffered, position-tracking output for mcap.writer.Writer.
+    """
+    Unbuffered, position-tracking output for mcap.writer.Writer.
 
     Every record group the mcap writer emits (a whole chunk plus its message
     indexes, the header, ...) goes straight to the OS, so a SIGKILL loses at
@@ -428,7 +430,8 @@ _COMPRESSION = {'zstd': CompressionType.ZSTD, 'lz4': CompressionType.LZ4,
 
 
 class BagWriter:
-    """Write a rosbag2 bag directory with one MCAP file. Thread-safe.
+    """
+    Write a rosbag2 bag directory with one MCAP file. Thread-safe.
 
     >>> with BagWriter('out/bag') as w:                                    # doctest: +SKIP
     ...     cid = w.add_topic('/joint_states', 'sensor_msgs/msg/JointState', text, qos)
@@ -476,7 +479,8 @@ class BagWriter:
     def add_topic(self, name: str, type_name: str, definition_text: str,
                   qos: QosLike | Sequence[QosLike] | str | None = None,
                   type_hash: str | None = None) -> int:
-        """Register a topic; returns its channel id (the existing one if already added).
+        """
+        Register a topic; returns its channel id (the existing one if already added).
 
         ``qos``: the publishers' offered profile(s) (QosDescription or rosbag2
         mapping, or a list of them), or an already serialised
@@ -564,7 +568,8 @@ class BagWriter:
             return _bag_metadata(list(self._topics.values()), files, self.custom_data)
 
     def close(self) -> None:
-        """Finalise: rosbag2 metadata record, summary + footer, then metadata.yaml.
+        """
+        Finalise: rosbag2 metadata record, summary + footer, then metadata.yaml.
 
         After a failed write (write()/flush() raised BagWriteError) close() only
         closes the file: the MCAP stays cut back to its last whole record (no
@@ -768,7 +773,8 @@ def _scan(f: Path, info: dict[str, Any]) -> Iterator[Schema | Channel | Message]
 def recover(src: str | os.PathLike, dst_folder: str | os.PathLike, *,
             compression: str | None = 'zstd', chunk_size: int = DEFAULT_CHUNK_SIZE,
             info: dict[str, Any] | None = None) -> dict[str, int]:
-    """Rewrite the complete part of a (possibly truncated/unfinalised) bag as a new valid bag.
+    """
+    Rewrite the complete part of a (possibly truncated/unfinalised) bag as a new valid bag.
 
     ``src``: an .mcap file or a bag directory (its .mcap files, metadata.yaml optional).
     Returns {topic: messages recovered}. ``info`` (if given) receives per-file

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""``recorder`` node: records every topic into a rosbag2-compatible MCAP bag directory.
+"""
+``recorder`` node: records every topic into a rosbag2-compatible MCAP bag directory.
 
     ros2 run iasbrr_bringup recorder_node --ros-args -p output:=DIR -p use_sim_time:=true
     python -m iasbrr_recording.recorder_node --ros-args -p output:=DIR ...
@@ -74,6 +75,7 @@ Behaviour
 * A write fails mid-run (ENOSPC, EFBIG, EIO...): one error line, the MCAP is cut
   back to its last complete record and closed (no summary, no metadata.yaml),
   exit 1; ``scripts/bag_recover.py <bag> <new bag>`` makes a valid bag of it.
+
 """
 
 from __future__ import annotations
@@ -114,8 +116,10 @@ DRAIN_MAX_S = 2.0       # ... or for at most this long (well inside the launcher
 
 
 def cdr_stamp_ns(data: bytes) -> int:
-    """The stamp [ns] that opens a serialised message whose first field is a
-    builtin_interfaces/Time (a std_msgs/Header, or rosgraph_msgs/Clock)."""
+    """
+    The stamp [ns] that opens a serialised message whose first field is a
+    builtin_interfaces/Time (a std_msgs/Header, or rosgraph_msgs/Clock).
+    """
     little = data[1] == 1                   # encapsulation CDR_LE (0x0001) or CDR_BE (0x0000)
     sec, nanosec = struct.unpack_from('<iI' if little else '>iI', data, 4)
     return sec * 1_000_000_000 + nanosec
@@ -294,8 +298,10 @@ class Recorder(Node):
         self._write(cid, data, now, pub)
 
     def _advance(self, topic: str, stamp: int) -> None:
-        """Lockstep: note the newest stamp of a paced topic; publish the progress when the
-        minimum over all of them moved on by ``progress_period``."""
+        """
+        Lockstep: note the newest stamp of a paced topic; publish the progress when the
+        minimum over all of them moved on by ``progress_period``.
+        """
         if stamp <= self._newest[topic]:
             return
         self._newest[topic] = stamp
@@ -331,9 +337,11 @@ class Recorder(Node):
 
     # -- shutdown --------------------------------------------------------------------------
     def drain(self, executor, max_s: float = DRAIN_MAX_S) -> None:
-        """After a stop request: take the samples already delivered, until none came for
+        """
+        After a stop request: take the samples already delivered, until none came for
         `QUIET_S` (publishers still alive repair what the recorder has not acknowledged), at
-        most ``max_s``."""
+        most ``max_s``.
+        """
         if self.writer is None or self.write_error is not None:
             return
         deadline = time.monotonic() + max_s

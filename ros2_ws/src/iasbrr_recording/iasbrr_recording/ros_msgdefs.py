@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Message definition text and type hash for 'pkg/msg/Type', read from the typesupport.
+"""
+Message definition text and type hash for 'pkg/msg/Type', read from the typesupport.
 
 ROS side of the bag layer (imports message packages, hence the ``ros_`` prefix;
 see tests/test_core_is_ros_free.py). iasbrr_recording.bag itself stays ROS-free
@@ -135,9 +136,11 @@ def _canonical(type_name: str) -> str:
 
 
 def message_class(type_name: str):
-    """The Python message class for 'pkg/msg/Type' (or 'pkg/Type'). Without the tf2_msgs
+    """
+    The Python message class for 'pkg/msg/Type' (or 'pkg/Type'). Without the tf2_msgs
     package, tf2_msgs/msg/TFMessage is the raw-only stand-in of iasbrr_common.ros_tf,
-    whose typesupport embeds its definition like any other."""
+    whose typesupport embeds its definition like any other.
+    """
     pkg, name = _split(type_name)
     try:
         module = importlib.import_module(f'{pkg}.msg')
@@ -172,7 +175,8 @@ def _cstr(s: _RString) -> str:
 
 
 def embedded_sources(type_name: str) -> dict[str, tuple[str, str]]:
-    """{'pkg/msg/Type': (encoding, raw_text)} for the type and everything it references.
+    """
+    {'pkg/msg/Type': (encoding, raw_text)} for the type and everything it references.
 
     raw_text is the embedded copy (final newline dropped), exactly as stored.
     """

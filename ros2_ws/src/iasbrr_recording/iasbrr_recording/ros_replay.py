@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Replay a recorded bag onto its original topics, with the original timing (``ros2 bag play``).
+"""
+Replay a recorded bag onto its original topics, with the original timing (``ros2 bag play``).
 
 ROS side of the bag layer (rclpy, message packages: hence the ``ros_`` prefix, see
 tests/test_core_is_ros_free.py). Command line: ``scripts/replay.py``.
@@ -302,7 +303,8 @@ def _err(msg: str, end: str = '\n') -> None:
 
 
 class Player:
-    """Publishes a ReplayPlan. ``run()`` returns the number of messages published.
+    """
+    Publishes a ReplayPlan. ``run()`` returns the number of messages published.
 
     ``delay``: wall seconds between creating the publishers and the first message (lets
     running subscribers discover and match them; rosbag2's --delay, default 0 there).

@@ -12,6 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Studies across many runs: bag analysis and reports (`analysis`), the controller comparison of
+"""
+Studies across many runs: bag analysis and reports (`analysis`), the controller comparison of
 Table I (`compare`), gain tuning (`tuning`), the robustness gate (`robustness`) and the learning
-study (`learning_study`); `cases` holds the tasks and gain sets they share."""
+study (`learning_study`); `cases` holds the tasks and gain sets they share.
+"""

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""What the studies share: the tasks, the controllers, the gain sets (shipped or tuned) and the
+"""
+What the studies share: the tasks, the controllers, the gain sets (shipped or tuned) and the
 scenario cases built from the shipped scenarios (ROS-free).
 
 The robustness cases patch a shipped scenario's data (deep merge) and go through the strict
@@ -57,8 +58,10 @@ def controllers() -> tuple[str, ...]:
 
 
 def parse_list(text: str | None, allowed: Iterable[str], what: str) -> tuple[str, ...]:
-    """``"a,b"`` -> ``("a", "b")`` checked against ``allowed`` (None: all of them); an unknown
-    name raises `ScenarioError` (one line, exit 2 in the commands)."""
+    """
+    ``"a,b"`` -> ``("a", "b")`` checked against ``allowed`` (None: all of them); an unknown
+    name raises `ScenarioError` (one line, exit 2 in the commands).
+    """
     allowed = tuple(allowed)
     if text is None:
         return allowed
@@ -99,8 +102,10 @@ def tuned_dir() -> Path:
 
 
 def load_tuned(controller: str, folder: Path | None = None) -> dict | None:
-    """The ``controller`` override section that gives ``controller`` its law's tuned gains, or
-    None when that law has no tuned file."""
+    """
+    The ``controller`` override section that gives ``controller`` its law's tuned gains, or
+    None when that law has no tuned file.
+    """
     law = CONTROLLERS[controller].law
     path = (folder or tuned_dir()) / f"{law}.yaml"
     if not path.exists():
@@ -110,8 +115,10 @@ def load_tuned(controller: str, folder: Path | None = None) -> dict | None:
 
 
 def controller_overrides(controller: str, gains: str = "tuned") -> dict:
-    """The ``controller`` section that runs ``controller`` with the ``gains`` set: ``tuned``
-    (its law's tuned file, when there is one) or ``shipped`` (the scenario's gains)."""
+    """
+    The ``controller`` section that runs ``controller`` with the ``gains`` set: ``tuned``
+    (its law's tuned file, when there is one) or ``shipped`` (the scenario's gains).
+    """
     if gains not in GAIN_SETS:
         raise ValueError(f"--gains: unknown gain set {gains!r}; choose from {', '.join(GAIN_SETS)}")
     tuned = load_tuned(controller) if gains == "tuned" else None
@@ -143,16 +150,20 @@ def uses_ihsmc_gains(controller: str) -> bool:
 
 
 def binary_tree_edges(names: list[str]) -> list[list[str]]:
-    """``[source, target]`` edges of a balanced binary spanning tree: robot k (0-based, k > 0)
+    """
+    ``[source, target]`` edges of a balanced binary spanning tree: robot k (0-based, k > 0)
     receives from robot (k - 1) // 2; robot 0 is the one pinned to the leader. Depth
-    ``floor(log2 n)``, every robot has one in-neighbour (s_ii = 1)."""
+    ``floor(log2 n)``, every robot has one in-neighbour (s_ii = 1).
+    """
     return [[names[(k - 1) // 2], names[k]] for k in range(1, len(names))]
 
 
 def team_data(data: dict, n: int, side: float = 1.0, spread: float = 0.2) -> dict:
-    """``data`` with ``n`` robots on the loader's triangular lattice (spacing ``side``), each
+    """
+    ``data`` with ``n`` robots on the loader's triangular lattice (spacing ``side``), each
     starting ``spread`` m from its formation target in a fixed direction (golden-angle spiral),
-    with small tilts, and a binary spanning-tree graph pinned at robot_1."""
+    with small tilts, and a binary spanning-tree graph pinned at robot_1.
+    """
     names = [f"robot_{k + 1}" for k in range(n)]
     offsets = triangle_offsets(n, side=side)
     start = trajectory_from_dict(data["trajectory"]).sample(np.zeros(1))[0][0]
@@ -243,10 +254,12 @@ def find_case(name: str) -> Case:
 
 def build_case(case: str, task: str, controller: str, overrides: dict | None = None,
                gains: str = "tuned") -> Scenario | None:
-    """The scenario of ``case`` on the shipped ``task`` for ``controller`` with the ``gains``
+    """
+    The scenario of ``case`` on the shipped ``task`` for ``controller`` with the ``gains``
     set (`tuning.controller_overrides`); None when the case does not apply to the controller
     (``sign_switching`` on a non-IHSMC law). ``overrides`` deep-merge last (e.g.
-    ``{"duration": 2.0}``)."""
+    ``{"duration": 2.0}``).
+    """
     c = find_case(case)
     if c.ihsmc_only and not uses_ihsmc_gains(controller):
         return None

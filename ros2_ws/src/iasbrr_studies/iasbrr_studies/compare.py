@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Controller comparison (this project's Table I and Figs. 5-6 of the paper), ROS-free.
+"""
+Controller comparison (this project's Table I and Figs. 5-6 of the paper), ROS-free.
 
 Every controller named in ``CONTROLLERS`` (the tuple the scenario loader accepts as
 ``controller.name``) runs the shipped ``p2p``, ``line`` and ``circle`` scenarios (three robots,
@@ -76,9 +77,11 @@ COMPUTE_DEFINITION = (
 @numba.njit(cache=True)
 def _control_loop(centralised, law, learner, gains, s_nom, p2m, tau_max, states, offset_pos,
                   leader_log, A, b, S, lp, rates, leakage, sigma_min, input_scale, dims, dt):
-    """The team control kernel once per logged step (states (N, n, 2, 4), offset_pos (N, n, 2)
+    """
+    The team control kernel once per logged step (states (N, n, 2, 4), offset_pos (N, n, 2)
     position offsets incl. field shifts, leader_log (N, 3, 2)); returns the last command so
-    that the work cannot be optimised away."""
+    that the work cannot be optimised away.
+    """
     N, n = states.shape[0], states.shape[1]
     offsets = np.zeros((n, 3, 2))
     u = np.zeros((n, 2))
@@ -111,7 +114,8 @@ def _loop_args(sc: Scenario, setup, states, offset_pos, leader) -> tuple:
 
 
 def control_cost_us(sc: Scenario, result: RunResult, repeats: int = 3) -> float:
-    """Mean time [us] of one robot's control law per step, re-running the compiled team
+    """
+    Mean time [us] of one robot's control law per step, re-running the compiled team
     control kernel over the logged (true) states of ``result``; the plant is not stepped.
     Measured on this thread's CPU clock, so that other processes on a shared machine do not
     count (on an idle machine it equals the wall time).
@@ -119,7 +123,8 @@ def control_cost_us(sc: Scenario, result: RunResult, repeats: int = 3) -> float:
     `_control_loop` / `_loop_args` are the only code to adapt when the kernels' signatures
     change. Sensor noise is not re-drawn (the cost does not depend on the values); the field
     shifts enter as the logged reference positions. Best of ``repeats`` timings (each from the
-    initial estimator parameters), so that other load on the machine counts least."""
+    initial estimator parameters), so that other load on the machine counts least.
+    """
     steps = result.steps_done
     if steps == 0:
         return float("nan")
@@ -139,8 +144,10 @@ def control_cost_us(sc: Scenario, result: RunResult, repeats: int = 3) -> float:
 
 
 def lockstep_compute_us(sc: Scenario, log_dir: str | Path) -> float:
-    """Mean of the ``compute_ns`` the controller nodes logged (one per step) [us]; NaN when
-    the logs hold none."""
+    """
+    Mean of the ``compute_ns`` the controller nodes logged (one per step) [us]; NaN when
+    the logs hold none.
+    """
     values = []
     for name in sc.robot_names:
         path = Path(log_dir) / f"{name}__controller.npz"
@@ -210,8 +217,10 @@ def _extra(run: Run) -> dict:
 
 def best_marks(rows: list[dict], fell: dict[tuple[str, str], bool] | None = None,
                keys: tuple[str, ...] = MARKED) -> set:
-    """``{(task, controller, key)}`` of the smallest value per task and key, among runs that
-    did not fall (a fallen run's integrals stop early and would look best). Ties all marked."""
+    """
+    ``{(task, controller, key)}`` of the smallest value per task and key, among runs that
+    did not fall (a fallen run's integrals stop early and would look best). Ties all marked.
+    """
     fell = fell or {}
     marks = set()
     for task in dict.fromkeys(r["task"] for r in rows):
@@ -280,9 +289,11 @@ def table_csv(rows: list[dict], extras: list[dict] | None = None) -> str:
 # --------------------------------------------------------------------------- figures
 
 def formation_errors(result: RunResult) -> tuple[np.ndarray, np.ndarray]:
-    """Per step: ``max_i |x_i - x_i*|`` to the tracked reference (what the indexes integrate)
+    """
+    Per step: ``max_i |x_i - x_i*|`` to the tracked reference (what the indexes integrate)
     and the formation-shape error ``max_i |(x_i - x_bar) - (f_i - f_bar)|`` (the triangle's
-    distortion, whatever the field shifts do to the whole formation) [m]."""
+    distortion, whatever the field shifts do to the whole formation) [m].
+    """
     pos = result.state[:, :, :, STATE_X]
     track = np.linalg.norm(pos - result.reference, axis=2).max(axis=1)
     f = np.asarray(result.scenario.offsets, dtype=float)
@@ -377,10 +388,12 @@ def compare(names: Iterable[str] | None = None, tasks: Iterable[str] | None = No
             mode: str = "inprocess", out: str | Path | None = None,
             overrides: dict | None = None, figures: bool = True, gains: str = "tuned",
             progress: Callable[[str], None] | None = None) -> CompareResult:
-    """Run every controller on every task (Table I) and on the task's obstacle scenario
+    """
+    Run every controller on every task (Table I) and on the task's obstacle scenario
     (Fig. 6); write ``table.md``, ``table.csv`` and the figures to ``out`` when given.
     ``overrides`` patch every scenario (e.g. ``{"duration": 2.0}`` for quick runs); ``gains``
-    picks each law's tuned gains or the shipped ones (`tuning.controller_overrides`)."""
+    picks each law's tuned gains or the shipped ones (`tuning.controller_overrides`).
+    """
     names = tuple(names) if names is not None else controllers()
     tasks = tuple(tasks) if tasks is not None else TASKS
     parse_list(",".join(names), controllers(), "controllers")
@@ -428,8 +441,10 @@ def compare(names: Iterable[str] | None = None, tasks: Iterable[str] | None = No
 
 
 def add_study_arguments(parser, outputs: str) -> None:
-    """The options `scripts/compare.py` and `scripts/robustness.py` share (``outputs``: what
-    ``--out`` receives)."""
+    """
+    The options `scripts/compare.py` and `scripts/robustness.py` share (``outputs``: what
+    ``--out`` receives).
+    """
     parser.add_argument("--out", help=f"folder for {outputs} (default: a new temporary folder)")
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     parser.add_argument("--controllers", help=f"comma-separated, default all: "
@@ -442,9 +457,11 @@ def add_study_arguments(parser, outputs: str) -> None:
 
 
 def splice_doc(path: str | Path, block: str, text: str | None = None) -> None:
-    """Replace what lies between ``<!-- BEGIN block -->`` and ``<!-- END block -->`` in the
+    """
+    Replace what lies between ``<!-- BEGIN block -->`` and ``<!-- END block -->`` in the
     Markdown file ``path`` with ``text`` (the generated tables of docs/results.md); with
-    ``text=None`` only check that the file has that block (`ScenarioError` if not)."""
+    ``text=None`` only check that the file has that block (`ScenarioError` if not).
+    """
     path = Path(path)
     try:
         doc = path.read_text()

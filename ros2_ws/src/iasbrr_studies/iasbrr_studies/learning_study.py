@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The learning study of issue 13: when does the ORFBLs term help, and why (ROS-free).
+"""
+The learning study of issue 13: when does the ORFBLs term help, and why (ROS-free).
 
 Grid (`GRID`): learning-rate scale x switching-gain scale x uncertainty x task, for the ORFBLs
 law (``orfbls_ihsmc``) against the same gains without estimator (``ihsmc``, which does not
@@ -186,8 +187,10 @@ def with_ratios(rows: list[dict]) -> list[dict]:
 
 
 def plot_heatmaps(rows: list[dict], out_dir) -> list:
-    """One PNG per quantity (ITAE ratio, chattering ratio, R^2, falls): a panel per task and
-    uncertainty, k5 scale x rate scale, for the learning setup."""
+    """
+    One PNG per quantity (ITAE ratio, chattering ratio, R^2, falls): a panel per task and
+    uncertainty, k5 scale x rate scale, for the learning setup.
+    """
     from pathlib import Path
 
     from matplotlib.figure import Figure
@@ -236,8 +239,10 @@ def plot_heatmaps(rows: list[dict], out_dir) -> list:
 
 
 def table_markdown(rows: list[dict], rate_scale: float, k5_scale: float) -> str:
-    """Per task and uncertainty: the paper's settings and the learning setup at one grid point,
-    each against its estimator-free run."""
+    """
+    Per task and uncertainty: the paper's settings and the learning setup at one grid point,
+    each against its estimator-free run.
+    """
     ratios = with_ratios(rows)
     lines = ["| task | uncertainty | paper: ITAE ihsmc → orfbls (ratio) | R² | "
              f"learning (rates ×{rate_scale:g}, k5 ×{k5_scale:g}): ITAE ihsmc → orfbls "

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Robustness study of every controller, ROS-free: plant variations, disturbances, noise, the
+"""
+Robustness study of every controller, ROS-free: plant variations, disturbances, noise, the
 paper's gain-sign rule and larger teams (the cases are `cases.CASES`).
 
 A run passes when no robot falls (every ``|theta| < fall_limit`` for the whole run) and the

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""One gain-tuning procedure, applied with the same budget to every control law (ROS-free).
+"""
+One gain-tuning procedure, applied with the same budget to every control law (ROS-free).
 
 The comparison is only fair if no controller gets more tuning effort than another. Each law's
 gains (``TUNABLE``; estimator sizes and learning rates stay at their shared values) are tuned by

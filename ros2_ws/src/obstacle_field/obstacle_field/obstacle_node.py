@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Obstacle node: the potential field (eqs. 38-42) for the whole team, and the scene markers.
+"""
+Obstacle node: the potential field (eqs. 38-42) for the whole team, and the scene markers.
 
     ros2 run obstacle_field obstacle_node --ros-args --params-file run.yaml
 

@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Repulsive potential field (paper eqs. 38-42) with bounded, smooth reference shifts.
+"""
+Repulsive potential field (paper eqs. 38-42) with bounded, smooth reference shifts.
 
 Paper model
 -----------
@@ -92,7 +93,8 @@ N_PARAMS = 11
 # ------------------------------------------------------------ numba kernels
 @numba.njit(cache=True)
 def _add_pair_shift(dx, dy, radius, K, rho0, rho_min, fallback_x, out):
-    """Add the shift of one repulsor to ``out``; return its potential.
+    """
+    Add the shift of one repulsor to ``out``; return its potential.
 
     ``(dx, dy) = q - c`` [m], clearance ``rho = |q - c| - radius``.  For
     coincident centres the direction is ``(fallback_x, 0)``.
@@ -117,7 +119,8 @@ def _add_pair_shift(dx, dy, radius, K, rho0, rho_min, fallback_x, out):
 
 @numba.njit(cache=True)
 def repulsive_shift(q, centres, radii, K, rho0, rho_min, out):
-    """Summed obstacle shift ``-grad U_oa`` at ``q`` (eqs. 40-41).
+    """
+    Summed obstacle shift ``-grad U_oa`` at ``q`` (eqs. 40-41).
 
     Parameters
     ----------
@@ -142,6 +145,7 @@ def repulsive_shift(q, centres, radii, K, rho0, rho_min, out):
     -------
     float
         Potential ``U_oa`` [m^2] (with the floored ``rho``).
+
     """
     if not 0.0 < rho_min < rho0:
         raise ValueError("repulsive_shift: need 0 < rho_min < rho0")
@@ -155,7 +159,8 @@ def repulsive_shift(q, centres, radii, K, rho0, rho_min, out):
 
 @numba.njit(cache=True)
 def robot_robot_shift(i, positions, robot_radius, K_ca, rho0_ca, rho_min, out):
-    """Inter-robot shift ``-grad U_ca`` of robot ``i`` (eq. 39, ``j != i``).
+    """
+    Inter-robot shift ``-grad U_ca`` of robot ``i`` (eq. 39, ``j != i``).
 
     Parameters
     ----------
@@ -179,6 +184,7 @@ def robot_robot_shift(i, positions, robot_radius, K_ca, rho0_ca, rho_min, out):
     -------
     float
         Potential ``U_ca`` of robot ``i`` [m^2].
+
     """
     if not 0.0 < rho_min < rho0_ca:
         raise ValueError("robot_robot_shift: need 0 < rho_min < rho0_ca")
@@ -199,7 +205,8 @@ def robot_robot_shift(i, positions, robot_radius, K_ca, rho0_ca, rho_min, out):
 
 @numba.njit(cache=True)
 def clip_norm(vec2, max_norm):
-    """Scale ``vec2`` (shape (2,)) in place so that ``|vec2| <= max_norm``.
+    """
+    Scale ``vec2`` (shape (2,)) in place so that ``|vec2| <= max_norm``.
 
     Returns the norm before clipping.
     """
@@ -213,7 +220,8 @@ def clip_norm(vec2, max_norm):
 
 @numba.njit(cache=True)
 def filter_step(state, u, omega, dt, max_rate, max_accel):
-    """Advance the critically damped shift filter by ``dt`` (in place).
+    """
+    Advance the critically damped shift filter by ``dt`` (in place).
 
     Per axis ``c_ddot = omega^2 (u - c) - 2 omega c_dot`` with ``u`` held
     constant over the step.  With ``e = c - u`` the exact solution for the
@@ -250,6 +258,7 @@ def filter_step(state, u, omega, dt, max_rate, max_accel):
         Bound on ``|c_dot|`` [m/s].
     max_accel : float
         Bound on ``|c_ddot|`` [m/s^2].
+
     """
     decay = math.exp(-omega * dt)
     c0x = state[0, 0]
@@ -297,7 +306,8 @@ def filter_step(state, u, omega, dt, max_rate, max_accel):
 @numba.njit(cache=True)
 def field_step(strategy_code, leader_pos, robot_positions, obstacle_centres, obstacle_radii, params, dt,
                robot_filters, leader_filter, robot_raw_out, leader_raw_out):
-    """One team-level avoidance step: raw shifts (clipped) and filter updates.
+    """
+    One team-level avoidance step: raw shifts (clipped) and filter updates.
 
     Parameters
     ----------
@@ -331,6 +341,7 @@ def field_step(strategy_code, leader_pos, robot_positions, obstacle_centres, obs
         Overwritten with each robot's clipped raw shift [m].
     leader_raw_out : float64 array, shape (2,)
         Overwritten with the leader's clipped raw shift [m].
+
     """
     if strategy_code != STRATEGY_FORMATION and strategy_code != STRATEGY_INDEPENDENT:
         raise ValueError("field_step: unknown strategy code")
@@ -378,7 +389,8 @@ MOTIONS = ("static", "linear", "circle")
 
 @dataclass(frozen=True)
 class Obstacle:
-    """A disc obstacle in the XY plane.
+    """
+    A disc obstacle in the XY plane.
 
     Parameters
     ----------
@@ -403,6 +415,7 @@ class Obstacle:
     angular_speed : float or None
         Angular speed of the circular path [rad/s], CCW positive (required
         for ``"circle"``).
+
     """
 
     name: str
@@ -462,7 +475,8 @@ class Obstacle:
 
 
 def obstacles_from_list(items, where: str = "obstacles") -> tuple[Obstacle, ...]:
-    """Build obstacles from a list of mappings with the :class:`Obstacle` fields.
+    """
+    Build obstacles from a list of mappings with the :class:`Obstacle` fields.
 
     ``name`` defaults to ``"obstacle_<k>"``; ``position`` and ``radius`` are
     required.
@@ -471,6 +485,7 @@ def obstacles_from_list(items, where: str = "obstacles") -> tuple[Obstacle, ...]
     ------
     ValueError
         Naming the entry and key, e.g. ``"obstacles[1].radius: missing"``.
+
     """
     if isinstance(items, (str, bytes, Mapping)) or not isinstance(items, Sequence):
         raise ValueError(f"{where}: expected a list of mappings, got {type(items).__name__}")
@@ -507,7 +522,8 @@ def _gain_for(shift: float, rho: float, rho0: float) -> float:
 
 @dataclass(frozen=True)
 class FieldConfig:
-    """Parameters of the avoidance field (SI units).
+    """
+    Parameters of the avoidance field (SI units).
 
     Defaults are chosen for ball robots with a ~0.13 m ball and ~0.2 m body
     radius (paper gives no values): ``robot_radius = 0.25`` m; obstacle safe
@@ -551,6 +567,7 @@ class FieldConfig:
         "formation" strategy [m]; the caller sets it to the formation radius
         ``max_i |f_i|`` so that the nearest robot, not the centroid, keeps the
         clearance.
+
     """
 
     K_oa: float = _gain_for(0.3, 0.3, 0.6)
