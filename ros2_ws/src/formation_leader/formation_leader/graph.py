@@ -139,7 +139,8 @@ class CommunicationGraph:
         A = np.array(self.A, dtype=np.float64)
         b = np.array(self.b, dtype=np.float64)
         if A.shape != (n, n):
-            raise GraphError(f"A must be square with shape ({n}, {n}) for {n} names, got {A.shape}")
+            raise GraphError(f"A must be square with shape ({n}, {n}) for {n} names, "
+                             f"got {A.shape}")
         if b.shape != (n,):
             raise GraphError(f"b must have shape ({n},), got {b.shape}")
         for label, array in (("A", A), ("b", b)):
@@ -205,7 +206,8 @@ class CommunicationGraph:
         for edge in edges:
             edge = tuple(edge)
             if len(edge) not in (2, 3):
-                raise GraphError(f"edge {edge!r}: expected (source, target) or (source, target, weight)")
+                raise GraphError(f"edge {edge!r}: expected (source, target) or "
+                                 "(source, target, weight)")
             source, target = edge[0], edge[1]
             label = f"edge {source} -> {target}"
             try:
@@ -224,7 +226,8 @@ class CommunicationGraph:
             seen_edges.add((source, target))
             A[index[target], index[source]] = weight
         if isinstance(pinned, str):
-            raise GraphError(f"pinned: expected a mapping or a list of robot names, got {pinned!r}")
+            raise GraphError(f"pinned: expected a mapping or a list of robot names, "
+                             f"got {pinned!r}")
         b = np.zeros(n)
         items = pinned.items() if isinstance(pinned, Mapping) else ((name, 1.0) for name in pinned)
         for name, weight in items:
@@ -233,7 +236,8 @@ class CommunicationGraph:
             try:
                 weight = float(weight)
             except (TypeError, ValueError, OverflowError):    # 10**400 has no float
-                raise GraphError(f"pinned {name}: weight must be a number, got {weight!r}") from None
+                raise GraphError(
+                    f"pinned {name}: weight must be a number, got {weight!r}") from None
             if not np.isfinite(weight) or weight <= 0.0:
                 raise GraphError(f"pinned {name}: weight must be finite and > 0, got {weight}")
             b[index[name]] = weight
@@ -353,7 +357,7 @@ class CommunicationGraph:
         return float(self.b[i])
 
     def pinned(self, i: int) -> bool:
-        """True iff robot ``i`` receives the virtual leader's reference."""
+        """Return True iff robot ``i`` receives the virtual leader's reference."""
         return bool(self.b[i] > 0.0)
 
     def reachable_from_leader(self) -> np.ndarray:
@@ -421,7 +425,8 @@ def tree(names: Iterable[str]) -> CommunicationGraph:
     ``S = [[1,0,0],[-1,1,0],[-1,0,1]]`` and ``q = [1, 2, 2]``.
     """
     names = tuple(names)
-    return CommunicationGraph.from_edges(names, [(names[0], other) for other in names[1:]], [names[0]])
+    return CommunicationGraph.from_edges(names, [(names[0], other) for other in names[1:]],
+                                         [names[0]])
 
 
 def chain(names: Iterable[str]) -> CommunicationGraph:

@@ -39,8 +39,8 @@ from sensor_msgs.msg import JointState
 from iasbrr_common.frames import WORLD_FRAME, yaw_quaternion
 from iasbrr_common.ros_io import IasbrrNode, Param, joint_state, qos_profile, run_node
 from iasbrr_common.topics import (CLOCK_TOPIC, LEADER_POSE_TOPIC, PROGRESS_QOS,
-                                      PROGRESS_TOPIC, REALTIME_CLOCK_QOS, REFERENCE_TOPIC,
-                                      VIEW_QOS, XY_NAMES, stamp_of, step_of, viz_every)
+                                  PROGRESS_TOPIC, REALTIME_CLOCK_QOS, REFERENCE_TOPIC, VIEW_QOS,
+                                  XY_NAMES, stamp_of, step_of, viz_every)
 from iasbrr_common.wiring import leader_inputs
 
 from .trajectory import TRAJECTORY_TYPES, trajectory_from_dict
@@ -108,8 +108,9 @@ class LeaderNode(IasbrrNode):
 
     def _trajectory(self):
         """
-        The trajectory of ``trajectory.type`` from its ``trajectory.<field>`` parameters
-        (declared once the type is known).
+        Return the trajectory of ``trajectory.type``, from its ``trajectory.<field>`` parameters.
+
+        Those parameters are declared here, once the type is known.
         """
         kind = self.params["trajectory.type"]
         if kind not in TRAJECTORY_TYPES:
@@ -130,9 +131,11 @@ class LeaderNode(IasbrrNode):
 
     def clock_listeners(self) -> int:
         """
-        Realtime: the nodes listening to /clock, not counting launchers' progress displays
-        (a team split over several launchers has one per launcher), each node once (the
-        recorder has two: its recording and its sim-time subscription).
+        Realtime: count the nodes listening to /clock.
+
+        Launchers' progress displays do not count (a team split over several launchers has one
+        per launcher); each node counts once (the recorder has two subscriptions: its recording
+        and its sim-time subscription).
         """
         return len({(e.node_namespace, e.node_name)
                     for e in self.get_subscriptions_info_by_topic(CLOCK_TOPIC)
@@ -140,8 +143,9 @@ class LeaderNode(IasbrrNode):
 
     def listeners_now(self) -> int:
         """
-        Realtime: count the /clock subscribers, logging a change (a host lost after its
-        DDS lease ran out, or rediscovered).
+        Realtime: count the /clock subscribers, logging a change.
+
+        A change is a host lost after its DDS lease ran out, or rediscovered.
         """
         count = self.clock_listeners()
         if count != self.listeners and self.tick_k > 0:
@@ -203,8 +207,9 @@ class LeaderNode(IasbrrNode):
 
     def wall_tick(self) -> None:
         """
-        Realtime: one period per timer tick, but never more than `MAX_LAG` periods behind
-        wall time since the start: a briefly late timer stretches sim time (the whole team
+        Realtime: one period per timer tick, never more than `MAX_LAG` periods behind wall time.
+
+        Wall time counts from the start. A briefly late timer stretches sim time (the whole team
         waits, which keeps the loop intact under load), a timer late for longer skips periods.
         Every host's own clock, which a node falls back on when /clock stops
         (`holdover.TickClock`), therefore agrees with /clock to within MAX_LAG periods.

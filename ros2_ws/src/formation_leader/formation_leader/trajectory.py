@@ -341,7 +341,8 @@ def trajectory_from_dict(d: Mapping, where: str = "trajectory") -> Trajectory:
         raise ValueError(f"{where}.type: missing")
     kind = d["type"]
     if not isinstance(kind, str) or kind not in TRAJECTORY_TYPES:
-        raise ValueError(f"{where}.type: unknown {kind!r} (allowed: {', '.join(TRAJECTORY_TYPES)})")
+        raise ValueError(f"{where}.type: unknown {kind!r} "
+                         f"(allowed: {', '.join(TRAJECTORY_TYPES)})")
     cls = TRAJECTORY_TYPES[kind]
     spec = fields(cls)
     required = [f.name for f in spec if f.default is MISSING]
@@ -365,7 +366,7 @@ def _count(names_or_n) -> int:
 
 def triangle_offsets(names_or_n, side: float = 1.0, heading: float = 0.0) -> np.ndarray:
     """
-    Formation offsets ``f_i`` on a triangular lattice, centroid at the leader.
+    Return formation offsets ``f_i`` on a triangular lattice, centroid at the leader.
 
     For three robots: an equilateral triangle of edge ``side`` whose centroid
     is the virtual leader (paper Fig. 6: "the center is the virtual leader"),
@@ -397,7 +398,8 @@ def triangle_offsets(names_or_n, side: float = 1.0, heading: float = 0.0) -> np.
     m = math.isqrt(n) + 3
     i, j = np.meshgrid(np.arange(-m, m + 1), np.arange(-m, m + 1), indexing="ij")
     lattice = np.stack((i.ravel() + 0.5 * j.ravel(), 0.5 * math.sqrt(3.0) * j.ravel()), axis=1)
-    rel = lattice - np.array([0.5, 0.5 / math.sqrt(3.0)])  # centroid of (0,0), (1,0), (1/2, sqrt3/2)
+    # centroid of (0,0), (1,0), (1/2, sqrt3/2)
+    rel = lattice - np.array([0.5, 0.5 / math.sqrt(3.0)])
     rel = np.stack((rel[:, 1], -rel[:, 0]), axis=1)  # rotate by -90 deg: a vertex points to +x
     dist = np.round(np.hypot(rel[:, 0], rel[:, 1]), 9)
     angle = np.round(np.mod(np.arctan2(rel[:, 1], rel[:, 0]) + 1e-9, 2.0 * math.pi), 9)
@@ -415,7 +417,7 @@ def formation_radius(offsets: np.ndarray) -> float:
 
 def offsets_from_dict(d: Mapping, names: Sequence[str], where: str = "formation") -> np.ndarray:
     """
-    Formation offsets from a configuration mapping.
+    Return the formation offsets of a configuration mapping.
 
     Parameters
     ----------
