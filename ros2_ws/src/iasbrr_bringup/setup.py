@@ -33,7 +33,9 @@ setup(
     zip_safe=True,
     maintainer='IASBRR developers',
     maintainer_email='dev@iasbrr.invalid',
-    description='One run of the IASBRR formation system: scenario loader, in-process reference run, metrics, launcher and node parameters, DDS environment, shipped scenarios and the Fast DDS profile.',
+    description=('One run of the IASBRR formation system: scenario loader, in-process '
+                 'reference run, metrics, launcher and node parameters, DDS environment, '
+                 'shipped scenarios and the Fast DDS profile.'),
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

@@ -13,9 +13,10 @@
 # limitations under the License.
 
 """
-Command-line plumbing of the commands that run one scenario: the SCENARIO argument with its
-``--controller``/``--duration`` overrides, and the metrics report (the rest is
-`iasbrr_common.console`).
+Command-line plumbing of the commands that run one scenario.
+
+The SCENARIO argument with its ``--controller``/``--duration`` overrides, and the metrics report
+(the rest is `iasbrr_common.console`).
 """
 
 from __future__ import annotations
@@ -35,8 +36,10 @@ __all__ = ["add_scenario_arguments", "scenario_from_args", "print_report"]
 
 def add_scenario_arguments(parser: argparse.ArgumentParser, out_help: str) -> None:
     """
-    SCENARIO, --controller, --duration, --out (its help: what this command writes there),
-    --json, --quiet; the epilog lists the shipped scenarios and the controllers.
+    Add SCENARIO, --controller, --duration, --out, --json and --quiet to ``parser``.
+
+    ``out_help`` is the help of --out: what this command writes there. The epilog lists the
+    shipped scenarios and the controllers.
     """
     shipped = ", ".join(shipped_scenarios())
     parser.add_argument("scenario", help=f"a shipped scenario ({shipped}) or the path of a "
@@ -65,7 +68,7 @@ def scenario_from_args(args: argparse.Namespace) -> Scenario:
 
 
 def print_report(report: dict[str, Any], as_json: bool = False) -> None:
-    """The metrics of a run on stdout: one JSON object, or a table for people."""
+    """Print the metrics of a run on stdout: one JSON object, or a table for people."""
     if as_json:
         print(dump_json(report))
         return

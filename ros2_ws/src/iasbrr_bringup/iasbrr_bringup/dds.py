@@ -99,7 +99,7 @@ def _span() -> int:
 
 
 def _port_free(domain_id: int) -> bool:
-    """True if participant 0's discovery port of this domain is free on 127.0.0.1."""
+    """Return True if participant 0's discovery port of this domain is free on 127.0.0.1."""
     port = 7400 + 250 * domain_id + 10
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         try:
@@ -111,8 +111,9 @@ def _port_free(domain_id: int) -> bool:
 
 def _try_lock(domain_id: int) -> bool:
     """
-    Hold an exclusive lock on a per-domain file for the rest of this process; False when
-    the domain is taken, by another process or already by this one.
+    Hold an exclusive lock on a per-domain file for the rest of this process.
+
+    Return False when the domain is taken, by another process or already by this one.
     """
     if domain_id in _held_locks:
         return False
@@ -133,7 +134,7 @@ def _try_lock(domain_id: int) -> bool:
 
 def unique_domain_id(seed: str | None = None) -> int:
     """
-    A ROS domain id in [DOMAIN_ID_MIN, DOMAIN_ID_MAX].
+    Return a ROS domain id in [DOMAIN_ID_MIN, DOMAIN_ID_MAX].
 
     With ``seed``: a pure function of the seed (no locks, no probing).
     Without: starts from a pid+time hash and takes the first id whose lock file
@@ -158,7 +159,8 @@ def check_domain_id(value: int | str, what: str = '--domain-id') -> int:
     try:
         domain = int(str(value).strip())
     except ValueError:
-        raise ValueError(f'{what}: must be an integer 0-{DOMAIN_ID_LIMIT}, got {value!r}') from None
+        raise ValueError(
+            f'{what}: must be an integer 0-{DOMAIN_ID_LIMIT}, got {value!r}') from None
     if not 0 <= domain <= DOMAIN_ID_LIMIT:
         raise ValueError(f'{what}: must be 0-{DOMAIN_ID_LIMIT} (DDS ports above 65535 '
                          f'otherwise), got {domain}')
@@ -167,8 +169,10 @@ def check_domain_id(value: int | str, what: str = '--domain-id') -> int:
 
 def user_domain_id(explicit: int | None, base: Mapping[str, str] | None = None) -> int | None:
     """
-    The domain the user chose: ``explicit`` (``--domain-id``) over ``ROS_DOMAIN_ID`` of
-    ``base`` (default os.environ); None when neither is set (then pick a free one).
+    Return the domain the user chose, or None.
+
+    ``explicit`` (``--domain-id``) wins over ``ROS_DOMAIN_ID`` of ``base`` (default os.environ);
+    None when neither is set (then pick a free one).
     """
     if explicit is not None:
         return check_domain_id(explicit)
@@ -184,9 +188,11 @@ WATCH_VARS = ('ROS_DOMAIN_ID', 'RMW_IMPLEMENTATION', 'ROS_AUTOMATIC_DISCOVERY_RA
 
 def watch_command(env: Mapping[str, str]) -> str:
     """
-    The line to paste into another shell (a sourced ROS 2 Jazzy) to watch a run that uses
-    ``env``: ``export`` of the domain, the rmw and the run's Fast DDS profile, so that
-    ``ros2 topic list`` there discovers the nodes over loopback only, as they do.
+    Return the line to paste into another shell to watch a run that uses ``env``.
+
+    In a shell with a sourced ROS 2 Jazzy: ``export`` of the domain, the rmw and the run's Fast
+    DDS profile, so that ``ros2 topic list`` there discovers the nodes over loopback only, as
+    they do.
     """
     import shlex
     return 'export ' + ' '.join(f'{key}={shlex.quote(env[key])}'
@@ -223,7 +229,8 @@ def localhost_env(
     return env
 
 
-def apply_localhost_env(domain_id: int | None = None, wide_discovery: bool = False) -> dict[str, str]:
+def apply_localhost_env(domain_id: int | None = None,
+                        wide_discovery: bool = False) -> dict[str, str]:
     """Apply localhost_env() to os.environ in place; returns the resulting dict."""
     env = localhost_env(domain_id, wide_discovery=wide_discovery)
     for key in _CONFLICTING + _PROFILE_VARS:
@@ -253,8 +260,9 @@ def _address(text: str, what: str) -> str:
 
 def _endpoint_profiles_xml() -> str:
     """
-    The writer and reader profiles of the localhost profile (their repair timing is one
-    fact, kept in config/fastdds_localhost.xml).
+    Return the writer and reader profiles of the localhost profile.
+
+    Their repair timing is one fact, kept in config/fastdds_localhost.xml.
     """
     text = fastdds_profile_path().read_text()
     end = text.index("</data_reader>") + len("</data_reader>")
@@ -263,10 +271,11 @@ def _endpoint_profiles_xml() -> str:
 
 def network_profile_xml(interface: str, peers: list[str] | tuple[str, ...] = ()) -> str:
     """
-    Fast DDS 2.14 profile for a team spread over hosts: UDPv4 on ``interface`` only (no
-    SHM, no multicast), discovery by unicast to ``interface`` and every address of ``peers``
-    (the other hosts), lease LEASE_S, announcements every ANNOUNCE_S; the writer and reader
-    timing of the localhost profile.
+    Return the Fast DDS 2.14 profile for a team spread over hosts.
+
+    UDPv4 on ``interface`` only (no SHM, no multicast), discovery by unicast to ``interface`` and
+    every address of ``peers`` (the other hosts), lease LEASE_S, announcements every ANNOUNCE_S;
+    the writer and reader timing of the localhost profile.
     """
     own = _address(interface, "--interface")
     hosts = [own] + [a for a in dict.fromkeys(_address(p, "--peers") for p in peers) if a != own]
@@ -338,8 +347,9 @@ def network_env(domain_id: int, interface: str, peers: list[str] | tuple[str, ..
                 profile_path: str | Path, base: Mapping[str, str] | None = None
                 ) -> dict[str, str]:
     """
-    Environment for the nodes of one host of a multi-host team: writes
-    network_profile_xml(interface, peers) to ``profile_path`` and points Fast DDS at it
+    Return the environment for the nodes of one host of a multi-host team.
+
+    Writes network_profile_xml(interface, peers) to ``profile_path`` and points Fast DDS at it
     (``SYSTEM_DEFAULT`` discovery range, as with the localhost profile).
     """
     xml = network_profile_xml(interface, peers)

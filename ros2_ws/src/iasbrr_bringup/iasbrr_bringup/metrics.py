@@ -91,7 +91,7 @@ def _fit(est: np.ndarray, truth: np.ndarray) -> dict[str, float]:
 
 def estimation(t: np.ndarray, xi_hat: np.ndarray, xi_true: np.ndarray,
                names: tuple[str, ...]) -> dict[str, Any]:
-    """The ``estimation`` object of a run: fit of xi_hat (N, n, 2) to xi_true (N, n, 2)."""
+    """Return the ``estimation`` object of a run: fit of xi_hat (N, n, 2) to xi_true (N, n, 2)."""
     keep = t >= ESTIMATION_WARMUP_S
     if keep.sum() < 2:
         keep = np.ones_like(t, dtype=bool)
@@ -122,7 +122,7 @@ def summarise(*, scenario: str, controller: str, mode: str, names: tuple[str, ..
               tilt: np.ndarray, obstacles: np.ndarray, obstacle_radii: np.ndarray,
               steps: int, wall_time_s: float, fell: bool, u: np.ndarray) -> dict[str, Any]:
     """
-    The ``--json`` object of a run (the contract shared by every command).
+    Return the ``--json`` object of a run (the contract shared by every command).
 
     position, reference, target, tilt, u: (N, n, 2); obstacles (N, k, 2), obstacle_radii (k,).
     """

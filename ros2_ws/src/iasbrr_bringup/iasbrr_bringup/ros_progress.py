@@ -33,8 +33,10 @@ __all__ = ["ProgressNode"]
 
 class ProgressNode:
     """
-    Call it regularly: it spins without blocking and prints sim time and real-time factor
-    (on a terminal one live line; otherwise a line every `LOG_PERIOD_S` wall seconds).
+    The launcher's progress display; call it regularly.
+
+    It spins without blocking and prints sim time and real-time factor (on a terminal one live
+    line; otherwise a line every `LOG_PERIOD_S` wall seconds).
     """
 
     def __init__(self, duration: float, quiet: bool = False) -> None:
@@ -69,8 +71,9 @@ class ProgressNode:
 
     def others(self, wait_s: float = 1.0) -> list[str]:
         """
-        The nodes (not hidden ones such as the ros2 CLI daemon) already in this domain:
-        the graph after discovering for ``wait_s`` wall seconds.
+        Return the nodes already in this domain, after discovering for ``wait_s`` wall seconds.
+
+        Hidden nodes, such as the ros2 CLI daemon, are left out.
         """
         deadline = time.monotonic() + wait_s
         while time.monotonic() < deadline:

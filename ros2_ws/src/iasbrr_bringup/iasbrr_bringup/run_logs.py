@@ -88,9 +88,10 @@ def timing_counts(sc: Scenario, folder: str | Path) -> dict[str, dict[str, int]]
 
 def tick_latency(sc: Scenario, folder: str | Path) -> dict[str, dict[str, float]]:
     """
-    Realtime mode: how late each node started its periods after the leader sent their
-    ``/clock`` [ms] (median, 99th percentile, largest; periods it missed are not counted).
-    Wall times of one host: a run split over several hosts is measured on each.
+    Realtime mode: how late each node started its periods after the leader's ``/clock`` [ms].
+
+    Median, 99th percentile and largest; periods a node missed are not counted. Wall times of
+    one host: a run split over several hosts is measured on each.
     """
     folder = Path(folder)
     sent = _load(folder, "/leader").get("clock_wall")
@@ -110,8 +111,9 @@ def tick_latency(sc: Scenario, folder: str | Path) -> dict[str, dict[str, float]
 
 def published_counts(folder: str | Path) -> dict[str, int]:
     """
-    Messages published per topic by the nodes whose logs are in ``folder`` (their
-    ``<node>.sent.json``, written however a node stopped).
+    Count the messages published per topic by the nodes whose logs are in ``folder``.
+
+    From their ``<node>.sent.json``, written however a node stopped.
     """
     out: dict[str, int] = {}
     for path in sorted(Path(folder).glob("*.sent.json")):
@@ -123,15 +125,16 @@ def published_counts(folder: str | Path) -> dict[str, int]:
 def bag_topics(published: dict[str, int], recorded: dict[str, int]
                ) -> dict[str, dict[str, int | None]]:
     """
-    ``{topic: {"published": n, "recorded": m}}`` for every topic either side knows;
-    ``published`` is None where no node of this run (this host) publishes the topic
-    (/rosout, /parameter_events, or a publisher on another host).
+    Return ``{topic: {"published": n, "recorded": m}}`` for every topic either side knows.
+
+    ``published`` is None where no node of this run (this host) publishes the topic (/rosout,
+    /parameter_events, or a publisher on another host).
     """
     return {topic: {"published": published.get(topic), "recorded": recorded.get(topic, 0)}
             for topic in sorted(set(published) | set(recorded))}
 
 
 def lost_messages(topics: dict[str, dict[str, int | None]]) -> dict[str, dict[str, int | None]]:
-    """The topics whose recorded count differs from a known published count."""
+    """Return the topics whose recorded count differs from a known published count."""
     return {t: c for t, c in topics.items()
             if c["published"] is not None and c["published"] != c["recorded"]}

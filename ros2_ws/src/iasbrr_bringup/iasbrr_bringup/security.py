@@ -13,7 +13,7 @@
 # limitations under the License.
 
 """
-DDS security (SROS2 enclaves): can the installed middleware do it, and is it asked for?
+DDS security (SROS2 enclaves): whether the installed middleware can do it and is asked to.
 
 ROS-free on purpose, like ``dds``: it reads the installed libraries and headers as files and
 loads nothing, so the launcher can refuse a secured run before any node starts.
@@ -100,7 +100,8 @@ class SecuritySupport:
 def _lib_dirs(prefixes: list[Path] | None) -> list[Path]:
     if prefixes is None:
         prefixes = [Path(sys.prefix)]
-        prefixes += [Path(p) for p in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p]
+        prefixes += [Path(p) for p in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep)
+                     if p]
     dirs = [p / "lib" for p in prefixes]
     dirs += [Path(p) for p in os.environ.get("LD_LIBRARY_PATH", "").split(os.pathsep) if p]
     return [d for d in dict.fromkeys(dirs) if d.is_dir()]
@@ -129,8 +130,10 @@ def _needed(path: Path) -> tuple[str, ...]:
 
 def security_support(prefixes: list[Path] | None = None) -> SecuritySupport:
     """
-    Inspect the Fast DDS and rmw_fastrtps libraries under ``prefixes`` (default: this
-    interpreter's prefix, i.e. the venv with the wheels, then ``AMENT_PREFIX_PATH``).
+    Inspect the Fast DDS and rmw_fastrtps libraries under ``prefixes``.
+
+    Default ``prefixes``: this interpreter's prefix, i.e. the venv with the wheels, then
+    ``AMENT_PREFIX_PATH``.
     """
     dirs = _lib_dirs(prefixes)
     lib = _first(dirs, ("libfastdds.so*", "libfastrtps.so*"))
@@ -156,17 +159,19 @@ def security_support(prefixes: list[Path] | None = None) -> SecuritySupport:
 
 def security_requested(env: Mapping[str, str]) -> bool:
     """
-    True when rcl would try to secure a process started with ``env`` (rcl compares the
-    variable with exactly ``true``).
+    Return True when rcl would try to secure a process started with ``env``.
+
+    rcl compares the variable with exactly ``true``.
     """
     return env.get("ROS_SECURITY_ENABLE") == "true"
 
 
 def check_security_env(env: Mapping[str, str], support: SecuritySupport | None = None) -> None:
     """
-    Raise `SecurityUnavailable` when ``env`` asks for DDS security that the installed
-    middleware cannot give. Refused in Permissive mode too: there, a missing enclave would
-    run in the clear and a present one would still fail in the rmw.
+    Raise `SecurityUnavailable` if ``env`` asks for security the installed middleware cannot give.
+
+    Refused in Permissive mode too: there, a missing enclave would run in the clear and a present
+    one would still fail in the rmw.
     """
     if not security_requested(env):
         return

@@ -46,7 +46,7 @@ class Cleaned:
 
 
 def segment_of(lock: Path) -> Path:
-    """The segment a lock file ``<segment>_el`` belongs to."""
+    """Return the segment a lock file ``<segment>_el`` belongs to."""
     return lock.with_name(lock.name.removesuffix("_el"))
 
 
