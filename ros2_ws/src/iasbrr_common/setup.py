@@ -28,7 +28,9 @@ setup(
     zip_safe=True,
     maintainer='IASBRR developers',
     maintainer_email='dev@iasbrr.invalid',
-    description='What every IASBRR node shares: the wire contract (topic names, layouts of the standard messages, QoS, frames, lockstep), the node runtime (base class, scheduling, holdover, faults), input limits and command-line plumbing.',
+    description=('What every IASBRR node shares: the wire contract (topic names, layouts of the '
+                 'standard messages, QoS, frames, lockstep), the node runtime (base class, '
+                 'scheduling, holdover, faults), input limits and command-line plumbing.'),
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

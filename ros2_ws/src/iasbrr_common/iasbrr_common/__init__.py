@@ -13,7 +13,9 @@
 # limitations under the License.
 
 """
-What every IASBRR node shares: the wire contract (topic names and layouts of the standard
-messages, QoS, frames, lockstep stamps, the wiring table), the node runtime (the node base class,
-scheduling, holdover, faults), input limits and command-line plumbing.
+What every IASBRR node shares: wire contract, node runtime, input limits, command line.
+
+The wire contract (topic names and layouts of the standard messages, QoS, frames, lockstep
+stamps, the wiring table), the node runtime (the node base class, scheduling, holdover, faults),
+input limits and command-line plumbing.
 """

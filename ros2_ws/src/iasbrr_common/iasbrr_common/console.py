@@ -13,8 +13,9 @@
 # limitations under the License.
 
 """
-Command-line plumbing every IASBRR command shares: one-line errors with exit code 2, progress
-on stderr, JSON on stdout.
+Command-line plumbing every IASBRR command shares.
+
+One-line errors with exit code 2, progress on stderr, JSON on stdout.
 
 Every command takes its input (a scenario, a bag, options), prints progress on stderr and, with
 ``--json``, exactly one JSON object on stdout.
@@ -36,8 +37,9 @@ class InputError(ValueError):
 
 def run_main(main: Callable[[], int]) -> None:
     """
-    Run a command; an `InputError` (a bad scenario, option or bag) becomes one line on
-    stderr and exit code 2.
+    Run a command; an `InputError` becomes one line on stderr and exit code 2.
+
+    An `InputError` is a bad scenario, option or bag.
     """
     try:
         code = main()
@@ -58,8 +60,9 @@ LOG_PERIOD_S = 5.0
 
 class Progress:
     """
-    Prints ``sim time / duration, real-time factor`` on stderr: a live line on a terminal,
-    otherwise a line every `LOG_PERIOD_S` wall seconds and at the end.
+    Progress on stderr: ``sim time / duration, real-time factor``.
+
+    A live line on a terminal, otherwise a line every `LOG_PERIOD_S` wall seconds and at the end.
     """
 
     def __init__(self, duration: float, dt: float, enabled: bool = True) -> None:

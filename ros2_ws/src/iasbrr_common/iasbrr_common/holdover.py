@@ -54,9 +54,11 @@ class TickClock:
 
     def on_clock(self, k: int, now: float) -> int | None:
         """
-        A ``/clock`` of period k arrived at wall time ``now``: the period to tick, or None.
-        A ``/clock`` at most `RESYNC` periods behind the local count (the link is back, the
-        two clocks agree) ends the holdover without a tick; one further behind is ignored.
+        Return the period to tick for a ``/clock`` of period k at wall time ``now``, or None.
+
+        ``now`` is when the ``/clock`` arrived. A ``/clock`` at most `RESYNC` periods behind the
+        local count (the link is back, the two clocks agree) ends the holdover without a tick;
+        one further behind is ignored.
         """
         if k <= self.last:
             if k >= self.last - self.RESYNC:
@@ -83,8 +85,9 @@ class TickClock:
 
 def held_inputs(steps: Mapping[str, int], k: int, max_age: int) -> set[str]:
     """
-    Names of the inputs whose latest message (period ``steps[name]``) is more than
-    ``max_age`` periods older than period k.
+    Return the names of the inputs more than ``max_age`` periods old at period k.
+
+    An input is as old as its latest message, of period ``steps[name]``.
     """
     return {name for name, step in steps.items() if k - step > max_age}
 
@@ -116,9 +119,10 @@ class Rejoin:
     @classmethod
     def sized(cls, held, x, v, t0: float, accel: float, min_duration: float = 0.5) -> "Rejoin":
         """
-        A blend long enough that its acceleration stays near ``accel``: a minimum-jerk
-        move over a distance D peaks at 5.77 D / T^2, and D is the gap at ``t0`` plus what
-        the live input covers meanwhile at its current rate ``v``.
+        Return a blend long enough that its acceleration stays near ``accel``.
+
+        A minimum-jerk move over a distance D peaks at 5.77 D / T^2, and D is the gap at ``t0``
+        plus what the live input covers meanwhile at its current rate ``v``.
         """
         held = np.asarray(held, dtype=float)
         gap = float(np.max(np.abs(np.asarray(x, dtype=float) - held), initial=0.0))

@@ -47,7 +47,11 @@ class StepInputs:
         return tuple(name for name in self.required if name not in have)
 
     def pop(self, step: int) -> dict[str, Any]:
-        """The inputs of a complete step; older steps are dropped (they can never complete)."""
+        """
+        Return the inputs of a complete step.
+
+        Older steps are dropped (they can never complete).
+        """
         values = self._pending.pop(step)
         for old in [s for s in self._pending if s < step]:
             del self._pending[old]

@@ -13,8 +13,10 @@
 # limitations under the License.
 
 """
-rclpy plumbing shared by the nodes: parameters with descriptors, QoS, JointState packing,
-the lockstep watchdog, run-log files and the Jazzy spin/shutdown idiom.
+rclpy plumbing shared by the nodes.
+
+Parameters with descriptors, QoS, JointState packing, the lockstep watchdog, run-log files and
+the Jazzy spin/shutdown idiom.
 """
 
 from __future__ import annotations
@@ -49,13 +51,14 @@ from .topics import (CLOCK_TOPIC, LATEST_QOS, REALTIME_CLOCK_QOS, STEP_QOS, QosS
                      stamp_of, step_of)
 from .validate import at_most, count, positive
 
-__all__ = ["Param", "IasbrrNode", "dataclass_params", "qos_profile", "joint_state", "vectors", "step_of_msg",
-           "run_node"]
+__all__ = ["Param", "IasbrrNode", "dataclass_params", "qos_profile", "joint_state", "vectors",
+           "step_of_msg", "run_node"]
 
 _TYPES = {
     bool: ParameterType.PARAMETER_BOOL, int: ParameterType.PARAMETER_INTEGER,
     float: ParameterType.PARAMETER_DOUBLE, str: ParameterType.PARAMETER_STRING,
-    "floats": ParameterType.PARAMETER_DOUBLE_ARRAY, "strings": ParameterType.PARAMETER_STRING_ARRAY,
+    "floats": ParameterType.PARAMETER_DOUBLE_ARRAY,
+    "strings": ParameterType.PARAMETER_STRING_ARRAY,
     "ints": ParameterType.PARAMETER_INTEGER_ARRAY,
 }
 
@@ -63,10 +66,11 @@ _TYPES = {
 @dataclass(frozen=True)
 class Param:
     """
-    A node parameter: its type (bool/int/float/str or "floats"/"strings"/"ints"), default
-    (``None`` = must be given; ``()`` for an array: empty unless given, since a ROS 2
-    parameters file cannot hold an empty array) and description. All are read-only once the
-    node runs.
+    A node parameter: its type, default and description; read-only once the node runs.
+
+    The type is bool/int/float/str or "floats"/"strings"/"ints". The default ``None`` means the
+    parameter must be given; ``()``, for an array, means empty unless given, since a ROS 2
+    parameters file cannot hold an empty array.
     """
 
     kind: Any
@@ -129,8 +133,8 @@ COMMON_PARAMS = {
     "subscribers.topics": Param("strings", (), "lockstep: the topics the run's nodes "
                                                "subscribe to (the start barrier)"),
     "subscribers.counts": Param("ints", (), "lockstep: how many of the run's nodes subscribe "
-                                           "to each of subscribers.topics; a node publishes "
-                                           "nothing before its topics have them matched"),
+                                            "to each of subscribers.topics; a node publishes "
+                                            "nothing before its topics have them matched"),
     "recorded": Param(bool, False, "lockstep: a recorder records the run: every topic of this "
                                    "node has it as one more subscriber (two on /clock) before "
                                    "the node publishes"),
@@ -208,7 +212,7 @@ class IasbrrNode(Node):
         return values
 
     def create_publisher(self, msg_type, topic, qos_profile, **kwargs):
-        """A publisher that also counts what it sends (saved as ``<node>.sent.json``)."""
+        """Return a publisher that also counts what it sends (saved as ``<node>.sent.json``)."""
         pub = super().create_publisher(msg_type, topic, qos_profile, **kwargs)
         self.sent.setdefault(pub.topic_name, 0)
         self.publishers_made.append(pub)
@@ -225,9 +229,11 @@ class IasbrrNode(Node):
     def step_inputs(self, required: dict[str, str], on_step: Callable[[int, dict], None],
                     first: Callable[[], None] | None = None) -> None:
         """
-        Declare the inputs every period needs (name -> topic, for messages), the handler
-        ``on_step(k, msgs)`` that computes period k, and ``first``, what the node publishes
-        before any input (period 0 of its own outputs).
+        Declare the inputs every period needs, the handler of a period and the first output.
+
+        The inputs map name -> topic, for messages; the handler ``on_step(k, msgs)`` computes
+        period k; ``first`` is what the node publishes before any input (period 0 of its own
+        outputs).
 
         Lockstep: nothing is published before every topic of the node has the subscribers
         the launcher counted (`start_barrier`); then ``first`` runs, and ``on_step`` runs once
@@ -267,9 +273,10 @@ class IasbrrNode(Node):
 
     def start_barrier(self) -> dict[Any, int]:
         """
-        Lockstep: the subscribers each of this node's publishers needs before the node
-        publishes: the other nodes' inputs the launcher counted, plus the recorder (one
-        subscription per topic, two on /clock: its recording and its sim-time clock).
+        Lockstep: the subscribers each of this node's publishers needs before the node publishes.
+
+        The other nodes' inputs the launcher counted, plus the recorder (one subscription per
+        topic, two on /clock: its recording and its sim-time clock).
         """
         counts = dict(zip(self.params["subscribers.topics"], self.params["subscribers.counts"]))
         barrier = {}
@@ -290,8 +297,9 @@ class IasbrrNode(Node):
 
     def _open_gate(self) -> None:
         """
-        Lockstep: start once every publisher has its subscribers matched; a volatile
-        reliable writer delivers every later message to them.
+        Lockstep: start once every publisher has its subscribers matched.
+
+        A volatile reliable writer delivers every later message to them.
         """
         if any(pub.get_subscription_count() < n for pub, n in self.barrier.items()):
             return
@@ -304,7 +312,7 @@ class IasbrrNode(Node):
 
     def _describe_missing(self) -> str:
         return f"step {self.k}: " + ", ".join(self.input_topics[m]
-                                               for m in self.inputs.missing(self.k))
+                                              for m in self.inputs.missing(self.k))
 
     def input_callback(self, name: str, msg) -> None:
         k = step_of_msg(msg, self.dt_ns)
@@ -331,8 +339,10 @@ class IasbrrNode(Node):
 
     def _keep_newest(self, name: str, k: int, msg) -> None:
         """
-        Realtime: hold the newest message per input. An older one was reordered, or flushed
-        late (after a cut the kernel sends what it queued for the unreachable host).
+        Realtime: hold the newest message per input.
+
+        An older one was reordered, or flushed late (after a cut the kernel sends what it queued
+        for the unreachable host).
         """
         if name not in self.latest or k >= self.latest[name][0]:
             self.latest[name] = (k, msg)
@@ -430,15 +440,17 @@ class IasbrrNode(Node):
         return Path(folder) / f"{name}{suffix}"
 
     def save_log(self, **arrays: np.ndarray) -> None:
-        """The run log (``<node>.npz``): written once, when the node's run is complete."""
+        """Save the run log (``<node>.npz``): once, when the node's run is complete."""
         path = self._log_path(".npz")
         if path is not None:
             np.savez(path, **arrays)
 
     def save_sent(self) -> None:
         """
-        ``<node>.sent.json``: messages published per topic, written whenever the node stops
-        (complete, interrupted or failed), for the comparison with the bag's counts.
+        Save ``<node>.sent.json``: the messages published per topic.
+
+        Written whenever the node stops (complete, interrupted or failed), for the comparison
+        with the bag's counts.
         """
         path = self._log_path(".sent.json")
         if path is not None:
@@ -448,21 +460,24 @@ class IasbrrNode(Node):
 
     def finish(self, publishers=(), code: int = 0) -> None:
         """
-        End the run: wait until the last messages are acknowledged (by the recorder too),
-        at most `ACK_TIMEOUT_S`, then stop.
+        End the run: wait until the last messages are acknowledged, then stop.
+
+        Acknowledged by the recorder too; the wait lasts at most `ACK_TIMEOUT_S`.
         """
         deadline = time.monotonic() + ACK_TIMEOUT_S
         for pub in publishers:
-            pub.wait_for_all_acked(rclpy.duration.Duration(seconds=max(0.0, deadline -
-                                                                          time.monotonic())))
+            pub.wait_for_all_acked(rclpy.duration.Duration(
+                seconds=max(0.0, deadline - time.monotonic())))
         self.exit_code = code
         self.finished = True
 
 
 def _held_copy(msg: JointState) -> JointState:
     """
-    A held input (older than ``stale_timeout``): the same message with the rates (velocity,
-    effort: velocities and accelerations of states, references and shifts) set to zero.
+    Return a held input (older than ``stale_timeout``): the message with its rates at zero.
+
+    The same message with the rates (velocity, effort: velocities and accelerations of states,
+    references and shifts) set to zero.
     """
     return JointState(header=msg.header, name=list(msg.name), position=list(msg.position),
                       velocity=[0.0] * len(msg.velocity), effort=[0.0] * len(msg.effort))
@@ -470,8 +485,9 @@ def _held_copy(msg: JointState) -> JointState:
 
 def _blended(msg: JointState, rejoin: Rejoin, t: float) -> JointState:
     """
-    An input back after a cut, blended by `holdover.Rejoin` (position, velocity, effort as
-    value, rate and its rate).
+    Return an input back after a cut, blended by `holdover.Rejoin`.
+
+    Position, velocity and effort are blended as value, rate and its rate.
     """
     x, v, a = rejoin.blend(t, msg.position, msg.velocity, msg.effort)
     return JointState(header=msg.header, name=list(msg.name), position=x.tolist(),
@@ -511,8 +527,9 @@ def run_node(factory: Callable[[], IasbrrNode], args=None) -> None:
 def dataclass_params(cls: type, prefix: str, what: str,
                      docs: dict[str, str] | None = None) -> dict[str, Param]:
     """
-    Parameters for every field of a config dataclass (see `params.flatten`); ``docs``
-    (keyed by the field path below ``prefix``) says what each is, with its unit.
+    Return parameters for every field of a config dataclass (see `params.flatten`).
+
+    ``docs`` (keyed by the field path below ``prefix``) says what each is, with its unit.
     """
     docs = docs or {}
     out = {}

@@ -56,8 +56,9 @@ Transform = tuple[str, str, Sequence[float], Sequence[float]]
 
 def tf_cdr(sec: int, nanosec: int, transforms: Sequence[Transform]) -> bytes:
     """
-    The serialised TFMessage: every transform (parent, child, translation, rotation)
-    stamped ``sec, nanosec``.
+    Return the serialised TFMessage of ``transforms``, stamped ``sec, nanosec``.
+
+    Every transform is (parent, child, translation, rotation).
     """
     out = bytearray(b"\x00\x01\x00\x00")          # encapsulation: CDR, little endian
 
@@ -90,7 +91,7 @@ _SEQS: dict = {}
 
 
 def _seq(item):
-    """The rosidl sequence struct of ``item`` (one class per item type)."""
+    """Return the rosidl sequence struct of ``item`` (one class per item type)."""
     if item not in _SEQS:
         _SEQS[item] = type(f"{item.__name__}Seq", (ctypes.Structure,), {"_fields_": [
             ("data", ctypes.POINTER(item)), ("size", ctypes.c_size_t),
@@ -259,6 +260,7 @@ def _stand_in():
 
     class TFMessage(metaclass=Metaclass_TFMessage):
         """Stand-in for tf2_msgs/msg/TFMessage: publish `tf_cdr` bytes, take raw."""
+
         __module__ = "tf2_msgs.msg"
 
     return TFMessage

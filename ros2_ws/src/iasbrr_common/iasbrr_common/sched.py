@@ -57,9 +57,10 @@ def _has_cap_sys_nice() -> bool:
 
 def fifo_unavailable(priority: int) -> str | None:
     """
-    Why this process may not run threads under ``SCHED_FIFO`` at ``priority`` (a valid
-    one, see `check_priority`); None if it may (CAP_SYS_NICE, e.g. root, or an
-    RLIMIT_RTPRIO of at least ``priority``).
+    Tell why this process may not run threads under ``SCHED_FIFO`` at ``priority``, or None.
+
+    ``priority`` is a valid one (see `check_priority`). None if the process may: CAP_SYS_NICE
+    (e.g. root) or an RLIMIT_RTPRIO of at least ``priority``.
     """
     if _has_cap_sys_nice():
         return None
@@ -82,8 +83,9 @@ def _set_all_threads(policy: int, priority: int) -> None:
 
 def use_fifo(priority: int) -> None:
     """
-    Put every thread of this process under ``SCHED_FIFO`` at ``priority``. Raises
-    ``ValueError`` (bad priority) or ``PermissionError`` (why, from `fifo_unavailable`).
+    Put every thread of this process under ``SCHED_FIFO`` at ``priority``.
+
+    Raises ``ValueError`` (bad priority) or ``PermissionError`` (why, from `fifo_unavailable`).
     """
     check_priority(priority)
     reason = fifo_unavailable(priority)
@@ -94,8 +96,9 @@ def use_fifo(priority: int) -> None:
 
 def use_normal() -> None:
     """
-    Every thread of this process back under the normal scheduler (always permitted). Nodes
-    do this once their run is over: DDS shutdown can busy-wait (see docs/design.md), and at a
+    Put every thread of this process back under the normal scheduler (always permitted).
+
+    Nodes do this once their run is over: DDS shutdown can busy-wait (see docs/design.md), and at a
     realtime priority that would take a core from everything else.
     """
     _set_all_threads(os.SCHED_OTHER, 0)

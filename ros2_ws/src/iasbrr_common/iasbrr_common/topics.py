@@ -107,17 +107,20 @@ def correction_topic(robot: str) -> str:
 
 def is_hidden(topic: str) -> bool:
     """
-    A hidden topic (a name token starts with ``_``): `ros2 topic list` and the recorder
-    leave it out unless asked.
+    Tell whether ``topic`` is hidden: one of its name tokens starts with ``_``.
+
+    `ros2 topic list` and the recorder leave hidden topics out unless asked.
     """
     return any(tok.startswith("_") for tok in topic.split("/") if tok)
 
 
 def lockstep_topics(robots: tuple[str, ...], ground_truth: bool) -> tuple[str, ...]:
     """
-    The topics that carry one stamped message per control period in lockstep: the ones the
-    recorder's progress (`PROGRESS_TOPIC`) is measured on. ``ground_truth``: the plants
-    publish the true state too (they do when the measurement is noisy).
+    Return the topics that carry one stamped message per control period in lockstep.
+
+    They are the ones the recorder's progress (`PROGRESS_TOPIC`) is measured on.
+    ``ground_truth``: the plants publish the true state too (they do when the measurement is
+    noisy).
     """
     per_robot = ("state", "cmd", "controller_state", "field_correction") + (
         ("ground_truth",) if ground_truth else ())
@@ -131,8 +134,10 @@ def odom_topic(robot: str) -> str:
 
 def viz_every(control_rate: float, viz_rate: float) -> int:
     """
-    Publish the viewer topics every this many control periods (``viz_rate`` [Hz], at most
-    the control rate); 0 (never) for ``viz_rate <= 0``.
+    Return the viewer topics' period in control periods; 0 (never) for ``viz_rate <= 0``.
+
+    The viewer topics are published every this many control periods: at ``viz_rate`` [Hz], at
+    most the control rate.
     """
     return max(1, int(round(control_rate / viz_rate))) if viz_rate > 0 else 0
 

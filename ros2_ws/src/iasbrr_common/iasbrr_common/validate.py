@@ -108,7 +108,8 @@ def non_negative(value, key: str) -> float:
 
 def vec2(value, key: str) -> tuple[float, float]:
     """Two finite numbers ``(x, y)`` from a 2-element sequence or array."""
-    if isinstance(value, (str, bytes)) or not isinstance(value, (Sequence, np.ndarray)) or len(value) != 2:
+    if (isinstance(value, (str, bytes)) or not isinstance(value, (Sequence, np.ndarray))
+            or len(value) != 2):
         raise ValueError(f"{key}: expected 2 numbers [x, y], got {value!r}")
     return (number(value[0], f"{key}[0]"), number(value[1], f"{key}[1]"))
 

@@ -34,14 +34,16 @@ __all__ = ["plant_inputs", "controller_inputs", "leader_inputs", "obstacle_input
 
 
 def plant_inputs(robot: str) -> dict[str, str]:
-    """The plant integrates its robot's command."""
+    """Return the plant's inputs: it integrates its robot's command."""
     return {"cmd": cmd_topic(robot)}
 
 
 def controller_inputs(robot: str, neighbours: Iterable[str], pinned: bool) -> dict[str, str]:
     """
-    The controller: its own state and field correction, those of its in-neighbours in the
-    communication graph, and, when pinned to the leader, the reference and its shift.
+    Return the controller's inputs.
+
+    Its own state and field correction, those of its in-neighbours in the communication graph,
+    and, when pinned to the leader, the reference and its shift.
     """
     inputs = {"state": state_topic(robot), "correction": correction_topic(robot)}
     for name in neighbours:
@@ -53,12 +55,12 @@ def controller_inputs(robot: str, neighbours: Iterable[str], pinned: bool) -> di
 
 
 def leader_inputs(robots: Iterable[str]) -> dict[str, str]:
-    """The leader (lockstep): every robot's state marks the team's period."""
+    """Return the leader's inputs (lockstep): every robot's state marks the team's period."""
     return {robot: state_topic(robot) for robot in robots}
 
 
 def obstacle_inputs(robots: Iterable[str]) -> dict[str, str]:
-    """The obstacle node: every robot's state and the reference."""
+    """Return the obstacle node's inputs: every robot's state and the reference."""
     return {**{robot: state_topic(robot) for robot in robots}, "reference": REFERENCE_TOPIC}
 
 
