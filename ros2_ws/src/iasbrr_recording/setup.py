@@ -28,7 +28,8 @@ setup(
     zip_safe=True,
     maintainer='IASBRR developers',
     maintainer_email='dev@iasbrr.invalid',
-    description='MCAP recording of the IASBRR system: the ROS-free bag writer and reader, ROS 2 message definitions, the recorder node and bag replay.',
+    description=('MCAP recording of the IASBRR system: the ROS-free bag writer and reader, ROS 2 '
+                 'message definitions, the recorder node and bag replay.'),
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

@@ -185,7 +185,7 @@ class QosDescription:
         return {'sec': ns // 1_000_000_000, 'nsec': ns % 1_000_000_000}
 
     def to_dict(self) -> dict[str, Any]:
-        """The mapping rosbag2 Jazzy writes (key order as rosbag2_storage qos.cpp)."""
+        """Return the mapping rosbag2 Jazzy writes (key order as rosbag2_storage qos.cpp)."""
         return {
             'history': self.history,
             'depth': self.depth,
@@ -285,7 +285,11 @@ def _emit(node: Any, indent: int, out: list[str]) -> None:
 
 
 def qos_to_yaml(qos: QosLike | Sequence[QosLike] | None) -> str:
-    """The ``offered_qos_profiles`` channel-metadata string (rosbag2 serialize_rclcpp_qos_vector)."""
+    """
+    Return the ``offered_qos_profiles`` channel-metadata string.
+
+    As rosbag2's serialize_rclcpp_qos_vector writes it.
+    """
     profiles = [q.to_dict() for q in _as_qos_list(qos)]
     if not profiles:
         return '[]'
@@ -311,7 +315,11 @@ def qos_from_yaml(text: str) -> list[QosDescription]:
 # ---------------------------------------------------------------------------------------------
 def _bag_metadata(topics: list[dict[str, Any]], files: list[dict[str, Any]],
                   custom_data: Mapping[str, str] | None) -> dict[str, Any]:
-    """The BagMetadata node (rosbag2_storage yaml.hpp, version 9), all keys, rosbag2's order."""
+    """
+    Return the BagMetadata node (rosbag2_storage yaml.hpp, version 9).
+
+    All keys, in rosbag2's order.
+    """
     total = sum(f['message_count'] for f in files)
     starts = [f['starting_time_ns'] for f in files if f['message_count']]
     ends = [f['starting_time_ns'] + f['duration_ns'] for f in files if f['message_count']]
@@ -354,7 +362,7 @@ def dump_metadata_yaml(node: Mapping[str, Any], *, wrap: bool = True) -> str:
 
 
 def read_metadata(folder: str | os.PathLike) -> dict[str, Any]:
-    """The ``rosbag2_bagfile_information`` mapping of a bag directory's metadata.yaml."""
+    """Return the ``rosbag2_bagfile_information`` mapping of a bag directory's metadata.yaml."""
     data = yaml.safe_load((Path(folder) / 'metadata.yaml').read_text())
     return data['rosbag2_bagfile_information']
 
@@ -439,8 +447,8 @@ class BagWriter:
     """
 
     def __init__(self, folder: str | os.PathLike, *, compression: str | None = 'zstd',
-                 chunk_size: int = DEFAULT_CHUNK_SIZE, custom_data: Mapping[str, str] | None = None,
-                 overwrite: bool = False):
+                 chunk_size: int = DEFAULT_CHUNK_SIZE,
+                 custom_data: Mapping[str, str] | None = None, overwrite: bool = False):
         self.folder = Path(folder)
         if compression not in _COMPRESSION:
             raise ValueError(f'unknown compression {compression!r}')
@@ -559,7 +567,7 @@ class BagWriter:
 
     # -- closing --------------------------------------------------------------------------
     def metadata(self) -> dict[str, Any]:
-        """The BagMetadata node that close() writes (rosbag2 version 9)."""
+        """Return the BagMetadata node that close() writes (rosbag2 version 9)."""
         with self._lock:
             start = self._start if self._start is not None else 0
             dur = (self._end - start) if self._end is not None else 0

@@ -104,7 +104,7 @@ from iasbrr_common.topics import PROGRESS_QOS, PROGRESS_TOPIC, is_hidden
 
 from iasbrr_recording.bag import BagWriteError, BagWriter, QosDescription
 from iasbrr_recording.ros_msgdefs import (DefinitionNotFound, full_definition_text, message_class,
-                                        type_hash)
+                                          type_hash)
 
 EXIT_OK = 0
 EXIT_WRITE_FAILED = 1
@@ -117,8 +117,9 @@ DRAIN_MAX_S = 2.0       # ... or for at most this long (well inside the launcher
 
 def cdr_stamp_ns(data: bytes) -> int:
     """
-    The stamp [ns] that opens a serialised message whose first field is a
-    builtin_interfaces/Time (a std_msgs/Header, or rosgraph_msgs/Clock).
+    Return the stamp [ns] of a serialised message that opens with a builtin_interfaces/Time.
+
+    That is, with a std_msgs/Header, or a rosgraph_msgs/Clock.
     """
     little = data[1] == 1                   # encapsulation CDR_LE (0x0001) or CDR_BE (0x0000)
     sec, nanosec = struct.unpack_from('<iI' if little else '>iI', data, 4)
@@ -299,8 +300,9 @@ class Recorder(Node):
 
     def _advance(self, topic: str, stamp: int) -> None:
         """
-        Lockstep: note the newest stamp of a paced topic; publish the progress when the
-        minimum over all of them moved on by ``progress_period``.
+        Lockstep: note the newest stamp of a paced topic; publish the progress when due.
+
+        It is due when the minimum over all paced topics moved on by ``progress_period``.
         """
         if stamp <= self._newest[topic]:
             return
@@ -338,9 +340,10 @@ class Recorder(Node):
     # -- shutdown --------------------------------------------------------------------------
     def drain(self, executor, max_s: float = DRAIN_MAX_S) -> None:
         """
-        After a stop request: take the samples already delivered, until none came for
-        `QUIET_S` (publishers still alive repair what the recorder has not acknowledged), at
-        most ``max_s``.
+        After a stop request: take the samples already delivered, until quiet or ``max_s``.
+
+        Quiet: none came for `QUIET_S` (publishers still alive repair what the recorder has not
+        acknowledged).
         """
         if self.writer is None or self.write_error is not None:
             return

@@ -12,7 +12,7 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""
+r"""
 Message definition text and type hash for 'pkg/msg/Type', read from the typesupport.
 
 ROS side of the bag layer (imports message packages, hence the ``ros_`` prefix;
@@ -30,9 +30,9 @@ typesupport handle as a PyCapsule (``Msg._TYPE_SUPPORT``, filled by
 same struct gives ``get_type_hash_func`` (the RIHS01 hash rosbag2 stores as
 ``topic_type_hash`` / ``type_description_hash``).
 
-The embedded copy is ``'\\n'.join(file_text.splitlines())`` (see rosidl_generator_c
+The embedded copy is ``'\n'.join(file_text.splitlines())`` (see rosidl_generator_c
 ``full__description.c.em``): it drops exactly one final newline. rosbag2 uses the
-.msg file verbatim, so one ``'\\n'`` is put back for non-empty sources. The only
+.msg file verbatim, so one ``'\n'`` is put back for non-empty sources. The only
 case this cannot reproduce is a .msg file that has no final newline (e.g.
 sensor_msgs/MagneticField); therefore, if the package's installed
 ``share/<pkg>/msg/<Type>.msg`` exists (what rosbag2 itself reads) and its
@@ -45,7 +45,7 @@ How the full text is built (rosbag2_cpp LocalMessageDefinitionSource::get_full_t
 The root text, then for each dependency found in a text (field types matched
 with rosbag2's regex, primitives dropped, names without a package get the
 package of the text they appear in), in sorted order, depth-first, each type
-once: ``"\\n" + "=" * 80 + "\\nMSG: pkg/Type\\n" + text``. Dependency names are
+once: ``"\n" + "=" * 80 + "\nMSG: pkg/Type\n" + text``. Dependency names are
 written as they appear in the .msg (``pkg/Type``, no ``/msg/``).
 """
 
@@ -78,7 +78,8 @@ class DefinitionNotFound(LookupError):
 
 # --- ctypes mirror of rosidl_runtime_c structs (rosidl_runtime_c 4.6, Jazzy) -------------
 class _RString(ctypes.Structure):
-    _fields_ = [('data', ctypes.c_void_p), ('size', ctypes.c_size_t), ('capacity', ctypes.c_size_t)]
+    _fields_ = [('data', ctypes.c_void_p), ('size', ctypes.c_size_t),
+                ('capacity', ctypes.c_size_t)]
 
 
 class _TypeSource(ctypes.Structure):
@@ -137,9 +138,10 @@ def _canonical(type_name: str) -> str:
 
 def message_class(type_name: str):
     """
-    The Python message class for 'pkg/msg/Type' (or 'pkg/Type'). Without the tf2_msgs
-    package, tf2_msgs/msg/TFMessage is the raw-only stand-in of iasbrr_common.ros_tf,
-    whose typesupport embeds its definition like any other.
+    Return the Python message class for 'pkg/msg/Type' (or 'pkg/Type').
+
+    Without the tf2_msgs package, tf2_msgs/msg/TFMessage is the raw-only stand-in of
+    iasbrr_common.ros_tf, whose typesupport embeds its definition like any other.
     """
     pkg, name = _split(type_name)
     try:
@@ -225,7 +227,7 @@ def _installed_msg_file(pkg: str, name: str) -> Path | None:
 
 
 def definition_text(type_name: str, *, _sources: dict | None = None) -> str:
-    """The .msg text of one type, as rosbag2 would read it from the .msg file."""
+    """Return the .msg text of one type, as rosbag2 would read it from the .msg file."""
     key = _canonical(type_name)
     with _lock:
         if key in _text_cache:
@@ -259,7 +261,7 @@ def _dependencies(text: str, package: str) -> list[str]:
 
 
 def full_definition_text(type_name: str) -> str:
-    """The schema text rosbag2 (Jazzy, MCAP storage) writes for 'pkg/msg/Type'."""
+    """Return the schema text rosbag2 (Jazzy, MCAP storage) writes for 'pkg/msg/Type'."""
     root = _canonical(type_name)
     with _lock:
         if root in _full_cache:

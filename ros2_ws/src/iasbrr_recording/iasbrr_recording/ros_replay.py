@@ -19,7 +19,7 @@ ROS side of the bag layer (rclpy, message packages: hence the ``ros_`` prefix, s
 tests/test_core_is_ros_free.py). Command line: ``scripts/replay.py``.
 
     plan = plan_replay('RUN/bag', rate=2.0, start=1.5, topics=['/robot_1/state'])
-    Player(plan).run()        # rclpy.init() .. rclpy.shutdown() inside; Ctrl-C -> KeyboardInterrupt
+    Player(plan).run()   # rclpy.init() .. rclpy.shutdown() inside; Ctrl-C -> KeyboardInterrupt
 
 What is published
 -----------------
@@ -128,7 +128,7 @@ def _finite(ns: int) -> bool:
 
 
 def _compat_key(q: QosDescription) -> tuple:
-    """The policies that decide matching (rosbag2 all_profiles_effectively_same)."""
+    """Return the policies that decide matching (rosbag2 all_profiles_effectively_same)."""
     return (q.reliability, q.durability,
             q.deadline_ns if _finite(q.deadline_ns) else None,
             q.liveliness,
@@ -164,7 +164,7 @@ def _history(offers: Sequence[QosDescription], unknown_depth: int) -> tuple[str,
 
 def playback_offer(offers: Sequence[QosDescription],
                    unknown_depth: int = UNKNOWN_DEPTH) -> QosDescription:
-    """The QosDescription the replay offers for a topic recorded with these offers."""
+    """Return the QosDescription the replay offers for a topic recorded with these offers."""
     if not offers:
         return _DEFAULT_OFFER
     history, depth = _history(offers, unknown_depth)
@@ -179,7 +179,7 @@ def playback_offer(offers: Sequence[QosDescription],
 
 
 def playback_qos(offers: Sequence[QosDescription]) -> QoSProfile:
-    """The rclpy QoSProfile of playback_offer(offers)."""
+    """Return the rclpy QoSProfile of playback_offer(offers)."""
     return _to_profile(playback_offer(offers))
 
 
@@ -260,7 +260,7 @@ def plan_replay(bag: str | Path, *, rate: float = 1.0, start: float = 0.0,
         if unknown:
             known = sorted(all_types)
             shown = ', '.join(known[:12]) + (f', ... ({len(known)} topics)' if len(known) > 12
-                                              else '')
+                                             else '')
             raise ReplayError(f'--topics: {", ".join(unknown)} not in the bag (it has: {shown})')
         selected = list(dict.fromkeys(wanted))
     else:
