@@ -32,7 +32,9 @@ setup(
     zip_safe=True,
     maintainer='IASBRR developers',
     maintainer_email='dev@iasbrr.invalid',
-    description='Studies across many runs of the IASBRR system: bag analysis and reports, controller comparison (Table I), tuning, robustness and learning studies, and the tuned gains.',
+    description=('Studies across many runs of the IASBRR system: bag analysis and reports, '
+                 'controller comparison (Table I), tuning, robustness and learning studies, and '
+                 'the tuned gains.'),
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

@@ -13,7 +13,9 @@
 # limitations under the License.
 
 """
-Studies across many runs: bag analysis and reports (`analysis`), the controller comparison of
-Table I (`compare`), gain tuning (`tuning`), the robustness gate (`robustness`) and the learning
-study (`learning_study`); `cases` holds the tasks and gain sets they share.
+Studies across many runs: analysis, comparison, tuning, robustness, learning study.
+
+Bag analysis and reports (`analysis`), the controller comparison of Table I (`compare`), gain
+tuning (`tuning`), the robustness gate (`robustness`) and the learning study
+(`learning_study`); `cases` holds the tasks and gain sets they share.
 """

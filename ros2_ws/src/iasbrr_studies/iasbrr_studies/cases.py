@@ -13,8 +13,10 @@
 # limitations under the License.
 
 """
-What the studies share: the tasks, the controllers, the gain sets (shipped or tuned) and the
-scenario cases built from the shipped scenarios (ROS-free).
+What the studies share: tasks, controllers, gain sets and scenario cases (ROS-free).
+
+The tasks, the controllers, the gain sets (shipped or tuned) and the scenario cases built from
+the shipped scenarios.
 
 The robustness cases patch a shipped scenario's data (deep merge) and go through the strict
 loader (`scenario.parse_scenario`), so only keys the loader knows are used:
@@ -41,7 +43,8 @@ import numpy as np
 import yaml
 
 from formation_leader.trajectory import trajectory_from_dict, triangle_offsets
-from iasbrr_bringup.scenario import CONTROLLERS, Scenario, ScenarioError, parse_scenario, scenario_dir
+from iasbrr_bringup.scenario import (CONTROLLERS, Scenario, ScenarioError, parse_scenario,
+                                     scenario_dir)
 
 __all__ = ["TASKS", "controllers", "parse_list", "duration_overrides", "TUNABLE", "GAIN_SETS",
            "tuned_dir", "load_tuned", "controller_overrides", "FRICTION_KEYS", "merge",
@@ -53,14 +56,15 @@ TASKS = ("p2p", "line", "circle")
 
 
 def controllers() -> tuple[str, ...]:
-    """The controller names the scenario loader accepts, in its order."""
+    """Return the controller names the scenario loader accepts, in its order."""
     return tuple(CONTROLLERS)
 
 
 def parse_list(text: str | None, allowed: Iterable[str], what: str) -> tuple[str, ...]:
     """
-    ``"a,b"`` -> ``("a", "b")`` checked against ``allowed`` (None: all of them); an unknown
-    name raises `ScenarioError` (one line, exit 2 in the commands).
+    Split ``"a,b"`` into ``("a", "b")``, checked against ``allowed`` (None: all of them).
+
+    An unknown name raises `ScenarioError` (one line, exit 2 in the commands).
     """
     allowed = tuple(allowed)
     if text is None:
@@ -97,13 +101,14 @@ GAIN_SETS = ("tuned", "shipped")
 
 
 def tuned_dir() -> Path:
-    """The shipped tuned gains (this package's config/tuned)."""
+    """Return the folder of the shipped tuned gains (this package's config/tuned)."""
     return Path(__file__).resolve().parent.parent / "config" / "tuned"
 
 
 def load_tuned(controller: str, folder: Path | None = None) -> dict | None:
     """
-    The ``controller`` override section that gives ``controller`` its law's tuned gains, or
+    Return the ``controller`` override section that gives ``controller`` its law's tuned gains.
+
     None when that law has no tuned file.
     """
     law = CONTROLLERS[controller].law
@@ -116,11 +121,14 @@ def load_tuned(controller: str, folder: Path | None = None) -> dict | None:
 
 def controller_overrides(controller: str, gains: str = "tuned") -> dict:
     """
-    The ``controller`` section that runs ``controller`` with the ``gains`` set: ``tuned``
-    (its law's tuned file, when there is one) or ``shipped`` (the scenario's gains).
+    Return the ``controller`` section that runs ``controller`` with the ``gains`` set.
+
+    The set is ``tuned`` (its law's tuned file, when there is one) or ``shipped`` (the
+    scenario's gains).
     """
     if gains not in GAIN_SETS:
-        raise ValueError(f"--gains: unknown gain set {gains!r}; choose from {', '.join(GAIN_SETS)}")
+        raise ValueError(f"--gains: unknown gain set {gains!r}; "
+                         f"choose from {', '.join(GAIN_SETS)}")
     tuned = load_tuned(controller) if gains == "tuned" else None
     return tuned or {"name": controller}
 
@@ -129,7 +137,7 @@ FRICTION_KEYS = ("b_m", "b_k", "b_b", "c_m", "c_k")
 
 
 def merge(base: dict, patch: dict) -> dict:
-    """``base`` with ``patch`` deep-merged into it (dicts merge, anything else replaces)."""
+    """Return ``base`` with ``patch`` deep-merged into it (dicts merge, anything else replaces)."""
     out = dict(base)
     for key, value in patch.items():
         if isinstance(value, dict) and isinstance(out.get(key), dict):
@@ -140,29 +148,31 @@ def merge(base: dict, patch: dict) -> dict:
 
 
 def scenario_data(task: str) -> dict:
-    """The plain data of a shipped scenario (what the loader parses)."""
+    """Return the plain data of a shipped scenario (what the loader parses)."""
     return yaml.safe_load((scenario_dir() / f"{task}.yaml").read_text())
 
 
 def uses_ihsmc_gains(controller: str) -> bool:
-    """True for controllers built on the IHSMC law (the ones ``sign_policy`` applies to)."""
+    """Return True for controllers built on the IHSMC law (the ones ``sign_policy`` applies to)."""
     return CONTROLLERS[controller].law == "ihsmc"
 
 
 def binary_tree_edges(names: list[str]) -> list[list[str]]:
     """
-    ``[source, target]`` edges of a balanced binary spanning tree: robot k (0-based, k > 0)
-    receives from robot (k - 1) // 2; robot 0 is the one pinned to the leader. Depth
-    ``floor(log2 n)``, every robot has one in-neighbour (s_ii = 1).
+    Return the ``[source, target]`` edges of a balanced binary spanning tree.
+
+    Robot k (0-based, k > 0) receives from robot (k - 1) // 2; robot 0 is the one pinned to the
+    leader. Depth ``floor(log2 n)``, every robot has one in-neighbour (s_ii = 1).
     """
     return [[names[(k - 1) // 2], names[k]] for k in range(1, len(names))]
 
 
 def team_data(data: dict, n: int, side: float = 1.0, spread: float = 0.2) -> dict:
     """
-    ``data`` with ``n`` robots on the loader's triangular lattice (spacing ``side``), each
-    starting ``spread`` m from its formation target in a fixed direction (golden-angle spiral),
-    with small tilts, and a binary spanning-tree graph pinned at robot_1.
+    Return ``data`` with ``n`` robots on the loader's triangular lattice (spacing ``side``).
+
+    Each robot starts ``spread`` m from its formation target in a fixed direction (golden-angle
+    spiral), with small tilts; the graph is a binary spanning tree pinned at robot_1.
     """
     names = [f"robot_{k + 1}" for k in range(n)]
     offsets = triangle_offsets(n, side=side)
@@ -184,7 +194,7 @@ def team_data(data: dict, n: int, side: float = 1.0, spread: float = 0.2) -> dic
 def _friction_x3(data: dict) -> dict:
     fr = data["plant"]["uncertainty"].get("friction", {})
     return {"plant": {"uncertainty": {"friction": {**fr, **{k: 3.0 * fr.get(k, 0.0)
-                                                             for k in FRICTION_KEYS}}}}}
+                                                            for k in FRICTION_KEYS}}}}}
 
 
 PULSES = [   # [N m] on body or ball, in the middle of every task (all last >= 20 s); for scale:
@@ -229,7 +239,7 @@ CASES = (
          lambda data: {"plant": {"sensor_noise": dict(NOISE)}}),
     Case("noise_x2", "sensor noise twice that: x 2 mm, theta 2 mrad, v 10 mm/s, omega "
          "10 mrad/s", lambda data: {"plant": {"sensor_noise": {k: 2 * v for k, v in
-                                                                NOISE.items()}}}),
+                                                               NOISE.items()}}}),
     Case("sign_switching", "the paper's gain-sign rule k2 = k2_bar sgn(S1 e3), "
          "k3 = k3_bar sgn(S2 e4)", lambda data: {"controller": {"gains": {
              "sign_policy": "switching"}}}, ihsmc_only=True),
@@ -245,7 +255,7 @@ def case_names() -> tuple[str, ...]:
 
 
 def find_case(name: str) -> Case:
-    """The case called ``name``; an unknown name is a `ScenarioError` listing the cases."""
+    """Return the case called ``name``; an unknown name is a `ScenarioError` listing the cases."""
     for c in CASES:
         if c.name == name:
             return c
@@ -255,9 +265,10 @@ def find_case(name: str) -> Case:
 def build_case(case: str, task: str, controller: str, overrides: dict | None = None,
                gains: str = "tuned") -> Scenario | None:
     """
-    The scenario of ``case`` on the shipped ``task`` for ``controller`` with the ``gains``
-    set (`tuning.controller_overrides`); None when the case does not apply to the controller
-    (``sign_switching`` on a non-IHSMC law). ``overrides`` deep-merge last (e.g.
+    Return the scenario of ``case`` on the shipped ``task`` for ``controller``, or None.
+
+    With the ``gains`` set (`controller_overrides`); None when the case does not apply to the
+    controller (``sign_switching`` on a non-IHSMC law). ``overrides`` deep-merge last (e.g.
     ``{"duration": 2.0}``).
     """
     c = find_case(case)

@@ -50,7 +50,8 @@ import numpy as np
 from iasbrr_control.ihsmc import N_DIAG
 from iasbrr_sim.model import STATE_X
 
-from iasbrr_bringup.metrics import ESTIMATION_DEFINITION, METRICS_DEFINITION, NAMES as INDEXES, SMOOTHNESS
+from iasbrr_bringup.metrics import (ESTIMATION_DEFINITION, METRICS_DEFINITION, NAMES as INDEXES,
+                                    SMOOTHNESS)
 from iasbrr_bringup.inprocess import RunResult, build_setup, simulate, summary, team_control
 from iasbrr_bringup.scenario import Scenario, ScenarioError, load_scenario
 
@@ -78,9 +79,10 @@ COMPUTE_DEFINITION = (
 def _control_loop(centralised, law, learner, gains, s_nom, p2m, tau_max, states, offset_pos,
                   leader_log, A, b, S, lp, rates, leakage, sigma_min, input_scale, dims, dt):
     """
-    The team control kernel once per logged step (states (N, n, 2, 4), offset_pos (N, n, 2)
-    position offsets incl. field shifts, leader_log (N, 3, 2)); returns the last command so
-    that the work cannot be optimised away.
+    Run the team control kernel once per logged step; return the last command.
+
+    states (N, n, 2, 4), offset_pos (N, n, 2) position offsets incl. field shifts, leader_log
+    (N, 3, 2). The last command is returned so that the work cannot be optimised away.
     """
     N, n = states.shape[0], states.shape[1]
     offsets = np.zeros((n, 3, 2))
@@ -99,8 +101,8 @@ def _control_loop(centralised, law, learner, gains, s_nom, p2m, tau_max, states,
                 offsets[i, 0, p] = offset_pos[k, i, p]
         leader[:] = leader_log[k]
         team_control(centralised, law, gains, s_nom, p2m, tau_max, meas, v_prev, nb_est, offsets,
-                     A, b, S, leader, learner, lp, ly, rates, leakage, sigma_min, input_scale, dims,
-                     dt, k == 0, ctrl_mem, u, motors, diag)
+                     A, b, S, leader, learner, lp, ly, rates, leakage, sigma_min, input_scale,
+                     dims, dt, k == 0, ctrl_mem, u, motors, diag)
     return u.copy()
 
 
@@ -115,10 +117,11 @@ def _loop_args(sc: Scenario, setup, states, offset_pos, leader) -> tuple:
 
 def control_cost_us(sc: Scenario, result: RunResult, repeats: int = 3) -> float:
     """
-    Mean time [us] of one robot's control law per step, re-running the compiled team
-    control kernel over the logged (true) states of ``result``; the plant is not stepped.
-    Measured on this thread's CPU clock, so that other processes on a shared machine do not
-    count (on an idle machine it equals the wall time).
+    Return the mean time [us] of one robot's control law per step, over ``result``'s states.
+
+    Re-runs the compiled team control kernel over the logged (true) states of ``result``; the
+    plant is not stepped. Measured on this thread's CPU clock, so that other processes on a
+    shared machine do not count (on an idle machine it equals the wall time).
 
     `_control_loop` / `_loop_args` are the only code to adapt when the kernels' signatures
     change. Sensor noise is not re-drawn (the cost does not depend on the values); the field
@@ -145,8 +148,9 @@ def control_cost_us(sc: Scenario, result: RunResult, repeats: int = 3) -> float:
 
 def lockstep_compute_us(sc: Scenario, log_dir: str | Path) -> float:
     """
-    Mean of the ``compute_ns`` the controller nodes logged (one per step) [us]; NaN when
-    the logs hold none.
+    Return the mean of the ``compute_ns`` the controller nodes logged (one per step) [us].
+
+    NaN when the logs hold none.
     """
     values = []
     for name in sc.robot_names:
@@ -218,8 +222,10 @@ def _extra(run: Run) -> dict:
 def best_marks(rows: list[dict], fell: dict[tuple[str, str], bool] | None = None,
                keys: tuple[str, ...] = MARKED) -> set:
     """
-    ``{(task, controller, key)}`` of the smallest value per task and key, among runs that
-    did not fall (a fallen run's integrals stop early and would look best). Ties all marked.
+    Return ``{(task, controller, key)}`` of the smallest value per task and key.
+
+    Among runs that did not fall (a fallen run's integrals stop early and would look best).
+    Ties all marked.
     """
     fell = fell or {}
     marks = set()
@@ -290,9 +296,11 @@ def table_csv(rows: list[dict], extras: list[dict] | None = None) -> str:
 
 def formation_errors(result: RunResult) -> tuple[np.ndarray, np.ndarray]:
     """
-    Per step: ``max_i |x_i - x_i*|`` to the tracked reference (what the indexes integrate)
-    and the formation-shape error ``max_i |(x_i - x_bar) - (f_i - f_bar)|`` (the triangle's
-    distortion, whatever the field shifts do to the whole formation) [m].
+    Return, per step, the tracking error and the formation-shape error [m].
+
+    The tracking error is ``max_i |x_i - x_i*|`` to the tracked reference (what the indexes
+    integrate), the formation-shape error ``max_i |(x_i - x_bar) - (f_i - f_bar)|`` (the
+    triangle's distortion, whatever the field shifts do to the whole formation).
     """
     pos = result.state[:, :, :, STATE_X]
     track = np.linalg.norm(pos - result.reference, axis=2).max(axis=1)
@@ -389,10 +397,11 @@ def compare(names: Iterable[str] | None = None, tasks: Iterable[str] | None = No
             overrides: dict | None = None, figures: bool = True, gains: str = "tuned",
             progress: Callable[[str], None] | None = None) -> CompareResult:
     """
-    Run every controller on every task (Table I) and on the task's obstacle scenario
-    (Fig. 6); write ``table.md``, ``table.csv`` and the figures to ``out`` when given.
-    ``overrides`` patch every scenario (e.g. ``{"duration": 2.0}`` for quick runs); ``gains``
-    picks each law's tuned gains or the shipped ones (`tuning.controller_overrides`).
+    Run every controller on every task (Table I) and on the task's obstacle scenario (Fig. 6).
+
+    Write ``table.md``, ``table.csv`` and the figures to ``out`` when given. ``overrides`` patch
+    every scenario (e.g. ``{"duration": 2.0}`` for quick runs); ``gains`` picks each law's tuned
+    gains or the shipped ones (`cases.controller_overrides`).
     """
     names = tuple(names) if names is not None else controllers()
     tasks = tuple(tasks) if tasks is not None else TASKS
@@ -442,8 +451,9 @@ def compare(names: Iterable[str] | None = None, tasks: Iterable[str] | None = No
 
 def add_study_arguments(parser, outputs: str) -> None:
     """
-    The options `scripts/compare.py` and `scripts/robustness.py` share (``outputs``: what
-    ``--out`` receives).
+    Add the options `scripts/compare.py` and `scripts/robustness.py` share to ``parser``.
+
+    ``outputs``: what ``--out`` receives.
     """
     parser.add_argument("--out", help=f"folder for {outputs} (default: a new temporary folder)")
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
@@ -458,9 +468,10 @@ def add_study_arguments(parser, outputs: str) -> None:
 
 def splice_doc(path: str | Path, block: str, text: str | None = None) -> None:
     """
-    Replace what lies between ``<!-- BEGIN block -->`` and ``<!-- END block -->`` in the
-    Markdown file ``path`` with ``text`` (the generated tables of docs/results.md); with
-    ``text=None`` only check that the file has that block (`ScenarioError` if not).
+    Replace what lies between ``<!-- BEGIN block -->`` and ``<!-- END block -->`` with ``text``.
+
+    In the Markdown file ``path`` (the generated tables of docs/results.md); with ``text=None``
+    only check that the file has that block (`ScenarioError` if not).
     """
     path = Path(path)
     try:

@@ -64,7 +64,7 @@ CASE_KEYS = ("task", "controller", "setup", "rate_scale", "k5_scale", "uncertain
 def _friction_x5(data: dict) -> dict:
     fr = data["plant"]["uncertainty"].get("friction", {})
     return {"plant": {"uncertainty": {"friction": {**fr, **{k: 5.0 * fr.get(k, 0.0)
-                                                             for k in FRICTION_KEYS}}}}}
+                                                            for k in FRICTION_KEYS}}}}}
 
 
 def _constant_torque(target: str, torque: float) -> Callable[[dict], dict]:
@@ -121,7 +121,7 @@ def study_cases(tasks=TASKS, rate_scales=RATE_SCALES, k5_scales=K5_SCALES,
 
 
 def case_scenario(case: Case, duration: float | None = None):
-    """The scenario of a case: its base scenario deep-merged with the case's patches."""
+    """Return the scenario of a case: its base scenario deep-merged with the case's patches."""
     base = case.task if case.setup == "paper" else f"{case.task}_learning"
     data = scenario_data(base)
     data = merge(data, UNCERTAINTIES[case.uncertainty](data))
@@ -165,7 +165,7 @@ def run_study(cases: list[Case], duration: float | None = None, workers: int = 2
 
 
 def _baseline(rows: list[dict], row: dict) -> dict | None:
-    """The estimator-free run with the same task, setup, k5 and uncertainty."""
+    """Return the estimator-free run with the same task, setup, k5 and uncertainty."""
     for r in rows:
         if (r["controller"] == "ihsmc" and r["task"] == row["task"] and r["setup"] == row["setup"]
                 and r["k5_scale"] == row["k5_scale"] and r["uncertainty"] == row["uncertainty"]):
@@ -174,7 +174,7 @@ def _baseline(rows: list[dict], row: dict) -> dict | None:
 
 
 def with_ratios(rows: list[dict]) -> list[dict]:
-    """ORFBLs rows with ``itae_ratio`` and ``chattering_ratio`` against their baseline."""
+    """Return the ORFBLs rows, with ``itae_ratio`` and ``chattering_ratio`` to their baseline."""
     out = []
     for r in rows:
         if r["controller"] != "orfbls_ihsmc":
@@ -188,8 +188,9 @@ def with_ratios(rows: list[dict]) -> list[dict]:
 
 def plot_heatmaps(rows: list[dict], out_dir) -> list:
     """
-    One PNG per quantity (ITAE ratio, chattering ratio, R^2, falls): a panel per task and
-    uncertainty, k5 scale x rate scale, for the learning setup.
+    Plot one PNG per quantity (ITAE ratio, chattering ratio, R^2, falls).
+
+    A panel per task and uncertainty, k5 scale x rate scale, for the learning setup.
     """
     from pathlib import Path
 
@@ -240,8 +241,10 @@ def plot_heatmaps(rows: list[dict], out_dir) -> list:
 
 def table_markdown(rows: list[dict], rate_scale: float, k5_scale: float) -> str:
     """
-    Per task and uncertainty: the paper's settings and the learning setup at one grid point,
-    each against its estimator-free run.
+    Return the Markdown table of the study, a row per task and uncertainty.
+
+    A row holds the paper's settings and the learning setup at one grid point, each against its
+    estimator-free run.
     """
     ratios = with_ratios(rows)
     lines = ["| task | uncertainty | paper: ITAE ihsmc → orfbls (ratio) | R² | "

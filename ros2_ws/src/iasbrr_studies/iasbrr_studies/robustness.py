@@ -13,8 +13,10 @@
 # limitations under the License.
 
 """
-Robustness study of every controller, ROS-free: plant variations, disturbances, noise, the
-paper's gain-sign rule and larger teams (the cases are `cases.CASES`).
+Robustness study of every controller, ROS-free.
+
+Plant variations, disturbances, noise, the paper's gain-sign rule and larger teams (the cases
+are `cases.CASES`).
 
 A run passes when no robot falls (every ``|theta| < fall_limit`` for the whole run) and the
 final formation error (largest distance between a robot and its formation target) is below

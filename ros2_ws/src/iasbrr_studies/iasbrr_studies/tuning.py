@@ -119,7 +119,7 @@ def _shipped_gains(controller: str, task: str) -> dict[str, float]:
 def tune(law: str, *, budget: int = DEFAULT_BUDGET, seed: int = 0, tasks=TASKS,
          progress: Callable[[int, Evaluation, Evaluation], None] | None = None
          ) -> list[Evaluation]:
-    """The search of the module docstring for one law; returns every evaluation in order."""
+    """Run the search of the module docstring for one law; return every evaluation in order."""
     _check_law(law)
     controller = TUNED_ON[law]
     if budget < 1:
@@ -165,5 +165,3 @@ def save_tuned(law: str, history: list[Evaluation], folder: Path, *, seed: int,
     path = folder / f"{law}.yaml"
     path.write_text(yaml.safe_dump(doc, sort_keys=False))
     return path
-
-

@@ -33,8 +33,8 @@ from visualization_msgs.msg import Marker, MarkerArray
 from iasbrr_common.params import build, from_json
 from iasbrr_common.ros_io import IasbrrNode, Param, dataclass_params, joint_state, \
     run_node, vectors
-from iasbrr_common.topics import (LEADER_SHIFT_TOPIC, SCENE_TOPIC, XY_NAMES,
-                                      correction_topic, stamp_of)
+from iasbrr_common.topics import (LEADER_SHIFT_TOPIC, SCENE_TOPIC, XY_NAMES, correction_topic,
+                                  stamp_of)
 from iasbrr_common.wiring import obstacle_inputs
 
 from .potential import FieldConfig, field_step, obstacles_from_list

@@ -120,7 +120,7 @@ def _add_pair_shift(dx, dy, radius, K, rho0, rho_min, fallback_x, out):
 @numba.njit(cache=True)
 def repulsive_shift(q, centres, radii, K, rho0, rho_min, out):
     """
-    Summed obstacle shift ``-grad U_oa`` at ``q`` (eqs. 40-41).
+    Sum the obstacle shifts ``-grad U_oa`` at ``q`` into ``out`` (eqs. 40-41).
 
     Parameters
     ----------
@@ -153,7 +153,8 @@ def repulsive_shift(q, centres, radii, K, rho0, rho_min, out):
     out[1] = 0.0
     U = 0.0
     for k in range(centres.shape[0]):
-        U += _add_pair_shift(q[0] - centres[k, 0], q[1] - centres[k, 1], radii[k], K, rho0, rho_min, 1.0, out)
+        U += _add_pair_shift(q[0] - centres[k, 0], q[1] - centres[k, 1], radii[k], K, rho0,
+                             rho_min, 1.0, out)
     return U
 
 
@@ -304,8 +305,8 @@ def filter_step(state, u, omega, dt, max_rate, max_accel):
 
 
 @numba.njit(cache=True)
-def field_step(strategy_code, leader_pos, robot_positions, obstacle_centres, obstacle_radii, params, dt,
-               robot_filters, leader_filter, robot_raw_out, leader_raw_out):
+def field_step(strategy_code, leader_pos, robot_positions, obstacle_centres, obstacle_radii,
+               params, dt, robot_filters, leader_filter, robot_raw_out, leader_raw_out):
     """
     One team-level avoidance step: raw shifts (clipped) and filter updates.
 
@@ -360,9 +361,12 @@ def field_step(strategy_code, leader_pos, robot_positions, obstacle_centres, obs
     radii = obstacle_radii + robot_radius
     for i in range(robot_positions.shape[0]):
         raw = robot_raw_out[i]
-        robot_robot_shift(i, robot_positions, robot_radius, K_ca, rho0_ca, rho_min, raw)  # eq. (39)
+        # eq. (39)
+        robot_robot_shift(i, robot_positions, robot_radius, K_ca, rho0_ca, rho_min, raw)
         if strategy_code == STRATEGY_INDEPENDENT:
-            repulsive_shift(robot_positions[i], obstacle_centres, radii, K_oa, rho0_oa, rho_min, tmp)  # eq. (40)
+            # eq. (40)
+            repulsive_shift(robot_positions[i], obstacle_centres, radii, K_oa, rho0_oa, rho_min,
+                            tmp)
             raw[0] += tmp[0]
             raw[1] += tmp[1]
         clip_norm(raw, max_shift)
@@ -370,7 +374,8 @@ def field_step(strategy_code, leader_pos, robot_positions, obstacle_centres, obs
     if strategy_code == STRATEGY_FORMATION:
         tmp[0] = leader_pos[0] + leader_filter[0, 0]
         tmp[1] = leader_pos[1] + leader_filter[0, 1]
-        repulsive_shift(tmp, obstacle_centres, radii + leader_margin, K_oa, rho0_oa, rho_min, leader_raw_out)
+        repulsive_shift(tmp, obstacle_centres, radii + leader_margin, K_oa, rho0_oa, rho_min,
+                        leader_raw_out)
         clip_norm(leader_raw_out, max_shift)
         filter_step(leader_filter, leader_raw_out, omega, dt, max_rate, max_accel)
     else:
@@ -441,16 +446,19 @@ class Obstacle:
         if self.motion != "circle":
             for key in circle_keys:
                 if getattr(self, key) is not None:
-                    raise ValueError(f"{key}: only allowed with motion 'circle', not {self.motion!r}")
+                    raise ValueError(
+                        f"{key}: only allowed with motion 'circle', not {self.motion!r}")
             return
         for key in ("circle_center", "angular_speed"):
             if getattr(self, key) is None:
                 raise ValueError(f"{key}: missing (required for motion 'circle')")
         _set(self, "circle_center", vec2(self.circle_center, "circle_center"))
         _set(self, "angular_speed", number(self.angular_speed, "angular_speed"))
-        arm = math.hypot(self.position[0] - self.circle_center[0], self.position[1] - self.circle_center[1])
+        arm = math.hypot(self.position[0] - self.circle_center[0],
+                         self.position[1] - self.circle_center[1])
         if arm == 0.0:
-            raise ValueError("position: must differ from circle_center (it sets the initial phase)")
+            raise ValueError(
+                "position: must differ from circle_center (it sets the initial phase)")
         if self.circle_radius is None:
             _set(self, "circle_radius", arm)
         else:
@@ -470,7 +478,8 @@ class Obstacle:
         else:
             centre = np.asarray(self.circle_center)
             phi = math.atan2(p[1] - centre[1], p[0] - centre[0]) + self.angular_speed * ts
-            out = centre[None, :] + self.circle_radius * np.stack((np.cos(phi), np.sin(phi)), axis=1)
+            out = centre[None, :] + self.circle_radius * np.stack((np.cos(phi), np.sin(phi)),
+                                                                  axis=1)
         return out[0] if arr.ndim == 0 else out
 
 
@@ -584,7 +593,8 @@ class FieldConfig:
     leader_margin: float = 0.0
 
     def __post_init__(self) -> None:
-        for key in ("K_oa", "K_ca", "rho0_oa", "rho0_ca", "rho_min", "max_shift", "robot_radius", "filter_omega"):
+        for key in ("K_oa", "K_ca", "rho0_oa", "rho0_ca", "rho_min", "max_shift", "robot_radius",
+                    "filter_omega"):
             _set(self, key, positive(getattr(self, key), key))
         for key in ("max_rate", "max_accel"):
             _set(self, key, positive(getattr(self, key), key, allow_inf=True))
@@ -595,7 +605,8 @@ class FieldConfig:
                 f"(rho0_oa={self.rho0_oa}, rho0_ca={self.rho0_ca})"
             )
         if self.strategy not in STRATEGIES:
-            raise ValueError(f"strategy: unknown {self.strategy!r} (allowed: {', '.join(STRATEGIES)})")
+            raise ValueError(f"strategy: unknown {self.strategy!r} "
+                             f"(allowed: {', '.join(STRATEGIES)})")
 
     @classmethod
     def from_dict(cls, d: Mapping, where: str = "field") -> FieldConfig:
@@ -613,7 +624,11 @@ class FieldConfig:
 
     @property
     def ca_free_spacing(self) -> float:
-        """Centre distance [m] above which two robots do not repel: ``2 robot_radius + rho0_ca``."""
+        """
+        Centre distance [m] above which two robots do not repel.
+
+        It is ``2 robot_radius + rho0_ca``.
+        """
         return 2.0 * self.robot_radius + self.rho0_ca
 
     def as_array(self) -> np.ndarray:
