@@ -1,4 +1,19 @@
-"""The launcher: every node of a scenario as its own process, watched, with progress and metrics.
+# Copyright 2026 IASBRR developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The launcher: every node of a scenario as its own process, watched, with progress and metrics.
 
 It writes the run's parameters file, starts the 2n + 2 nodes (or the ``--only`` subset) with
 the project's localhost-only DDS environment, shows sim time and real-time factor from
@@ -9,7 +24,8 @@ Crash policy: a node that exits with an error or is killed (any signal, SIGKILL 
 noticed at the next poll (every ``poll_s``, 50 ms) and stops the whole run: `NodeFailed` names
 the node, the reason (exit code, fall, or the signal) and shows the last lines of its log; the
 recorder is stopped first, while the surviving nodes still run, then the others, so the bag
-holds everything they published and is finalised. There is no "keep going" policy: see docs/design.md.
+holds everything they published and is finalised. There is no "keep going" policy: see
+docs/design.md.
 """
 
 from __future__ import annotations
@@ -45,8 +61,12 @@ class NodeFailed(RuntimeError):
 
 
 def select_nodes(specs: list[NodeSpec], only: list[str] | None) -> list[NodeSpec]:
-    """``--only`` names: a robot (its plant and controller), ``leader``, ``obstacle_field``,
-    ``recorder``, or a single node such as ``robot_2/plant``."""
+    """
+    Return the specs of the nodes ``only`` names (all of them when it is empty).
+
+    ``--only`` names: a robot (its plant and controller), ``leader``, ``obstacle_field``,
+    ``recorder``, or a single node such as ``robot_2/plant``.
+    """
     if not only:
         return specs
     keys = {s.key for s in specs}
@@ -119,9 +139,12 @@ class Launch:
         check_security_env(self.env)  # ROS_SECURITY_*: refuse before any node starts
 
     def _scheduling(self) -> str:
-        """Resolve `rt_priority` (realtime: SCHED_FIFO 50 unless told otherwise; lockstep
-        needs none) and describe the scheduling the loop's nodes get. Without the permission
-        the run goes on normally scheduled and the description says why."""
+        """
+        Resolve `rt_priority` and describe the scheduling the loop's nodes get.
+
+        Realtime: SCHED_FIFO 50 unless told otherwise; lockstep needs none. Without the
+        permission the run goes on normally scheduled and the description says why.
+        """
         if self.mode != "realtime":
             if self.rt_priority:
                 raise ValueError("--rt-priority: realtime scheduling is for --mode realtime "
@@ -173,10 +196,13 @@ class Launch:
             self.children.append(_Child(spec, proc, log_path))
 
     def poll(self) -> bool:
-        """True when every node has exited cleanly; raises `NodeFailed` when one failed.
+        """
+        Return True when every node has exited cleanly; raise `NodeFailed` when one failed.
+
         Services (the recorder) run until `stop`. A node that wrote its run log (its run is
         complete) but is still alive `SHUTDOWN_GRACE_S` later hung in its DDS shutdown: it is
-        killed, counts as finished and is listed in `hung`."""
+        killed, counts as finished and is listed in `hung`.
+        """
         done = True
         for child in self.children:
             code = child.proc.poll()
@@ -214,13 +240,16 @@ class Launch:
                 f"{child.log_path}:\n" + "\n".join(f"  | {line}" for line in tail))
 
     def stop(self) -> None:
-        """SIGINT every child still running, then SIGKILL what is left after a grace period.
+        """
+        SIGINT every child still running, then SIGKILL what is left after a grace period.
+
         After a failure the recorder goes first: the surviving nodes, stalled in lockstep, are
         still alive while it drains, so their DDS writers can still repair whatever it has not
         received, and the bag holds everything they published. Otherwise (a complete run, whose
         nodes have exited with their messages acknowledged, or an interrupt) the nodes go first,
         so that nothing is published after the recorder stopped. If a child died by a signal,
-        the shared-memory segments of dead owners are removed (`shm_cleaned`)."""
+        the shared-memory segments of dead owners are removed (`shm_cleaned`).
+        """
         nodes = [c for c in self.children if not c.spec.service]
         services = [c for c in self.children if c.spec.service]
         for group in ((services, nodes) if self.failed else (nodes, services)):
@@ -239,15 +268,21 @@ class Launch:
             self.shm_cleaned = clean_dead_segments()
 
     def bag_topics(self) -> dict[str, dict[str, int | None]]:
-        """Per topic: messages this launcher's nodes published and messages the bag holds
-        (`run_logs.bag_topics`)."""
+        """
+        Return, per topic, the messages this launcher's nodes published and those the bag holds.
+
+        See `run_logs.bag_topics`.
+        """
         return bag_topics(published_counts(self.log_dir), BagReader(self.bag_dir).counts())
 
     def run(self, progress: Callable[[], None] | None = None, poll_s: float = 0.05,
             timeout_s: float | None = None) -> float:
-        """Start, wait for the end, stop; returns the wall time. Always leaves no child.
-        With ``timeout_s``, a run still going after that many wall seconds raises
-        `NodeFailed` naming the nodes still running."""
+        """
+        Start, wait for the end, stop; return the wall time.
+
+        Always leaves no child. With ``timeout_s``, a run still going after that many wall
+        seconds raises `NodeFailed` naming the nodes still running.
+        """
         start = time.perf_counter()
         try:
             self.start()
