@@ -1,4 +1,19 @@
-"""A scenario as the ROS parameters of its nodes, and the params YAML file `ros2 run` loads.
+# Copyright 2026 IASBRR developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+A scenario as the ROS parameters of its nodes, and the params YAML file `ros2 run` loads.
 
 Nodes never read scenario files: the launcher turns the scenario into one standard ROS 2
 parameters file (``/robot_1/plant: ros__parameters: ...``), so every node also runs on its own
@@ -20,7 +35,7 @@ from iasbrr_control.uncertainty import slot_weights
 from iasbrr_common.params import flatten, to_json
 from iasbrr_common.topics import RECORDER_WINDOW, lockstep_topics, node_names
 from iasbrr_common.wiring import (controller_inputs, leader_inputs, obstacle_inputs,
-                                      plant_inputs, subscriber_counts)
+                                  plant_inputs, subscriber_counts)
 from iasbrr_sim.model import state_to_message
 
 from .scenario import Scenario
@@ -52,8 +67,11 @@ def _trajectory_params(sc: Scenario) -> dict[str, Any]:
 
 
 def _neighbour_params(sc: Scenario, i: int) -> dict[str, Any]:
-    """``in_neighbours.names/weights/offsets`` of robot i; none without in-neighbours (a
-    parameters file cannot hold an empty array)."""
+    """
+    Return the ``in_neighbours.names/weights/offsets`` parameters of robot i.
+
+    None of them without in-neighbours (a parameters file cannot hold an empty array).
+    """
     idx, weights = sc.graph.neighbour_weights(i)
     if not len(idx):
         return {}
@@ -68,9 +86,13 @@ def _obstacle_dicts(sc: Scenario) -> list[dict[str, Any]]:
 
 
 def _xi_weight(sc: Scenario, i: int) -> float:
-    """Robot i's weight of the ball row in its law's lumped uncertainty (the plant publishes
-    xi with it): ``k3 s_ii`` for the distributed IHSMC (with the paper's switching signs the
-    sign varies per step; the analysis takes it from the logged S2, e4), 0 for the BSMC."""
+    """
+    Return robot i's weight of the ball row in its law's lumped uncertainty.
+
+    The plant publishes xi with it: ``k3 s_ii`` for the distributed IHSMC (with the paper's
+    switching signs the sign varies per step; the analysis takes it from the logged S2, e4), 0
+    for the BSMC.
+    """
     c = sc.controller
     gains = c.gains.as_array() if c.law == "ihsmc" else c.bsmc.as_array()
     upright = np.zeros((1, sc.n, 2, N_DIAG))        # sgn(0) = +1: the fixed-sign weight
@@ -80,10 +102,13 @@ def _xi_weight(sc: Scenario, i: int) -> float:
 def node_specs(sc: Scenario, mode: str, log_dir: str | Path,
                bag_dir: str | Path | None = None, drop: float = 0.0,
                delay: float = 0.0, rt_priority: int = 0) -> list[NodeSpec]:
-    """Every node of a scenario: a plant and a controller per robot, the leader, the field,
-    and, with ``bag_dir``, the recorder. ``drop``/``delay``: message loss and latency injected
+    """
+    Return every node of a scenario: a plant and a controller per robot, leader, field, recorder.
+
+    The recorder only with ``bag_dir``. ``drop``/``delay``: message loss and latency injected
     at every node's inputs (realtime mode only). ``rt_priority``: SCHED_FIFO priority of the
-    loop's nodes (not the recorder; 0: normal scheduling, see `iasbrr_common.sched`)."""
+    loop's nodes (not the recorder; 0: normal scheduling, see `iasbrr_common.sched`).
+    """
     if sc.controller.solve != "distributed":
         raise ValueError("controller.solve: the distributed system runs the distributed form; "
                          "the centralised solve exists in the in-process run only")
@@ -158,9 +183,13 @@ def node_specs(sc: Scenario, mode: str, log_dir: str | Path,
 
 
 def _start_barrier(sc: Scenario, specs: list[NodeSpec], recorded: bool) -> None:
-    """Lockstep: tell every node how many subscribers each of its topics has among the
-    others (`iasbrr_common.wiring`), and whether the recorder is one more: a node
-    publishes nothing before they are all matched (the per-period topics are volatile)."""
+    """
+    Lockstep: tell every node how many subscribers each of its topics has among the others.
+
+    The counts follow `iasbrr_common.wiring`; the node also learns whether the recorder is one
+    more. A node publishes nothing before they are all matched (the per-period topics are
+    volatile).
+    """
     graph = sc.graph
     inputs = [plant_inputs(r) for r in sc.robot_names]
     inputs += [controller_inputs(r, [sc.robot_names[j] for j in graph.neighbour_weights(i)[0]],
