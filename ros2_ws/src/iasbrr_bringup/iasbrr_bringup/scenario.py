@@ -1,4 +1,19 @@
-"""Scenario files: one YAML describes a whole run, parsed into typed, validated dataclasses.
+# Copyright 2026 IASBRR developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Scenario files: one YAML describes a whole run, parsed into typed, validated dataclasses.
 
 A scenario holds the robots and their initial states, the communication graph, the formation
 offsets, the plant preset and its uncertainties, the controller and its gains, the ORFBLs sizes,
@@ -166,7 +181,7 @@ class _Node:
 
 
 def _key_text(key: Any) -> str:
-    """A mapping key as it should appear in a one-line message (odd strings quoted)."""
+    """Return a mapping key as it should appear in a one-line message (odd strings quoted)."""
     text = str(key)
     return text if re.fullmatch(r"[\w-]+", text) else repr(key)
 
@@ -191,7 +206,7 @@ def _number(value: Any, key: str, *, positive=False, nonneg=False, integer=False
 
 
 def _checked(check, *args, **kwargs) -> Any:
-    """A `iasbrr_common.validate` check whose ValueError becomes a ScenarioError."""
+    """Run a `iasbrr_common.validate` check whose ValueError becomes a ScenarioError."""
     try:
         return check(*args, **kwargs)
     except ValueError as exc:
@@ -199,7 +214,7 @@ def _checked(check, *args, **kwargs) -> Any:
 
 
 def _name(value: Any, key: str) -> str:
-    """A robot's name: an identifier (ROS names, topics) of at most LIMITS name_chars."""
+    """Check a robot's name: an identifier (ROS names, topics) of at most LIMITS name_chars."""
     if not isinstance(value, str):
         raise ScenarioError(f"{key}: expected a string, got {value!r}")
     _checked(at_most, len(value), key, "name_chars", f"a name of {len(value)} characters")
@@ -248,7 +263,8 @@ def _prefixed(path: str, exc: Exception, names: list[str] = ()) -> str:
 
 # --------------------------------------------------------------------------- sections
 
-def _plant(node: _Node, names: tuple[str, ...]) -> tuple[str, RobotParams, Uncertainty, np.ndarray]:
+def _plant(node: _Node,
+           names: tuple[str, ...]) -> tuple[str, RobotParams, Uncertainty, np.ndarray]:
     preset_name = node.string("preset", "kugle")
     try:
         nominal = preset(preset_name)
@@ -367,7 +383,7 @@ def _graph(node: _Node, names: tuple[str, ...]) -> CommunicationGraph:
 
 
 def _with_settings(node: _Node, name: str) -> None:
-    """A variant's settings (`laws.Controller.settings`) over the scenario's sections."""
+    """Return a variant's settings (`laws.Controller.settings`) over the scenario's sections."""
     node.data = dict(node.data)
     for section, values in CONTROLLERS[name].settings.items():
         given = node.data.get(section) or {}
@@ -423,9 +439,12 @@ def _obstacles(node: _Node, formation_radius: float,
 
 
 def _check_gamma(sc: Scenario) -> None:
-    """Refuse gains and graphs for which the control denominator of eqs. (29)-(31) nearly
-    vanishes at upright: ``Gamma_i = k3 s_ii b_x + b_theta`` (anchors Sec. 2.4). The BSMC laws
-    divide by ``b_theta`` alone, which never vanishes."""
+    """
+    Refuse gains and graphs for which the control denominator of eqs. (29)-(31) nearly vanishes.
+
+    At upright: ``Gamma_i = k3 s_ii b_x + b_theta`` (anchors Sec. 2.4). The BSMC laws divide by
+    ``b_theta`` alone, which never vanishes.
+    """
     if sc.controller.law != "ihsmc":
         return
     k3 = sc.controller.gains.k3
@@ -445,8 +464,11 @@ def _check_gamma(sc: Scenario) -> None:
 
 
 def _check_upright(sc: Scenario) -> None:
-    """An initial tilt the run would already judge a fall (``|theta| >= fall_limit``, as the
-    plant checks it) is bad input, not a fall at t = 0."""
+    """
+    Refuse an initial tilt the run would already judge a fall: bad input, not a fall at t = 0.
+
+    A fall is ``|theta| >= fall_limit``, as the plant checks it.
+    """
     for i, state in enumerate(sc.initial_states):
         for p, tilt in enumerate(state[:, 1]):
             if not abs(tilt) < sc.fall_limit:
@@ -455,9 +477,13 @@ def _check_upright(sc: Scenario) -> None:
 
 
 def _check_size(data: Any) -> None:
-    """Refuse a document with more values than LIMITS scenario_values, aliases counted each time
-    they are used: a few lines of nested YAML aliases stand for billions of values (which one
-    error message's repr would expand), and a recursive alias for infinitely many."""
+    """
+    Refuse a document with more values than LIMITS scenario_values, aliases counted as used.
+
+    An alias counts each time it is used: a few lines of nested YAML aliases stand for billions
+    of values (which one error message's repr would expand), and a recursive alias for
+    infinitely many.
+    """
     limit = LIMITS["scenario_values"].maximum
     stack, seen = [data], 0
     while stack:
@@ -510,7 +536,8 @@ def parse_scenario(data: Any, name: str = "scenario") -> Scenario:
     seed = root.number("seed", 0, nonneg=True, integer=True)
     _checked(count, seed, "seed", "seed", minimum=0)
     scenario = Scenario(
-        name=root.string("name", name), seed=seed, duration=duration, control_rate=control_rate, plant_substeps=substeps,
+        name=root.string("name", name), seed=seed, duration=duration,
+        control_rate=control_rate, plant_substeps=substeps,
         fall_limit=root.number("fall_limit", 0.5, positive=True), robot_names=names,
         initial_states=initial, offsets=offsets, graph=graph, trajectory=trajectory,
         nominal_name=nominal_name, nominal=nominal, uncertainty=uncertainty, sensor_noise=noise, controller=controller,
@@ -530,8 +557,12 @@ def parse_scenario(data: Any, name: str = "scenario") -> Scenario:
 
 
 def load_scenario(spec: str | Path, overrides: dict[str, Any] | None = None) -> Scenario:
-    """Load a shipped scenario by name or a YAML file by path; ``overrides`` patch top-level
-    sections (``{"controller": {"name": "ihsmc"}}`` merges into ``controller``)."""
+    """
+    Load a shipped scenario by name or a YAML file by path.
+
+    ``overrides`` patch top-level sections (``{"controller": {"name": "ihsmc"}}`` merges into
+    ``controller``).
+    """
     path = Path(spec)
     if not path.suffix and not path.exists():
         path = scenario_dir() / f"{spec}.yaml"
