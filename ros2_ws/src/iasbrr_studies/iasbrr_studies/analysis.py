@@ -1,4 +1,19 @@
-"""Analysis of a recorded run: the bag as numpy arrays, the run's metrics, plots, a report.
+# Copyright 2026 IASBRR developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Analysis of a recorded run: the bag as numpy arrays, the run's metrics, plots, a report.
 
 ROS-free (no rclpy, no *_msgs): the bag is read with `iasbrr_recording.bag.BagReader` (mcap) and
 the CDR payloads are decoded with the ``rosbags`` library. The type store is built from the
@@ -61,10 +76,10 @@ import numpy as np
 import yaml
 
 from iasbrr_common.topics import (CLOCK_TOPIC, CMD_NAMES, LEADER, LEADER_SHIFT_TOPIC,
-                                      REFERENCE_TOPIC, STATE_NAMES, UNCERTAINTY_NAMES,
-                                      XY_NAMES, cmd_topic, correction_topic, diag_topic,
-                                      ground_truth_topic, state_topic, step_of,
-                                      uncertainty_topic)
+                                  REFERENCE_TOPIC, STATE_NAMES, UNCERTAINTY_NAMES,
+                                  XY_NAMES, cmd_topic, correction_topic, diag_topic,
+                                  ground_truth_topic, state_topic, step_of,
+                                  uncertainty_topic)
 
 from iasbrr_recording.bag import BagReader
 from iasbrr_bringup.inprocess import RunResult, summary
@@ -85,9 +100,11 @@ def _read_yaml(path: Path) -> Any:
 
 
 class AnalysisError(ScenarioError):
-    """A bag or run folder that cannot be analysed (one line, names what is missing).
+    """
+    A bag or run folder that cannot be analysed (one line, names what is missing).
 
-    A `ScenarioError`, so `cli.run_main` turns it into one stderr line and exit code 2."""
+    A `ScenarioError`, so `cli.run_main` turns it into one stderr line and exit code 2.
+    """
 
 
 # --------------------------------------------------------------------------- scenario facts
@@ -221,7 +238,8 @@ def scenario_from_params(path: str | os.PathLike, *, scenario_name: str | None =
 
 @dataclass
 class BagData:
-    """A bag as arrays indexed by control step ``k`` (axis 0, length K = last step + 1).
+    """
+    A bag as arrays indexed by control step ``k`` (axis 0, length K = last step + 1).
 
     Entries of steps a topic did not record are NaN (``present[topic]`` is False there).
     ``n`` robots in ``robots`` order (the scenario's order when ``params.yaml`` is there).
@@ -295,8 +313,11 @@ class BagData:
         return self.cmd[:, :, 2:5]
 
     def diag_series(self, name: str) -> np.ndarray:
-        """(K, n, 2) a controller internal (``"S3"``, ``"xi_hat"``, ...) per plane x, y;
-        ``"V"`` gives (K, n)."""
+        """
+        Return a controller internal (``"S3"``, ``"xi_hat"``, ...) per plane x, y: (K, n, 2).
+
+        ``"V"`` gives (K, n).
+        """
         if name == "V":
             return self.diag[:, :, self.diag_labels.index("V")]
         try:
@@ -308,7 +329,7 @@ class BagData:
 
 
 def find_bag(path: str | os.PathLike) -> Path:
-    """The bag of ``path``: a bag directory, an .mcap file, or a run folder with ``bag/``."""
+    """Return the bag of ``path``: a bag directory, an .mcap file or a run folder with ``bag/``."""
     p = Path(path)
     if not p.exists():
         raise AnalysisError(f"{p}: no such file or directory")
@@ -324,7 +345,7 @@ def find_bag(path: str | os.PathLike) -> Path:
 
 
 def _typestore(reader: BagReader, warnings: list[str]):
-    """A rosbags type store from the bag's own ros2msg schemas (Jazzy's for those without)."""
+    """Build a rosbags type store from the bag's own ros2msg schemas (Jazzy's where missing)."""
     from rosbags.typesys import Stores, get_types_from_msg, get_typestore
     from rosbags.typesys.store import TypesysError
 
@@ -581,13 +602,14 @@ def load_bag(path: str | os.PathLike, *, params: str | os.PathLike | None = None
 # --------------------------------------------------------------------------- RunResult
 
 def _contiguous(present: np.ndarray) -> int:
-    """Number of leading recorded steps (0, 1, ... without a hole)."""
+    """Return the number of leading recorded steps (0, 1, ... without a hole)."""
     holes = np.nonzero(~present)[0]
     return int(holes[0]) if holes.size else int(present.size)
 
 
 def run_result(data: BagData, scenario=None, *, wall_time_s: float | None = None) -> RunResult:
-    """The `RunResult` `run_logs.result_from_logs` builds for this run, from the bag alone.
+    """
+    Return the `RunResult` `run_logs.result_from_logs` builds for this run, from the bag alone.
 
     ``scenario``: a `Scenario` (``load_scenario(...)``) or `RunScenario`; default the one of
     ``params.yaml``. ``wall_time_s``: default the publish-time span of the bag.
@@ -685,9 +707,12 @@ def run_result(data: BagData, scenario=None, *, wall_time_s: float | None = None
 
 
 def coverage(result: RunResult) -> dict[str, Any]:
-    """How much of its scenario a recorded run covers: ``scenario_time_s`` (the scenario's
-    duration), and ``cut_short`` when the bag ends before it (the run was stopped, or a robot
-    fell); ``sim_time_s`` of the summary is the time covered."""
+    """
+    Return how much of its scenario a recorded run covers.
+
+    ``scenario_time_s`` (the scenario's duration), and ``cut_short`` when the bag ends before it
+    (the run was stopped, or a robot fell); ``sim_time_s`` of the summary is the time covered.
+    """
     sc = result.scenario
     return {"scenario_time_s": float(sc.steps * sc.dt),
             "cut_short": bool(result.steps_done < int(sc.steps))}
@@ -695,8 +720,11 @@ def coverage(result: RunResult) -> dict[str, Any]:
 
 def bag_summary(data: BagData, scenario=None, *, mode: str | None = None,
                 wall_time_s: float | None = None) -> dict[str, Any]:
-    """The ``--json`` object of the run (`reference.summary` of `run_result`, with
-    `coverage`)."""
+    """
+    Return the ``--json`` object of the run.
+
+    `inprocess.summary` of `run_result`, with `coverage`.
+    """
     result = run_result(data, scenario, wall_time_s=wall_time_s)
     if mode is None:
         mode = data.scenario.mode if data.scenario is not None else "lockstep"
@@ -717,8 +745,12 @@ def _colors(n: int) -> list:
 
 
 def plot_paths(result: RunResult, n_snapshots: int = 6):
-    """XY paths of the leader and the robots, the formation triangle at ``n_snapshots``
-    instants, obstacles and their safe radius ``r + R + rho0_oa`` (paper Figs. 5, 6)."""
+    """
+    Plot the XY paths of the leader and the robots (paper Figs. 5, 6).
+
+    With the formation triangle at ``n_snapshots`` instants, the obstacles and their safe radius
+    ``r + R + rho0_oa``.
+    """
     from matplotlib.patches import Circle, Polygon
     sc = result.scenario
     fig = _figure(figsize=(8.0, 7.0), layout="constrained")
@@ -799,9 +831,12 @@ def plot_paths(result: RunResult, n_snapshots: int = 6):
 
 def robust_limits(t: np.ndarray, values: np.ndarray, settle_s: float = 0.5,
                   spread: float = 3.0) -> tuple[float, float] | None:
-    """y-limits that show the run rather than its start-up spike: the 0.5-99.5 % range of the
-    values after ``settle_s`` (at most a tenth of the run), padded by 10 %; None when the whole
-    range is within ``spread`` times that (nothing to hide)."""
+    """
+    Return y-limits that show the run rather than its start-up spike, or None.
+
+    The 0.5-99.5 % range of the values after ``settle_s`` (at most a tenth of the run), padded by
+    10 %; None when the whole range is within ``spread`` times that (nothing to hide).
+    """
     v = np.asarray(values, dtype=float)
     later = v[t >= min(settle_s, 0.1 * t[-1])] if t.size else v
     later = later[np.isfinite(later)]
@@ -817,9 +852,12 @@ def robust_limits(t: np.ndarray, values: np.ndarray, settle_s: float = 0.5,
 
 def _per_robot_rows(result: RunResult, series: list[tuple[str, np.ndarray]], title: str,
                     robust: bool = False):
-    """One subplot per (ylabel, (N, n) array), a line per robot, shared time axis. With
-    ``robust``, an axis whose start-up spike would flatten the rest is limited to
-    `robust_limits` and says so."""
+    """
+    Plot one subplot per (ylabel, (N, n) array), a line per robot, shared time axis.
+
+    With ``robust``, an axis whose start-up spike would flatten the rest is limited to
+    `robust_limits` and says so.
+    """
     sc = result.scenario
     fig = _figure(figsize=(9.0, max(3.6, 2.4 * len(series) + 0.6)), layout="constrained")
     axes = fig.subplots(len(series), 1, sharex=True, squeeze=False)[:, 0]
@@ -850,7 +888,7 @@ def plot_tilt(result: RunResult):
 
 
 def plot_commands(result: RunResult):
-    """Applied planar torques and the largest motor torque of every robot over time."""
+    """Plot the applied planar torques and the largest motor torque of every robot over time."""
     peak = np.abs(result.motors).max(axis=2)
     fig = _per_robot_rows(result, [("u_x [N m]", result.u[:, :, 0]),
                                    ("u_y [N m]", result.u[:, :, 1]),
@@ -865,7 +903,7 @@ def plot_commands(result: RunResult):
 
 
 def plot_sliding(result: RunResult):
-    """The sliding surface S3 and the ORFBLs estimate xi_hat, per plane, over time."""
+    """Plot the sliding surface S3 and the ORFBLs estimate xi_hat, per plane, over time."""
     from iasbrr_control.ihsmc import DIAG_NAMES
     s3, xi = DIAG_NAMES.index("S3"), DIAG_NAMES.index("xi_hat")
     d = result.diag
@@ -876,8 +914,12 @@ def plot_sliding(result: RunResult):
 
 
 def plot_errors(result: RunResult):
-    """Distance to the tracked reference x* (with field shifts) and to the formation target
-    x_d + f_i; one panel when they are the same (no field shift in the run)."""
+    """
+    Plot the distances to the tracked reference x* (with field shifts) and the formation target.
+
+    The formation target is x_d + f_i; one panel when they are the same (no field shift in the
+    run).
+    """
     pos = result.state[:, :, :, 0]
     tracking = np.linalg.norm(pos - result.reference, axis=2)
     formation = np.linalg.norm(pos - result.target, axis=2)
@@ -892,8 +934,11 @@ def plot_errors(result: RunResult):
 
 
 def plot_estimation(result: RunResult):
-    """The estimate xi_hat over the lumped uncertainty xi_true it should cancel, per robot and
-    plane (a flat line when the run recorded no ground truth)."""
+    """
+    Plot the estimate xi_hat over the lumped uncertainty xi_true it should cancel.
+
+    Per robot and plane (a flat line when the run recorded no ground truth).
+    """
     sc = result.scenario
     truth = result.xi_true
     fig = _figure(figsize=(9.0, 2.2 * sc.n + 0.6), layout="constrained")
@@ -990,8 +1035,11 @@ def _markdown(report: dict[str, Any], data: BagData, sc, images: dict[str, str])
 def write_report(bag_path: str | os.PathLike | BagData, out_dir: str | os.PathLike, *,
                  scenario=None, scenario_name: str | None = None, mode: str | None = None,
                  dpi: int = 120) -> Path:
-    """Analyse a bag (a path for `load_bag`, or a loaded `BagData`); write ``metrics.json``,
-    one PNG per `PLOTS` entry and ``report.md`` (returned) to ``out_dir``."""
+    """
+    Analyse a bag (a path for `load_bag`, or a loaded `BagData`) into ``out_dir``.
+
+    Write ``metrics.json``, one PNG per `PLOTS` entry and ``report.md`` (returned) to ``out_dir``.
+    """
     from iasbrr_common.console import dump_json
     data = (bag_path if isinstance(bag_path, BagData)
             else load_bag(bag_path, scenario_name=scenario_name))
