@@ -1,3 +1,17 @@
+# Copyright 2026 IASBRR developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
 from setuptools import find_packages, setup
 
 package_name = 'iasbrr_common'
@@ -14,7 +28,9 @@ setup(
     zip_safe=True,
     maintainer='IASBRR developers',
     maintainer_email='dev@iasbrr.invalid',
-    description='What every IASBRR node shares: the wire contract (topic names, layouts of the standard messages, QoS, frames, lockstep), the node runtime (base class, scheduling, holdover, faults), input limits and command-line plumbing.',
+    description=('What every IASBRR node shares: the wire contract (topic names, layouts of the '
+                 'standard messages, QoS, frames, lockstep), the node runtime (base class, '
+                 'scheduling, holdover, faults), input limits and command-line plumbing.'),
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

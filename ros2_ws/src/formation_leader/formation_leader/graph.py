@@ -1,4 +1,19 @@
-"""Directed communication graph of the follower robots (paper Sec. II-B).
+# Copyright 2026 IASBRR developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Directed communication graph of the follower robots (paper Sec. II-B).
 
 This module is THE place where the graph convention of the project is
 defined; every other module must obtain A, L, B and S from here.
@@ -85,7 +100,8 @@ def _names_of(names: Iterable[str], indices: Iterable[int]) -> str:
 
 @dataclass(frozen=True, eq=False)
 class CommunicationGraph:
-    """Weighted directed graph of ``n`` followers plus the virtual leader.
+    """
+    Weighted directed graph of ``n`` followers plus the virtual leader.
 
     Parameters
     ----------
@@ -108,6 +124,7 @@ class CommunicationGraph:
     Notes
     -----
     Instances are immutable; ``==`` compares names and weights exactly.
+
     """
 
     names: tuple[str, ...]
@@ -122,7 +139,8 @@ class CommunicationGraph:
         A = np.array(self.A, dtype=np.float64)
         b = np.array(self.b, dtype=np.float64)
         if A.shape != (n, n):
-            raise GraphError(f"A must be square with shape ({n}, {n}) for {n} names, got {A.shape}")
+            raise GraphError(f"A must be square with shape ({n}, {n}) for {n} names, "
+                             f"got {A.shape}")
         if b.shape != (n,):
             raise GraphError(f"b must have shape ({n},), got {b.shape}")
         for label, array in (("A", A), ("b", b)):
@@ -153,7 +171,8 @@ class CommunicationGraph:
         edges: Iterable[tuple],
         pinned: Mapping[str, float] | Iterable[str],
     ) -> CommunicationGraph:
-        """Build a graph from named edges.
+        """
+        Build a graph from named edges.
 
         Parameters
         ----------
@@ -177,6 +196,7 @@ class CommunicationGraph:
             Unknown names, duplicate edges, self-loops, non-positive or
             non-finite weights (message names the edge/robot), plus every
             check of the constructor.
+
         """
         names = _checked_names(names)
         index = {name: i for i, name in enumerate(names)}
@@ -186,7 +206,8 @@ class CommunicationGraph:
         for edge in edges:
             edge = tuple(edge)
             if len(edge) not in (2, 3):
-                raise GraphError(f"edge {edge!r}: expected (source, target) or (source, target, weight)")
+                raise GraphError(f"edge {edge!r}: expected (source, target) or "
+                                 "(source, target, weight)")
             source, target = edge[0], edge[1]
             label = f"edge {source} -> {target}"
             try:
@@ -205,7 +226,8 @@ class CommunicationGraph:
             seen_edges.add((source, target))
             A[index[target], index[source]] = weight
         if isinstance(pinned, str):
-            raise GraphError(f"pinned: expected a mapping or a list of robot names, got {pinned!r}")
+            raise GraphError(f"pinned: expected a mapping or a list of robot names, "
+                             f"got {pinned!r}")
         b = np.zeros(n)
         items = pinned.items() if isinstance(pinned, Mapping) else ((name, 1.0) for name in pinned)
         for name, weight in items:
@@ -214,7 +236,8 @@ class CommunicationGraph:
             try:
                 weight = float(weight)
             except (TypeError, ValueError, OverflowError):    # 10**400 has no float
-                raise GraphError(f"pinned {name}: weight must be a number, got {weight!r}") from None
+                raise GraphError(
+                    f"pinned {name}: weight must be a number, got {weight!r}") from None
             if not np.isfinite(weight) or weight <= 0.0:
                 raise GraphError(f"pinned {name}: weight must be finite and > 0, got {weight}")
             b[index[name]] = weight
@@ -248,7 +271,8 @@ class CommunicationGraph:
 
     @property
     def q(self) -> np.ndarray:
-        """``q = S^{-1} 1`` (positive for a valid graph), shape (n,).
+        """
+        ``q = S^{-1} 1`` (positive for a valid graph), shape (n,).
 
         The paper writes ``[1/a_1 ... 1/a_n]^T = S^{-1} 1`` (Sec. II-B).
         """
@@ -265,7 +289,8 @@ class CommunicationGraph:
         return self.lyapunov_certificate("paper")[1]
 
     def lyapunov_certificate(self, kind: str = "paper") -> tuple[np.ndarray, np.ndarray]:
-        """Diagonal Lyapunov weight ``P`` and ``Q = P S + S^T P``.
+        """
+        Diagonal Lyapunov weight ``P`` and ``Q = P S + S^T P``.
 
         Parameters
         ----------
@@ -278,6 +303,7 @@ class CommunicationGraph:
         Returns
         -------
         P, Q : numpy.ndarray, shape (n, n)
+
         """
         S = self.S
         q = np.linalg.solve(S, np.ones(self.n))
@@ -291,7 +317,8 @@ class CommunicationGraph:
         return P, P @ S + S.T @ P
 
     def lyapunov_margin(self, kind: str = "paper") -> float:
-        """Smallest eigenvalue of ``Q`` for the certificate ``kind``.
+        """
+        Smallest eigenvalue of ``Q`` for the certificate ``kind``.
 
         Positive iff the certificate proves ``P S + S^T P > 0``.  See
         :meth:`lyapunov_certificate` for ``kind``.
@@ -311,7 +338,8 @@ class CommunicationGraph:
         return tuple(int(j) for j in np.flatnonzero(self.A[i] > 0.0))
 
     def neighbour_weights(self, i: int) -> tuple[tuple[int, ...], np.ndarray]:
-        """In-neighbours of robot ``i`` and their weights ``a_ij``.
+        """
+        In-neighbours of robot ``i`` and their weights ``a_ij``.
 
         Returns
         -------
@@ -319,6 +347,7 @@ class CommunicationGraph:
             As :meth:`in_neighbours`.
         weights : numpy.ndarray, shape (len(indices),)
             ``A[i, indices]``.
+
         """
         indices = self.in_neighbours(i)
         return indices, self.A[i, list(indices)].copy()
@@ -328,11 +357,12 @@ class CommunicationGraph:
         return float(self.b[i])
 
     def pinned(self, i: int) -> bool:
-        """True iff robot ``i`` receives the virtual leader's reference."""
+        """Return True iff robot ``i`` receives the virtual leader's reference."""
         return bool(self.b[i] > 0.0)
 
     def reachable_from_leader(self) -> np.ndarray:
-        """Boolean mask, shape (n,): robots with a directed path from the leader.
+        """
+        Boolean mask, shape (n,): robots with a directed path from the leader.
 
         Information flows leader -> pinned robots and ``j -> i`` whenever
         ``a_ij > 0``.
@@ -347,7 +377,8 @@ class CommunicationGraph:
         return reached
 
     def validate(self) -> None:
-        """Check Assumption 1 and its consequences (called by the constructor).
+        """
+        Check Assumption 1 and its consequences (called by the constructor).
 
         Raises
         ------
@@ -355,6 +386,7 @@ class CommunicationGraph:
             If some robot has no directed path from the leader (message lists
             them), if ``S`` is numerically singular (``cond(S) > MAX_CONDITION``)
             or if the general diagonal Lyapunov certificate fails numerically.
+
         """
         unreachable = np.flatnonzero(~self.reachable_from_leader())
         if unreachable.size:
@@ -385,14 +417,16 @@ class CommunicationGraph:
 
 # ------------------------------------------------------------------ factories
 def tree(names: Iterable[str]) -> CommunicationGraph:
-    """Leader -> ``names[0]``, ``names[0]`` -> every other robot.
+    """
+    Leader -> ``names[0]``, ``names[0]`` -> every other robot.
 
     This is the project's default for the paper's Fig. 3, whose topology is
     not specified in the text (a choice, not the paper's).  With three robots
     ``S = [[1,0,0],[-1,1,0],[-1,0,1]]`` and ``q = [1, 2, 2]``.
     """
     names = tuple(names)
-    return CommunicationGraph.from_edges(names, [(names[0], other) for other in names[1:]], [names[0]])
+    return CommunicationGraph.from_edges(names, [(names[0], other) for other in names[1:]],
+                                         [names[0]])
 
 
 def chain(names: Iterable[str]) -> CommunicationGraph:
@@ -402,7 +436,8 @@ def chain(names: Iterable[str]) -> CommunicationGraph:
 
 
 def ring_with_pin(names: Iterable[str]) -> CommunicationGraph:
-    """Directed ring ``names[k] -> names[k+1]`` (cyclic) with ``names[0]`` pinned.
+    """
+    Directed ring ``names[k] -> names[k+1]`` (cyclic) with ``names[0]`` pinned.
 
     Needs at least two robots.
     """

@@ -1,4 +1,19 @@
-"""Virtual-leader node: publishes the reference (x_d, v_d, a_d) and the sim clock.
+# Copyright 2026 IASBRR developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Virtual-leader node: publishes the reference (x_d, v_d, a_d) and the sim clock.
 
     ros2 run formation_leader leader_node --ros-args --params-file run.yaml
 
@@ -24,8 +39,8 @@ from sensor_msgs.msg import JointState
 from iasbrr_common.frames import WORLD_FRAME, yaw_quaternion
 from iasbrr_common.ros_io import IasbrrNode, Param, joint_state, qos_profile, run_node
 from iasbrr_common.topics import (CLOCK_TOPIC, LEADER_POSE_TOPIC, PROGRESS_QOS,
-                                      PROGRESS_TOPIC, REALTIME_CLOCK_QOS, REFERENCE_TOPIC,
-                                      VIEW_QOS, XY_NAMES, stamp_of, step_of, viz_every)
+                                  PROGRESS_TOPIC, REALTIME_CLOCK_QOS, REFERENCE_TOPIC, VIEW_QOS,
+                                  XY_NAMES, stamp_of, step_of, viz_every)
 from iasbrr_common.wiring import leader_inputs
 
 from .trajectory import TRAJECTORY_TYPES, trajectory_from_dict
@@ -92,8 +107,11 @@ class LeaderNode(IasbrrNode):
         self.step_inputs(required, self.team_reached, first=lambda: self.publish_reference(0))
 
     def _trajectory(self):
-        """The trajectory of ``trajectory.type`` from its ``trajectory.<field>`` parameters
-        (declared once the type is known)."""
+        """
+        Return the trajectory of ``trajectory.type``, from its ``trajectory.<field>`` parameters.
+
+        Those parameters are declared here, once the type is known.
+        """
         kind = self.params["trajectory.type"]
         if kind not in TRAJECTORY_TYPES:
             raise ValueError(f"trajectory.type: unknown {kind!r} (allowed: "
@@ -112,16 +130,23 @@ class LeaderNode(IasbrrNode):
                                                       for k, v in values.items()}})
 
     def clock_listeners(self) -> int:
-        """Realtime: the nodes listening to /clock, not counting launchers' progress displays
-        (a team split over several launchers has one per launcher), each node once (the
-        recorder has two: its recording and its sim-time subscription)."""
+        """
+        Realtime: count the nodes listening to /clock.
+
+        Launchers' progress displays do not count (a team split over several launchers has one
+        per launcher); each node counts once (the recorder has two subscriptions: its recording
+        and its sim-time subscription).
+        """
         return len({(e.node_namespace, e.node_name)
                     for e in self.get_subscriptions_info_by_topic(CLOCK_TOPIC)
                     if e.node_name != "launcher"})
 
     def listeners_now(self) -> int:
-        """Realtime: count the /clock subscribers, logging a change (a host lost after its
-        DDS lease ran out, or rediscovered)."""
+        """
+        Realtime: count the /clock subscribers, logging a change.
+
+        A change is a host lost after its DDS lease ran out, or rediscovered.
+        """
         count = self.clock_listeners()
         if count != self.listeners and self.tick_k > 0:
             self.get_logger().info(f"/clock listeners {self.listeners} -> {count} at "
@@ -181,11 +206,14 @@ class LeaderNode(IasbrrNode):
             self.finish([self.pub_ref, self.pub_clock, self.pub_pose])
 
     def wall_tick(self) -> None:
-        """Realtime: one period per timer tick, but never more than `MAX_LAG` periods behind
-        wall time since the start: a briefly late timer stretches sim time (the whole team
+        """
+        Realtime: one period per timer tick, never more than `MAX_LAG` periods behind wall time.
+
+        Wall time counts from the start. A briefly late timer stretches sim time (the whole team
         waits, which keeps the loop intact under load), a timer late for longer skips periods.
         Every host's own clock, which a node falls back on when /clock stops
-        (`holdover.TickClock`), therefore agrees with /clock to within MAX_LAG periods."""
+        (`holdover.TickClock`), therefore agrees with /clock to within MAX_LAG periods.
+        """
         now = time.monotonic()
         if self.ready_since is None or now - self.ready_since < SETTLE_S:
             if (self.ready_since is None

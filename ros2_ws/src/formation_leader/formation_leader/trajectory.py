@@ -1,4 +1,19 @@
-"""Virtual-leader reference trajectories and formation offsets.
+# Copyright 2026 IASBRR developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Virtual-leader reference trajectories and formation offsets.
 
 The virtual leader (paper eq. 2) has ``theta = omega = 0``, ``x = x_d``,
 ``v = v_d``.  Each follower's desired state is ``x_i* = x_L + f_i`` and
@@ -52,7 +67,8 @@ def _finish(scalar: bool, *arrays: np.ndarray) -> tuple[np.ndarray, ...]:
 
 
 def _quintic(tau: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Minimum-jerk blend on ``tau in [0, 1]`` (clipped by the caller).
+    """
+    Minimum-jerk blend on ``tau in [0, 1]`` (clipped by the caller).
 
     Returns ``s = 10 tau^3 - 15 tau^4 + 6 tau^5``, ``ds/dtau``, ``d2s/dtau2``
     and ``int_0^tau s`` (= 1/2 at ``tau = 1``).
@@ -66,7 +82,8 @@ def _quintic(tau: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.nd
 
 
 def _ramp(t: np.ndarray, t0: float, ramp: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Smooth 0 -> 1 speed factor starting at ``t0`` over ``ramp`` seconds.
+    """
+    Smooth 0 -> 1 speed factor starting at ``t0`` over ``ramp`` seconds.
 
     Returns the integral ``I(t) = int_{t0}^{t} sigma`` [s], ``sigma`` [-] and
     ``sigma_dot`` [1/s].  ``sigma`` is the quintic blend, so ``sigma_dot`` is
@@ -87,7 +104,8 @@ class Trajectory(ABC):
 
     @abstractmethod
     def sample(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Evaluate the reference.
+        """
+        Evaluate the reference.
 
         Parameters
         ----------
@@ -99,12 +117,14 @@ class Trajectory(ABC):
         x_d, v_d, a_d : numpy.ndarray
             Position [m], velocity [m/s], acceleration [m/s^2]; shape (N, 2)
             for an array ``t`` and (2,) for a scalar ``t``.
+
         """
 
     @property
     @abstractmethod
     def duration_hint(self) -> float:
-        """Time [s] at which the reference reaches its steady regime.
+        """
+        Time [s] at which the reference reaches its steady regime.
 
         A suggested minimum simulation length: end of the move (p2p), end of
         the ramp (line), end of the ramp plus one revolution (circle), 0 for
@@ -114,7 +134,8 @@ class Trajectory(ABC):
 
 @dataclass(frozen=True)
 class PointToPoint(Trajectory):
-    """Rest-to-rest minimum-jerk (quintic) move from ``start`` to ``goal``.
+    """
+    Rest-to-rest minimum-jerk (quintic) move from ``start`` to ``goal``.
 
     Constant ``start`` before ``t0`` and ``goal`` after ``t0 + T``; velocity
     and acceleration are zero at both ends (jerk is not).
@@ -127,6 +148,7 @@ class PointToPoint(Trajectory):
         Start time [s].
     T : float
         Duration [s], > 0.
+
     """
 
     start: tuple[float, float]
@@ -157,7 +179,8 @@ class PointToPoint(Trajectory):
 
 @dataclass(frozen=True)
 class Line(Trajectory):
-    """Straight line at constant ``velocity`` after a smooth speed ramp.
+    """
+    Straight line at constant ``velocity`` after a smooth speed ramp.
 
     At rest at ``start`` before ``t0``; the speed factor ramps 0 -> 1 with
     the quintic blend over ``ramp`` seconds, so ``a_d`` is continuous and
@@ -175,6 +198,7 @@ class Line(Trajectory):
         Start time [s].
     ramp : float
         Ramp duration [s], >= 0.
+
     """
 
     start: tuple[float, float]
@@ -201,7 +225,8 @@ class Line(Trajectory):
 
 @dataclass(frozen=True)
 class Circle(Trajectory):
-    """Circle about ``center``; the angular speed ramps smoothly from 0.
+    """
+    Circle about ``center``; the angular speed ramps smoothly from 0.
 
     ``phi(t) = phase0 + angular_speed * I(t)`` with ``I`` the analytic
     integral of the quintic speed ramp (at rest at ``phase0`` before
@@ -222,6 +247,7 @@ class Circle(Trajectory):
         Start time [s].
     ramp : float
         Ramp duration [s], >= 0.
+
     """
 
     center: tuple[float, float]
@@ -289,7 +315,8 @@ TRAJECTORY_TYPES: dict[str, type[Trajectory]] = {
 
 
 def trajectory_from_dict(d: Mapping, where: str = "trajectory") -> Trajectory:
-    """Build a trajectory from a configuration mapping.
+    """
+    Build a trajectory from a configuration mapping.
 
     Parameters
     ----------
@@ -306,6 +333,7 @@ def trajectory_from_dict(d: Mapping, where: str = "trajectory") -> Trajectory:
         Unknown type, unknown or missing keys, non-numeric/non-finite values,
         non-positive ``T`` or ``radius`` etc.; the message names the key,
         e.g. ``"trajectory.radius: missing"``.
+
     """
     if not isinstance(d, Mapping):
         raise ValueError(f"{where}: expected a mapping, got {type(d).__name__}")
@@ -313,7 +341,8 @@ def trajectory_from_dict(d: Mapping, where: str = "trajectory") -> Trajectory:
         raise ValueError(f"{where}.type: missing")
     kind = d["type"]
     if not isinstance(kind, str) or kind not in TRAJECTORY_TYPES:
-        raise ValueError(f"{where}.type: unknown {kind!r} (allowed: {', '.join(TRAJECTORY_TYPES)})")
+        raise ValueError(f"{where}.type: unknown {kind!r} "
+                         f"(allowed: {', '.join(TRAJECTORY_TYPES)})")
     cls = TRAJECTORY_TYPES[kind]
     spec = fields(cls)
     required = [f.name for f in spec if f.default is MISSING]
@@ -336,7 +365,8 @@ def _count(names_or_n) -> int:
 
 
 def triangle_offsets(names_or_n, side: float = 1.0, heading: float = 0.0) -> np.ndarray:
-    """Formation offsets ``f_i`` on a triangular lattice, centroid at the leader.
+    """
+    Return formation offsets ``f_i`` on a triangular lattice, centroid at the leader.
 
     For three robots: an equilateral triangle of edge ``side`` whose centroid
     is the virtual leader (paper Fig. 6: "the center is the virtual leader"),
@@ -360,6 +390,7 @@ def triangle_offsets(names_or_n, side: float = 1.0, heading: float = 0.0) -> np.
     -------
     numpy.ndarray, shape (n, 2)
         Constant offsets in the world frame [m].
+
     """
     n = _count(names_or_n)
     side = positive(side, "side")
@@ -367,7 +398,8 @@ def triangle_offsets(names_or_n, side: float = 1.0, heading: float = 0.0) -> np.
     m = math.isqrt(n) + 3
     i, j = np.meshgrid(np.arange(-m, m + 1), np.arange(-m, m + 1), indexing="ij")
     lattice = np.stack((i.ravel() + 0.5 * j.ravel(), 0.5 * math.sqrt(3.0) * j.ravel()), axis=1)
-    rel = lattice - np.array([0.5, 0.5 / math.sqrt(3.0)])  # centroid of (0,0), (1,0), (1/2, sqrt3/2)
+    # centroid of (0,0), (1,0), (1/2, sqrt3/2)
+    rel = lattice - np.array([0.5, 0.5 / math.sqrt(3.0)])
     rel = np.stack((rel[:, 1], -rel[:, 0]), axis=1)  # rotate by -90 deg: a vertex points to +x
     dist = np.round(np.hypot(rel[:, 0], rel[:, 1]), 9)
     angle = np.round(np.mod(np.arctan2(rel[:, 1], rel[:, 0]) + 1e-9, 2.0 * math.pi), 9)
@@ -384,7 +416,8 @@ def formation_radius(offsets: np.ndarray) -> float:
 
 
 def offsets_from_dict(d: Mapping, names: Sequence[str], where: str = "formation") -> np.ndarray:
-    """Formation offsets from a configuration mapping.
+    """
+    Return the formation offsets of a configuration mapping.
 
     Parameters
     ----------
@@ -407,6 +440,7 @@ def offsets_from_dict(d: Mapping, names: Sequence[str], where: str = "formation"
     ------
     ValueError
         Naming the offending key, e.g. ``"formation.offsets.robot_4: missing"``.
+
     """
     names = tuple(names)
     if not isinstance(d, Mapping):

@@ -1,4 +1,19 @@
-"""Performance indexes of a run (paper Table I), as pure functions on time series.
+# Copyright 2026 IASBRR developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Performance indexes of a run (paper Table I), as pure functions on time series.
 
 The paper does not say how ISE, IAE, ITAE and ITSE are aggregated. Here (written next to every
 number as ``METRICS_DEFINITION``):
@@ -76,7 +91,7 @@ def _fit(est: np.ndarray, truth: np.ndarray) -> dict[str, float]:
 
 def estimation(t: np.ndarray, xi_hat: np.ndarray, xi_true: np.ndarray,
                names: tuple[str, ...]) -> dict[str, Any]:
-    """The ``estimation`` object of a run: fit of xi_hat (N, n, 2) to xi_true (N, n, 2)."""
+    """Return the ``estimation`` object of a run: fit of xi_hat (N, n, 2) to xi_true (N, n, 2)."""
     keep = t >= ESTIMATION_WARMUP_S
     if keep.sum() < 2:
         keep = np.ones_like(t, dtype=bool)
@@ -106,7 +121,8 @@ def summarise(*, scenario: str, controller: str, mode: str, names: tuple[str, ..
               t: np.ndarray, position: np.ndarray, reference: np.ndarray, target: np.ndarray,
               tilt: np.ndarray, obstacles: np.ndarray, obstacle_radii: np.ndarray,
               steps: int, wall_time_s: float, fell: bool, u: np.ndarray) -> dict[str, Any]:
-    """The ``--json`` object of a run (the contract shared by every command).
+    """
+    Return the ``--json`` object of a run (the contract shared by every command).
 
     position, reference, target, tilt, u: (N, n, 2); obstacles (N, k, 2), obstacle_radii (k,).
     """

@@ -1,3 +1,17 @@
+# Copyright 2026 IASBRR developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
 """The launcher's view of a run: a small node that follows ``/clock`` and prints progress."""
 
 from __future__ import annotations
@@ -18,8 +32,12 @@ __all__ = ["ProgressNode"]
 
 
 class ProgressNode:
-    """Call it regularly: it spins without blocking and prints sim time and real-time factor
-    (on a terminal one live line; otherwise a line every `LOG_PERIOD_S` wall seconds)."""
+    """
+    The launcher's progress display; call it regularly.
+
+    It spins without blocking and prints sim time and real-time factor (on a terminal one live
+    line; otherwise a line every `LOG_PERIOD_S` wall seconds).
+    """
 
     def __init__(self, duration: float, quiet: bool = False) -> None:
         # No rclpy signal handlers: Ctrl-C must reach the launcher as KeyboardInterrupt.
@@ -52,8 +70,11 @@ class ProgressNode:
               f"{rtf:6.2f}x", end=end, file=sys.stderr, flush=True)
 
     def others(self, wait_s: float = 1.0) -> list[str]:
-        """The nodes (not hidden ones such as the ros2 CLI daemon) already in this domain:
-        the graph after discovering for ``wait_s`` wall seconds."""
+        """
+        Return the nodes already in this domain, after discovering for ``wait_s`` wall seconds.
+
+        Hidden nodes, such as the ros2 CLI daemon, are left out.
+        """
         deadline = time.monotonic() + wait_s
         while time.monotonic() < deadline:
             self.executor.spin_once(timeout_sec=0.05)

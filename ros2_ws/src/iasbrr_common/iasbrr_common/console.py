@@ -1,5 +1,21 @@
-"""Command-line plumbing every IASBRR command shares: one-line errors with exit code 2, progress
-on stderr, JSON on stdout.
+# Copyright 2026 IASBRR developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Command-line plumbing every IASBRR command shares.
+
+One-line errors with exit code 2, progress on stderr, JSON on stdout.
 
 Every command takes its input (a scenario, a bag, options), prints progress on stderr and, with
 ``--json``, exactly one JSON object on stdout.
@@ -20,8 +36,11 @@ class InputError(ValueError):
 
 
 def run_main(main: Callable[[], int]) -> None:
-    """Run a command; an `InputError` (a bad scenario, option or bag) becomes one line on
-    stderr and exit code 2."""
+    """
+    Run a command; an `InputError` becomes one line on stderr and exit code 2.
+
+    An `InputError` is a bad scenario, option or bag.
+    """
     try:
         code = main()
     except InputError as exc:
@@ -40,8 +59,11 @@ LOG_PERIOD_S = 5.0
 
 
 class Progress:
-    """Prints ``sim time / duration, real-time factor`` on stderr: a live line on a terminal,
-    otherwise a line every `LOG_PERIOD_S` wall seconds and at the end."""
+    """
+    Progress on stderr: ``sim time / duration, real-time factor``.
+
+    A live line on a terminal, otherwise a line every `LOG_PERIOD_S` wall seconds and at the end.
+    """
 
     def __init__(self, duration: float, dt: float, enabled: bool = True) -> None:
         self.duration, self.dt, self.enabled = duration, dt, enabled

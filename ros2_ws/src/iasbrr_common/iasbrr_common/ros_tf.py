@@ -1,4 +1,19 @@
-"""``tf2_msgs/msg/TFMessage`` for ``/tf``, with or without the tf2_msgs package.
+# Copyright 2026 IASBRR developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+``tf2_msgs/msg/TFMessage`` for ``/tf``, with or without the tf2_msgs package.
 
 A full ROS 2 install has tf2_msgs; the PyPI wheels (ros-jazzy-common-interfaces) do not, and
 nothing on PyPI ships it. Without it, `TFMessage` is a raw-only stand-in: a message class
@@ -40,8 +55,11 @@ Transform = tuple[str, str, Sequence[float], Sequence[float]]
 
 
 def tf_cdr(sec: int, nanosec: int, transforms: Sequence[Transform]) -> bytes:
-    """The serialised TFMessage: every transform (parent, child, translation, rotation)
-    stamped ``sec, nanosec``."""
+    """
+    Return the serialised TFMessage of ``transforms``, stamped ``sec, nanosec``.
+
+    Every transform is (parent, child, translation, rotation).
+    """
     out = bytearray(b"\x00\x01\x00\x00")          # encapsulation: CDR, little endian
 
     def align(n: int) -> None:                   # relative to the data after the header
@@ -73,7 +91,7 @@ _SEQS: dict = {}
 
 
 def _seq(item):
-    """The rosidl sequence struct of ``item`` (one class per item type)."""
+    """Return the rosidl sequence struct of ``item`` (one class per item type)."""
     if item not in _SEQS:
         _SEQS[item] = type(f"{item.__name__}Seq", (ctypes.Structure,), {"_fields_": [
             ("data", ctypes.POINTER(item)), ("size", ctypes.c_size_t),
@@ -242,6 +260,7 @@ def _stand_in():
 
     class TFMessage(metaclass=Metaclass_TFMessage):
         """Stand-in for tf2_msgs/msg/TFMessage: publish `tf_cdr` bytes, take raw."""
+
         __module__ = "tf2_msgs.msg"
 
     return TFMessage

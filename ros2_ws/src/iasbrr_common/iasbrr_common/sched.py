@@ -1,4 +1,19 @@
-"""Realtime scheduling of the control loop's processes: Linux ``SCHED_FIFO`` (ROS-free).
+# Copyright 2026 IASBRR developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Realtime scheduling of the control loop's processes: Linux ``SCHED_FIFO`` (ROS-free).
 
 In realtime mode every node acts on each ``/clock`` tick. Under the fair scheduler a woken
 node waits behind whatever else is runnable: with the eight loop nodes and the recorder on two
@@ -41,9 +56,12 @@ def _has_cap_sys_nice() -> bool:
 
 
 def fifo_unavailable(priority: int) -> str | None:
-    """Why this process may not run threads under ``SCHED_FIFO`` at ``priority`` (a valid
-    one, see `check_priority`); None if it may (CAP_SYS_NICE, e.g. root, or an
-    RLIMIT_RTPRIO of at least ``priority``)."""
+    """
+    Tell why this process may not run threads under ``SCHED_FIFO`` at ``priority``, or None.
+
+    ``priority`` is a valid one (see `check_priority`). None if the process may: CAP_SYS_NICE
+    (e.g. root) or an RLIMIT_RTPRIO of at least ``priority``.
+    """
     if _has_cap_sys_nice():
         return None
     soft, _ = resource.getrlimit(resource.RLIMIT_RTPRIO)
@@ -64,8 +82,11 @@ def _set_all_threads(policy: int, priority: int) -> None:
 
 
 def use_fifo(priority: int) -> None:
-    """Put every thread of this process under ``SCHED_FIFO`` at ``priority``. Raises
-    ``ValueError`` (bad priority) or ``PermissionError`` (why, from `fifo_unavailable`)."""
+    """
+    Put every thread of this process under ``SCHED_FIFO`` at ``priority``.
+
+    Raises ``ValueError`` (bad priority) or ``PermissionError`` (why, from `fifo_unavailable`).
+    """
     check_priority(priority)
     reason = fifo_unavailable(priority)
     if reason is not None:
@@ -74,7 +95,10 @@ def use_fifo(priority: int) -> None:
 
 
 def use_normal() -> None:
-    """Every thread of this process back under the normal scheduler (always permitted). Nodes
-    do this once their run is over: DDS shutdown can busy-wait (see docs/design.md), and at a
-    realtime priority that would take a core from everything else."""
+    """
+    Put every thread of this process back under the normal scheduler (always permitted).
+
+    Nodes do this once their run is over: DDS shutdown can busy-wait (see docs/design.md), and at a
+    realtime priority that would take a core from everything else.
+    """
     _set_all_threads(os.SCHED_OTHER, 0)

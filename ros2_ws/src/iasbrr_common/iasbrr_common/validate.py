@@ -1,4 +1,19 @@
-"""Checks for configuration values that name the offending key, and the limits of every size.
+# Copyright 2026 IASBRR developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Checks for configuration values that name the offending key, and the limits of every size.
 
 ``LIMITS`` is the one table of the largest size or count a scenario or a node parameter may set
 (anything that sizes an allocation or a loop); `count` checks a value against its entry before
@@ -93,7 +108,8 @@ def non_negative(value, key: str) -> float:
 
 def vec2(value, key: str) -> tuple[float, float]:
     """Two finite numbers ``(x, y)`` from a 2-element sequence or array."""
-    if isinstance(value, (str, bytes)) or not isinstance(value, (Sequence, np.ndarray)) or len(value) != 2:
+    if (isinstance(value, (str, bytes)) or not isinstance(value, (Sequence, np.ndarray))
+            or len(value) != 2):
         raise ValueError(f"{key}: expected 2 numbers [x, y], got {value!r}")
     return (number(value[0], f"{key}[0]"), number(value[1], f"{key}[1]"))
 

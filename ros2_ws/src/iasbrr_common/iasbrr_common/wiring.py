@@ -1,4 +1,19 @@
-"""Who listens to whom: the inputs of every node kind, ``{input name: topic}`` (ROS-free).
+# Copyright 2026 IASBRR developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Who listens to whom: the inputs of every node kind, ``{input name: topic}`` (ROS-free).
 
 The nodes subscribe to exactly these, and the launcher counts them (`subscriber_counts`) to
 tell every lockstep node how many subscribers each of its topics must have before it may
@@ -19,13 +34,17 @@ __all__ = ["plant_inputs", "controller_inputs", "leader_inputs", "obstacle_input
 
 
 def plant_inputs(robot: str) -> dict[str, str]:
-    """The plant integrates its robot's command."""
+    """Return the plant's inputs: it integrates its robot's command."""
     return {"cmd": cmd_topic(robot)}
 
 
 def controller_inputs(robot: str, neighbours: Iterable[str], pinned: bool) -> dict[str, str]:
-    """The controller: its own state and field correction, those of its in-neighbours in the
-    communication graph, and, when pinned to the leader, the reference and its shift."""
+    """
+    Return the controller's inputs.
+
+    Its own state and field correction, those of its in-neighbours in the communication graph,
+    and, when pinned to the leader, the reference and its shift.
+    """
     inputs = {"state": state_topic(robot), "correction": correction_topic(robot)}
     for name in neighbours:
         inputs[f"state:{name}"] = state_topic(name)
@@ -36,12 +55,12 @@ def controller_inputs(robot: str, neighbours: Iterable[str], pinned: bool) -> di
 
 
 def leader_inputs(robots: Iterable[str]) -> dict[str, str]:
-    """The leader (lockstep): every robot's state marks the team's period."""
+    """Return the leader's inputs (lockstep): every robot's state marks the team's period."""
     return {robot: state_topic(robot) for robot in robots}
 
 
 def obstacle_inputs(robots: Iterable[str]) -> dict[str, str]:
-    """The obstacle node: every robot's state and the reference."""
+    """Return the obstacle node's inputs: every robot's state and the reference."""
     return {**{robot: state_topic(robot) for robot in robots}, "reference": REFERENCE_TOPIC}
 
 

@@ -1,4 +1,19 @@
-"""rosbag2-compatible MCAP bags, written and read without ROS (no rclpy, no *_msgs).
+# Copyright 2026 IASBRR developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+rosbag2-compatible MCAP bags, written and read without ROS (no rclpy, no *_msgs).
 
 A bag is a DIRECTORY, as ``ros2 bag record`` makes it::
 
@@ -173,7 +188,7 @@ class QosDescription:
         return {'sec': ns // 1_000_000_000, 'nsec': ns % 1_000_000_000}
 
     def to_dict(self) -> dict[str, Any]:
-        """The mapping rosbag2 Jazzy writes (key order as rosbag2_storage qos.cpp)."""
+        """Return the mapping rosbag2 Jazzy writes (key order as rosbag2_storage qos.cpp)."""
         return {
             'history': self.history,
             'depth': self.depth,
@@ -273,7 +288,11 @@ def _emit(node: Any, indent: int, out: list[str]) -> None:
 
 
 def qos_to_yaml(qos: QosLike | Sequence[QosLike] | None) -> str:
-    """The ``offered_qos_profiles`` channel-metadata string (rosbag2 serialize_rclcpp_qos_vector)."""
+    """
+    Return the ``offered_qos_profiles`` channel-metadata string.
+
+    As rosbag2's serialize_rclcpp_qos_vector writes it.
+    """
     profiles = [q.to_dict() for q in _as_qos_list(qos)]
     if not profiles:
         return '[]'
@@ -299,7 +318,11 @@ def qos_from_yaml(text: str) -> list[QosDescription]:
 # ---------------------------------------------------------------------------------------------
 def _bag_metadata(topics: list[dict[str, Any]], files: list[dict[str, Any]],
                   custom_data: Mapping[str, str] | None) -> dict[str, Any]:
-    """The BagMetadata node (rosbag2_storage yaml.hpp, version 9), all keys, rosbag2's order."""
+    """
+    Return the BagMetadata node (rosbag2_storage yaml.hpp, version 9).
+
+    All keys, in rosbag2's order.
+    """
     total = sum(f['message_count'] for f in files)
     starts = [f['starting_time_ns'] for f in files if f['message_count']]
     ends = [f['starting_time_ns'] + f['duration_ns'] for f in files if f['message_count']]
@@ -342,7 +365,7 @@ def dump_metadata_yaml(node: Mapping[str, Any], *, wrap: bool = True) -> str:
 
 
 def read_metadata(folder: str | os.PathLike) -> dict[str, Any]:
-    """The ``rosbag2_bagfile_information`` mapping of a bag directory's metadata.yaml."""
+    """Return the ``rosbag2_bagfile_information`` mapping of a bag directory's metadata.yaml."""
     data = yaml.safe_load((Path(folder) / 'metadata.yaml').read_text())
     return data['rosbag2_bagfile_information']
 
@@ -355,7 +378,8 @@ class BagWriteError(OSError):
 
 
 class _RawSink:
-    """Unbuffered, position-tracking output for mcap.writer.Writer.
+    """
+    Unbuffered, position-tracking output for mcap.writer.Writer.
 
     Every record group the mcap writer emits (a whole chunk plus its message
     indexes, the header, ...) goes straight to the OS, so a SIGKILL loses at
@@ -417,7 +441,8 @@ _COMPRESSION = {'zstd': CompressionType.ZSTD, 'lz4': CompressionType.LZ4,
 
 
 class BagWriter:
-    """Write a rosbag2 bag directory with one MCAP file. Thread-safe.
+    """
+    Write a rosbag2 bag directory with one MCAP file. Thread-safe.
 
     >>> with BagWriter('out/bag') as w:                                    # doctest: +SKIP
     ...     cid = w.add_topic('/joint_states', 'sensor_msgs/msg/JointState', text, qos)
@@ -425,8 +450,8 @@ class BagWriter:
     """
 
     def __init__(self, folder: str | os.PathLike, *, compression: str | None = 'zstd',
-                 chunk_size: int = DEFAULT_CHUNK_SIZE, custom_data: Mapping[str, str] | None = None,
-                 overwrite: bool = False):
+                 chunk_size: int = DEFAULT_CHUNK_SIZE,
+                 custom_data: Mapping[str, str] | None = None, overwrite: bool = False):
         self.folder = Path(folder)
         if compression not in _COMPRESSION:
             raise ValueError(f'unknown compression {compression!r}')
@@ -465,7 +490,8 @@ class BagWriter:
     def add_topic(self, name: str, type_name: str, definition_text: str,
                   qos: QosLike | Sequence[QosLike] | str | None = None,
                   type_hash: str | None = None) -> int:
-        """Register a topic; returns its channel id (the existing one if already added).
+        """
+        Register a topic; returns its channel id (the existing one if already added).
 
         ``qos``: the publishers' offered profile(s) (QosDescription or rosbag2
         mapping, or a list of them), or an already serialised
@@ -544,7 +570,7 @@ class BagWriter:
 
     # -- closing --------------------------------------------------------------------------
     def metadata(self) -> dict[str, Any]:
-        """The BagMetadata node that close() writes (rosbag2 version 9)."""
+        """Return the BagMetadata node that close() writes (rosbag2 version 9)."""
         with self._lock:
             start = self._start if self._start is not None else 0
             dur = (self._end - start) if self._end is not None else 0
@@ -553,7 +579,8 @@ class BagWriter:
             return _bag_metadata(list(self._topics.values()), files, self.custom_data)
 
     def close(self) -> None:
-        """Finalise: rosbag2 metadata record, summary + footer, then metadata.yaml.
+        """
+        Finalise: rosbag2 metadata record, summary + footer, then metadata.yaml.
 
         After a failed write (write()/flush() raised BagWriteError) close() only
         closes the file: the MCAP stays cut back to its last whole record (no
@@ -757,7 +784,8 @@ def _scan(f: Path, info: dict[str, Any]) -> Iterator[Schema | Channel | Message]
 def recover(src: str | os.PathLike, dst_folder: str | os.PathLike, *,
             compression: str | None = 'zstd', chunk_size: int = DEFAULT_CHUNK_SIZE,
             info: dict[str, Any] | None = None) -> dict[str, int]:
-    """Rewrite the complete part of a (possibly truncated/unfinalised) bag as a new valid bag.
+    """
+    Rewrite the complete part of a (possibly truncated/unfinalised) bag as a new valid bag.
 
     ``src``: an .mcap file or a bag directory (its .mcap files, metadata.yaml optional).
     Returns {topic: messages recovered}. ``info`` (if given) receives per-file

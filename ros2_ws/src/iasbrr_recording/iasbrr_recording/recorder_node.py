@@ -1,4 +1,19 @@
-"""``recorder`` node: records every topic into a rosbag2-compatible MCAP bag directory.
+# Copyright 2026 IASBRR developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+``recorder`` node: records every topic into a rosbag2-compatible MCAP bag directory.
 
     ros2 run iasbrr_bringup recorder_node --ros-args -p output:=DIR -p use_sim_time:=true
     python -m iasbrr_recording.recorder_node --ros-args -p output:=DIR ...
@@ -60,6 +75,7 @@ Behaviour
 * A write fails mid-run (ENOSPC, EFBIG, EIO...): one error line, the MCAP is cut
   back to its last complete record and closed (no summary, no metadata.yaml),
   exit 1; ``scripts/bag_recover.py <bag> <new bag>`` makes a valid bag of it.
+
 """
 
 from __future__ import annotations
@@ -89,7 +105,7 @@ from iasbrr_common.topics import PROGRESS_QOS, PROGRESS_TOPIC, is_hidden
 
 from iasbrr_recording.bag import BagWriteError, BagWriter, QosDescription
 from iasbrr_recording.ros_msgdefs import (DefinitionNotFound, full_definition_text, message_class,
-                                        type_hash)
+                                          type_hash)
 
 EXIT_OK = 0
 EXIT_WRITE_FAILED = 1
@@ -101,8 +117,11 @@ DRAIN_MAX_S = 2.0       # ... or for at most this long (well inside the launcher
 
 
 def cdr_stamp_ns(data: bytes) -> int:
-    """The stamp [ns] that opens a serialised message whose first field is a
-    builtin_interfaces/Time (a std_msgs/Header, or rosgraph_msgs/Clock)."""
+    """
+    Return the stamp [ns] of a serialised message that opens with a builtin_interfaces/Time.
+
+    That is, with a std_msgs/Header, or a rosgraph_msgs/Clock.
+    """
     little = data[1] == 1                   # encapsulation CDR_LE (0x0001) or CDR_BE (0x0000)
     sec, nanosec = struct.unpack_from('<iI' if little else '>iI', data, 4)
     return sec * 1_000_000_000 + nanosec
@@ -296,8 +315,11 @@ class Recorder(Node):
         self._write(cid, data, now, pub)
 
     def _advance(self, topic: str, stamp: int) -> None:
-        """Lockstep: note the newest stamp of a paced topic; publish the progress when the
-        minimum over all of them moved on by ``progress_period``."""
+        """
+        Lockstep: note the newest stamp of a paced topic; publish the progress when due.
+
+        It is due when the minimum over all paced topics moved on by ``progress_period``.
+        """
         if stamp <= self._newest[topic]:
             return
         self._newest[topic] = stamp
@@ -333,9 +355,12 @@ class Recorder(Node):
 
     # -- shutdown --------------------------------------------------------------------------
     def drain(self, executor, max_s: float = DRAIN_MAX_S) -> None:
-        """After a stop request: take the samples already delivered, until none came for
-        `QUIET_S` (publishers still alive repair what the recorder has not acknowledged), at
-        most ``max_s``."""
+        """
+        After a stop request: take the samples already delivered, until quiet or ``max_s``.
+
+        Quiet: none came for `QUIET_S` (publishers still alive repair what the recorder has not
+        acknowledged).
+        """
         if self.writer is None or self.write_error is not None:
             return
         deadline = time.monotonic() + max_s

@@ -1,10 +1,25 @@
-"""Replay a recorded bag onto its original topics, with the original timing (``ros2 bag play``).
+# Copyright 2026 IASBRR developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Replay a recorded bag onto its original topics, with the original timing (``ros2 bag play``).
 
 ROS side of the bag layer (rclpy, message packages: hence the ``ros_`` prefix, see
 tests/test_core_is_ros_free.py). Command line: ``scripts/replay.py``.
 
     plan = plan_replay('RUN/bag', rate=2.0, start=1.5, topics=['/robot_1/state'])
-    Player(plan).run()        # rclpy.init() .. rclpy.shutdown() inside; Ctrl-C -> KeyboardInterrupt
+    Player(plan).run()   # rclpy.init() .. rclpy.shutdown() inside; Ctrl-C -> KeyboardInterrupt
 
 What is published
 -----------------
@@ -112,7 +127,7 @@ def _finite(ns: int) -> bool:
 
 
 def _compat_key(q: QosDescription) -> tuple:
-    """The policies that decide matching (rosbag2 all_profiles_effectively_same)."""
+    """Return the policies that decide matching (rosbag2 all_profiles_effectively_same)."""
     return (q.reliability, q.durability,
             q.deadline_ns if _finite(q.deadline_ns) else None,
             q.liveliness,
@@ -148,7 +163,7 @@ def _history(offers: Sequence[QosDescription], unknown_depth: int) -> tuple[str,
 
 def playback_offer(offers: Sequence[QosDescription],
                    unknown_depth: int = UNKNOWN_DEPTH) -> QosDescription:
-    """The QosDescription the replay offers for a topic recorded with these offers."""
+    """Return the QosDescription the replay offers for a topic recorded with these offers."""
     if not offers:
         return _DEFAULT_OFFER
     history, depth = _history(offers, unknown_depth)
@@ -163,7 +178,7 @@ def playback_offer(offers: Sequence[QosDescription],
 
 
 def playback_qos(offers: Sequence[QosDescription]) -> QoSProfile:
-    """The rclpy QoSProfile of playback_offer(offers)."""
+    """Return the rclpy QoSProfile of playback_offer(offers)."""
     return _to_profile(playback_offer(offers))
 
 
@@ -244,7 +259,7 @@ def plan_replay(bag: str | Path, *, rate: float = 1.0, start: float = 0.0,
         if unknown:
             known = sorted(all_types)
             shown = ', '.join(known[:12]) + (f', ... ({len(known)} topics)' if len(known) > 12
-                                              else '')
+                                             else '')
             raise ReplayError(f'--topics: {", ".join(unknown)} not in the bag (it has: {shown})')
         selected = list(dict.fromkeys(wanted))
     else:
@@ -287,7 +302,8 @@ def _err(msg: str, end: str = '\n') -> None:
 
 
 class Player:
-    """Publishes a ReplayPlan. ``run()`` returns the number of messages published.
+    """
+    Publishes a ReplayPlan. ``run()`` returns the number of messages published.
 
     ``delay``: wall seconds between creating the publishers and the first message (lets
     running subscribers discover and match them; rosbag2's --delay, default 0 there).

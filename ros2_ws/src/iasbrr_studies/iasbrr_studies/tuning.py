@@ -1,4 +1,19 @@
-"""One gain-tuning procedure, applied with the same budget to every control law (ROS-free).
+# Copyright 2026 IASBRR developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+One gain-tuning procedure, applied with the same budget to every control law (ROS-free).
 
 The comparison is only fair if no controller gets more tuning effort than another. Each law's
 gains (``TUNABLE``; estimator sizes and learning rates stay at their shared values) are tuned by
@@ -104,7 +119,7 @@ def _shipped_gains(controller: str, task: str) -> dict[str, float]:
 def tune(law: str, *, budget: int = DEFAULT_BUDGET, seed: int = 0, tasks=TASKS,
          progress: Callable[[int, Evaluation, Evaluation], None] | None = None
          ) -> list[Evaluation]:
-    """The search of the module docstring for one law; returns every evaluation in order."""
+    """Run the search of the module docstring for one law; return every evaluation in order."""
     _check_law(law)
     controller = TUNED_ON[law]
     if budget < 1:
@@ -150,5 +165,3 @@ def save_tuned(law: str, history: list[Evaluation], folder: Path, *, seed: int,
     path = folder / f"{law}.yaml"
     path.write_text(yaml.safe_dump(doc, sort_keys=False))
     return path
-
-

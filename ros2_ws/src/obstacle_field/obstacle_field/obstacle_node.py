@@ -1,4 +1,19 @@
-"""Obstacle node: the potential field (eqs. 38-42) for the whole team, and the scene markers.
+# Copyright 2026 IASBRR developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Obstacle node: the potential field (eqs. 38-42) for the whole team, and the scene markers.
 
     ros2 run obstacle_field obstacle_node --ros-args --params-file run.yaml
 
@@ -18,8 +33,8 @@ from visualization_msgs.msg import Marker, MarkerArray
 from iasbrr_common.params import build, from_json
 from iasbrr_common.ros_io import IasbrrNode, Param, dataclass_params, joint_state, \
     run_node, vectors
-from iasbrr_common.topics import (LEADER_SHIFT_TOPIC, SCENE_TOPIC, XY_NAMES,
-                                      correction_topic, stamp_of)
+from iasbrr_common.topics import (LEADER_SHIFT_TOPIC, SCENE_TOPIC, XY_NAMES, correction_topic,
+                                  stamp_of)
 from iasbrr_common.wiring import obstacle_inputs
 
 from .potential import FieldConfig, field_step, obstacles_from_list

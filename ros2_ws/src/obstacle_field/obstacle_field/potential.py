@@ -1,4 +1,19 @@
-"""Repulsive potential field (paper eqs. 38-42) with bounded, smooth reference shifts.
+# Copyright 2026 IASBRR developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Repulsive potential field (paper eqs. 38-42) with bounded, smooth reference shifts.
 
 Paper model
 -----------
@@ -78,7 +93,8 @@ N_PARAMS = 11
 # ------------------------------------------------------------ numba kernels
 @numba.njit(cache=True)
 def _add_pair_shift(dx, dy, radius, K, rho0, rho_min, fallback_x, out):
-    """Add the shift of one repulsor to ``out``; return its potential.
+    """
+    Add the shift of one repulsor to ``out``; return its potential.
 
     ``(dx, dy) = q - c`` [m], clearance ``rho = |q - c| - radius``.  For
     coincident centres the direction is ``(fallback_x, 0)``.
@@ -103,7 +119,8 @@ def _add_pair_shift(dx, dy, radius, K, rho0, rho_min, fallback_x, out):
 
 @numba.njit(cache=True)
 def repulsive_shift(q, centres, radii, K, rho0, rho_min, out):
-    """Summed obstacle shift ``-grad U_oa`` at ``q`` (eqs. 40-41).
+    """
+    Sum the obstacle shifts ``-grad U_oa`` at ``q`` into ``out`` (eqs. 40-41).
 
     Parameters
     ----------
@@ -128,6 +145,7 @@ def repulsive_shift(q, centres, radii, K, rho0, rho_min, out):
     -------
     float
         Potential ``U_oa`` [m^2] (with the floored ``rho``).
+
     """
     if not 0.0 < rho_min < rho0:
         raise ValueError("repulsive_shift: need 0 < rho_min < rho0")
@@ -135,13 +153,15 @@ def repulsive_shift(q, centres, radii, K, rho0, rho_min, out):
     out[1] = 0.0
     U = 0.0
     for k in range(centres.shape[0]):
-        U += _add_pair_shift(q[0] - centres[k, 0], q[1] - centres[k, 1], radii[k], K, rho0, rho_min, 1.0, out)
+        U += _add_pair_shift(q[0] - centres[k, 0], q[1] - centres[k, 1], radii[k], K, rho0,
+                             rho_min, 1.0, out)
     return U
 
 
 @numba.njit(cache=True)
 def robot_robot_shift(i, positions, robot_radius, K_ca, rho0_ca, rho_min, out):
-    """Inter-robot shift ``-grad U_ca`` of robot ``i`` (eq. 39, ``j != i``).
+    """
+    Inter-robot shift ``-grad U_ca`` of robot ``i`` (eq. 39, ``j != i``).
 
     Parameters
     ----------
@@ -165,6 +185,7 @@ def robot_robot_shift(i, positions, robot_radius, K_ca, rho0_ca, rho_min, out):
     -------
     float
         Potential ``U_ca`` of robot ``i`` [m^2].
+
     """
     if not 0.0 < rho_min < rho0_ca:
         raise ValueError("robot_robot_shift: need 0 < rho_min < rho0_ca")
@@ -185,7 +206,8 @@ def robot_robot_shift(i, positions, robot_radius, K_ca, rho0_ca, rho_min, out):
 
 @numba.njit(cache=True)
 def clip_norm(vec2, max_norm):
-    """Scale ``vec2`` (shape (2,)) in place so that ``|vec2| <= max_norm``.
+    """
+    Scale ``vec2`` (shape (2,)) in place so that ``|vec2| <= max_norm``.
 
     Returns the norm before clipping.
     """
@@ -199,7 +221,8 @@ def clip_norm(vec2, max_norm):
 
 @numba.njit(cache=True)
 def filter_step(state, u, omega, dt, max_rate, max_accel):
-    """Advance the critically damped shift filter by ``dt`` (in place).
+    """
+    Advance the critically damped shift filter by ``dt`` (in place).
 
     Per axis ``c_ddot = omega^2 (u - c) - 2 omega c_dot`` with ``u`` held
     constant over the step.  With ``e = c - u`` the exact solution for the
@@ -236,6 +259,7 @@ def filter_step(state, u, omega, dt, max_rate, max_accel):
         Bound on ``|c_dot|`` [m/s].
     max_accel : float
         Bound on ``|c_ddot|`` [m/s^2].
+
     """
     decay = math.exp(-omega * dt)
     c0x = state[0, 0]
@@ -281,9 +305,10 @@ def filter_step(state, u, omega, dt, max_rate, max_accel):
 
 
 @numba.njit(cache=True)
-def field_step(strategy_code, leader_pos, robot_positions, obstacle_centres, obstacle_radii, params, dt,
-               robot_filters, leader_filter, robot_raw_out, leader_raw_out):
-    """One team-level avoidance step: raw shifts (clipped) and filter updates.
+def field_step(strategy_code, leader_pos, robot_positions, obstacle_centres, obstacle_radii,
+               params, dt, robot_filters, leader_filter, robot_raw_out, leader_raw_out):
+    """
+    One team-level avoidance step: raw shifts (clipped) and filter updates.
 
     Parameters
     ----------
@@ -317,6 +342,7 @@ def field_step(strategy_code, leader_pos, robot_positions, obstacle_centres, obs
         Overwritten with each robot's clipped raw shift [m].
     leader_raw_out : float64 array, shape (2,)
         Overwritten with the leader's clipped raw shift [m].
+
     """
     if strategy_code != STRATEGY_FORMATION and strategy_code != STRATEGY_INDEPENDENT:
         raise ValueError("field_step: unknown strategy code")
@@ -335,9 +361,12 @@ def field_step(strategy_code, leader_pos, robot_positions, obstacle_centres, obs
     radii = obstacle_radii + robot_radius
     for i in range(robot_positions.shape[0]):
         raw = robot_raw_out[i]
-        robot_robot_shift(i, robot_positions, robot_radius, K_ca, rho0_ca, rho_min, raw)  # eq. (39)
+        # eq. (39)
+        robot_robot_shift(i, robot_positions, robot_radius, K_ca, rho0_ca, rho_min, raw)
         if strategy_code == STRATEGY_INDEPENDENT:
-            repulsive_shift(robot_positions[i], obstacle_centres, radii, K_oa, rho0_oa, rho_min, tmp)  # eq. (40)
+            # eq. (40)
+            repulsive_shift(robot_positions[i], obstacle_centres, radii, K_oa, rho0_oa, rho_min,
+                            tmp)
             raw[0] += tmp[0]
             raw[1] += tmp[1]
         clip_norm(raw, max_shift)
@@ -345,7 +374,8 @@ def field_step(strategy_code, leader_pos, robot_positions, obstacle_centres, obs
     if strategy_code == STRATEGY_FORMATION:
         tmp[0] = leader_pos[0] + leader_filter[0, 0]
         tmp[1] = leader_pos[1] + leader_filter[0, 1]
-        repulsive_shift(tmp, obstacle_centres, radii + leader_margin, K_oa, rho0_oa, rho_min, leader_raw_out)
+        repulsive_shift(tmp, obstacle_centres, radii + leader_margin, K_oa, rho0_oa, rho_min,
+                        leader_raw_out)
         clip_norm(leader_raw_out, max_shift)
         filter_step(leader_filter, leader_raw_out, omega, dt, max_rate, max_accel)
     else:
@@ -364,7 +394,8 @@ MOTIONS = ("static", "linear", "circle")
 
 @dataclass(frozen=True)
 class Obstacle:
-    """A disc obstacle in the XY plane.
+    """
+    A disc obstacle in the XY plane.
 
     Parameters
     ----------
@@ -389,6 +420,7 @@ class Obstacle:
     angular_speed : float or None
         Angular speed of the circular path [rad/s], CCW positive (required
         for ``"circle"``).
+
     """
 
     name: str
@@ -414,16 +446,19 @@ class Obstacle:
         if self.motion != "circle":
             for key in circle_keys:
                 if getattr(self, key) is not None:
-                    raise ValueError(f"{key}: only allowed with motion 'circle', not {self.motion!r}")
+                    raise ValueError(
+                        f"{key}: only allowed with motion 'circle', not {self.motion!r}")
             return
         for key in ("circle_center", "angular_speed"):
             if getattr(self, key) is None:
                 raise ValueError(f"{key}: missing (required for motion 'circle')")
         _set(self, "circle_center", vec2(self.circle_center, "circle_center"))
         _set(self, "angular_speed", number(self.angular_speed, "angular_speed"))
-        arm = math.hypot(self.position[0] - self.circle_center[0], self.position[1] - self.circle_center[1])
+        arm = math.hypot(self.position[0] - self.circle_center[0],
+                         self.position[1] - self.circle_center[1])
         if arm == 0.0:
-            raise ValueError("position: must differ from circle_center (it sets the initial phase)")
+            raise ValueError(
+                "position: must differ from circle_center (it sets the initial phase)")
         if self.circle_radius is None:
             _set(self, "circle_radius", arm)
         else:
@@ -443,12 +478,14 @@ class Obstacle:
         else:
             centre = np.asarray(self.circle_center)
             phi = math.atan2(p[1] - centre[1], p[0] - centre[0]) + self.angular_speed * ts
-            out = centre[None, :] + self.circle_radius * np.stack((np.cos(phi), np.sin(phi)), axis=1)
+            out = centre[None, :] + self.circle_radius * np.stack((np.cos(phi), np.sin(phi)),
+                                                                  axis=1)
         return out[0] if arr.ndim == 0 else out
 
 
 def obstacles_from_list(items, where: str = "obstacles") -> tuple[Obstacle, ...]:
-    """Build obstacles from a list of mappings with the :class:`Obstacle` fields.
+    """
+    Build obstacles from a list of mappings with the :class:`Obstacle` fields.
 
     ``name`` defaults to ``"obstacle_<k>"``; ``position`` and ``radius`` are
     required.
@@ -457,6 +494,7 @@ def obstacles_from_list(items, where: str = "obstacles") -> tuple[Obstacle, ...]
     ------
     ValueError
         Naming the entry and key, e.g. ``"obstacles[1].radius: missing"``.
+
     """
     if isinstance(items, (str, bytes, Mapping)) or not isinstance(items, Sequence):
         raise ValueError(f"{where}: expected a list of mappings, got {type(items).__name__}")
@@ -493,7 +531,8 @@ def _gain_for(shift: float, rho: float, rho0: float) -> float:
 
 @dataclass(frozen=True)
 class FieldConfig:
-    """Parameters of the avoidance field (SI units).
+    """
+    Parameters of the avoidance field (SI units).
 
     Defaults are chosen for ball robots with a ~0.13 m ball and ~0.2 m body
     radius (paper gives no values): ``robot_radius = 0.25`` m; obstacle safe
@@ -537,6 +576,7 @@ class FieldConfig:
         "formation" strategy [m]; the caller sets it to the formation radius
         ``max_i |f_i|`` so that the nearest robot, not the centroid, keeps the
         clearance.
+
     """
 
     K_oa: float = _gain_for(0.3, 0.3, 0.6)
@@ -553,7 +593,8 @@ class FieldConfig:
     leader_margin: float = 0.0
 
     def __post_init__(self) -> None:
-        for key in ("K_oa", "K_ca", "rho0_oa", "rho0_ca", "rho_min", "max_shift", "robot_radius", "filter_omega"):
+        for key in ("K_oa", "K_ca", "rho0_oa", "rho0_ca", "rho_min", "max_shift", "robot_radius",
+                    "filter_omega"):
             _set(self, key, positive(getattr(self, key), key))
         for key in ("max_rate", "max_accel"):
             _set(self, key, positive(getattr(self, key), key, allow_inf=True))
@@ -564,7 +605,8 @@ class FieldConfig:
                 f"(rho0_oa={self.rho0_oa}, rho0_ca={self.rho0_ca})"
             )
         if self.strategy not in STRATEGIES:
-            raise ValueError(f"strategy: unknown {self.strategy!r} (allowed: {', '.join(STRATEGIES)})")
+            raise ValueError(f"strategy: unknown {self.strategy!r} "
+                             f"(allowed: {', '.join(STRATEGIES)})")
 
     @classmethod
     def from_dict(cls, d: Mapping, where: str = "field") -> FieldConfig:
@@ -582,7 +624,11 @@ class FieldConfig:
 
     @property
     def ca_free_spacing(self) -> float:
-        """Centre distance [m] above which two robots do not repel: ``2 robot_radius + rho0_ca``."""
+        """
+        Centre distance [m] above which two robots do not repel.
+
+        It is ``2 robot_radius + rho0_ca``.
+        """
         return 2.0 * self.robot_radius + self.rho0_ca
 
     def as_array(self) -> np.ndarray:
