@@ -544,8 +544,9 @@ def parse_scenario(data: Any, name: str = "scenario") -> Scenario:
         control_rate=control_rate, plant_substeps=substeps,
         fall_limit=root.number("fall_limit", 0.5, positive=True), robot_names=names,
         initial_states=initial, offsets=offsets, graph=graph, trajectory=trajectory,
-        nominal_name=nominal_name, nominal=nominal, uncertainty=uncertainty, sensor_noise=noise, controller=controller,
-        field=field_cfg, obstacles=obstacles, data=_plain({**data, "name": root.string("name", name)}))
+        nominal_name=nominal_name, nominal=nominal, uncertainty=uncertainty, sensor_noise=noise,
+        controller=controller, field=field_cfg, obstacles=obstacles,
+        data=_plain({**data, "name": root.string("name", name)}))
     root.finish()
     _check_gamma(scenario)
     log_bytes = scenario.steps * scenario.n * LOG_BYTES_PER_ROBOT_STEP
@@ -602,9 +603,13 @@ def load_scenario(spec: str | Path, overrides: dict[str, Any] | None = None) -> 
 
 
 def write_scenario(sc: Scenario, path: str | Path) -> Path:
-    """Save the resolved scenario (`Scenario.data`): ``load_scenario(path)`` gives ``sc`` back,
-    whatever overrides made it. The launcher writes one into every run folder
-    (`SCENARIO_FILE`), from which the analysis of the run's bag reads the scenario."""
+    """
+    Save the resolved scenario (`Scenario.data`) to ``path``.
+
+    ``load_scenario(path)`` gives ``sc`` back, whatever overrides made it. The launcher writes
+    one into every run folder (`SCENARIO_FILE`), from which the analysis of the run's bag reads
+    the scenario.
+    """
     path = Path(path)
     path.write_text(f"# The resolved scenario {sc.name!r}: shipped file and overrides merged.\n"
                     + yaml.safe_dump(sc.data, sort_keys=False))
@@ -612,8 +617,12 @@ def write_scenario(sc: Scenario, path: str | Path) -> Path:
 
 
 def _plain(value: Any) -> Any:
-    """``value`` as data `yaml.safe_dump` writes: tuples and numpy values become lists and
-    Python numbers, mappings and lists are copied (the scenario keeps its own)."""
+    """
+    Return ``value`` as data `yaml.safe_dump` writes.
+
+    Tuples and numpy values become lists and Python numbers; mappings and lists are copied
+    (the scenario keeps its own).
+    """
     if isinstance(value, dict):
         return {str(k): _plain(v) for k, v in value.items()}
     if isinstance(value, (list, tuple, np.ndarray)):

@@ -34,8 +34,12 @@ __all__ = ["flatten", "build", "dataclass_kinds", "to_json", "from_json"]
 
 
 def flatten(obj: Any, prefix: str, skip: tuple[str, ...] = ()) -> dict[str, Any]:
-    """``{"prefix.field": value}`` for every field of a dataclass instance (tuples as lists),
-    but the top-level fields named in ``skip`` (those that travel as JSON)."""
+    """
+    Return ``{"prefix.field": value}`` for every field of a dataclass instance.
+
+    Tuples become lists; the top-level fields named in ``skip`` (those that travel as JSON)
+    are left out.
+    """
     out: dict[str, Any] = {}
     for f in dataclasses.fields(obj):
         if f.name in skip:
@@ -53,8 +57,12 @@ def flatten(obj: Any, prefix: str, skip: tuple[str, ...] = ()) -> dict[str, Any]
 
 def dataclass_kinds(cls: type, prefix: str,
                     skip: tuple[str, ...] = ()) -> dict[str, tuple[Any, Any]]:
-    """``{"prefix.field": (kind, default)}`` of a dataclass type, kinds as in `ros_io.Param`,
-    the top-level fields in ``skip`` left out (as in `flatten`)."""
+    """
+    Return ``{"prefix.field": (kind, default)}`` of a dataclass type.
+
+    Kinds are those of `ros_io.Param`; the top-level fields in ``skip`` are left out (as in
+    `flatten`).
+    """
     out: dict[str, tuple[Any, Any]] = {}
     instance = cls()
     for f in dataclasses.fields(cls):

@@ -128,10 +128,12 @@ def _library() -> str:
 # The QoS policy names of rosbag2's metadata, each at the index of its rmw enum value (rclpy's
 # policy enums have the same values).
 HISTORY_POLICIES = ('system_default', 'keep_last', 'keep_all', 'unknown')
-RELIABILITY_POLICIES = ('system_default', 'reliable', 'best_effort', 'unknown', 'best_available')
-DURABILITY_POLICIES = ('system_default', 'transient_local', 'volatile', 'unknown', 'best_available')
-LIVELINESS_POLICIES = ('system_default', 'automatic', 'manual_by_node', 'manual_by_topic', 'unknown',
-               'best_available')  # index = rmw enum value (manual_by_node deprecated, 2)
+RELIABILITY_POLICIES = ('system_default', 'reliable', 'best_effort', 'unknown',
+                        'best_available')
+DURABILITY_POLICIES = ('system_default', 'transient_local', 'volatile', 'unknown',
+                       'best_available')
+LIVELINESS_POLICIES = ('system_default', 'automatic', 'manual_by_node', 'manual_by_topic',
+                       'unknown', 'best_available')  # manual_by_node (2): deprecated
 
 
 def _policy(value: Any, names: tuple[str, ...], what: str) -> str:
@@ -175,8 +177,10 @@ class QosDescription:
         object.__setattr__(self, 'history', _policy(self.history, HISTORY_POLICIES, 'history'))
         object.__setattr__(self, 'reliability',
                            _policy(self.reliability, RELIABILITY_POLICIES, 'reliability'))
-        object.__setattr__(self, 'durability', _policy(self.durability, DURABILITY_POLICIES, 'durability'))
-        object.__setattr__(self, 'liveliness', _policy(self.liveliness, LIVELINESS_POLICIES, 'liveliness'))
+        object.__setattr__(self, 'durability',
+                           _policy(self.durability, DURABILITY_POLICIES, 'durability'))
+        object.__setattr__(self, 'liveliness',
+                           _policy(self.liveliness, LIVELINESS_POLICIES, 'liveliness'))
         for f in ('deadline_ns', 'lifespan_ns', 'liveliness_lease_duration_ns'):
             object.__setattr__(self, f, _duration_ns(getattr(self, f)))
         object.__setattr__(self, 'depth', int(self.depth))

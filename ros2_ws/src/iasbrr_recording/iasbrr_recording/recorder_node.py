@@ -128,8 +128,11 @@ def cdr_stamp_ns(data: bytes) -> int:
 
 
 def _custom_data(text: str) -> dict[str, str]:
-    """The ``custom_data`` parameter: a JSON object of text values (rosbag2 metadata holds a
-    string-to-string map)."""
+    """
+    Parse the ``custom_data`` parameter: a JSON object of text values.
+
+    rosbag2's metadata holds a string-to-string map.
+    """
     try:
         value = json.loads(text)
     except json.JSONDecodeError as exc:

@@ -110,8 +110,11 @@ class ReplayError(InputError):
 # QoS
 # ---------------------------------------------------------------------------------------------
 def _policies(names: tuple[str, ...], policy) -> dict:
-    """The bag's policy names (`bag`, at the index of their rmw value) -> rclpy's enum;
-    ``unknown`` is left out (the offer then takes the default of `_to_profile`)."""
+    """
+    Map the bag's policy names (`bag`, at the index of their rmw value) to rclpy's enum.
+
+    ``unknown`` is left out (the offer then takes the default of `_to_profile`).
+    """
     values = {m.value for m in policy}
     return {n: policy(i) for i, n in enumerate(names) if n != 'unknown' and i in values}
 

@@ -270,7 +270,8 @@ def _discover_robots(topics: dict[str, str]) -> list[str]:
 
 def load_bag(path: str | os.PathLike, *, scenario: Scenario | str | os.PathLike | None = None
              ) -> BagData:
-    """Read a bag (directory, .mcap file, or run folder with ``bag/``) into a `BagData`.
+    """
+    Read a bag (directory, .mcap file, or run folder with ``bag/``) into a `BagData`.
 
     ``scenario``: the run's scenario (a `Scenario`, a shipped name or a YAML path); default the
     ``scenario.yaml`` next to the bag directory, if any.
