@@ -12,12 +12,13 @@ import numpy as np
 import pytest
 
 from _infra import assert_gradient_matches_central_differences
+from _orfbls_ref import orfbls_output
+from iasbrr_control.bundles import Adaptation
 
 from iasbrr_control.bls import (
     BlsConfig,
     BlsRates,
     _offsets,
-    bls_adapt,
     bls_dims,
     bls_init_params,
     bls_layout,
@@ -34,7 +35,7 @@ from iasbrr_control.learners import (
     learner_setup,
     xi_hat,
 )
-from iasbrr_control.orfbls import OrfblsConfig, init_params, orfbls_output, rates_vector
+from iasbrr_control.orfbls import OrfblsConfig, adapt, init_params, rates_vector
 
 COMBOS = list(itertools.product([False, True], ["tanh", "sigmoid"]))
 COMBO_IDS = [f"{'orbls' if r else 'bls'}-{a}" for r, a in COMBOS]
@@ -237,8 +238,8 @@ def test_plain_bls_never_adapts_W_out():
     p0 = p.copy()
     y = 0.0
     for _ in range(300):
-        y = bls_step(p, rng.uniform(-1, 1, 4), y, rng.normal() * 5, r, cfg.leakage, 1e-2, dims,
-                     grad)
+        y = bls_step(p, rng.uniform(-1, 1, 4), y, rng.normal() * 5, 1e-2,
+                     Adaptation(r, cfg.leakage, 0.0), dims, grad)
     assert np.all(p[lay["W_out"]] == 0.0)
     for name in ("W_f", "b_f", "W_sub", "beta", "W_o"):
         assert not np.array_equal(p[lay[name]], p0[lay[name]]), name
@@ -307,7 +308,7 @@ def test_adapt_is_the_documented_law():
     rates = rng.uniform(0, 3, n)
     s, leak, dt = -1.7, 0.4, 0.01
     q = p.copy()
-    bls_adapt(q, grad, s, rates, leak, dt)
+    adapt(q, grad, s, Adaptation(rates, leak, 0.0), dt)
     np.testing.assert_allclose(q, p + dt * rates * (s * grad - leak * p), rtol=1e-14, atol=1e-15)
 
 
@@ -323,7 +324,7 @@ def test_step_returns_pre_adaptation_output_and_adapts_along_the_gradient():
         q = p.copy()
         g_ref = np.empty_like(p)
         y_ref = bls_output_and_grad(p, x, 0.3, dims, g_ref)
-        y0 = bls_step(q, x, 0.3, s, rates, 0.0, 1e-3, dims, grad)
+        y0 = bls_step(q, x, 0.3, s, 1e-3, Adaptation(rates, 0.0, 0.0), dims, grad)
         assert y0 == y_ref
         np.testing.assert_array_equal(grad, g_ref)
         np.testing.assert_allclose(q, p + 1e-3 * rates * s * g_ref, rtol=1e-14, atol=1e-16)
@@ -344,8 +345,8 @@ def test_zero_rates_leave_params_unchanged():
         grad = np.empty_like(p)
         y = 0.0
         for _ in range(50):
-            y = bls_step(p, rng.uniform(-1, 1, 4), y, rng.normal() * 10, rates, cfg.leakage,
-                         1e-3, dims, grad)
+            y = bls_step(p, rng.uniform(-1, 1, 4), y, rng.normal() * 10, 1e-3,
+                         Adaptation(rates, cfg.leakage, 0.0), dims, grad)
         np.testing.assert_array_equal(p, p0)
 
 
@@ -359,10 +360,11 @@ def test_leakage_pulls_parameters_to_zero():
     leak, dt = 0.5, 0.01
     grad = np.empty_like(p)
     q = p.copy()
-    bls_step(q, x, 0.2, 0.0, rates, leak, dt, dims, grad)
+    rule = Adaptation(rates, leak, 0.0)
+    bls_step(q, x, 0.2, 0.0, dt, rule, dims, grad)
     np.testing.assert_allclose(q, p * (1.0 - dt * 2.0 * leak), rtol=1e-15, atol=0)
     for _ in range(5000):
-        bls_step(q, x, 0.2, 0.0, rates, leak, dt, dims, grad)
+        bls_step(q, x, 0.2, 0.0, dt, rule, dims, grad)
     assert np.max(np.abs(q)) < 1e-9 * np.max(np.abs(p))
 
 
@@ -378,7 +380,8 @@ def test_learns_a_constant(recurrent, act):
     y = bls_output_and_grad(p, x, 0.0, dims, grad)
     assert y == 0.0
     for _ in range(6000):
-        y = bls_step(p, x, y, target - y, rates, 0.0, 1e-3, dims, grad)  # s = target - y
+        y = bls_step(p, x, y, target - y, 1e-3, Adaptation(rates, 0.0, 0.0), dims,
+                     grad)                                          # s = target - y
     assert abs(output(p, x, y, dims) - target) < 1e-3
     assert np.all(np.isfinite(p))
 
@@ -439,12 +442,24 @@ def test_learner_setup_bls_kinds(kind):
         np.testing.assert_array_equal(
             ls.p[plane], bls_init_params(bls, recurrent, np.random.default_rng([7, 2, plane])))
     assert not np.array_equal(ls.p[0], ls.p[1])
-    np.testing.assert_array_equal(ls.rates, bls_rates_vector(bls, recurrent))
+    np.testing.assert_array_equal(ls.rule.rates, bls_rates_vector(bls, recurrent))
     np.testing.assert_array_equal(ls.dims, bls_dims(bls, recurrent))
-    assert ls.leakage == 0.02 and ls.sigma_min == 0.0
-    np.testing.assert_array_equal(ls.input_scale, [0.1, 0.5, 1.0, 2.0, 0.0])   # + adapt_limit
+    assert ls.rule.leakage == 0.02 and ls.rule.sigma_min == 0.0
+    np.testing.assert_array_equal(ls.conditioning, [0.1, 0.5, 1.0, 2.0, 0.0])  # + adapt_limit
     other = learner_setup(kind, OrfblsConfig(), bls, seed=7, robot=3)
     assert not np.array_equal(other.p, ls.p)
+
+
+@pytest.mark.parametrize("kind", ["orfbls", "bls", "orbls"])
+def test_initial_weights_follow_the_scenario_seed(kind):
+    """The scenario seed and the robot index alone fix an estimator's initial weights (there
+    is no learner seed of its own): the same seed draws the same weights, another seed and
+    another robot other weights."""
+    a = learner_setup(kind, OrfblsConfig(), BlsConfig(), 4, 1)
+    np.testing.assert_array_equal(a.p, learner_setup(kind, OrfblsConfig(), BlsConfig(), 4, 1).p)
+    assert not np.array_equal(a.p, learner_setup(kind, OrfblsConfig(), BlsConfig(), 5, 1).p)
+    assert not np.array_equal(a.p, learner_setup(kind, OrfblsConfig(), BlsConfig(), 4, 2).p)
+    assert "seed" not in {f.name for f in dataclasses.fields(OrfblsConfig)}
 
 
 def test_bls_and_orbls_setups_share_features():
@@ -465,17 +480,15 @@ def test_learner_setup_orfbls_arrays(kind):
     for plane in range(2):
         np.testing.assert_array_equal(ls.p[plane],
                                       init_params(orf, np.random.default_rng([5, 0, plane])))
-    np.testing.assert_array_equal(ls.rates, rates_vector(orf))
+    np.testing.assert_array_equal(ls.rule.rates, rates_vector(orf))
     np.testing.assert_array_equal(ls.dims, orf.dims())
-    assert ls.sigma_min == orf.sigma_min and ls.leakage == 0.01
+    assert ls.rule.sigma_min == orf.sigma_min and ls.rule.leakage == 0.01
 
 
 def _xi_call(ls, e, s, ly, dt=1e-3, plane=0):
-    lx = np.empty(4)
-    grad = np.empty(ls.p.shape[1])
-    y = xi_hat(ls.code, ls.p, ly, plane, *e, s, ls.input_scale, ls.rates, ls.leakage,
-               ls.sigma_min, dt, ls.dims, lx, grad)
-    return y, lx
+    est = ls._replace(y=ly)
+    y = xi_hat(est, plane, *e, s, dt)
+    return y, est.x
 
 
 @pytest.mark.parametrize("kind", ["bls", "orbls"])
@@ -490,8 +503,8 @@ def test_xi_hat_scales_inputs_steps_one_plane_and_stores_output(kind):
     ly = np.array([0.4, -0.6])
     p_before = ls.p.copy()
     p_ref = ls.p[1].copy()
-    y_ref = bls_step(p_ref, np.array(e) / np.array(bls.input_scale), -0.6, 0.8,
-                     ls.rates, ls.leakage, 1e-3, ls.dims, np.empty(p_ref.shape[0]))
+    y_ref = bls_step(p_ref, np.array(e) / np.array(bls.input_scale), -0.6, 0.8, 1e-3, ls.rule,
+                     ls.dims, np.empty(p_ref.shape[0]))
     y, lx = _xi_call(ls, e, 0.8, ly, plane=1)
     np.testing.assert_allclose(lx, np.array(e) / np.array(bls.input_scale), rtol=1e-15)
     assert y == y_ref and ly[1] == y and ly[0] == 0.4

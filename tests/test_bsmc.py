@@ -27,8 +27,11 @@ from iasbrr_bringup.scenario import ScenarioError, parse_scenario, scenario_dir
 from iasbrr_control.bls import BlsConfig, BlsRates, bls_layout
 from iasbrr_control.bsmc import BsmcGains, bsmc_robot, lean_map
 from iasbrr_control.ihsmc import DIAG_NAMES, N_DIAG, IhsmcGains, ihsmc_robot
+from iasbrr_control.bundles import (Command, Graph, Law, Neighbourhood, NeighbourMemory,
+                                    TeamController, TeamInputs, TeamLaw)
 from iasbrr_control.laws import (CONTROLLERS, LAW_BSMC, LAW_IHSMC, LAWS, robot_controller,
-                                 robot_law, team_distributed)
+                                 robot_law)
+from iasbrr_control.team import team_distributed
 from iasbrr_control.learners import LEARNERS, learner_setup
 from iasbrr_control.orfbls import OrfblsConfig
 from iasbrr_sim.model import (PLANE_X, STATE_OMEGA, STATE_THETA, STATE_V, STATE_X, planar_accel,
@@ -43,7 +46,7 @@ D = {name: k for k, name in enumerate(DIAG_NAMES)}
 DT = 1e-3
 ROBOT = preset("kugle")
 P_NOM = ROBOT.as_array()                                      # (2, N_PARAM), frictionless
-P2M = Omniwheels(ROBOT.planes[0].r_k, ROBOT.planes[0].r_w, ROBOT.alpha).planar_to_motor
+P2M = Omniwheels.from_params(ROBOT).planar_to_motor
 NO_LIMIT = 1e9
 GAINS = BsmcGains()
 ORF = OrfblsConfig()
@@ -67,13 +70,17 @@ def _bsmc_call(own, *, gains=GAINS, offset=None, nb_w=NO_W, nb_state=NO_STATE,
     ls = _setup() if ls is None else ls
     ly = np.zeros(2) if ly is None else ly
     mem = np.zeros((2, 2)) if mem is None else mem
-    u, motors, diag = np.zeros(2), np.zeros(3), np.zeros((2, N_DIAG))
-    bsmc_robot(gains.as_array(), P_NOM, P2M, tau_max, np.asarray(own, float),
-               np.zeros((3, 2)) if offset is None else offset, nb_w, nb_state, nb_accel,
-               nb_offset, pin, np.zeros((3, 2)) if leader is None else leader, ls.code, ls.p, ly,
-               ls.rates, ls.leakage, ls.sigma_min, ls.input_scale, ls.dims, dt, mem, u, motors,
-               diag, np.empty(4), np.empty(ls.p.shape[1]))
-    return u, motors, diag
+    out = Command(np.zeros(2), np.zeros(3), np.zeros((2, N_DIAG)))
+    nbh = Neighbourhood(pin, np.zeros((3, 2)) if leader is None else leader, nb_w, nb_state,
+                        nb_accel, nb_offset)
+    bsmc_robot(_law(gains, tau_max, dt, mem), ls._replace(y=ly), np.asarray(own, float),
+               np.zeros((3, 2)) if offset is None else offset, nbh, out)
+    return out
+
+
+def _law(gains, tau_max, dt, mem, code=LAW_BSMC):
+    return Law(code, gains.as_array() if hasattr(gains, "as_array") else gains, P_NOM, P2M,
+               tau_max, dt, mem)
 
 
 def _pinned_loop(x0, theta0, duration, *, gains=GAINS, learner="none", bls=BLS, pulses=None,
@@ -82,23 +89,21 @@ def _pinned_loop(x0, theta0, duration, *, gains=GAINS, learner="none", bls=BLS, 
 
     Returns ``(t, state, diag, motors, final)``, logged before each command is applied.
     """
-    g = gains.as_array()
+    law = _law(gains, tau_max, dt, np.zeros((2, 2)))
     st = np.zeros((1, 2, 4))
     st[0, PLANE_X, STATE_X] = x0
     st[0, PLANE_X, STATE_THETA] = theta0
     zero = np.zeros((3, 2))
-    ls, ly, mem = _setup(learner, bls), np.zeros(2), np.zeros((2, 2))
-    u, motors, diag = np.zeros(2), np.zeros(3), np.zeros((2, N_DIAG))
-    lx, grad = np.empty(4), np.empty(ls.p.shape[1])
+    ls = _setup(learner, bls)
+    nbh = Neighbourhood(1.0, zero, NO_W, NO_STATE, NO_ACC, NO_OFF)
+    u, motors, diag = out = Command(np.zeros(2), np.zeros(3), np.zeros((2, N_DIAG)))
     plant, gyro = PlantWorkspace(1), np.zeros(1)
     params = np.asarray(true_params)[None]
     pulses = np.zeros((0, 6)) if pulses is None else pulses
     n = int(round(duration / dt))
     log_state, log_diag, log_motor = np.empty((n, 2, 4)), np.empty((n, 2, N_DIAG)), np.empty((n, 3))
     for k in range(n):
-        bsmc_robot(g, P_NOM, P2M, tau_max, st[0], zero, NO_W, NO_STATE, NO_ACC, NO_OFF, 1.0,
-                   zero, ls.code, ls.p, ly, ls.rates, ls.leakage, ls.sigma_min, ls.input_scale,
-                   ls.dims, dt, mem, u, motors, diag, lx, grad)
+        bsmc_robot(law, ls, st[0], zero, nbh, out)
         log_state[k], log_diag[k], log_motor[k] = st[0], diag, motors
         disturbance_torques(k * dt, pulses, 0, plant.tau_ext)
         plant.step(params, gyro, st, u[None], dt, 1)
@@ -468,14 +473,16 @@ def _law_inputs(rng):
                 leader=rng.uniform(-0.5, 0.5, (3, 2)))
 
 
+def _nbh(inp):
+    return Neighbourhood(inp["pin"], inp["leader"], inp["nb_w"], inp["nb_state"], inp["nb_accel"],
+                         inp["nb_offset"])
+
+
 def _robot_law(rc, inp, ly, tau_max=NO_LIMIT):
-    ls = rc.learner
-    u, motors, diag = np.zeros(2), np.zeros(3), np.zeros((2, N_DIAG))
-    robot_law(rc.law, rc.gains, P_NOM, P2M, tau_max, inp["own"], inp["own_offset"], inp["nb_w"],
-              inp["nb_state"], inp["nb_accel"], inp["nb_offset"], inp["pin"], inp["leader"],
-              ls.code, ls.p, ly, ls.rates, ls.leakage, ls.sigma_min, ls.input_scale, ls.dims, DT,
-              rc.mem, u, motors, diag, np.empty(4), np.empty(ls.p.shape[1]))
-    return u, motors, diag
+    out = Command(np.zeros(2), np.zeros(3), np.zeros((2, N_DIAG)))
+    robot_law(_law(rc.gains, tau_max, DT, rc.mem, rc.law), rc.learner._replace(y=ly), inp["own"],
+              inp["own_offset"], _nbh(inp), out)
+    return out
 
 
 @pytest.mark.parametrize("name", list(CONTROLLERS))
@@ -489,17 +496,13 @@ def test_robot_law_dispatches_to_the_law_kernel(name):
         assert np.all(np.isfinite(u)) and np.all(np.isfinite(motors))
         assert np.all(np.isfinite(diag))
         assert np.max(np.abs(motors)) <= ROBOT.tau_max * (1 + 1e-12)
-        ls = b.learner
-        u2, m2, d2 = np.zeros(2), np.zeros(3), np.zeros((2, N_DIAG))
-        args = (P_NOM, P2M, ROBOT.tau_max, inp["own"], inp["own_offset"], inp["nb_w"],
-                inp["nb_state"], inp["nb_accel"], inp["nb_offset"], inp["pin"], inp["leader"],
-                ls.code, ls.p, ly_b, ls.rates, ls.leakage, ls.sigma_min, ls.input_scale, ls.dims,
-                DT)
-        tail = (u2, m2, d2, np.empty(4), np.empty(ls.p.shape[1]))
+        u2, m2, d2 = out = Command(np.zeros(2), np.zeros(3), np.zeros((2, N_DIAG)))
+        args = (_law(b.gains, ROBOT.tau_max, DT, b.mem, b.law), b.learner._replace(y=ly_b),
+                inp["own"], inp["own_offset"], _nbh(inp), out)
         if CONTROLLERS[name].law == "ihsmc":
-            ihsmc_robot(b.gains, *args, b.mem, *tail)
+            ihsmc_robot(*args)
         else:
-            bsmc_robot(b.gains, *args, b.mem, *tail)
+            bsmc_robot(*args)
         assert_array_equal(u, u2)
         assert_array_equal(diag, d2)
         assert_array_equal(a.learner.p, b.learner.p)
@@ -528,14 +531,13 @@ def _team(name, n):
 def _team_call(name, meas, v_prev, offsets, leader, lp, ly, mem, first):
     n = meas.shape[0]
     rc, _ = _team(name, 1)
-    ls = rc.learner
-    u, motors, diag = np.zeros((n, 2)), np.zeros((n, 3)), np.zeros((n, 2, N_DIAG))
-    team_distributed(rc.law, rc.gains, np.repeat(P_NOM[None], n, 0), np.repeat(P2M[None], n, 0),
-                     np.full(n, ROBOT.tau_max), meas, v_prev, np.zeros((n, 2)), offsets, GRAPH.A,
-                     GRAPH.b, leader,
-                     ls.code, lp, ly, ls.rates, ls.leakage, ls.sigma_min, ls.input_scale,
-                     ls.dims, DT, first, mem, u, motors, diag)
-    return u, motors, diag
+    law = TeamLaw(rc.law, False, rc.gains, np.repeat(P_NOM[None], n, 0),
+                  np.repeat(P2M[None], n, 0), np.full(n, ROBOT.tau_max), DT, mem)
+    ctrl = TeamController(law, rc.learner._replace(p=lp, y=ly), Graph(GRAPH.A, GRAPH.b, GRAPH.S),
+                          NeighbourMemory(v_prev, np.zeros((n, 2))))
+    out = Command(np.zeros((n, 2)), np.zeros((n, 3)), np.zeros((n, 2, N_DIAG)))
+    team_distributed(ctrl, TeamInputs(meas, offsets, leader), first, out)
+    return out
 
 
 def _team_state(rng, n):
@@ -574,7 +576,6 @@ def test_team_distributed_is_per_robot_robot_law(name):
     v_prev = np.full((n, 2), np.nan)
     lp_r, ly_r, mem_r = lp.copy(), ly.copy(), mem.copy()
     rc, _ = _team(name, 1)
-    ls = rc.learner
     for step in range(3):
         first = step == 0
         v_prev_in = v_prev.copy()
@@ -583,12 +584,11 @@ def test_team_distributed_is_per_robot_robot_law(name):
             nbrs = np.flatnonzero(GRAPH.A[i] > 0)
             accel = (np.zeros((len(nbrs), 2)) if first
                      else (meas[nbrs][:, :, STATE_V] - v_prev_in[nbrs]) / DT)
-            u_i, m_i, d_i = np.zeros(2), np.zeros(3), np.zeros((2, N_DIAG))
-            robot_law(rc.law, rc.gains, P_NOM, P2M, ROBOT.tau_max, meas[i], offsets[i],
-                      GRAPH.A[i, nbrs], meas[nbrs], accel, offsets[nbrs], GRAPH.b[i], leader,
-                      ls.code, lp_r[i], ly_r[i], ls.rates, ls.leakage, ls.sigma_min,
-                      ls.input_scale, ls.dims, DT, mem_r[i], u_i, m_i, d_i, np.empty(4),
-                      np.empty(lp.shape[2]))
+            u_i, m_i, d_i = out = Command(np.zeros(2), np.zeros(3), np.zeros((2, N_DIAG)))
+            nbh = Neighbourhood(GRAPH.b[i], leader, GRAPH.A[i, nbrs], meas[nbrs], accel,
+                                offsets[nbrs])
+            robot_law(_law(rc.gains, ROBOT.tau_max, DT, mem_r[i], rc.law),
+                      rc.learner._replace(p=lp_r[i], y=ly_r[i]), meas[i], offsets[i], nbh, out)
             assert_allclose(u[i], u_i, rtol=1e-14, atol=1e-15)
             assert_allclose(motors[i], m_i, rtol=1e-14, atol=1e-15)
             assert_allclose(diag[i], d_i, rtol=1e-14, atol=1e-15)

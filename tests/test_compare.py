@@ -184,8 +184,8 @@ def test_mass_case_changes_the_true_plant_only():
             assert p_true.M_b == pytest.approx(factor * p_nom.M_b)
             assert p_nom.M_b == p_base.M_b                  # the controller's model is unchanged
         setup = build_setup(sc)
-        assert not np.array_equal(setup.true_params, build_setup(base).true_params)
-        assert np.array_equal(setup.nominal_params, build_setup(base).nominal_params)
+        assert not np.array_equal(setup.plant.params, build_setup(base).plant.params)
+        assert np.array_equal(setup.controller.law.P_nom, build_setup(base).controller.law.P_nom)
         # everything else stays the shipped scenario
         assert sc.uncertainty.friction == base.uncertainty.friction
         assert sc.uncertainty.gyro_momentum == base.uncertainty.gyro_momentum

@@ -2,9 +2,10 @@
 
 The closed loops here are one Kugle robot pinned to a stationary leader at the origin, the
 controller kernel called once per 1 ms control period and the plant advanced with
-`iasbrr_sim.plant.PlantWorkspace` (RK4), exactly the order of the reference run. Research anchors
-Sec. 2.4 give the unsaturated numbers; the kernels additionally scale the command to the Kugle
-per-motor limit (`saturate_planar`), which the tests keep unless they say otherwise.
+`iasbrr_sim.plant.PlantWorkspace` (RK4), exactly the order of the reference run. The
+unsaturated numbers are those of docs/design.md "IHSMC" (gain signs); the kernels additionally
+scale the command to the Kugle per-motor limit (`saturate_planar`), which the tests keep unless
+they say otherwise.
 """
 
 import numpy as np
@@ -12,10 +13,13 @@ import pytest
 from numpy.testing import assert_allclose
 
 from formation_leader.graph import CommunicationGraph, tree
+from iasbrr_control.bundles import (Adaptation, Command, Estimator, Graph, Law, Neighbourhood,
+                                    NeighbourMemory, TeamController, TeamInputs, TeamLaw)
 from iasbrr_control.ihsmc import (DIAG_NAMES, N_DIAG, IhsmcGains, ihsmc_robot,
                                   ihsmc_team_centralised)
-from iasbrr_control.laws import LAW_IHSMC, team_distributed
+from iasbrr_control.laws import LAW_IHSMC
 from iasbrr_control.learners import L_NONE, L_ORFBLS
+from iasbrr_control.team import team_distributed
 from iasbrr_control.orfbls import LearningRates, OrfblsConfig, init_params, rates_vector
 from iasbrr_sim.model import (PLANE_X, STATE_OMEGA, STATE_THETA, STATE_V, STATE_X, planar_accel,
                               planar_bg, preset)
@@ -29,10 +33,9 @@ D = {name: k for k, name in enumerate(DIAG_NAMES)}
 DT = 1e-3
 ROBOT = preset("kugle")
 P_NOM = ROBOT.as_array()                                      # (2, N_PARAM)
-P2M = Omniwheels(ROBOT.planes[0].r_k, ROBOT.planes[0].r_w, ROBOT.alpha).planar_to_motor
+P2M = Omniwheels.from_params(ROBOT).planar_to_motor
 NO_LIMIT = 1e9                                               # tau_max that never saturates
 ORF = OrfblsConfig()
-DIMS = ORF.dims()
 N_PARAMS = ORF.layout().size
 
 # Kernel buffers for a robot without in-neighbours.
@@ -50,22 +53,30 @@ def _orf_params(cfg=ORF, seed=0):
     return np.array([init_params(cfg, np.random.default_rng([seed, p])) for p in range(2)])
 
 
+def _estimator(orf_p, orf_y, learn, cfg=ORF):
+    """An ORFBLs `Estimator` on the given parameters (robot form; team form for (n, 2, ...))."""
+    return Estimator(L_ORFBLS if learn else L_NONE, orf_p, orf_y,
+                     Adaptation(rates_vector(cfg), cfg.leakage, cfg.sigma_min), cfg.dims(),
+                     np.asarray(cfg.input_scale), np.empty(4), np.empty(orf_p.shape[-1]))
+
+
+def _law(gains, tau_max=NO_LIMIT, dt=DT, mem=None):
+    return Law(LAW_IHSMC, gains.as_array(), P_NOM, P2M, tau_max, dt,
+               np.zeros((2, 2)) if mem is None else mem)
+
+
 def _robot_call(gains, own, *, offset=None, nb_w=NO_W, nb_state=NO_STATE, nb_accel=NO_ACC,
                 nb_offset=NO_OFF, pin=1.0, leader=None, learn=False, orf_p=None, orf_y=None,
                 cfg=ORF, tau_max=NO_LIMIT):
     """One `ihsmc_robot` call; returns ``(u, motors, diag)`` (orf_p/orf_y updated in place)."""
-    u, motors, diag = np.zeros(2), np.zeros(3), np.zeros((2, N_DIAG))
+    out = Command(np.zeros(2), np.zeros(3), np.zeros((2, N_DIAG)))
     orf_p = _orf_params(cfg) if orf_p is None else orf_p
     orf_y = np.zeros(2) if orf_y is None else orf_y
-    ihsmc_robot(gains.as_array(), P_NOM, P2M, tau_max, np.asarray(own, float),
-                np.zeros((3, 2)) if offset is None else offset, nb_w, nb_state, nb_accel,
-                nb_offset, pin, np.zeros((3, 2)) if leader is None else leader,
-                L_ORFBLS if learn else L_NONE, orf_p,
-                orf_y, rates_vector(cfg), cfg.leakage, cfg.sigma_min,
-                np.asarray(cfg.input_scale), cfg.dims(), DT, np.zeros((2, 2)), u, motors, diag,
-                np.empty(4),
-                np.empty(orf_p.shape[1]))
-    return u, motors, diag
+    nbh = Neighbourhood(pin, np.zeros((3, 2)) if leader is None else leader, nb_w, nb_state,
+                        nb_accel, nb_offset)
+    ihsmc_robot(_law(gains, tau_max), _estimator(orf_p, orf_y, learn, cfg),
+                np.asarray(own, float), np.zeros((3, 2)) if offset is None else offset, nbh, out)
+    return out
 
 
 def _pinned_loop(gains, x0, theta0, duration, *, true_params=P_NOM, pulses=None, learn=False,
@@ -75,26 +86,21 @@ def _pinned_loop(gains, x0, theta0, duration, *, true_params=P_NOM, pulses=None,
     Returns ``(t, state, diag, motors)`` logged before each command is applied and the final
     state.
     """
-    g = gains.as_array()
+    law = _law(gains, tau_max, dt)
+    est = _estimator(_orf_params(cfg), np.zeros(2), learn, cfg)
     st = np.zeros((1, 2, 4))
     st[0, PLANE_X, STATE_X] = x0
     st[0, PLANE_X, STATE_THETA] = theta0
-    offset, leader = np.zeros((3, 2)), np.zeros((3, 2))
-    orf_p, orf_y = _orf_params(cfg), np.zeros(2)
-    rates, scale = rates_vector(cfg), np.asarray(cfg.input_scale)
-    u, motors, diag = np.zeros(2), np.zeros(3), np.zeros((2, N_DIAG))
-    orf_x, grad = np.empty(4), np.empty(orf_p.shape[1])
-    mem = np.zeros((2, 2))
+    offset = np.zeros((3, 2))
+    nbh = Neighbourhood(1.0, np.zeros((3, 2)), NO_W, NO_STATE, NO_ACC, NO_OFF)
+    u, motors, diag = out = Command(np.zeros(2), np.zeros(3), np.zeros((2, N_DIAG)))
     plant, gyro = PlantWorkspace(1), np.zeros(1)
     params = np.asarray(true_params)[None]
     pulses = np.zeros((0, 6)) if pulses is None else pulses
     n = int(round(duration / dt))
     log_state, log_diag, log_motor = np.empty((n, 2, 4)), np.empty((n, 2, N_DIAG)), np.empty((n, 3))
     for k in range(n):
-        ihsmc_robot(g, P_NOM, P2M, tau_max, st[0], offset, NO_W, NO_STATE, NO_ACC, NO_OFF, 1.0,
-                    leader, L_ORFBLS if learn else L_NONE, orf_p, orf_y, rates, cfg.leakage,
-                    cfg.sigma_min, scale,
-                    cfg.dims(), dt, mem, u, motors, diag, orf_x, grad)
+        ihsmc_robot(law, est, st[0], offset, nbh, out)
         log_state[k], log_diag[k], log_motor[k] = st[0], diag, motors
         disturbance_torques(k * dt, pulses, 0, plant.tau_ext)
         plant.step(params, gyro, st, u[None], dt, 1)
@@ -109,10 +115,10 @@ def test_fixed_sign_policy_converges_on_kugle(x0):
     assert abs(final[PLANE_X, STATE_X]) < 0.02
     assert abs(final[PLANE_X, STATE_THETA]) < 1e-3
     assert np.all(np.abs(state[:, PLANE_X, STATE_THETA]) < 0.3)       # never near a fall
-    # Anchors Sec. 2.4 (unsaturated): |x| < 2 % of x(0) at about 9.2 s. The Kugle motor limit
+    # Unsaturated (docs/design.md "IHSMC"): |x| < 2 % of x(0) at about 9.2 s. The Kugle motor limit
     # is active during the first transient (|u| is capped at tau_max / max|planar_to_motor|
     # ~ 2.43 N m; unsaturated it would reach 2.8-6.1 N m), yet the settling time stays within
-    # a second of the anchors' value for all three starts.
+    # a second of the unsaturated value for all three starts.
     outside = np.flatnonzero(np.abs(state[:, PLANE_X, STATE_X]) > 0.02 * abs(x0))
     assert 8.0 < t[outside[-1]] < 10.5
     assert np.max(np.abs(motors)) <= ROBOT.tau_max * (1 + 1e-12)
@@ -121,11 +127,11 @@ def test_fixed_sign_policy_converges_on_kugle(x0):
 def test_paper_literal_switching_rule_stalls_position_loop():
     """Documents the paper's eq. (25)-(26) sign rule: tilt settles, position never does.
 
-    Anchors Sec. 2.4: unsaturated it parks at x ~ 1.24 m with S3 stuck (the state sits where
+    Unsaturated it parks at x ~ 1.24 m with S3 stuck (docs/design.md "IHSMC"; the state sits where
     either direction of motion increases |S3|). With the Kugle motor limit the kernel applies,
     it is worse: the command sits on the limit and the robot drifts away (x ~ 3.7 m at 30 s).
     Either way |x| stays well above 0.3 m; if this test starts failing, the switching rule was
-    changed and the anchors' finding needs revisiting.
+    changed and the finding of docs/design.md needs revisiting.
     """
     t, state, diag, _, final = _pinned_loop(_gains("switching"), 0.5, 0.05, 30.0)
     last = t > 25.0
@@ -135,7 +141,7 @@ def test_paper_literal_switching_rule_stalls_position_loop():
     # ... unlike the fixed-sign policy, S3 never reaches the boundary layer.
     assert np.min(np.abs(diag[last, PLANE_X, D["S3"]])) > 10 * 0.01
 
-    # The anchors' unsaturated number.
+    # The unsaturated number.
     _, state_u, _, _, final_u = _pinned_loop(_gains("switching"), 0.5, 0.05, 30.0,
                                              tau_max=NO_LIMIT)
     assert abs(final_u[PLANE_X, STATE_THETA]) < 1e-3
@@ -240,30 +246,35 @@ def _team_arrays(n):
     return p_nom, p2m
 
 
+def _team(gains, n, graph, centralised, v_prev):
+    p_nom, p2m = _team_arrays(n)
+    law = TeamLaw(LAW_IHSMC, centralised, gains.as_array(), p_nom, p2m, np.full(n, NO_LIMIT), DT,
+                  np.zeros((n, 2, 2)))
+    est = _estimator(np.repeat(_orf_params()[None], n, axis=0), np.zeros((n, 2)), False)
+    est = est._replace(conditioning=np.ones(4))
+    return TeamController(law, est, graph, NeighbourMemory(v_prev, np.zeros((n, 2))))
+
+
+def _team_out(n):
+    return Command(np.zeros((n, 2)), np.zeros((n, 3)), np.zeros((n, 2, N_DIAG)))
+
+
 def _run_centralised(gains, meas, offsets, S, leader):
     n = meas.shape[0]
-    p_nom, p2m = _team_arrays(n)
-    u, motors, diag = np.zeros((n, 2)), np.zeros((n, 3)), np.zeros((n, 2, N_DIAG))
-    orf_p = np.repeat(_orf_params()[None], n, axis=0)
-    ihsmc_team_centralised(gains.as_array(), p_nom, p2m, np.full(n, NO_LIMIT), meas, offsets,
-                           S, leader, L_NONE, orf_p, np.zeros((n, 2)), rates_vector(ORF),
-                           ORF.leakage, ORF.sigma_min, np.ones(4), DIMS, DT, u, motors, diag)
-    return u, diag
+    out = _team_out(n)
+    ctrl = _team(gains, n, Graph(np.zeros_like(S), np.zeros(n), S), True, np.zeros((n, 2)))
+    ihsmc_team_centralised(ctrl.law, ctrl.est, ctrl.graph, TeamInputs(meas, offsets, leader), out)
+    return out.u, out.diag
 
 
 def _run_distributed_first(gains, meas, offsets, A, b, leader):
     n = meas.shape[0]
-    p_nom, p2m = _team_arrays(n)
-    u, motors, diag = np.zeros((n, 2)), np.zeros((n, 3)), np.zeros((n, 2, N_DIAG))
-    orf_p = np.repeat(_orf_params()[None], n, axis=0)
+    out = _team_out(n)
     v_prev = np.full((n, 2), np.nan)                 # must not be read on the first step
-    team_distributed(LAW_IHSMC, gains.as_array(), p_nom, p2m, np.full(n, NO_LIMIT), meas,
-                     v_prev, np.zeros((n, 2)), offsets, A, b, leader, L_NONE, orf_p,
-                     np.zeros((n, 2)),
-                     rates_vector(ORF), ORF.leakage, ORF.sigma_min, np.ones(4), DIMS, DT, True,
-                     np.zeros((n, 2, 2)), u, motors, diag)
+    ctrl = _team(gains, n, Graph(A, b, np.zeros_like(A)), False, v_prev)
+    team_distributed(ctrl, TeamInputs(meas, offsets, leader), True, out)
     assert_allclose(v_prev, meas[:, :, STATE_V], rtol=0, atol=0)
-    return u, diag
+    return out.u, out.diag
 
 
 def _team_state(rng, n):
@@ -416,7 +427,7 @@ def test_switching_rule_signs(s1_sign, e3_sign, e4_sign):
         assert diag[p, D["S1"]] == pytest.approx(s1, rel=1e-12)
         assert diag[p, D["S2"]] == pytest.approx(s2, rel=1e-12)
         assert diag[p, D["S3"]] == pytest.approx(k3 * e4 + s2, rel=1e-12)
-        # Consequence (anchors Sec. 2.2): |S3| >= |S2| >= |S1| with a common sign.
+        # Consequence (docs/design.md "IHSMC"): |S3| >= |S2| >= |S1| with a common sign.
         assert np.sign(diag[p, D["S3"]]) == np.sign(diag[p, D["S2"]]) == np.sign(s1)
         assert abs(diag[p, D["S3"]]) >= abs(diag[p, D["S2"]]) >= abs(s1)
         b_th, _, b_x, _ = planar_bg(P_NOM[p], e1, e2, e4)

@@ -54,8 +54,8 @@ OVER = [
      r"^controller\.orfbls\.n_subsystems: \d+ weights is more than the limit of 100000"),
     ("bls_weights_beyond_limit", _with("controller.bls", {"n_groups": 256, "n_nodes": 256}),
      r"^controller\.bls\.n_groups: \d+ weights is more than the limit"),
-    ("orfbls_seed_beyond_int64", _with("controller.orfbls.seed", INT64_PLUS_ONE),
-     r"^controller\.orfbls\.seed: must be an integer in 0\.\.4294967295"),
+    ("no_learner_seed", _with("controller.orfbls.seed", 0),
+     r"^controller\.orfbls\.seed: unknown key"),       # the scenario seed seeds the weights
     ("seed_beyond_int64", _with("seed", INT64_PLUS_ONE), r"^seed: must be an integer in 0\.\."),
     ("substeps_huge", _with("plant_substeps", 10**12), r"^plant_substeps: must be an integer in"),
     ("control_rate_beyond_limit", _with("control_rate", 1e6), r"^control_rate: 1e\+06 Hz is more"),

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from iasbrr_bringup.metrics import smoothness, summarise
+from iasbrr_bringup.metrics import Tapes, smoothness, summarise
 
 
 def test_effort_and_chattering_of_known_signals():
@@ -23,10 +23,10 @@ def test_summary_sums_smoothness_over_planes_and_robots():
     u = np.zeros((100, 2, 2))
     u[:, 0, 0], u[:, 1, 1] = 1.0, 2.0
     u[50:, 1, 1] = -2.0
-    report = summarise(scenario="s", controller="c", mode="inprocess", names=("a", "b"), t=t,
-                       position=zeros, reference=zeros, target=zeros, tilt=zeros,
-                       obstacles=np.zeros((100, 0, 2)), obstacle_radii=np.zeros(0), steps=100,
-                       wall_time_s=1.0, fell=False, u=u)
+    tapes = Tapes(t=t, position=zeros, reference=zeros, target=zeros, tilt=zeros, u=u,
+                  obstacles=np.zeros((100, 0, 2)), obstacle_radii=np.zeros(0))
+    report = summarise(tapes, scenario="s", controller="c", mode="inprocess", names=("a", "b"),
+                       steps=100, wall_time_s=1.0, fell=False)
     assert report["robots"][0]["effort"] == pytest.approx(0.99)
     assert report["robots"][1]["chattering"] == pytest.approx(4.0)
     assert report["metrics"]["effort"] == pytest.approx(0.99 * 5)

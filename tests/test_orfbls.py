@@ -1,6 +1,5 @@
 """Tests for iasbrr_control.orfbls (ORFBLs, paper Sec. III-A, eqs 3-9, 35)."""
 
-import dataclasses
 import itertools
 
 import numpy as np
@@ -8,19 +7,18 @@ import pytest
 
 from _infra import assert_gradient_matches_central_differences
 
+from _orfbls_ref import Orfbls, adaptation, orfbls_output
+from iasbrr_control.bundles import Adaptation
 from iasbrr_control.orfbls import (
     LearningRates,
-    Orfbls,
     OrfblsConfig,
     OrfblsLayout,
     _offsets,
+    adapt,
     init_params,
-    orfbls_adapt,
-    orfbls_output,
     orfbls_output_and_grad,
     orfbls_output_ws,
     orfbls_step,
-    orfbls_step_batch,
     rates_vector,
 )
 
@@ -272,7 +270,7 @@ def test_positive_s3_increases_output():
     grad = np.empty_like(p)
     for s3 in (1.0, -1.0):
         q = p.copy()
-        y0 = orfbls_step(q, x, 0.0, s3, rates, 0.0, 0.05, 1e-3, dims, grad)
+        y0 = orfbls_step(q, x, 0.0, s3, 1e-3, Adaptation(rates, 0.0, 0.05), dims, grad)
         y1 = orfbls_output(q, x, 0.0, dims)
         assert np.sign(y1 - y0) == np.sign(s3)
 
@@ -288,12 +286,13 @@ def test_leakage_pulls_parameters_to_zero():
     leak, dt = 0.5, 0.01
     grad = np.empty_like(p)
     q = p.copy()
-    orfbls_step(q, x, 0.0, 0.0, rates, leak, 0.05, dt, dims, grad)
+    rule = Adaptation(rates, leak, 0.05)
+    orfbls_step(q, x, 0.0, 0.0, dt, rule, dims, grad)
     expected = p * (1.0 - dt * 2.0 * leak)
     expected[lay.sigma] = np.maximum(expected[lay.sigma], 0.05)
     np.testing.assert_allclose(q, expected, rtol=1e-15, atol=0)
     for _ in range(5000):
-        orfbls_step(q, x, 0.0, 0.0, rates, leak, 0.05, dt, dims, grad)
+        orfbls_step(q, x, 0.0, 0.0, dt, rule, dims, grad)
     non_sigma = np.ones(lay.size, bool)
     non_sigma[lay.sigma] = False
     assert np.max(np.abs(q[non_sigma])) < 1e-9 * np.max(np.abs(p))
@@ -309,14 +308,21 @@ def test_sigma_floor_enforced():
     grad = np.zeros(lay.size)
     grad[lay.sigma] = -1.0
     grad[lay.alpha] = -1.0
-    rates = rates_vector(cfg)
-    orfbls_adapt(p, grad, 1e3, rates, 0.0, cfg.sigma_min, 1e-1, dims)
-    np.testing.assert_array_equal(p[lay.sigma], 0.2)
-    # only sigma is clamped: alpha went far below sigma_min
-    np.testing.assert_allclose(p[lay.alpha], -1.0 - 0.1 * 0.05 * 1e3)
+    q = p.copy()
+    adapt(q, grad, 1e3, adaptation(cfg), 1e-1)               # eq. (35) itself has no floor
+    np.testing.assert_allclose(q[lay.sigma], 0.5 - 0.1 * 0.05 * 1e3)
+    np.testing.assert_allclose(q[lay.alpha], -1.0 - 0.1 * 0.05 * 1e3)
+    # the step floors sigma after the adaptation (here none: s3 = 0), and only sigma: alpha
+    # stays below sigma_min
+    r = p.copy()
+    r[lay.sigma] = 0.01
+    orfbls_step(r, np.zeros(4), 0.0, 0.0, 1e-1, adaptation(cfg), dims, grad)
+    np.testing.assert_array_equal(r[lay.sigma], 0.2)
+    np.testing.assert_array_equal(r[lay.alpha], -1.0)
     # through step with real gradients too
     net = Orfbls(OrfblsConfig(sigma_min=0.3, init_sigma=0.3,
-                              learning_rates=dict(sigma=1e4, W_o=10.0)))
+                              learning_rates=dict(sigma=1e4, W_o=10.0)),
+                 np.random.default_rng(0))
     for k in range(200):
         net.step([0.5, -0.5, 1.0, 0.0], 5.0 * (-1) ** k, 1e-2)
         assert np.all(net.p[net.layout.sigma] >= 0.3)
@@ -336,7 +342,7 @@ def test_zero_rates_leave_params_unchanged():
 
 def test_step_returns_pre_adaptation_output_and_reset():
     cfg = OrfblsConfig(learning_rates=dict(W_o=5.0))
-    net = Orfbls(cfg)
+    net = Orfbls(cfg, np.random.default_rng(0))
     x = np.array([0.1, 0.2, -0.3, 0.4])
     for _ in range(20):
         before = net.output(x)
@@ -346,7 +352,7 @@ def test_step_returns_pre_adaptation_output_and_reset():
         assert net.y_prev == y
         assert not np.array_equal(net.p, p_before)
     net.reset()
-    np.testing.assert_array_equal(net.p, init_params(cfg, np.random.default_rng(cfg.seed)))
+    np.testing.assert_array_equal(net.p, init_params(cfg, np.random.default_rng(0)))
     assert net.y_prev == 0.0
     with pytest.raises(ValueError):
         net.output([1.0, 2.0])
@@ -374,8 +380,6 @@ def test_init_params_deterministic_and_documented_values():
     c = init_params(cfg, np.random.default_rng(43))
     np.testing.assert_array_equal(a, b)
     assert not np.array_equal(a, c)
-    np.testing.assert_array_equal(Orfbls(cfg).p, Orfbls(cfg).p)
-    assert not np.array_equal(Orfbls(cfg).p, Orfbls(dataclasses.replace(cfg, seed=1)).p)
     assert np.all(a[lay.alpha] == 0.0) and np.all(a[lay.W_o] == 0.0)
     assert np.all(a[lay.sigma] == cfg.init_sigma)
     for name in ("W_sub", "beta", "W_out"):
@@ -420,7 +424,6 @@ BAD_CONFIGS = [
     (dict(init_sigma=0.0), "init_sigma"),
     (dict(init_sigma=0.01), "init_sigma"),           # below sigma_min
     (dict(init_weight_scale=float("nan")), "init_weight_scale"),
-    (dict(seed=1.5), "seed"),
 ]
 
 
@@ -437,43 +440,3 @@ def test_config_defaults():
     assert OrfblsConfig(n_inputs=2, input_scale=[2, 3]).input_scale == (2.0, 3.0)
     assert cfg.learning_rates == LearningRates()
     assert cfg.activation_code == 0 and cfg.sigma_min == 0.05 and cfg.leakage == 0.0
-
-
-# ---------------------------------------------------------------------------
-# batch
-# ---------------------------------------------------------------------------
-@pytest.mark.parametrize("order,act", COMBOS, ids=COMBO_IDS)
-def test_batch_equals_looped_single_steps(order, act):
-    cfg = cfg_for(order, act, leakage=0.01)
-    lay = cfg.layout()
-    dims = cfg.dims()
-    rates = rates_vector(cfg) * 20
-    rng = np.random.default_rng(77)
-    n = 6
-    P = np.stack([random_params(cfg, rng) for _ in range(n)])
-    P_loop = P.copy()
-    Y = rng.uniform(-1, 1, n)
-    Y_loop = Y.copy()
-    G = np.empty((n, lay.size))
-    g = np.empty(lay.size)
-    out = np.empty(n)
-    for t in range(25):
-        X = rng.uniform(-1, 1, (n, cfg.n_inputs))
-        S3 = rng.normal(0, 2, n)
-        orfbls_step_batch(P, X, Y, S3, rates, cfg.leakage, cfg.sigma_min, 1e-3, dims, G, out)
-        for i in range(n):
-            y = orfbls_step(P_loop[i], X[i], Y_loop[i], S3[i], rates, cfg.leakage,
-                            cfg.sigma_min, 1e-3, dims, g)
-            assert out[i] == y
-            np.testing.assert_array_equal(G[i], g)
-            Y_loop[i] = y
-        Y = out.copy()
-        np.testing.assert_array_equal(P, P_loop)
-    # out may alias Y_prev
-    P2, Yp = P.copy(), Y.copy()
-    X = rng.uniform(-1, 1, (n, cfg.n_inputs))
-    S3 = rng.normal(0, 2, n)
-    ref = np.empty(n)
-    orfbls_step_batch(P.copy(), X, Y, S3, rates, cfg.leakage, cfg.sigma_min, 1e-3, dims, G, ref)
-    orfbls_step_batch(P2, X, Yp, S3, rates, cfg.leakage, cfg.sigma_min, 1e-3, dims, G, Yp)
-    np.testing.assert_array_equal(Yp, ref)

@@ -157,7 +157,7 @@ def test_bad_planar_params_are_refused():
 
 def _drive():
     robot = preset("kugle")
-    return Omniwheels(robot.planes[0].r_k, robot.planes[0].r_w, robot.alpha), robot
+    return Omniwheels.from_params(robot), robot
 
 
 def test_pure_T_y_moves_the_ball_along_plus_x():

@@ -12,6 +12,7 @@ from obstacle_field.potential import (
     FieldConfig,
     Obstacle,
     clip_norm,
+    FieldState,
     field_step,
     filter_step,
     obstacles_from_list,
@@ -221,7 +222,8 @@ def team(cfg, strategy, leader_pos, robots, centres, radii, steps=1, dt=0.001):
     assert params.shape == (N_PARAMS,)
     for _ in range(steps):
         field_step(strategy, np.asarray(leader_pos, float), np.asarray(robots, float),
-                   np.asarray(centres, float).reshape(-1, 2), np.asarray(radii, float), params, dt, rf, lf, rr, lr)
+                   np.asarray(centres, float).reshape(-1, 2), np.asarray(radii, float), params, dt,
+                   FieldState(rf, lf, rr, lr))
     return rf, lf, rr, lr
 
 
@@ -289,7 +291,8 @@ def test_formation_passes_obstacle_with_clearance():
     worst = INF
     for k in range(int(26.0 / dt)):
         x_leader = np.array([speed * k * dt, 0.0])
-        field_step(STRATEGY_FORMATION, x_leader, robots, centres, radii, params, dt, rf, lf, rr, lr)
+        field_step(STRATEGY_FORMATION, x_leader, robots, centres, radii, params, dt,
+                   FieldState(rf, lf, rr, lr))
         robots = x_leader + lf[0] + TRIANGLE + rf[:, 0]
         worst = min(worst, np.min(np.hypot(*(robots - centres[0]).T) - radii[0] - cfg.robot_radius))
         assert np.hypot(*lf[1]) <= cfg.max_rate + 1e-12 and np.hypot(*lf[2]) <= cfg.max_accel + 1e-12

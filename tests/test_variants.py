@@ -7,7 +7,7 @@ import pytest
 from iasbrr_bringup.scenario import ScenarioError, load_scenario
 from iasbrr_control.laws import CONTROLLERS, K5_SIZED
 from iasbrr_control.lean import (NB_DIFFERENCE, NB_FILTERED, NB_LEAN, lean_map, lean_reference,
-                                 neighbour_accel)
+                                 neighbour_accel, neighbour_accel_update)
 from iasbrr_sim.model import preset
 
 P = preset("kugle").planes[0].as_array()
@@ -18,6 +18,33 @@ def test_filtered_with_zero_tau_is_the_difference_bit_for_bit():
     for diff, prev in rng.normal(size=(50, 2)) * [1e3, 1e-3]:
         assert neighbour_accel(NB_FILTERED, 0.0, 1e-3, diff, prev, P, 0.1, 0.01) == diff
         assert neighbour_accel(NB_DIFFERENCE, 0.5, 1e-3, diff, prev, P, 0.1, 0.01) == diff
+
+
+@pytest.mark.parametrize("source,tau", [(NB_DIFFERENCE, 0.0), (NB_FILTERED, 0.02),
+                                        (NB_LEAN, 0.0)])
+def test_neighbour_accel_update_differences_over_the_periods_between_states(source, tau):
+    """The one estimator of a neighbour's acceleration (the team loop and every controller
+    node): nothing to difference on the first state, then the backward difference over the
+    periods since the previous state (more than one when messages were lost), per plane."""
+    planes = np.stack([P, P])
+    dt = 1e-3
+    state = np.zeros((2, 4))
+    v_prev, accel = np.full(2, np.nan), np.zeros(2)
+    state[:, 2], state[:, 1] = [0.1, -0.2], [0.01, 0.02]
+    neighbour_accel_update((source, tau), 0, dt, state, v_prev, accel, planes)
+    for p in range(2):
+        assert accel[p] == neighbour_accel(source, tau, dt, 0.0, 0.0, P, state[p, 2],
+                                           state[p, 1])
+    np.testing.assert_array_equal(v_prev, state[:, 2])
+    for periods in (1, 3):
+        before, prev_v = accel.copy(), v_prev.copy()
+        state[:, 2] += [0.002, 0.001]
+        neighbour_accel_update((source, tau), periods, dt, state, v_prev, accel, planes)
+        for p in range(2):
+            span = periods * dt
+            assert accel[p] == neighbour_accel(source, tau, span, (state[p, 2] - prev_v[p]) / span,
+                                               before[p], P, state[p, 2], state[p, 1])
+        np.testing.assert_array_equal(v_prev, state[:, 2])
 
 
 def test_filtered_is_a_first_order_low_pass():
@@ -75,6 +102,7 @@ def test_bad_options_name_their_key():
 
 def test_adapt_limit_bounds_the_adaptation_signal():
     """With the bound, a large sliding variable adapts like one at the bound; 0 means none."""
+    from iasbrr_control.bundles import Adaptation, Estimator
     from iasbrr_control.learners import L_ORFBLS, conditioning, xi_hat
     from iasbrr_control.orfbls import OrfblsConfig, init_params, rates_vector
     cfg = OrfblsConfig(init_output_weight=1.0, init_alpha_scale=0.01)
@@ -82,9 +110,10 @@ def test_adapt_limit_bounds_the_adaptation_signal():
 
     def adapted(s, limit):
         p, y = p0.copy(), np.array([0.3, 0.0])       # y(t-1) != 0: W_out has a gradient
-        xi_hat(L_ORFBLS, p, y, 0, 0.1, 0.2, 0.3, 0.4, s, conditioning(cfg.input_scale, limit),
-               rates_vector(cfg), 0.0, cfg.sigma_min, 1e-3, cfg.dims(), np.empty(4),
-               np.empty(p.shape[1]))
+        est = Estimator(L_ORFBLS, p, y, Adaptation(rates_vector(cfg), 0.0, cfg.sigma_min),
+                        cfg.dims(), conditioning(cfg.input_scale, limit), np.empty(4),
+                        np.empty(p.shape[1]))
+        xi_hat(est, 0, 0.1, 0.2, 0.3, 0.4, s, 1e-3)
         return p
     np.testing.assert_array_equal(adapted(5.0, 0.01), adapted(0.01, 0.01))
     np.testing.assert_array_equal(adapted(-5.0, 0.01), adapted(-0.01, 0.0))

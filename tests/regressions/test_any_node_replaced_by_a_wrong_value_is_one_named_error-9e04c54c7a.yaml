@@ -92,7 +92,6 @@ kwargs:
         n_subsystems: 5
         n_rules: 3
         n_enhancement: 5
-        seed: 0
   - !!python/tuple
     - controller
     - orfbls

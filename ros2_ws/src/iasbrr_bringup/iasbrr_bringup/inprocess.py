@@ -1,4 +1,19 @@
-"""The in-process reference run: the whole team, leader and potential field in one process.
+# Copyright 2026 IASBRR developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The in-process reference run: the whole team, leader and potential field in one process.
 
 This is what `scripts/simulate.py` runs and what the distributed ROS system must reproduce. One
 control period ``k`` does, in this order (the ROS nodes follow the same order):
@@ -8,10 +23,11 @@ control period ``k`` does, in this order (the ROS nodes follow the same order):
    (`obstacle_field.potential.field_step`), computed from the measured positions, leader
    reference and obstacle positions of period ``k-1`` (zero at ``k = 0``): the obstacle node
    works one period behind, off the critical path of the distributed lockstep loop;
-3. every controller computes ``u_k`` (`iasbrr_control.ihsmc`), saturated per motor;
+3. every controller computes ``u_k`` (`iasbrr_control.team.team_control`), saturated per motor;
 4. the plant integrates ``[t_k, t_k+1)`` with ``u_k`` held (`iasbrr_sim.plant.team_rk4`).
 
-The loop runs in numba, in chunks of about one simulated second so that progress can be shown.
+The loop runs in numba (`_run_chunk`, on the named bundles of `TeamSetup`), in chunks of about
+one simulated second so that progress can be shown.
 Logs are indexed (step, robot, ...) with the state logged before ``u_k`` is applied.
 """
 
@@ -20,24 +36,27 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
+from typing import Callable, NamedTuple
 
 import numba
 import numpy as np
 
-from iasbrr_control.ihsmc import D_XI, DIAG_NAMES, N_DIAG, ihsmc_team_centralised
-from iasbrr_control.laws import robot_controller, team_distributed
+from iasbrr_control.bundles import Command, Graph, TeamController, TeamInputs
+from iasbrr_control.ihsmc import D_XI, DIAG_NAMES, N_DIAG
+from iasbrr_control.laws import robot_controller
+from iasbrr_control.team import team_control, team_controller
 from iasbrr_control.uncertainty import xi_true
 from iasbrr_sim.model import STATE_THETA, STATE_X
-from iasbrr_sim.omniwheel import Omniwheels, saturate_planar
-from iasbrr_sim.plant import (disturbance_array, disturbance_torques, measurement_noise,
-                              noise_generator, team_model_residual, team_rk4, true_params)
-from obstacle_field.potential import STRATEGIES, field_step
+from iasbrr_sim.omniwheel import saturate_planar
+from iasbrr_sim.plant import (Rk4Work, TeamPlant, disturbance_array, disturbance_torques,
+                              measurement_noise, noise_generator, team_model_residual, team_rk4,
+                              true_params)
+from obstacle_field.potential import STRATEGIES, FieldState, field_step
 
-from .metrics import estimation, summarise
+from .metrics import Tapes, estimation, summarise
 from .scenario import Scenario
 
-__all__ = ["RunResult", "TeamSetup", "lumped_uncertainty", "build_setup", "team_control", "simulate", "summary",
+__all__ = ["RunResult", "TeamSetup", "lumped_uncertainty", "build_setup", "simulate", "summary",
            "save"]
 
 
@@ -71,141 +90,148 @@ class RunResult:
 
 
 def lumped_uncertainty(sc: Scenario, diag: np.ndarray, residual: np.ndarray) -> np.ndarray:
-    """xi_true (N, n, 2) of a run of ``sc`` from its diagnostics and model residuals, in the
-    slot of the scenario's law (`iasbrr_control.uncertainty`)."""
+    """
+    Return xi_true (N, n, 2) of a run of ``sc`` from its diagnostics and model residuals.
+
+    In the slot of the scenario's law (`iasbrr_control.uncertainty`).
+    """
     c = sc.controller
     gains = c.gains.as_array() if c.law == "ihsmc" else c.bsmc.as_array()
     return xi_true(c.law, gains, sc.graph.S, diag, residual,
                    centralised=c.solve == "centralised")
 
 
+class Field(NamedTuple):
+    """The potential field as the run's kernel takes it."""
+
+    strategy: int            # obstacle_field.potential.STRATEGIES code; -1: no field
+    params: np.ndarray       # FieldConfig.as_array
+    radii: np.ndarray        # (k,) obstacle radii [m]
+    positions: np.ndarray    # (n, 2) last period's measured positions, in place
+    state: FieldState
+
+
+class Course(NamedTuple):
+    """The references of the whole run, per step."""
+
+    offsets: np.ndarray      # (n, 2) formation offsets f_i [m]
+    leader: np.ndarray       # (N, 3, 2) leader [x_L, v_L, a_L] without field shifts
+    obstacles: np.ndarray    # (N, k, 2) obstacle centres [m]
+
+
+class Logs(NamedTuple):
+    """What the run's kernel logs per step (the `RunResult` arrays of the same names)."""
+
+    state: np.ndarray
+    u: np.ndarray
+    motors: np.ndarray
+    diag: np.ndarray
+    reference: np.ndarray
+    target: np.ndarray
+    leader: np.ndarray
+    residual: np.ndarray     # RunResult.model_residual
+
+    @classmethod
+    def zeros(cls, steps: int, n: int) -> Logs:
+        """Return the logs of ``steps`` periods of ``n`` robots."""
+        return cls(np.zeros((steps, n, 2, 4)), np.zeros((steps, n, 2)), np.zeros((steps, n, 3)),
+                   np.zeros((steps, n, 2, N_DIAG)), np.zeros((steps, n, 2)),
+                   np.zeros((steps, n, 2)), np.zeros((steps, 3, 2)), np.zeros((steps, n, 2, 2)))
+
+
 @dataclass
 class TeamSetup:
-    """Everything the kernels need, as arrays, built once from a scenario."""
+    """Everything the run's kernel needs besides the references, built once from a scenario."""
 
-    true_params: np.ndarray     # (n, 2, N_PARAM)
-    nominal_params: np.ndarray  # (n, 2, N_PARAM)
-    gyro: np.ndarray            # (n,)
-    planar_to_motor: np.ndarray # (n, 3, 2)
-    tau_max: np.ndarray         # (n,)
-    law: int                    # iasbrr_control.laws.LAWS code
-    gains: np.ndarray
-    learner: int                # iasbrr_control.learners.LEARNERS code
-    learner_p: np.ndarray       # (n, 2, n_params) initial estimator parameters
-    learner_rates: np.ndarray
-    leakage: float
-    sigma_min: float
-    dims: np.ndarray
-    input_scale: np.ndarray
-    pulses: np.ndarray
-    field_params: np.ndarray
-    field_strategy: int
-    obstacle_radii: np.ndarray
+    plant: TeamPlant             # its state starts at the scenario's initial states
+    controller: TeamController   # fresh: initial estimator weights, zero law state
+    field: Field
 
 
 def build_setup(sc: Scenario) -> TeamSetup:
+    """Return the bundles of a run of ``sc`` at its start."""
     n = sc.n
-    robot_true = true_params(sc.nominal, sc.uncertainty)
-    drive = Omniwheels(sc.nominal.planes[0].r_k, sc.nominal.planes[0].r_w, sc.nominal.alpha)
     c = sc.controller
     robots = [robot_controller(c.name, c.gains, c.bsmc, c.orfbls, c.bls, sc.seed, i)
               for i in range(n)]
-    est = robots[0].learner
+    robot_true = true_params(sc.nominal, sc.uncertainty)
+    plant = TeamPlant(np.repeat(robot_true.as_array()[None], n, axis=0),
+                      np.full(n, sc.uncertainty.gyro_momentum),
+                      disturbance_array(sc.uncertainty.disturbances), sc.plant_substeps,
+                      sc.fall_limit, sc.initial_states.copy())
+    graph = Graph(sc.graph.A, sc.graph.b, sc.graph.S)
+    controller = team_controller(robots, sc.nominal, sc.dt, c.solve == "centralised", graph)
     has_field = sc.field is not None
-    return TeamSetup(
-        true_params=np.repeat(robot_true.as_array()[None], n, axis=0),
-        nominal_params=np.repeat(sc.nominal.as_array()[None], n, axis=0),
-        gyro=np.full(n, sc.uncertainty.gyro_momentum),
-        planar_to_motor=np.repeat(drive.planar_to_motor[None], n, axis=0),
-        tau_max=np.full(n, sc.nominal.tau_max),
-        law=robots[0].law, gains=robots[0].gains, learner=est.code,
-        learner_p=np.array([r.learner.p for r in robots]), learner_rates=est.rates,
-        leakage=est.leakage, sigma_min=est.sigma_min, dims=est.dims,
-        input_scale=est.input_scale,
-        pulses=disturbance_array(sc.uncertainty.disturbances),
-        field_params=sc.field.as_array() if has_field else np.zeros(1),
-        field_strategy=STRATEGIES[sc.field.strategy] if has_field else -1,
-        obstacle_radii=np.array([o.radius for o in sc.obstacles], dtype=float).reshape(-1))
+    field = Field(STRATEGIES[sc.field.strategy] if has_field else -1,
+                  sc.field.as_array() if has_field else np.zeros(1),
+                  np.array([o.radius for o in sc.obstacles], dtype=float).reshape(-1),
+                  np.zeros((n, 2)), FieldState.zeros(n))
+    return TeamSetup(plant, controller, field)
 
 
 @numba.njit(cache=True)
-def team_control(centralised, law, gains, s_nom, p2m, tau_max, meas, v_prev, nb_est, offsets, A,
-                 b, S, leader, learner, lp, ly, rates, leakage, sigma_min, input_scale, dims, dt,
-                 first, ctrl_mem, u, motors, diag):
-    """Step 3 of a period: every robot's command, in the scenario's solve form."""
-    if centralised:
-        ihsmc_team_centralised(gains, s_nom, p2m, tau_max, meas, offsets, S, leader, learner,
-                               lp, ly, rates, leakage, sigma_min, input_scale, dims, dt, u,
-                               motors, diag)
-    else:
-        team_distributed(law, gains, s_nom, p2m, tau_max, meas, v_prev, nb_est, offsets, A, b,
-                         leader, learner, lp, ly, rates, leakage, sigma_min, input_scale, dims, dt,
-                         first, ctrl_mem, u, motors, diag)
+def _run_chunk(k0, k1, noise, plant, ctrl, field, course, logs):
+    """
+    Advance the team from step k0 to k1; return the first step not done (a fall stops).
 
-
-@numba.njit(cache=True)
-def _run_chunk(k0, k1, dt, n_sub, fall_limit, centralised, law, learner, st, s_true, s_nom,
-               gyro, p2m, tau_max, gains, A, b, S, f_static, leader_ref, obstacles, obs_radii,
-               field_strategy, field_params, pulses, noise, lp, ly, rates, leakage,
-               sigma_min, input_scale, dims, v_prev, nb_est, ctrl_mem, positions, robot_filters,
-               leader_filter, log_state, log_u, log_motor, log_diag, log_ref, log_target,
-               log_leader, log_resid):
-    """Advance the team from step k0 to k1; returns the first step not done (a fall stops)."""
+    noise (k1 - k0, n, 2, 4) the measurement noise of these steps; plant a `TeamPlant`, ctrl a
+    `bundles.TeamController`, field a `Field`, course a `Course`, logs `Logs`.
+    """
+    st = plant.state
+    law = ctrl.law
+    dt = law.dt
     n = st.shape[0]
     meas = np.empty_like(st)
     offsets = np.zeros((n, 3, 2))
     leader = np.empty((3, 2))
-    u = np.zeros((n, 2))
-    motors = np.zeros((n, 3))
-    diag = np.zeros((n, 2, N_DIAG))
+    inputs = TeamInputs(meas, offsets, leader)
+    out = Command(np.zeros((n, 2)), np.zeros((n, 3)), np.zeros((n, 2, N_DIAG)))
+    u = out.u
     tau_ext = np.zeros((n, 2, 2))
-    k1b, k2b, k3b, k4b, tmp = (np.empty_like(st), np.empty_like(st), np.empty_like(st),
-                               np.empty_like(st), np.empty_like(st))
-    raw = np.empty((n, 2))
-    raw_l = np.empty(2)
+    work = Rk4Work(np.empty_like(st), np.empty_like(st), np.empty_like(st), np.empty_like(st),
+                   np.empty_like(st))
+    shifts = field.state
     for k in range(k0, k1):
         t = k * dt
         nk = noise[k - k0]
         for i in range(n):
             for p in range(2):
-                offsets[i, 0, p] = f_static[i, p]
+                offsets[i, 0, p] = course.offsets[i, p]
                 offsets[i, 1, p] = 0.0
                 offsets[i, 2, p] = 0.0
                 for j in range(4):
                     meas[i, p, j] = st[i, p, j] + nk[i, p, j]
-        leader[:] = leader_ref[k]
-        if field_strategy >= 0:
+        leader[:] = course.leader[k]
+        if field.strategy >= 0:
             if k > 0:       # the field reacts to the previous period's measurements
-                field_step(field_strategy, leader_ref[k - 1, 0], positions, obstacles[k - 1],
-                           obs_radii, field_params, dt, robot_filters, leader_filter, raw,
-                           raw_l)
+                field_step(field.strategy, course.leader[k - 1, 0], field.positions,
+                           course.obstacles[k - 1], field.radii, field.params, dt, shifts)
             for i in range(n):
-                positions[i, 0] = meas[i, 0, STATE_X]
-                positions[i, 1] = meas[i, 1, STATE_X]
-            leader += leader_filter
+                field.positions[i, 0] = meas[i, 0, STATE_X]
+                field.positions[i, 1] = meas[i, 1, STATE_X]
+            leader += shifts.leader_filter        # eq. (42), with the filtered shifts
             for i in range(n):
-                offsets[i] += robot_filters[i]
-        team_control(centralised, law, gains, s_nom, p2m, tau_max, meas, v_prev, nb_est, offsets,
-                     A, b, S, leader, learner, lp, ly, rates, leakage, sigma_min, input_scale, dims,
-                     dt, k == 0, ctrl_mem, u, motors, diag)
-        for i in range(n):
-            saturate_planar(u[i], p2m[i], tau_max[i], motors[i])     # the plant's own limit
-        log_state[k] = st
-        log_u[k] = u
-        log_motor[k] = motors
-        log_diag[k] = diag
-        log_leader[k] = leader
+                offsets[i] += shifts.robot_filters[i]
+        team_control(ctrl, inputs, k == 0, out)
+        for i in range(n):      # the plant's own limit
+            saturate_planar(u[i], law.planar_to_motor[i], law.tau_max[i], out.motors[i])
+        logs.state[k] = st
+        logs.u[k] = u
+        logs.motors[k] = out.motors
+        logs.diag[k] = out.diag
+        logs.leader[k] = leader
         for i in range(n):
             for p in range(2):
-                log_ref[k, i, p] = leader[0, p] + offsets[i, 0, p]
-                log_target[k, i, p] = leader_ref[k, 0, p] + f_static[i, p]
-        disturbance_torques(t, pulses, 0, tau_ext)
-        team_model_residual(s_true, s_nom, gyro, st, u, tau_ext, log_resid[k])
-        team_rk4(s_true, gyro, st, u, tau_ext, dt, n_sub, k1b, k2b, k3b, k4b, tmp)
+                logs.reference[k, i, p] = leader[0, p] + offsets[i, 0, p]
+                logs.target[k, i, p] = course.leader[k, 0, p] + course.offsets[i, p]
+        disturbance_torques(t, plant.pulses, 0, tau_ext)
+        team_model_residual(plant.params, law.P_nom, plant.gyro, st, u, tau_ext,
+                            logs.residual[k])
+        team_rk4(plant.params, plant.gyro, st, u, tau_ext, dt, plant.substeps, work)
         for i in range(n):
             for p in range(2):
                 th = st[i, p, STATE_THETA]
-                if not (abs(th) < fall_limit):        # also catches NaN
+                if not (abs(th) < plant.fall_limit):        # also catches NaN
                     return k + 1
     return k1
 
@@ -217,28 +243,12 @@ def simulate(sc: Scenario, *, progress: Callable[[int, int, float], None] | None
     n, N, dt = sc.n, sc.steps, sc.dt
     t = np.arange(N) * dt
     x_d, v_d, a_d = sc.trajectory.sample(t)
-    leader_ref = np.ascontiguousarray(np.stack([x_d, v_d, a_d], axis=1))
-    k_obs = len(sc.obstacles)
-    obstacles = np.zeros((N, k_obs, 2))
+    obstacles = np.zeros((N, len(sc.obstacles), 2))
     for j, obstacle in enumerate(sc.obstacles):
         obstacles[:, j] = obstacle.positions(t)
-    st = sc.initial_states.copy()
-    log_state = np.zeros((N, n, 2, 4))
-    log_u = np.zeros((N, n, 2))
-    log_motor = np.zeros((N, n, 3))
-    log_diag = np.zeros((N, n, 2, N_DIAG))
-    log_ref = np.zeros((N, n, 2))
-    log_target = np.zeros((N, n, 2))
-    log_leader = np.zeros((N, 3, 2))
-    log_resid = np.zeros((N, n, 2, 2))
-    lp = setup.learner_p.copy()
-    ly = np.zeros((n, 2))
-    v_prev = np.zeros((n, 2))
-    nb_est = np.zeros((n, 2))
-    ctrl_mem = np.zeros((n, 2, 2))
-    positions = np.zeros((n, 2))          # last period's measured positions, for the field
-    robot_filters = np.zeros((n, 3, 2))
-    leader_filter = np.zeros((3, 2))
+    course = Course(sc.offsets, np.ascontiguousarray(np.stack([x_d, v_d, a_d], axis=1)),
+                    obstacles)
+    logs = Logs.zeros(N, n)
     noise_rngs = [noise_generator(sc.seed, i) for i in range(n)]
     chunk = max(1, int(round(chunk_s / dt)))
     start = time.perf_counter()
@@ -247,17 +257,8 @@ def simulate(sc: Scenario, *, progress: Callable[[int, int, float], None] | None
         k_end = min(N, k + chunk)
         noise = np.ascontiguousarray(np.stack(
             [measurement_noise(rng, sc.sensor_noise, k_end - k) for rng in noise_rngs], axis=1))
-        done = _run_chunk(
-            k, k_end, dt, sc.plant_substeps, sc.fall_limit,
-            sc.controller.solve == "centralised", setup.law, setup.learner, st,
-            setup.true_params, setup.nominal_params, setup.gyro, setup.planar_to_motor,
-            setup.tau_max, setup.gains, sc.graph.A, sc.graph.b, sc.graph.S, sc.offsets,
-            leader_ref, obstacles, setup.obstacle_radii, setup.field_strategy,
-            setup.field_params, setup.pulses, noise, lp, ly, setup.learner_rates,
-            setup.leakage, setup.sigma_min, setup.input_scale, setup.dims, v_prev, nb_est,
-            ctrl_mem,
-            positions, robot_filters, leader_filter, log_state, log_u, log_motor, log_diag, log_ref, log_target,
-            log_leader, log_resid)
+        done = _run_chunk(k, k_end, noise, setup.plant, setup.controller, setup.field, course,
+                          logs)
         if progress is not None:
             progress(done, N, time.perf_counter() - start)
         if done < k_end:
@@ -265,25 +266,26 @@ def simulate(sc: Scenario, *, progress: Callable[[int, int, float], None] | None
         k = k_end
     wall = time.perf_counter() - start
     m = done
-    return RunResult(scenario=sc, t=t[:m], state=log_state[:m], u=log_u[:m],
-                     motors=log_motor[:m], diag=log_diag[:m], reference=log_ref[:m],
-                     target=log_target[:m], leader=log_leader[:m], obstacles=obstacles[:m],
+    return RunResult(scenario=sc, t=t[:m], state=logs.state[:m], u=logs.u[:m],
+                     motors=logs.motors[:m], diag=logs.diag[:m], reference=logs.reference[:m],
+                     target=logs.target[:m], leader=logs.leader[:m], obstacles=obstacles[:m],
                      steps_done=m, wall_time_s=wall, fell=m < N,
-                     model_residual=log_resid[:m],
-                     xi_true=lumped_uncertainty(sc, log_diag[:m], log_resid[:m]))
+                     model_residual=logs.residual[:m],
+                     xi_true=lumped_uncertainty(sc, logs.diag[:m], logs.residual[:m]))
 
 
 def summary(result: RunResult, mode: str = "inprocess") -> dict:
-    """The ``--json`` metrics object of a run (`metrics.summarise`)."""
+    """Return the ``--json`` metrics object of a run (`metrics.summarise`)."""
     sc = result.scenario
-    report = summarise(
-        scenario=sc.name, controller=sc.controller.name, mode=mode, names=sc.robot_names,
+    tapes = Tapes(
         t=result.t, position=result.state[:, :, :, STATE_X], reference=result.reference,
-        target=result.target, tilt=result.state[:, :, :, STATE_THETA],
+        target=result.target, tilt=result.state[:, :, :, STATE_THETA], u=result.u,
         obstacles=result.obstacles,
         obstacle_radii=np.array([o.radius for o in sc.obstacles], dtype=float).reshape(-1)
-        + sc.nominal.body_radius, steps=result.steps_done, wall_time_s=result.wall_time_s,
-        fell=result.fell, u=result.u)
+        + sc.nominal.body_radius)
+    report = summarise(tapes, scenario=sc.name, controller=sc.controller.name, mode=mode,
+                       names=sc.robot_names, steps=result.steps_done,
+                       wall_time_s=result.wall_time_s, fell=result.fell)
     truth = result.xi_true
     if truth is not None:
         report["estimation"] = estimation(result.t, result.xi_hat, truth, sc.robot_names)

@@ -21,12 +21,13 @@ number as ``METRICS_DEFINITION``):
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 __all__ = ["METRICS_DEFINITION", "ESTIMATION_DEFINITION", "NAMES", "SMOOTHNESS", "indexes",
-           "smoothness", "estimation", "summarise"]
+           "smoothness", "estimation", "Tapes", "summarise"]
 
 METRICS_DEFINITION = (
     "position error e = x - x* per robot and plane [m], x* = tracked reference incl. field "
@@ -102,14 +103,27 @@ def _min_pair_distance(pos: np.ndarray) -> float:
     return float(d.min())
 
 
-def summarise(*, scenario: str, controller: str, mode: str, names: tuple[str, ...],
-              t: np.ndarray, position: np.ndarray, reference: np.ndarray, target: np.ndarray,
-              tilt: np.ndarray, obstacles: np.ndarray, obstacle_radii: np.ndarray,
-              steps: int, wall_time_s: float, fell: bool, u: np.ndarray) -> dict[str, Any]:
-    """The ``--json`` object of a run (the contract shared by every command).
+@dataclass(frozen=True)
+class Tapes:
+    """The time series the metrics of a run are computed from."""
 
-    position, reference, target, tilt, u: (N, n, 2); obstacles (N, k, 2), obstacle_radii (k,).
-    """
+    t: np.ndarray               # (N,) [s]
+    position: np.ndarray        # (N, n, 2) [m]
+    reference: np.ndarray       # (N, n, 2) tracked reference incl. field shifts [m]
+    target: np.ndarray          # (N, n, 2) formation target, no shifts [m]
+    tilt: np.ndarray            # (N, n, 2) [rad]
+    u: np.ndarray               # (N, n, 2) applied planar torques [N m]
+    obstacles: np.ndarray       # (N, k, 2) obstacle centres [m]
+    obstacle_radii: np.ndarray  # (k,) obstacle plus robot radius [m]
+
+
+def summarise(tapes: Tapes, *, scenario: str, controller: str, mode: str,
+              names: tuple[str, ...], steps: int, wall_time_s: float,
+              fell: bool) -> dict[str, Any]:
+    """The ``--json`` object of a run (the contract shared by every command)."""
+    t, position, reference, target, tilt, u = (tapes.t, tapes.position, tapes.reference,
+                                                tapes.target, tapes.tilt, tapes.u)
+    obstacles, obstacle_radii = tapes.obstacles, tapes.obstacle_radii
     e = position - reference
     per_robot = {k: v.sum(axis=1) for k, v in {**indexes(t, e), **smoothness(t, u)}.items()}
     tilt_idx = {k: float(v.sum()) for k, v in indexes(t, tilt).items()}

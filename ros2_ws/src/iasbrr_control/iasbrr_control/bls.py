@@ -1,4 +1,19 @@
-"""Broad learning system (BLS) and its output-recurrent form (ORBLS), adapted online.
+# Copyright 2026 IASBRR developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Broad learning system (BLS) and its output-recurrent form (ORBLS), adapted online.
 
 The estimators of the two baseline controllers (``bls_bsmc``, ``orbls_bsmc``; the paper's
 BLS-BSMFC [18] and ORBLS-BSMFC [16], whose equations it does not give). Structure after Chen &
@@ -12,7 +27,8 @@ Liu (2018), made online and adaptive the way the seed paper adapts its ORFBLs (e
   ORFBLs sends only one defuzzified value per subsystem).
 
 Every weight follows ``p' = r (s dy/dp - leakage p)``, ``s`` being the sliding variable of the
-controller, exactly like `orfbls.orfbls_adapt` (the Lyapunov derivation is in docs/design.md).
+controller: `orfbls.adapt`, the same implementation of eq. (35) as the ORFBLs's (the Lyapunov
+derivation is in docs/design.md, "Baselines").
 Batch BLS learns its output weights by a ridge pseudo-inverse over a data set; a controller has
 no data set, so the gradient law replaces it. Feature weights start random (as BLS's random
 feature windows) and are adapted too, at the same rate as the ORFBLs's membership parameters.
@@ -36,16 +52,20 @@ import numpy as np
 
 from iasbrr_common.validate import at_most, count
 
-from .orfbls import ACTIVATIONS, FAST, is_real
+from .orfbls import ACTIVATIONS, FAST, adapt, is_real
 
 __all__ = ["BlsRates", "BlsConfig", "bls_layout", "bls_dims", "bls_rates_vector",
-           "bls_init_params", "bls_output_and_grad", "bls_adapt", "bls_step"]
+           "bls_init_params", "bls_output_and_grad", "bls_step"]
 
 
 @dataclass(frozen=True)
 class BlsRates:
-    """Learning rates per weight group (0.05 each: the paper's ORFBLs rate; ``W_f``/``b_f``
-    play the role of the ORFBLs's ``c``/``sigma``)."""
+    """
+    Learning rates per weight group.
+
+    0.05 each: the paper's ORFBLs rate; ``W_f``/``b_f`` play the role of the ORFBLs's
+    ``c``/``sigma``.
+    """
 
     W_o: float = 0.05
     W_sub: float = 0.05
@@ -118,7 +138,7 @@ class BlsConfig:
 
 
 def bls_layout(cfg: BlsConfig) -> dict[str, slice]:
-    """name -> slice of the six weight groups in p, in storage order."""
+    """Map name -> slice of the six weight groups in p, in storage order."""
     m, K, H = cfg.n_inputs, cfg.n_features, cfg.n_enhancement
     sizes = (("W_f", K * m), ("b_f", K), ("W_sub", K * H), ("beta", H), ("W_out", H),
              ("W_o", K + H))
@@ -146,9 +166,12 @@ def bls_rates_vector(cfg: BlsConfig, recurrent: bool) -> np.ndarray:
 
 
 def bls_init_params(cfg: BlsConfig, recurrent: bool, rng: np.random.Generator) -> np.ndarray:
-    """Random feature windows and enhancement weights, zero output layer (output starts at 0).
+    """
+    Draw random feature windows and enhancement weights, zero output layer (output starts at 0).
+
     Draw order: W_f, b_f, W_sub, beta, W_out (drawn in BLS too, then zeroed: the same seed gives
-    BLS and ORBLS the same features)."""
+    BLS and ORBLS the same features).
+    """
     lay = bls_layout(cfg)
     p = np.zeros(lay["W_o"].stop)
     fs, ws = cfg.init_feature_scale, cfg.init_weight_scale
@@ -174,7 +197,8 @@ def _offsets(dims):
 
 @numba.njit(cache=True, fastmath=FAST)
 def bls_output_and_grad(p, x, y_prev, dims, grad):
-    """Forward pass and analytic dy/dp into ``grad`` (len(p)); returns y.
+    """
+    Run the forward pass and write the analytic dy/dp into ``grad`` (len(p)); return y.
 
     ``y_prev`` enters only when ``dims[4]`` (recurrent); like the ORFBLs it is an input, so the
     gradient is the static one (not back-propagated through time).
@@ -226,15 +250,8 @@ def bls_output_and_grad(p, x, y_prev, dims, grad):
 
 
 @numba.njit(cache=True, fastmath=FAST)
-def bls_adapt(p, grad, s, rates, leakage, dt):
-    """In place: ``p += dt * rates * (s * grad - leakage * p)`` (the gradient law of eq. 35)."""
-    for j in range(p.shape[0]):
-        p[j] += dt * rates[j] * (s * grad[j] - leakage * p[j])
-
-
-@numba.njit(cache=True, fastmath=FAST)
-def bls_step(p, x, y_prev, s, rates, leakage, dt, dims, grad):
-    """One control step: the output before adaptation, then the adaptation of p in place."""
+def bls_step(p, x, y_prev, s, dt, rule, dims, grad):
+    """Run one control step: the output before adaptation, then `orfbls.adapt` of p in place."""
     y = bls_output_and_grad(p, x, y_prev, dims, grad)
-    bls_adapt(p, grad, s, rates, leakage, dt)
+    adapt(p, grad, s, rule, dt)
     return y

@@ -1,4 +1,19 @@
-"""Backstepping sliding-mode formation control (BSMC): the law of the two baseline controllers.
+# Copyright 2026 IASBRR developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Backstepping sliding-mode formation control (BSMC): the law of the two baseline controllers.
 
 The paper compares against ORBLS-BSMFC [16] and BLS-BSMFC [18] without giving their equations;
 this is our reconstruction (derivation and choices in docs/design.md, "Baselines"). It is the
@@ -19,7 +34,8 @@ graph, offsets and field shifts) and the model ``theta'' = g_theta + b_theta u +
    without differentiating the neighbours' signals.
 4. ``z3 = theta - theta_f``, sliding variable ``s = (theta' - theta_f') + c3 z3``;
    ``u = [theta_f'' - g_theta - c3 (theta' - theta_f') - z3 - k4 s - k5 tanh(s/w) - xi_hat]
-   / b_theta`` gives ``s' = -z3 - k4 s - k5 tanh(s/w) + (xi - xi_hat)``; with
+   / b_theta`` (the reaching term of eq. (30), `ihsmc.reaching_law`) gives
+   ``s' = -z3 - k4 s - k5 tanh(s/w) + (xi - xi_hat)``; with
    ``V = V1 + (z3^2 + s^2)/2 + |theta~|^2/(2r)`` the estimator's law ``theta' = r s dy/dtheta``
    (the eq. (35) form, `learners.xi_hat`) cancels the estimation term.
 
@@ -43,7 +59,7 @@ from iasbrr_sim.model import STATE_OMEGA, STATE_THETA, STATE_V, planar_bg
 from iasbrr_sim.omniwheel import saturate_planar
 
 from .ihsmc import (D_E1, D_E2, D_E3, D_E4, D_GAMMA, D_S1, D_S2, D_S3, D_U, D_UEQ, D_USW, D_UXI,
-                    D_XI, formation_errors, own_weight)
+                    D_XI, formation_errors, own_weight, reaching_law)
 from .lean import NB_ACCEL, command_filter, lean_map, lean_reference
 from .learners import xi_hat
 from .orfbls import is_real
@@ -55,8 +71,11 @@ B_C1, B_C2, B_C3, B_K4, B_K5, B_WIDTH, B_TILT_MAX, B_OMEGA_F, B_NB, B_NB_TAU = r
 
 @dataclass(frozen=True)
 class BsmcGains:
-    """Gains of the BSMC baseline (tuned by `scripts/tune.py`, docs/design.md). ``k4, k5`` and
-    ``sgn_width`` are the reaching law's, as in `ihsmc.IhsmcGains`."""
+    """
+    Gains of the BSMC baseline (tuned by `scripts/tune.py`, docs/design.md).
+
+    ``k4, k5`` and ``sgn_width`` are the reaching law's, as in `ihsmc.IhsmcGains`.
+    """
 
     c1: float = 0.5           # formation position  [1/s]
     c2: float = 1.0           # formation velocity  [1/s]
@@ -86,7 +105,7 @@ class BsmcGains:
 
 
 def check_nb_accel(source, tau, where: str) -> None:
-    """The neighbour-acceleration options of a law's gains (shared by both laws)."""
+    """Check the neighbour-acceleration options of a law's gains (shared by both laws)."""
     if source not in NB_ACCEL:
         raise ValueError(f"{where}.nb_accel: unknown source {source!r}; choose one of "
                          f"{', '.join(NB_ACCEL)}")
@@ -95,36 +114,33 @@ def check_nb_accel(source, tau, where: str) -> None:
 
 
 @numba.njit(cache=True)
-def bsmc_robot(gains, P_nom, planar_to_motor, tau_max, own, own_offset, nb_w, nb_state,
-               nb_accel, nb_offset, pin, leader, learner, lp, ly, rates, leakage, sigma_min,
-               input_scale, dims, dt, ctrl_mem, u_out, motor_out, diag, lx, grad):
-    """BSMC of robot i (both planes); arguments as `ihsmc.ihsmc_robot`, plus ``ctrl_mem``."""
+def bsmc_robot(law, est, own, own_offset, nbh, out):
+    """Evaluate the BSMC of robot i (both planes) into ``out``, arguments as `ihsmc_robot`."""
+    gains = law.gains
     c1, c2, c3 = gains[B_C1], gains[B_C2], gains[B_C3]
     tilt_max, wf = gains[B_TILT_MAX], gains[B_OMEGA_F]
-    s_ii = own_weight(pin, nb_w)
+    s_ii = own_weight(nbh.pin, nbh.w)
     for p in range(2):
-        e3, e4, acc = formation_errors(p, own, own_offset, nb_w, nb_state, nb_accel, nb_offset,
-                                       pin, leader)
+        e3, e4, acc = formation_errors(p, own, own_offset, nbh)
         theta = own[p, STATE_THETA]
         omega = own[p, STATE_OMEGA]
         z1 = e3
         z2 = e4 + c1 * z1
         a_req = (acc - c1 * e4 - c2 * z2 - z1) / s_ii
-        theta_d = lean_reference(P_nom[p], own[p, STATE_V], a_req, tilt_max)
-        th_f, th_f_dot, th_f_ddot = command_filter(ctrl_mem[p], theta_d, wf, dt)
+        theta_d = lean_reference(law.P_nom[p], own[p, STATE_V], a_req, tilt_max)
+        th_f, th_f_dot, th_f_ddot = command_filter(law.mem[p], theta_d, wf, law.dt)
         z3 = theta - th_f
         s = (omega - th_f_dot) + c3 * z3
-        b_th, g_th, b_x, g_x = planar_bg(P_nom[p], theta, omega, own[p, STATE_V])
-        xi = xi_hat(learner, lp, ly, p, theta, omega, e3, e4, s, input_scale, rates, leakage,
-                    sigma_min, dt, dims, lx, grad)
+        b_th, g_th, b_x, g_x = planar_bg(law.P_nom[p], theta, omega, own[p, STATE_V])
+        xi = xi_hat(est, p, theta, omega, e3, e4, s, law.dt)
         u_eq = (th_f_ddot - g_th - c3 * (omega - th_f_dot) - z3) / b_th
-        u_sw = -(gains[B_K4] * s + gains[B_K5] * np.tanh(s / gains[B_WIDTH])) / b_th
+        u_sw = -reaching_law(gains[B_K4], gains[B_K5], gains[B_WIDTH], s) / b_th
         u_xi = -xi / b_th
-        u_out[p] = u_eq + u_sw + u_xi
-        d = diag[p]
+        out.u[p] = u_eq + u_sw + u_xi
+        d = out.diag[p]
         d[D_E1], d[D_E2], d[D_E3], d[D_E4] = theta, omega, e3, e4
         d[D_S1], d[D_S2], d[D_S3] = z2, th_f, s
         d[D_UEQ], d[D_USW], d[D_UXI], d[D_XI], d[D_GAMMA] = u_eq, u_sw, u_xi, xi, b_th
-    saturate_planar(u_out, planar_to_motor, tau_max, motor_out)
-    diag[0, D_U] = u_out[0]
-    diag[1, D_U] = u_out[1]
+    saturate_planar(out.u, law.planar_to_motor, law.tau_max, out.motors)
+    out.diag[0, D_U] = out.u[0]
+    out.diag[1, D_U] = out.u[1]

@@ -1,5 +1,21 @@
-"""Controller node of one robot: the distributed form of any `laws.CONTROLLERS` entry
-(ORFBLs-IHSMC by default).
+# Copyright 2026 IASBRR developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Controller node of one robot: the distributed form of any `laws.CONTROLLERS` entry.
+
+ORFBLs-IHSMC by default.
 
     ros2 run iasbrr_control controller_node --ros-args -r __ns:=/robot_2 --params-file run.yaml
 
@@ -7,7 +23,9 @@ Subscribes to its own state, the states and field corrections of exactly its in-
 (a_ij > 0 in `formation_leader.graph`), and to the leader's reference and formation shift only
 when pinned (b_i > 0). Lockstep: computes period k once every input stamped k is there.
 Publishes the command and the controller's internals (S1-S3, xi_hat, u_eq/u_sw/u_xi, V); logs
-the wall time of each law evaluation (``compute_ns``).
+the wall time of each law evaluation (``compute_ns``). Wiring only: the law, the neighbours'
+acceleration estimate and V are `laws.robot_law`, `lean.neighbour_accel_update` and
+`laws.lyapunov`, the same code the in-process run calls.
 """
 
 from __future__ import annotations
@@ -22,15 +40,15 @@ from iasbrr_common.ros_io import IasbrrNode, Param, dataclass_params, joint_stat
     run_node, step_of_msg, vectors
 from iasbrr_common.topics import CMD_NAMES, cmd_topic, diag_names, diag_topic
 from iasbrr_common.wiring import controller_inputs
-from iasbrr_sim.model import STATE_THETA, STATE_V, preset, state_from_message
-from iasbrr_sim.omniwheel import Omniwheels
 from iasbrr_common.validate import at_most, non_negative
+from iasbrr_sim.model import preset, state_from_message
 
 from .bls import BlsConfig
 from .bsmc import BsmcGains
-from .ihsmc import D_S3, DIAG_NAMES, N_DIAG, IhsmcGains
-from .laws import CONTROLLERS, nb_accel_options, robot_controller, robot_law
-from .lean import neighbour_accel
+from .bundles import Command, Neighbourhood
+from .ihsmc import DIAG_NAMES, N_DIAG, IhsmcGains
+from .laws import CONTROLLERS, lyapunov, nb_accel_options, robot_controller, robot_law
+from .lean import neighbour_accel_update
 from .orfbls import OrfblsConfig
 from .predictor import StatePredictor, extrapolate_rows, extrapolate_state
 
@@ -84,7 +102,6 @@ ORFBLS_DOCS = {
     "sigma_min": "floor of the Gaussian widths sigma [scaled input units, -]",
     "init_center_spread": "initial centres c ~ U(-s, s) [scaled input units, -]",
     "init_sigma": "initial widths sigma [scaled input units, -]",
-    "seed": "seed of the initial weights (combined with the scenario seed and robot index)",
     "init_output_weight": "initial value w0 of every W_o entry (0: the paper's zero start) "
                           "[rad/s^2]",
     "init_alpha_scale": "initial recurrent weights alpha ~ U(-a, a) (0: zero) [-]",
@@ -141,42 +158,33 @@ class ControllerNode(IasbrrNode):
     def __init__(self) -> None:
         super().__init__("controller", PARAMS)
         p = self.params
-        self.law = robot_controller(p["controller"], build(IhsmcGains, p, "gains"),
-                                    build(BsmcGains, p, "bsmc"), build(OrfblsConfig, p, "orfbls"),
-                                    build(BlsConfig, p, "bls"), p["seed"], p["robot_index"])
-        est = self.law.learner
-        nominal = preset(p["preset"])
-        self.P_nom = nominal.as_array()
-        self.nb_source, self.nb_tau = nb_accel_options(self.law.law, self.law.gains)
-        drive = Omniwheels(nominal.planes[0].r_k, nominal.planes[0].r_w, nominal.alpha)
-        self.p2m, self.tau_max = drive.planar_to_motor, nominal.tau_max
-        self.est_y = np.zeros(2)
-        self.est_x, self.grad = np.empty(4), np.empty(est.p.shape[1])
+        rc = robot_controller(p["controller"], build(IhsmcGains, p, "gains"),
+                              build(BsmcGains, p, "bsmc"), build(OrfblsConfig, p, "orfbls"),
+                              build(BlsConfig, p, "bls"), p["seed"], p["robot_index"])
+        self.law, self.est = rc.bundle(preset(p["preset"]), self.dt), rc.learner
+        self.P_nom = self.law.P_nom
+        self.nb_options = nb_accel_options(self.law.code, self.law.gains)
         self.offset = np.asarray(p["offset"], dtype=float)
         self.pin = p["pin"]
         self.nb_names = list(p["in_neighbours.names"])
         k = len(self.nb_names)
         at_most(k, "in_neighbours.names", "robots", f"{k} neighbours")
-        self.nb_w = np.array(p["in_neighbours.weights"], dtype=float)
+        nb_w = np.array(p["in_neighbours.weights"], dtype=float)
         self.nb_f = np.array(p["in_neighbours.offsets"], dtype=float)
-        if self.nb_w.size != k or self.nb_f.size != 2 * k:
+        if nb_w.size != k or self.nb_f.size != 2 * k:
             raise ValueError(f"in_neighbours: {k} names need {k} weights and {2 * k} offset "
-                             f"values, got {self.nb_w.size} and {self.nb_f.size}")
+                             f"values, got {nb_w.size} and {self.nb_f.size}")
         self.nb_f = self.nb_f.reshape(k, 2)
-        self.nb_state = np.zeros((k, 2, 4))
-        self.nb_accel = np.zeros((k, 2))
-        self.nb_offset = np.zeros((k, 3, 2))
+        # The neighbourhood's arrays are filled in place every period.
+        self.nbh = Neighbourhood(self.pin, np.zeros((3, 2)), nb_w, np.zeros((k, 2, 4)),
+                                 np.zeros((k, 2)), np.zeros((k, 3, 2)))
         self.nb_v_prev = np.zeros((k, 2))
         self.nb_k_prev = np.full(k, -1)     # step of the last state used; -1: none yet
-        self.u, self.motors, self.diag = np.zeros(2), np.zeros(3), np.zeros((2, N_DIAG))
+        self.cmd = Command(np.zeros(2), np.zeros(3), np.zeros((2, N_DIAG)))
         self.diag_labels = diag_names(DIAG_NAMES)
         # Compile (or load) the kernel now, on copies, not in the first control period.
-        robot_law(self.law.law, self.law.gains, self.P_nom, self.p2m, self.tau_max,
-                  np.zeros((2, 4)), np.zeros((3, 2)), self.nb_w, self.nb_state.copy(),
-                  self.nb_accel.copy(), self.nb_offset.copy(), self.pin, np.zeros((3, 2)),
-                  est.code, est.p.copy(), self.est_y.copy(), est.rates, est.leakage,
-                  est.sigma_min, est.input_scale, est.dims, self.dt, self.law.mem.copy(),
-                  np.zeros(2), np.zeros(3), np.zeros((2, N_DIAG)), self.est_x, self.grad.copy())
+        robot_law(_copy(self.law), _copy(self.est), np.zeros((2, 4)), np.zeros((3, 2)),
+                  _copy(self.nbh), _copy(self.cmd))
         robot = p["robot"]
         required = controller_inputs(robot, self.nb_names, pinned=self.pin > 0)
         for name, topic in required.items():
@@ -197,54 +205,43 @@ class ControllerNode(IasbrrNode):
     def compute(self, k: int, msgs: dict) -> None:
         own = state_from_message(*vectors(msgs["state"])[:2])
         own_offset = self._offset(self.offset, msgs["correction"])
+        nbh = self.nbh
         for j, name in enumerate(self.nb_names):
             msg = msgs[f"state:{name}"]
-            self.nb_state[j] = state_from_message(*vectors(msg)[:2])
-            # Backward difference over the periods between the two messages used (one period
-            # in lockstep); a repeated message (realtime, zero-order hold) keeps the estimate.
+            nbh.state[j] = state_from_message(*vectors(msg)[:2])
+            # A repeated message (realtime, zero-order hold) keeps the estimate.
             k_j = step_of_msg(msg, self.dt_ns)
             if k_j != self.nb_k_prev[j]:
-                span = (k_j - self.nb_k_prev[j]) * self.dt
-                for p in range(2):
-                    v = self.nb_state[j, p, STATE_V]
-                    diff = ((v - self.nb_v_prev[j, p]) / span if self.nb_k_prev[j] >= 0
-                            else 0.0)
-                    self.nb_accel[j, p] = neighbour_accel(
-                        self.nb_source, self.nb_tau, span if self.nb_k_prev[j] >= 0 else self.dt,
-                        diff, self.nb_accel[j, p], self.P_nom[p], v,
-                        self.nb_state[j, p, STATE_THETA])
-                    self.nb_v_prev[j, p] = v
+                periods = k_j - self.nb_k_prev[j] if self.nb_k_prev[j] >= 0 else 0
+                neighbour_accel_update(self.nb_options, periods, self.dt, nbh.state[j],
+                                       self.nb_v_prev[j], nbh.accel[j], self.P_nom)
                 self.nb_k_prev[j] = k_j
             if f"state:{name}" in self.held_now:    # realtime, link lost: held, at rest
-                self.nb_accel[j] = 0.0
-            self.nb_offset[j] = self._offset(self.nb_f[j], msgs[f"correction:{name}"])
+                nbh.accel[j] = 0.0
+            nbh.offset[j] = self._offset(self.nb_f[j], msgs[f"correction:{name}"])
         leader = np.zeros((3, 2))
         if self.pin > 0:
             leader[:] = np.array(vectors(msgs["reference"])) + np.array(
                 vectors(msgs["leader_shift"]))
         if self._pred is not None:              # realtime delay compensation (never lockstep)
             own, own_offset, leader = self._compensate(k, msgs, own, own_offset, leader)
-        est = self.law.learner
+        nbh.leader[:] = leader
         start = time.perf_counter_ns()
-        robot_law(self.law.law, self.law.gains, self.P_nom, self.p2m, self.tau_max, own,
-                  own_offset, self.nb_w, self.nb_state, self.nb_accel, self.nb_offset, self.pin,
-                  leader, est.code, est.p, self.est_y, est.rates, est.leakage, est.sigma_min,
-                  est.input_scale, est.dims, self.dt, self.law.mem, self.u, self.motors,
-                  self.diag, self.est_x, self.grad)
+        robot_law(self.law, self.est, own, own_offset, nbh, self.cmd)
         self.log_compute_ns[k] = time.perf_counter_ns() - start
-        self.log_u[k], self.log_motors[k], self.log_diag[k] = self.u, self.motors, self.diag
+        u, motors, diag = self.cmd
+        self.log_u[k], self.log_motors[k], self.log_diag[k] = u, motors, diag
         self.pub_cmd.publish(joint_state(k, self.dt_ns, CMD_NAMES,
-                                         effort=np.concatenate([self.u, self.motors])))
-        lyapunov = 0.5 * float(self.diag[0, D_S3] ** 2 + self.diag[1, D_S3] ** 2)
+                                         effort=np.concatenate([u, motors])))
         self.pub_diag.publish(joint_state(k, self.dt_ns, self.diag_labels,
-                                          position=np.append(self.diag.ravel(), lyapunov)))
+                                          position=np.append(diag.ravel(), lyapunov(diag))))
         if k + 1 == self.steps:
             self.save_log(u=self.log_u, motors=self.log_motors, diag=self.log_diag,
                           compute_ns=self.log_compute_ns, **self.timing_report())
             self.finish([self.pub_cmd, self.pub_diag])
 
     def _build_predictor(self) -> StatePredictor | None:
-        """The delay compensation; ``None`` in lockstep or when disabled."""
+        """Return the delay compensation; ``None`` in lockstep or when disabled."""
         p = self.params
         if p["mode"] != "realtime" or not p["predictor.enable"]:
             return None
@@ -255,10 +252,13 @@ class ControllerNode(IasbrrNode):
             residual_gain=p["predictor.residual_gain"])
 
     def _compensate(self, k: int, msgs: dict, own, own_offset, leader):
-        """Move every input to period k + d, when the command computed now acts (d: command
-        delay): the own state by the nominal model with the commands issued since its stamp,
-        neighbours, field shifts and the reference by their rates. ``nb_state``/``nb_offset``
-        are updated in place; returns the new own state, own offset and leader rows."""
+        """
+        Move every input to period k + d, when the command computed now acts (d: command delay).
+
+        The own state by the nominal model with the commands issued since its stamp,
+        neighbours, field shifts and the reference by their rates. The neighbourhood's states
+        and offsets are updated in place; returns the new own state, own offset and leader rows.
+        """
         pred = self._pred
         if self._pred_last_k >= 0:              # the command issued at the previous tick
             pred.record(self._pred_last_k, self.log_u[self._pred_last_k])
@@ -275,13 +275,12 @@ class ControllerNode(IasbrrNode):
         pred.observe(own, k_s, d)
         own = pred.predict(own, max(k_s, target - horizon), target, d)
         own_offset = extrapolate_rows(own_offset, tau(msgs["correction"]))
+        nbh = self.nbh
         for j, name in enumerate(self.nb_names):
             msg = msgs[f"state:{name}"]
-            if f"state:{name}" not in self.held_now:     # a lost link's neighbour stays where it was
-                self.nb_state[j] = extrapolate_state(self.nb_state[j], self.nb_accel[j],
-                                                     tau(msg))
-            self.nb_offset[j] = extrapolate_rows(self.nb_offset[j],
-                                                 tau(msgs[f"correction:{name}"]))
+            if f"state:{name}" not in self.held_now:     # a lost link's neighbour stays put
+                nbh.state[j] = extrapolate_state(nbh.state[j], nbh.accel[j], tau(msg))
+            nbh.offset[j] = extrapolate_rows(nbh.offset[j], tau(msgs[f"correction:{name}"]))
         if self.pin > 0:
             leader = (extrapolate_rows(vectors(msgs["reference"]), tau(msgs["reference"]))
                       + extrapolate_rows(vectors(msgs["leader_shift"]),
@@ -290,9 +289,15 @@ class ControllerNode(IasbrrNode):
 
     @staticmethod
     def _offset(f: np.ndarray, correction: JointState) -> np.ndarray:
-        """Rows ``[f + c, c', c'']`` of a robot's formation offset with its field shift."""
+        """Return the rows ``[f + c, c', c'']`` of a robot's formation offset and field shift."""
         c, c_dot, c_ddot = vectors(correction)
         return np.stack([f + c, 0.0 + c_dot, 0.0 + c_ddot])
+
+
+def _copy(bundle):
+    """Return a copy of a bundle whose arrays are copies (for the warm-up call)."""
+    return type(bundle)(*(_copy(v) if isinstance(v, tuple) else
+                          v.copy() if isinstance(v, np.ndarray) else v for v in bundle))
 
 
 def main(args=None) -> None:

@@ -1,4 +1,19 @@
-"""Incremental hierarchical sliding-mode formation control (IHSMC), paper eqs. (14)-(32).
+# Copyright 2026 IASBRR developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Incremental hierarchical sliding-mode formation control (IHSMC), paper eqs. (14)-(32).
 
 Per plane and robot (the paper designs one plane; both use the same law):
 
@@ -7,8 +22,8 @@ Per plane and robot (the paper designs one plane; both use the same law):
   `formation_leader.graph`; ``x_i* = x_L + p_i`` where ``p_i`` is robot i's formation offset
   (plus its potential-field shift) and ``x_L`` the (possibly shifted) leader reference;
 * ``S1 = k1 e1 + e2``, ``S2 = k2 e3 + S1``, ``S3 = k3 e4 + S2`` (eqs. 24-26);
-* ``u = u_eq + u_sw + u_xi`` (eqs. 29-31) in the consistent form of the research anchors
-  Sec. 2.3: ``b_x`` (the paper's ``b_phi``) in ``e4'`` where eq. (23) writes ``b_theta``, and
+* ``u = u_eq + u_sw + u_xi`` (eqs. 29-31) in the consistent form of docs/design.md "IHSMC":
+  ``b_x`` (the paper's ``b_phi``) in ``e4'`` where eq. (23) writes ``b_theta``, and
   ``Gamma = K3 S B_x + B_theta``, an n x n matrix rather than a scalar division;
 * ``xi_hat`` is the ORFBLs output, adapted with ``S3`` (eq. 35); ``ihsmc`` is the same law with
   ``xi_hat = 0`` (`learners` holds the estimators, `laws` the controller names).
@@ -16,7 +31,8 @@ Per plane and robot (the paper designs one plane; both use the same law):
 Gain signs. ``fixed`` (default) uses ``k = +k_bar``, matched to the plant's sign pattern
 ``b_theta < 0 < b_x``. ``switching`` is the paper's literal rule ``k2 = k2_bar sgn(S1 e3)``
 (eq. 25's circular ``sgn(S2 e3)`` reduces to it) and ``k3 = k3_bar sgn(S2 e4)``; it is kept for
-comparison and stalls the position loop (anchors Sec. 2.4; `tests/test_ihsmc.py` pins that).
+comparison and stalls the position loop (docs/design.md "IHSMC", gain signs;
+`tests/test_ihsmc.py` pins that).
 ``sgn(S3)`` in eq. (30) is smoothed to ``tanh(S3 / width)``.
 
 Lean reference (ours, issue 13; ``lean_reference: filtered``, default ``none`` = the paper's
@@ -37,7 +53,7 @@ Two solve forms:
   accelerations ``v_j'`` as the backward difference of their last two measured velocities (one
   control period old). The difference to the centralised solve is therefore one period of
   neighbour jerk; `tests/test_reference_run.py` measures it. The team loop of this form is
-  `laws.team_distributed`.
+  `team.team_distributed`.
 """
 
 from __future__ import annotations
@@ -51,11 +67,11 @@ from iasbrr_sim.model import STATE_OMEGA, STATE_THETA, STATE_V, STATE_X, planar_
 from iasbrr_sim.omniwheel import saturate_planar
 
 from .lean import NB_ACCEL, command_filter, lean_reference
-from .learners import xi_hat
+from .learners import robot_estimator, xi_hat
 from .orfbls import is_real
 
 __all__ = ["IhsmcGains", "SIGN_POLICIES", "DIAG_NAMES", "N_DIAG", "own_weight",
-           "formation_errors", "ihsmc_robot", "ihsmc_team_centralised"]
+           "formation_errors", "reaching_law", "ihsmc_robot", "ihsmc_team_centralised"]
 
 SIGN_POLICIES = {"fixed": 0, "switching": 1}
 LEAN_REFERENCES = {"none": 0, "filtered": 1}
@@ -103,7 +119,8 @@ class IhsmcGains:
                              f"{self.sign_policy!r}; choose one of {sorted(SIGN_POLICIES)}")
         if self.lean_reference not in LEAN_REFERENCES:
             raise ValueError(f"controller.gains.lean_reference: unknown value "
-                             f"{self.lean_reference!r}; choose one of {', '.join(LEAN_REFERENCES)}")
+                             f"{self.lean_reference!r}; choose one of "
+                             f"{', '.join(LEAN_REFERENCES)}")
         if self.tilt_max >= 0.5 * np.pi:
             raise ValueError("controller.gains.tilt_max: must be below pi/2 rad")
         if self.nb_accel not in NB_ACCEL:
@@ -128,21 +145,32 @@ def _sgn(x):
 
 @numba.njit(cache=True)
 def _surfaces(gains, e1, e2, e3, e4):
-    """Eqs. (24)-(26) with the gain-sign policy: returns ``(k3, S1, S2, S3)``."""
+    """Return ``(k2, k3, S1, S2, S3)`` of eqs. (24)-(26), k2 and k3 after the gain-sign policy."""
     k2 = gains[G_K2]
     k3 = gains[G_K3]
-    s1 = gains[G_K1] * e1 + e2
+    s1 = gains[G_K1] * e1 + e2                                  # eq. (24)
     if gains[G_POLICY] == 1.0:
         k2 = k2 * _sgn(s1 * e3)
-    s2 = k2 * e3 + s1
+    s2 = k2 * e3 + s1                                           # eq. (25)
     if gains[G_POLICY] == 1.0:
         k3 = k3 * _sgn(s2 * e4)
-    return k2, k3, s1, s2, k3 * e4 + s2
+    return k2, k3, s1, s2, k3 * e4 + s2                         # eq. (26)
+
+
+@numba.njit(cache=True)
+def reaching_law(k4, k5, width, s):
+    """
+    Return the reaching term ``k4 s + k5 tanh(s / width)`` of a sliding variable ``s``.
+
+    The numerator of ``u_sw`` in eq. (30), ``sgn`` smoothed to ``tanh``; the BSMC laws use the
+    same term on their own sliding variable.
+    """
+    return k4 * s + k5 * np.tanh(s / width)                     # eq. (30)
 
 
 @numba.njit(cache=True)
 def own_weight(pin, nb_w):
-    """``s_ii = b_i + sum_j a_ij``, the diagonal of ``S`` for robot i."""
+    """Return ``s_ii = b_i + sum_j a_ij``, the diagonal of ``S`` for robot i."""
     s_ii = pin
     for j in range(nb_w.shape[0]):
         s_ii += nb_w[j]
@@ -150,12 +178,18 @@ def own_weight(pin, nb_w):
 
 
 @numba.njit(cache=True)
-def formation_errors(p, own, own_offset, nb_w, nb_state, nb_accel, nb_offset, pin, leader):
-    """Plane ``p`` of eqs. (20)-(21) for robot i: ``(e3, e4, acc)``, ``acc`` being the known
-    part of ``e4'`` (``(S v*')_i`` and the in-neighbours' accelerations), so that
-    ``e4' = s_ii v_i' - acc``. Shared by every formation law."""
+def formation_errors(p, own, own_offset, nbh):
+    """
+    Return ``(e3, e4, acc)`` of robot i in plane ``p``: eqs. (18)-(19), leader as node 0.
+
+    ``nbh`` is the robot's `bundles.Neighbourhood`; ``acc`` is the known part of ``e4'``
+    (``(S v*')_i`` and the in-neighbours' accelerations, eq. (23) row i in its consistent form,
+    docs/design.md "IHSMC"), so that ``e4' = s_ii v_i' - acc``. Shared by every formation law.
+    """
     x = own[p, STATE_X] - own_offset[0, p]
     v = own[p, STATE_V] - own_offset[1, p]
+    pin = nbh.pin
+    leader = nbh.leader
     e3 = 0.0
     e4 = 0.0
     acc = 0.0
@@ -163,68 +197,73 @@ def formation_errors(p, own, own_offset, nb_w, nb_state, nb_accel, nb_offset, pi
         e3 = pin * (x - leader[0, p])
         e4 = pin * (v - leader[1, p])
         acc = pin * (leader[2, p] + own_offset[2, p])
-    for j in range(nb_w.shape[0]):
-        w = nb_w[j]
-        e3 += w * (x - (nb_state[j, p, STATE_X] - nb_offset[j, 0, p]))
-        e4 += w * (v - (nb_state[j, p, STATE_V] - nb_offset[j, 1, p]))
-        acc += w * (nb_accel[j, p] + own_offset[2, p] - nb_offset[j, 2, p])
+    for j in range(nbh.w.shape[0]):                             # eqs. (18)-(19)
+        w = nbh.w[j]
+        e3 += w * (x - (nbh.state[j, p, STATE_X] - nbh.offset[j, 0, p]))
+        e4 += w * (v - (nbh.state[j, p, STATE_V] - nbh.offset[j, 1, p]))
+        acc += w * (nbh.accel[j, p] + own_offset[2, p] - nbh.offset[j, 2, p])
     return e3, e4, acc
 
 
 @numba.njit(cache=True)
-def ihsmc_robot(gains, P_nom, planar_to_motor, tau_max, own, own_offset, nb_w, nb_state,
-                nb_accel, nb_offset, pin, leader, learner, orf_p, orf_y, orf_rates, leakage,
-                sigma_min, input_scale, dims, dt, ctrl_mem, u_out, motor_out, diag, orf_x, grad):
-    """Distributed IHSMC of robot i (both planes); writes ``u_out`` (2,) and ``diag`` (2, N_DIAG).
-
-    own (2, 4) measured state; own_offset (3, 2) rows ``[p, p', p'']`` of the robot's formation
-    offset (plus field shift); nb_w (k,) weights a_ij of the in-neighbours, nb_state (k, 2, 4),
-    nb_accel (k, 2) their acceleration estimates, nb_offset (k, 3, 2); pin = b_i; leader (3, 2)
-    rows ``[x_L, v_L, a_L]`` (ignored when ``pin == 0``). orf_p (2, n_params), orf_y (2,) are the
-    estimator's parameters and previous outputs (`learners.xi_hat`, code ``learner``), updated
-    in place; ctrl_mem (2, 2) the lean reference's filter state per plane.
+def ihsmc_robot(law, est, own, own_offset, nbh, out):
     """
-    s_ii = own_weight(pin, nb_w)
+    Evaluate the distributed IHSMC of robot i (both planes) into ``out``.
+
+    law: the robot's `bundles.Law` (its ``mem`` is the lean reference's filter state per plane);
+    est: its `bundles.Estimator` (`learners.xi_hat`), updated in place; own (2, 4) its measured
+    state; own_offset (3, 2) rows ``[p, p', p'']`` of its formation offset (plus field shift);
+    nbh: its `bundles.Neighbourhood`; out: a `bundles.Command`.
+    """
+    gains = law.gains
+    s_ii = own_weight(nbh.pin, nbh.w)
     for p in range(2):
-        e3, e4, acc = formation_errors(p, own, own_offset, nb_w, nb_state, nb_accel, nb_offset,
-                                       pin, leader)
-        e1 = own[p, STATE_THETA]
+        e3, e4, acc = formation_errors(p, own, own_offset, nbh)
+        e1 = own[p, STATE_THETA]                  # eqs. (14)-(15) with theta* = 0 (the paper's)
         e2 = own[p, STATE_OMEGA]
         th_ddot_ref = 0.0
         if gains[G_LEAN] == 1.0:                  # ours: theta* from the needed acceleration
-            theta_d = lean_reference(P_nom[p], own[p, STATE_V], acc / s_ii, gains[G_TILT_MAX])
-            th_ref, th_dot_ref, th_ddot_ref = command_filter(ctrl_mem[p], theta_d,
-                                                             gains[G_OMEGA_F], dt)
+            theta_d = lean_reference(law.P_nom[p], own[p, STATE_V], acc / s_ii,
+                                     gains[G_TILT_MAX])
+            th_ref, th_dot_ref, th_ddot_ref = command_filter(law.mem[p], theta_d,
+                                                             gains[G_OMEGA_F], law.dt)
             e1 -= th_ref
             e2 -= th_dot_ref
-        b_th, g_th, b_x, g_x = planar_bg(P_nom[p], own[p, STATE_THETA], own[p, STATE_OMEGA],
+        b_th, g_th, b_x, g_x = planar_bg(law.P_nom[p], own[p, STATE_THETA], own[p, STATE_OMEGA],
                                          own[p, STATE_V])
         k2, k3, s1, s2, s3 = _surfaces(gains, e1, e2, e3, e4)
         gamma = k3 * s_ii * b_x + b_th
-        xi = xi_hat(learner, orf_p, orf_y, p, e1, e2, e3, e4, s3, input_scale, orf_rates,
-                    leakage, sigma_min, dt, dims, orf_x, grad)
+        xi = xi_hat(est, p, e1, e2, e3, e4, s3, law.dt)
+        # Row i of eqs. (29)-(31) with the scalar Gamma_i (docs/design.md "IHSMC"):
         u_eq = (k3 * (acc - s_ii * g_x) - k2 * e4 - gains[G_K1] * e2 - g_th
-                + th_ddot_ref) / gamma                                                   # (29)
-        u_sw = -(gains[G_K4] * s3 + gains[G_K5] * np.tanh(s3 / gains[G_WIDTH])) / gamma  # (30)
-        u_xi = -xi / gamma                                                               # (31)
-        u_out[p] = u_eq + u_sw + u_xi
-        d = diag[p]
+                + th_ddot_ref) / gamma
+        u_sw = -reaching_law(gains[G_K4], gains[G_K5], gains[G_WIDTH], s3) / gamma
+        u_xi = -xi / gamma
+        out.u[p] = u_eq + u_sw + u_xi
+        d = out.diag[p]
         d[D_E1], d[D_E2], d[D_E3], d[D_E4] = e1, e2, e3, e4
         d[D_S1], d[D_S2], d[D_S3] = s1, s2, s3
         d[D_UEQ], d[D_USW], d[D_UXI], d[D_XI], d[D_GAMMA] = u_eq, u_sw, u_xi, xi, gamma
-    saturate_planar(u_out, planar_to_motor, tau_max, motor_out)
-    diag[0, D_U] = u_out[0]
-    diag[1, D_U] = u_out[1]
+    saturate_planar(out.u, law.planar_to_motor, law.tau_max, out.motors)
+    out.diag[0, D_U] = out.u[0]
+    out.diag[1, D_U] = out.u[1]
 
 
 @numba.njit(cache=True)
-def ihsmc_team_centralised(gains, P_nom, planar_to_motor, tau_max, meas, offsets, S, leader,
-                           learner, orf_p, orf_y, orf_rates, leakage, sigma_min, input_scale,
-                           dims, dt, u, motors, diag):
-    """The paper's stacked solve: per plane ``u = Gamma^-1 [...]`` with ``Gamma = K3 S B_x + B_th``."""
+def ihsmc_team_centralised(law, est, graph, inputs, out):
+    """
+    Evaluate the paper's stacked solve: per plane ``u = Gamma^-1 [...]``, eqs. (29)-(31).
+
+    ``Gamma = K3 S B_x + B_th`` (eq. (23) in its consistent form, docs/design.md "IHSMC"); law
+    a `bundles.TeamLaw`, est the team `bundles.Estimator`, graph a `bundles.Graph`, inputs
+    `bundles.TeamInputs`, out the team `bundles.Command`.
+    """
+    gains = law.gains
+    meas = inputs.meas
+    offsets = inputs.offsets
+    leader = inputs.leader
+    S = graph.S
     n = meas.shape[0]
-    orf_x = np.empty(4)
-    grad = np.empty(orf_p.shape[2])
     ex = np.empty(n)
     ev = np.empty(n)
     a_star = np.empty(n)
@@ -236,25 +275,24 @@ def ihsmc_team_centralised(gains, P_nom, planar_to_motor, tau_max, meas, offsets
             ex[i] = meas[i, p, STATE_X] - leader[0, p] - offsets[i, 0, p]
             ev[i] = meas[i, p, STATE_V] - leader[1, p] - offsets[i, 1, p]
             a_star[i] = leader[2, p] + offsets[i, 2, p]
-        e3v = S @ ex                                          # (20)
-        e4v = S @ ev                                          # (21)
+        e3v = S @ ex                                          # eq. (20)
+        e4v = S @ ev                                          # eq. (21)
         sa = S @ a_star
         gamma_b = np.empty(n)
         for i in range(n):
             e1 = meas[i, p, STATE_THETA]
             e2 = meas[i, p, STATE_OMEGA]
-            b_th, g_th, bx, g_x = planar_bg(P_nom[i, p], e1, e2, meas[i, p, STATE_V])
+            b_th, g_th, bx, g_x = planar_bg(law.P_nom[i, p], e1, e2, meas[i, p, STATE_V])
             k2, k3, s1, s2, s3 = _surfaces(gains, e1, e2, e3v[i], e4v[i])
             k3v[i] = k3
             b_x[i] = bx
             gamma_b[i] = b_th
-            xi = xi_hat(learner, orf_p[i], orf_y[i], p, e1, e2, e3v[i], e4v[i], s3, input_scale,
-                        orf_rates, leakage, sigma_min, dt, dims, orf_x, grad)
+            xi = xi_hat(robot_estimator(est, i), p, e1, e2, e3v[i], e4v[i], s3, law.dt)
             # K3 S (v*' - g_x) needs the whole row of S: accumulate it below.
             rhs[i, 0] = -k2 * e4v[i] - gains[G_K1] * e2 - g_th
-            rhs[i, 1] = -(gains[G_K4] * s3 + gains[G_K5] * np.tanh(s3 / gains[G_WIDTH]))
+            rhs[i, 1] = -reaching_law(gains[G_K4], gains[G_K5], gains[G_WIDTH], s3)
             rhs[i, 2] = -xi
-            d = diag[i, p]
+            d = out.diag[i, p]
             d[D_E1], d[D_E2], d[D_E3], d[D_E4] = e1, e2, e3v[i], e4v[i]
             d[D_S1], d[D_S2], d[D_S3], d[D_XI] = s1, s2, s3, xi
             ex[i] = g_x                                       # reuse as the g_x vector
@@ -267,11 +305,11 @@ def ihsmc_team_centralised(gains, P_nom, planar_to_motor, tau_max, meas, offsets
             gamma[i, i] += gamma_b[i]
         parts = np.linalg.solve(gamma, rhs)
         for i in range(n):
-            u[i, p] = parts[i, 0] + parts[i, 1] + parts[i, 2]
-            d = diag[i, p]
+            out.u[i, p] = parts[i, 0] + parts[i, 1] + parts[i, 2]
+            d = out.diag[i, p]
             d[D_UEQ], d[D_USW], d[D_UXI], d[D_GAMMA] = parts[i, 0], parts[i, 1], parts[i, 2], \
                 gamma[i, i]
     for i in range(n):
-        saturate_planar(u[i], planar_to_motor[i], tau_max[i], motors[i])
-        diag[i, 0, D_U] = u[i, 0]
-        diag[i, 1, D_U] = u[i, 1]
+        saturate_planar(out.u[i], law.planar_to_motor[i], law.tau_max[i], out.motors[i])
+        out.diag[i, 0, D_U] = out.u[i, 0]
+        out.diag[i, 1, D_U] = out.u[i, 1]

@@ -1,4 +1,19 @@
-"""The controllers this project ships, each a control law and an estimator, behind one kernel.
+# Copyright 2026 IASBRR developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The controllers this project ships, each a control law and an estimator, behind one kernel.
 
 =================  ======================================  =========================
 name               law                                     estimator of xi
@@ -20,7 +35,7 @@ accelerations, ``theta* = 0``), ``orfbls_ihsmc_ff`` (both: the ``*_learning`` sc
 with its estimator given the same learner options).
 
 `robot_law` evaluates robot i's command whatever the controller, so the in-process run, the
-ROS controller node and the comparison scripts share one call.
+ROS controller node and the comparison scripts share one call (the team loop is `team`).
 """
 
 from __future__ import annotations
@@ -30,17 +45,18 @@ from dataclasses import dataclass, field
 import numba
 import numpy as np
 
-from iasbrr_sim.model import N_STATE, STATE_THETA, STATE_V
+from iasbrr_sim.model import RobotParams
+from iasbrr_sim.omniwheel import Omniwheels
 
 from .bls import BlsConfig
 from .bsmc import B_NB, BsmcGains, bsmc_robot
-from .ihsmc import G_NB, IhsmcGains, ihsmc_robot
-from .lean import neighbour_accel
-from .learners import LearnerSetup, learner_setup
+from .bundles import Estimator, Law
+from .ihsmc import D_S3, G_NB, IhsmcGains, ihsmc_robot
+from .learners import learner_setup
 from .orfbls import OrfblsConfig
 
 __all__ = ["Controller", "CONTROLLERS", "LAWS", "RobotController", "robot_controller",
-           "robot_law", "nb_accel_options", "team_distributed"]
+           "robot_law", "nb_accel_options", "lyapunov"]
 
 LAWS = {"ihsmc": 0, "bsmc": 1}
 LAW_IHSMC, LAW_BSMC = range(2)
@@ -84,16 +100,28 @@ CONTROLLERS = {
 
 @dataclass
 class RobotController:
-    """Everything `robot_law` needs for one robot besides its inputs."""
+    """One robot's controller, before it meets a robot model (`RobotController.bundle`)."""
 
-    law: int
-    gains: np.ndarray
-    learner: LearnerSetup
-    mem: np.ndarray          # (2, 2) law state (BSMC command filter), updated in place
+    law: int                 # LAWS code
+    gains: np.ndarray        # the law's gain array
+    learner: Estimator       # its estimator (`learners.learner_setup`), updated in place
+    mem: np.ndarray          # (2, 2) law state (lean / command filter), updated in place
+
+    def bundle(self, nominal: RobotParams, dt: float) -> Law:
+        """Return the kernels' `bundles.Law` of this controller on a robot of model ``nominal``."""
+        drive = Omniwheels.from_params(nominal)
+        return Law(self.law, self.gains, nominal.as_array(), drive.planar_to_motor,
+                   nominal.tau_max, dt, self.mem)
 
 
 def robot_controller(name: str, ihsmc: IhsmcGains, bsmc: BsmcGains, orfbls: OrfblsConfig,
                      bls: BlsConfig, seed: int, robot: int) -> RobotController:
+    """
+    Build robot ``robot``'s controller ``name`` (a key of `CONTROLLERS`).
+
+    The estimator's initial weights are drawn from the scenario ``seed`` and the robot index
+    (`learners.learner_setup`).
+    """
     if name not in CONTROLLERS:
         raise ValueError(f"controller.name: unknown controller {name!r}; choose one of "
                          f"{', '.join(CONTROLLERS)}")
@@ -105,66 +133,29 @@ def robot_controller(name: str, ihsmc: IhsmcGains, bsmc: BsmcGains, orfbls: Orfb
 
 @numba.njit(cache=True)
 def nb_accel_options(law, gains):
-    """``(source, tau)`` of the in-neighbour acceleration estimate (`lean.neighbour_accel`)
-    in either law's gain array."""
+    """
+    Return ``(source, tau)`` of the in-neighbour acceleration estimate in a law's gains.
+
+    ``law`` is the `LAWS` code of the gain array (`lean.neighbour_accel_update`).
+    """
     k = G_NB if law == LAW_IHSMC else B_NB
     return int(gains[k]), gains[k + 1]
 
 
 @numba.njit(cache=True)
-def robot_law(law, gains, P_nom, planar_to_motor, tau_max, own, own_offset, nb_w, nb_state,
-              nb_accel, nb_offset, pin, leader, learner, lp, ly, rates, leakage, sigma_min,
-              input_scale, dims, dt, ctrl_mem, u_out, motor_out, diag, lx, grad):
-    """Robot i's command for either law (arguments as `ihsmc.ihsmc_robot`, plus ``ctrl_mem``)."""
-    if law == LAW_IHSMC:
-        ihsmc_robot(gains, P_nom, planar_to_motor, tau_max, own, own_offset, nb_w, nb_state,
-                    nb_accel, nb_offset, pin, leader, learner, lp, ly, rates, leakage, sigma_min,
-                    input_scale, dims, dt, ctrl_mem, u_out, motor_out, diag, lx, grad)
+def robot_law(law, est, own, own_offset, nbh, out):
+    """Evaluate robot i's command for either law (arguments as `ihsmc.ihsmc_robot`)."""
+    if law.code == LAW_IHSMC:
+        ihsmc_robot(law, est, own, own_offset, nbh, out)
     else:
-        bsmc_robot(gains, P_nom, planar_to_motor, tau_max, own, own_offset, nb_w, nb_state,
-                   nb_accel, nb_offset, pin, leader, learner, lp, ly, rates, leakage, sigma_min,
-                   input_scale, dims, dt, ctrl_mem, u_out, motor_out, diag, lx, grad)
+        bsmc_robot(law, est, own, own_offset, nbh, out)
 
 
-@numba.njit(cache=True)
-def team_distributed(law, gains, P_nom, planar_to_motor, tau_max, meas, v_prev, nb_est, offsets,
-                     A, b, leader, learner, lp, ly, rates, leakage, sigma_min, input_scale, dims,
-                     dt, first, ctrl_mem, u, motors, diag):
-    """Every robot's `robot_law`, gathering its in-neighbours from the team arrays.
-
-    meas (n, 2, 4) measured states; v_prev (n, 2) last step's measured velocities and nb_est
-    (n, 2) every robot's acceleration estimate as its listeners see it (both updated here);
-    offsets (n, 3, 2); A (n, n), b (n,) the graph; lp (n, 2, n_params), ly (n, 2),
-    ctrl_mem (n, 2, 2); u (n, 2), motors (n, 3), diag (n, 2, N_DIAG) outputs.
+def lyapunov(diag: np.ndarray) -> float:
     """
-    n = meas.shape[0]
-    source, tau = nb_accel_options(law, gains)
-    for j in range(n):          # what every controller listening to j estimates, alike
-        for p in range(2):
-            v = meas[j, p, STATE_V]
-            diff = 0.0 if first else (v - v_prev[j, p]) / dt
-            nb_est[j, p] = neighbour_accel(source, tau, dt, diff, nb_est[j, p], P_nom[j, p], v,
-                                           meas[j, p, STATE_THETA])
-    nb_w = np.empty(n)
-    nb_state = np.empty((n, 2, N_STATE))
-    nb_accel = np.empty((n, 2))
-    nb_offset = np.empty((n, 3, 2))
-    lx = np.empty(4)
-    grad = np.empty(lp.shape[2])
-    for i in range(n):
-        k = 0
-        for j in range(n):
-            if A[i, j] > 0.0:
-                nb_w[k] = A[i, j]
-                nb_state[k] = meas[j]
-                for p in range(2):
-                    nb_accel[k, p] = nb_est[j, p]
-                nb_offset[k] = offsets[j]
-                k += 1
-        robot_law(law, gains, P_nom[i], planar_to_motor[i], tau_max[i], meas[i], offsets[i],
-                  nb_w[:k], nb_state[:k], nb_accel[:k], nb_offset[:k], b[i], leader, learner,
-                  lp[i], ly[i], rates, leakage, sigma_min, input_scale, dims, dt, ctrl_mem[i],
-                  u[i], motors[i], diag[i], lx, grad)
-    for j in range(n):
-        for p in range(2):
-            v_prev[j, p] = meas[j, p, STATE_V]
+    Return ``V = 1/2 S3^T S3`` of one robot (both planes) from its diagnostics (2, N_DIAG).
+
+    The sliding part of eq. (33), without the learner's weight errors (which no controller
+    knows); the BSMC laws log their sliding variable ``s`` in the ``S3`` slot.
+    """
+    return 0.5 * float(diag[0, D_S3] ** 2 + diag[1, D_S3] ** 2)     # eq. (33), first term

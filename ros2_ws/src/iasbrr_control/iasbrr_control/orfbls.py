@@ -1,4 +1,19 @@
-"""Output-Recurrent Fuzzy Broad Learning system (ORFBLs), online-adapted.
+# Copyright 2026 IASBRR developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Output-Recurrent Fuzzy Broad Learning system (ORFBLs), online-adapted.
 
 Purpose
 -------
@@ -12,9 +27,8 @@ its parameters follow the gradient laws (35) driven by the sliding variable S3.
 This module is the numerical core: pure numpy + numba, no ROS.  The hot
 functions are ``@numba.njit(cache=True, fastmath=FAST)`` functions on flat float64 arrays so
 that they can be called from inside a numba-compiled simulation loop
-(1 kHz, up to 30 robots x 2 axes); they never allocate (except the
-convenience ``orfbls_output``, see below) and take their work/gradient
-buffers as arguments.
+(1 kHz, up to 30 robots x 2 axes); they never allocate and take their
+work/gradient buffers as arguments.
 
 Model (one instance; paper eq. numbers)
 ---------------------------------------
@@ -30,7 +44,7 @@ m inputs x_i, N1 fuzzy subsystems with M rules each, H enhancement nodes.
 * (6)  y_enh,h  = phi(x_enh,h),  phi = tanh (code 0, default) | logistic (code 1)
 * (8,9) y       = W_o . [y_def ; y_enh]
 * (35) d(theta)/dt = r_theta * S3 * dy/d(theta)  for every parameter group,
-       here optionally with sigma-modification leakage (see ``orfbls_adapt``).
+       here optionally with sigma-modification leakage (see ``adapt``).
 
 Parameter vector layout (``OrfblsLayout``), one flat float64 vector p:
 ``c`` (N1*M*m, index [s, r, i] row-major), ``sigma`` (same), ``alpha``
@@ -106,15 +120,12 @@ __all__ = [
     "LearningRates",
     "OrfblsConfig",
     "OrfblsLayout",
-    "Orfbls",
     "rates_vector",
     "init_params",
-    "orfbls_output",
     "orfbls_output_ws",
     "orfbls_output_and_grad",
-    "orfbls_adapt",
+    "adapt",
     "orfbls_step",
-    "orfbls_step_batch",
 ]
 
 #: activation name -> code used in ``dims[5]``
@@ -209,7 +220,7 @@ class OrfblsLayout:
 
     @property
     def slices(self) -> dict:
-        """name -> slice for the seven parameter groups, in storage order."""
+        """Map name -> slice of the seven parameter groups, in storage order."""
         return {
             "c": self.c,
             "sigma": self.sigma,
@@ -221,10 +232,11 @@ class OrfblsLayout:
         }
 
     def dims(self, activation: Union[str, int] = "tanh") -> np.ndarray:
-        """int64 array [m, N1, M, H, consequent_order, activation_code]."""
+        """Return the int64 array [m, N1, M, H, consequent_order, activation_code]."""
         if isinstance(activation, str):
             if activation not in ACTIVATIONS:
-                raise ValueError(f"activation must be one of {sorted(ACTIVATIONS)}, got {activation!r}")
+                raise ValueError(f"activation must be one of {sorted(ACTIVATIONS)}, "
+                                 f"got {activation!r}")
             code = ACTIVATIONS[activation]
         else:
             code = int(activation)
@@ -242,7 +254,8 @@ class OrfblsLayout:
 # ---------------------------------------------------------------------------
 @dataclass(frozen=True)
 class LearningRates:
-    """Learning rates r of (35), one per parameter group.
+    """
+    Learning rates r of (35), one per parameter group.
 
     The paper gives 0.05 for r_Wo, r_Wenh, r_Wout, r_alpha, r_beta, r_c and
     omits r_sigma and r_Wsub; we default all of them to 0.05.
@@ -261,18 +274,20 @@ _RATE_NAMES = tuple(f.name for f in fields(LearningRates))
 
 
 def is_int(v) -> bool:
-    """An integer, not a bool (YAML's ``true`` is no count)."""
+    """Tell whether ``v`` is an integer, not a bool (YAML's ``true`` is no count)."""
     return isinstance(v, (int, np.integer)) and not isinstance(v, (bool, np.bool_))
 
 
 def is_real(v) -> bool:
-    """A real number, not a bool (YAML's ``true`` is no gain)."""
-    return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, (bool, np.bool_))
+    """Tell whether ``v`` is a real number, not a bool (YAML's ``true`` is no gain)."""
+    return (isinstance(v, (int, float, np.integer, np.floating))
+            and not isinstance(v, (bool, np.bool_)))
 
 
 @dataclass(frozen=True)
 class OrfblsConfig:
-    """Configuration of one ORFBLs instance (paper defaults where given).
+    """
+    Configuration of one ORFBLs instance (paper defaults where given).
 
     Paper: 4 inputs, 5 fuzzy subsystems, 5 enhancement nodes, 1 output, all
     rates 0.05.  Rules per subsystem (3), activation, consequent order,
@@ -290,7 +305,8 @@ class OrfblsConfig:
     n_enhancement: int = 5
     consequent_order: int = 0
     activation: str = "tanh"
-    learning_rates: Union[LearningRates, Mapping[str, float]] = field(default_factory=LearningRates)
+    learning_rates: Union[LearningRates, Mapping[str, float]] = field(
+        default_factory=LearningRates)
     sigma_min: float = 0.05
     leakage: float = 0.0
     input_scale: Optional[tuple] = None
@@ -300,7 +316,6 @@ class OrfblsConfig:
     init_output_weight: float = 0.0      # W_o = w0 at the start (0: the output starts at 0)
     init_alpha_scale: float = 0.0        # alpha ~ U(-a, a) at the start (0: alpha = 0)
     adapt_limit: float = 0.0             # |S3| bound of the adaptation signal (0: none)
-    seed: int = 0
 
     def __post_init__(self):
         for name in ("n_inputs", "n_subsystems", "n_rules", "n_enhancement"):
@@ -310,17 +325,20 @@ class OrfblsConfig:
         at_most(self.layout().size, "n_subsystems", "learner_params",
                 f"{self.layout().size} weights")
         if self.activation not in ACTIVATIONS:
-            raise ValueError(f"activation must be one of {sorted(ACTIVATIONS)}, got {self.activation!r}")
+            raise ValueError(f"activation must be one of {sorted(ACTIVATIONS)}, "
+                             f"got {self.activation!r}")
 
         # learning rates
         lr = self.learning_rates
         if isinstance(lr, Mapping):
             unknown = set(lr) - set(_RATE_NAMES)
             if unknown:
-                raise ValueError(f"learning_rates has unknown keys {sorted(unknown)}; allowed {_RATE_NAMES}")
+                raise ValueError(f"learning_rates has unknown keys {sorted(unknown)}; "
+                                 f"allowed {_RATE_NAMES}")
             lr = LearningRates(**dict(lr))
         elif not isinstance(lr, LearningRates):
-            raise ValueError(f"learning_rates must be LearningRates or a mapping, got {type(lr).__name__}")
+            raise ValueError(f"learning_rates must be LearningRates or a mapping, "
+                             f"got {type(lr).__name__}")
         for name in _RATE_NAMES:
             v = getattr(lr, name)
             if not is_real(v) or not math.isfinite(v) or v < 0:
@@ -336,7 +354,8 @@ class OrfblsConfig:
                 rel = "> 0" if positive else ">= 0"
                 raise ValueError(f"{name} must be a finite number {rel}, got {v!r}")
         if self.init_sigma < self.sigma_min:
-            raise ValueError(f"init_sigma ({self.init_sigma}) must be >= sigma_min ({self.sigma_min})")
+            raise ValueError(f"init_sigma ({self.init_sigma}) must be >= sigma_min "
+                             f"({self.sigma_min})")
 
         scale = self.input_scale
         if scale is None:
@@ -344,14 +363,14 @@ class OrfblsConfig:
         try:
             scale = tuple(float(s) for s in scale)
         except (TypeError, ValueError):
-            raise ValueError(f"input_scale must be a sequence of {self.n_inputs} floats, got {self.input_scale!r}")
+            raise ValueError(f"input_scale must be a sequence of {self.n_inputs} floats, "
+                             f"got {self.input_scale!r}")
         if len(scale) != self.n_inputs:
-            raise ValueError(f"input_scale must have n_inputs={self.n_inputs} entries, got {len(scale)}")
+            raise ValueError(f"input_scale must have n_inputs={self.n_inputs} entries, "
+                             f"got {len(scale)}")
         if not all(math.isfinite(s) and s > 0 for s in scale):
             raise ValueError(f"input_scale entries must be finite and > 0, got {scale!r}")
         object.__setattr__(self, "input_scale", scale)
-
-        count(self.seed, "seed", "seed", minimum=0)
 
     @property
     def activation_code(self) -> int:
@@ -375,7 +394,8 @@ def rates_vector(config: OrfblsConfig) -> np.ndarray:
 
 
 def init_params(config: OrfblsConfig, rng: np.random.Generator) -> np.ndarray:
-    """Initial parameter vector (deterministic given the generator state).
+    """
+    Draw the initial parameter vector (deterministic given the generator state).
 
     Draw order: centre shifts (N1, m), W_sub, beta, W_out.  See the module
     docstring for why alpha = W_o = 0.
@@ -439,7 +459,8 @@ def _consequent(p, x, k, m, order, off_alpha):
 
 @numba.njit(cache=True, fastmath=FAST)
 def orfbls_output_ws(p, x, y_prev, dims, ws):
-    """Forward pass, allocation-free; ``ws`` is a work array of len(p).
+    """
+    Run the forward pass of eqs. (3)-(9), allocation-free; ``ws`` is a work array of len(p).
 
     On return ws holds (and ``orfbls_output_and_grad`` relies on this):
       ws[W_o slice]          = [y_def ; y_enh]      (= dy/dW_o)
@@ -456,11 +477,11 @@ def orfbls_output_ws(p, x, y_prev, dims, ws):
     astride = m if order == 1 else 1
     off_enh = off_wo + n1
 
-    for hh in range(nh):
+    for hh in range(nh):                    # eq. (7): beta + W_out y(t-1), Z W_sub added below
         ws[off_enh + hh] = p[off_beta + hh] + p[off_wout + hh] * y_prev
 
     for s in range(n1):
-        # pass 1: d_r = -log tau_r, and its minimum
+        # pass 1: d_r = -log tau_r, and its minimum; eq. (3): mu = exp(-u^2)
         dmin = np.inf
         for r in range(nr):
             k = s * nr + r
@@ -472,7 +493,7 @@ def orfbls_output_ws(p, x, y_prev, dims, ws):
             ws[off_alpha + k * astride] = d
             if d < dmin:
                 dmin = d
-        # pass 2: shifted firing strengths tau_r * exp(d_min); sum >= 1
+        # pass 2: shifted firing strengths tau_r * exp(d_min); sum >= 1; eq. (4)
         if dmin < np.inf:
             tsum = 0.0
             for r in range(nr):
@@ -492,7 +513,7 @@ def orfbls_output_ws(p, x, y_prev, dims, ws):
                     ws[j] = np.nan
                 else:
                     ws[j] = 1.0 / nr
-        # pass 3: z, y_def, enhancement pre-activation
+        # pass 3: z, y_def (eq. (5)), enhancement pre-activation
         ydef = 0.0
         for r in range(nr):
             k = s * nr + r
@@ -503,7 +524,7 @@ def orfbls_output_ws(p, x, y_prev, dims, ws):
                 ws[off_enh + hh] += z * p[wrow + hh]
         ws[off_wo + s] = ydef
 
-    for hh in range(nh):
+    for hh in range(nh):                    # eq. (6)
         v = ws[off_enh + hh]
         if act == 0:
             ws[off_enh + hh] = math.tanh(v)
@@ -515,25 +536,15 @@ def orfbls_output_ws(p, x, y_prev, dims, ws):
                 ws[off_enh + hh] = e / (1.0 + e)
 
     y = 0.0
-    for j in range(n1 + nh):
+    for j in range(n1 + nh):                # eqs. (8)-(9)
         y += p[off_wo + j] * ws[off_wo + j]
     return y
 
 
 @numba.njit(cache=True, fastmath=FAST)
-def orfbls_output(p, x, y_prev, dims):
-    """Forward pass y = ORFBLs(x, y_prev) (eqs 3-9).
-
-    Allocates one work array of len(p); inside hot loops use
-    ``orfbls_output_ws`` or ``orfbls_output_and_grad`` instead.
-    """
-    ws = np.empty(p.shape[0])
-    return orfbls_output_ws(p, x, y_prev, dims, ws)
-
-
-@numba.njit(cache=True, fastmath=FAST)
 def orfbls_output_and_grad(p, x, y_prev, dims, grad):
-    """Forward pass and analytic dy/dp written into ``grad`` (len(p)).
+    """
+    Run the forward pass and write the analytic dy/dp into ``grad`` (len(p)).
 
     y_prev = y_out(t-1) is treated as an external input: the gradient is the
     static one used by the paper's (35), not back-propagated through time.
@@ -605,89 +616,36 @@ def orfbls_output_and_grad(p, x, y_prev, dims, grad):
 
 
 @numba.njit(cache=True, fastmath=FAST)
-def orfbls_adapt(p, grad, s3, rates, leakage, sigma_min, dt, dims):
-    """In place: p += dt * rates * (s3 * grad - leakage * p); sigma >= sigma_min.
-
-    Explicit-Euler discretisation of (35) with optional sigma-modification.
-    Sign convention: the controller applies u_xi = -Gamma^{-1} xi_hat, so
-    dS3/dt = ... + (xi - xi_hat); with theta_dot = +r * S3 * d(xi_hat)/d(theta)
-    a positive S3 (xi > xi_hat) increases xi_hat, i.e. xi_hat moves toward xi.
-    ``rates`` is a per-parameter array aligned with p (``rates_vector``).
+def adapt(p, grad, s, rule, dt):
     """
-    off_c, off_sigma, off_alpha, off_wsub, off_beta, off_wout, off_wo, size = _offsets(dims)
-    for j in range(size):
-        p[j] += dt * rates[j] * (s3 * grad[j] - leakage * p[j])
-    for j in range(off_sigma, off_alpha):
-        if p[j] < sigma_min:
-            p[j] = sigma_min
+    Advance the parameters ``p`` in place by the gradient law of eq. (35).
+
+    Explicit Euler with the optional sigma-modification of ``rule`` (`bundles.Adaptation`):
+    ``p += dt r (s dy/dp - l p)``, ``grad`` = dy/dp. The one implementation of eq. (35): every
+    estimator (ORFBLs, BLS, ORBLS) adapts with it. Sign convention: the controller applies
+    u_xi = -Gamma^{-1} xi_hat, so dS3/dt = ... + (xi - xi_hat); with theta_dot = +r S3
+    d(xi_hat)/d(theta) a positive S3 (xi > xi_hat) increases xi_hat, i.e. xi_hat moves toward xi.
+    """
+    rates = rule.rates
+    leakage = rule.leakage
+    for j in range(p.shape[0]):
+        p[j] += dt * rates[j] * (s * grad[j] - leakage * p[j])      # eq. (35)
 
 
 @numba.njit(cache=True, fastmath=FAST)
-def orfbls_step(p, x, y_prev, s3, rates, leakage, sigma_min, dt, dims, grad):
-    """One control step: y = output(p) with gradient, then adapt p in place.
+def orfbls_step(p, x, y_prev, s3, dt, rule, dims, grad):
+    """
+    Run one control step: the output with its gradient, then the adaptation of ``p``.
 
-    Returns y computed BEFORE the adaptation (the value the controller uses
-    this step).  ``grad`` (len(p)) holds dy/dp at the pre-update p on return.
+    Returns y computed BEFORE the adaptation (the value the controller uses this step);
+    ``grad`` (len(p)) holds dy/dp at the pre-update p on return. After `adapt`, every width
+    sigma is floored at ``rule.sigma_min``.
     """
     y = orfbls_output_and_grad(p, x, y_prev, dims, grad)
-    orfbls_adapt(p, grad, s3, rates, leakage, sigma_min, dt, dims)
+    adapt(p, grad, s3, rule, dt)
+    offsets = _offsets(dims)
+    sigma_min = rule.sigma_min
+    for j in range(offsets[1], offsets[2]):         # the sigma group
+        if p[j] < sigma_min:
+            p[j] = sigma_min
     return y
-
-
-@numba.njit(cache=True, fastmath=FAST)
-def orfbls_step_batch(P, X, Y_prev, S3, rates, leakage, sigma_min, dt, dims, grad_buf, out):
-    """``orfbls_step`` for every row: P (n, size), X (n, m), Y_prev (n,), S3 (n,),
-    grad_buf (n, size), out (n,).  rates (size,), leakage, sigma_min, dt scalars
-    shared by all instances.  ``out`` may be the same array as ``Y_prev``
-    (each Y_prev[n] is read before out[n] is written), which updates the
-    recurrence in place.
-    """
-    for n in range(P.shape[0]):
-        out[n] = orfbls_step(P[n], X[n], Y_prev[n], S3[n], rates, leakage,
-                             sigma_min, dt, dims, grad_buf[n])
-
-
-# ---------------------------------------------------------------------------
-# Convenience wrapper (tests, single-robot nodes). No math here.
-# ---------------------------------------------------------------------------
-class Orfbls:
-    """One ORFBLs instance holding p, y_prev and a gradient buffer.
-
-    Inputs are used as given (apply ``config.input_scale`` before calling).
-    ``output`` is a pure query; ``step`` returns the pre-adaptation output,
-    adapts p and stores the output as the next y_prev.
-    """
-
-    def __init__(self, config: OrfblsConfig, rng: Optional[np.random.Generator] = None):
-        self.config = config
-        self.layout = config.layout()
-        self.dims = config.dims()
-        self.rates = rates_vector(config)
-        if rng is None:
-            rng = np.random.default_rng(config.seed)
-        self._p0 = init_params(config, rng)
-        self.p = self._p0.copy()
-        self.grad = np.zeros(self.layout.size)
-        self.y_prev = 0.0
-
-    def _x(self, x) -> np.ndarray:
-        xa = np.ascontiguousarray(x, dtype=np.float64).reshape(-1)
-        if xa.shape[0] != self.config.n_inputs:
-            raise ValueError(f"expected {self.config.n_inputs} inputs, got {xa.shape[0]}")
-        return xa
-
-    def output(self, x) -> float:
-        return float(orfbls_output(self.p, self._x(x), float(self.y_prev), self.dims))
-
-    def step(self, x, s3: float, dt: float) -> float:
-        cfg = self.config
-        y = orfbls_step(self.p, self._x(x), float(self.y_prev), float(s3), self.rates,
-                        float(cfg.leakage), float(cfg.sigma_min), float(dt), self.dims, self.grad)
-        self.y_prev = float(y)
-        return float(y)
-
-    def reset(self) -> None:
-        """Back to the initial parameters, y_prev = 0, zero gradient."""
-        self.p[:] = self._p0
-        self.grad[:] = 0.0
-        self.y_prev = 0.0

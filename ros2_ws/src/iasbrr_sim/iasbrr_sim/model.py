@@ -1,4 +1,19 @@
-"""Planar Lagrangian model of one IASBRR plane: ball, body, virtual omniwheel.
+# Copyright 2026 IASBRR developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+r"""
+Planar Lagrangian model of one IASBRR plane: ball, body, virtual omniwheel.
 
 This module is the single place for the robot's sign conventions and physical parameters.
 
@@ -14,19 +29,20 @@ Conventions (defined here, imported everywhere)
   toward the plane's positive direction and pushes the body back (``b_theta < 0 < b_x``).
 * Generalised coordinates of the Lagrangian are ``q = [phi, theta]`` with ``x = r_k phi``.
 
-Model (Kugle planar derivation, research anchors Sec. 1.2, 1.5)
+Model (Kugle planar derivation, docs/design.md "Robot model")
 
 .. math::
 
-    M(\\theta) \\ddot q + C(\\theta, \\dot\\theta)\\dot q + G(\\theta) + D(\\dot q) = Q u + \\tau_{ext}
+    M(\theta) \ddot q + C(\theta, \dot\theta)\dot q + G(\theta) + D(\dot q)
+    = Q u + \tau_{ext}
 
 with ``M11 = J_k + (M_k + M_b) r_k^2 + c``, ``M12 = M_b l r_k cos(theta) - c``,
 ``M22 = J_b + M_b l^2 + c``, ``c = J_w r_k^2 / r_w^2``, ``Q = (r_k / r_w) [1, -1]``.
-``J_b`` is the body inertia about its own centre of mass. Friction ``D`` is viscous plus a smoothed
-Coulomb term at the motor (on the wheel speed ``psi_dot = (r_k/r_w)(phi_dot - theta_dot)``), at the
-ball-ground contact (on ``phi_dot``) and on the body (on ``theta_dot``). Friction coefficients are
-torques on those rates, so ``b_k`` is in N m s/rad (the Kugle file's ``B_vk r_k phi_dot`` is not
-dimensionally a torque; we use ``b_k phi_dot``).
+``J_b`` is the body inertia about its own centre of mass. Friction ``D`` is viscous plus a
+smoothed Coulomb term at the motor (on the wheel speed ``psi_dot = (r_k/r_w)(phi_dot -
+theta_dot)``), at the ball-ground contact (on ``phi_dot``) and on the body (on ``theta_dot``).
+Friction coefficients are torques on those rates, so ``b_k`` is in N m s/rad (the Kugle file's
+``B_vk r_k phi_dot`` is not dimensionally a torque; we use ``b_k phi_dot``).
 
 The controller's nominal model is paper eq. (1), ``theta'' = b_theta u + g_theta``,
 ``x'' = b_x u + g_x`` (the paper's ``b_phi, g_phi``), in closed form (`planar_bg`).
@@ -92,7 +108,7 @@ class PlanarParams:
                 raise ValueError(f"{name}: must be non-negative, got {getattr(self, name)!r}")
 
     def as_array(self) -> np.ndarray:
-        """The parameters in the ``P_*`` index layout used by the numba kernels."""
+        """Return the parameters in the ``P_*`` index layout used by the numba kernels."""
         return np.array([getattr(self, f.name) for f in fields(self)], dtype=np.float64)
 
     def frictionless(self) -> "PlanarParams":
@@ -114,7 +130,7 @@ class RobotParams:
 
 
 def _kugle() -> RobotParams:
-    # mindThomas/Kugle-MATLAB Parameters/Constants_Kugle.m (research anchors Sec. 1.4).
+    # mindThomas/Kugle-MATLAB Parameters/Constants_Kugle.m (docs/design.md "Robot model").
     r_k, M_k = 0.129, 1.478
     J_k = 2.0 / 3.0 * M_k * (r_k - 0.004) ** 2          # thin shell inside the 4 mm coating
     i_gear = 13.0 / 3.0
@@ -176,7 +192,8 @@ def _mass_and_rhs(P, theta, phi_dot, omega, u, tau_phi, tau_theta):
 
 @numba.njit(cache=True)
 def planar_accel(P, x_state, u, tau_phi, tau_theta):
-    """Accelerations ``(x'', theta'')`` of one plane by a direct mass-matrix solve.
+    """
+    Return the accelerations ``(x'', theta'')`` of one plane by a direct mass-matrix solve.
 
     ``x_state`` is ``[x, theta, v, omega]``; ``tau_phi``/``tau_theta`` are external generalised
     torques on the ball angle and on the body tilt [N m].
@@ -192,10 +209,11 @@ def planar_accel(P, x_state, u, tau_phi, tau_theta):
 
 @numba.njit(cache=True)
 def planar_bg(P, theta, omega, v):
-    """Closed forms of paper eq. (1) for one plane: ``(b_theta, g_theta, b_x, g_x)``.
+    """
+    Return the closed forms of paper eq. (1) for one plane: ``(b_theta, g_theta, b_x, g_x)``.
 
-    ``theta'' = b_theta u + g_theta`` and ``x'' = b_x u + g_x`` (anchors Sec. 1.5; the paper's
-    ``b_phi, g_phi`` are ``b_x, g_x`` here). Friction of ``P`` is part of ``g``.
+    ``theta'' = b_theta u + g_theta`` and ``x'' = b_x u + g_x`` (docs/design.md "Robot model";
+    the paper's ``b_phi, g_phi`` are ``b_x, g_x`` here). Friction of ``P`` is part of ``g``.
     """
     r_k = P[P_RK]
     ratio = r_k / P[P_RW]
@@ -205,7 +223,7 @@ def planar_bg(P, theta, omega, v):
     g_theta = (m11 * h2 - m12 * h1) / det
     b_x = r_k * ratio * (m22 + m12) / det
     g_x = r_k * (m22 * h1 - m12 * h2) / det
-    return b_theta, g_theta, b_x, g_x
+    return b_theta, g_theta, b_x, g_x                    # eq. (1)
 
 
 def planar_energy(P: np.ndarray, x_state: np.ndarray) -> float:
@@ -222,8 +240,11 @@ def planar_energy(P: np.ndarray, x_state: np.ndarray) -> float:
 
 
 def state_to_message(state: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """A robot state (2, 4) as the position and velocity vectors of its ``/<robot>/state``
-    message (layout ``iasbrr_common.topics.STATE_NAMES``: x, y, tilt_x, tilt_y)."""
+    """
+    Return a robot state (2, 4) as the position and velocity of its ``/<robot>/state``.
+
+    The message layout is ``iasbrr_common.topics.STATE_NAMES``: x, y, tilt_x, tilt_y.
+    """
     position = np.concatenate([state[:, STATE_X], state[:, STATE_THETA]])
     velocity = np.concatenate([state[:, STATE_V], state[:, STATE_OMEGA]])
     return position, velocity

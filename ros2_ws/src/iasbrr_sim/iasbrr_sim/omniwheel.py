@@ -1,10 +1,25 @@
-"""Three-omniwheel drive: planar virtual torques to the three motor torques, with saturation.
+# Copyright 2026 IASBRR developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
 
-Geometry (research anchors Sec. 1.7, Kugle quaternion derivation): wheel ``i`` touches the ball at
-``p_i = r_k [sin(alpha) cos(gamma_i), sin(alpha) sin(gamma_i), cos(alpha)]`` (body frame, ball
-centre origin, z up) and drives along ``d_i = [-sin(gamma_i), cos(gamma_i), 0]``,
-``gamma_i = 0, 120, 240 deg``. A wheel torque ``tau_i`` pushes the ball with ``tau_i / r_w`` along
-``d_i`` at ``p_i``, so the torque on the ball is ``T = W tau`` with columns
+"""
+Three-omniwheel drive: planar virtual torques to the three motor torques, with saturation.
+
+Geometry (docs/design.md "Robot model", drive; the Kugle quaternion derivation): wheel ``i``
+touches the ball at ``p_i = r_k [sin(alpha) cos(gamma_i), sin(alpha) sin(gamma_i), cos(alpha)]``
+(body frame, ball centre origin, z up) and drives along ``d_i = [-sin(gamma_i), cos(gamma_i),
+0]``, ``gamma_i = 0, 120, 240 deg``. A wheel torque ``tau_i`` pushes the ball with ``tau_i / r_w``
+along ``d_i`` at ``p_i``, so the torque on the ball is ``T = W tau`` with columns
 ``(p_i x d_i) / r_w``, and the wheel speeds are ``psi_dot = W^T omega_ball`` (power balance
 ``tau . psi_dot = T . omega_ball`` holds by construction).
 
@@ -19,7 +34,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from .model import PLANE_X, PLANE_Y
+from .model import PLANE_X, PLANE_Y, RobotParams
 
 __all__ = ["Omniwheels", "saturate_planar"]
 
@@ -44,12 +59,18 @@ class Omniwheels:
         self.ball_from_planar = ball_from_planar
         self.planar_to_motor = self.W_inv @ ball_from_planar   # tau = planar_to_motor @ u
 
+    @classmethod
+    def from_params(cls, robot: RobotParams) -> Omniwheels:
+        """Return the drive of a robot of model ``robot`` (its ball, wheel and contact angle)."""
+        plane = robot.planes[0]
+        return cls(plane.r_k, plane.r_w, robot.alpha)
+
     def ball_torque(self, u: np.ndarray) -> np.ndarray:
         """Torque on the ball [N m] (body frame) for planar torques ``u = [u_x, u_y]``."""
         return self.ball_from_planar @ np.asarray(u, dtype=float)
 
     def motor_torques(self, u: np.ndarray) -> np.ndarray:
-        """The three motor torques [N m] that produce the planar torques ``u``."""
+        """Return the three motor torques [N m] that produce the planar torques ``u``."""
         return self.planar_to_motor @ np.asarray(u, dtype=float)
 
     def wheel_speeds(self, omega_ball: np.ndarray) -> np.ndarray:
@@ -59,7 +80,8 @@ class Omniwheels:
 
 @numba.njit(cache=True)
 def saturate_planar(u, planar_to_motor, tau_max, motor_out):
-    """Scale the planar command ``u`` (2,) in place so no motor exceeds ``tau_max``.
+    """
+    Scale the planar command ``u`` (2,) in place so no motor exceeds ``tau_max``.
 
     Writes the resulting motor torques into ``motor_out`` (3,) and returns the scale in (0, 1].
     """

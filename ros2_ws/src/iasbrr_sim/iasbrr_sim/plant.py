@@ -1,4 +1,19 @@
-"""The simulated true plant: uncertain robots, gyro coupling, disturbances, RK4 integration.
+# Copyright 2026 IASBRR developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The simulated true plant: uncertain robots, gyro coupling, disturbances, RK4 integration.
 
 The controller knows the nominal model (`model.preset`); the plant simulated here differs from it
 by body/ball mass, COM height and inertia variations, viscous plus smoothed Coulomb friction, an
@@ -6,8 +21,8 @@ optional gyro-stabiliser flywheel and external disturbance torques: the paper's 
 frictions, mass variations and model uncertainties" (Sec. I, V), which the learning term has to
 absorb as the lumped uncertainty xi.
 
-Gyro stabiliser (anchors Sec. 1.8; its orientation on the paper's robot is not given): a flywheel
-spinning about the body z axis with angular momentum ``h`` [N m s] exerts on the body
+Gyro stabiliser (docs/design.md "Robot model"; its orientation on the paper's robot is not given):
+a flywheel spinning about the body z axis with angular momentum ``h`` [N m s] exerts on the body
 ``-omega_body x h``. With ``omega_body = (-theta_y', theta_x', 0)`` for small tilts this is a
 generalised torque ``-h theta_y'`` on ``theta_x`` and ``+h theta_x'`` on ``theta_y``: gyroscopic,
 it does no work and couples the two planes that the controller treats as independent.
@@ -19,6 +34,7 @@ its own give bit-identical results: the ROS plant node uses the same kernels on 
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
+from typing import NamedTuple
 
 import numba
 import numpy as np
@@ -26,10 +42,10 @@ import numpy as np
 from .model import (N_STATE, PLANE_X, STATE_OMEGA, STATE_THETA, STATE_V, RobotParams,
                     planar_accel, planar_bg)
 
-__all__ = ["Friction", "Disturbance", "Uncertainty", "true_params", "disturbance_array",
-           "disturbance_torques", "team_derivative", "team_rk4", "team_model_residual", "lumped",
-           "noise_generator",
-           "measurement_noise", "PlantWorkspace"]
+__all__ = ["Friction", "Disturbance", "Uncertainty", "TeamPlant", "Rk4Work", "true_params",
+           "disturbance_array", "disturbance_torques", "team_derivative", "team_rk4",
+           "team_model_residual", "lumped", "noise_generator", "measurement_noise",
+           "PlantWorkspace"]
 
 TARGET_BALL = 0
 TARGET_BODY = 1
@@ -72,8 +88,29 @@ class Uncertainty:
     disturbances: tuple[Disturbance, ...] = ()
 
 
+class TeamPlant(NamedTuple):
+    """The simulated team as the in-process run's kernel takes it."""
+
+    params: np.ndarray      # (n, 2, N_PARAM) true parameters (`true_params`)
+    gyro: np.ndarray        # (n,) flywheel momentum h [N m s]
+    pulses: np.ndarray      # (k, 6) disturbance pulses (`disturbance_array`)
+    substeps: int           # RK4 sub-steps per control period
+    fall_limit: float       # |tilt| that counts as a fall [rad]
+    state: np.ndarray       # (n, 2, 4) true state, advanced in place
+
+
+class Rk4Work(NamedTuple):
+    """Work buffers of `team_rk4`, each (n, 2, 4)."""
+
+    k1: np.ndarray
+    k2: np.ndarray
+    k3: np.ndarray
+    k4: np.ndarray
+    tmp: np.ndarray
+
+
 def true_params(nominal: RobotParams, unc: Uncertainty) -> RobotParams:
-    """The robot the simulator integrates, given the nominal robot and the uncertainty."""
+    """Return the robot the simulator integrates, given the nominal robot and the uncertainty."""
     f = unc.friction
     planes = tuple(
         replace(p, M_b=p.M_b * (1.0 + unc.body_mass), M_k=p.M_k * (1.0 + unc.ball_mass),
@@ -85,7 +122,7 @@ def true_params(nominal: RobotParams, unc: Uncertainty) -> RobotParams:
 
 
 def disturbance_array(disturbances: tuple[Disturbance, ...]) -> np.ndarray:
-    """Rows ``[robot, plane, target, start, end, torque]`` for `disturbance_torques`."""
+    """Return the rows ``[robot, plane, target, start, end, torque]`` of `disturbance_torques`."""
     rows = [[d.robot, d.plane, d.target, d.start, d.start + d.duration, d.torque]
             for d in disturbances]
     return np.array(rows, dtype=np.float64).reshape(-1, 6)
@@ -93,7 +130,8 @@ def disturbance_array(disturbances: tuple[Disturbance, ...]) -> np.ndarray:
 
 @numba.njit(cache=True)
 def disturbance_torques(t, pulses, robot_offset, out):
-    """External torques at time ``t``: ``out[r, plane, target]`` for robots ``robot_offset..``.
+    """
+    Write the external torques at time ``t``: ``out[r, plane, target]``, robots ``robot_offset..``.
 
     ``out`` has shape (n, 2, 2); pulses are active on ``start <= t < end``.
     """
@@ -107,7 +145,7 @@ def disturbance_torques(t, pulses, robot_offset, out):
 
 @numba.njit(cache=True)
 def _true_accel(params, gyro, state, u, tau_ext, r, p):
-    """``(x'', theta'')`` of robot r's plane p in the true plant, gyro and external torques in."""
+    """Return ``(x'', theta'')`` of robot r's plane p in the true plant (gyro, torques in)."""
     # Gyroscopic torque on this plane's tilt from the other plane's tilt rate.
     sign = -1.0 if p == PLANE_X else 1.0
     tau_gyro = sign * gyro[r] * state[r, 1 - p, STATE_OMEGA]
@@ -117,7 +155,8 @@ def _true_accel(params, gyro, state, u, tau_ext, r, p):
 
 @numba.njit(cache=True)
 def team_model_residual(params, nominal, gyro, state, u, tau_ext, out):
-    """What the controller's nominal model (paper eq. 1) misses, per robot and plane.
+    """
+    Write what the controller's nominal model (paper eq. 1) misses, per robot and plane.
 
     ``out[r, p] = [theta''_true - (g_theta + b_theta u), x''_true - (g_x + b_x u)]`` with the
     true accelerations of the plant at ``state`` under the applied ``u`` (gyro and external
@@ -136,15 +175,19 @@ def team_model_residual(params, nominal, gyro, state, u, tau_ext, out):
 
 
 def lumped(residual: np.ndarray, weight) -> np.ndarray:
-    """The lumped uncertainty ``xi = d_theta + w d_x`` of a law whose sliding variable weighs
-    the ball row by ``w`` (`iasbrr_control.uncertainty.slot_weights`); residual (..., 2) with
-    ``[d_theta, d_x]`` last (`team_model_residual`)."""
+    """
+    Return the lumped uncertainty ``xi = d_theta + w d_x`` of a law.
+
+    Its sliding variable weighs the ball row by ``w`` (`iasbrr_control.uncertainty.slot_weights`);
+    residual (..., 2) with ``[d_theta, d_x]`` last (`team_model_residual`).
+    """
     return residual[..., 0] + np.asarray(weight) * residual[..., 1]
 
 
 @numba.njit(cache=True)
 def team_derivative(params, gyro, state, u, tau_ext, out):
-    """Time derivative of the team state.
+    """
+    Write the time derivative of the team state.
 
     params (n, 2, N_PARAM), gyro (n,), state (n, 2, 4), u (n, 2), tau_ext (n, 2, 2) indexed
     ``[robot, plane, TARGET_BALL|TARGET_BODY]``; writes ``out`` (n, 2, 4).
@@ -167,8 +210,9 @@ def _axpy(out, base, h, k):
 
 
 @numba.njit(cache=True)
-def team_rk4(params, gyro, state, u, tau_ext, dt, n_sub, k1, k2, k3, k4, tmp):
-    """Advance ``state`` in place by ``dt`` with ``n_sub`` classic RK4 sub-steps, ``u`` held."""
+def team_rk4(params, gyro, state, u, tau_ext, dt, n_sub, work):
+    """Advance ``state`` in place by ``dt``: ``n_sub`` RK4 sub-steps, ``u`` held (`Rk4Work`)."""
+    k1, k2, k3, k4, tmp = work
     h = dt / n_sub
     for _ in range(n_sub):
         team_derivative(params, gyro, state, u, tau_ext, k1)
@@ -186,12 +230,13 @@ def team_rk4(params, gyro, state, u, tau_ext, dt, n_sub, k1, k2, k3, k4, tmp):
 
 
 def noise_generator(seed: int, robot: int) -> np.random.Generator:
-    """The sensor-noise generator of one robot (the plant node and the in-process run agree)."""
+    """Return the sensor-noise generator of one robot (plant node and in-process run agree)."""
     return np.random.default_rng([seed, robot, 99])
 
 
 def measurement_noise(rng: np.random.Generator, std: np.ndarray, steps: int) -> np.ndarray:
-    """Noise of ``steps`` periods, shape (steps, 2, 4); draws nothing when ``std`` is all zero.
+    """
+    Draw the noise of ``steps`` periods, shape (steps, 2, 4); nothing when ``std`` is all zero.
 
     Drawing k periods at once or one at a time gives the same numbers.
     """
@@ -204,11 +249,8 @@ class PlantWorkspace:
     """Preallocated RK4 buffers for a team of ``n`` robots."""
 
     def __init__(self, n: int) -> None:
-        shape = (n, 2, N_STATE)
-        self.k1, self.k2, self.k3, self.k4, self.tmp = (np.zeros(shape) for _ in range(5))
+        self.work = Rk4Work(*(np.zeros((n, 2, N_STATE)) for _ in range(5)))
         self.tau_ext = np.zeros((n, 2, 2))
 
     def step(self, params, gyro, state, u, dt, n_sub) -> None:
-        team_rk4(params, gyro, state, u, self.tau_ext, dt, n_sub,
-                 self.k1, self.k2, self.k3, self.k4, self.tmp)
-
+        team_rk4(params, gyro, state, u, self.tau_ext, dt, n_sub, self.work)

@@ -1,4 +1,19 @@
-"""Plant simulator node of one robot: integrates the true (uncertain) robot, publishes its state.
+# Copyright 2026 IASBRR developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Plant simulator node of one robot: integrates the true (uncertain) robot, publishes its state.
 
     ros2 run iasbrr_sim plant_node --ros-args -r __ns:=/robot_1 --params-file run.yaml
 
@@ -25,8 +40,8 @@ from iasbrr_common.ros_io import IasbrrNode, Param, dataclass_params, joint_stat
     qos_profile, run_node, vectors
 from iasbrr_common.ros_tf import TFMessage, tf_cdr
 from iasbrr_common.topics import (STATE_NAMES, TF_TOPIC, UNCERTAINTY_NAMES, VIEW_QOS,
-                                      ground_truth_topic, odom_topic, stamp_of, state_topic,
-                                      uncertainty_topic, viz_every)
+                                  ground_truth_topic, odom_topic, stamp_of, state_topic,
+                                  uncertainty_topic, viz_every)
 from iasbrr_common.validate import at_most, count
 from iasbrr_common.wiring import plant_inputs
 
@@ -91,8 +106,8 @@ class PlantNode(IasbrrNode):
         self.residual = np.zeros((1, 2, 2))
         self.gyro = np.array([unc.gyro_momentum])
         self.pulses = disturbance_array(unc.disturbances)
-        drive = Omniwheels(nominal.planes[0].r_k, nominal.planes[0].r_w, nominal.alpha)
-        self.p2m, self.tau_max = drive.planar_to_motor, nominal.tau_max
+        self.p2m = Omniwheels.from_params(nominal).planar_to_motor
+        self.tau_max = nominal.tau_max
         init = np.asarray(p["initial_state"], dtype=float)
         if init.shape != (8,) or not np.all(np.abs(init[2:4]) < p["fall_limit"]):
             raise ValueError(f"initial_state: expected 8 numbers with |tilt| below fall_limit "
@@ -159,7 +174,7 @@ class PlantNode(IasbrrNode):
         self.pub_odom.publish(odom)
 
     def publish_uncertainty(self, k: int, u: np.ndarray) -> None:
-        """The ground truth of period k (state k, applied command u_k, torques of t_k)."""
+        """Publish the ground truth of period k (state k, applied command u_k, torques of t_k)."""
         team_model_residual(self.params_arr, self.nominal_arr, self.gyro, self.state, u[None],
                             self.ws.tau_ext, self.residual)
         r = self.residual[0]
@@ -169,8 +184,12 @@ class PlantNode(IasbrrNode):
                                         np.concatenate([xi, r[:, 0], r[:, 1]])))
 
     def on_tick(self, k: int) -> None:
-        """Realtime: the robot moves whether or not a command came (zero until the first), and
-        catches up on periods whose ticks it missed, holding the latest command."""
+        """
+        Integrate in realtime: the robot moves whether or not a command came.
+
+        The command is zero until the first; the node catches up on periods whose ticks it
+        missed, holding the latest command.
+        """
         latest = self.latest.get("cmd")
         if latest is not None and latest[0] < k - 1:
             self.stale_inputs += 1

@@ -641,8 +641,7 @@ def run_result(data: BagData, scenario=None, *, wall_time_s: float | None = None
             fell = True
     # The plant applies the command through its own motor limit (plant_node.apply).
     nominal = sc.nominal
-    drive = Omniwheels(nominal.planes[0].r_k, nominal.planes[0].r_w, nominal.alpha)
-    p2m, tau_max = drive.planar_to_motor, nominal.tau_max
+    p2m, tau_max = Omniwheels.from_params(nominal).planar_to_motor, nominal.tau_max
     u = np.empty((steps, len(names), 2))
     scratch = np.zeros(3)
     for j, i in enumerate(idx):

@@ -32,11 +32,13 @@ from typing import Callable, Iterable
 import numba
 import numpy as np
 
+from iasbrr_control.bundles import Command, TeamInputs
 from iasbrr_control.ihsmc import N_DIAG
+from iasbrr_control.team import team_control
 from iasbrr_sim.model import STATE_X
 
 from iasbrr_bringup.metrics import ESTIMATION_DEFINITION, METRICS_DEFINITION, NAMES as INDEXES, SMOOTHNESS
-from iasbrr_bringup.inprocess import RunResult, build_setup, simulate, summary, team_control
+from iasbrr_bringup.inprocess import RunResult, build_setup, simulate, summary
 from iasbrr_bringup.scenario import Scenario, ScenarioError, load_scenario
 
 from .cases import GAIN_SETS, TASKS, controller_overrides, controllers, parse_list
@@ -60,66 +62,52 @@ COMPUTE_DEFINITION = (
 # --------------------------------------------------------------------------- controller cost
 
 @numba.njit(cache=True)
-def _control_loop(centralised, law, learner, gains, s_nom, p2m, tau_max, states, offset_pos,
-                  leader_log, A, b, S, lp, rates, leakage, sigma_min, input_scale, dims, dt):
-    """The team control kernel once per logged step (states (N, n, 2, 4), offset_pos (N, n, 2)
-    position offsets incl. field shifts, leader_log (N, 3, 2)); returns the last command so
-    that the work cannot be optimised away."""
+def _control_loop(ctrl, states, offset_pos, leader_log):
+    """
+    Run the team control kernel once per logged step; return the last command.
+
+    ctrl a fresh `bundles.TeamController`; states (N, n, 2, 4), offset_pos (N, n, 2) position
+    offsets incl. field shifts, leader_log (N, 3, 2). The command is returned so that the work
+    cannot be optimised away.
+    """
     N, n = states.shape[0], states.shape[1]
     offsets = np.zeros((n, 3, 2))
-    u = np.zeros((n, 2))
-    motors = np.zeros((n, 3))
-    diag = np.zeros((n, 2, N_DIAG))
-    ly = np.zeros((n, 2))
-    v_prev = np.zeros((n, 2))
-    nb_est = np.zeros((n, 2))
-    ctrl_mem = np.zeros((n, 2, 2))
     leader = np.empty((3, 2))
+    out = Command(np.zeros((n, 2)), np.zeros((n, 3)), np.zeros((n, 2, N_DIAG)))
     for k in range(N):
-        meas = states[k]
         for i in range(n):
             for p in range(2):
                 offsets[i, 0, p] = offset_pos[k, i, p]
         leader[:] = leader_log[k]
-        team_control(centralised, law, gains, s_nom, p2m, tau_max, meas, v_prev, nb_est, offsets,
-                     A, b, S, leader, learner, lp, ly, rates, leakage, sigma_min, input_scale, dims,
-                     dt, k == 0, ctrl_mem, u, motors, diag)
-    return u.copy()
-
-
-def _loop_args(sc: Scenario, setup, states, offset_pos, leader) -> tuple:
-    """`_control_loop`'s arguments, with a fresh copy of the initial estimator parameters."""
-    return (sc.controller.solve == "centralised", setup.law, setup.learner, setup.gains,
-            setup.nominal_params, setup.planar_to_motor, setup.tau_max, states, offset_pos,
-            leader, sc.graph.A, sc.graph.b, sc.graph.S, setup.learner_p.copy(),
-            setup.learner_rates, setup.leakage, setup.sigma_min, setup.input_scale, setup.dims,
-            sc.dt)
+        team_control(ctrl, TeamInputs(states[k], offsets, leader), k == 0, out)
+    return out.u.copy()
 
 
 def control_cost_us(sc: Scenario, result: RunResult, repeats: int = 3) -> float:
-    """Mean time [us] of one robot's control law per step, re-running the compiled team
-    control kernel over the logged (true) states of ``result``; the plant is not stepped.
-    Measured on this thread's CPU clock, so that other processes on a shared machine do not
-    count (on an idle machine it equals the wall time).
+    """
+    Return the mean time [us] of one robot's control law per step.
 
-    `_control_loop` / `_loop_args` are the only code to adapt when the kernels' signatures
-    change. Sensor noise is not re-drawn (the cost does not depend on the values); the field
-    shifts enter as the logged reference positions. Best of ``repeats`` timings (each from the
-    initial estimator parameters), so that other load on the machine counts least."""
+    Re-runs the compiled team control kernel over the logged (true) states of ``result``; the
+    plant is not stepped. Measured on this thread's CPU clock, so that other processes on a
+    shared machine do not count (on an idle machine it equals the wall time).
+
+    `_control_loop` is the only code to adapt when the kernels' signatures change. Sensor noise
+    is not re-drawn (the cost does not depend on the values); the field shifts enter as the
+    logged reference positions. Best of ``repeats`` timings (each from the initial estimator
+    parameters), so that other load on the machine counts least.
+    """
     steps = result.steps_done
     if steps == 0:
         return float("nan")
-    setup = build_setup(sc)
     states = np.ascontiguousarray(result.state[:steps])
     offset_pos = np.ascontiguousarray(result.reference[:steps] - result.leader[:steps, None, 0])
     leader = np.ascontiguousarray(result.leader[:steps])
-    warm = _loop_args(sc, setup, states[:1], offset_pos[:1], leader[:1])
-    _control_loop(*warm)                                   # compile / load from the cache
+    _control_loop(build_setup(sc).controller, states[:1], offset_pos[:1], leader[:1])   # compile
     best = math.inf
     for _ in range(max(1, repeats)):
-        args = _loop_args(sc, setup, states, offset_pos, leader)      # fresh estimator
+        ctrl = build_setup(sc).controller                           # fresh estimator
         start = time.thread_time_ns()
-        _control_loop(*args)
+        _control_loop(ctrl, states, offset_pos, leader)
         best = min(best, time.thread_time_ns() - start)
     return best / 1e3 / (steps * sc.n)
 

@@ -22,7 +22,7 @@ from iasbrr_common.topics import (LEADER_SHIFT_TOPIC, SCENE_TOPIC, XY_NAMES,
                                       correction_topic, stamp_of)
 from iasbrr_common.wiring import obstacle_inputs
 
-from .potential import FieldConfig, field_step, obstacles_from_list
+from .potential import FieldConfig, FieldState, field_step, obstacles_from_list
 
 PARAMS = {
     "robots": Param("strings", None, "robot names, in scenario order"),
@@ -56,15 +56,13 @@ class ObstacleNode(IasbrrNode):
         self.field = build(FieldConfig, p, "field")
         self.field_params = self.field.as_array()
         self.radii = np.array([o.radius for o in self.obstacles], dtype=float)
-        self.robot_filters = np.zeros((n, 3, 2))
-        self.leader_filter = np.zeros((3, 2))
-        self.raw, self.raw_l = np.zeros((n, 2)), np.zeros(2)
+        self.state = FieldState.zeros(n)
+        self.robot_filters, self.leader_filter = self.state.robot_filters, self.state.leader_filter
         self.positions = np.zeros((n, 2))
         if self.enabled:            # compile (or load) the kernel now, on copies
             field_step(self.field.strategy_code, np.zeros(2), self.positions,
                        self._obstacle_centres(0), self.radii, self.field_params, self.dt,
-                       self.robot_filters.copy(), self.leader_filter.copy(), self.raw.copy(),
-                       self.raw_l.copy())
+                       FieldState(*(a.copy() for a in self.state)))
         self.pub_corr = [self.create_publisher(JointState, correction_topic(r), self.qos)
                          for r in self.robots]
         self.pub_shift = self.create_publisher(JointState, LEADER_SHIFT_TOPIC, self.qos)
@@ -102,7 +100,7 @@ class ObstacleNode(IasbrrNode):
         if self.enabled and k + 1 < self.steps:
             field_step(self.field.strategy_code, reference[0], self.positions,
                        self._obstacle_centres(k), self.radii, self.field_params, self.dt,
-                       self.robot_filters, self.leader_filter, self.raw, self.raw_l)
+                       self.state)
         if k + 1 < self.steps:
             self.publish(k + 1)
         else:

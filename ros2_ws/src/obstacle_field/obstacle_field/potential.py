@@ -50,11 +50,26 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, fields
+from typing import NamedTuple
 
 import numba
 import numpy as np
 
 from iasbrr_common.validate import at_most, checked_keys, non_negative, number, positive, vec2
+
+class FieldState(NamedTuple):
+    """What :func:`field_step` advances: the shift filters and the last raw shifts."""
+
+    robot_filters: np.ndarray   # (n, 3, 2) per-robot [c_i, c_i_dot, c_i_ddot], in place
+    leader_filter: np.ndarray   # (3, 2) leader [c_L, c_L_dot, c_L_ddot], in place
+    robot_raw: np.ndarray       # (n, 2) each robot's clipped raw shift [m], overwritten
+    leader_raw: np.ndarray      # (2,) the leader's clipped raw shift [m], overwritten
+
+    @classmethod
+    def zeros(cls, n: int) -> FieldState:
+        """Return the state of ``n`` robots before the first step."""
+        return cls(np.zeros((n, 3, 2)), np.zeros((3, 2)), np.zeros((n, 2)), np.zeros(2))
+
 
 STRATEGY_FORMATION = 0
 STRATEGY_INDEPENDENT = 1
@@ -95,10 +110,10 @@ def _add_pair_shift(dx, dy, radius, K, rho0, rho_min, fallback_x, out):
         ny = 0.0
     r = max(rho, rho_min)
     g = 1.0 / r - 1.0 / rho0
-    mag = K * g / (r * r)  # eqs. (41)-(42): K (1/rho - 1/rho0) / rho^2
+    mag = K * g / (r * r)  # eq. (41), one term: K (1/rho - 1/rho0) / rho^2
     out[0] += mag * nx
     out[1] += mag * ny
-    return 0.5 * K * g * g  # eqs. (39)-(40)
+    return 0.5 * K * g * g  # eqs. (39)-(40), one term
 
 
 @numba.njit(cache=True)
@@ -282,7 +297,7 @@ def filter_step(state, u, omega, dt, max_rate, max_accel):
 
 @numba.njit(cache=True)
 def field_step(strategy_code, leader_pos, robot_positions, obstacle_centres, obstacle_radii, params, dt,
-               robot_filters, leader_filter, robot_raw_out, leader_raw_out):
+               state):
     """One team-level avoidance step: raw shifts (clipped) and filter updates.
 
     Parameters
@@ -309,15 +324,10 @@ def field_step(strategy_code, leader_pos, robot_positions, obstacle_centres, obs
         From :meth:`FieldConfig.as_array`.
     dt : float
         Step [s].
-    robot_filters : float64 array, shape (n, 3, 2)
-        Per-robot filter states ``[c_i, c_i_dot, c_i_ddot]``, updated in place.
-    leader_filter : float64 array, shape (3, 2)
-        Leader filter state ``[c_L, c_L_dot, c_L_ddot]``, updated in place.
-    robot_raw_out : float64 array, shape (n, 2)
-        Overwritten with each robot's clipped raw shift [m].
-    leader_raw_out : float64 array, shape (2,)
-        Overwritten with the leader's clipped raw shift [m].
+    state : FieldState
+        The filters (updated in place) and the raw shifts (overwritten).
     """
+    robot_filters, leader_filter, robot_raw_out, leader_raw_out = state
     if strategy_code != STRATEGY_FORMATION and strategy_code != STRATEGY_INDEPENDENT:
         raise ValueError("field_step: unknown strategy code")
     K_oa = params[P_K_OA]
@@ -335,9 +345,9 @@ def field_step(strategy_code, leader_pos, robot_positions, obstacle_centres, obs
     radii = obstacle_radii + robot_radius
     for i in range(robot_positions.shape[0]):
         raw = robot_raw_out[i]
-        robot_robot_shift(i, robot_positions, robot_radius, K_ca, rho0_ca, rho_min, raw)  # eq. (39)
+        robot_robot_shift(i, robot_positions, robot_radius, K_ca, rho0_ca, rho_min, raw)  # u_ca
         if strategy_code == STRATEGY_INDEPENDENT:
-            repulsive_shift(robot_positions[i], obstacle_centres, radii, K_oa, rho0_oa, rho_min, tmp)  # eq. (40)
+            repulsive_shift(robot_positions[i], obstacle_centres, radii, K_oa, rho0_oa, rho_min, tmp)  # u_oa
             raw[0] += tmp[0]
             raw[1] += tmp[1]
         clip_norm(raw, max_shift)

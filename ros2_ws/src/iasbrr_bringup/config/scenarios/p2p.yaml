@@ -40,4 +40,4 @@ controller:
   name: orfbls_ihsmc
   solve: distributed
   gains: {k1: 2.0, k2: 0.3467, k3: 0.8667, k4: 10.5, k5: 5.5, sign_policy: fixed, sgn_width: 0.05}
-  orfbls: {n_inputs: 4, n_subsystems: 5, n_rules: 3, n_enhancement: 5, seed: 0}
+  orfbls: {n_inputs: 4, n_subsystems: 5, n_rules: 3, n_enhancement: 5}

@@ -54,7 +54,6 @@ controller:             # issue 13: the settings scripts/learning_study.py recom
     n_subsystems: 5
     n_rules: 3
     n_enhancement: 5
-    seed: 0
     input_scale: [0.02, 0.05, 0.2, 0.1]   # expected ranges of e1 [rad], e2 [rad/s], e3 [m], e4 [m/s]
     init_output_weight: 1.0               # W_o = 1: every parameter group has a gradient
     init_alpha_scale: 0.01
