@@ -63,7 +63,7 @@ def test_tree_matrices():
     np.testing.assert_array_equal(g.S, [[1, 0, 0], [-1, 1, 0], [-1, 0, 1]])
     np.testing.assert_allclose(g.q, [1.0, 2.0, 2.0], rtol=1e-15)
     np.testing.assert_allclose(np.diag(g.Lambda), [1.0, 0.5, 0.5], rtol=1e-15)
-    # anchors Sec. 4.1: eig Q = 0.63, 1, 2.37 (= 3/2 -+ sqrt(3)/2 and 1)
+    # eig Q = 0.63, 1, 2.37 (= 3/2 -+ sqrt(3)/2 and 1)
     np.testing.assert_allclose(
         np.linalg.eigvalsh(g.Q), [1.5 - np.sqrt(3) / 2, 1.0, 1.5 + np.sqrt(3) / 2], rtol=1e-12
     )

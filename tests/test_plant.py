@@ -39,8 +39,9 @@ def _linearisation(P):
 
 
 def test_upright_linearisation_matches_research_tables():
-    # Research anchors Sec. 1.5 table; the Kugle row uses J_b = 1.2947 kg m^2 (J_xx, the plane
-    # of motion along y), the CMU row is the rshum19 linearisation B = [.., 5.0686, -0.4913].
+    # The research table of docs/design.md "Robot model"; the Kugle row uses J_b = 1.2947 kg m^2
+    # (J_xx, the plane of motion along y), the CMU row is the rshum19 linearisation
+    # B = [.., 5.0686, -0.4913].
     kugle = preset("kugle").planes[PLANE_Y].as_array()
     b_th, b_x, dg_th, dg_x = _linearisation(kugle)
     assert b_th == pytest.approx(-4.733, abs=2e-3)

@@ -371,7 +371,7 @@ def test_cli_short_run_prints_one_json_object():
 
 
 def test_gains_that_make_gamma_vanish_are_refused():
-    # Kugle: Gamma = 2.25 s_ii - 4.73 crosses zero near s_ii = 2.1 (anchors Sec. 2.4)
+    # Kugle: Gamma = 2.25 s_ii - 4.73 crosses zero near s_ii = 2.1 (docs/design.md "IHSMC")
     data = _p2p()
     data["graph"]["edges"].append(["robot_2", "robot_3"])         # s_33 = 2 -> Gamma = -0.24
     with pytest.raises(ScenarioError, match=r"controller\.gains\.k3: .*robot_3"):

@@ -424,8 +424,8 @@ def _obstacles(node: _Node, formation_radius: float,
 
 def _check_gamma(sc: Scenario) -> None:
     """Refuse gains and graphs for which the control denominator of eqs. (29)-(31) nearly
-    vanishes at upright: ``Gamma_i = k3 s_ii b_x + b_theta`` (anchors Sec. 2.4). The BSMC laws
-    divide by ``b_theta`` alone, which never vanishes."""
+    vanishes at upright: ``Gamma_i = k3 s_ii b_x + b_theta`` (docs/design.md "IHSMC"). The BSMC
+    laws divide by ``b_theta`` alone, which never vanishes."""
     if sc.controller.law != "ihsmc":
         return
     k3 = sc.controller.gains.k3

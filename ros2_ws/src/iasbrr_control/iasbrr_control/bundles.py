@@ -37,7 +37,7 @@ class Adaptation(NamedTuple):
     """The constants of the gradient law of eq. (35) (`orfbls.adapt`)."""
 
     rates: np.ndarray       # (n_params,) learning rate r of every parameter
-    leakage: float          # sigma-modification l in p' = r (s dy/dp - l p); 0: eq. (35)
+    leakage: float          # sigma-modification l in p' = r (s dy/dp - l p); 0: the paper's
     sigma_min: float        # floor of the ORFBLs widths (unused by the BLS estimators)
 
 

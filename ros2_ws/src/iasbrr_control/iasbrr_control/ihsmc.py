@@ -101,7 +101,7 @@ class IhsmcGains:
     k4: float = 10.5
     k5: float = 5.5
     sign_policy: str = "fixed"
-    sgn_width: float = 0.05      # tanh width replacing sgn(S3) in eq. (30)
+    sgn_width: float = 0.05      # tanh width w replacing sgn(S3) (`reaching_law`)
     lean_reference: str = "none"   # theta*: "none" (paper, 0) or "filtered" (ours)
     tilt_max: float = 0.1          # lean limit of the lean reference [rad]
     filter_omega: float = 10.0     # its command-filter bandwidth [rad/s]
@@ -196,7 +196,7 @@ def formation_errors(p, own, own_offset, nbh):
     if pin > 0.0:
         e3 = pin * (x - leader[0, p])
         e4 = pin * (v - leader[1, p])
-        acc = pin * (leader[2, p] + own_offset[2, p])
+        acc = pin * (leader[2, p] + own_offset[2, p])         # eq. (23), row i: known part
     for j in range(nbh.w.shape[0]):                             # eqs. (18)-(19)
         w = nbh.w[j]
         e3 += w * (x - (nbh.state[j, p, STATE_X] - nbh.offset[j, 0, p]))
@@ -234,7 +234,8 @@ def ihsmc_robot(law, est, own, own_offset, nbh, out):
         k2, k3, s1, s2, s3 = _surfaces(gains, e1, e2, e3, e4)
         gamma = k3 * s_ii * b_x + b_th
         xi = xi_hat(est, p, e1, e2, e3, e4, s3, law.dt)
-        # Row i of eqs. (29)-(31) with the scalar Gamma_i (docs/design.md "IHSMC"):
+        # Row i of the stacked solve (`ihsmc_team_centralised`), scalar Gamma_i (docs/design.md
+        # "IHSMC", distributed form):
         u_eq = (k3 * (acc - s_ii * g_x) - k2 * e4 - gains[G_K1] * e2 - g_th
                 + th_ddot_ref) / gamma
         u_sw = -reaching_law(gains[G_K4], gains[G_K5], gains[G_WIDTH], s3) / gamma
@@ -303,7 +304,7 @@ def ihsmc_team_centralised(law, est, graph, inputs, out):
             for j in range(n):
                 gamma[i, j] = k3v[i] * S[i, j] * b_x[j]
             gamma[i, i] += gamma_b[i]
-        parts = np.linalg.solve(gamma, rhs)
+        parts = np.linalg.solve(gamma, rhs)                   # eqs. (29)-(31)
         for i in range(n):
             out.u[i, p] = parts[i, 0] + parts[i, 1] + parts[i, 2]
             d = out.diag[i, p]

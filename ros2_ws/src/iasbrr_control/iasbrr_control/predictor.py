@@ -12,8 +12,10 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""Delay compensation for the realtime controller: a Smith-predictor-like state predictor
-(ROS-free).
+"""
+Delay compensation for the realtime controller: a Smith-predictor-like state predictor.
+
+ROS-free.
 
 Every input carries the sim-time stamp of the period it belongs to, so the controller knows each
 input's age. A command issued at tick k acts on the plant ``d`` periods later (the forward
@@ -53,8 +55,12 @@ __all__ = ["StatePredictor", "extrapolate_state", "extrapolate_rows"]
 
 
 def extrapolate_state(state: np.ndarray, accel: np.ndarray, tau: float) -> np.ndarray:
-    """A robot's state (2, 4) moved ``tau`` seconds ahead at constant ball acceleration
-    ``accel`` (2,) and constant tilt rate. ``tau = 0`` returns an exact copy."""
+    """
+    Return a robot's state (2, 4) moved ``tau`` seconds ahead.
+
+    At constant ball acceleration ``accel`` (2,) and constant tilt rate. ``tau = 0`` returns an
+    exact copy.
+    """
     out = state.copy()
     if tau == 0.0:
         return out
@@ -65,8 +71,11 @@ def extrapolate_state(state: np.ndarray, accel: np.ndarray, tau: float) -> np.nd
 
 
 def extrapolate_rows(rows: np.ndarray, tau: float) -> np.ndarray:
-    """Rows ``[p, p', p'']`` (3, 2) of a reference or shift moved ``tau`` seconds ahead at
-    constant second derivative. ``tau = 0`` returns an exact copy."""
+    """
+    Return the rows ``[p, p', p'']`` (3, 2) of a reference or shift moved ``tau`` seconds ahead.
+
+    At constant second derivative. ``tau = 0`` returns an exact copy.
+    """
     out = np.array(rows, dtype=float, copy=True)
     if tau == 0.0:
         return out
@@ -76,7 +85,8 @@ def extrapolate_rows(rows: np.ndarray, tau: float) -> np.ndarray:
 
 
 class StatePredictor:
-    """Own-state predictor over input age plus forward delay, from the issued commands.
+    """
+    Own-state predictor over input age plus forward delay, from the issued commands.
 
     ``P_nom`` (2, N_PARAM) nominal planar parameters, ``dt`` the control period, ``substeps``
     RK4 sub-steps per period, ``cmd_delay`` the forward delay in periods (``None``: estimated),
@@ -113,9 +123,12 @@ class StatePredictor:
 
     # ------------------------------------------------------------------ bookkeeping
     def record(self, k: int, u: np.ndarray) -> None:
-        """The command this controller issued at tick ``k`` (after saturation). Ticks the
-        controller missed since the previous record keep the previous command, as the plant
-        does (zero-order hold)."""
+        """
+        Record the command this controller issued at tick ``k`` (after saturation).
+
+        Ticks the controller missed since the previous record keep the previous command, as the
+        plant does (zero-order hold).
+        """
         h = self.history
         if self._last_k >= 0:
             for i in range(max(self._last_k + 1, k - h + 1), k):
@@ -126,11 +139,11 @@ class StatePredictor:
         self._last_k = max(self._last_k, k)
 
     def observe_age(self, age: int) -> None:
-        """Age (periods) of the own state used at this tick: feeds the forward-delay estimate."""
+        """Record the age (periods) of the own state used at this tick (the delay estimate)."""
         self.ages.append(max(0, int(age)))
 
     def cmd_delay(self) -> int:
-        """The forward delay in periods: given, or 1 + median recent own-state age."""
+        """Return the forward delay in periods: given, or 1 + median recent own-state age."""
         if self.fixed_delay is not None:
             return self.fixed_delay
         if not self.ages:
@@ -138,18 +151,25 @@ class StatePredictor:
         return 1 + int(np.median(np.fromiter(self.ages, dtype=float)))
 
     def applied(self, j: int, delay: int) -> np.ndarray:
-        """The command the plant held in period ``j`` if commands take ``delay`` periods:
-        the one issued at ``j - delay``, the latest one if that is still to come, zero before
-        the first command (or beyond the history)."""
+        """
+        Return the command the plant held in period ``j`` if commands take ``delay`` periods.
+
+        The one issued at ``j - delay``, the latest one if that is still to come, zero before
+        the first command (or beyond the history).
+        """
         i = min(j - delay, self._last_k)
         if i < 0 or self.issued[i % self.history] != i:
             return np.zeros(2)
         return self.u[i % self.history]
 
     def observe(self, state: np.ndarray, k_s: int, delay: int) -> None:
-        """A new measurement of the own state (start of period ``k_s``): updates the filtered
-        model residual from the nominal prediction out of the previous measurement (per
-        period, averaged over a gap of lost messages). Repeated or older stamps are ignored."""
+        """
+        Take a new measurement of the own state (start of period ``k_s``).
+
+        Updates the filtered model residual from the nominal prediction out of the previous
+        measurement (per period, averaged over a gap of lost messages). Repeated or older
+        stamps are ignored.
+        """
         if self._last is not None and k_s <= self._last[0]:
             return
         if self._last is not None and self.residual_gain > 0.0:
@@ -162,10 +182,13 @@ class StatePredictor:
 
     # ------------------------------------------------------------------ prediction
     def predict(self, state: np.ndarray, k_s: int, k_target: int, delay: int) -> np.ndarray:
-        """The own state (2, 4) at the start of period ``k_target`` from the state measured at
-        the start of period ``k_s``, integrating the nominal model over every period in
-        between with the command applied in it, plus the filtered residual.
-        ``k_target <= k_s`` returns a copy."""
+        """
+        Return the own state (2, 4) at the start of period ``k_target``.
+
+        From the state measured at the start of period ``k_s``, integrating the nominal model
+        over every period in between with the command applied in it, plus the filtered
+        residual. ``k_target <= k_s`` returns a copy.
+        """
         return self._integrate(state, k_s, k_target, delay, self.residual)
 
     def _integrate(self, state, k_from, k_to, delay, residual) -> np.ndarray:

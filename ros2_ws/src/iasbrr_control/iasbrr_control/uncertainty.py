@@ -12,7 +12,8 @@
 # See the License for the specific language governing permissions and
 # limitations under the License.
 
-"""The lumped uncertainty xi each control law's estimate cancels: the ground truth of the learner.
+"""
+The lumped uncertainty xi each control law's estimate cancels: the ground truth of the learner.
 
 The simulator knows the true plant, so it knows what the controller's nominal model (paper
 eq. 1) misses in each row, ``d_theta = theta''_true - (g_theta + b_theta u)`` and
@@ -48,11 +49,13 @@ __all__ = ["lumped", "slot_weights", "xi_true"]
 
 def slot_weights(law: str, gains: np.ndarray, S: np.ndarray, diag: np.ndarray,
                  centralised: bool = False) -> np.ndarray:
-    """Weights ``w`` (N, n, 2) of the ``d_x`` row for every logged step, robot and plane, or,
-    for the centralised IHSMC, the matrices (N, n, n, 2) applied to the team's ``d_x``.
+    """
+    Return the weights ``w`` (N, n, 2) of the ``d_x`` row per logged step, robot and plane.
 
+    For the centralised IHSMC, the matrices (N, n, n, 2) applied to the team's ``d_x``.
     law: ``"ihsmc"`` or ``"bsmc"``; gains: the law's gain array (`IhsmcGains.as_array`);
-    S = L + B; diag (N, n, 2, N_DIAG) the logged diagnostics (for the sign of k3)."""
+    S = L + B; diag (N, n, 2, N_DIAG) the logged diagnostics (for the sign of k3).
+    """
     steps, n = diag.shape[:2]
     if law != "ihsmc":
         return np.zeros((steps, n, 2))
@@ -66,7 +69,7 @@ def slot_weights(law: str, gains: np.ndarray, S: np.ndarray, diag: np.ndarray,
 
 def xi_true(law: str, gains: np.ndarray, S: np.ndarray, diag: np.ndarray,
             residual: np.ndarray, centralised: bool = False) -> np.ndarray:
-    """The lumped uncertainty (N, n, 2) of the logged run; residual (N, n, 2, 2)."""
+    """Return the lumped uncertainty (N, n, 2) of the logged run; residual (N, n, 2, 2)."""
     w = slot_weights(law, gains, S, diag, centralised)
     if centralised:
         return residual[..., 0] + np.einsum("kijp,kjp->kip", w, residual[..., 1])
