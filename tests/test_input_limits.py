@@ -99,7 +99,7 @@ def test_a_size_beyond_its_limit_is_one_named_error(data, match):
 
 def test_initial_tilt_within_fall_limit_and_sizes_at_their_limits_parse():
     data = _with("robots.2.initial.tilt", [0.0, -0.49])
-    data["controller"]["orfbls"].update(n_rules=256, seed=LIMITS["seed"].maximum)
+    data["controller"]["orfbls"].update(n_rules=256)
     data["seed"] = LIMITS["seed"].maximum
     data["plant_substeps"] = LIMITS["substeps"].maximum
     sc = parse_scenario(data)

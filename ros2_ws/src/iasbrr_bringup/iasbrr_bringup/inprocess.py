@@ -180,58 +180,62 @@ def _run_chunk(k0, k1, noise, plant, ctrl, field, course, logs):
     st = plant.state
     law = ctrl.law
     dt = law.dt
+    p2m, tau_max = law.planar_to_motor, law.tau_max
+    f_static, leader_ref, obstacles = course.offsets, course.leader, course.obstacles
+    positions, shifts = field.positions, field.state
     n = st.shape[0]
     meas = np.empty_like(st)
     offsets = np.zeros((n, 3, 2))
     leader = np.empty((3, 2))
     inputs = TeamInputs(meas, offsets, leader)
     out = Command(np.zeros((n, 2)), np.zeros((n, 3)), np.zeros((n, 2, N_DIAG)))
-    u = out.u
+    u, motors = out.u, out.motors
     tau_ext = np.zeros((n, 2, 2))
     work = Rk4Work(np.empty_like(st), np.empty_like(st), np.empty_like(st), np.empty_like(st),
                    np.empty_like(st))
-    shifts = field.state
     for k in range(k0, k1):
         t = k * dt
         nk = noise[k - k0]
         for i in range(n):
             for p in range(2):
-                offsets[i, 0, p] = course.offsets[i, p]
+                offsets[i, 0, p] = f_static[i, p]
                 offsets[i, 1, p] = 0.0
                 offsets[i, 2, p] = 0.0
                 for j in range(4):
                     meas[i, p, j] = st[i, p, j] + nk[i, p, j]
-        leader[:] = course.leader[k]
+        leader[:] = leader_ref[k]
         if field.strategy >= 0:
             if k > 0:       # the field reacts to the previous period's measurements
-                field_step(field.strategy, course.leader[k - 1, 0], field.positions,
-                           course.obstacles[k - 1], field.radii, field.params, dt, shifts)
+                field_step(field.strategy, leader_ref[k - 1, 0], positions, obstacles[k - 1],
+                           field.radii, field.params, dt, shifts)
             for i in range(n):
-                field.positions[i, 0] = meas[i, 0, STATE_X]
-                field.positions[i, 1] = meas[i, 1, STATE_X]
+                positions[i, 0] = meas[i, 0, STATE_X]
+                positions[i, 1] = meas[i, 1, STATE_X]
             leader += shifts.leader_filter        # eq. (42), with the filtered shifts
             for i in range(n):
                 offsets[i] += shifts.robot_filters[i]
         team_control(ctrl, inputs, k == 0, out)
         for i in range(n):      # the plant's own limit
-            saturate_planar(u[i], law.planar_to_motor[i], law.tau_max[i], out.motors[i])
+            saturate_planar(u[i], p2m[i], tau_max[i], motors[i])
         logs.state[k] = st
         logs.u[k] = u
-        logs.motors[k] = out.motors
+        logs.motors[k] = motors
         logs.diag[k] = out.diag
         logs.leader[k] = leader
+        log_ref, log_target = logs.reference, logs.target
         for i in range(n):
             for p in range(2):
-                logs.reference[k, i, p] = leader[0, p] + offsets[i, 0, p]
-                logs.target[k, i, p] = course.leader[k, 0, p] + course.offsets[i, p]
+                log_ref[k, i, p] = leader[0, p] + offsets[i, 0, p]
+                log_target[k, i, p] = leader_ref[k, 0, p] + f_static[i, p]
         disturbance_torques(t, plant.pulses, 0, tau_ext)
         team_model_residual(plant.params, law.P_nom, plant.gyro, st, u, tau_ext,
                             logs.residual[k])
         team_rk4(plant.params, plant.gyro, st, u, tau_ext, dt, plant.substeps, work)
+        fall_limit = plant.fall_limit
         for i in range(n):
             for p in range(2):
                 th = st[i, p, STATE_THETA]
-                if not (abs(th) < plant.fall_limit):        # also catches NaN
+                if not (abs(th) < fall_limit):        # also catches NaN
                     return k + 1
     return k1
 

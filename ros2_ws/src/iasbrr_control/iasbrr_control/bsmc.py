@@ -60,11 +60,11 @@ from iasbrr_sim.omniwheel import saturate_planar
 
 from .ihsmc import (D_E1, D_E2, D_E3, D_E4, D_GAMMA, D_S1, D_S2, D_S3, D_U, D_UEQ, D_USW, D_UXI,
                     D_XI, formation_errors, own_weight, reaching_law)
-from .lean import NB_ACCEL, command_filter, lean_map, lean_reference
+from .lean import NB_ACCEL, check_nb_accel, command_filter, lean_map, lean_reference
 from .learners import xi_hat
 from .orfbls import is_real
 
-__all__ = ["BsmcGains", "bsmc_robot", "check_nb_accel", "lean_map"]
+__all__ = ["BsmcGains", "bsmc_robot", "lean_map"]
 
 B_C1, B_C2, B_C3, B_K4, B_K5, B_WIDTH, B_TILT_MAX, B_OMEGA_F, B_NB, B_NB_TAU = range(10)
 
@@ -102,15 +102,6 @@ class BsmcGains:
         return np.array([self.c1, self.c2, self.c3, self.k4, self.k5, self.sgn_width,
                          self.tilt_max, self.filter_omega, NB_ACCEL[self.nb_accel],
                          self.nb_accel_tau], dtype=np.float64)
-
-
-def check_nb_accel(source, tau, where: str) -> None:
-    """Check the neighbour-acceleration options of a law's gains (shared by both laws)."""
-    if source not in NB_ACCEL:
-        raise ValueError(f"{where}.nb_accel: unknown source {source!r}; choose one of "
-                         f"{', '.join(NB_ACCEL)}")
-    if not (is_real(tau) and np.isfinite(tau) and tau >= 0):
-        raise ValueError(f"{where}.nb_accel_tau: must be a finite number >= 0, got {tau!r}")
 
 
 @numba.njit(cache=True)

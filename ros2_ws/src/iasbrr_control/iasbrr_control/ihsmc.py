@@ -66,7 +66,7 @@ import numpy as np
 from iasbrr_sim.model import STATE_OMEGA, STATE_THETA, STATE_V, STATE_X, planar_bg
 from iasbrr_sim.omniwheel import saturate_planar
 
-from .lean import NB_ACCEL, command_filter, lean_reference
+from .lean import NB_ACCEL, check_nb_accel, command_filter, lean_reference
 from .learners import robot_estimator, xi_hat
 from .orfbls import is_real
 
@@ -123,13 +123,7 @@ class IhsmcGains:
                              f"{', '.join(LEAN_REFERENCES)}")
         if self.tilt_max >= 0.5 * np.pi:
             raise ValueError("controller.gains.tilt_max: must be below pi/2 rad")
-        if self.nb_accel not in NB_ACCEL:
-            raise ValueError(f"controller.gains.nb_accel: unknown source {self.nb_accel!r}; "
-                             f"choose one of {', '.join(NB_ACCEL)}")
-        if not (is_real(self.nb_accel_tau) and np.isfinite(self.nb_accel_tau)
-                and self.nb_accel_tau >= 0):
-            raise ValueError(f"controller.gains.nb_accel_tau: must be a finite number >= 0, "
-                             f"got {self.nb_accel_tau!r}")
+        check_nb_accel(self.nb_accel, self.nb_accel_tau, "controller.gains")
 
     def as_array(self) -> np.ndarray:
         return np.array([self.k1, self.k2, self.k3, self.k4, self.k5, self.sgn_width,
@@ -197,11 +191,12 @@ def formation_errors(p, own, own_offset, nbh):
         e3 = pin * (x - leader[0, p])
         e4 = pin * (v - leader[1, p])
         acc = pin * (leader[2, p] + own_offset[2, p])         # eq. (23), row i: known part
-    for j in range(nbh.w.shape[0]):                             # eqs. (18)-(19)
-        w = nbh.w[j]
-        e3 += w * (x - (nbh.state[j, p, STATE_X] - nbh.offset[j, 0, p]))
-        e4 += w * (v - (nbh.state[j, p, STATE_V] - nbh.offset[j, 1, p]))
-        acc += w * (nbh.accel[j, p] + own_offset[2, p] - nbh.offset[j, 2, p])
+    nb_w, nb_state, nb_accel, nb_offset = nbh.w, nbh.state, nbh.accel, nbh.offset
+    for j in range(nb_w.shape[0]):                              # eqs. (18)-(19)
+        w = nb_w[j]
+        e3 += w * (x - (nb_state[j, p, STATE_X] - nb_offset[j, 0, p]))
+        e4 += w * (v - (nb_state[j, p, STATE_V] - nb_offset[j, 1, p]))
+        acc += w * (nb_accel[j, p] + own_offset[2, p] - nb_offset[j, 2, p])
     return e3, e4, acc
 
 

@@ -39,12 +39,23 @@ import numpy as np
 
 from iasbrr_sim.model import STATE_THETA, STATE_V, planar_bg
 
-__all__ = ["NB_ACCEL", "lean_map", "lean_reference", "command_filter", "neighbour_accel",
-           "neighbour_accel_update"]
+from .orfbls import is_real
+
+__all__ = ["NB_ACCEL", "check_nb_accel", "lean_map", "lean_reference", "command_filter",
+           "neighbour_accel", "neighbour_accel_update"]
 
 NB_ACCEL = {"difference": 0, "filtered": 1, "lean": 2}
 NB_DIFFERENCE, NB_FILTERED, NB_LEAN = range(3)
 _LEAN_STEP = 1e-3          # [rad] central difference for kappa
+
+
+def check_nb_accel(source, tau, where: str) -> None:
+    """Check the neighbour-acceleration options of a law's gains (shared by both laws)."""
+    if source not in NB_ACCEL:
+        raise ValueError(f"{where}.nb_accel: unknown source {source!r}; choose one of "
+                         f"{', '.join(NB_ACCEL)}")
+    if not (is_real(tau) and np.isfinite(tau) and tau >= 0):
+        raise ValueError(f"{where}.nb_accel_tau: must be a finite number >= 0, got {tau!r}")
 
 
 @numba.njit(cache=True)

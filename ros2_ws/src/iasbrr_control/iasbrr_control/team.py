@@ -80,16 +80,15 @@ def team_distributed(ctrl, inputs, first, out):
     ``first``; inputs: `bundles.TeamInputs`; out: the team `bundles.Command`.
     """
     law = ctrl.law
-    graph = ctrl.graph
-    memory = ctrl.memory
-    meas = inputs.meas
-    offsets = inputs.offsets
+    A, b = ctrl.graph.A, ctrl.graph.b
+    v_prev, accel = ctrl.memory
+    meas, offsets, leader = inputs
     n = meas.shape[0]
     options = nb_accel_options(law.code, law.gains)
     periods = 0 if first else 1
     for j in range(n):          # what every controller listening to j estimates, alike
-        neighbour_accel_update(options, periods, law.dt, meas[j], memory.v_prev[j],
-                               memory.accel[j], law.P_nom[j])
+        neighbour_accel_update(options, periods, law.dt, meas[j], v_prev[j], accel[j],
+                               law.P_nom[j])
     nb_w = np.empty(n)
     nb_state = np.empty((n, 2, N_STATE))
     nb_accel = np.empty((n, 2))
@@ -97,15 +96,14 @@ def team_distributed(ctrl, inputs, first, out):
     for i in range(n):
         k = 0
         for j in range(n):
-            if graph.A[i, j] > 0.0:
-                nb_w[k] = graph.A[i, j]
+            if A[i, j] > 0.0:
+                nb_w[k] = A[i, j]
                 nb_state[k] = meas[j]
                 for p in range(2):
-                    nb_accel[k, p] = memory.accel[j, p]
+                    nb_accel[k, p] = accel[j, p]
                 nb_offset[k] = offsets[j]
                 k += 1
-        nbh = Neighbourhood(graph.b[i], inputs.leader, nb_w[:k], nb_state[:k], nb_accel[:k],
-                            nb_offset[:k])
+        nbh = Neighbourhood(b[i], leader, nb_w[:k], nb_state[:k], nb_accel[:k], nb_offset[:k])
         robot_law(_robot_law(law, i), robot_estimator(ctrl.est, i), meas[i], offsets[i], nbh,
                   Command(out.u[i], out.motors[i], out.diag[i]))
 
