@@ -11,7 +11,6 @@
   <exec_depend>iasbrr_sim</exec_depend>
   <exec_depend>iasbrr_control</exec_depend>
   <exec_depend>formation_leader</exec_depend>
-  <exec_depend>obstacle_field</exec_depend>
   <exec_depend>iasbrr_recording</exec_depend>
   <exec_depend>iasbrr_bringup</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>

@@ -135,9 +135,9 @@ class Tapes:
 def summarise(tapes: Tapes, *, scenario: str, controller: str, mode: str,
               names: tuple[str, ...], steps: int, wall_time_s: float,
               fell: bool) -> dict[str, Any]:
-    """The ``--json`` object of a run (the contract shared by every command)."""
+    """Return the ``--json`` object of a run (the contract shared by every command)."""
     t, position, reference, target, tilt, u = (tapes.t, tapes.position, tapes.reference,
-                                                tapes.target, tapes.tilt, tapes.u)
+                                               tapes.target, tapes.tilt, tapes.u)
     obstacles, obstacle_radii = tapes.obstacles, tapes.obstacle_radii
     e = position - reference
     per_robot = {k: v.sum(axis=1) for k, v in {**indexes(t, e), **smoothness(t, u)}.items()}

@@ -77,10 +77,12 @@ class Disturbance:
 
 @dataclass(frozen=True)
 class Uncertainty:
-    """How the true plant differs from the nominal one (relative variations are fractions).
+    """
+    How the true plant differs from the nominal one (relative variations are fractions).
 
     As ROS parameters (`iasbrr_common.params.flatten`) every field is one parameter but
-    ``UNCERTAINTY_JSON``, which travels as one JSON string per robot."""
+    ``UNCERTAINTY_JSON``, which travels as one JSON string per robot.
+    """
 
     body_mass: float = 0.0
     ball_mass: float = 0.0

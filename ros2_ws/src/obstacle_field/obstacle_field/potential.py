@@ -72,6 +72,7 @@ import numpy as np
 
 from iasbrr_common.validate import at_most, checked_keys, non_negative, number, positive, vec2
 
+
 class FieldState(NamedTuple):
     """What :func:`field_step` advances: the shift filters and the last raw shifts."""
 
@@ -351,6 +352,7 @@ def field_step(strategy_code, leader_pos, robot_positions, obstacle_centres, obs
         Step [s].
     state : FieldState
         The filters (updated in place) and the raw shifts (overwritten).
+
     """
     robot_filters, leader_filter, robot_raw_out, leader_raw_out = state
     if strategy_code != STRATEGY_FORMATION and strategy_code != STRATEGY_INDEPENDENT:
