@@ -69,11 +69,12 @@ class ProgressNode:
         print(f"t = {self.sim_time:7.2f} / {self.duration:.2f} s   real-time factor "
               f"{rtf:6.2f}x", end=end, file=sys.stderr, flush=True)
 
-    def others(self, wait_s: float = 1.0) -> list[str]:
+    def others(self, wait_s: float = 2.0) -> list[str]:
         """
         Return the nodes already in this domain, after discovering for ``wait_s`` wall seconds.
 
-        Hidden nodes, such as the ros2 CLI daemon, are left out.
+        Hidden nodes, such as the ros2 CLI daemon, are left out. Discovery of a participant
+        takes a few of its announcements; on a loaded 2-core machine 1 s was seen to miss one.
         """
         deadline = time.monotonic() + wait_s
         while time.monotonic() < deadline:
