@@ -29,7 +29,8 @@ from iasbrr_bringup.inprocess import simulate, summary
 from iasbrr_bringup.scenario import load_scenario, shipped_scenarios
 
 ROOT = Path(__file__).resolve().parents[1]
-NOT_RESULTS = {"wall_time_s", "compute_us_per_step", "real_time_factor", "mode", "realtime"}
+NOT_RESULTS = {"wall_time_s", "compute_us_per_step", "real_time_factor", "mode", "realtime",
+               "figures"}   # timings, and the temporary paths of the figures
 
 
 def _sha(a) -> str:
