@@ -44,7 +44,7 @@ record``. Without any `load_bag` still works (robot order sorted, control rate f
 stamps), but `run_result` raises `AnalysisError` naming what is missing.
 
 `run_result` rebuilds the `RunResult` that `run_logs.result_from_logs` assembles from the
-nodes' run logs, with the same array operations, so `reference.summary` gives the same numbers
+nodes' run logs, with the same array operations, so `inprocess.summary` gives the same numbers
 as the live run (``launch_formation.py --json``). Only ``wall_time_s`` cannot be the
 launcher's: it is the span of the messages' publish times (the publishers' wall clock), i.e.
 the run without process start-up.
@@ -101,7 +101,7 @@ class AnalysisError(ScenarioError):
     """
     A bag or run folder that cannot be analysed (one line, names what is missing).
 
-    A `ScenarioError`, so `cli.run_main` turns it into one stderr line and exit code 2.
+    A `ScenarioError`, so `console.run_main` turns it into one stderr line and exit code 2.
     """
 
 
