@@ -81,7 +81,6 @@ Behaviour
 from __future__ import annotations
 
 import collections
-import json
 import re
 import signal
 import struct
@@ -100,6 +99,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock as ClockMsg
 
+from iasbrr_common.params import from_json
 from iasbrr_common.ros_io import qos_profile
 from iasbrr_common.topics import PROGRESS_QOS, PROGRESS_TOPIC, is_hidden
 
@@ -133,10 +133,7 @@ def _custom_data(text: str) -> dict[str, str]:
 
     rosbag2's metadata holds a string-to-string map.
     """
-    try:
-        value = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise ValueError(f'custom_data: not valid JSON ({exc.msg})') from None
+    value = from_json(text, 'custom_data')
     if not isinstance(value, dict) or not all(isinstance(v, str) for v in value.values()):
         raise ValueError('custom_data: must be a JSON object of text values')
     return value
