@@ -1,11 +1,15 @@
 #!/usr/bin/env python3
-"""Tune every control law's gains with the same procedure and budget (`iasbrr_studies.tuning`).
+"""Tune every controller's gains with the same procedure and budget (`iasbrr_studies.tuning`).
 
-    scripts/tune.py [--laws ihsmc,bsmc] [--budget N] [--seed S] [--out DIR]
+    scripts/tune.py [--controllers a,b] [--budget N] [--rounds R] [--seed S] [--jobs J]
+        [--resume DIR] [--out DIR]
 
-Writes ``DIR/<law>.yaml`` (default: the package's config/tuned folder, which
-`scripts/compare.py` reads for every controller of that law) and prints one line per
-evaluation on stderr.
+Writes ``DIR/<controller>.yaml`` (default: the package's config/tuned folder, which
+`scripts/compare.py` and `scripts/robustness.py` read) and prints one line per evaluation on
+stderr. ``--jobs`` tunes that many controllers at once (one process each); the results do not
+depend on it. ``--resume DIR`` goes on from the tuned files in DIR with ``--rounds`` more
+rounds (the same search as running all rounds at once, up to the files' 6-digit
+gains).
 """
 
 from __future__ import annotations
@@ -14,42 +18,61 @@ import argparse
 import math
 import sys
 import time
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
-from iasbrr_studies.cases import TASKS, TUNABLE, tuned_dir
-from iasbrr_studies.tuning import DEFAULT_BUDGET, save_tuned, tune
+from iasbrr_bringup.scenario import ScenarioError
+from iasbrr_studies.cases import TASKS, controllers, parse_list, tuned_dir
+from iasbrr_studies.tuning import DEFAULT_BUDGET, load_record, save_tuned, tune
+
+
+def _tune_one(name: str, budget: int, rounds: int, seed: int, resume: Path | None,
+              out: Path) -> str:
+    start = time.perf_counter()
+
+    def report(i, trial, best):
+        mark = "*" if trial is best else " "
+        score = "fell/refused: " + trial.note if not math.isfinite(trial.score) else \
+            f"{trial.score:+.4f}"
+        print(f"{name} {i + 1:3d}/{budget} {mark} {score}  best {best.score:+.4f}  "
+              f"{time.perf_counter() - start:6.1f} s", file=sys.stderr, flush=True)
+
+    record = None if resume is None else load_record(name, resume)
+    history = tune(name, budget=budget, seed=seed, rounds=rounds, resume=record,
+                   progress=report)
+    return str(save_tuned(name, history, out, seed=seed, tasks=TASKS, rounds=rounds,
+                          resumed=record))
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--laws", default=",".join(TUNABLE),
-                        help="comma-separated control laws (default: all)")
+    parser.add_argument("--controllers", default=None,
+                        help="comma-separated controllers (default: all)")
     parser.add_argument("--budget", type=int, default=DEFAULT_BUDGET,
-                        help="evaluations per controller (each runs every task)")
+                        help="evaluations per controller and round (each runs every task and "
+                             "the gate)")
+    parser.add_argument("--rounds", type=int, default=1, help="rounds of the search")
+    parser.add_argument("--resume", type=Path, default=None,
+                        help="go on from the tuned files in this folder")
     parser.add_argument("--seed", type=int, default=0,
                         help="seed of the random search (recorded in the tuned file)")
+    parser.add_argument("--jobs", type=int, default=1, help="controllers tuned at once")
     parser.add_argument("--out", type=Path, default=None, help="folder for the tuned files")
     args = parser.parse_args(argv)
-    names = [c for c in args.laws.split(",") if c]
-    unknown = [c for c in names if c not in TUNABLE]
-    if unknown or args.budget < 1:
-        problem = f"unknown law {unknown[0]}" if unknown else "budget must be >= 1"
-        print(f"tune.py: error: {problem}; laws: {', '.join(TUNABLE)}", file=sys.stderr)
+    try:
+        names = parse_list(args.controllers, controllers(), "controllers")
+    except ScenarioError as exc:
+        print(f"tune.py: error: {exc}", file=sys.stderr)
+        return 2
+    if args.budget < 2 or args.rounds < 1 or args.jobs < 1:
+        print("tune.py: error: --budget must be >= 2, --rounds and --jobs >= 1", file=sys.stderr)
         return 2
     out = args.out or tuned_dir()
-    for name in names:
-        start = time.perf_counter()
-
-        def report(i, trial, best, name=name):
-            mark = "*" if trial is best else " "
-            score = "fell/refused: " + trial.note if not math.isfinite(trial.score) else \
-                f"{trial.score:+.4f}"
-            print(f"{name} {i + 1:3d}/{args.budget} {mark} {score}  best {best.score:+.4f}  "
-                  f"{time.perf_counter() - start:6.1f} s", file=sys.stderr, flush=True)
-
-        history = tune(name, budget=args.budget, seed=args.seed, progress=report)
-        path = save_tuned(name, history, out, seed=args.seed, tasks=TASKS)
-        print(f"{name}: {path}", flush=True)
+    with ProcessPoolExecutor(max_workers=args.jobs) as pool:
+        futures = {name: pool.submit(_tune_one, name, args.budget, args.rounds, args.seed,
+                                     args.resume, out) for name in names}
+        for name, future in futures.items():
+            print(f"{name}: {future.result()}", flush=True)
     return 0
 
 

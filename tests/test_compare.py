@@ -19,7 +19,7 @@ from iasbrr_studies import robustness as rob
 from iasbrr_bringup.metrics import NAMES as INDEXES, SMOOTHNESS
 from iasbrr_bringup.inprocess import build_setup, simulate
 from iasbrr_studies.cases import controller_overrides
-from iasbrr_bringup.scenario import ScenarioError, load_scenario
+from iasbrr_bringup.scenario import CONTROLLERS, ScenarioError, load_scenario
 from iasbrr_sim.plant import true_params
 
 from _infra import ROOT
@@ -83,7 +83,8 @@ def test_csv_and_markdown_hold_the_table(compare_run):
             assert float(r[key]) == j[key]                      # repr round-trips exactly
         assert r["fell"] == "False"
     md = (out / "table.md").read_text()
-    lines = [ln for ln in md.splitlines() if ln.startswith("| ")]
+    table_md, won_md = md.split("Table I cells won")
+    lines = [ln for ln in table_md.splitlines() if ln.startswith("| ")]
     assert all(k in lines[0] for k in INDEXES) and "µs" in lines[0]
     body = lines[1:]
     assert len(body) == len(table)
@@ -99,6 +100,10 @@ def test_csv_and_markdown_hold_the_table(compare_run):
                 cell = line.strip("|").split("|")[col].strip()
                 assert cell.startswith("**") == (j[key] <= low * (1 + 1e-12)), (task, key, cell)
     assert "sum over robots" in md                  # the aggregation is stated next to it
+    won = json.loads(proc.stdout)["cells_won"]
+    for name, w in won.items():
+        assert f"| {name} | {CONTROLLERS[name].law} | {w['best']} | {w['beats_other_law']} |" \
+            in won_md
 
 
 def test_figures_written(compare_run):
@@ -126,17 +131,35 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path, args, key):
 
 
 def test_best_marks_skip_fallen_runs_and_keep_ties():
-    rows = [{"task": "p2p", "controller": c, "ISE": v, "IAE": 1.0, "ITAE": 1.0, "ITSE": 1.0,
-             "compute_us_per_step": w} for c, v, w in
-            (("a", 2.0, 5.0), ("b", 3.0, 1.0), ("c", 0.1, 0.5))]
-    marks = cmp.best_marks(rows, {("p2p", "c"): True})
-    assert ("p2p", "a", "ISE") in marks and ("p2p", "c", "ISE") not in marks
-    assert ("p2p", "b", "compute_us_per_step") in marks
-    assert {("p2p", "a", "IAE"), ("p2p", "b", "IAE")} <= marks       # tie: both bold
-    md = cmp.table_markdown(rows, [{"task": "p2p", "controller": c, "fell": c == "c",
+    a, b, c = "ihsmc", "bsmc", "orfbls_ihsmc"
+    rows = [{"task": "p2p", "controller": n, "ISE": v, "IAE": 1.0, "ITAE": 1.0, "ITSE": 1.0,
+             "compute_us_per_step": w} for n, v, w in
+            ((a, 2.0, 5.0), (b, 3.0, 1.0), (c, 0.1, 0.5))]
+    marks = cmp.best_marks(rows, {("p2p", c): True})
+    assert ("p2p", a, "ISE") in marks and ("p2p", c, "ISE") not in marks
+    assert ("p2p", b, "compute_us_per_step") in marks
+    assert {("p2p", a, "IAE"), ("p2p", b, "IAE")} <= marks       # tie: both bold
+    md = cmp.table_markdown(rows, [{"task": "p2p", "controller": n, "fell": n == c,
                                     "sim_time_s": 0.4, "max_abs_tilt_rad": 0.1,
-                                    "final_formation_error_m": 0.01} for c in "abc"])
+                                    "final_formation_error_m": 0.01} for n in (a, b, c)])
     assert "yes (t = 0.40 s)" in md and "| **2** |" in md
+    assert "| ihsmc | ihsmc | 4 | 1 |" in md           # ties are best, not below the other law
+
+
+def test_cells_won_count_best_rows_and_wins_over_the_other_law():
+    def row(task, name, ise, iae):
+        return {"task": task, "controller": name, "ISE": ise, "IAE": iae, "ITAE": 1.0,
+                "ITSE": 1.0}
+    rows = [row("p2p", "ihsmc", 1.0, 3.0), row("p2p", "ihsmc_ff", 2.0, 1.0),
+            row("p2p", "bsmc", 1.5, 2.0), row("line", "ihsmc", 9.0, 9.0),
+            row("line", "ihsmc_ff", 0.5, 0.5), row("line", "bsmc", 1.0, 1.0)]
+    won = cmp.cells_won(rows, {("line", "ihsmc_ff"): True})
+    # p2p: ihsmc lowest ISE, ihsmc_ff lowest IAE, ITAE and ITSE tied by all three (a tie is
+    # lowest for each, below nobody). line: ihsmc_ff fell, so it wins nothing there and is
+    # not counted against the others; bsmc is lowest on ISE and IAE, tied on ITAE, ITSE.
+    assert won["ihsmc"] == {"best": 3 + 2, "beats_other_law": 1}
+    assert won["ihsmc_ff"] == {"best": 3, "beats_other_law": 1}
+    assert won["bsmc"] == {"best": 2 + 4, "beats_other_law": 2}
 
 
 def test_controller_cost_counts_the_learner():

@@ -197,7 +197,8 @@ def test_cli_json_contract_and_clean_exit(tmp_path):
     assert proc.returncode == 0, err
     report = json.loads(out)
     assert report["mode"] == "lockstep" and report["steps"] == 300
-    assert set(report["metrics"]) == {"ISE", "IAE", "ITAE", "ITSE", "effort", "chattering"}
+    assert set(report["metrics"]) == {"ISE", "IAE", "ITAE", "ITSE", "effort", "chattering",
+                                        "chattering_hf"}
     assert len(report["estimation"]["robots"]) == 3 and "r2_mean" in report["estimation"]
     assert [r["name"] for r in report["robots"]] == ["robot_1", "robot_2", "robot_3"]
 

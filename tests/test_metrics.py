@@ -17,6 +17,18 @@ def test_effort_and_chattering_of_known_signals():
     assert ramp["chattering"][0] == pytest.approx(2.0)
 
 
+def test_chattering_hf_keeps_the_chatter_and_drops_the_manoeuvre():
+    t = np.arange(0.0, 4.0, 0.001)
+    move = 3.0 * np.sin(2 * np.pi * 0.5 * t)             # a 0.5 Hz torque profile
+    chatter = 0.05 * np.sign(np.sin(2 * np.pi * 100 * t + 0.1))
+    m = smoothness(t, np.stack([move, move + chatter, 0 * t], axis=1))
+    assert m["chattering"][0] == pytest.approx(4 * 2 * 3.0, rel=1e-3)   # 2 periods, 4 x 3 N m
+    assert m["chattering_hf"][0] < 0.01 * m["chattering"][0]          # the manoeuvre: ~0
+    flips = 0.1 * 2 * 100 * 4                                         # 800 flips of 0.1 N m
+    assert m["chattering_hf"][1] == pytest.approx(flips, rel=0.05)
+    assert m["chattering_hf"][2] == 0.0
+
+
 def test_summary_sums_smoothness_over_planes_and_robots():
     t = np.arange(100) * 0.01
     zeros = np.zeros((100, 2, 2))

@@ -353,7 +353,8 @@ def test_cli_short_run_prints_one_json_object():
     assert report["sim_time_s"] == pytest.approx(0.5)
     assert report["steps"] == 500
     assert report["wall_time_s"] > 0 and report["real_time_factor"] > 0
-    assert set(report["metrics"]) == {"ISE", "IAE", "ITAE", "ITSE", "effort", "chattering"}
+    assert set(report["metrics"]) == {"ISE", "IAE", "ITAE", "ITSE", "effort", "chattering",
+                                        "chattering_hf"}
     assert report["estimation"]["robots"][0]["x"].keys() == {"r2", "nrmse", "corr"}
     assert all(isinstance(v, float) and v >= 0 for v in report["metrics"].values())
     assert report["fell"] is False

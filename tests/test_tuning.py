@@ -7,24 +7,28 @@ import sys
 import pytest
 
 from iasbrr_bringup.scenario import load_scenario
-from iasbrr_studies.cases import TUNABLE, controller_overrides, load_tuned, tuned_dir
-from iasbrr_studies.tuning import TUNED_ON, objective, save_tuned, tune
+from iasbrr_studies.cases import TUNABLE, controller_overrides, load_tuned, tuned_space
+from iasbrr_studies.tuning import GATE, load_record, objective, save_tuned, tune
 from iasbrr_control.laws import CONTROLLERS
 
 from _infra import ROOT
 
 
-def test_every_law_has_a_tuning_space_of_real_gain_fields():
+def test_every_controller_searches_its_laws_gains_but_those_its_design_fixes():
     sc = load_scenario("p2p")
-    for spec in CONTROLLERS.values():
-        section, names = TUNABLE[spec.law]
-        assert CONTROLLERS[TUNED_ON[spec.law]].law == spec.law
+    for name, spec in CONTROLLERS.items():
+        section, names = tuned_space(name)
+        assert section == TUNABLE[spec.law][0] and set(names) <= set(TUNABLE[spec.law][1])
         obj = sc.controller.gains if section == "gains" else getattr(sc.controller, section)
         assert all(isinstance(getattr(obj, n), float) for n in names)
+        fixed = spec.settings.get(section, {})
+        assert set(names) | (set(TUNABLE[spec.law][1]) & set(fixed)) == set(TUNABLE[spec.law][1])
+    assert "k5" not in tuned_space("orfbls_ihsmc_ff")[1]        # residual-sized by design
+    assert "k5" in tuned_space("orfbls_ihsmc_ff_k5")[1]
 
 
 def test_objective_is_the_mean_log_index_and_a_fall_is_infinite():
-    good = objective("bsmc", {}, tasks=("p2p",))
+    good = objective("bsmc_lean", {}, tasks=("p2p",))
     m = good.metrics["p2p"]
     assert good.score == pytest.approx(
         sum(math.log(m[k]) for k in ("ISE", "IAE", "ITAE", "ITSE")) / 4)
@@ -32,20 +36,29 @@ def test_objective_is_the_mean_log_index_and_a_fall_is_infinite():
     assert fell.score == math.inf and "fell" in fell.note
 
 
+def test_the_gate_holds_sensor_noise_and_the_large_team():
+    assert ("team_12", "p2p") in GATE
+    assert {task for case, task in GATE if case == "noise"} == {"p2p", "line", "circle"}
+    # The BSMC's shipped gains pass the 3-robot tasks, but with sensor noise their differenced
+    # neighbour accelerations leave the formation far off: the gate refuses them.
+    refused = objective("bsmc", {}, tasks=("p2p",))
+    assert refused.metrics["p2p"] and refused.score == math.inf
+    assert refused.note.startswith("noise on p2p: final formation error")
+
+
 def test_search_is_seeded_starts_at_the_shipped_gains_and_keeps_the_best(tmp_path):
-    a = tune("bsmc", budget=3, seed=4, tasks=("p2p",))
-    b = tune("bsmc", budget=3, seed=4, tasks=("p2p",))
+    a = tune("bsmc_lean", budget=3, seed=4, tasks=("p2p",))
+    b = tune("bsmc_lean", budget=3, seed=4, tasks=("p2p",))
     assert [e.gains for e in a] == [e.gains for e in b]
     shipped = load_scenario("p2p").controller.bsmc
     assert a[0].gains == {n: getattr(shipped, n) for n in TUNABLE["bsmc"][1]}
-    path = save_tuned("bsmc", a, tmp_path, seed=4, tasks=("p2p",))
+    path = save_tuned("bsmc_lean", a, tmp_path, seed=4, tasks=("p2p",))
     best = min(a, key=lambda e: e.score)
-    for controller in ("bsmc", "bls_bsmc", "orbls_bsmc"):     # every controller of the law
-        section = load_tuned(controller, tmp_path)
-        assert section["name"] == controller
-        assert section["bsmc"] == pytest.approx(best.gains, rel=1e-5)
-        load_scenario("p2p", {"controller": section})      # the loader accepts it
-    assert path.name == "bsmc.yaml" and load_tuned("orfbls_ihsmc", tmp_path) is None
+    section = load_tuned("bsmc_lean", tmp_path)
+    assert section["name"] == "bsmc_lean"
+    assert section["bsmc"] == pytest.approx(best.gains, rel=1e-5)
+    load_scenario("p2p", {"controller": section})      # the loader accepts it
+    assert path.name == "bsmc_lean.yaml" and load_tuned("bsmc", tmp_path) is None
 
 
 def test_gains_the_loader_refuses_cost_no_evaluation():
@@ -55,23 +68,43 @@ def test_gains_the_loader_refuses_cost_no_evaluation():
     assert len(history) == 3 and all(e.metrics for e in history)
 
 
-def test_cli_refuses_unknown_law():
-    proc = subprocess.run([sys.executable, str(ROOT / "scripts" / "tune.py"), "--laws", "pid"],
-                          capture_output=True, text=True)
+def test_cli_refuses_unknown_controller():
+    proc = subprocess.run([sys.executable, str(ROOT / "scripts" / "tune.py"),
+                           "--controllers", "pid"], capture_output=True, text=True)
     assert proc.returncode == 2
-    assert proc.stderr.count("\n") == 1 and "unknown law pid" in proc.stderr
+    assert proc.stderr.count("\n") == 1 and "unknown name 'pid'" in proc.stderr
 
 
-def test_the_shipped_tuned_files_give_every_controller_its_laws_gains():
-    for law in TUNABLE:
-        assert (tuned_dir() / f"{law}.yaml").exists()
-    ihsmc = load_scenario("p2p", {"controller": controller_overrides("orfbls_ihsmc")})
-    bsmc = load_scenario("p2p", {"controller": controller_overrides("bls_bsmc")})
+def test_every_controller_ships_its_own_tuned_gains():
     shipped = load_scenario("p2p", {"controller": controller_overrides("orfbls_ihsmc",
                                                                        "shipped")})
-    assert ihsmc.controller.name == "orfbls_ihsmc" and bsmc.controller.name == "bls_bsmc"
-    assert ihsmc.controller.gains.k5 == load_tuned("ihsmc")["gains"]["k5"] != \
-        shipped.controller.gains.k5
-    assert bsmc.controller.bsmc.c3 == load_tuned("bsmc")["bsmc"]["c3"]
+    for name in CONTROLLERS:
+        tuned = load_tuned(name)
+        assert tuned is not None, name
+        section, names = tuned_space(name)
+        assert set(tuned[section]) == set(names)
+        sc = load_scenario("p2p", {"controller": controller_overrides(name)})
+        assert sc.controller.name == name
+        obj = sc.controller.gains if section == "gains" else sc.controller.bsmc
+        assert {n: getattr(obj, n) for n in names} == tuned[section]
+    ff = load_scenario("p2p", {"controller": controller_overrides("orfbls_ihsmc_ff")})
+    assert ff.controller.gains.k5 == CONTROLLERS["orfbls_ihsmc_ff"].settings["gains"]["k5"]
+    assert load_tuned("ihsmc")["gains"]["k5"] != shipped.controller.gains.k5
     with pytest.raises(ValueError, match="--gains"):
         controller_overrides("ihsmc", "best")
+
+
+def test_rounds_restart_around_the_best_and_resuming_gives_the_same_search(tmp_path):
+    both = tune("bsmc_lean", budget=2, rounds=2, seed=3, tasks=("p2p",))
+    assert len(both) == 4
+    first = tune("bsmc_lean", budget=2, seed=3, tasks=("p2p",))
+    assert [e.gains for e in first] == [e.gains for e in both[:2]]
+    save_tuned("bsmc_lean", first, tmp_path, seed=3, tasks=("p2p",))
+    record = load_record("bsmc_lean", tmp_path)
+    rest = tune("bsmc_lean", budget=2, seed=3, tasks=("p2p",), resume=record)
+    for a, b in zip(rest, both[2:], strict=True):        # the file keeps 6 digits
+        assert a.gains == pytest.approx(b.gains, rel=1e-5)
+    path = save_tuned("bsmc_lean", rest, tmp_path / "2", seed=3, tasks=("p2p",), resumed=record)
+    doc = load_record("bsmc_lean", tmp_path / "2")
+    assert doc["rounds"] == 2 and doc["budget"] == 4 and path.exists()
+    assert doc["best_score"] == pytest.approx(min(e.score for e in both), rel=1e-4)

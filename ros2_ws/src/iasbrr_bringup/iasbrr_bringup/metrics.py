@@ -26,7 +26,10 @@ number as ``METRICS_DEFINITION``):
 * tilt angles are reported apart (same four indexes on ``theta``, in rad);
 * smoothness of the command ``u`` (planar torques applied, N m): ``effort = int u^2 dt``
   (trapezoid) and ``chattering = sum_k |u_k+1 - u_k|``, the total variation ``int |du/dt| dt``
-  of the piecewise-constant command, summed like the others;
+  of the piecewise-constant command, summed like the others; ``chattering_hf`` the same total
+  variation of ``u`` less its centred moving average over ``CHATTER_WINDOW_S`` (what a
+  low-pass near 20 Hz would remove): the switching chatter without the manoeuvre's own
+  torque changes, which ``chattering`` also counts;
 * ``estimation``: how well the estimator's output ``xi_hat`` follows the lumped uncertainty
   ``xi_true`` it should cancel (`iasbrr_control.uncertainty`), after a warm-up (``ESTIMATION_
   WARMUP_S``), per robot and plane: ``r2 = 1 - mean((xi_hat - xi)^2) / var(xi)``,
@@ -49,9 +52,11 @@ METRICS_DEFINITION = (
     "shifts; ISE=int e^2, IAE=int |e|, ITAE=int t|e|, ITSE=int t e^2 dt (trapezoid, control "
     "rate, t from run start); robot value = sum of its 2 planes, team value = sum over robots; "
     "tilt indexes computed the same way on theta [rad]; effort=int u^2 dt [N^2 m^2 s], "
-    "chattering=sum |u_k+1 - u_k| [N m] on the applied planar torques, summed alike")
+    "chattering=sum |u_k+1 - u_k| [N m] on the applied planar torques, summed alike; "
+    "chattering_hf: the same on u minus its centred 50 ms moving average")
 NAMES = ("ISE", "IAE", "ITAE", "ITSE")
-SMOOTHNESS = ("effort", "chattering")
+SMOOTHNESS = ("effort", "chattering", "chattering_hf")
+CHATTER_WINDOW_S = 0.05
 ESTIMATION_WARMUP_S = 2.0
 ESTIMATION_DEFINITION = (
     "xi_hat against xi_true (the lumped uncertainty in the slot the estimate cancels) after "
@@ -70,13 +75,24 @@ def indexes(t: np.ndarray, e: np.ndarray) -> dict[str, np.ndarray]:
             "ITSE": np.trapezoid(tt * e ** 2, t, axis=0)}
 
 
+def _high_pass(t: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """``u`` less its centred moving average over `CHATTER_WINDOW_S` (where the window fits)."""
+    w = max(1, int(round(CHATTER_WINDOW_S / (t[1] - t[0]))))
+    if len(u) <= w:
+        return u
+    c = np.cumsum(np.concatenate([np.zeros((1,) + u.shape[1:]), u]), axis=0)
+    mean = (c[w:] - c[:-w]) / w                     # mean of u[k : k + w], k = 0 .. n - w
+    return u[w // 2: w // 2 + len(mean)] - mean
+
+
 def smoothness(t: np.ndarray, u: np.ndarray) -> dict[str, np.ndarray]:
-    """``effort`` and ``chattering`` of ``u`` (time on axis 0) for every trailing index."""
+    """`SMOOTHNESS` indexes of ``u`` (time on axis 0) for every trailing index."""
     if len(t) < 2:
         zero = np.zeros(u.shape[1:])
-        return {"effort": zero, "chattering": zero}
+        return {name: zero for name in SMOOTHNESS}
     return {"effort": np.trapezoid(u ** 2, t, axis=0),
-            "chattering": np.abs(np.diff(u, axis=0)).sum(axis=0)}
+            "chattering": np.abs(np.diff(u, axis=0)).sum(axis=0),
+            "chattering_hf": np.abs(np.diff(_high_pass(t, u), axis=0)).sum(axis=0)}
 
 
 def _fit(est: np.ndarray, truth: np.ndarray) -> dict[str, float]:

@@ -28,7 +28,7 @@ loader (`scenario.parse_scenario`), so only keys the loader knows are used:
 * ``robots`` / ``formation: {shape: triangle}`` (the loader's triangular lattice for any n) /
   ``graph`` (a binary spanning tree rooted at the pinned robot_1) for teams of 6 and 12.
 
-Tuned gains are one YAML file per law in this package's ``config/tuned`` (`tuning`).
+Tuned gains are one YAML file per controller in this package's ``config/tuned`` (`tuning`).
 """
 
 from __future__ import annotations
@@ -46,7 +46,8 @@ from formation_leader.trajectory import trajectory_from_dict, triangle_offsets
 from iasbrr_bringup.scenario import (CONTROLLERS, Scenario, ScenarioError, parse_scenario,
                                      scenario_dir)
 
-__all__ = ["TASKS", "controllers", "parse_list", "duration_overrides", "TUNABLE", "GAIN_SETS",
+__all__ = ["TASKS", "controllers", "parse_list", "duration_overrides", "TUNABLE", "tuned_space",
+           "GAIN_SETS",
            "tuned_dir", "load_tuned", "controller_overrides", "FRICTION_KEYS", "merge",
            "scenario_data", "uses_ihsmc_gains", "binary_tree_edges", "team_data", "PULSES",
            "NOISE", "Case", "CASES", "case_names", "find_case", "build_case"]
@@ -97,6 +98,19 @@ TUNABLE = {
 }
 
 
+def tuned_space(controller: str) -> tuple[str, tuple[str, ...]]:
+    """
+    Return (gains section, gains searched) of ``controller``.
+
+    Its law's `TUNABLE` space less the gains the controller's own settings fix
+    (`laws.Controller.settings`, e.g. a residual-sized ``k5``): those are part of its design.
+    """
+    spec = CONTROLLERS[controller]
+    section, names = TUNABLE[spec.law]
+    fixed = spec.settings.get(section, {})
+    return section, tuple(n for n in names if n not in fixed)
+
+
 GAIN_SETS = ("tuned", "shipped")
 
 
@@ -107,15 +121,14 @@ def tuned_dir() -> Path:
 
 def load_tuned(controller: str, folder: Path | None = None) -> dict | None:
     """
-    Return the ``controller`` override section that gives ``controller`` its law's tuned gains.
+    Return the ``controller`` override section that gives ``controller`` its tuned gains.
 
-    None when that law has no tuned file.
+    None when it has no tuned file (``<controller>.yaml``).
     """
-    law = CONTROLLERS[controller].law
-    path = (folder or tuned_dir()) / f"{law}.yaml"
+    path = (folder or tuned_dir()) / f"{controller}.yaml"
     if not path.exists():
         return None
-    section, _ = TUNABLE[law]
+    section, _ = tuned_space(controller)
     return {"name": controller, section: yaml.safe_load(path.read_text())[section]}
 
 
@@ -123,7 +136,7 @@ def controller_overrides(controller: str, gains: str = "tuned") -> dict:
     """
     Return the ``controller`` section that runs ``controller`` with the ``gains`` set.
 
-    The set is ``tuned`` (its law's tuned file, when there is one) or ``shipped`` (the
+    The set is ``tuned`` (its tuned file, when there is one) or ``shipped`` (the
     scenario's gains).
     """
     if gains not in GAIN_SETS:

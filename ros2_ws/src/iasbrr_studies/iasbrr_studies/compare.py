@@ -55,18 +55,17 @@ from iasbrr_sim.model import STATE_X
 from iasbrr_bringup.metrics import (ESTIMATION_DEFINITION, METRICS_DEFINITION, NAMES as INDEXES,
                                     SMOOTHNESS)
 from iasbrr_bringup.inprocess import RunResult, build_setup, simulate, summary
-from iasbrr_bringup.scenario import Scenario, ScenarioError, load_scenario
+from iasbrr_bringup.scenario import CONTROLLERS, Scenario, ScenarioError, load_scenario
 
 from .cases import GAIN_SETS, TASKS, controller_overrides, controllers, parse_list
 
 __all__ = ["add_study_arguments", "MODES", "COMPUTE_DEFINITION", "ROW_KEYS",
            "Run", "run_scenario", "control_cost_us", "lockstep_compute_us", "compare",
-           "table_markdown", "table_csv", "best_marks", "formation_errors", "plot_task",
-           "CompareResult", "splice_doc"]
+           "table_markdown", "table_csv", "best_marks", "cells_won", "formation_errors",
+           "plot_task", "CompareResult", "splice_doc"]
 
 MODES = ("inprocess", "lockstep")
-ROW_KEYS = ("task", "controller", "ISE", "IAE", "ITAE", "ITSE", "effort", "chattering",
-            "r2_mean", "compute_us_per_step")
+ROW_KEYS = ("task", "controller", *INDEXES, *SMOOTHNESS, "r2_mean", "compute_us_per_step")
 MARKED = INDEXES + SMOOTHNESS + ("compute_us_per_step",)   # lower is better
 COMPUTE_DEFINITION = (
     "compute_us_per_step: mean wall time of one robot's control-law evaluation per control "
@@ -224,6 +223,34 @@ def best_marks(rows: list[dict], fell: dict[tuple[str, str], bool] | None = None
     return marks
 
 
+def cells_won(rows: list[dict], fell: dict[tuple[str, str], bool] | None = None
+              ) -> dict[str, dict[str, int]]:
+    """
+    Count, per controller, the Table I cells (task x ISE, IAE, ITAE, ITSE) it wins.
+
+    ``best``: its value is the lowest of all rows (ties count for each); ``beats_other_law``:
+    lower than every row of the other control law (IHSMC against BSMC and back). Runs that fell
+    win nothing and are not counted against anyone.
+    """
+    fell = fell or {}
+    marks = best_marks(rows, fell, INDEXES)
+    out = {}
+    for name in dict.fromkeys(r["controller"] for r in rows):
+        law = CONTROLLERS[name].law
+        best = beats = 0
+        for r in (r for r in rows if r["controller"] == name):
+            if fell.get((r["task"], name)):
+                continue
+            others = [o for o in rows if o["task"] == r["task"] and
+                      CONTROLLERS[o["controller"]].law != law and
+                      not fell.get((o["task"], o["controller"]))]
+            for key in INDEXES:
+                best += (r["task"], name, key) in marks
+                beats += all(r[key] < o[key] for o in others)
+        out[name] = {"best": best, "beats_other_law": beats}
+    return out
+
+
 def _fmt(v: float, key: str) -> str:
     if not math.isfinite(v):
         return "n/a"
@@ -238,8 +265,8 @@ def table_markdown(rows: list[dict], extras: list[dict] | None = None, mode: str
     fell = {(e["task"], e["controller"]): e["fell"] for e in extras or []}
     ext = {(e["task"], e["controller"]): e for e in extras or []}
     marks = best_marks(rows, fell)
-    head = ["task", "controller", *INDEXES, "effort [N²m²s]", "chattering [N m]", "ξ̂ R²",
-            "compute [µs/step]"]
+    head = ["task", "controller", *INDEXES, "effort [N²m²s]", "chattering [N m]",
+            "chattering > 20 Hz [N m]", "ξ̂ R²", "compute [µs/step]"]
     if extras:
         head += ["max \\|tilt\\| [rad]", "final formation error [cm]", "fell"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
@@ -253,6 +280,12 @@ def table_markdown(rows: list[dict], extras: list[dict] | None = None, mode: str
             cells += [f"{e['max_abs_tilt_rad']:.3f}", f"{100 * e['final_formation_error_m']:.2f}",
                       f"yes (t = {e['sim_time_s']:.2f} s)" if e["fell"] else "no"]
         lines.append("| " + " | ".join(cells) + " |")
+    cells = len(dict.fromkeys(r["task"] for r in rows)) * len(INDEXES)
+    lines += ["", f"Table I cells won ({cells}: task x {', '.join(INDEXES)}; `cells_won`):", "",
+              "| controller | law | lowest of all rows | below every row of the other law |",
+              "|---|---|---|---|"]
+    lines += [f"| {name} | {CONTROLLERS[name].law} | {w['best']} | {w['beats_other_law']} |"
+              for name, w in cells_won(rows, fell).items()]
     lines += ["", f"Mode: {mode}. Bold: the lowest value per task among runs that did not "
               "fall (ξ̂ R²: higher is better, not marked).", "", f"Indexes: {METRICS_DEFINITION}.",
               "", f"ξ̂ R²: {ESTIMATION_DEFINITION}; without an estimator ξ̂ = 0.", "",
@@ -369,7 +402,9 @@ class CompareResult:
     mode: str
 
     def json(self) -> dict:
-        return {"table": self.rows, "mode": self.mode, "metrics_definition": METRICS_DEFINITION,
+        fell = {(e["task"], e["controller"]): e["fell"] for e in self.extras}
+        return {"table": self.rows, "cells_won": cells_won(self.rows, fell), "mode": self.mode,
+                "metrics_definition": METRICS_DEFINITION,
                 "compute_definition": COMPUTE_DEFINITION, "runs": self.extras,
                 "figures": [str(p) for p in self.figures]}
 
@@ -382,8 +417,8 @@ def compare(names: Iterable[str] | None = None, tasks: Iterable[str] | None = No
     Run every controller on every task (Table I) and on the task's obstacle scenario (Fig. 6).
 
     Write ``table.md``, ``table.csv`` and the figures to ``out`` when given. ``overrides`` patch
-    every scenario (e.g. ``{"duration": 2.0}`` for quick runs); ``gains`` picks each law's tuned
-    gains or the shipped ones (`cases.controller_overrides`).
+    every scenario (e.g. ``{"duration": 2.0}`` for quick runs); ``gains`` picks each
+    controller's tuned gains or the shipped ones (`cases.controller_overrides`).
     """
     names = tuple(names) if names is not None else controllers()
     tasks = tuple(tasks) if tasks is not None else TASKS
@@ -443,7 +478,8 @@ def add_study_arguments(parser, outputs: str) -> None:
                                               f"{','.join(controllers())}")
     parser.add_argument("--duration", type=float, help="override every scenario's duration [s]")
     parser.add_argument("--gains", default="tuned", choices=GAIN_SETS,
-                        help="each law's tuned gains (config/tuned, scripts/tune.py; default) "
+                        help="each controller's tuned gains (config/tuned, scripts/tune.py; "
+                             "default) "
                              "or the scenarios' shipped gains")
     parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
 

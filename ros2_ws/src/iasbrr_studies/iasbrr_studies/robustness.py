@@ -35,11 +35,21 @@ from iasbrr_bringup.scenario import ScenarioError
 
 from .cases import CASES, TASKS, build_case, case_names, controllers, find_case
 
-__all__ = ["FORMATION_THRESHOLD_M", "study", "rows_markdown", "rows_csv", "ROW_KEYS"]
+__all__ = ["FORMATION_THRESHOLD_M", "passes", "study", "rows_markdown", "rows_csv", "ROW_KEYS"]
 
 FORMATION_THRESHOLD_M = 0.05     # the shipped circle keeps ~3 cm by design (docs/design.md)
 ROW_KEYS = ("case", "task", "controller", "applicable", "fell", "fall_time_s", "upright",
             "in_formation", "passed", "max_abs_tilt_rad", "final_formation_error_m", *INDEXES)
+
+
+def passes(report: dict, threshold: float = FORMATION_THRESHOLD_M) -> str:
+    """Return why a run's `inprocess.summary` report fails the pass rule ("" when it passes)."""
+    if report["fell"]:
+        return f"fell at {report['sim_time_s']:.2f} s"
+    err = float(report["final_formation_error_m"])
+    if not err < threshold:
+        return f"final formation error {100 * err:.1f} cm"
+    return ""
 
 
 def _row(case: str, task: str, controller: str, report: dict | None,
@@ -48,14 +58,13 @@ def _row(case: str, task: str, controller: str, report: dict | None,
         return {"case": case, "task": task, "controller": controller, "applicable": False,
                 **{k: None for k in ROW_KEYS[4:]}}
     fell = bool(report["fell"])
-    err = float(report["final_formation_error_m"])
-    in_formation = (not fell) and err < threshold
+    passed = not passes(report, threshold)
     return {"case": case, "task": task, "controller": controller, "applicable": True,
             "fell": fell, "fall_time_s": report["sim_time_s"] if fell else None,
-            "upright": not fell, "in_formation": in_formation,
-            "passed": (not fell) and in_formation,
+            "upright": not fell, "in_formation": passed,
+            "passed": passed,
             "max_abs_tilt_rad": float(report["max_abs_tilt_rad"]),
-            "final_formation_error_m": err,
+            "final_formation_error_m": float(report["final_formation_error_m"]),
             **{k: float(report["metrics"][k]) for k in INDEXES}}
 
 

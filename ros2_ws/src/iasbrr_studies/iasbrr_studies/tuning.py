@@ -13,29 +13,33 @@
 # limitations under the License.
 
 """
-One gain-tuning procedure, applied with the same budget to every control law (ROS-free).
+One gain-tuning procedure, applied with the same budget to every controller (ROS-free).
 
-The comparison is only fair if no controller gets more tuning effort than another. Each law's
-gains (``TUNABLE``; estimator sizes and learning rates stay at their shared values) are tuned by
-the same seeded search, run on the law without its estimator (``ihsmc``, ``bsmc``): at the
-shared learning rate the estimators change the indexes in the fourth digit or less, and every
-controller of a law then uses that law's gains (``orfbls_ihsmc`` those of ``ihsmc``,
-``bls_bsmc`` and ``orbls_bsmc`` those of ``bsmc``). The search:
+The comparison is only fair if no controller gets more tuning effort than another. Every
+controller of `laws.CONTROLLERS` is tuned on itself, estimator and options on, by the same
+seeded search over its law's gains (``TUNABLE``, less any gain the controller's own settings
+fix, e.g. the residual-sized ``k5`` of ``orfbls_ihsmc_ff``; estimator sizes and learning rates
+stay the controller's):
 
 * objective: the mean of ``log(index)`` over the four Table I indexes and the tuning tasks,
   i.e. the log of their geometric mean, so that every cell weighs the same whatever its scale;
   a fall or a non-finite index counts as ``inf``; gains the scenario loader refuses (a vanishing
   IHSMC denominator) are redrawn and cost no evaluation;
-* robustness gate (``GATE``): the gains must also keep the robustness study's 12-robot team
-  upright on p2p (`robustness.build_case`), else ``inf``. Without it the search finds gains that
-  win the 3-robot tasks and topple deeper trees within 2 s;
+* robustness gate (``GATE``): the gains must also pass these robustness cases
+  (`robustness.passes`: nobody falls, the final formation error is below
+  `robustness.FORMATION_THRESHOLD_M`), else ``inf``: the 12-robot team on p2p (without it the
+  search found gains that win the 3-robot tasks and topple deeper trees within 2 s) and sensor
+  noise on every task (`cases.NOISE`: without it, gains that live on noise-free differences of
+  neighbour velocities);
 * search: evaluation 0 is the shipped gains; evaluation i > 0 draws every gain log-normally
   around the best set so far with a spread that shrinks geometrically from a factor
   ``SPREAD_START`` to ``SPREAD_END`` over the budget (a (1+1) evolution strategy in log-space);
-* budget: the same number of evaluations for every controller (``DEFAULT_BUDGET``).
+* budget: the same number of evaluations for every controller: ``rounds`` rounds of
+  ``DEFAULT_BUDGET``, each round restarting the spread schedule around the best so far (a
+  restart strategy: one round from the shipped gains stalls in a local optimum).
 
-The result is a YAML file per law (``tuned/<law>.yaml``): the gains section the scenario loader
-merges into ``controller``, plus the search record.
+The result is a YAML file per controller (``tuned/<controller>.yaml``): the gains section the
+scenario loader merges into ``controller``, plus the search record.
 """
 
 from __future__ import annotations
@@ -54,14 +58,14 @@ from iasbrr_bringup.scenario import ScenarioError, load_scenario
 
 from iasbrr_control.laws import CONTROLLERS
 
-from .cases import TASKS, TUNABLE, build_case
+from .cases import TASKS, build_case, tuned_space
+from .robustness import passes
 
-__all__ = ["TUNED_ON", "DEFAULT_BUDGET", "Evaluation",
-           "objective", "tune", "save_tuned"]
+__all__ = ["DEFAULT_BUDGET", "GATE", "Evaluation", "objective", "tune", "load_record",
+           "save_tuned"]
 
-TUNED_ON = {"ihsmc": "ihsmc", "bsmc": "bsmc"}       # law -> the controller the search runs
 DEFAULT_BUDGET = 40
-GATE = ("team_12", "p2p")         # (robustness case, task) the tuned gains must survive
+GATE = (("team_12", "p2p"), ("noise", "p2p"), ("noise", "line"), ("noise", "circle"))
 SPREAD_START = 3.0
 SPREAD_END = 1.1
 MAX_REDRAWS = 100
@@ -75,18 +79,15 @@ class Evaluation:
     note: str = ""
 
 
-def _section(controller: str) -> tuple[str, tuple[str, ...]]:
-    return TUNABLE[CONTROLLERS[controller].law]
-
-
-def _check_law(law: str) -> None:
-    if law not in TUNABLE:
-        raise ValueError(f"unknown law {law!r}; choose one of {', '.join(TUNABLE)}")
+def _check(controller: str) -> None:
+    if controller not in CONTROLLERS:
+        raise ValueError(f"unknown controller {controller!r}; choose one of "
+                         f"{', '.join(CONTROLLERS)}")
 
 
 def objective(controller: str, gains: dict[str, float], tasks=TASKS) -> Evaluation:
     """Run the tasks in-process with these gains; the score is the mean log index."""
-    section, _ = _section(controller)
+    section, _ = tuned_space(controller)
     logs, metrics = [], {}
     for task in tasks:
         try:
@@ -102,66 +103,102 @@ def objective(controller: str, gains: dict[str, float], tasks=TASKS) -> Evaluati
         if not all(math.isfinite(v) and v > 0 for v in values):
             return Evaluation(dict(gains), math.inf, metrics, f"{task}: non-finite index")
         logs.extend(math.log(v) for v in values)
-    case, task = GATE
-    gate = build_case(case, task, controller, {"controller": {section: dict(gains)}}, "shipped")
-    if simulate(gate).fell:
-        return Evaluation(dict(gains), math.inf, metrics, f"{case} on {task}: fell")
+    for case, task in GATE:
+        gate = build_case(case, task, controller, {"controller": {section: dict(gains)}},
+                          "shipped")
+        verdict = passes(summary(simulate(gate)))
+        if verdict:
+            return Evaluation(dict(gains), math.inf, metrics, f"{case} on {task}: {verdict}")
     return Evaluation(dict(gains), float(np.mean(logs)), metrics)
 
 
 def _shipped_gains(controller: str, task: str) -> dict[str, float]:
-    section, names = _section(controller)
+    section, names = tuned_space(controller)
     sc = load_scenario(task, {"controller": {"name": controller}})
     obj = sc.controller.gains if section == "gains" else sc.controller.bsmc
     return {name: float(getattr(obj, name)) for name in names}
 
 
-def tune(law: str, *, budget: int = DEFAULT_BUDGET, seed: int = 0, tasks=TASKS,
+def tune(controller: str, *, budget: int = DEFAULT_BUDGET, seed: int = 0, tasks=TASKS,
+         rounds: int = 1, resume: dict | None = None,
          progress: Callable[[int, Evaluation, Evaluation], None] | None = None
          ) -> list[Evaluation]:
-    """Run the search of the module docstring for one law; return every evaluation in order."""
-    _check_law(law)
-    controller = TUNED_ON[law]
-    if budget < 1:
-        raise ValueError("budget: at least one evaluation")
-    rng = np.random.default_rng(seed)
-    _, names = _section(controller)
-    best = objective(controller, _shipped_gains(controller, tasks[0]), tasks)
-    history = [best]
-    if progress:
-        progress(0, best, best)
-    for i in range(1, budget):
-        spread = SPREAD_START * (SPREAD_END / SPREAD_START) ** (i / max(1, budget - 1))
-        for _ in range(MAX_REDRAWS):       # gains the loader refuses cost no evaluation
-            step = rng.normal(0.0, math.log(spread), len(names))
-            gains = {n: best.gains[n] * math.exp(s) for n, s in zip(names, step)}
-            trial = objective(controller, gains, tasks)
-            if trial.metrics:
-                break
-        history.append(trial)
-        if trial.score < best.score:
-            best = trial
+    """
+    Run the search of the module docstring for one controller; return its evaluations.
+
+    ``rounds`` of ``budget`` evaluations each; every round restarts the spread schedule around
+    the best gains so far (round r > 0 draws with the seed ``(seed, r)``). ``resume`` (the
+    record of a tuned file, `load_record`) goes on from that file's best gains and rounds
+    instead of starting at the shipped gains.
+    """
+    _check(controller)
+    if budget < 2 or rounds < 1:
+        raise ValueError("budget: at least two evaluations per round, rounds: at least one")
+    _, names = tuned_space(controller)
+    if resume is None:
+        best = objective(controller, _shipped_gains(controller, tasks[0]), tasks)
+        history, first = [best], 0
         if progress:
-            progress(i, trial, best)
+            progress(0, best, best)
+    else:
+        best = Evaluation(dict(resume["gains"]), float(resume["best_score"]), {})
+        history, first = [], int(resume["rounds"])
+    for r in range(first, first + rounds):
+        rng = np.random.default_rng(seed if r == 0 else (seed, r))
+        for j in range(1 if r == 0 else 0, budget):
+            spread = SPREAD_START * (SPREAD_END / SPREAD_START) ** (j / (budget - 1))
+            for _ in range(MAX_REDRAWS):       # gains the loader refuses cost no evaluation
+                step = rng.normal(0.0, math.log(spread), len(names))
+                gains = {n: best.gains[n] * math.exp(s) for n, s in zip(names, step)}
+                trial = objective(controller, gains, tasks)
+                if trial.metrics:
+                    break
+            history.append(trial)
+            if trial.score < best.score:
+                best = trial
+            if progress:
+                progress(len(history) - 1, trial, best)
     return history
 
 
-def save_tuned(law: str, history: list[Evaluation], folder: Path, *, seed: int,
-               tasks=TASKS) -> Path:
-    """``folder/<law>.yaml``: the best gains as the law's gains section, plus the record."""
-    _check_law(law)
-    best = min(history, key=lambda e: e.score)
-    section, _ = TUNABLE[law]
+def load_record(controller: str, folder: Path) -> dict:
+    """Return what `tune` needs to resume from ``folder/<controller>.yaml``."""
+    doc = yaml.safe_load((Path(folder) / f"{controller}.yaml").read_text())
+    section, _ = tuned_space(controller)
+    rec = doc["tuning"]
+    return {"gains": doc[section], "best_score": rec["best_score"],
+            "rounds": rec.get("rounds", 1), "budget": rec["budget"], "seed": rec["seed"],
+            "shipped_score": rec["shipped_score"], "fell": rec["fell"]}
+
+
+def save_tuned(controller: str, history: list[Evaluation], folder: Path, *, seed: int,
+               tasks=TASKS, rounds: int = 1, resumed: dict | None = None) -> Path:
+    """
+    Write ``folder/<controller>.yaml``: the best gains as its gains section, plus the record.
+
+    ``resumed``: the record `tune` went on from (its best gains compete, its counts add up).
+    """
+    _check(controller)
+    prior = [] if resumed is None else [
+        Evaluation(dict(resumed["gains"]), float(resumed["best_score"]), {})]
+    best = min(prior + history, key=lambda e: e.score)
+    section, _ = tuned_space(controller)
+    done = 0 if resumed is None else resumed["rounds"]
     doc = {
         section: {k: float(f"{v:.6g}") for k, v in best.gains.items()},
-        "tuning": {"procedure": "iasbrr_studies.tuning", "tuned_on": TUNED_ON[law],
-                   "budget": len(history), "seed": seed,
+        "tuning": {"procedure": "iasbrr_studies.tuning", "tuned_on": controller,
+                   "rounds": done + rounds,
+                   "budget": len(history) + (0 if resumed is None else resumed["budget"]),
+                   "seed": seed,
                    "tasks": list(tasks), "objective": "mean log(ISE, IAE, ITAE, ITSE) over tasks",
-                   "gate": f"{GATE[0]} on {GATE[1]} stays upright",
-                   "best_score": float(best.score), "shipped_score": float(history[0].score),
-                   "fell": sum(1 for e in history if not math.isfinite(e.score))},
+                   "gate": [f"{case} on {task} passes" for case, task in GATE],
+                   "best_score": float(best.score),
+                   "shipped_score": float(history[0].score if resumed is None
+                                          else resumed["shipped_score"]),
+                   "fell": sum(1 for e in history if not math.isfinite(e.score))
+                   + (0 if resumed is None else resumed["fell"])},
     }
     folder.mkdir(parents=True, exist_ok=True)
-    path = folder / f"{law}.yaml"
+    path = folder / f"{controller}.yaml"
     path.write_text(yaml.safe_dump(doc, sort_keys=False))
     return path
