@@ -2,14 +2,15 @@
 """Tune every controller's gains with the same procedure and budget (`iasbrr_studies.tuning`).
 
     scripts/tune.py [--controllers a,b] [--budget N] [--rounds R] [--seed S] [--jobs J]
-        [--resume DIR] [--out DIR]
+        [--resume DIR] [--out DIR] [--update-doc MD]
 
 Writes ``DIR/<controller>.yaml`` (default: the package's config/tuned folder, which
 `scripts/compare.py` and `scripts/robustness.py` read) and prints one line per evaluation on
 stderr. ``--jobs`` tunes that many controllers at once (one process each); the results do not
 depend on it. ``--resume DIR`` goes on from the tuned files in DIR with ``--rounds`` more
 rounds (the same search as running all rounds at once, up to the files' 6-digit
-gains).
+gains). ``--update-doc MD`` (alone) writes the table of the tuned files (`tuning.records_markdown`)
+between the ``<!-- BEGIN tuning -->`` and ``<!-- END tuning -->`` lines of MD, without tuning.
 """
 
 from __future__ import annotations
@@ -23,7 +24,8 @@ from pathlib import Path
 
 from iasbrr_bringup.scenario import ScenarioError
 from iasbrr_studies.cases import TASKS, controllers, parse_list, tuned_dir
-from iasbrr_studies.tuning import DEFAULT_BUDGET, load_record, save_tuned, tune
+from iasbrr_studies.compare import splice_doc
+from iasbrr_studies.tuning import DEFAULT_BUDGET, load_record, records_markdown, save_tuned, tune
 
 
 def _tune_one(name: str, budget: int, rounds: int, seed: int, resume: Path | None,
@@ -58,16 +60,21 @@ def main(argv=None) -> int:
                         help="seed of the random search (recorded in the tuned file)")
     parser.add_argument("--jobs", type=int, default=1, help="controllers tuned at once")
     parser.add_argument("--out", type=Path, default=None, help="folder for the tuned files")
+    parser.add_argument("--update-doc", metavar="MD",
+                        help="only write the table of the tuned files (in --out) into MD")
     args = parser.parse_args(argv)
+    out = args.out or tuned_dir()
     try:
         names = parse_list(args.controllers, controllers(), "controllers")
+        if args.update_doc:
+            splice_doc(args.update_doc, "tuning", records_markdown(out, names))
+            return 0
     except ScenarioError as exc:
         print(f"tune.py: error: {exc}", file=sys.stderr)
         return 2
     if args.budget < 2 or args.rounds < 1 or args.jobs < 1:
         print("tune.py: error: --budget must be >= 2, --rounds and --jobs >= 1", file=sys.stderr)
         return 2
-    out = args.out or tuned_dir()
     with ProcessPoolExecutor(max_workers=args.jobs) as pool:
         futures = {name: pool.submit(_tune_one, name, args.budget, args.rounds, args.seed,
                                      args.resume, out) for name in names}

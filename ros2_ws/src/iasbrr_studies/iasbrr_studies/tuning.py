@@ -62,7 +62,7 @@ from .cases import TASKS, build_case, tuned_space
 from .robustness import passes
 
 __all__ = ["DEFAULT_BUDGET", "GATE", "Evaluation", "objective", "tune", "load_record",
-           "save_tuned"]
+           "save_tuned", "records_markdown"]
 
 DEFAULT_BUDGET = 40
 GATE = (("team_12", "p2p"), ("noise", "p2p"), ("noise", "line"), ("noise", "circle"))
@@ -202,3 +202,27 @@ def save_tuned(controller: str, history: list[Evaluation], folder: Path, *, seed
     path = folder / f"{controller}.yaml"
     path.write_text(yaml.safe_dump(doc, sort_keys=False))
     return path
+
+
+def records_markdown(folder: Path, names) -> str:
+    """
+    Return a Markdown table of the tuned files of ``names`` in ``folder``: search record, gains.
+
+    Scores are the objective (mean log index; lower is better, ``inf``: nothing passed).
+    """
+    lines = ["| controller | evaluations (rounds) | shipped score | tuned score | fell or "
+             "refused | tuned gains |", "|---|---|---|---|---|---|"]
+    for name in names:
+        path = Path(folder) / f"{name}.yaml"
+        if not path.exists():
+            lines.append(f"| {name} | not tuned | | | | |")
+            continue
+        rec = load_record(name, folder)
+        gains = ", ".join(f"{k} {v:.4g}" for k, v in rec["gains"].items())
+        lines.append(f"| {name} | {rec['budget']} ({rec['rounds']}) | "
+                     f"{rec['shipped_score']:+.3f} | {rec['best_score']:+.3f} | {rec['fell']} | "
+                     f"{gains} |")
+    lines += ["", "Score: the tuning objective, mean log(ISE, IAE, ITAE, ITSE) over "
+              f"{', '.join(TASKS)} (lower is better; inf: the gains fail a task or the gate: "
+              + "; ".join(f"{c} on {t}" for c, t in GATE) + ")."]
+    return "\n".join(lines) + "\n"
