@@ -71,8 +71,8 @@ MAX_LAG = 10        # realtime: periods sim time may fall behind wall time (< Ti
 
 
 class LeaderNode(IasbrrNode):
-    def __init__(self) -> None:
-        super().__init__("leader", PARAMS)
+    def __init__(self, **options) -> None:
+        super().__init__("leader", PARAMS, **options)
         self.trajectory = self._trajectory()
         robots = self.params["robots"]
         self.pub_ref = self.create_publisher(JointState, REFERENCE_TOPIC, self.qos)

@@ -13,19 +13,25 @@
 # limitations under the License.
 
 """
-The launcher: every node of a scenario as its own process, watched, with progress and metrics.
+The launcher: the nodes of a scenario in their processes, watched, with progress and metrics.
 
 It writes the run's parameters file, starts the 2n + 2 nodes (or the ``--only`` subset) with
 the project's localhost-only DDS environment, shows sim time and real-time factor from
 ``/clock``, and at the end assembles the nodes' run logs into the same metrics the in-process
 run prints. Ctrl-C / SIGTERM stop every child by PID (exit 130 / 143).
 
-Crash policy: a node that exits with an error or is killed (any signal, SIGKILL included) is
-noticed at the next poll (every ``poll_s``, 50 ms) and stops the whole run: `NodeFailed` names
-the node, the reason (exit code, fall, or the signal) and shows the last lines of its log; the
-recorder is stopped first, while the surviving nodes still run, then the others, so the bag
-holds everything they published and is finalised. There is no "keep going" policy: see
-docs/design.md.
+Placement (``compose``, `place`): ``none``, the design's default, runs every node as its own
+process (its own executable, as ``ros2 run`` would); ``robot`` runs each robot's plant and
+controller in one container process (`iasbrr_bringup.container`) beside the leader, obstacle
+and recorder processes; ``all`` runs every node but the recorder in one container. The nodes,
+their names, parameters, topics and run logs are the same in every placement.
+
+Crash policy: a process that exits with an error or is killed (any signal, SIGKILL included)
+is noticed at the next poll (every ``poll_s``, 50 ms) and stops the whole run: `NodeFailed`
+names the node (a container: the container and its nodes), the reason (exit code, fall, or the
+signal) and shows the last lines of its log; the recorder is stopped first, while the
+surviving nodes still run, then the others, so the bag holds everything they published and is
+finalised. There is no "keep going" policy: see docs/design.md.
 """
 
 from __future__ import annotations
@@ -50,7 +56,9 @@ from .scenario import SCENARIO_FILE, Scenario, write_scenario
 from .security import check_security_env
 from .shm import Cleaned, clean_dead_segments
 
-__all__ = ["Launch", "NodeFailed", "select_nodes"]
+__all__ = ["Launch", "NodeFailed", "PLACEMENTS", "place", "select_nodes"]
+
+PLACEMENTS = ("none", "robot", "all")
 
 STOP_GRACE_S = 5.0
 SHUTDOWN_GRACE_S = 10.0     # a node that wrote its run log and is still alive this long is hung
@@ -82,17 +90,61 @@ def select_nodes(specs: list[NodeSpec], only: list[str] | None) -> list[NodeSpec
     return chosen
 
 
+def place(specs: list[NodeSpec], compose: str) -> list[tuple[str, list[NodeSpec]]]:
+    """
+    Return the processes of a run: (name, the nodes it holds), in the order of ``specs``.
+
+    ``compose``: ``none``, one process per node; ``robot``, a robot's nodes share one; ``all``,
+    every node shares one (named ``container``). The recorder always runs alone. A process of
+    one node is named by the node's key.
+    """
+    if compose not in PLACEMENTS:
+        raise ValueError(f"--compose: unknown placement {compose!r}; choose from "
+                         f"{', '.join(PLACEMENTS)}")
+    groups: dict[str, list[NodeSpec]] = {}
+    for spec in specs:
+        if spec.service or compose == "none":
+            name = spec.key
+        else:
+            name = spec.key.split("/")[0] if compose == "robot" else "container"
+        groups.setdefault(name, []).append(spec)
+    return [(members[0].key if len(members) == 1 else name, members)
+            for name, members in groups.items()]
+
+
 @dataclass
 class _Child:
-    spec: NodeSpec
+    """One process of the run: a node alone, or a container of several."""
+
+    name: str
+    specs: list[NodeSpec]
     proc: subprocess.Popen
     log_path: Path
-    done_at: float | None = None    # when its run log appeared
+    done_at: float | None = None    # when its run logs appeared
     hung: bool = False              # stopped by the launcher after its run: shutdown hung
 
     @property
-    def run_log(self) -> Path:
-        return self.log_path.with_suffix(".npz")
+    def keys(self) -> list[str]:
+        return [s.key for s in self.specs]
+
+    @property
+    def service(self) -> bool:
+        return any(s.service for s in self.specs)
+
+    @property
+    def container(self) -> bool:
+        return len(self.specs) > 1
+
+    @property
+    def label(self) -> str:
+        """How messages name it: ``node /leader``, ``container robot_1 (nodes ...)``."""
+        if not self.container:
+            return f"node {self.specs[0].fqn}"
+        return f"container {self.name} (nodes {', '.join(s.fqn for s in self.specs)})"
+
+    @property
+    def run_logs(self) -> list[Path]:
+        return [self.log_path.parent / f"{s.key.replace('/', '__')}.npz" for s in self.specs]
 
 
 @dataclass
@@ -111,6 +163,7 @@ class Launch:
     interface: str | None = None    # several hosts: this host's address (UDP only, see dds.py)
     peers: tuple[str, ...] = ()     # several hosts: the other hosts' addresses
     rt_priority: int | None = None  # realtime: SCHED_FIFO priority of the loop (None: default)
+    compose: str = "none"           # placement of the nodes in processes (`place`)
     children: list[_Child] = field(default_factory=list)
     shm_cleaned: Cleaned = Cleaned(0, 0)   # segments of killed nodes removed by `stop`
     failed: bool = False            # a node failed (`poll` raised `NodeFailed`)
@@ -124,6 +177,7 @@ class Launch:
         self.specs = select_nodes(node_specs(self.scenario, self.mode, self.log_dir, bag,
                                              self.drop, self.delay, self.rt_priority),
                                   self.only)
+        place(self.specs, self.compose)     # a bad placement is refused here
         # The user's domain: domain_id (--domain-id) over ROS_DOMAIN_ID, else a free one.
         chosen = user_domain_id(self.domain_id)
         self.domain_id = unique_domain_id() if chosen is None else chosen
@@ -166,6 +220,11 @@ class Launch:
         return f"SCHED_FIFO {self.rt_priority}"
 
     @property
+    def processes(self) -> list[tuple[str, list[NodeSpec]]]:
+        """The run's processes: (name, the nodes it holds), see `place`."""
+        return place(self.specs, self.compose)
+
+    @property
     def log_dir(self) -> Path:
         return self.out / "nodes"
 
@@ -176,7 +235,7 @@ class Launch:
     @property
     def bag_finalised(self) -> bool:
         """The recorder ran here, exited cleanly and wrote the bag's metadata.yaml."""
-        rec = [c for c in self.children if c.spec.service]
+        rec = [c for c in self.children if c.service]
         return bool(rec) and all(c.proc.returncode == 0 for c in rec) \
             and (self.bag_dir / "metadata.yaml").is_file()
 
@@ -184,49 +243,57 @@ class Launch:
         self.log_dir.mkdir(parents=True, exist_ok=True)
         params = write_params_file(self.specs, self.out / "params.yaml")
         write_scenario(self.scenario, self.out / SCENARIO_FILE)
-        for spec in self.specs:
-            log_path = self.log_dir / f"{spec.key.replace('/', '__')}.log"
-            cmd = [sys.executable, "-m", spec.module, "--ros-args", "--params-file",
-                   str(params)]
-            if spec.namespace:
-                cmd += ["-r", f"__ns:={spec.namespace}"]
+        for name, specs in self.processes:
+            log_path = self.log_dir / f"{name.replace('/', '__')}.log"
+            if len(specs) == 1:         # the node's own executable, as `ros2 run` starts it
+                cmd = [sys.executable, "-m", specs[0].module, "--ros-args", "--params-file",
+                       str(params)]
+                if specs[0].namespace:
+                    cmd += ["-r", f"__ns:={specs[0].namespace}"]
+            else:
+                cmd = [sys.executable, "-m", "iasbrr_bringup.container",
+                       *(s.fqn for s in specs), "--ros-args", "--params-file", str(params)]
             with open(log_path, "wb") as log:
                 proc = subprocess.Popen(cmd, env=self.env, stdout=log,
                                         stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
                                         start_new_session=True)
-            self.children.append(_Child(spec, proc, log_path))
+            self.children.append(_Child(name, specs, proc, log_path))
+
+    def process_of(self, key: str) -> _Child:
+        """Return the process that runs node ``key`` (``robot_2/controller``, ``leader``)."""
+        return next(c for c in self.children if key in c.keys)
 
     def poll(self) -> bool:
         """
         Return True when every node has exited cleanly; raise `NodeFailed` when one failed.
 
-        Services (the recorder) run until `stop`. A node that wrote its run log (its run is
-        complete) but is still alive `SHUTDOWN_GRACE_S` later hung in its DDS shutdown: it is
-        killed, counts as finished and is listed in `hung`.
+        Services (the recorder) run until `stop`. A process whose nodes all wrote their run
+        logs (their runs are complete) but is still alive `SHUTDOWN_GRACE_S` later hung in its
+        DDS shutdown: it is killed, counts as finished and its nodes are listed in `hung`.
         """
         done = True
         for child in self.children:
             code = child.proc.poll()
-            if code is None and not child.spec.service and self._hung(child):
+            if code is None and not child.service and self._hung(child):
                 os.killpg(child.proc.pid, signal.SIGKILL)
                 code = child.proc.wait()
                 child.hung = True
             if code is None:
-                done = done and child.spec.service
+                done = done and child.service
             elif code != 0 and not child.hung:
                 self.failed = True
                 raise NodeFailed(self._failure(child, code))
         return done
 
     def _hung(self, child: _Child) -> bool:
-        if child.done_at is None and child.run_log.exists():
+        if child.done_at is None and all(log.exists() for log in child.run_logs):
             child.done_at = time.monotonic()
         return child.done_at is not None and time.monotonic() - child.done_at > SHUTDOWN_GRACE_S
 
     @property
     def hung(self) -> list[str]:
         """Nodes that completed their run but hung on the way out (killed by the launcher)."""
-        return [c.spec.fqn for c in self.children if c.hung]
+        return [s.fqn for c in self.children if c.hung for s in c.specs]
 
     def _failure(self, child: _Child, code: int) -> str:
         tail = deque(child.log_path.read_text(errors="replace").splitlines(), maxlen=12)
@@ -237,7 +304,11 @@ class Launch:
                 reason = f"killed by signal {-code}"
         else:
             reason = {3: "the robot fell"}.get(code, f"exit code {code}")
-        return (f"node {child.spec.fqn} stopped ({reason}); last lines of its log "
+            if child.container:         # which of its nodes ended it (`ros_io.run_nodes`)
+                ended = [line.split()[1] for line in tail
+                         if line.startswith("node /") and " finished with exit code " in line]
+                reason += f": node {', '.join(ended)}" if ended else ""
+        return (f"{child.label} stopped ({reason}); last lines of its log "
                 f"{child.log_path}:\n" + "\n".join(f"  | {line}" for line in tail))
 
     def stop(self) -> None:
@@ -251,8 +322,8 @@ class Launch:
         so that nothing is published after the recorder stopped. If a child died by a signal,
         the shared-memory segments of dead owners are removed (`shm_cleaned`).
         """
-        nodes = [c for c in self.children if not c.spec.service]
-        services = [c for c in self.children if c.spec.service]
+        nodes = [c for c in self.children if not c.service]
+        services = [c for c in self.children if c.service]
         for group in ((services, nodes) if self.failed else (nodes, services)):
             for child in group:
                 if child.proc.poll() is None:
@@ -291,8 +362,8 @@ class Launch:
                 if progress is not None:
                     progress()
                 if timeout_s is not None and time.perf_counter() - start > timeout_s:
-                    running = [c.spec.fqn for c in self.children
-                               if c.proc.poll() is None and not c.spec.service]
+                    running = [s.fqn for c in self.children
+                               if c.proc.poll() is None and not c.service for s in c.specs]
                     self.failed = True
                     raise NodeFailed(f"run not finished after {timeout_s:g} s; still running: "
                                      f"{', '.join(running)}")

@@ -39,6 +39,7 @@ from iasbrr_common.wiring import (controller_inputs, leader_inputs, obstacle_inp
 from iasbrr_sim.model import state_to_message
 from iasbrr_sim.plant import UNCERTAINTY_JSON
 
+from .container import COMPOSABLE
 from .scenario import Scenario
 
 __all__ = ["NodeSpec", "node_specs", "write_params_file"]
@@ -49,7 +50,7 @@ TARGET_NAMES = ("ball", "body")
 
 @dataclasses.dataclass(frozen=True)
 class NodeSpec:
-    """One process of a run: its id, ROS name, Python module and parameters."""
+    """One node of a run: its id, ROS name, Python module and parameters."""
 
     key: str            # "robot_1/plant", "leader", ...
     fqn: str            # "/robot_1/plant"
@@ -57,6 +58,11 @@ class NodeSpec:
     module: str         # "iasbrr_sim.plant_node"
     params: dict[str, Any]
     service: bool = False   # runs until stopped (the recorder), not until the run's end
+
+
+def _module(name: str) -> str:
+    """Return the module of node ``name``: its executable (``python -m``, ``ros2 run``)."""
+    return COMPOSABLE[name].split(":")[0]
 
 
 def _trajectory_params(sc: Scenario) -> dict[str, Any]:
@@ -144,16 +150,16 @@ def node_specs(sc: Scenario, mode: str, log_dir: str | Path,
             **flatten(sc.controller.bsmc, "bsmc"), **flatten(sc.controller.bls, "bls"),
         }
         specs.append(NodeSpec(f"{robot}/plant", names[f"{robot}/plant"], f"/{robot}",
-                              "iasbrr_sim.plant_node", plant))
+                              _module("plant"), plant))
         specs.append(NodeSpec(f"{robot}/controller", names[f"{robot}/controller"], f"/{robot}",
-                              "iasbrr_control.controller_node", controller))
+                              _module("controller"), controller))
     # Realtime: the leader starts the run once every node listens to /clock (lockstep: every
     # node waits for its own subscribers, `_start_barrier`).
     listeners = 2 * sc.n + 1 + (bag_dir is not None) if mode == "realtime" else 0
     # Lockstep with a recorder: the team never runs more than RECORDER_WINDOW periods ahead of
     # what the recorder holds (loss-free recording, docs/design.md).
     paced = mode == "lockstep" and bag_dir is not None
-    specs.append(NodeSpec("leader", names["leader"], "", "formation_leader.leader_node", {
+    specs.append(NodeSpec("leader", names["leader"], "", _module("leader"), {
         **common, "robots": list(sc.robot_names), **_trajectory_params(sc),
         "start_after": listeners, "recorder_window": RECORDER_WINDOW if paced else 0}))
     field = {**common, "robots": list(sc.robot_names),
@@ -163,7 +169,7 @@ def node_specs(sc: Scenario, mode: str, log_dir: str | Path,
     if sc.field is not None:
         field.update(flatten(sc.field, "field"))
     specs.append(NodeSpec("obstacle_field", names["obstacle_field"], "",
-                          "obstacle_field.obstacle_node", field))
+                          _module("obstacle_field"), field))
     for seed, spec in enumerate(specs):         # a different loss pattern for every node
         spec.params["fault.seed"] = sc.seed * 1000 + seed
     if mode == "lockstep":

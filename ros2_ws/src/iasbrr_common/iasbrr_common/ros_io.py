@@ -52,7 +52,7 @@ from .topics import (CLOCK_TOPIC, LATEST_QOS, REALTIME_CLOCK_QOS, STEP_QOS, QosS
 from .validate import at_most, count, positive
 
 __all__ = ["Param", "IasbrrNode", "dataclass_params", "qos_profile", "joint_state", "vectors",
-           "step_of_msg", "run_node"]
+           "step_of_msg", "run_node", "run_nodes"]
 
 _TYPES = {
     bool: ParameterType.PARAMETER_BOOL, int: ParameterType.PARAMETER_INTEGER,
@@ -155,12 +155,17 @@ class IasbrrNode(Node):
     Declares ``COMMON_PARAMS`` plus the node's own, exposes them as ``self.params``, knows the
     period (``self.dt``, ``self.dt_ns``), QoS of the mode, and runs a wall-clock watchdog that
     logs the inputs a lockstep node has been waiting for longer than ``input_timeout``.
+
+    ``cli_args`` are this node's own ROS arguments (``--ros-args --params-file F -r __ns:=/ns``),
+    as a container gives each of the nodes it holds (`run_nodes`); a node alone in its process
+    takes them from the command line.
     """
 
-    def __init__(self, name: str, params: dict[str, Param], namespace: str = "") -> None:
+    def __init__(self, name: str, params: dict[str, Param], namespace: str = "",
+                 cli_args: list[str] | None = None) -> None:
         self.sent: dict[str, int] = {}
         self.publishers_made: list = []
-        super().__init__(name, namespace=namespace)
+        super().__init__(name, namespace=namespace, cli_args=cli_args)
         self.params = self._declare({**COMMON_PARAMS, **params})
         if self.params["mode"] not in ("lockstep", "realtime"):
             raise ValueError(f"mode: unknown mode {self.params['mode']!r}")
@@ -496,29 +501,62 @@ def _blended(msg: JointState, rejoin: Rejoin, t: float) -> JointState:
 
 def run_node(factory: Callable[[], IasbrrNode], args=None) -> None:
     """Create, spin until the node says it finished, shut down (Jazzy idiom); exits."""
+    run_nodes([factory], args)
+
+
+def make_executor():
+    """Return the executor of the nodes: EventsExecutor, or ``IASBRR_EXECUTOR=single``'s."""
+    if os.environ.get("IASBRR_EXECUTOR", "events") == "events":
+        return EventsExecutor()
+    return SingleThreadedExecutor()
+
+
+def run_nodes(factories: list[Callable[[], IasbrrNode]], args=None,
+              labels: list[str] | None = None) -> None:
+    """
+    Run several nodes in this process on one executor until each says it finished; exits.
+
+    The process exits with the worst exit code of its nodes: a node that finishes with an
+    error (a fall: 3) ends the process at once, naming the node on stderr, since the rest of a
+    lockstep team would wait for it. ``labels`` name the nodes before they exist (errors while
+    one is made: exit 2, one line naming it); one node alone prints its errors unlabelled.
+    """
     rclpy.init(args=args)
-    node = executor = None
+    nodes: list[IasbrrNode] = []
+    executor = None
     code = 0
     try:
-        node = factory()
-        executor = EventsExecutor() if os.environ.get("IASBRR_EXECUTOR", "events") == "events" \
-            else SingleThreadedExecutor()
-        executor.add_node(node)
-        while rclpy.ok() and not node.finished:
+        for i, factory in enumerate(factories):
+            try:
+                nodes.append(factory())
+            except ValueError as exc:       # bad parameters: one clear line
+                where = f"node {labels[i]}: " if labels and len(factories) > 1 else ""
+                raise ValueError(f"{where}{exc}") from None
+        executor = make_executor()
+        for node in nodes:
+            executor.add_node(node)
+        while rclpy.ok() and not all(node.finished for node in nodes):
             executor.spin_once(timeout_sec=0.1)
-        code = node.exit_code
+            failed = [n for n in nodes if n.finished and n.exit_code]
+            if failed and len(nodes) > 1:
+                for node in failed:
+                    print(f"node {node.get_fully_qualified_name()} finished with exit code "
+                          f"{node.exit_code}", file=sys.stderr, flush=True)
+                break
+        code = max((node.exit_code for node in nodes if node.finished), default=0)
     except (KeyboardInterrupt, ExternalShutdownException):
         code = 130
     except ValueError as exc:               # bad parameters: one clear line
         print(f"error: {exc}", file=sys.stderr)
         code = 2
     finally:
-        if node is not None:
+        for node in nodes:
             node.save_sent()
-            if node.params["rt_priority"]:
-                use_normal()                # the run is over: shut down normally scheduled
-            if executor is not None:
-                executor.shutdown()         # unhook its callbacks from DDS before the node goes
+        if any(node.params["rt_priority"] for node in nodes):
+            use_normal()                    # the run is over: shut down normally scheduled
+        if executor is not None:
+            executor.shutdown()             # unhook its callbacks from DDS before the nodes go
+        for node in nodes:
             node.destroy_node()
         rclpy.try_shutdown()
     sys.exit(code)

@@ -155,8 +155,8 @@ PARAMS.update({
 
 
 class ControllerNode(IasbrrNode):
-    def __init__(self) -> None:
-        super().__init__("controller", PARAMS)
+    def __init__(self, **options) -> None:
+        super().__init__("controller", PARAMS, **options)
         p = self.params
         rc = robot_controller(p["controller"], build(IhsmcGains, p, "gains"),
                               build(BsmcGains, p, "bsmc"), build(OrfblsConfig, p, "orfbls"),

@@ -91,8 +91,8 @@ PARAMS = {
 
 
 class PlantNode(IasbrrNode):
-    def __init__(self) -> None:
-        super().__init__("plant", PARAMS)
+    def __init__(self, **options) -> None:
+        super().__init__("plant", PARAMS, **options)
         p = self.params
         count(p["plant_substeps"], "plant_substeps", "substeps")
         disturbances = from_json(p["disturbances"], "disturbances")

@@ -60,8 +60,8 @@ PARAMS = {
 
 
 class ObstacleNode(IasbrrNode):
-    def __init__(self) -> None:
-        super().__init__("obstacle_field", PARAMS)
+    def __init__(self, **options) -> None:
+        super().__init__("obstacle_field", PARAMS, **options)
         p = self.params
         self.robots = p["robots"]
         n = len(self.robots)
