@@ -1,20 +1,29 @@
 #!/usr/bin/env python3
-"""Run a formation scenario as the distributed ROS 2 system: one process per node.
+"""Run a formation scenario as the distributed ROS 2 system: by default one process per node.
 
     scripts/launch_formation.py SCENARIO [--mode lockstep|realtime] [--controller NAME]
         [--duration S] [--out DIR] [--json] [--domain-id N] [--only NODE ...]
+        [--compose none|robot|all]
         [--wide-discovery | --interface ADDR [--peers ADDR,...]] [--drop P] [--delay S]
         [--rt-priority P]
 
 Starts a plant and a controller per robot, the virtual leader and the obstacle node, with
 DDS kept on the loopback interface (``--wide-discovery`` opts into other hosts), shows
 progress, and prints the same metrics as scripts/simulate.py (``--json``: one object, with
-``mode`` set). The run's domain is ``--domain-id``, else the environment's ROS_DOMAIN_ID, else
-a free one; at start it prints the line that lets another shell watch the run. Ctrl-C stops
-every node (exit 130), SIGTERM too (exit 143), with one line saying the sim time reached and
-the bag. In realtime mode the loop's nodes run under SCHED_FIFO (``--rt-priority``, 50) when
-the user may.
+``mode`` and ``compose`` set, ``real_time_factor`` over the window from the first step to the
+last, ``start_to_first_step_s``, and in realtime ``realtime.missed_fraction``). ``--compose``
+places the nodes in processes: one per node (``none``, the default), one per robot's pair
+(``robot``), or one container for all (``all``); the recorder always runs alone. The run's
+domain is ``--domain-id``, else the environment's ROS_DOMAIN_ID, else a free one; at start it
+prints the line that lets another shell watch the run, and warns (while the nodes start) if
+other nodes are in the domain. Ctrl-C stops every node (exit 130), SIGTERM too (exit 143),
+with one line saying the sim time reached and the bag. In realtime mode the loop's nodes run
+under SCHED_FIFO (``--rt-priority``, 50) when the user may.
 """
+
+import time
+
+STARTED = time.time()           # the launcher's start, for start_to_first_step_s
 
 import argparse
 import os
@@ -27,7 +36,7 @@ from iasbrr_bringup.cli import add_scenario_arguments, print_report, scenario_fr
 
 from iasbrr_common.console import run_main
 from iasbrr_bringup.dds import watch_command
-from iasbrr_bringup.launcher import SHUTDOWN_GRACE_S, Launch, NodeFailed
+from iasbrr_bringup.launcher import PLACEMENTS, SHUTDOWN_GRACE_S, Launch, NodeFailed
 from iasbrr_bringup.inprocess import summary
 from iasbrr_bringup.scenario import ScenarioError
 
@@ -67,6 +76,11 @@ def main() -> int:
                         help="start only these (one host of a team on several): a robot "
                              "name (its plant and controller), robot/plant, robot/controller, "
                              "leader, obstacle_field, recorder")
+    parser.add_argument("--compose", choices=PLACEMENTS, default="none",
+                        help="processes: none (default), one per node; robot, one per robot "
+                             "(its plant and controller) beside the leader, obstacle and "
+                             "recorder processes; all, one container with every node but the "
+                             "recorder. Results are the same in every placement")
     parser.add_argument("--wide-discovery", action="store_true",
                         help="discover over every interface (several hosts in one domain)")
     parser.add_argument("--interface", metavar="ADDR",
@@ -98,7 +112,7 @@ def main() -> int:
                         wide_discovery=args.wide_discovery, only=args.only, drop=args.drop,
                         delay=args.delay, interface=args.interface,
                         peers=tuple(p for p in args.peers.split(",") if p.strip()),
-                        rt_priority=args.rt_priority)
+                        rt_priority=args.rt_priority, compose=args.compose)
     except ValueError as exc:
         raise ScenarioError(str(exc)) from None
     os.environ.update(launch.env)              # the progress node joins the run's domain
@@ -106,20 +120,31 @@ def main() -> int:
     progress = ProgressNode(scenario.duration, quiet=args.quiet)
     signal.signal(signal.SIGTERM, _terminate)
     print(f"run folder {out}, ROS_DOMAIN_ID={launch.domain_id}, "
-          f"{len(launch.specs)} nodes", file=sys.stderr)
+          f"{len(launch.specs)} nodes in {len(launch.processes)} processes "
+          f"(--compose {args.compose})", file=sys.stderr)
     print(f"watch it from another shell (ROS 2 Jazzy sourced): {watch_command(launch.env)}",
           file=sys.stderr)
-    if not args.only:           # with --only, the rest of the team is expected in the domain
-        others = progress.others()
-        if others:
-            shown = ", ".join(others[:5]) + (" ..." if len(others) > 5 else "")
-            print(f"warning: ROS_DOMAIN_ID={launch.domain_id} already has {len(others)} "
-                  f"node(s) ({shown}); they may disturb this run: choose another domain "
-                  f"with --domain-id", file=sys.stderr)
     if args.mode == "realtime":
         print(f"realtime scheduling: {launch.scheduling}", file=sys.stderr)
+    # The domain check runs while the nodes start: with --only, the rest of the team is
+    # expected in the domain, so there is none.
+    check = [] if args.only else [s.fqn for s in launch.specs]
+
+    def tick() -> None:
+        progress()
+        others = progress.others(check) if check else None
+        if others is None:
+            return
+        check.clear()
+        if others:
+            shown = ", ".join(others[:5]) + (" ..." if len(others) > 5 else "")
+            print(f"\nwarning: ROS_DOMAIN_ID={launch.domain_id} already has {len(others)} "
+                  f"other node(s) ({shown}); they may disturb this run: choose another "
+                  f"domain with --domain-id", file=sys.stderr)
+
     try:
-        wall = launch.run(progress)
+        wall = launch.run(tick)
+        progress.drain()
     except NodeFailed as exc:
         print(f"\nerror: {exc}", file=sys.stderr)
         return 1
@@ -143,11 +168,20 @@ def main() -> int:
     from iasbrr_bringup.run_logs import result_from_logs, tick_latency, timing_counts
     result = result_from_logs(scenario, launch.log_dir, wall)
     report = summary(result, mode=args.mode)
+    report["compose"] = args.compose
+    # Sim time over the wall time of the stepping window (summary's figure includes start-up).
+    # (None when fewer than two /clock were taken: then the whole run's figure stays.)
+    if progress.real_time_factor is not None:
+        report["real_time_factor"] = progress.real_time_factor
+    first = progress.first_step_wall
+    report["start_to_first_step_s"] = None if first is None else round(first - STARTED, 3)
     if args.mode == "realtime":
-        report["realtime"] = {key: {"total": sum(v.values()), **v}
-                              for key, v in timing_counts(scenario, launch.log_dir).items()}
-        report["realtime"].update(scheduling=launch.scheduling,
-                                  latency_ms=tick_latency(scenario, launch.log_dir))
+        counts = timing_counts(scenario, launch.log_dir)
+        report["realtime"] = {key: {"total": sum(v.values()), **v} for key, v in counts.items()}
+        periods = len(counts["missed_ticks"]) * result.steps_done
+        report["realtime"].update(
+            missed_fraction=report["realtime"]["missed_ticks"]["total"] / max(1, periods),
+            scheduling=launch.scheduling, latency_ms=tick_latency(scenario, launch.log_dir))
     lost = {}
     if launch.record:
         from iasbrr_bringup.run_logs import lost_messages

@@ -39,6 +39,7 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
+            'container = iasbrr_bringup.container:main',
         ],
     },
 )

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import sys
 import time
+from collections import Counter
 
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
@@ -36,7 +37,9 @@ class ProgressNode:
     The launcher's progress display; call it regularly.
 
     It spins without blocking and prints sim time and real-time factor (on a terminal one live
-    line; otherwise a line every `LOG_PERIOD_S` wall seconds).
+    line; otherwise a line every `LOG_PERIOD_S` wall seconds). It keeps the first and the last
+    ``/clock`` it took with their publisher's wall time (the DDS source timestamp), for the
+    stepping window's real-time factor and the time of the first step.
     """
 
     def __init__(self, duration: float, quiet: bool = False) -> None:
@@ -49,13 +52,44 @@ class ProgressNode:
         self.node.create_subscription(Clock, CLOCK_TOPIC, self._clock, qos_profile(LATEST_QOS))
         self.duration, self.quiet = duration, quiet
         self.sim_time = 0.0
+        self.first: tuple[float, float] | None = None     # (sim time, source wall time) [s]
+        self.last: tuple[float, float] | None = None
+        self.created = time.monotonic()
         self.start = time.perf_counter()
         self._last_print = 0.0
         self.live = sys.stderr.isatty()
         self.period = LIVE_PERIOD_S if self.live else LOG_PERIOD_S
 
-    def _clock(self, msg: Clock) -> None:
+    def _clock(self, msg: Clock, info) -> None:
         self.sim_time = msg.clock.sec + 1e-9 * msg.clock.nanosec
+        self.last = (self.sim_time, 1e-9 * info["source_timestamp"])
+        if self.first is None:
+            self.first = self.last
+
+    def drain(self) -> None:
+        """Take the last ``/clock`` still queued (call once the nodes have finished)."""
+        self.executor.spin_once(timeout_sec=0.0)
+
+    @property
+    def real_time_factor(self) -> float | None:
+        """Return sim time over wall time from the first ``/clock`` taken to the last."""
+        if self.first is None or self.last[1] <= self.first[1]:
+            return None
+        return (self.last[0] - self.first[0]) / (self.last[1] - self.first[1])
+
+    @property
+    def first_step_wall(self) -> float | None:
+        """
+        Return the wall time (``time.time()``) at which the run computed its first period.
+
+        The first ``/clock`` taken, traced back to t = 0 at the window's pace: the progress
+        takes only the newest ``/clock`` (best effort, depth 1) when it polls, so it may have
+        missed the first ones.
+        """
+        if self.first is None:
+            return None
+        rtf = self.real_time_factor
+        return self.first[1] - (self.first[0] / rtf if rtf else 0.0)
 
     def __call__(self) -> None:
         self.executor.spin_once(timeout_sec=0.0)
@@ -69,20 +103,29 @@ class ProgressNode:
         print(f"t = {self.sim_time:7.2f} / {self.duration:.2f} s   real-time factor "
               f"{rtf:6.2f}x", end=end, file=sys.stderr, flush=True)
 
-    def others(self, wait_s: float = 2.0) -> list[str]:
+    def others(self, ours: list[str], wait_s: float = 2.0,
+               ours_s: float = 10.0) -> list[str] | None:
         """
-        Return the nodes already in this domain, after discovering for ``wait_s`` wall seconds.
+        Return the nodes in this domain that are not this run's ``ours``; None until it can tell.
 
-        Hidden nodes, such as the ros2 CLI daemon, are left out. Discovery of a participant
-        takes a few of its announcements; on a loaded 2-core machine 1 s was seen to miss one.
+        Called while the run's nodes start (they do not wait for the check). It tells once this
+        node has discovered for ``wait_s`` wall seconds and has seen every one of ``ours``
+        (for at most ``ours_s`` more): a node of another run with the same name as one of
+        ours then shows as a second one of that name. Hidden nodes, such as the ros2 CLI
+        daemon, are left out. Discovery of a participant takes a few of its announcements; on
+        a loaded 2-core machine 1 s was seen to miss one.
         """
-        deadline = time.monotonic() + wait_s
-        while time.monotonic() < deadline:
-            self.executor.spin_once(timeout_sec=0.05)
-        names = [(name, ns) for name, ns in self.node.get_node_names_and_namespaces()
-                 if not name.startswith("_")]
-        names.remove((self.node.get_name(), self.node.get_namespace()))     # this one
-        return sorted(f"{ns.rstrip('/')}/{name}" for name, ns in names)
+        waited = time.monotonic() - self.created
+        if waited < wait_s:
+            return None
+        seen = Counter(f"{ns.rstrip('/')}/{name}"
+                       for name, ns in self.node.get_node_names_and_namespaces()
+                       if not name.startswith("_"))
+        seen[self.node.get_fully_qualified_name()] -= 1                  # this one
+        mine = Counter(ours)
+        if any(seen[fqn] < 1 for fqn in mine) and waited < wait_s + ours_s:
+            return None
+        return sorted((seen - mine).elements())
 
     def close(self) -> None:
         self.node.destroy_node()
