@@ -1,15 +1,17 @@
 #!/usr/bin/env python3
 """Speed of the distributed lockstep run against a bare rclpy barrier loop (prints figures).
 
-    scripts/bench_distributed.py [--robots 3 6 12] [--rate HZ] [--duration S] [--repeat N]
-        [--only real|barrier] [--record] [--fastdds-profile XML]
-        [--barrier-qos step|volatile] [--barrier-names full|none] [--barrier-merge none|robot|all]
+    scripts/bench_distributed.py [--robots 3 6 12] [--compose none robot all] [--rate HZ]
+        [--duration S] [--repeat N] [--only real|barrier] [--record] [--fastdds-profile XML]
+        [--barrier-qos step|volatile] [--barrier-names full|none] [--json]
 
-For every team size (the p2p scenario widened to n robots by `bench_inprocess.team_scenario`):
+For every team size (the p2p scenario widened to n robots by `bench_inprocess.team_scenario`)
+and every placement of the nodes in processes (``--compose``, `iasbrr_bringup.launcher.place`:
+one process per node, one per robot, one container), real and barrier back to back:
 
-* real: the 2n + 2 node processes started by `iasbrr_bringup.launcher.Launch` (without the
-  recorder unless ``--record``);
-* barrier: 2n + 2 processes of this very script (``--role``, hidden) with the same node
+* real: the 2n + 2 nodes started by `iasbrr_bringup.launcher.Launch` in that placement
+  (without the recorder unless ``--record``);
+* barrier: the same processes, of this very script (``--role``, hidden), with the same node
   names, topics, message types and sizes (``sensor_msgs/JointState`` packed by the project's
   `joint_state`, ``/clock``, ``/scene`` markers), QoS (``STEP_QOS``), executor (EventsExecutor
   spun by ``spin_once(timeout_sec=0.1)``, or SingleThreadedExecutor with
@@ -27,9 +29,14 @@ startup (RUSAGE_CHILDREN delta). Every process, this one included, gets
 `iasbrr_bringup.dds.localhost_env` with a fresh domain id per run.
 
 The ``--barrier-*`` and ``--fastdds-profile`` options are variants for finding where the time
-goes. Targets: real >= 70 % of the barrier's steps/s; 3 robots at 200 Hz >= 3x real time.
+goes. Targets: real ``--compose none`` >= 70 % of the barrier's steps/s; ``robot`` >= 2.5x
+and ``all`` >= 6x the steps/s of ``none``; 3 robots at 200 Hz >= 3x real time, 12 >= 1x.
 Nothing here asserts: the machine may be shared, so use ``--repeat`` and read the spread
 (median [min-max]; the ratio is taken per repetition, real and barrier back to back).
+``--json`` prints, on stdout (the rest goes to stderr), ``{"runs": [{"placement", "robots",
+"rate_hz", "steps_per_s", "barrier_steps_per_s", "ratio", "real_time_factor",
+"cpu_us_per_node_period"}, ...]}``: medians over the repetitions; ``cpu_us_per_node_period``
+is the real run's child CPU per step over its number of nodes.
 """
 
 from __future__ import annotations
@@ -105,16 +112,27 @@ def _barrier_main(spec_paths: list[str]) -> None:
             return np.zeros(n)
 
         def at_start(node, action) -> None:
-            """The first publication of a node. STEP_QOS (transient_local) delivers it to late
-            joiners; with volatile it would be lost, so the volatile variant holds it back until a
-            common wall-clock start time (after discovery) given by the benchmark."""
+            """The first publication of a node, once nothing it publishes can be lost.
+
+            STEP_QOS is volatile: as the real nodes (`IasbrrNode.start_barrier`), a node waits
+            until each of its publishers has the run's subscribers matched (the launcher's
+            ``subscribers.*`` parameters; no recorder here). The ``--barrier-qos volatile``
+            variant instead holds it back until a common wall-clock start time (after
+            discovery) given by the benchmark."""
             start_at = opts.get("start_at")
             if opts["qos"] == "step" or start_at is None:
-                action()
-                return
+                counts = dict(zip(p.get("subscribers.topics", []),
+                                  p.get("subscribers.counts", [])))
+
+                def ready() -> bool:
+                    return all(pub.get_subscription_count() >= counts.get(pub.topic_name, 0)
+                               for pub in node.publishers)
+            else:
+                def ready() -> bool:
+                    return time.time() >= start_at
 
             def check() -> None:
-                if time.time() >= start_at:
+                if ready():
                     node.destroy_timer(timer)
                     action()
             timer = node.create_timer(0.01, check, clock=RosClock(clock_type=ClockType.STEADY_TIME))
@@ -174,13 +192,22 @@ def _barrier_main(spec_paths: list[str]) -> None:
                 self.pub_cmd = self.create_publisher(JointState, cmd_topic(robot), qos)
                 self.pub_diag = self.create_publisher(JointState, diag_topic(robot), qos)
                 self.diag_labels = diag_names(DIAG_NAMES)
+                self.ready = False          # as the real node: no output before the gate
+                at_start(self, self.open_gate)
+
+            def open_gate(self) -> None:
+                self.ready = True
+                self.run_complete_steps()
 
             def input_callback(self, name, msg) -> None:
                 k = step_of_msg(msg, dt_ns)
                 if k < self.k or self.finished:
                     return
                 self.inputs.put(name, k, msg)
-                while not self.finished and self.inputs.complete(self.k):
+                self.run_complete_steps()
+
+            def run_complete_steps(self) -> None:
+                while self.ready and not self.finished and self.inputs.complete(self.k):
                     self.inputs.pop(self.k)
                     k = self.k
                     self.pub_cmd.publish(joint_state(k, dt_ns, names(CMD_NAMES), effort=zeros(5)))
@@ -413,12 +440,16 @@ def _sample_every(scenario) -> int:
     return max(5, scenario.steps // 100)
 
 
-def run_real(scenario, skip: int, workdir: Path, record: bool = False) -> dict:
+def _process_kind(keys) -> str:
+    """A process's label in the CPU figures: its node kinds (``controller+plant``)."""
+    return "+".join(sorted({_kind(key) for key in keys}))
+
+
+def run_real(scenario, skip: int, workdir: Path, record: bool = False,
+             compose: str = "none") -> dict:
     from iasbrr_bringup.launcher import Launch
     out = Path(tempfile.mkdtemp(prefix="real_", dir=workdir))
-    kwargs = {"record": record} if "record" in getattr(Launch, "__dataclass_fields__", {}) \
-        else {}
-    launch = Launch(scenario, out, **kwargs)
+    launch = Launch(scenario, out, record=record, compose=compose)
     launch.env.update(_profile_env())
     observer = ClockObserver(launch.domain_id, skip, int(round(1e9 / scenario.control_rate)),
                              _sample_every(scenario))
@@ -426,7 +457,7 @@ def run_real(scenario, skip: int, workdir: Path, record: bool = False) -> dict:
     started = time.perf_counter()
     try:
         launch.start()
-        observer.pids = {c.proc.pid: _kind(c.spec.key) for c in launch.children}
+        observer.pids = {c.proc.pid: _process_kind(c.keys) for c in launch.children}
         _watch(observer, launch.poll, started)
     finally:
         try:
@@ -437,11 +468,13 @@ def run_real(scenario, skip: int, workdir: Path, record: bool = False) -> dict:
     res = observer.result(1.0 / scenario.control_rate)
     res["rusage_cpu_s"] = _children_cpu_s() - cpu0
     res["total_wall"] = time.perf_counter() - started
+    res["nodes"] = len(launch.specs)
     return res
 
 
 def run_barrier(scenario, skip: int, workdir: Path, options: dict) -> dict:
     from iasbrr_bringup.dds import localhost_env, unique_domain_id
+    from iasbrr_bringup.launcher import place
     from iasbrr_bringup.node_params import node_specs
     out = Path(tempfile.mkdtemp(prefix="barrier_", dir=workdir))
     domain_id = unique_domain_id()
@@ -469,24 +502,25 @@ def run_barrier(scenario, skip: int, workdir: Path, options: dict) -> dict:
     if options["qos"] != "step":        # volatile: a common start after discovery
         options = {**options, "start_at": time.time() + 10.0 + 1.5 * scenario.n}
     try:
-        groups: dict[str, list[Path]] = {}      # process -> the spec files of its nodes
-        for spec in node_specs(scenario, "lockstep", out / "nodes"):
-            path = out / f"{spec.key.replace('/', '__')}.json"
-            path.write_text(json.dumps({"role": roles[spec.module], "namespace": spec.namespace,
-                                        "params": spec.params, "options": options}))
-            group = {"none": spec.key, "robot": spec.key.split("/")[0],
-                     "all": "all"}[options.get("merge", "none")]
-            groups.setdefault(group, []).append((path, _kind(spec.key)))
         kinds = {}
-        for group, members in groups.items():
+        # the real run's processes (`place`), each node's spec in a file
+        for group, members in place(node_specs(scenario, "lockstep", out / "nodes"),
+                                    options["compose"]):
+            paths = []
+            for spec in members:
+                path = out / f"{spec.key.replace('/', '__')}.json"
+                path.write_text(json.dumps({"role": roles[spec.module],
+                                            "namespace": spec.namespace,
+                                            "params": spec.params, "options": options}))
+                paths.append(str(path))
             log = out / f"{group.replace('/', '__')}.log"
             with open(log, "wb") as fh:
                 proc = subprocess.Popen([sys.executable, str(Path(__file__).resolve()),
-                                         "--role", *(str(path) for path, _ in members)],
+                                         "--role", *paths],
                                         env=env, stdout=fh, stderr=subprocess.STDOUT,
                                         stdin=subprocess.DEVNULL, start_new_session=True)
             procs.append((group, proc, log))
-            kinds[proc.pid] = "+".join(sorted({kind for _, kind in members}))
+            kinds[proc.pid] = _process_kind(s.key for s in members)
         observer.pids = kinds
         _watch(observer, poll, started)
     finally:
@@ -536,6 +570,7 @@ def main() -> None:
     if len(sys.argv) >= 3 and sys.argv[1] == "--role":
         _barrier_main(sys.argv[2:])
         return
+    from iasbrr_bringup.launcher import PLACEMENTS
     from iasbrr_control.laws import CONTROLLERS
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--robots", type=int, nargs="+", default=[3, 6, 12],
@@ -555,21 +590,26 @@ def main() -> None:
                              "robot after launch, as volatile loses what precedes discovery)")
     parser.add_argument("--barrier-names", choices=("full", "none"), default="full",
                         help="barrier JointState.name: the real labels, or empty")
-    parser.add_argument("--barrier-merge", choices=("none", "robot", "all"), default="none",
-                        help="barrier processes: one per node (as the real run), one per robot "
-                             "(plant + controller) plus leader and obstacle, or one for all")
+    parser.add_argument("--compose", nargs="+", choices=PLACEMENTS, default=list(PLACEMENTS),
+                        help="placements of the nodes in processes, each measured for both "
+                             "kinds of run (default: all three)")
     parser.add_argument("--record", action="store_true",
                         help="real runs with the launcher's recorder (bag) node too; default "
                              "off: the 2n + 2 nodes only, like the barrier")
     parser.add_argument("--fastdds-profile", metavar="XML",
                         help="Fast DDS profile for every process of both kinds of run "
                              "(default: the project's, from localhost_env)")
-    parser.add_argument("--json", action="store_true", help="also print every run as JSON")
+    parser.add_argument("--json", action="store_true",
+                        help="print {\"runs\": [...]} on stdout (the progress goes to stderr)")
     args = parser.parse_args()
     # SIGTERM (and SIGINT, even when a background shell ignores it) unwind through the finally
     # blocks that stop every child
     signal.signal(signal.SIGTERM, _terminate)
     signal.signal(signal.SIGINT, signal.default_int_handler)
+    out = sys.stderr if args.json else sys.stdout
+
+    def say(*parts, **kw):
+        print(*parts, file=out, flush=True, **kw)
 
     global PROFILE_OVERRIDE
     if args.fastdds_profile:
@@ -581,78 +621,98 @@ def main() -> None:
     os.environ.update(_profile_env())
     from iasbrr_bringup.scenario import parse_scenario
     team_scenario = _team_scenario()
-    options = {"qos": args.barrier_qos, "names": args.barrier_names, "merge": args.barrier_merge}
     kinds = [k for k in ("real", "barrier") if args.only in (None, k)]
     executor = os.environ.get("IASBRR_EXECUTOR", "events")
-    print(f"controller {args.controller}, {args.rate:g} Hz, {args.duration:g} s simulated, "
-          f"executor {executor}, barrier qos {args.barrier_qos} names {args.barrier_names} "
-          f"merge {args.barrier_merge}, profile {PROFILE_OVERRIDE or 'project'}, "
-          f"{os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.1f} at start",
-          flush=True)
+    say(f"controller {args.controller}, {args.rate:g} Hz, {args.duration:g} s simulated, "
+        f"executor {executor} (barrier: {executor}), barrier qos {args.barrier_qos} names "
+        f"{args.barrier_names}, placements {' '.join(args.compose)}, profile "
+        f"{PROFILE_OVERRIDE or 'project'}, {os.cpu_count()} CPUs, load average "
+        f"{os.getloadavg()[0]:.1f} at start")
     workdir = Path(tempfile.mkdtemp(prefix="iasbrr_bench_dist_"))
-    results: dict[tuple[int, str], list[dict]] = {}
+    results: dict[tuple[str, int, str], list[dict]] = {}
     try:
         for n in args.robots:
             sc = parse_scenario(team_scenario(n, args.duration, args.rate, args.controller))
             skip = args.skip if args.skip is not None else max(20, sc.steps // 10)
             for rep in range(args.repeat):
-                for kind in kinds:
-                    try:
-                        if kind == "real":
-                            res = run_real(sc, skip, workdir, args.record)
-                        else:
-                            res = run_barrier(sc, skip, workdir, options)
-                    except RuntimeError as exc:      # a stalled or failed run: say so, go on
-                        print(f"  n={n:<3} {kind:<7} run {rep + 1}: failed: {exc}", flush=True)
-                        continue
-                    results.setdefault((n, kind), []).append(res)
-                    per = " ".join(f"{kd} {us:.0f}" for kd, us in
-                                   sorted(res["cpu_per_step_us"].items()))
-                    print(f"  n={n:<3} {kind:<7} run {rep + 1}: {res['steps_per_s']:7.0f} "
-                          f"steps/s  RTF {res['rtf']:5.2f}x  child CPU "
-                          f"{res['cpu_total_per_step_us']:6.0f} us/step ({per}), "
-                          f"{res['cores_busy']:.2f} cores busy; whole run "
-                          f"{res['total_wall']:.1f} s wall, {res['rusage_cpu_s']:.1f} s CPU "
-                          f"(rusage, with startup); load {os.getloadavg()[0]:.1f}", flush=True)
-                    if args.json:
-                        print(json.dumps({"robots": n, "kind": kind, **res}))
+                for compose in args.compose:
+                    options = {"qos": args.barrier_qos, "names": args.barrier_names,
+                               "compose": compose}
+                    for kind in kinds:
+                        try:
+                            if kind == "real":
+                                res = run_real(sc, skip, workdir, args.record, compose)
+                            else:
+                                res = run_barrier(sc, skip, workdir, options)
+                        except RuntimeError as exc:      # a stalled or failed run: say so
+                            say(f"  n={n:<3} {compose:<5} {kind:<7} run {rep + 1}: "
+                                f"failed: {exc}")
+                            continue
+                        results.setdefault((compose, n, kind), []).append(res)
+                        per = " ".join(f"{kd} {us:.0f}" for kd, us in
+                                       sorted(res["cpu_per_step_us"].items()))
+                        say(f"  n={n:<3} {compose:<5} {kind:<7} run {rep + 1}: "
+                            f"{res['steps_per_s']:7.0f} steps/s  RTF {res['rtf']:5.2f}x  child "
+                            f"CPU {res['cpu_total_per_step_us']:6.0f} us/step ({per}), "
+                            f"{res['cores_busy']:.2f} cores busy; whole run "
+                            f"{res['total_wall']:.1f} s wall, {res['rusage_cpu_s']:.1f} s CPU "
+                            f"(rusage, with startup); load {os.getloadavg()[0]:.1f}")
     finally:
         shutil.rmtree(workdir, ignore_errors=True)
 
-    print()
-    print(f"{'robots':>6} {'real steps/s':>18} {'real RTF':>18} {'barrier steps/s':>18} "
-          f"{'real/barrier':>16} {'real CPU us/step':>17} {'barrier CPU us/step':>20}")
-    for n in args.robots:
-        real, bar = results.get((n, "real")), results.get((n, "barrier"))
-        cells = []
-        cells.append(_spread([r["steps_per_s"] for r in real], ".0f") if real else "-")
-        cells.append(_spread([r["rtf"] for r in real], ".2f") if real else "-")
-        cells.append(_spread([r["steps_per_s"] for r in bar], ".0f") if bar else "-")
-        if real and bar:
-            # per repetition (real and barrier ran back to back, under similar load)
-            ratios = [100 * r["steps_per_s"] / b["steps_per_s"] for r, b in zip(real, bar)]
-            cells.append(_spread(ratios, ".0f") + " %")
-        else:
-            cells.append("-")
-        cells.append(_spread([r["cpu_total_per_step_us"] for r in real], ".0f") if real
-                     else "-")
-        cells.append(_spread([r["cpu_total_per_step_us"] for r in bar], ".0f") if bar else "-")
-        print(f"{n:>6} {cells[0]:>18} {cells[1]:>18} {cells[2]:>18} {cells[3]:>16} "
-              f"{cells[4]:>17} {cells[5]:>20}")
-    print("targets: real/barrier >= 70 %; 3 robots at 200 Hz >= 3x real time")
+    runs = _table(results, args, kinds)
+    say()
+    say(f"{'placement':>9} {'robots':>6} {'real steps/s':>14} {'real RTF':>9} "
+        f"{'barrier steps/s':>16} {'real/barrier':>13} {'us/node-period':>15} "
+        f"{'x none':>7}")
+    for run in runs:
+        def cell(key, fmt):
+            return "-" if run[key] is None else format(run[key], fmt)
+        say(f"{run['placement']:>9} {run['robots']:>6} {cell('steps_per_s', '.0f'):>14} "
+            f"{cell('real_time_factor', '.2f'):>9} {cell('barrier_steps_per_s', '.0f'):>16} "
+            f"{cell('ratio', '.0%'):>13} {cell('cpu_us_per_node_period', '.0f'):>15} "
+            f"{cell('vs_none', '.2f'):>7}")
+    say("targets: none real/barrier >= 70 %; robot >= 2.5x and all >= 6x the steps/s of none; "
+        "3 robots at 200 Hz >= 3x real time, 12 robots >= 1x")
     for kind in kinds:
-        print(f"child CPU per step by node kind ({kind}, median over runs, us; "
-              "plant/controller: sum over robots):")
-        for n in args.robots:
-            runs = results.get((n, kind), [])
-            kinds_ = sorted({kd for r in runs for kd in r["cpu_per_step_us"]})
-            print(f"  n={n:<3} " + "  ".join(
-                f"{kd} {statistics.median(r['cpu_per_step_us'].get(kd, 0) for r in runs):.0f}"
-                for kd in kinds_) + f"  | cores busy "
-                f"{statistics.median(r['cores_busy'] for r in runs):.2f}")
-    if (3, "real") in results and args.rate == 200.0:
-        rtf = statistics.median(r["rtf"] for r in results[(3, "real")])
-        print(f"3 robots at 200 Hz: real-time factor {rtf:.2f}x (target >= 3x)")
+        say(f"child CPU per step by process kind ({kind}, median over runs, us; summed over "
+            "the processes of a kind):")
+        for (compose, n, kd), res in sorted(results.items()):
+            if kd != kind:
+                continue
+            labels = sorted({k for r in res for k in r["cpu_per_step_us"]})
+            say(f"  {compose:<5} n={n:<3} " + "  ".join(
+                f"{k} {statistics.median(r['cpu_per_step_us'].get(k, 0) for r in res):.0f}"
+                for k in labels) + f"  | cores busy "
+                f"{statistics.median(r['cores_busy'] for r in res):.2f}")
+    if args.json:
+        print(json.dumps({"runs": runs}, indent=1))
+
+
+def _table(results: dict, args, kinds) -> list[dict]:
+    """The ``--json`` runs: per placement and team size, medians over the repetitions."""
+    def median(values):
+        return statistics.median(values) if values else None
+
+    runs = []
+    for n in args.robots:
+        for compose in args.compose:
+            real = results.get((compose, n, "real"), [])
+            bar = results.get((compose, n, "barrier"), [])
+            ratios = [r["steps_per_s"] / b["steps_per_s"] for r, b in zip(real, bar)]
+            runs.append({
+                "placement": compose, "robots": n, "rate_hz": args.rate,
+                "steps_per_s": median([r["steps_per_s"] for r in real]),
+                "barrier_steps_per_s": median([b["steps_per_s"] for b in bar]),
+                "ratio": median(ratios),
+                "real_time_factor": median([r["rtf"] for r in real]),
+                "cpu_us_per_node_period": median([r["cpu_total_per_step_us"] / r["nodes"]
+                                                  for r in real])})
+    none = {run["robots"]: run["steps_per_s"] for run in runs if run["placement"] == "none"}
+    for run in runs:        # steps/s over those of one process per node, same run
+        base = none.get(run["robots"])
+        run["vs_none"] = (run["steps_per_s"] / base if base and run["steps_per_s"] else None)
+    return runs
 
 
 if __name__ == "__main__":
