@@ -75,7 +75,7 @@ def one(sc, victim: str, poll_s: float, root: Path, domain: int, watch: ClockWat
     try:
         launch.start()
         watch.wait_for(400, launch)                 # 2 s of sim time
-        child = next(c for c in launch.children if c.spec.key == victim)
+        child = launch.process_of(victim)
         t_kill = time.perf_counter()
         os.kill(child.proc.pid, signal.SIGKILL)
         try:
@@ -84,7 +84,7 @@ def one(sc, victim: str, poll_s: float, root: Path, domain: int, watch: ClockWat
             raise RuntimeError("the run ended without noticing the crash")
         except NodeFailed as exc:
             t_notice = time.perf_counter()
-            assert child.spec.fqn in str(exc)
+            assert child.label in str(exc)
     finally:
         t_stop0 = time.perf_counter()
         launch.stop()

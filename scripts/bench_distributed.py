@@ -60,6 +60,7 @@ HERE = Path(__file__).resolve().parent
 CLK_TCK = os.sysconf("SC_CLK_TCK")
 START_TIMEOUT_S = 120.0         # wall seconds from start to the window's first /clock
 STALL_TIMEOUT_S = 30.0          # wall seconds without a new /clock once running
+SETTLE_S = 0.5                  # barrier: wait after the start gate opens (see at_start)
 
 
 def _team_scenario():
@@ -123,10 +124,17 @@ def _barrier_main(spec_paths: list[str]) -> None:
             if opts["qos"] == "step" or start_at is None:
                 counts = dict(zip(p.get("subscribers.topics", []),
                                   p.get("subscribers.counts", [])))
+                counts[CLOCK_TOPIC] = 1         # the benchmark's /clock observer
+                ready_at = []
 
                 def ready() -> bool:
-                    return all(pub.get_subscription_count() >= counts.get(pub.topic_name, 0)
-                               for pub in node.publishers)
+                    # Matched on the writer's side; the readers may match a little later and
+                    # a volatile reader drops what came before: settle (start-up only).
+                    if not ready_at and all(pub.get_subscription_count()
+                                            >= counts.get(pub.topic_name, 0)
+                                            for pub in node.publishers):
+                        ready_at.append(time.monotonic() + SETTLE_S)
+                    return bool(ready_at) and time.monotonic() >= ready_at[0]
             else:
                 def ready() -> bool:
                     return time.time() >= start_at

@@ -21,7 +21,10 @@ from _infra import ROOT, ClockWatch, alive
 
 DT_NS = 5_000_000                               # 200 Hz
 OVERRIDES = {"control_rate": 200.0, "duration": 60.0}
-VICTIMS = ["robot_2/controller", "robot_1/plant", "leader", "obstacle_field"]
+# (placement, the node whose process is killed): a node alone, a robot's container, the
+# container of every node but the recorder
+VICTIMS = [("none", "robot_2/controller"), ("none", "robot_1/plant"), ("none", "leader"),
+           ("none", "obstacle_field"), ("robot", "robot_2/controller"), ("all", "leader")]
 
 
 def _shm_segments(pid: int) -> set[str]:
@@ -51,20 +54,25 @@ def _bag_steps(bag) -> dict[str, list[int]]:
 
 VICTIM_TOPICS = {"robot_2/controller": ["/robot_2/cmd", "/robot_2/controller_state"],
                  "robot_1/plant": ["/robot_1/state", "/robot_1/uncertainty"],
+                 "robot_2/plant": ["/robot_2/state", "/robot_2/uncertainty"],
+                 "robot_1/controller": ["/robot_1/cmd", "/robot_1/controller_state"],
+                 "robot_3/plant": ["/robot_3/state", "/robot_3/uncertainty"],
+                 "robot_3/controller": ["/robot_3/cmd", "/robot_3/controller_state"],
                  "leader": ["/leader/reference", "/clock"],
                  "obstacle_field": ["/leader/field_shift", "/robot_1/field_correction",
                                     "/robot_2/field_correction", "/robot_3/field_correction"]}
 
 
-@pytest.mark.parametrize("victim", VICTIMS)
-def test_a_killed_node_stops_the_run_and_the_bag_holds_everything_before(tmp_path, victim):
+@pytest.mark.parametrize("compose, victim", VICTIMS)
+def test_a_killed_node_stops_the_run_and_the_bag_holds_everything_before(tmp_path, compose,
+                                                                           victim):
     sc = load_scenario("p2p", OVERRIDES)
-    launch = Launch(sc, tmp_path, domain_id=int(os.environ["ROS_DOMAIN_ID"]))
+    launch = Launch(sc, tmp_path, domain_id=int(os.environ["ROS_DOMAIN_ID"]), compose=compose)
     watch = ClockWatch(DT_NS)
     try:
         launch.start()
         watch.wait_for(200, launch)                       # 1 s of sim time has passed
-        child = next(c for c in launch.children if c.spec.key == victim)
+        child = launch.process_of(victim)
         k_kill = watch.step
         segments = _shm_segments(child.proc.pid)
         os.kill(child.proc.pid, signal.SIGKILL)
@@ -74,7 +82,10 @@ def test_a_killed_node_stops_the_run_and_the_bag_holds_everything_before(tmp_pat
                 assert time.monotonic() < deadline, "the launcher did not notice the crash"
                 time.sleep(0.05)
         message = str(failed.value)
-        assert f"node {child.spec.fqn} stopped (killed by SIGKILL)" in message
+        # a node alone: "node /leader stopped ..."; a container: named with its nodes
+        assert f"{child.label} stopped (killed by SIGKILL)" in message
+        if child.container:
+            assert all(s.fqn in child.label for s in child.specs) and len(child.specs) > 1
     finally:
         launch.stop()
         watch.close()
@@ -91,7 +102,7 @@ def test_a_killed_node_stops_the_run_and_the_bag_holds_everything_before(tmp_pat
                 for kind in ("state", "cmd", "controller_state", "field_correction")}
     expected |= {"/clock", "/leader/reference", "/leader/field_shift"}
     assert expected <= set(per_period)
-    dead = VICTIM_TOPICS[victim]
+    dead = [t for key in child.keys for t in VICTIM_TOPICS[key]]   # every node of the process
     for topic in per_period:
         got = sorted(steps[topic])      # (the bag's order is the recorder's reception order)
         first = got[0]
@@ -108,7 +119,7 @@ def test_a_killed_node_stops_the_run_and_the_bag_holds_everything_before(tmp_pat
     # Every survivor's every message is in the bag (the recorder drains before they stop); /tf
     # has a publisher in every plant, the dead one's unknown.
     topics = launch.bag_topics()
-    shared = {"/tf"} if victim.endswith("/plant") else set()
+    shared = {"/tf"} if any(k.endswith("/plant") for k in child.keys) else set()
     survivors = {t: c for t, c in topics.items()
                  if c["published"] is not None and t not in shared}
     assert set(expected) - set(dead) <= set(survivors)
@@ -116,7 +127,7 @@ def test_a_killed_node_stops_the_run_and_the_bag_holds_everything_before(tmp_pat
         t: c["published"] for t, c in survivors.items()}
     # The run stopped: the team waits for the dead node, nothing runs on far past the kill.
     last = [max(steps[t]) for t in per_period if t not in dead]
-    assert max(last) - min(last) <= 10, {t: max(steps[t]) for t in per_period}
+    assert not last or max(last) - min(last) <= 10, {t: max(steps[t]) for t in per_period}
 
 
 def test_cli_exits_non_zero_naming_the_killed_node(tmp_path):

@@ -98,6 +98,39 @@ def test_lockstep_reproduces_the_issue_13_options(tmp_path, name, overrides):
                                    err_msg=name)
 
 
+@pytest.mark.parametrize("compose, processes", [
+    ("robot", ["robot_1", "robot_2", "robot_3", "leader", "obstacle_field", "recorder"]),
+    ("all", ["container", "recorder"])])
+def test_every_placement_reproduces_the_in_process_run(tmp_path, compose, processes):
+    """--compose robot|all: the same nodes in fewer processes (containers), the same run logs
+    per node, the in-process run exactly, and a bag that holds every message sent."""
+    sc = load_scenario("p2p", {**BUSY, "duration": 0.4})
+    launch = Launch(sc, tmp_path, domain_id=int(os.environ["ROS_DOMAIN_ID"]), compose=compose)
+    wall = launch.run(timeout_s=120)
+    _no_child_left(launch)
+    assert [c.name for c in launch.children] == processes
+    assert all(c.proc.returncode == 0 for c in launch.children)
+    assert sorted(p.name for p in launch.log_dir.glob("*.npz")) == sorted(
+        ["leader.npz", "obstacle_field.npz"]
+        + [f"robot_{i}__{k}.npz" for i in (1, 2, 3) for k in ("plant", "controller")])
+    assert sorted(p.stem for p in launch.log_dir.glob("*.log")) == sorted(processes)
+    dist, ref = result_from_logs(sc, launch.log_dir, wall), simulate(sc)
+    assert dist.steps_done == ref.steps_done == sc.steps
+    for name in ("state", "u", "motors", "diag", "reference", "target", "leader", "obstacles",
+                 "model_residual", "xi_true"):
+        np.testing.assert_allclose(getattr(dist, name), getattr(ref, name), rtol=0, atol=1e-9,
+                                   err_msg=name)
+    topics = launch.bag_topics()
+    sent = {t: c["published"] for t, c in topics.items() if c["published"] is not None}
+    assert {"/clock", "/scene", "/tf", "/robot_2/cmd", "/robot_3/state"} <= set(sent)
+    assert {t: topics[t]["recorded"] for t in sent} == sent
+
+
+def test_a_bad_placement_is_refused_in_one_line(tmp_path):
+    with pytest.raises(ValueError, match=r"^--compose: unknown placement 'robots'"):
+        Launch(load_scenario("p2p", {"duration": 0.1}), tmp_path, compose="robots")
+
+
 def test_lockstep_metrics_equal_in_process_metrics(busy_run):
     sc, _, dist = busy_run
     a, b = summary(dist, mode="lockstep"), summary(simulate(sc))
@@ -173,7 +206,7 @@ def test_a_dead_node_stops_the_run_and_is_named(tmp_path):
     victim = None
     try:
         launch.start()
-        victim = next(c for c in launch.children if c.spec.key == "robot_2/controller")
+        victim = launch.process_of("robot_2/controller")
         time.sleep(3.0)
         os.kill(victim.proc.pid, signal.SIGKILL)
         with pytest.raises(NodeFailed, match=r"/robot_2/controller"):
@@ -197,6 +230,10 @@ def test_cli_json_contract_and_clean_exit(tmp_path):
     assert proc.returncode == 0, err
     report = json.loads(out)
     assert report["mode"] == "lockstep" and report["steps"] == 300
+    assert report["compose"] == "none"
+    # over the stepping window, so above the whole run's sim time over wall time
+    assert report["real_time_factor"] >= report["sim_time_s"] / report["wall_time_s"] > 0
+    assert 0 < report["start_to_first_step_s"] < report["wall_time_s"]
     assert set(report["metrics"]) == {"ISE", "IAE", "ITAE", "ITSE", "effort", "chattering"}
     assert len(report["estimation"]["robots"]) == 3 and "r2_mean" in report["estimation"]
     assert [r["name"] for r in report["robots"]] == ["robot_1", "robot_2", "robot_3"]
@@ -208,10 +245,14 @@ def _children_of(pid: int) -> list[int]:
     return [int(p) for p in out.split()]
 
 
-@pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
-def test_cli_signal_stops_every_node(tmp_path, sig, code):
+@pytest.mark.parametrize("sig, code, compose, processes", [
+    (signal.SIGINT, 130, "none", 9),            # 2n + 2 nodes and the recorder
+    (signal.SIGTERM, 143, "none", 9),
+    (signal.SIGINT, 130, "robot", 6),           # a container per robot, leader, field, recorder
+    (signal.SIGTERM, 143, "all", 2)])           # one container and the recorder
+def test_cli_signal_stops_every_node(tmp_path, sig, code, compose, processes):
     proc = _cli(["p2p", "--duration", "60", "--quiet", "--out", str(tmp_path),
-                 "--domain-id", os.environ["ROS_DOMAIN_ID"]])
+                 "--domain-id", os.environ["ROS_DOMAIN_ID"], "--compose", compose])
     children = []
     try:
         deadline = time.monotonic() + 60
@@ -219,7 +260,7 @@ def test_cli_signal_stops_every_node(tmp_path, sig, code):
             time.sleep(0.2)                     # the run has started once the bag exists
         time.sleep(1.0)
         children = _children_of(proc.pid)
-        assert len(children) == 9               # 2n + 2 nodes and the recorder
+        assert len(children) == processes
         proc.send_signal(sig)
         _, err = proc.communicate(timeout=30)
         assert proc.returncode == code, err
@@ -266,7 +307,7 @@ def test_realtime_mode_stays_close_to_lockstep(tmp_path):
                                   os.sched_getparam(int(tid)).sched_priority))
                     except ProcessLookupError:
                         pass
-                policies[child.spec.key] = seen
+                policies[child.name] = seen
 
         wall = launch.run(threads_once_running, timeout_s=180)
         _no_child_left(launch)
@@ -291,14 +332,18 @@ def test_realtime_mode_stays_close_to_lockstep(tmp_path):
         assert all(0 < v["p50"] <= v["p99"] <= v["max"] for v in latency.values())
 
 
-def test_only_splits_one_run_over_two_launchers(tmp_path):
+@pytest.mark.parametrize("compose_a, compose_b", [("none", "none"), ("robot", "all")])
+def test_only_splits_one_run_over_two_launchers(tmp_path, compose_a, compose_b):
     """The multi-host procedure on one host: robot_2's pair in one launcher, the rest in
-    another, one domain; together they make one complete, recorded run."""
+    another, one domain; together they make one complete, recorded run. The placement applies
+    to the nodes each launcher starts (robot_2's pair in one container; the rest in one
+    container beside the recorder)."""
     domain = os.environ["ROS_DOMAIN_ID"]
     common = ["p2p", "--duration", "0.5", "--quiet", "--domain-id", domain]
-    a = _cli([*common, "--out", str(tmp_path / "a"), "--only", "robot_2"])
+    a = _cli([*common, "--out", str(tmp_path / "a"), "--only", "robot_2",
+              "--compose", compose_a])
     b = _cli([*common, "--out", str(tmp_path / "b"), "--only", "robot_1", "robot_3", "leader",
-              "obstacle_field", "recorder"])
+              "obstacle_field", "recorder", "--compose", compose_b])
     try:
         for proc in (a, b):
             _, err = proc.communicate(timeout=120)
@@ -310,6 +355,11 @@ def test_only_splits_one_run_over_two_launchers(tmp_path):
                 proc.wait()
     assert sorted(p.name for p in (tmp_path / "a" / "nodes").glob("*.npz")) == [
         "robot_2__controller.npz", "robot_2__plant.npz"]
+    logs = {"none": ["robot_2__controller", "robot_2__plant"], "robot": ["robot_2"]}
+    assert sorted(p.stem for p in (tmp_path / "a" / "nodes").glob("*.log")) == logs[compose_a]
+    if compose_b == "all":
+        assert sorted(p.stem for p in (tmp_path / "b" / "nodes").glob("*.log")) == [
+            "container", "recorder"]
     from iasbrr_recording.bag import BagReader
     counts = BagReader(tmp_path / "b" / "bag").counts()
     assert counts["/robot_2/state"] == 501 and counts["/robot_2/cmd"] == 500
@@ -337,11 +387,15 @@ def test_realtime_survives_ten_percent_message_loss(tmp_path):
         assert dropped > 0.05 * sc.steps
 
 
-def test_a_fall_stops_the_run_with_a_report_and_an_intact_bag(tmp_path):
+@pytest.mark.parametrize("compose, named", [
+    ("none", r"node /robot_\d/plant stopped \(the robot fell\)"),
+    ("robot", r"container robot_(\d) \(nodes /robot_\1/plant, /robot_\1/controller\) stopped "
+              r"\(the robot fell: node /robot_\1/plant\)")])
+def test_a_fall_stops_the_run_with_a_report_and_an_intact_bag(tmp_path, compose, named):
     from iasbrr_recording.bag import BagReader
     sc = load_scenario("p2p", {"duration": 5.0, "fall_limit": 0.03})
-    launch = Launch(sc, tmp_path, domain_id=int(os.environ["ROS_DOMAIN_ID"]))
-    with pytest.raises(NodeFailed, match=r"/robot_\d/plant stopped \(the robot fell\)"):
+    launch = Launch(sc, tmp_path, domain_id=int(os.environ["ROS_DOMAIN_ID"]), compose=compose)
+    with pytest.raises(NodeFailed, match=named):
         launch.run(timeout_s=120)
     _no_child_left(launch)
     assert (launch.bag_dir / "metadata.yaml").exists()       # finalised, not recovered

@@ -130,10 +130,17 @@ def _nodes_running(team: Network, host: str) -> list[int]:
     return pids
 
 
-def test_lockstep_split_over_three_hosts_is_exact_and_stays_on_the_bridge(team, env, tmp_path):
+# Node processes per host: 2 per robot, leader, obstacle, recorder; with --compose all, one
+# container per host (a robot's pair; robot_3, the leader and the field) and the recorder.
+PROCESSES = {"none": {"h1": 2, "h2": 2, "h3": 5}, "all": {"h1": 1, "h2": 1, "h3": 2}}
+
+
+@pytest.mark.parametrize("compose", list(PROCESSES))
+def test_lockstep_split_over_three_hosts_is_exact_and_stays_on_the_bridge(team, env, tmp_path,
+                                                                          compose):
     sc = load_scenario("p2p", {"duration": 2.0})
-    procs = _start(team, env, "p2p", tmp_path, "--duration", "2.0")
-    want = {"h1": 2, "h2": 2, "h3": 5}   # node processes: 2 per robot, leader, obstacle, recorder
+    procs = _start(team, env, "p2p", tmp_path, "--duration", "2.0", "--compose", compose)
+    want = PROCESSES[compose]
     checked = {}
     try:
         deadline = time.monotonic() + 90

@@ -28,7 +28,7 @@ def test_a_frozen_recorder_holds_the_team_back_and_loses_nothing(tmp_path):
     try:
         launch.start()
         watch.wait_for(100, launch)
-        recorder = next(c for c in launch.children if c.spec.key == "recorder")
+        recorder = launch.process_of("recorder")
         os.kill(recorder.proc.pid, signal.SIGSTOP)
         frozen_at = watch.step
         watch.spin(FROZEN_S)
@@ -40,7 +40,7 @@ def test_a_frozen_recorder_holds_the_team_back_and_loses_nothing(tmp_path):
         launch.stop()
         watch.close()
     for child in launch.children:
-        assert child.proc.poll() == 0 and not alive(child.proc.pid), child.spec.key
+        assert child.proc.poll() == 0 and not alive(child.proc.pid), child.name
     # While frozen, the team ran on no further than the window allows ...
     assert 0 <= ran_on <= RECORDER_WINDOW + 2, ran_on
     # ... and the bag has every message of every topic.

@@ -145,28 +145,36 @@ def test_sigint_stops_a_run_started_with_sigint_ignored_and_says_where(env, tmp_
     assert "**cut short**" in (tmp_path / "report" / "report.md").read_text()
 
 
+# Two nodes of another run: one of a name of its own, one with the name of one of the run's
+# nodes (the check runs while the run's nodes start: it must still tell the two apart).
 _INTRUDER = textwrap.dedent("""
     import rclpy
+    from rclpy.executors import SingleThreadedExecutor
     rclpy.init()
-    node = rclpy.create_node("intruder")
+    executor = SingleThreadedExecutor()
+    for name in ("intruder", "leader"):
+        executor.add_node(rclpy.create_node(name))
     print("up", flush=True)
     try:
-        rclpy.spin(node)
+        executor.spin()
     except KeyboardInterrupt:
         pass
 """)
 
 
-def test_the_watch_line_joins_the_run_from_a_stock_environment(env, tmp_path):
-    """A node already in the domain is named in a warning; the printed watch line, alone,
-    lets a process with no ROS environment of its own see the whole team."""
+@pytest.mark.parametrize("compose", ["none", "all"])
+def test_the_watch_line_joins_the_run_from_a_stock_environment(env, tmp_path, compose):
+    """Nodes already in the domain are named in a warning (the run's own nodes are not, and a
+    foreign node of the same name as one of them is); the printed watch line, alone, lets a
+    process with no ROS environment of its own see the whole team, in every placement."""
     intruder = subprocess.Popen([sys.executable, "-c", _INTRUDER], env=env,
                                 stdout=subprocess.PIPE, text=True)
     proc = None
     try:
         assert intruder.stdout.readline().strip() == "up"
         run = tmp_path / "run"
-        proc = _cli(["p2p", "--duration", "60", "--quiet", "--out", str(run)], env)
+        proc = _cli(["p2p", "--duration", "60", "--quiet", "--out", str(run),
+                     "--compose", compose], env)
         head = []
         deadline = time.monotonic() + 60
         while time.monotonic() < deadline and not any("warning: ROS_DOMAIN_ID" in line
@@ -176,7 +184,7 @@ def test_the_watch_line_joins_the_run_from_a_stock_environment(env, tmp_path):
                      if "watch it from another shell" in line)
         assert f"ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']} " in watch
         warning = next(line for line in head if "warning: ROS_DOMAIN_ID" in line)
-        assert "/intruder" in warning
+        assert "2 other node(s) (/intruder, /leader)" in warning
         probe = subprocess.run([sys.executable, "-c", _PROBE], env=_stock_env(env, watch),
                                capture_output=True, text=True, timeout=90)
         assert probe.returncode == 0, probe.stderr
