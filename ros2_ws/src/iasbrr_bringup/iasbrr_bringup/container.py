@@ -19,14 +19,14 @@ The rclpy counterpart of an rclcpp component container (``--compose robot|all`` 
 launcher). Every node keeps its name, namespace, parameters and topics; only the process is
 shared, and with it the DDS participant, so messages between its nodes stay in the process::
 
-    python -m iasbrr_bringup.container /robot_1/plant /robot_1/controller \\
-        --ros-args --params-file RUN/params.yaml
+    python -m iasbrr_bringup.container /robot_1/plant /robot_1/controller --ros-args
+        --params-file RUN/params.yaml
 
-(``ros2 run iasbrr_bringup container ...`` in a ROS 2 install). The arguments after
-``--ros-args`` apply to every node (the parameters file holds one section per node name);
-each node gets its namespace from its name. The process runs until every node finished and
-exits with the worst exit code (`iasbrr_common.ros_io.run_nodes`). The recorder is not
-composable: it stays a process of its own.
+(one command line; ``ros2 run iasbrr_bringup container ...`` in a ROS 2 install). The
+arguments after ``--ros-args`` apply to every node (the parameters file holds one section per
+node name); each node gets its namespace from its name. The process runs until every node
+finished and exits with the worst exit code (`iasbrr_common.ros_io.run_nodes`). The recorder
+is not composable: it stays a process of its own.
 """
 
 from __future__ import annotations
