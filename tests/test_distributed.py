@@ -124,6 +124,9 @@ def test_every_placement_reproduces_the_in_process_run(tmp_path, compose, proces
     sent = {t: c["published"] for t, c in topics.items() if c["published"] is not None}
     assert {"/clock", "/scene", "/tf", "/robot_2/cmd", "/robot_3/state"} <= set(sent)
     assert {t: topics[t]["recorded"] for t in sent} == sent
+    # Period 0 once: a gate timer tick dispatched after the gate opened once published the
+    # first state again, with the next noise draw (every later period then differed).
+    assert all(sent[f"/{r}/state"] == sc.steps + 1 for r in sc.robot_names)
 
 
 def test_a_bad_placement_is_refused_in_one_line(tmp_path):

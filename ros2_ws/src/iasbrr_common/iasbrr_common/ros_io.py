@@ -304,9 +304,12 @@ class IasbrrNode(Node):
         """
         Lockstep: start once every publisher has its subscribers matched.
 
-        A volatile reliable writer delivers every later message to them.
+        A volatile reliable writer delivers every later message to them. Once only: an
+        executor may still dispatch a tick of the gate timer that was due before it was
+        destroyed (seen in a container), and a second ``first`` would publish period 0 again.
         """
-        if any(pub.get_subscription_count() < n for pub, n in self.barrier.items()):
+        if self.ready or any(pub.get_subscription_count() < n
+                             for pub, n in self.barrier.items()):
             return
         self.destroy_timer(self._gate)
         self.ready = True
