@@ -35,8 +35,9 @@ Nothing here asserts: the machine may be shared, so use ``--repeat`` and read th
 (median [min-max]; the ratio is taken per repetition, real and barrier back to back).
 ``--json`` prints, on stdout (the rest goes to stderr), ``{"runs": [{"placement", "robots",
 "rate_hz", "steps_per_s", "barrier_steps_per_s", "ratio", "real_time_factor",
-"cpu_us_per_node_period"}, ...]}``: medians over the repetitions; ``cpu_us_per_node_period``
-is the real run's child CPU per step over its number of nodes.
+"cpu_us_per_node_period", ...}, ...]}``: medians over the repetitions; ``cpu_us_per_node_period``
+is the real run's child CPU per step over its number of nodes (also: the barrier's, the cores
+each kept busy, and ``vs_none``, steps/s over those of ``--compose none``).
 """
 
 from __future__ import annotations
@@ -512,8 +513,8 @@ def run_barrier(scenario, skip: int, workdir: Path, options: dict) -> dict:
     try:
         kinds = {}
         # the real run's processes (`place`), each node's spec in a file
-        for group, members in place(node_specs(scenario, "lockstep", out / "nodes"),
-                                    options["compose"]):
+        placed = place(node_specs(scenario, "lockstep", out / "nodes"), options["compose"])
+        for group, members in placed:
             paths = []
             for spec in members:
                 path = out / f"{spec.key.replace('/', '__')}.json"
@@ -540,6 +541,7 @@ def run_barrier(scenario, skip: int, workdir: Path, options: dict) -> dict:
     res = observer.result(1.0 / scenario.control_rate)
     res["rusage_cpu_s"] = _children_cpu_s() - cpu0
     res["total_wall"] = time.perf_counter() - started
+    res["nodes"] = sum(len(members) for _, members in placed)
     return res
 
 
@@ -715,7 +717,12 @@ def _table(results: dict, args, kinds) -> list[dict]:
                 "ratio": median(ratios),
                 "real_time_factor": median([r["rtf"] for r in real]),
                 "cpu_us_per_node_period": median([r["cpu_total_per_step_us"] / r["nodes"]
-                                                  for r in real])})
+                                                  for r in real]),
+                # beyond the contract: the barrier's CPU per node-period, the cores kept busy
+                "barrier_cpu_us_per_node_period": median([b["cpu_total_per_step_us"]
+                                                          / b["nodes"] for b in bar]),
+                "cores_busy": median([r["cores_busy"] for r in real]),
+                "barrier_cores_busy": median([b["cores_busy"] for b in bar])})
     none = {run["robots"]: run["steps_per_s"] for run in runs if run["placement"] == "none"}
     for run in runs:        # steps/s over those of one process per node, same run
         base = none.get(run["robots"])
