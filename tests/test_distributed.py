@@ -18,7 +18,7 @@ from iasbrr_bringup.scenario import load_scenario
 from iasbrr_common.topics import (LEADER_SHIFT_TOPIC, REFERENCE_TOPIC, correction_topic,
                                       state_topic, uncertainty_topic)
 
-from _infra import BUSY, ROOT, alive
+from _infra import BUSY, ROOT, ClockWatch, alive
 from _latency import judged_by_the_machine
 
 LAUNCH = str(ROOT / "scripts" / "launch_formation.py")
@@ -254,14 +254,15 @@ def _children_of(pid: int) -> list[int]:
     (signal.SIGINT, 130, "robot", 6),           # a container per robot, leader, field, recorder
     (signal.SIGTERM, 143, "all", 2)])           # one container and the recorder
 def test_cli_signal_stops_every_node(tmp_path, sig, code, compose, processes):
+    watch = ClockWatch(1_000_000)               # p2p: 1 kHz
     proc = _cli(["p2p", "--duration", "60", "--quiet", "--out", str(tmp_path),
                  "--domain-id", os.environ["ROS_DOMAIN_ID"], "--compose", compose])
     children = []
     try:
-        deadline = time.monotonic() + 60
-        while time.monotonic() < deadline and not (tmp_path / "bag").is_dir():
-            time.sleep(0.2)                     # the run has started once the bag exists
-        time.sleep(1.0)
+        deadline = time.monotonic() + 90
+        while watch.step < 10:                  # the run is stepping (a container starts later
+            assert time.monotonic() < deadline  # than the recorder that makes the bag)
+            watch.spin(0.1)
         children = _children_of(proc.pid)
         assert len(children) == processes
         proc.send_signal(sig)
@@ -274,6 +275,7 @@ def test_cli_signal_stops_every_node(tmp_path, sig, code, compose, processes):
         assert (tmp_path / "bag" / "metadata.yaml").exists()
         assert "/leader/reference" in BagReader(tmp_path / "bag").topics()
     finally:
+        watch.close()
         for pid in [proc.pid] + children:
             if alive(pid):
                 os.kill(pid, signal.SIGKILL)
