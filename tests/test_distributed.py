@@ -134,6 +134,16 @@ def test_a_bad_placement_is_refused_in_one_line(tmp_path):
         Launch(load_scenario("p2p", {"duration": 0.1}), tmp_path, compose="robots")
 
 
+def test_the_container_refuses_what_it_cannot_compose_in_one_line(env):
+    proc = subprocess.run([sys.executable, "-m", "iasbrr_bringup.container", "/robot_1/plant",
+                           "/recorder", "--ros-args"], capture_output=True, text=True,
+                          env=env, timeout=60)
+    assert proc.returncode == 2
+    assert proc.stderr.strip() == ("error: container: no composable node '/recorder'; the "
+                                   "composable nodes are plant, controller, leader, "
+                                   "obstacle_field")
+
+
 def test_lockstep_metrics_equal_in_process_metrics(busy_run):
     sc, _, dist = busy_run
     a, b = summary(dist, mode="lockstep"), summary(simulate(sc))
