@@ -26,7 +26,7 @@ shared, and with it the DDS participant, so messages between its nodes stay in t
 arguments after ``--ros-args`` apply to every node (the parameters file holds one section per
 node name); each node gets its namespace from its name. The process runs until every node
 finished and exits with the worst exit code (`iasbrr_common.ros_io.run_nodes`). The recorder
-is not composable: it stays a process of its own.
+stays a process of its own: it must outlive the nodes it records, whatever befalls them.
 """
 
 from __future__ import annotations

@@ -502,16 +502,20 @@ def _blended(msg: JointState, rejoin: Rejoin, t: float) -> JointState:
                       velocity=v.tolist(), effort=a.tolist())
 
 
-def run_node(factory: Callable[[], IasbrrNode], args=None) -> None:
-    """Create, spin until the node says it finished, shut down (Jazzy idiom); exits."""
-    run_nodes([factory], args)
-
-
 def make_executor():
-    """Return the executor of the nodes: EventsExecutor, or ``IASBRR_EXECUTOR=single``'s."""
+    """
+    Return the executor a node spins on: ``IASBRR_EXECUTOR=events`` (default) or ``single``.
+
+    rclpy's EventsExecutor dispatches in C++; the SingleThreadedExecutor is the fallback.
+    """
     if os.environ.get("IASBRR_EXECUTOR", "events") == "events":
         return EventsExecutor()
     return SingleThreadedExecutor()
+
+
+def run_node(factory: Callable[[], IasbrrNode], args=None) -> None:
+    """Create, spin until the node says it finished, shut down (Jazzy idiom); exits."""
+    run_nodes([factory], args)
 
 
 def run_nodes(factories: list[Callable[[], IasbrrNode]], args=None,
