@@ -140,9 +140,11 @@ def main() -> int:
     print(file=sys.stderr)
     if args.only:
         return 0
-    from iasbrr_bringup.run_logs import result_from_logs, tick_latency, timing_counts
+    from iasbrr_bringup.run_logs import (cpu_per_node_period, result_from_logs, tick_latency,
+                                         timing_counts)
     result = result_from_logs(scenario, launch.log_dir, wall)
     report = summary(result, mode=args.mode)
+    report["cpu_us_per_node_period"] = cpu_per_node_period(scenario, launch.log_dir)
     if args.mode == "realtime":
         report["realtime"] = {key: {"total": sum(v.values()), **v}
                               for key, v in timing_counts(scenario, launch.log_dir).items()}

@@ -228,6 +228,7 @@ class LeaderNode(IasbrrNode):
             self.listeners_now()            # twice a second: log lost / rediscovered nodes
         for skipped in range(self.tick_k, min(k, self.steps)):
             self.log_ref[skipped] = self.trajectory.sample(skipped * self.dt)
+        self.cpu.mark(min(k, self.steps))
         if k < self.steps:
             self.log_clock_wall[k] = now
             self.publish_reference(k)

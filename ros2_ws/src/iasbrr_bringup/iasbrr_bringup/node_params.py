@@ -169,7 +169,7 @@ def node_specs(sc: Scenario, mode: str, log_dir: str | Path,
     if mode == "lockstep":
         _start_barrier(sc, specs, recorded=bag_dir is not None)
     if bag_dir is not None:
-        recorder = {"output": str(bag_dir), "use_sim_time": True,
+        recorder = {"output": str(bag_dir), "use_sim_time": True, "log_dir": str(log_dir),
                     "custom_data": to_json({"scenario": sc.name, "mode": mode})}
         if paced:
             recorder["lockstep_topics"] = list(lockstep_topics(

@@ -29,8 +29,8 @@ import numpy as np
 from iasbrr_bringup.inprocess import RunResult, lumped_uncertainty
 from .scenario import Scenario
 
-__all__ = ["result_from_logs", "tick_latency", "timing_counts", "published_counts",
-           "bag_topics", "lost_messages"]
+__all__ = ["result_from_logs", "tick_latency", "timing_counts", "cpu_per_node_period",
+           "published_counts", "bag_topics", "lost_messages"]
 
 
 def _load(folder: Path, fqn: str) -> dict[str, np.ndarray]:
@@ -106,6 +106,33 @@ def tick_latency(sc: Scenario, folder: str | Path) -> dict[str, dict[str, float]
             p50, p99, worst = np.percentile(late, [50, 99, 100])
             out[fqn] = {"p50": round(float(p50), 3), "p99": round(float(p99), 3),
                         "max": round(float(worst), 3)}
+    return out
+
+
+def cpu_per_node_period(sc: Scenario, folder: str | Path) -> dict[str, float]:
+    """
+    Return the CPU time per control period of each node kind [µs], the mean over its nodes.
+
+    Kinds: plant, controller, leader, obstacle, recorder; a process's CPU, its DDS threads
+    included, from the start of its first period to the end of its run (`ros_io.CpuMeter`).
+    Nodes without a run log here (``--only``, another host) are left out, and so are kinds
+    with none.
+    """
+    kinds = {"plant": [f"/{r}/plant" for r in sc.robot_names],
+             "controller": [f"/{r}/controller" for r in sc.robot_names],
+             "leader": ["/leader"], "obstacle": ["/obstacle_field"], "recorder": ["/recorder"]}
+    out = {}
+    for kind, nodes in kinds.items():
+        per_period = []
+        for fqn in nodes:
+            try:
+                data = _load(Path(folder), fqn)
+            except FileNotFoundError:
+                continue
+            if int(data.get("cpu_periods", 0)) > 0:
+                per_period.append(float(data["cpu_s"]) / int(data["cpu_periods"]))
+        if per_period:
+            out[kind] = round(1e6 * float(np.mean(per_period)), 1)
     return out
 
 

@@ -51,8 +51,8 @@ from .topics import (CLOCK_TOPIC, LATEST_QOS, REALTIME_CLOCK_QOS, STEP_QOS, QosS
                      stamp_of, step_of)
 from .validate import at_most, count, positive
 
-__all__ = ["Param", "IasbrrNode", "dataclass_params", "qos_profile", "joint_state", "vectors",
-           "step_of_msg", "run_node"]
+__all__ = ["Param", "IasbrrNode", "CpuMeter", "dataclass_params", "qos_profile", "joint_state",
+           "vectors", "step_of_msg", "make_executor", "run_node"]
 
 _TYPES = {
     bool: ParameterType.PARAMETER_BOOL, int: ParameterType.PARAMETER_INTEGER,
@@ -76,6 +76,31 @@ class Param:
     kind: Any
     default: Any
     description: str
+
+
+class CpuMeter:
+    """
+    The CPU time of this process per control period, for the run log.
+
+    Process CPU (every thread: the executor's and the DDS threads alike) from the start of the
+    first period marked to `report`, over the periods from the first marked to the last.
+    """
+
+    def __init__(self) -> None:
+        self.first = self.last = -1
+        self.cpu0 = 0.0
+
+    def mark(self, k: int) -> None:
+        """Note that period k starts now."""
+        if self.first < 0:
+            self.first, self.cpu0 = k, time.process_time()
+        self.last = k
+
+    def report(self) -> dict[str, np.ndarray]:
+        """Return ``cpu_s`` (CPU time since the first period) and ``cpu_periods``."""
+        periods = self.last - self.first + 1 if self.first >= 0 else 0
+        cpu = time.process_time() - self.cpu0 if periods else 0.0
+        return {"cpu_s": np.array(cpu), "cpu_periods": np.array(periods)}
 
 
 def qos_profile(spec: QosSpec) -> QoSProfile:
@@ -179,6 +204,7 @@ class IasbrrNode(Node):
                              "(a lockstep run waits for every message)")
         self.finished = False
         self.exit_code = 0
+        self.cpu = CpuMeter()
         self._waiting: tuple[float, Callable[[], str]] | None = None
         self.wall_clock = RosClock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(1.0, self._watchdog, clock=self.wall_clock)
@@ -334,6 +360,7 @@ class IasbrrNode(Node):
         while self.ready and not self.finished and self.inputs.complete(self.k):
             k_now = self.k
             self.k += 1
+            self.cpu.mark(k_now)
             self.on_step(k_now, self.inputs.pop(k_now))
             self.waiting_for(self._describe_missing)
 
@@ -375,6 +402,7 @@ class IasbrrNode(Node):
         if self._last_tick >= 0:
             self.missed_ticks += k - self._last_tick - 1
         self._last_tick = k
+        self.cpu.mark(k)
         self.log_tick_wall[k] = time.monotonic()
         self.on_tick(k)
 
@@ -440,10 +468,14 @@ class IasbrrNode(Node):
         return Path(folder) / f"{name}{suffix}"
 
     def save_log(self, **arrays: np.ndarray) -> None:
-        """Save the run log (``<node>.npz``): once, when the node's run is complete."""
+        """
+        Save the run log (``<node>.npz``): once, when the node's run is complete.
+
+        With the node's CPU time over its periods (`CpuMeter`).
+        """
         path = self._log_path(".npz")
         if path is not None:
-            np.savez(path, **arrays)
+            np.savez(path, **arrays, **self.cpu.report())
 
     def save_sent(self) -> None:
         """
@@ -492,6 +524,17 @@ def _blended(msg: JointState, rejoin: Rejoin, t: float) -> JointState:
     x, v, a = rejoin.blend(t, msg.position, msg.velocity, msg.effort)
     return JointState(header=msg.header, name=list(msg.name), position=x.tolist(),
                       velocity=v.tolist(), effort=a.tolist())
+
+
+def make_executor():
+    """
+    Return the executor a node spins on: ``IASBRR_EXECUTOR=events`` (default) or ``single``.
+
+    rclpy's EventsExecutor dispatches in C++; the SingleThreadedExecutor is the fallback.
+    """
+    if os.environ.get("IASBRR_EXECUTOR", "events") == "events":
+        return EventsExecutor()
+    return SingleThreadedExecutor()
 
 
 def run_node(factory: Callable[[], IasbrrNode], args=None) -> None:

@@ -50,12 +50,14 @@ Timestamps (all int nanoseconds)
   clock. The recorder node (iasbrr_recording.recorder_node) runs with
   ``use_sim_time`` like every node of this project, so log_time is the SIM
   time of reception (this is what ``ros2 bag play`` paces by and what
-  ``ros2 bag info`` reports as duration). Without use_sim_time it is the DDS
-  received timestamp (system time), as in rosbag2.
-* ``publish_time`` = the message's source time: the DDS source timestamp of
-  the sample (system/wall clock of the publisher), exactly what rosbag2 writes
-  as send_timestamp. It is therefore on a different clock than log_time when
-  sim time is used.
+  ``ros2 bag info`` reports as duration). Without use_sim_time it is the
+  system time of reception.
+* ``publish_time`` = the system (wall) time at which the recorder took the
+  sample: the DDS source timestamp rosbag2 writes as send_timestamp, plus the
+  delivery latency (tens of microseconds on one host; more while the recorder
+  works off a backlog). The recorder's executor (rclpy's EventsExecutor)
+  cannot hand it the DDS message info in these wheels. It is on a different
+  clock than log_time when sim time is used.
 * Before the first /clock message a sim-time clock reads 0. rosbag2's
   ``--use-sim-time`` does not subscribe at all until /clock has started; we
   subscribe immediately (so reliable/transient-local data is not missed) but

@@ -18,9 +18,13 @@
     ros2 run iasbrr_bringup recorder_node --ros-args -p output:=DIR -p use_sim_time:=true
     python -m iasbrr_recording.recorder_node --ros-args -p output:=DIR ...
 
-The file format and the timestamp convention are documented in
-iasbrr_recording.bag (log_time = reception time on this node's clock, i.e. sim
-time with use_sim_time; publish_time = DDS source timestamp of the sample).
+The file format is documented in iasbrr_recording.bag. Timestamps: log_time = when the
+recorder's callback took the message, on this node's clock (sim time with use_sim_time, else
+system time); publish_time = the system (wall) time of that same moment: the DDS source
+timestamp plus the delivery latency (tens of microseconds on one host, more while the recorder
+is behind). The recorder runs on rclpy's EventsExecutor (``IASBRR_EXECUTOR=single``: the
+SingleThreadedExecutor), whose subscriptions cannot hand message info (the DDS source and
+reception timestamps) to a callback in these wheels (``SystemError``).
 
 Parameters
 ----------
@@ -43,6 +47,9 @@ lockstep_topics (string[], []) lockstep: the topics with one stamped message per
                                every one of them, which the leader waits for (loss-free
                                recording, see docs/design.md).
 progress_period (double, 0.0)  sim seconds between progress messages (0: every change).
+log_dir (string, '')           folder of the run log ``recorder.npz``: the recorder's CPU time
+                               (``cpu_s``) over the /clock periods it recorded
+                               (``cpu_periods``, `iasbrr_common.ros_io.CpuMeter`); '': none.
 
 Behaviour
 ---------
@@ -87,12 +94,13 @@ import struct
 import sys
 import threading
 import time
+from pathlib import Path
 
+import numpy as np
 import rclpy
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import ParameterUninitializedException
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -100,8 +108,8 @@ from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock as ClockMsg
 
 from iasbrr_common.params import from_json
-from iasbrr_common.ros_io import qos_profile
-from iasbrr_common.topics import PROGRESS_QOS, PROGRESS_TOPIC, is_hidden
+from iasbrr_common.ros_io import CpuMeter, make_executor, qos_profile
+from iasbrr_common.topics import CLOCK_TOPIC, PROGRESS_QOS, PROGRESS_TOPIC, is_hidden
 
 from iasbrr_recording.bag import BagWriteError, BagWriter, QosDescription
 from iasbrr_recording.ros_msgdefs import (DefinitionNotFound, full_definition_text, message_class,
@@ -159,7 +167,9 @@ class Recorder(Node):
                 ('progress_period', 0.0, 'sim time between progress messages; 0: every '
                                          'change [s]'),
                 ('custom_data', '{}', 'JSON object of text entries added to the custom_data '
-                                      'of metadata.yaml (the launcher writes scenario, mode)')):
+                                      'of metadata.yaml (the launcher writes scenario, mode)'),
+                ('log_dir', '', 'folder of the run log recorder.npz (CPU per period); '
+                                'empty: none')):
             self.declare_parameter(name, default, ParameterDescriptor(description=text))
         p = self.get_parameter
         self.output = p('output').value
@@ -200,6 +210,9 @@ class Recorder(Node):
         self.stop_requested = threading.Event()
         self.write_error: BaseException | None = None
         self._timers = []
+        self.log_dir = p('log_dir').value
+        self.cpu = CpuMeter()
+        self._clock_periods = 0
 
     # -- setup -----------------------------------------------------------------------------
     def open_bag(self) -> None:
@@ -268,9 +281,15 @@ class Recorder(Node):
             self._on_write_error(exc)
             return
         paced = topic if topic in self._newest else None
-        self._subs[topic] = self.create_subscription(
-            cls, topic, lambda data, info, cid=cid: self._on_message(cid, data, info, paced),
-            qos, raw=True)
+        if topic == CLOCK_TOPIC:
+            def callback(data, cid=cid):
+                self.cpu.mark(self._clock_periods)
+                self._clock_periods += 1
+                self._on_message(cid, data, paced)
+        else:
+            def callback(data, cid=cid):
+                self._on_message(cid, data, paced)
+        self._subs[topic] = self.create_subscription(cls, topic, callback, qos, raw=True)
         self.get_logger().info(
             f'recording {topic} [{type_name}] ({qos.reliability.name.lower()}, '
             f'{qos.durability.name.lower()}, depth {depth})')
@@ -297,12 +316,12 @@ class Recorder(Node):
             cid, data, pub = self._held.popleft()
             self._write(cid, data, log_time, pub)
 
-    def _on_message(self, cid: int, data: bytes, info: dict, paced: str | None) -> None:
+    def _on_message(self, cid: int, data: bytes, paced: str | None) -> None:
         if self._closing:
             return
         if paced is not None:
             self._advance(paced, cdr_stamp_ns(data))
-        pub = int(info.get('source_timestamp') or 0)
+        pub = time.time_ns()
         if self.use_sim_time:
             now = self._check_clock()
             if not self._clock_started:
@@ -311,7 +330,7 @@ class Recorder(Node):
                 self._held.append((cid, data, pub))
                 return
         else:
-            now = int(info.get('received_timestamp') or 0) or time.time_ns()
+            now = pub
         self._write(cid, data, now, pub)
 
     def _advance(self, topic: str, stamp: int) -> None:
@@ -386,6 +405,7 @@ class Recorder(Node):
             self.get_logger().warning(
                 f'sim time never started: {len(self._held)} messages written with log_time 0')
             self._drain_held(0)
+        self._save_log()
         counts = self.writer.counts
         if self.write_error is not None:
             self.writer.close()
@@ -405,6 +425,11 @@ class Recorder(Node):
             return EXIT_WRITE_FAILED
         self._log_counts(counts, 'recorded')
         return EXIT_OK
+
+    def _save_log(self) -> None:
+        if self.log_dir:
+            Path(self.log_dir).mkdir(parents=True, exist_ok=True)
+            np.savez(Path(self.log_dir) / 'recorder.npz', **self.cpu.report())
 
     def _log_counts(self, counts: dict[str, int], what: str) -> None:
         total = sum(counts.values())
@@ -431,7 +456,7 @@ def main(args=None) -> int:
                   flush=True)
             return EXIT_BAD_OUTPUT
         node.start()
-        executor = SingleThreadedExecutor()
+        executor = make_executor()
         executor.add_node(node)
         while not node.stop_requested.is_set():
             executor.spin_once(timeout_sec=0.05)
