@@ -13,7 +13,7 @@ import pytest
 
 from iasbrr_bringup.launcher import Launch, NodeFailed
 from iasbrr_bringup.inprocess import simulate, summary
-from iasbrr_bringup.run_logs import result_from_logs
+from iasbrr_bringup.run_logs import cpu_per_node_period, result_from_logs
 from iasbrr_bringup.scenario import load_scenario
 from iasbrr_common.topics import (LEADER_SHIFT_TOPIC, REFERENCE_TOPIC, correction_topic,
                                       state_topic, uncertainty_topic)
@@ -113,10 +113,17 @@ def test_lockstep_metrics_equal_in_process_metrics(busy_run):
 def test_every_node_wrote_its_log_and_params(busy_run):
     _, launch, _ = busy_run
     names = sorted(p.name for p in launch.log_dir.glob("*.npz"))
-    assert names == sorted(["leader.npz", "obstacle_field.npz"]
+    assert names == sorted(["leader.npz", "obstacle_field.npz", "recorder.npz"]
                            + [f"robot_{i}__{k}.npz" for i in (1, 2, 3)
                               for k in ("plant", "controller")])
     assert (launch.out / "params.yaml").exists()
+    # Every node's CPU time over its periods (the recorder's over the /clock it recorded).
+    cpu = cpu_per_node_period(launch.scenario, launch.log_dir)
+    assert set(cpu) == {"plant", "controller", "leader", "obstacle", "recorder"}
+    assert all(v > 0 for v in cpu.values()), cpu
+    for name in names:
+        with np.load(launch.log_dir / name) as log:
+            assert int(log["cpu_periods"]) >= launch.scenario.steps, name
 
 
 def test_subscriptions_follow_the_communication_graph(tmp_path):
@@ -200,6 +207,8 @@ def test_cli_json_contract_and_clean_exit(tmp_path):
     assert set(report["metrics"]) == {"ISE", "IAE", "ITAE", "ITSE", "effort", "chattering"}
     assert len(report["estimation"]["robots"]) == 3 and "r2_mean" in report["estimation"]
     assert [r["name"] for r in report["robots"]] == ["robot_1", "robot_2", "robot_3"]
+    assert set(report["cpu_us_per_node_period"]) == {"plant", "controller", "leader",
+                                                     "obstacle", "recorder"}
 
 
 def _children_of(pid: int) -> list[int]:

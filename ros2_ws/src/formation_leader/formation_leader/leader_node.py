@@ -36,8 +36,9 @@ from geometry_msgs.msg import PoseStamped
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
+from iasbrr_common.cdr import JointCdr, clock_cdr
 from iasbrr_common.frames import WORLD_FRAME, yaw_quaternion
-from iasbrr_common.ros_io import IasbrrNode, Param, joint_state, qos_profile, run_node
+from iasbrr_common.ros_io import IasbrrNode, Param, qos_profile, run_node
 from iasbrr_common.topics import (CLOCK_TOPIC, LEADER_POSE_TOPIC, PROGRESS_QOS,
                                   PROGRESS_TOPIC, REALTIME_CLOCK_QOS, REFERENCE_TOPIC, VIEW_QOS,
                                   XY_NAMES, stamp_of, step_of, viz_every)
@@ -82,6 +83,7 @@ class LeaderNode(IasbrrNode):
         self.pub_pose = self.create_publisher(PoseStamped, LEADER_POSE_TOPIC,
                                               qos_profile(VIEW_QOS))
         self.viz_every = viz_every(self.params["control_rate"], self.params["viz_rate"])
+        self.cdr_ref = JointCdr(XY_NAMES)
         self.heading = 0.0              # of the pose: along v_d, kept while v_d = 0
         self.log_ref = np.zeros((self.steps, 3, 2))
         self.log_clock_wall = np.full(self.steps, np.nan)   # realtime: wall time of each /clock
@@ -94,9 +96,7 @@ class LeaderNode(IasbrrNode):
             self.create_timer(self.dt, self.wall_tick, clock=self.wall_clock)
             return
         required = leader_inputs(robots)
-        for robot, topic in required.items():
-            self.create_subscription(JointState, topic,
-                                     lambda msg, r=robot: self.input_callback(r, msg), self.qos)
+        self.subscribe_inputs(required)
         self.reached: deque[int] = deque()      # periods the team reached, not yet released
         self.recorded = -1                      # newest period the recorder holds everywhere
         if self.params["recorder_window"] > 0:
@@ -157,7 +157,7 @@ class LeaderNode(IasbrrNode):
     def publish_reference(self, k: int) -> None:
         x, v, a = self.trajectory.sample(k * self.dt)
         self.log_ref[k] = (x, v, a)
-        self.pub_ref.publish(joint_state(k, self.dt_ns, XY_NAMES, x, v, a))
+        self.pub_ref.publish(self.cdr_ref.encode(*stamp_of(k, self.dt_ns), x, v, a))
         if self.viz_every and k % self.viz_every == 0:
             if math.hypot(v[0], v[1]) > 1e-9:
                 self.heading = math.atan2(v[1], v[0])
@@ -170,9 +170,7 @@ class LeaderNode(IasbrrNode):
             self.pub_pose.publish(pose)
 
     def publish_clock(self, k: int) -> None:
-        clock = Clock()
-        clock.clock.sec, clock.clock.nanosec = stamp_of(k, self.dt_ns)
-        self.pub_clock.publish(clock)
+        self.pub_clock.publish(clock_cdr(*stamp_of(k, self.dt_ns)))
 
     def team_reached(self, k: int, msgs: dict) -> None:
         """Lockstep: every robot has published its state of period k."""

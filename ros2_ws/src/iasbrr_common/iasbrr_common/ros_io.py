@@ -42,6 +42,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
+from .cdr import Joint, decode_joint, stamp_of_cdr
 from .faults import LinkFaults
 from .holdover import Rejoin, TickClock, held_inputs
 from .lockstep import StepInputs
@@ -284,7 +285,7 @@ class IasbrrNode(Node):
         self.log_tick_wall = np.full(self.steps, np.nan)         # per period: when computed
         if self.params["mode"] == "realtime":
             self.create_subscription(Clock, CLOCK_TOPIC, self._clock_callback,
-                                     qos_profile(REALTIME_CLOCK_QOS))
+                                     qos_profile(REALTIME_CLOCK_QOS), raw=True)
             self.tick_clock = TickClock(self.dt, self.params["clock_timeout"])
             self.create_timer(self.dt, self._holdover_timer, clock=self.wall_clock)
         self.first = first
@@ -340,8 +341,20 @@ class IasbrrNode(Node):
         return f"step {self.k}: " + ", ".join(self.input_topics[m]
                                               for m in self.inputs.missing(self.k))
 
-    def input_callback(self, name: str, msg) -> None:
-        k = step_of_msg(msg, self.dt_ns)
+    def subscribe_inputs(self, inputs: dict[str, str]) -> None:
+        """
+        Subscribe to every input ``{name: topic}`` (JointState), raw: each arrives as a `Joint`.
+
+        `cdr.decode_joint` reads the stamp and vectors straight from the bytes.
+        """
+        for name, topic in inputs.items():
+            self.create_subscription(
+                JointState, topic,
+                lambda data, name=name: self.input_callback(name, decode_joint(data)),
+                self.qos, raw=True)
+
+    def input_callback(self, name: str, msg: Joint) -> None:
+        k = step_of(msg.sec, msg.nanosec, self.dt_ns)
         if self.finished:
             return
         if self.params["mode"] == "realtime":
@@ -374,13 +387,12 @@ class IasbrrNode(Node):
         if name not in self.latest or k >= self.latest[name][0]:
             self.latest[name] = (k, msg)
 
-    def _clock_callback(self, msg: Clock) -> None:
+    def _clock_callback(self, data: bytes) -> None:
         # The leader's last tick is t = steps * dt: a node that missed the tick of the last
         # period computes that period then.
         if self.finished:
             return
-        k = self.tick_clock.on_clock(step_of(msg.clock.sec, msg.clock.nanosec, self.dt_ns),
-                                     time.monotonic())
+        k = self.tick_clock.on_clock(step_of(*stamp_of_cdr(data), self.dt_ns), time.monotonic())
         if k is not None:
             self._tick(min(k, self.steps - 1))
 
@@ -504,26 +516,24 @@ class IasbrrNode(Node):
         self.finished = True
 
 
-def _held_copy(msg: JointState) -> JointState:
+def _held_copy(msg: Joint) -> Joint:
     """
     Return a held input (older than ``stale_timeout``): the message with its rates at zero.
 
     The same message with the rates (velocity, effort: velocities and accelerations of states,
     references and shifts) set to zero.
     """
-    return JointState(header=msg.header, name=list(msg.name), position=list(msg.position),
-                      velocity=[0.0] * len(msg.velocity), effort=[0.0] * len(msg.effort))
+    return msg._replace(velocity=np.zeros(len(msg.velocity)), effort=np.zeros(len(msg.effort)))
 
 
-def _blended(msg: JointState, rejoin: Rejoin, t: float) -> JointState:
+def _blended(msg: Joint, rejoin: Rejoin, t: float) -> Joint:
     """
     Return an input back after a cut, blended by `holdover.Rejoin`.
 
     Position, velocity and effort are blended as value, rate and its rate.
     """
     x, v, a = rejoin.blend(t, msg.position, msg.velocity, msg.effort)
-    return JointState(header=msg.header, name=list(msg.name), position=x.tolist(),
-                      velocity=v.tolist(), effort=a.tolist())
+    return msg._replace(position=x, velocity=v, effort=a)
 
 
 def make_executor():

@@ -35,10 +35,10 @@ import time
 import numpy as np
 from sensor_msgs.msg import JointState
 
+from iasbrr_common.cdr import Joint, JointCdr
 from iasbrr_common.params import build
-from iasbrr_common.ros_io import IasbrrNode, Param, dataclass_params, joint_state, \
-    run_node, step_of_msg, vectors
-from iasbrr_common.topics import CMD_NAMES, cmd_topic, diag_names, diag_topic
+from iasbrr_common.ros_io import IasbrrNode, Param, dataclass_params, run_node
+from iasbrr_common.topics import CMD_NAMES, cmd_topic, diag_names, diag_topic, stamp_of, step_of
 from iasbrr_common.wiring import controller_inputs
 from iasbrr_common.validate import at_most, non_negative
 from iasbrr_sim.model import preset, state_from_message
@@ -187,10 +187,8 @@ class ControllerNode(IasbrrNode):
                   _copy(self.nbh), _copy(self.cmd))
         robot = p["robot"]
         required = controller_inputs(robot, self.nb_names, pinned=self.pin > 0)
-        for name, topic in required.items():
-            self.create_subscription(JointState, topic,
-                                     lambda msg, name=name: self.input_callback(name, msg),
-                                     self.qos)
+        self.subscribe_inputs(required)
+        self.cdr_cmd, self.cdr_diag = JointCdr(CMD_NAMES), JointCdr(self.diag_labels)
         self.pub_cmd = self.create_publisher(JointState, cmd_topic(robot), self.qos)
         self.pub_diag = self.create_publisher(JointState, diag_topic(robot), self.qos)
         self.log_u = np.zeros((self.steps, 2))
@@ -203,14 +201,15 @@ class ControllerNode(IasbrrNode):
         self.step_inputs(required, self.compute)
 
     def compute(self, k: int, msgs: dict) -> None:
-        own = state_from_message(*vectors(msgs["state"])[:2])
+        state = msgs["state"]
+        own = state_from_message(state.position, state.velocity)
         own_offset = self._offset(self.offset, msgs["correction"])
         nbh = self.nbh
         for j, name in enumerate(self.nb_names):
             msg = msgs[f"state:{name}"]
-            nbh.state[j] = state_from_message(*vectors(msg)[:2])
+            nbh.state[j] = state_from_message(msg.position, msg.velocity)
             # A repeated message (realtime, zero-order hold) keeps the estimate.
-            k_j = step_of_msg(msg, self.dt_ns)
+            k_j = step_of(msg.sec, msg.nanosec, self.dt_ns)
             if k_j != self.nb_k_prev[j]:
                 periods = k_j - self.nb_k_prev[j] if self.nb_k_prev[j] >= 0 else 0
                 neighbour_accel_update(self.nb_options, periods, self.dt, nbh.state[j],
@@ -221,8 +220,7 @@ class ControllerNode(IasbrrNode):
             nbh.offset[j] = self._offset(self.nb_f[j], msgs[f"correction:{name}"])
         leader = np.zeros((3, 2))
         if self.pin > 0:
-            leader[:] = np.array(vectors(msgs["reference"])) + np.array(
-                vectors(msgs["leader_shift"]))
+            leader[:] = _rows(msgs["reference"]) + _rows(msgs["leader_shift"])
         if self._pred is not None:              # realtime delay compensation (never lockstep)
             own, own_offset, leader = self._compensate(k, msgs, own, own_offset, leader)
         nbh.leader[:] = leader
@@ -231,10 +229,10 @@ class ControllerNode(IasbrrNode):
         self.log_compute_ns[k] = time.perf_counter_ns() - start
         u, motors, diag = self.cmd
         self.log_u[k], self.log_motors[k], self.log_diag[k] = u, motors, diag
-        self.pub_cmd.publish(joint_state(k, self.dt_ns, CMD_NAMES,
-                                         effort=np.concatenate([u, motors])))
-        self.pub_diag.publish(joint_state(k, self.dt_ns, self.diag_labels,
-                                          position=np.append(diag.ravel(), lyapunov(diag))))
+        stamp = stamp_of(k, self.dt_ns)
+        self.pub_cmd.publish(self.cdr_cmd.encode(*stamp, effort=np.concatenate([u, motors])))
+        self.pub_diag.publish(self.cdr_diag.encode(
+            *stamp, position=np.append(diag.ravel(), lyapunov(diag))))
         if k + 1 == self.steps:
             self.save_log(u=self.log_u, motors=self.log_motors, diag=self.log_diag,
                           compute_ns=self.log_compute_ns, **self.timing_report())
@@ -263,14 +261,14 @@ class ControllerNode(IasbrrNode):
         if self._pred_last_k >= 0:              # the command issued at the previous tick
             pred.record(self._pred_last_k, self.log_u[self._pred_last_k])
         self._pred_last_k = k
-        k_s = step_of_msg(msgs["state"], self.dt_ns)
+        k_s = step_of(msgs["state"].sec, msgs["state"].nanosec, self.dt_ns)
         pred.observe_age(k - k_s)
         d = pred.cmd_delay()
         horizon = max(0, int(round(self.params["predictor.max_horizon"] / self.dt)))
         target = k + d
 
         def tau(msg) -> float:
-            return min(target - step_of_msg(msg, self.dt_ns), horizon) * self.dt
+            return min(target - step_of(msg.sec, msg.nanosec, self.dt_ns), horizon) * self.dt
 
         pred.observe(own, k_s, d)
         own = pred.predict(own, max(k_s, target - horizon), target, d)
@@ -282,16 +280,20 @@ class ControllerNode(IasbrrNode):
                 nbh.state[j] = extrapolate_state(nbh.state[j], nbh.accel[j], tau(msg))
             nbh.offset[j] = extrapolate_rows(nbh.offset[j], tau(msgs[f"correction:{name}"]))
         if self.pin > 0:
-            leader = (extrapolate_rows(vectors(msgs["reference"]), tau(msgs["reference"]))
-                      + extrapolate_rows(vectors(msgs["leader_shift"]),
-                                         tau(msgs["leader_shift"])))
+            leader = (extrapolate_rows(_rows(msgs["reference"]), tau(msgs["reference"]))
+                      + extrapolate_rows(_rows(msgs["leader_shift"]), tau(msgs["leader_shift"])))
         return own, own_offset, leader
 
     @staticmethod
-    def _offset(f: np.ndarray, correction: JointState) -> np.ndarray:
+    def _offset(f: np.ndarray, correction: Joint) -> np.ndarray:
         """Return the rows ``[f + c, c', c'']`` of a robot's formation offset and field shift."""
-        c, c_dot, c_ddot = vectors(correction)
-        return np.stack([f + c, 0.0 + c_dot, 0.0 + c_ddot])
+        return np.stack([f + correction.position, 0.0 + correction.velocity,
+                         0.0 + correction.effort])
+
+
+def _rows(msg: Joint) -> np.ndarray:
+    """Return the rows ``[p, p', p'']`` (3, 2) of a reference or shift."""
+    return np.stack([msg.position, msg.velocity, msg.effort])
 
 
 def _copy(bundle):

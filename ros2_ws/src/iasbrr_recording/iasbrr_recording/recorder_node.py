@@ -90,7 +90,6 @@ from __future__ import annotations
 import collections
 import re
 import signal
-import struct
 import sys
 import threading
 import time
@@ -107,6 +106,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock as ClockMsg
 
+from iasbrr_common.cdr import clock_cdr, stamp_of_cdr
 from iasbrr_common.params import from_json
 from iasbrr_common.ros_io import CpuMeter, make_executor, qos_profile
 from iasbrr_common.topics import CLOCK_TOPIC, PROGRESS_QOS, PROGRESS_TOPIC, is_hidden
@@ -122,17 +122,6 @@ EXIT_BAD_OUTPUT = 2
 PROG = 'recorder'
 QUIET_S = 0.25          # a stop drains delivered samples until none came for this long
 DRAIN_MAX_S = 2.0       # ... or for at most this long (well inside the launcher's 5 s grace)
-
-
-def cdr_stamp_ns(data: bytes) -> int:
-    """
-    Return the stamp [ns] of a serialised message that opens with a builtin_interfaces/Time.
-
-    That is, with a std_msgs/Header, or a rosgraph_msgs/Clock.
-    """
-    little = data[1] == 1                   # encapsulation CDR_LE (0x0001) or CDR_BE (0x0000)
-    sec, nanosec = struct.unpack_from('<iI' if little else '>iI', data, 4)
-    return sec * 1_000_000_000 + nanosec
 
 
 def _custom_data(text: str) -> dict[str, str]:
@@ -185,6 +174,7 @@ class Recorder(Node):
         self.flush_period = float(p('flush_period').value)
         self.queue_depth = max(1, int(p('queue_depth').value))
         self.use_sim_time = bool(p('use_sim_time').value)
+        self._clock = self.get_clock().handle
         self._held = collections.deque(maxlen=max(1, int(p('pre_clock_buffer').value)))
         self._held_dropped = 0
         self._clock_started = not self.use_sim_time
@@ -296,7 +286,7 @@ class Recorder(Node):
 
     # -- messages --------------------------------------------------------------------------
     def _check_clock(self) -> int:
-        now = self.get_clock().now().nanoseconds
+        now = self._clock.get_now().nanoseconds     # the node clock's time, as Clock.now()
         if not self._clock_started and now > 0:
             self._clock_started = True
             if self._held:
@@ -320,7 +310,8 @@ class Recorder(Node):
         if self._closing:
             return
         if paced is not None:
-            self._advance(paced, cdr_stamp_ns(data))
+            sec, nanosec = stamp_of_cdr(data)
+            self._advance(paced, sec * 1_000_000_000 + nanosec)
         pub = time.time_ns()
         if self.use_sim_time:
             now = self._check_clock()
@@ -346,9 +337,7 @@ class Recorder(Node):
         if held >= 0 and (self._progress_sent < 0
                           or held - self._progress_sent >= max(1, self._progress_step)):
             self._progress_sent = held
-            msg = ClockMsg()
-            msg.clock.sec, msg.clock.nanosec = divmod(held, 1_000_000_000)
-            self._pub_progress.publish(msg)
+            self._pub_progress.publish(clock_cdr(*divmod(held, 1_000_000_000)))
 
     def _write(self, cid: int, data: bytes, log_time: int, pub: int) -> None:
         if self.write_error is not None:

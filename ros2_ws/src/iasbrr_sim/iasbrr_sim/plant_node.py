@@ -36,10 +36,10 @@ import numpy as np
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
 
+from iasbrr_common.cdr import JointCdr
 from iasbrr_common.params import build, from_json
 from iasbrr_common.frames import WORLD_FRAME, base_frame, body_frame, body_quaternion
-from iasbrr_common.ros_io import IasbrrNode, Param, dataclass_params, joint_state, \
-    qos_profile, run_node, vectors
+from iasbrr_common.ros_io import IasbrrNode, Param, dataclass_params, qos_profile, run_node
 from iasbrr_common.ros_tf import TFMessage, tf_cdr
 from iasbrr_common.topics import (STATE_NAMES, TF_TOPIC, UNCERTAINTY_NAMES, VIEW_QOS,
                                   ground_truth_topic, odom_topic, stamp_of, state_topic,
@@ -128,9 +128,9 @@ class PlantNode(IasbrrNode):
         self.pub_truth = (self.create_publisher(JointState, ground_truth_topic(robot), self.qos)
                           if np.any(self.noise_std > 0) else None)
         self.pub_xi = self.create_publisher(JointState, uncertainty_topic(robot), self.qos)
+        self.cdr_state, self.cdr_xi = JointCdr(STATE_NAMES), JointCdr(UNCERTAINTY_NAMES)
         inputs = plant_inputs(robot)
-        self.create_subscription(JointState, inputs["cmd"],
-                                 lambda msg: self.input_callback("cmd", msg), self.qos)
+        self.subscribe_inputs(inputs)
         # Viewer topics (REP-105 frames, `iasbrr_common.frames`), every `viz_every` periods.
         self.viz_every = viz_every(self.params["control_rate"], self.params["viz_rate"])
         self.ball_radius = nominal.planes[0].r_k
@@ -147,12 +147,15 @@ class PlantNode(IasbrrNode):
     def publish_state(self, k: int) -> None:
         """Publish the (measured) state of period k."""
         self.log_state[k] = self.state[0]
-        measured = self.state[0] + measurement_noise(self.rng, self.noise_std, 1)[0]
-        self.pub_state.publish(joint_state(k, self.dt_ns, STATE_NAMES,
-                                           *state_to_message(measured)))
-        if self.pub_truth is not None:
-            self.pub_truth.publish(joint_state(k, self.dt_ns, STATE_NAMES,
-                                               *state_to_message(self.state[0])))
+        stamp = stamp_of(k, self.dt_ns)
+        if self.pub_truth is None:          # no sensor noise (+ 0.0 as in the in-process run)
+            self.pub_state.publish(self.cdr_state.encode(
+                *stamp, *state_to_message(self.state[0] + 0.0)))
+        else:
+            measured = self.state[0] + measurement_noise(self.rng, self.noise_std, 1)[0]
+            self.pub_state.publish(self.cdr_state.encode(*stamp, *state_to_message(measured)))
+            self.pub_truth.publish(self.cdr_state.encode(*stamp,
+                                                         *state_to_message(self.state[0])))
         if self.viz_every and k % self.viz_every == 0:
             self.publish_viz(k)
 
@@ -180,8 +183,8 @@ class PlantNode(IasbrrNode):
         r = self.residual[0]
         self.log_residual[k] = r
         xi = lumped(r, self.params["xi_weight"])
-        self.pub_xi.publish(joint_state(k, self.dt_ns, UNCERTAINTY_NAMES,
-                                        np.concatenate([xi, r[:, 0], r[:, 1]])))
+        self.pub_xi.publish(self.cdr_xi.encode(*stamp_of(k, self.dt_ns),
+                                               np.concatenate([xi, r[:, 0], r[:, 1]])))
 
     def on_tick(self, k: int) -> None:
         """
@@ -199,7 +202,7 @@ class PlantNode(IasbrrNode):
 
     def apply(self, k: int, msgs: dict) -> None:
         """Integrate period k, ``[t_k, t_k+1)``, with its command held; publish state k+1."""
-        u = np.zeros(2) if msgs["cmd"] is None else vectors(msgs["cmd"])[2][:2].copy()
+        u = np.zeros(2) if msgs["cmd"] is None else msgs["cmd"].effort[:2].copy()
         saturate_planar(u, self.p2m, self.tau_max, self.motors)      # the motors' own limit
         self.log_u[k] = u
         disturbance_torques(k * self.dt, self.pulses, 0, self.ws.tau_ext)

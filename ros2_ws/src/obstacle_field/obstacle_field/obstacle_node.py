@@ -30,9 +30,9 @@ import numpy as np
 from sensor_msgs.msg import JointState
 from visualization_msgs.msg import Marker, MarkerArray
 
+from iasbrr_common.cdr import JointCdr
 from iasbrr_common.params import build, from_json
-from iasbrr_common.ros_io import IasbrrNode, Param, dataclass_params, joint_state, \
-    run_node, vectors
+from iasbrr_common.ros_io import IasbrrNode, Param, dataclass_params, run_node
 from iasbrr_common.topics import (LEADER_SHIFT_TOPIC, SCENE_TOPIC, XY_NAMES, correction_topic,
                                   stamp_of)
 from iasbrr_common.wiring import obstacle_inputs
@@ -82,15 +82,14 @@ class ObstacleNode(IasbrrNode):
                          for r in self.robots]
         self.pub_shift = self.create_publisher(JointState, LEADER_SHIFT_TOPIC, self.qos)
         self.pub_scene = self.create_publisher(MarkerArray, SCENE_TOPIC, self.qos)
+        self.cdr_xy = JointCdr(XY_NAMES)
         required = obstacle_inputs(self.robots)
-        for name, topic in required.items():
-            self.create_subscription(JointState, topic,
-                                     lambda msg, name=name: self.input_callback(name, msg),
-                                     self.qos)
+        self.subscribe_inputs(required)
         self.log_corr = np.zeros((self.steps, n, 3, 2))
         self.log_shift = np.zeros((self.steps, 3, 2))
         self.log_obstacles = np.zeros((self.steps, len(self.obstacles), 2))
         self.marker_every = max(1, int(round(p["marker_period"] / self.dt)))
+        self.scene = self._scene()
         self.step_inputs(required, self.advance, first=lambda: self.publish(0))
 
     def _obstacle_centres(self, k: int) -> np.ndarray:
@@ -101,19 +100,20 @@ class ObstacleNode(IasbrrNode):
         """Publish the shifts of period k (the filters' current state)."""
         self.log_corr[k], self.log_shift[k] = self.robot_filters, self.leader_filter
         self.log_obstacles[k] = self._obstacle_centres(k)
+        stamp = stamp_of(k, self.dt_ns)
         for pub, rows in zip(self.pub_corr, self.robot_filters):
-            pub.publish(joint_state(k, self.dt_ns, XY_NAMES, *rows))
-        self.pub_shift.publish(joint_state(k, self.dt_ns, XY_NAMES, *self.leader_filter))
+            pub.publish(self.cdr_xy.encode(*stamp, *rows))
+        self.pub_shift.publish(self.cdr_xy.encode(*stamp, *self.leader_filter))
 
     def advance(self, k: int, msgs: dict) -> None:
         """From period k's states and reference: the shifts of period k+1."""
         for i, robot in enumerate(self.robots):
-            self.positions[i] = vectors(msgs[robot])[0][:2]
-        reference = vectors(msgs["reference"])
+            self.positions[i] = msgs[robot].position[:2]
+        reference = msgs["reference"]
         if k % self.marker_every == 0:
-            self.publish_scene(k, reference[0])
+            self.publish_scene(k, reference.position)
         if self.enabled and k + 1 < self.steps:
-            field_step(self.field.strategy_code, reference[0], self.positions,
+            field_step(self.field.strategy_code, reference.position, self.positions,
                        self._obstacle_centres(k), self.radii, self.field_params, self.dt,
                        self.state)
         if k + 1 < self.steps:
@@ -123,38 +123,53 @@ class ObstacleNode(IasbrrNode):
                           obstacles=self.log_obstacles, **self.timing_report())
             self.finish(self.pub_corr + [self.pub_shift])
 
-    def publish_scene(self, k: int, leader_x: np.ndarray) -> None:
-        stamp = stamp_of(k, self.dt_ns)
-        markers = []
+    def _scene(self) -> MarkerArray:
+        """
+        Return the ``/scene`` markers with everything set but their stamps and positions.
 
-        def marker(ns, mid, kind, xy, scale, rgba, z=0.0):
+        Robots and their formation targets, the leader, obstacles and their safe radii, in
+        that order; `publish_scene` moves them.
+        """
+        def marker(ns, mid, kind, scale, rgba, z=0.0):
             m = Marker()
             m.header.frame_id = "world"
-            m.header.stamp.sec, m.header.stamp.nanosec = stamp
             m.ns, m.id, m.type, m.action = ns, mid, kind, Marker.ADD
-            m.pose.position.x, m.pose.position.y, m.pose.position.z = float(xy[0]), \
-                float(xy[1]), z
+            m.pose.position.z = z
             m.pose.orientation.w = 1.0
             m.scale.x, m.scale.y, m.scale.z = scale
             m.color.r, m.color.g, m.color.b, m.color.a = rgba
-            markers.append(m)
+            return m
 
         r = self.params["body_radius"]
-        leader = leader_x + self.leader_filter[0]
-        for i, xy in enumerate(self.positions):
-            marker("robots", i, Marker.CYLINDER, xy, (2 * r, 2 * r, 0.8), (0.2, 0.4, 0.9, 1.0),
-                   0.4)
-            target = leader + self.offsets[i] + self.robot_filters[i, 0]
-            marker("targets", i, Marker.SPHERE, target, (0.08, 0.08, 0.08),
-                   (0.1, 0.1, 0.1, 0.8))
-        marker("leader", 0, Marker.SPHERE, leader, (0.12, 0.12, 0.12), (0.9, 0.6, 0.1, 1.0))
-        for j, (o, c) in enumerate(zip(self.obstacles, self._obstacle_centres(k))):
-            marker("obstacles", j, Marker.CYLINDER, c, (2 * o.radius,) * 2 + (1.0,),
-                   (0.8, 0.2, 0.2, 1.0), 0.5)
+        markers = []
+        for i in range(len(self.robots)):
+            markers += [marker("robots", i, Marker.CYLINDER, (2 * r, 2 * r, 0.8),
+                               (0.2, 0.4, 0.9, 1.0), 0.4),
+                        marker("targets", i, Marker.SPHERE, (0.08, 0.08, 0.08),
+                               (0.1, 0.1, 0.1, 0.8))]
+        markers.append(marker("leader", 0, Marker.SPHERE, (0.12, 0.12, 0.12),
+                              (0.9, 0.6, 0.1, 1.0)))
+        for j, o in enumerate(self.obstacles):
             safe = 2 * (o.radius + self.field.robot_radius + self.field.rho0_oa)
-            marker("safe_radius", j, Marker.CYLINDER, c, (safe, safe, 0.01),
-                   (0.8, 0.2, 0.2, 0.15))
-        self.pub_scene.publish(MarkerArray(markers=markers))
+            markers += [marker("obstacles", j, Marker.CYLINDER, (2 * o.radius,) * 2 + (1.0,),
+                               (0.8, 0.2, 0.2, 1.0), 0.5),
+                        marker("safe_radius", j, Marker.CYLINDER, (safe, safe, 0.01),
+                               (0.8, 0.2, 0.2, 0.15))]
+        return MarkerArray(markers=markers)
+
+    def publish_scene(self, k: int, leader_x: np.ndarray) -> None:
+        leader = leader_x + self.leader_filter[0]
+        places = []
+        for i, xy in enumerate(self.positions):
+            places += [xy, leader + self.offsets[i] + self.robot_filters[i, 0]]
+        places.append(leader)
+        for c in self._obstacle_centres(k):
+            places += [c, c]
+        sec, nanosec = stamp_of(k, self.dt_ns)
+        for m, xy in zip(self.scene.markers, places):
+            m.header.stamp.sec, m.header.stamp.nanosec = sec, nanosec
+            m.pose.position.x, m.pose.position.y = float(xy[0]), float(xy[1])
+        self.pub_scene.publish(self.scene)
 
 
 def main(args=None) -> None:

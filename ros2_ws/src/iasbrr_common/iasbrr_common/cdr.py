@@ -1,0 +1,127 @@
+# Copyright 2026 IASBRR developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The serialised form (CDR, XCDR1) of the per-period ``sensor_msgs/JointState`` (ROS-free).
+
+The nodes publish these bytes (``Publisher.publish(bytes)``) and take their inputs raw, so that
+no period builds or fills a Python message: rclpy's conversion of a message to and from its C
+struct was most of a node's CPU per period. The bytes are what rclpy would send for the same
+message (its padding bytes aside, which it leaves unset and these zero), so ``ros2 topic echo``,
+the recorder and every other subscriber see the same JointState. A ``JointState`` is
+
+    header (stamp sec int32, nanosec uint32; frame_id string), name string[],
+    position float64[], velocity float64[], effort float64[]
+
+with strings as a uint32 length (with the NUL) and their bytes, sequences as a uint32 count
+and their items, every item aligned to its size relative to the data after the 4-byte
+encapsulation header (a float64 sequence's items only when it has any).
+"""
+
+from __future__ import annotations
+
+import struct
+from typing import NamedTuple, Sequence
+
+import numpy as np
+
+__all__ = ["Joint", "JointCdr", "decode_joint", "stamp_of_cdr", "clock_cdr"]
+
+_LE = b"\x00\x01\x00\x00"       # encapsulation: CDR, little endian
+_STAMP = struct.Struct("<iI")
+_COUNT = struct.Struct("<I")
+
+
+class Joint(NamedTuple):
+    """A received JointState: its header stamp and its three vectors (arrays of its own)."""
+
+    sec: int
+    nanosec: int
+    position: np.ndarray
+    velocity: np.ndarray
+    effort: np.ndarray
+
+
+def _pad(offset: int, size: int) -> int:
+    return -offset % size
+
+
+class JointCdr:
+    """The serialiser of the JointStates of one topic (fixed names, empty frame_id)."""
+
+    def __init__(self, names: Sequence[str]) -> None:
+        body = bytearray(_COUNT.pack(1) + b"\x00")              # frame_id "" (at data 8)
+        body += b"\x00" * _pad(8 + len(body), 4) + _COUNT.pack(len(names))
+        for name in names:
+            raw = name.encode()
+            body += b"\x00" * _pad(8 + len(body), 4) + _COUNT.pack(len(raw) + 1) + raw + b"\x00"
+        self.names = tuple(names)
+        self._head = bytes(body)
+        self._end = 8 + len(body)                                 # data offset after names
+
+    def encode(self, sec: int, nanosec: int, position=(), velocity=(), effort=()) -> bytes:
+        """Return the message's bytes (encapsulation header included)."""
+        parts = [_LE, _STAMP.pack(sec, nanosec), self._head]
+        offset = self._end
+        for values in (position, velocity, effort):
+            n = len(values)
+            pad = _pad(offset, 4)
+            parts.append(b"\x00" * pad + _COUNT.pack(n))
+            offset += pad + 4
+            if n:
+                pad = _pad(offset, 8)
+                data = np.asarray(values, dtype="<f8").tobytes()
+                parts.append(b"\x00" * pad + data)
+                offset += pad + len(data)
+        return b"".join(parts)
+
+
+def clock_cdr(sec: int, nanosec: int) -> bytes:
+    """Return the bytes of a ``rosgraph_msgs/Clock`` (one builtin_interfaces/Time)."""
+    return _LE + _STAMP.pack(sec, nanosec)
+
+
+def stamp_of_cdr(data: bytes) -> tuple[int, int]:
+    """
+    Return ``(sec, nanosec)`` of a message that opens with a builtin_interfaces/Time.
+
+    That is a std_msgs/Header (JointState and every stamped message) or a rosgraph_msgs/Clock.
+    """
+    return struct.unpack_from("<iI" if data[1] == 1 else ">iI", data, 4)
+
+
+def decode_joint(data: bytes) -> Joint:
+    """Return the stamp and vectors of a serialised JointState (either byte order)."""
+    e = "<" if data[1] == 1 else ">"
+    unpack = struct.unpack_from
+    sec, nanosec = unpack(e + "iI", data, 4)
+    o = 8 + unpack(e + "I", data, 12)[0] + 4                    # data offset after frame_id
+    o += _pad(o, 4)
+    n_names = unpack(e + "I", data, 4 + o)[0]
+    o += 4
+    for _ in range(n_names):
+        o += _pad(o, 4)
+        o += 4 + unpack(e + "I", data, 4 + o)[0]
+    vectors = []
+    for _ in range(3):
+        o += _pad(o, 4)
+        n = unpack(e + "I", data, 4 + o)[0]
+        o += 4
+        if n:
+            o += _pad(o, 8)
+            vectors.append(np.frombuffer(data, e + "f8", n, 4 + o).astype(float))
+            o += 8 * n
+        else:
+            vectors.append(np.empty(0))
+    return Joint(sec, nanosec, *vectors)
