@@ -11,6 +11,11 @@
   * Discovery is unicast only: metatraffic unicast locator 127.0.0.1, no
     metatraffic multicast locators, initial peers 127.0.0.1 (participant ids
     0..31 are probed, maxInitialPeersRange=32, same value rmw_fastrtps uses).
+  * No defaultUnicastLocatorList: the participant announces the default
+    locators of its transports, SHM and UDPv4 on 127.0.0.1, so user data between
+    processes of this host goes through shared memory. (A list with only
+    udpv4 127.0.0.1 sent every sample through the loopback socket; measured on
+    the 9 processes of a 3-robot lockstep run: about 8 % more CPU per period.)
   * Fast DDS 2.14 reads FASTRTPS_DEFAULT_PROFILES_FILE; FASTDDS_DEFAULT_PROFILES_FILE
     is the 3.x name. iasbrr_bringup.dds.localhost_env() sets both.
 
@@ -89,13 +94,6 @@
             </locator>
           </initialPeersList>
         </builtin>
-        <defaultUnicastLocatorList>
-          <locator>
-            <udpv4>
-              <address>127.0.0.1</address>
-            </udpv4>
-          </locator>
-        </defaultUnicastLocatorList>
       </rtps>
     </participant>
     <!-- Lockstep runs wait on every sample: a sample that needs repair must not wait for the
