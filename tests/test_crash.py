@@ -80,9 +80,10 @@ def test_a_killed_node_stops_the_run_and_the_bag_holds_everything_before(tmp_pat
         watch.close()
     for c in launch.children:
         assert c.proc.poll() is not None and not alive(c.proc.pid)
-    # The killed node's Fast DDS shared memory does not outlive it.
+    # The killed node's Fast DDS shared memory does not outlive it. User data travels through
+    # shared memory, so the survivors' Fast DDS may remove the dead owner's segments before the
+    # launcher's cleaner (`iasbrr_bringup.shm`, tests/test_shm.py) gets to them: either counts.
     assert segments and not [p for p in segments if os.path.exists(p)]
-    assert launch.shm_cleaned.segments >= len(segments)
     assert (launch.bag_dir / "metadata.yaml").exists()    # finalised by the recorder
     steps = _bag_steps(launch.bag_dir)
     per_period = [t for t in steps if t != "/scene" and not t.startswith(("/rosout",
