@@ -15,8 +15,9 @@
 """
 rclpy plumbing shared by the nodes.
 
-Parameters with descriptors, QoS, JointState packing, the lockstep watchdog, run-log files and
-the Jazzy spin/shutdown idiom.
+Parameters with descriptors, QoS, raw JointState inputs (decoded by `cdr`), the lockstep
+watchdog, the CPU per period, run-log files and the Jazzy spin/shutdown idiom. `joint_state`,
+`vectors` and `step_of_msg` work on rclpy JointState messages (the nodes use `cdr` instead).
 """
 
 from __future__ import annotations
