@@ -114,9 +114,11 @@ def cpu_per_node_period(sc: Scenario, folder: str | Path) -> dict[str, float]:
     Return the CPU time per control period of each node kind [µs], the mean over its nodes.
 
     Kinds: plant, controller, leader, obstacle, recorder; a process's CPU, its DDS threads
-    included, from the start of its first period to the end of its run (`ros_io.CpuMeter`).
-    Nodes without a run log here (``--only``, another host) are left out, and so are kinds
-    with none.
+    included, from the start of its first period to the end of its run (`ros_io.CpuMeter`),
+    over its periods; the recorder's over the sim time between the first and the last /clock
+    it recorded (a realtime recorder may miss some /clock: only the newest is kept). Nodes
+    without a run log here (``--only``, another host) are left out, and so are kinds with
+    none.
     """
     kinds = {"plant": [f"/{r}/plant" for r in sc.robot_names],
              "controller": [f"/{r}/controller" for r in sc.robot_names],
@@ -129,8 +131,11 @@ def cpu_per_node_period(sc: Scenario, folder: str | Path) -> dict[str, float]:
                 data = _load(Path(folder), fqn)
             except FileNotFoundError:
                 continue
-            if int(data.get("cpu_periods", 0)) > 0:
-                per_period.append(float(data["cpu_s"]) / int(data["cpu_periods"]))
+            periods = int(data.get("cpu_periods", 0))
+            if "clock_span_s" in data and periods > 0:
+                periods = int(round(float(data["clock_span_s"]) / sc.dt)) + 1
+            if periods > 0:
+                per_period.append(float(data["cpu_s"]) / periods)
         if per_period:
             out[kind] = round(1e6 * float(np.mean(per_period)), 1)
     return out

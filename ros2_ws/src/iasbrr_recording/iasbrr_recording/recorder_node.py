@@ -48,8 +48,10 @@ lockstep_topics (string[], []) lockstep: the topics with one stamped message per
                                recording, see docs/design.md).
 progress_period (double, 0.0)  sim seconds between progress messages (0: every change).
 log_dir (string, '')           folder of the run log ``recorder.npz``: the recorder's CPU time
-                               (``cpu_s``) over the /clock periods it recorded
-                               (``cpu_periods``, `iasbrr_common.ros_io.CpuMeter`); '': none.
+                               (``cpu_s``, `iasbrr_common.ros_io.CpuMeter`) from the first
+                               /clock it recorded to the last, the /clock messages
+                               (``cpu_periods``) and the sim time between them
+                               (``clock_span_s``); '': none.
 
 Behaviour
 ---------
@@ -203,6 +205,7 @@ class Recorder(Node):
         self.log_dir = p('log_dir').value
         self.cpu = CpuMeter()
         self._clock_periods = 0
+        self._clock_span = [-1, -1]     # first and last /clock recorded [ns]
 
     # -- setup -----------------------------------------------------------------------------
     def open_bag(self) -> None:
@@ -275,6 +278,10 @@ class Recorder(Node):
             def callback(data, cid=cid):
                 self.cpu.mark(self._clock_periods)
                 self._clock_periods += 1
+                sec, nanosec = stamp_of_cdr(data)
+                self._clock_span[1] = sec * 1_000_000_000 + nanosec
+                if self._clock_span[0] < 0:
+                    self._clock_span[0] = self._clock_span[1]
                 self._on_message(cid, data, paced)
         else:
             def callback(data, cid=cid):
@@ -418,7 +425,9 @@ class Recorder(Node):
     def _save_log(self) -> None:
         if self.log_dir:
             Path(self.log_dir).mkdir(parents=True, exist_ok=True)
-            np.savez(Path(self.log_dir) / 'recorder.npz', **self.cpu.report())
+            first, last = self._clock_span
+            np.savez(Path(self.log_dir) / 'recorder.npz', **self.cpu.report(),
+                     clock_span_s=np.array((last - first) * 1e-9))
 
     def _log_counts(self, counts: dict[str, int], what: str) -> None:
         total = sum(counts.values())
