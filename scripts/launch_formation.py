@@ -165,7 +165,8 @@ def main() -> int:
     print(file=sys.stderr)
     if args.only:
         return 0
-    from iasbrr_bringup.run_logs import result_from_logs, tick_latency, timing_counts
+    from iasbrr_bringup.run_logs import (cpu_per_node_period, result_from_logs, tick_latency,
+                                         timing_counts)
     result = result_from_logs(scenario, launch.log_dir, wall)
     report = summary(result, mode=args.mode)
     report["compose"] = args.compose
@@ -175,6 +176,7 @@ def main() -> int:
         report["real_time_factor"] = progress.real_time_factor
     first = progress.first_step_wall
     report["start_to_first_step_s"] = None if first is None else round(first - STARTED, 3)
+    report["cpu_us_per_node_period"] = cpu_per_node_period(scenario, launch.log_dir)
     if args.mode == "realtime":
         counts = timing_counts(scenario, launch.log_dir)
         report["realtime"] = {key: {"total": sum(v.values()), **v} for key, v in counts.items()}

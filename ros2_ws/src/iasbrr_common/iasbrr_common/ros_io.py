@@ -15,8 +15,9 @@
 """
 rclpy plumbing shared by the nodes.
 
-Parameters with descriptors, QoS, JointState packing, the lockstep watchdog, run-log files and
-the Jazzy spin/shutdown idiom.
+Parameters with descriptors, QoS, raw JointState inputs (decoded by `cdr`), the lockstep
+watchdog, the CPU per period, run-log files and the Jazzy spin/shutdown idiom. `joint_state`,
+`vectors` and `step_of_msg` work on rclpy JointState messages (the nodes use `cdr` instead).
 """
 
 from __future__ import annotations
@@ -42,6 +43,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
+from .cdr import Joint, decode_joint, stamp_of_cdr
 from .faults import LinkFaults
 from .holdover import Rejoin, TickClock, held_inputs
 from .lockstep import StepInputs
@@ -51,8 +53,8 @@ from .topics import (CLOCK_TOPIC, LATEST_QOS, REALTIME_CLOCK_QOS, STEP_QOS, QosS
                      stamp_of, step_of)
 from .validate import at_most, count, positive
 
-__all__ = ["Param", "IasbrrNode", "dataclass_params", "qos_profile", "joint_state", "vectors",
-           "step_of_msg", "run_node", "run_nodes"]
+__all__ = ["Param", "IasbrrNode", "CpuMeter", "dataclass_params", "qos_profile", "joint_state",
+           "vectors", "step_of_msg", "make_executor", "run_node", "run_nodes"]
 
 _TYPES = {
     bool: ParameterType.PARAMETER_BOOL, int: ParameterType.PARAMETER_INTEGER,
@@ -76,6 +78,37 @@ class Param:
     kind: Any
     default: Any
     description: str
+
+
+class CpuMeter:
+    """
+    The CPU time of this process per control period, for the run log.
+
+    Process CPU (every thread: the executor's and the DDS threads alike) from the start of the
+    first period marked to `report`, over the periods from the first marked to the last. In a
+    container (`run_nodes` with several nodes) the process CPU is split evenly over its
+    ``nodes_in_process`` nodes: the process cannot tell which thread worked for which node.
+    """
+
+    nodes_in_process = 1          # set by `run_nodes` before it makes the nodes
+
+    def __init__(self) -> None:
+        self.first = self.last = -1
+        self.cpu0 = 0.0
+        self.share = CpuMeter.nodes_in_process
+
+    def mark(self, k: int) -> None:
+        """Note that period k starts now."""
+        if self.first < 0:
+            self.first, self.cpu0 = k, time.process_time()
+        self.last = k
+
+    def report(self) -> dict[str, np.ndarray]:
+        """Return ``cpu_s`` (this node's share of CPU time since its first period), periods."""
+        periods = self.last - self.first + 1 if self.first >= 0 else 0
+        cpu = (time.process_time() - self.cpu0) / self.share if periods else 0.0
+        return {"cpu_s": np.array(cpu), "cpu_periods": np.array(periods),
+                "cpu_nodes_in_process": np.array(self.share)}
 
 
 def qos_profile(spec: QosSpec) -> QoSProfile:
@@ -184,6 +217,7 @@ class IasbrrNode(Node):
                              "(a lockstep run waits for every message)")
         self.finished = False
         self.exit_code = 0
+        self.cpu = CpuMeter()
         self._waiting: tuple[float, Callable[[], str]] | None = None
         self.wall_clock = RosClock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(1.0, self._watchdog, clock=self.wall_clock)
@@ -263,7 +297,7 @@ class IasbrrNode(Node):
         self.log_tick_wall = np.full(self.steps, np.nan)         # per period: when computed
         if self.params["mode"] == "realtime":
             self.create_subscription(Clock, CLOCK_TOPIC, self._clock_callback,
-                                     qos_profile(REALTIME_CLOCK_QOS))
+                                     qos_profile(REALTIME_CLOCK_QOS), raw=True)
             self.tick_clock = TickClock(self.dt, self.params["clock_timeout"])
             self.create_timer(self.dt, self._holdover_timer, clock=self.wall_clock)
         self.first = first
@@ -322,8 +356,20 @@ class IasbrrNode(Node):
         return f"step {self.k}: " + ", ".join(self.input_topics[m]
                                               for m in self.inputs.missing(self.k))
 
-    def input_callback(self, name: str, msg) -> None:
-        k = step_of_msg(msg, self.dt_ns)
+    def subscribe_inputs(self, inputs: dict[str, str]) -> None:
+        """
+        Subscribe to every input ``{name: topic}`` (JointState), raw: each arrives as a `Joint`.
+
+        `cdr.decode_joint` reads the stamp and vectors straight from the bytes.
+        """
+        for name, topic in inputs.items():
+            self.create_subscription(
+                JointState, topic,
+                lambda data, name=name: self.input_callback(name, decode_joint(data)),
+                self.qos, raw=True)
+
+    def input_callback(self, name: str, msg: Joint) -> None:
+        k = step_of(msg.sec, msg.nanosec, self.dt_ns)
         if self.finished:
             return
         if self.params["mode"] == "realtime":
@@ -342,6 +388,7 @@ class IasbrrNode(Node):
         while self.ready and not self.finished and self.inputs.complete(self.k):
             k_now = self.k
             self.k += 1
+            self.cpu.mark(k_now)
             self.on_step(k_now, self.inputs.pop(k_now))
             self.waiting_for(self._describe_missing)
 
@@ -355,13 +402,12 @@ class IasbrrNode(Node):
         if name not in self.latest or k >= self.latest[name][0]:
             self.latest[name] = (k, msg)
 
-    def _clock_callback(self, msg: Clock) -> None:
+    def _clock_callback(self, data: bytes) -> None:
         # The leader's last tick is t = steps * dt: a node that missed the tick of the last
         # period computes that period then.
         if self.finished:
             return
-        k = self.tick_clock.on_clock(step_of(msg.clock.sec, msg.clock.nanosec, self.dt_ns),
-                                     time.monotonic())
+        k = self.tick_clock.on_clock(step_of(*stamp_of_cdr(data), self.dt_ns), time.monotonic())
         if k is not None:
             self._tick(min(k, self.steps - 1))
 
@@ -383,6 +429,7 @@ class IasbrrNode(Node):
         if self._last_tick >= 0:
             self.missed_ticks += k - self._last_tick - 1
         self._last_tick = k
+        self.cpu.mark(k)
         self.log_tick_wall[k] = time.monotonic()
         self.on_tick(k)
 
@@ -448,10 +495,14 @@ class IasbrrNode(Node):
         return Path(folder) / f"{name}{suffix}"
 
     def save_log(self, **arrays: np.ndarray) -> None:
-        """Save the run log (``<node>.npz``): once, when the node's run is complete."""
+        """
+        Save the run log (``<node>.npz``): once, when the node's run is complete.
+
+        With the node's CPU time over its periods (`CpuMeter`).
+        """
         path = self._log_path(".npz")
         if path is not None:
-            np.savez(path, **arrays)
+            np.savez(path, **arrays, **self.cpu.report())
 
     def save_sent(self) -> None:
         """
@@ -480,26 +531,24 @@ class IasbrrNode(Node):
         self.finished = True
 
 
-def _held_copy(msg: JointState) -> JointState:
+def _held_copy(msg: Joint) -> Joint:
     """
     Return a held input (older than ``stale_timeout``): the message with its rates at zero.
 
     The same message with the rates (velocity, effort: velocities and accelerations of states,
     references and shifts) set to zero.
     """
-    return JointState(header=msg.header, name=list(msg.name), position=list(msg.position),
-                      velocity=[0.0] * len(msg.velocity), effort=[0.0] * len(msg.effort))
+    return msg._replace(velocity=np.zeros(len(msg.velocity)), effort=np.zeros(len(msg.effort)))
 
 
-def _blended(msg: JointState, rejoin: Rejoin, t: float) -> JointState:
+def _blended(msg: Joint, rejoin: Rejoin, t: float) -> Joint:
     """
     Return an input back after a cut, blended by `holdover.Rejoin`.
 
     Position, velocity and effort are blended as value, rate and its rate.
     """
     x, v, a = rejoin.blend(t, msg.position, msg.velocity, msg.effort)
-    return JointState(header=msg.header, name=list(msg.name), position=x.tolist(),
-                      velocity=v.tolist(), effort=a.tolist())
+    return msg._replace(position=x, velocity=v, effort=a)
 
 
 def make_executor():
@@ -532,6 +581,7 @@ def run_nodes(factories: list[Callable[[], IasbrrNode]], args=None,
     nodes: list[IasbrrNode] = []
     executor = None
     code = 0
+    CpuMeter.nodes_in_process = len(factories)
     try:
         for i, factory in enumerate(factories):
             try:
