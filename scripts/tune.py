@@ -2,15 +2,17 @@
 """Tune every controller's gains with the same procedure and budget (`iasbrr_studies.tuning`).
 
     scripts/tune.py [--controllers a,b] [--budget N] [--rounds R] [--seed S] [--jobs J]
-        [--resume DIR] [--out DIR] [--update-doc MD]
+        [--resume DIR [--pool]] [--out DIR] [--update-doc MD]
 
 Writes ``DIR/<controller>.yaml`` (default: the package's config/tuned folder, which
 `scripts/compare.py` and `scripts/robustness.py` read) and prints one line per evaluation on
 stderr. ``--jobs`` tunes that many controllers at once (one process each); the results do not
 depend on it. ``--resume DIR`` goes on from the tuned files in DIR with ``--rounds`` more
-rounds (the same search as running all rounds at once, up to the files' 6-digit
-gains). ``--update-doc MD`` (alone) writes the table of the tuned files (`tuning.records_markdown`)
-between the ``<!-- BEGIN tuning -->`` and ``<!-- END tuning -->`` lines of MD, without tuning.
+rounds (the same search as running all rounds at once, up to the files' 6-digit gains); with
+``--pool`` the round may also start from the tuned gains the other controllers of the same law
+have in DIR (`tuning.pooled_starts`, one evaluation each). ``--update-doc MD`` (alone) writes
+the table of the tuned files (`tuning.records_markdown`) between the ``<!-- BEGIN tuning -->``
+and ``<!-- END tuning -->`` lines of MD, without tuning.
 """
 
 from __future__ import annotations
@@ -25,11 +27,12 @@ from pathlib import Path
 from iasbrr_bringup.scenario import ScenarioError
 from iasbrr_studies.cases import TASKS, controllers, parse_list, tuned_dir
 from iasbrr_studies.compare import splice_doc
-from iasbrr_studies.tuning import DEFAULT_BUDGET, load_record, records_markdown, save_tuned, tune
+from iasbrr_studies.tuning import (DEFAULT_BUDGET, load_record, pooled_starts, records_markdown,
+                                   save_tuned, tune)
 
 
 def _tune_one(name: str, budget: int, rounds: int, seed: int, resume: Path | None,
-              out: Path) -> str:
+              pool: bool, out: Path) -> str:
     start = time.perf_counter()
 
     def report(i, trial, best):
@@ -40,7 +43,8 @@ def _tune_one(name: str, budget: int, rounds: int, seed: int, resume: Path | Non
               f"{time.perf_counter() - start:6.1f} s", file=sys.stderr, flush=True)
 
     record = None if resume is None else load_record(name, resume)
-    history = tune(name, budget=budget, seed=seed, rounds=rounds, resume=record,
+    starts = pooled_starts(name, resume) if pool else ()
+    history = tune(name, budget=budget, seed=seed, rounds=rounds, resume=record, pool=starts,
                    progress=report)
     return str(save_tuned(name, history, out, seed=seed, tasks=TASKS, rounds=rounds,
                           resumed=record))
@@ -60,6 +64,9 @@ def main(argv=None) -> int:
                         help="seed of the random search (recorded in the tuned file)")
     parser.add_argument("--jobs", type=int, default=1, help="controllers tuned at once")
     parser.add_argument("--out", type=Path, default=None, help="folder for the tuned files")
+    parser.add_argument("--pool", action="store_true",
+                        help="with --resume: the round may also start from the tuned gains of "
+                             "the other controllers of the same law (one evaluation each)")
     parser.add_argument("--update-doc", metavar="MD",
                         help="only write the table of the tuned files (in --out) into MD")
     args = parser.parse_args(argv)
@@ -72,12 +79,15 @@ def main(argv=None) -> int:
     except ScenarioError as exc:
         print(f"tune.py: error: {exc}", file=sys.stderr)
         return 2
+    if args.pool and args.resume is None:
+        print("tune.py: error: --pool needs --resume DIR", file=sys.stderr)
+        return 2
     if args.budget < 2 or args.rounds < 1 or args.jobs < 1:
         print("tune.py: error: --budget must be >= 2, --rounds and --jobs >= 1", file=sys.stderr)
         return 2
     with ProcessPoolExecutor(max_workers=args.jobs) as pool:
         futures = {name: pool.submit(_tune_one, name, args.budget, args.rounds, args.seed,
-                                     args.resume, out) for name in names}
+                                     args.resume, args.pool, out) for name in names}
         for name, future in futures.items():
             print(f"{name}: {future.result()}", flush=True)
     return 0

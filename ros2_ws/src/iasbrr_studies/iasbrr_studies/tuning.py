@@ -62,7 +62,7 @@ from .cases import TASKS, build_case, tuned_space
 from .robustness import passes
 
 __all__ = ["DEFAULT_BUDGET", "GATE", "Evaluation", "objective", "tune", "load_record",
-           "save_tuned", "records_markdown"]
+           "save_tuned", "pooled_starts", "records_markdown"]
 
 DEFAULT_BUDGET = 40
 GATE = (("team_12", "p2p"), ("noise", "p2p"), ("noise", "line"), ("noise", "circle"))
@@ -120,7 +120,7 @@ def _shipped_gains(controller: str, task: str) -> dict[str, float]:
 
 
 def tune(controller: str, *, budget: int = DEFAULT_BUDGET, seed: int = 0, tasks=TASKS,
-         rounds: int = 1, resume: dict | None = None,
+         rounds: int = 1, resume: dict | None = None, pool: tuple[dict, ...] = (),
          progress: Callable[[int, Evaluation, Evaluation], None] | None = None
          ) -> list[Evaluation]:
     """
@@ -129,7 +129,9 @@ def tune(controller: str, *, budget: int = DEFAULT_BUDGET, seed: int = 0, tasks=
     ``rounds`` of ``budget`` evaluations each; every round restarts the spread schedule around
     the best gains so far (round r > 0 draws with the seed ``(seed, r)``). ``resume`` (the
     record of a tuned file, `load_record`) goes on from that file's best gains and rounds
-    instead of starting at the shipped gains.
+    instead of starting at the shipped gains. ``pool``: more gain sets (`pooled_starts`) the
+    next round may start from: each costs one evaluation of the round's budget, and the best
+    of them and the resumed gains is where the round's draws begin.
     """
     _check(controller)
     if budget < 2 or rounds < 1:
@@ -143,9 +145,19 @@ def tune(controller: str, *, budget: int = DEFAULT_BUDGET, seed: int = 0, tasks=
     else:
         best = Evaluation(dict(resume["gains"]), float(resume["best_score"]), {})
         history, first = [], int(resume["rounds"])
+    for gains in pool[:budget - 1]:
+        trial = objective(controller, {n: float(gains[n]) for n in names}, tasks)
+        history.append(trial)
+        if trial.score < best.score:
+            best = trial
+        if progress:
+            progress(len(history) - 1, trial, best)
     for r in range(first, first + rounds):
         rng = np.random.default_rng(seed if r == 0 else (seed, r))
-        for j in range(1 if r == 0 else 0, budget):
+        start = 1 if r == 0 else 0
+        if r == first:                     # the pooled starts were this round's first draws
+            start = max(start, len(history))
+        for j in range(start, budget):
             spread = SPREAD_START * (SPREAD_END / SPREAD_START) ** (j / (budget - 1))
             for _ in range(MAX_REDRAWS):       # gains the loader refuses cost no evaluation
                 step = rng.normal(0.0, math.log(spread), len(names))
@@ -169,6 +181,32 @@ def load_record(controller: str, folder: Path) -> dict:
     return {"gains": doc[section], "best_score": rec["best_score"],
             "rounds": rec.get("rounds", 1), "budget": rec["budget"], "seed": rec["seed"],
             "shipped_score": rec["shipped_score"], "fell": rec["fell"]}
+
+
+def pooled_starts(controller: str, folder: Path) -> tuple[dict, ...]:
+    """
+    Return the tuned gains in ``folder`` of the other controllers of ``controller``'s law.
+
+    Restricted to the gains ``controller`` searches; files missing or identical are left out.
+    A restart from a sibling's optimum is open to every controller alike (`tune`'s ``pool``).
+    """
+    section, names = tuned_space(controller)
+    law = CONTROLLERS[controller].law
+    own = Path(folder) / f"{controller}.yaml"
+    mine = yaml.safe_load(own.read_text())[section] if own.exists() else {}
+    out = []
+    for other, spec in CONTROLLERS.items():
+        path = Path(folder) / f"{other}.yaml"
+        if other == controller or spec.law != law or not path.exists():
+            continue
+        doc = yaml.safe_load(path.read_text())
+        if not math.isfinite(float(doc["tuning"]["best_score"])):
+            continue
+        gains = {n: float(doc[section][n]) for n in names if n in doc[section]}
+        if len(gains) == len(names) and gains != {n: mine.get(n) for n in names} \
+                and gains not in out:
+            out.append(gains)
+    return tuple(out)
 
 
 def save_tuned(controller: str, history: list[Evaluation], folder: Path, *, seed: int,

@@ -1,20 +1,25 @@
 gains:
-  k1: 2.78865
-  k2: 0.667095
-  k3: 0.777473
-  k4: 5.15994
-  k5: 9.79693
+  k1: 2.67076
+  k2: 0.641587
+  k3: 0.76217
+  k4: 4.44278
+  k5: 9.90344
 tuning:
   procedure: iasbrr_studies.tuning
   tuned_on: ihsmc
-  budget: 40
+  rounds: 3
+  budget: 120
   seed: 0
   tasks:
   - p2p
   - line
   - circle
   objective: mean log(ISE, IAE, ITAE, ITSE) over tasks
-  gate: team_12 on p2p stays upright
-  best_score: 1.0891496293442244
-  shipped_score: 1.3411243926964886
-  fell: 28
+  gate:
+  - team_12 on p2p passes
+  - noise on p2p passes
+  - noise on line passes
+  - noise on circle passes
+  best_score: 1.0824358151861733
+  shipped_score: 1.34112439269649
+  fell: 101

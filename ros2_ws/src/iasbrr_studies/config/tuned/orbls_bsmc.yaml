@@ -1,0 +1,27 @@
+bsmc:
+  c1: 0.5
+  c2: 1.0
+  c3: 15.0
+  k4: 10.5
+  k5: 5.5
+  tilt_max: 0.1
+  filter_omega: 10.0
+tuning:
+  procedure: iasbrr_studies.tuning
+  tuned_on: orbls_bsmc
+  rounds: 3
+  budget: 120
+  seed: 0
+  tasks:
+  - p2p
+  - line
+  - circle
+  objective: mean log(ISE, IAE, ITAE, ITSE) over tasks
+  gate:
+  - team_12 on p2p passes
+  - noise on p2p passes
+  - noise on line passes
+  - noise on circle passes
+  best_score: .inf
+  shipped_score: .inf
+  fell: 120
