@@ -5,10 +5,11 @@ import subprocess
 import sys
 
 import pytest
+import yaml
 
 from iasbrr_bringup.scenario import load_scenario
 from iasbrr_studies.cases import TUNABLE, controller_overrides, load_tuned, tuned_space
-from iasbrr_studies.tuning import GATE, load_record, objective, save_tuned, tune
+from iasbrr_studies.tuning import GATE, load_record, objective, pooled_starts, save_tuned, tune
 from iasbrr_control.laws import CONTROLLERS
 
 from _infra import ROOT
@@ -108,3 +109,22 @@ def test_rounds_restart_around_the_best_and_resuming_gives_the_same_search(tmp_p
     doc = load_record("bsmc_lean", tmp_path / "2")
     assert doc["rounds"] == 2 and doc["budget"] == 4 and path.exists()
     assert doc["best_score"] == pytest.approx(min(e.score for e in both), rel=1e-4)
+
+
+def test_pooled_starts_are_the_other_tuned_optima_of_the_same_law(tmp_path):
+    def write(name, section, gains, score=0.0):
+        doc = {section: gains, "tuning": {"best_score": score, "budget": 1, "seed": 0,
+                                          "shipped_score": score, "fell": 0}}
+        (tmp_path / f"{name}.yaml").write_text(yaml.safe_dump(doc))
+    ihsmc = {"k1": 2.0, "k2": 0.3, "k3": 0.8, "k4": 10.0, "k5": 5.0}
+    write("orfbls_ihsmc_ff_k5", "gains", ihsmc)
+    write("ihsmc", "gains", dict(ihsmc))                             # the same: left out
+    write("ihsmc_ff", "gains", {**ihsmc, "k1": 3.0})
+    write("orfbls_ihsmc_ff", "gains", {k: v for k, v in ihsmc.items() if k != "k5"})  # no k5
+    write("orfbls_ihsmc", "gains", {**ihsmc, "k1": 9.0}, score=math.inf)             # refused
+    write("bsmc_lean", "bsmc", {"c1": 1.0})                                           # other law
+    assert pooled_starts("orfbls_ihsmc_ff_k5", tmp_path) == ({**ihsmc, "k1": 3.0},)
+    # a controller whose design fixes k5 takes the others' gains without it (and, without k5,
+    # orfbls_ihsmc_ff_k5's and ihsmc's are its own)
+    assert pooled_starts("orfbls_ihsmc_ff", tmp_path) == ({"k1": 3.0, "k2": 0.3, "k3": 0.8,
+                                                            "k4": 10.0},)
