@@ -1,6 +1,6 @@
 """Core (non-node) modules must not depend on ROS: no rclpy, no *_msgs.
 
-Exempt by name: *_node.py, launcher.py, recorder.py, ros_*.py. Modules are
+Exempt by name: *_node.py, launcher.py, container.py, recorder.py, ros_*.py. Modules are
 discovered from the source tree, so files added later are covered too.
 """
 import ast
@@ -15,7 +15,7 @@ from _infra import PACKAGES, SRC
 
 def _exempt(path: Path) -> bool:
     n = path.name
-    return n.endswith('_node.py') or n in ('launcher.py', 'recorder.py') or n.startswith('ros_')
+    return n.endswith('_node.py') or n in ('launcher.py', 'container.py', 'recorder.py') or n.startswith('ros_')
 
 
 def _forbidden(name: str) -> bool:

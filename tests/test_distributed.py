@@ -111,7 +111,7 @@ def test_every_placement_reproduces_the_in_process_run(tmp_path, compose, proces
     assert [c.name for c in launch.children] == processes
     assert all(c.proc.returncode == 0 for c in launch.children)
     assert sorted(p.name for p in launch.log_dir.glob("*.npz")) == sorted(
-        ["leader.npz", "obstacle_field.npz"]
+        ["leader.npz", "obstacle_field.npz", "recorder.npz"]
         + [f"robot_{i}__{k}.npz" for i in (1, 2, 3) for k in ("plant", "controller")])
     assert sorted(p.stem for p in launch.log_dir.glob("*.log")) == sorted(processes)
     dist, ref = result_from_logs(sc, launch.log_dir, wall), simulate(sc)

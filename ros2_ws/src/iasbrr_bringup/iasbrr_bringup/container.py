@@ -37,16 +37,9 @@ from functools import partial
 
 from iasbrr_common.ros_io import run_nodes
 
-__all__ = ["COMPOSABLE", "node_class", "main"]
+from .node_params import COMPOSABLE
 
-# Node name -> "module:class" (as rclcpp component plugins): the module is also the node's
-# own executable (``python -m``, ``ros2 run``), the class what a container makes.
-COMPOSABLE = {
-    "plant": "iasbrr_sim.plant_node:PlantNode",
-    "controller": "iasbrr_control.controller_node:ControllerNode",
-    "leader": "formation_leader.leader_node:LeaderNode",
-    "obstacle_field": "obstacle_field.obstacle_node:ObstacleNode",
-}
+__all__ = ["node_class", "main"]
 
 
 def node_class(fqn: str) -> type:

@@ -39,13 +39,22 @@ from iasbrr_common.wiring import (controller_inputs, leader_inputs, obstacle_inp
 from iasbrr_sim.model import state_to_message
 from iasbrr_sim.plant import UNCERTAINTY_JSON
 
-from .container import COMPOSABLE
 from .scenario import Scenario
 
-__all__ = ["NodeSpec", "node_specs", "write_params_file"]
+__all__ = ["COMPOSABLE", "NodeSpec", "node_specs", "write_params_file"]
 
 PLANE_NAMES = ("x", "y")
 TARGET_NAMES = ("ball", "body")
+
+
+# Node name -> "module:class" (as rclcpp component plugins): the module is also the node's
+# own executable (``python -m``, ``ros2 run``), the class what a container makes.
+COMPOSABLE = {
+    "plant": "iasbrr_sim.plant_node:PlantNode",
+    "controller": "iasbrr_control.controller_node:ControllerNode",
+    "leader": "formation_leader.leader_node:LeaderNode",
+    "obstacle_field": "obstacle_field.obstacle_node:ObstacleNode",
+}
 
 
 @dataclasses.dataclass(frozen=True)
