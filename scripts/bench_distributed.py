@@ -12,10 +12,10 @@ one process per node, one per robot, one container), real and barrier back to ba
 * real: the 2n + 2 nodes started by `iasbrr_bringup.launcher.Launch` in that placement
   (without the recorder unless ``--record``);
 * barrier: the same processes, of this very script (``--role``, hidden), with the same node
-  names, topics, message types and sizes (``sensor_msgs/JointState`` packed by the project's
-  `joint_state`, ``/clock``, ``/scene`` markers), QoS (``STEP_QOS``), executor (EventsExecutor
-  spun by ``spin_once(timeout_sec=0.1)``, or SingleThreadedExecutor with
-  ``IASBRR_EXECUTOR=single``), the leader's start gate, and the same waits (each process waits
+  names, topics, message types and sizes (``sensor_msgs/JointState`` serialised by
+  `iasbrr_common.cdr` and taken raw, as the nodes do; ``/clock``, ``/scene`` markers), QoS
+  (``STEP_QOS``), executor (EventsExecutor spun by ``spin_once(timeout_sec=0.1)``, or
+  SingleThreadedExecutor with ``IASBRR_EXECUTOR=single``), the leader's start gate, and the same waits (each process waits
   for exactly the inputs the real node waits for and publishes the same outputs), but no
   computation at all: the limit of rclpy + Fast DDS for this dataflow on this machine.
 
@@ -88,11 +88,12 @@ def _barrier_main(spec_paths: list[str]) -> None:
     from visualization_msgs.msg import Marker, MarkerArray
 
     from iasbrr_common.lockstep import StepInputs
-    from iasbrr_common.ros_io import joint_state, qos_profile, step_of_msg
+    from iasbrr_common.cdr import JointCdr, clock_cdr, stamp_of_cdr
+    from iasbrr_common.ros_io import qos_profile
     from iasbrr_common.topics import (CLOCK_TOPIC, CMD_NAMES, LEADER_SHIFT_TOPIC,
-                                          REFERENCE_TOPIC, SCENE_TOPIC, STATE_NAMES, STEP_QOS,
-                                          XY_NAMES, QosSpec, correction_topic, diag_names,
-                                          diag_topic, stamp_of, state_topic, cmd_topic)
+                                      REFERENCE_TOPIC, SCENE_TOPIC, STATE_NAMES, STEP_QOS,
+                                      XY_NAMES, QosSpec, correction_topic, diag_names,
+                                      diag_topic, stamp_of, state_topic, step_of, cmd_topic)
     from iasbrr_control.ihsmc import DIAG_NAMES
 
     specs = [json.loads(Path(path).read_text()) for path in spec_paths]
@@ -107,8 +108,12 @@ def _barrier_main(spec_paths: list[str]) -> None:
         dt_ns = int(round(1e9 / p["control_rate"]))
         steps = p["steps"]
 
-        def names(labels):
-            return labels if opts["names"] == "full" else ()
+        def cdr(labels):
+            """The JointState serialiser of a topic (as the real nodes, `iasbrr_common.cdr`)."""
+            return JointCdr(labels if opts["names"] == "full" else ())
+
+        def step_of_raw(data: bytes) -> int:
+            return step_of(*stamp_of_cdr(data), dt_ns)
 
         def zeros(n):
             return np.zeros(n)
@@ -166,17 +171,19 @@ def _barrier_main(spec_paths: list[str]) -> None:
                 super().__init__("plant", spec["namespace"])
                 robot = p["robot"]
                 self.pub_state = self.create_publisher(JointState, state_topic(robot), qos)
-                self.create_subscription(JointState, cmd_topic(robot), self.cmd_callback, qos)
+                self.cdr_state = cdr(STATE_NAMES)
+                self.create_subscription(JointState, cmd_topic(robot), self.cmd_callback, qos,
+                                         raw=True)
                 at_start(self, self.publish_state)
 
             def publish_state(self) -> None:
-                self.pub_state.publish(joint_state(self.k, dt_ns, names(STATE_NAMES), zeros(4),
-                                                   zeros(4)))
+                self.pub_state.publish(self.cdr_state.encode(*stamp_of(self.k, dt_ns), zeros(4),
+                                                             zeros(4)))
                 if self.k == steps:
                     self.finish([self.pub_state])
 
-            def cmd_callback(self, msg) -> None:
-                k = step_of_msg(msg, dt_ns)
+            def cmd_callback(self, data) -> None:
+                k = step_of_raw(data)
                 if k != self.k or self.finished:
                     return
                 self.k = k + 1
@@ -197,10 +204,11 @@ def _barrier_main(spec_paths: list[str]) -> None:
                 for name, topic in topics.items():
                     self.create_subscription(JointState, topic,
                                              lambda msg, name=name: self.input_callback(name, msg),
-                                             qos)
+                                             qos, raw=True)
                 self.pub_cmd = self.create_publisher(JointState, cmd_topic(robot), qos)
                 self.pub_diag = self.create_publisher(JointState, diag_topic(robot), qos)
-                self.diag_labels = diag_names(DIAG_NAMES)
+                self.n_diag = len(diag_names(DIAG_NAMES))
+                self.cdr_cmd, self.cdr_diag = cdr(CMD_NAMES), cdr(diag_names(DIAG_NAMES))
                 self.ready = False          # as the real node: no output before the gate
                 at_start(self, self.open_gate)
 
@@ -208,20 +216,21 @@ def _barrier_main(spec_paths: list[str]) -> None:
                 self.ready = True
                 self.run_complete_steps()
 
-            def input_callback(self, name, msg) -> None:
-                k = step_of_msg(msg, dt_ns)
+            def input_callback(self, name, data) -> None:
+                k = step_of_raw(data)
                 if k < self.k or self.finished:
                     return
-                self.inputs.put(name, k, msg)
+                self.inputs.put(name, k, data)
                 self.run_complete_steps()
 
             def run_complete_steps(self) -> None:
                 while self.ready and not self.finished and self.inputs.complete(self.k):
                     self.inputs.pop(self.k)
                     k = self.k
-                    self.pub_cmd.publish(joint_state(k, dt_ns, names(CMD_NAMES), effort=zeros(5)))
-                    self.pub_diag.publish(joint_state(k, dt_ns, names(self.diag_labels),
-                                                      position=zeros(len(self.diag_labels))))
+                    stamp = stamp_of(k, dt_ns)
+                    self.pub_cmd.publish(self.cdr_cmd.encode(*stamp, effort=zeros(5)))
+                    self.pub_diag.publish(self.cdr_diag.encode(*stamp,
+                                                               position=zeros(self.n_diag)))
                     self.k = k + 1
                     if self.k == steps:
                         self.finish([self.pub_cmd, self.pub_diag])
@@ -231,11 +240,13 @@ def _barrier_main(spec_paths: list[str]) -> None:
                 super().__init__("leader", spec["namespace"])
                 robots = p["robots"]
                 self.pub_ref = self.create_publisher(JointState, REFERENCE_TOPIC, qos)
+                self.cdr_ref = cdr(XY_NAMES)
                 self.pub_clock = self.create_publisher(Clock, CLOCK_TOPIC, qos)
                 self.inputs = StepInputs(robots)
                 for robot in robots:
                     self.create_subscription(JointState, state_topic(robot),
-                                             lambda msg, r=robot: self.state_callback(r, msg), qos)
+                                             lambda msg, r=robot: self.state_callback(r, msg), qos,
+                                             raw=True)
                 # the real leader's start gate: ref(0) once every expected listener is there
                 self.gate = self.create_timer(0.01, self.open_gate,
                                               clock=RosClock(clock_type=ClockType.STEADY_TIME))
@@ -246,19 +257,17 @@ def _barrier_main(spec_paths: list[str]) -> None:
                     at_start(self, lambda: self.publish_reference(0))
 
             def publish_reference(self, k: int) -> None:
-                self.pub_ref.publish(joint_state(k, dt_ns, names(XY_NAMES), zeros(2), zeros(2),
-                                                 zeros(2)))
+                self.pub_ref.publish(self.cdr_ref.encode(*stamp_of(k, dt_ns), zeros(2), zeros(2),
+                                                         zeros(2)))
 
-            def state_callback(self, robot, msg) -> None:
-                k = step_of_msg(msg, dt_ns)
+            def state_callback(self, robot, data) -> None:
+                k = step_of_raw(data)
                 if k < self.k or self.finished:
                     return
                 self.inputs.put(robot, k, None)
                 while not self.finished and self.inputs.complete(self.k):
                     self.inputs.pop(self.k)
-                    clock = Clock()
-                    clock.clock.sec, clock.clock.nanosec = stamp_of(self.k, dt_ns)
-                    self.pub_clock.publish(clock)
+                    self.pub_clock.publish(clock_cdr(*stamp_of(self.k, dt_ns)))
                     if self.k + 1 < steps:
                         self.publish_reference(self.k + 1)
                     self.k += 1
@@ -273,12 +282,15 @@ def _barrier_main(spec_paths: list[str]) -> None:
                                  for r in self.robots]
                 self.pub_shift = self.create_publisher(JointState, LEADER_SHIFT_TOPIC, qos)
                 self.pub_scene = self.create_publisher(MarkerArray, SCENE_TOPIC, qos)
+                self.cdr_xy = cdr(XY_NAMES)
                 self.inputs = StepInputs(list(self.robots) + ["reference"])
                 for robot in self.robots:
                     self.create_subscription(JointState, state_topic(robot),
-                                             lambda msg, r=robot: self.input_callback(r, msg), qos)
+                                             lambda msg, r=robot: self.input_callback(r, msg), qos,
+                                             raw=True)
                 self.create_subscription(JointState, REFERENCE_TOPIC,
-                                         lambda msg: self.input_callback("reference", msg), qos)
+                                         lambda msg: self.input_callback("reference", msg), qos,
+                                         raw=True)
                 self.marker_every = max(1, int(round(p.get("marker_period", 0.05) * 1e9 / dt_ns)))
                 n_obstacles = len(json.loads(p["obstacles"]))
                 # the real node's markers: robot + target per robot, the leader, 2 per obstacle
@@ -287,17 +299,15 @@ def _barrier_main(spec_paths: list[str]) -> None:
                 at_start(self, lambda: self.publish(0))
 
             def publish(self, k: int) -> None:
-                for pub in self.pub_corr:
-                    pub.publish(joint_state(k, dt_ns, names(XY_NAMES), zeros(2), zeros(2),
-                                            zeros(2)))
-                self.pub_shift.publish(joint_state(k, dt_ns, names(XY_NAMES), zeros(2), zeros(2),
-                                                   zeros(2)))
+                stamp = stamp_of(k, dt_ns)
+                for pub in self.pub_corr + [self.pub_shift]:      # one message each, as the node
+                    pub.publish(self.cdr_xy.encode(*stamp, zeros(2), zeros(2), zeros(2)))
 
-            def input_callback(self, name, msg) -> None:
-                k = step_of_msg(msg, dt_ns)
+            def input_callback(self, name, data) -> None:
+                k = step_of_raw(data)
                 if k < self.k or self.finished:
                     return
-                self.inputs.put(name, k, msg)
+                self.inputs.put(name, k, data)
                 while not self.finished and self.inputs.complete(self.k):
                     self.inputs.pop(self.k)
                     k = self.k

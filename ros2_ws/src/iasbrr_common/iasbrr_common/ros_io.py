@@ -16,8 +16,7 @@
 rclpy plumbing shared by the nodes.
 
 Parameters with descriptors, QoS, raw JointState inputs (decoded by `cdr`), the lockstep
-watchdog, the CPU per period, run-log files and the Jazzy spin/shutdown idiom. `joint_state`,
-`vectors` and `step_of_msg` work on rclpy JointState messages (the nodes use `cdr` instead).
+watchdog, the CPU per period, run-log files and the Jazzy spin/shutdown idiom.
 """
 
 from __future__ import annotations
@@ -50,11 +49,11 @@ from .lockstep import StepInputs
 from .params import dataclass_kinds
 from .sched import use_fifo, use_normal
 from .topics import (CLOCK_TOPIC, LATEST_QOS, REALTIME_CLOCK_QOS, STEP_QOS, QosSpec, is_hidden,
-                     stamp_of, step_of)
+                     step_of)
 from .validate import at_most, count, positive
 
-__all__ = ["Param", "IasbrrNode", "CpuMeter", "dataclass_params", "qos_profile", "joint_state",
-           "vectors", "step_of_msg", "make_executor", "run_node", "run_nodes"]
+__all__ = ["Param", "IasbrrNode", "CpuMeter", "dataclass_params", "qos_profile",
+           "make_executor", "run_node", "run_nodes"]
 
 _TYPES = {
     bool: ParameterType.PARAMETER_BOOL, int: ParameterType.PARAMETER_INTEGER,
@@ -118,26 +117,6 @@ def qos_profile(spec: QosSpec) -> QoSProfile:
                      else ReliabilityPolicy.BEST_EFFORT),
         durability=(DurabilityPolicy.TRANSIENT_LOCAL if spec.durability == "transient_local"
                     else DurabilityPolicy.VOLATILE))
-
-
-def joint_state(step: int, dt_ns: int, names: tuple[str, ...], position=(), velocity=(),
-                effort=()) -> JointState:
-    msg = JointState()
-    msg.header.stamp.sec, msg.header.stamp.nanosec = stamp_of(step, dt_ns)
-    msg.name = list(names)
-    msg.position = [float(v) for v in position]
-    msg.velocity = [float(v) for v in velocity]
-    msg.effort = [float(v) for v in effort]
-    return msg
-
-
-def vectors(msg: JointState) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    return (np.array(msg.position, dtype=float), np.array(msg.velocity, dtype=float),
-            np.array(msg.effort, dtype=float))
-
-
-def step_of_msg(msg, dt_ns: int) -> int:
-    return step_of(msg.header.stamp.sec, msg.header.stamp.nanosec, dt_ns)
 
 
 COMMON_PARAMS = {
