@@ -114,8 +114,7 @@ def objective(controller: str, gains: dict[str, float], tasks=TASKS) -> Evaluati
 
 def _shipped_gains(controller: str, task: str) -> dict[str, float]:
     section, names = tuned_space(controller)
-    sc = load_scenario(task, {"controller": {"name": controller}})
-    obj = sc.controller.gains if section == "gains" else sc.controller.bsmc
+    obj = getattr(load_scenario(task, {"controller": {"name": controller}}).controller, section)
     return {name: float(getattr(obj, name)) for name in names}
 
 
@@ -137,21 +136,25 @@ def tune(controller: str, *, budget: int = DEFAULT_BUDGET, seed: int = 0, tasks=
     if budget < 2 or rounds < 1:
         raise ValueError("budget: at least two evaluations per round, rounds: at least one")
     _, names = tuned_space(controller)
+    history: list[Evaluation] = []
     if resume is None:
-        best = objective(controller, _shipped_gains(controller, tasks[0]), tasks)
-        history, first = [best], 0
-        if progress:
-            progress(0, best, best)
+        best, first = None, 0
     else:
         best = Evaluation(dict(resume["gains"]), float(resume["best_score"]), {})
-        history, first = [], int(resume["rounds"])
-    for gains in pool[:budget - 1]:
-        trial = objective(controller, {n: float(gains[n]) for n in names}, tasks)
+        first = int(resume["rounds"])
+
+    def record(trial: Evaluation) -> None:
+        nonlocal best
         history.append(trial)
-        if trial.score < best.score:
+        if best is None or trial.score < best.score:
             best = trial
         if progress:
             progress(len(history) - 1, trial, best)
+
+    if resume is None:
+        record(objective(controller, _shipped_gains(controller, tasks[0]), tasks))
+    for gains in pool[:budget - 1]:
+        record(objective(controller, {n: float(gains[n]) for n in names}, tasks))
     for r in range(first, first + rounds):
         rng = np.random.default_rng(seed if r == 0 else (seed, r))
         start = 1 if r == 0 else 0
@@ -165,11 +168,7 @@ def tune(controller: str, *, budget: int = DEFAULT_BUDGET, seed: int = 0, tasks=
                 trial = objective(controller, gains, tasks)
                 if trial.metrics:
                     break
-            history.append(trial)
-            if trial.score < best.score:
-                best = trial
-            if progress:
-                progress(len(history) - 1, trial, best)
+            record(trial)
     return history
 
 
@@ -179,7 +178,7 @@ def load_record(controller: str, folder: Path) -> dict:
     section, _ = tuned_space(controller)
     rec = doc["tuning"]
     return {"gains": doc[section], "best_score": rec["best_score"],
-            "rounds": rec.get("rounds", 1), "budget": rec["budget"], "seed": rec["seed"],
+            "rounds": rec.get("rounds", 1), "budget": rec["budget"],
             "shipped_score": rec["shipped_score"], "fell": rec["fell"]}
 
 
@@ -190,19 +189,18 @@ def pooled_starts(controller: str, folder: Path) -> tuple[dict, ...]:
     Restricted to the gains ``controller`` searches; files missing or identical are left out.
     A restart from a sibling's optimum is open to every controller alike (`tune`'s ``pool``).
     """
-    section, names = tuned_space(controller)
+    _, names = tuned_space(controller)
     law = CONTROLLERS[controller].law
     own = Path(folder) / f"{controller}.yaml"
-    mine = yaml.safe_load(own.read_text())[section] if own.exists() else {}
+    mine = load_record(controller, folder)["gains"] if own.exists() else {}
     out = []
     for other, spec in CONTROLLERS.items():
-        path = Path(folder) / f"{other}.yaml"
-        if other == controller or spec.law != law or not path.exists():
+        if other == controller or spec.law != law or not (Path(folder) / f"{other}.yaml").exists():
             continue
-        doc = yaml.safe_load(path.read_text())
-        if not math.isfinite(float(doc["tuning"]["best_score"])):
+        rec = load_record(other, folder)
+        if not math.isfinite(float(rec["best_score"])):
             continue
-        gains = {n: float(doc[section][n]) for n in names if n in doc[section]}
+        gains = {n: float(rec["gains"][n]) for n in names if n in rec["gains"]}
         if len(gains) == len(names) and gains != {n: mine.get(n) for n in names} \
                 and gains not in out:
             out.append(gains)
