@@ -83,6 +83,7 @@ def _barrier_main(spec_paths: list[str]) -> None:
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.experimental import EventsExecutor
     from rclpy.node import Node
+    from rclpy.task import Future
     from rosgraph_msgs.msg import Clock
     from sensor_msgs.msg import JointState
     from visualization_msgs.msg import Marker, MarkerArray
@@ -99,6 +100,7 @@ def _barrier_main(spec_paths: list[str]) -> None:
     specs = [json.loads(Path(path).read_text()) for path in spec_paths]
     opts = specs[0]["options"]
     nodes: list = []
+    done = Future()
 
     def make_node(spec):
         role, p = spec["role"], spec["params"]
@@ -165,6 +167,8 @@ def _barrier_main(spec_paths: list[str]) -> None:
                     pub.wait_for_all_acked(rclpy.duration.Duration(
                         seconds=max(0.0, deadline - time.monotonic())))
                 self.finished = True
+                if all(node.finished for node in nodes):
+                    done.set_result(True)
 
         class Plant(Barrier):
             def __init__(self) -> None:
@@ -334,8 +338,8 @@ def _barrier_main(spec_paths: list[str]) -> None:
             else SingleThreadedExecutor()
         for node in nodes:
             executor.add_node(node)
-        while rclpy.ok() and not all(node.finished for node in nodes):     # as run_node
-            executor.spin_once(timeout_sec=0.1)
+        while rclpy.ok() and not done.done():                               # as run_nodes
+            executor.spin_until_future_complete(done, timeout_sec=1.0)
     except KeyboardInterrupt:
         pass
     finally:

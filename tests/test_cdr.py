@@ -9,7 +9,7 @@ from rosbags.typesys import Stores, get_typestore
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
-from iasbrr_common.cdr import JointCdr, clock_cdr, decode_joint, stamp_of_cdr
+from iasbrr_common.cdr import JointCdr, JointReader, clock_cdr, stamp_of_cdr
 from iasbrr_common.topics import CMD_NAMES, STATE_NAMES, UNCERTAINTY_NAMES, XY_NAMES, diag_names
 
 STORE = get_typestore(Stores.ROS2_JAZZY)
@@ -53,12 +53,46 @@ def test_decoding_gives_what_rclpy_gives():
                          velocity=list(_values(n_v)), effort=list(_values(n_e)))
         msg.header.stamp.sec, msg.header.stamp.nanosec = 7, 250_000_000
         msg.header.frame_id = "some_frame"      # other publishers may set one
-        got = decode_joint(serialize_message(msg))
+        got = JointReader()(serialize_message(msg))
         assert (got.sec, got.nanosec) == (7, 250_000_000)
         for arr, want in ((got.position, msg.position), (got.velocity, msg.velocity),
                           (got.effort, msg.effort)):
             assert np.array_equal(arr, np.asarray(want, dtype=float))
             assert arr.dtype == np.float64 and arr.flags.writeable
+
+
+def test_one_reader_follows_every_change_of_layout():
+    """A topic's reader reuses the last layout: a message of another layout must not be read
+    with it, even one of the same length (same names, the items split otherwise)."""
+    read = JointReader()
+    names = ("a", "b", "c", "d")
+    # (4, 4, 0) and (0, 8, 0) have one length, (4, 0, 4) and (8, 0, 0) another.
+    sizes = [(4, 4, 0), (4, 4, 0), (0, 8, 0), (4, 4, 0), (4, 0, 4), (8, 0, 0), (0, 4, 4),
+             (2, 2, 2), (0, 0, 0), (1, 0, 3)]
+    for labels in (names, ("w", "x", "y", "z"), names[:2]):
+        for n_p, n_v, n_e in sizes:
+            p, v, e = _values(n_p), _values(n_v), _values(n_e)
+            got = read(JointCdr(labels).encode(9, 1, p, v, e))
+            assert (got.sec, got.nanosec) == (9, 1)
+            for arr, want in ((got.position, p), (got.velocity, v), (got.effort, e)):
+                assert np.array_equal(arr, want) and arr.dtype == np.float64
+    msg = JointState(name=list(names), position=[1.0], velocity=[2.0, 3.0], effort=[])
+    msg.header.frame_id = "f"
+    got = read(serialize_message(msg))
+    assert got.position.tolist() == [1.0] and got.velocity.tolist() == [2.0, 3.0]
+
+
+def test_a_reader_parses_a_topic_s_layout_once():
+    read = JointReader()
+    learned = []
+    learn = read._learn
+    read._learn = lambda data: (learned.append(len(data)), learn(data))
+    cdr = JointCdr(STATE_NAMES)
+    for k in range(50):
+        p, v = _values(4), _values(4)
+        got = read(cdr.encode(k // 7, 5_000_000 * k, p, v))
+        assert got.nanosec == 5_000_000 * k and np.array_equal(got.velocity, v)
+    assert len(learned) == 1
 
 
 def test_big_endian_joint_states_decode_too():
@@ -70,7 +104,7 @@ def test_big_endian_joint_states_decode_too():
                                    name=["x", "y"], position=p, velocity=np.array([0.5]),
                                    effort=np.array([], dtype=float)),
                                "sensor_msgs/msg/JointState", little_endian=False)
-    got = decode_joint(bytes(data))
+    got = JointReader()(bytes(data))
     assert (got.sec, got.nanosec) == (4, 10) and got.position.tolist() == [1.5, -2.25]
     assert got.velocity.tolist() == [0.5] and got.effort.size == 0
 

@@ -36,7 +36,7 @@ from typing import NamedTuple, Sequence
 
 import numpy as np
 
-__all__ = ["Joint", "JointCdr", "decode_joint", "stamp_of_cdr", "clock_cdr"]
+__all__ = ["Joint", "JointCdr", "JointReader", "stamp_of_cdr", "clock_cdr"]
 
 _LE = b"\x00\x01\x00\x00"       # encapsulation: CDR, little endian
 _STAMP = struct.Struct("<iI")
@@ -101,11 +101,15 @@ def stamp_of_cdr(data: bytes) -> tuple[int, int]:
     return struct.unpack_from("<iI" if data[1] == 1 else ">iI", data, 4)
 
 
-def decode_joint(data: bytes) -> Joint:
-    """Return the stamp and vectors of a serialised JointState (either byte order)."""
+def _layout(data: bytes) -> tuple[str, int, tuple[tuple[int, int, int], ...]]:
+    """
+    Return a serialised JointState's byte order, where its names end, and its vectors.
+
+    Each vector as (offset of its count, offset of its first item, count), offsets into
+    ``data``.
+    """
     e = "<" if data[1] == 1 else ">"
     unpack = struct.unpack_from
-    sec, nanosec = unpack(e + "iI", data, 4)
     o = 8 + unpack(e + "I", data, 12)[0] + 4                    # data offset after frame_id
     o += _pad(o, 4)
     n_names = unpack(e + "I", data, 4 + o)[0]
@@ -113,15 +117,74 @@ def decode_joint(data: bytes) -> Joint:
     for _ in range(n_names):
         o += _pad(o, 4)
         o += 4 + unpack(e + "I", data, 4 + o)[0]
+    names_end = 4 + o
     vectors = []
     for _ in range(3):
         o += _pad(o, 4)
         n = unpack(e + "I", data, 4 + o)[0]
+        at = 4 + o
         o += 4
         if n:
             o += _pad(o, 8)
-            vectors.append(np.frombuffer(data, e + "f8", n, 4 + o).astype(float))
+        vectors.append((at, 4 + o, n))
+        o += 8 * n
+    return e, names_end, tuple(vectors)
+
+
+class JointReader:
+    """
+    The decoder of one topic's JointStates (either byte order, any layout).
+
+    Returns the stamp and the vectors, as views of one array of their own. The messages of one
+    topic all have one layout: that of the last message is reused while the next has the same
+    length, encapsulation (byte order), bytes from the stamp to the end of the names (frame_id,
+    names) and vector counts, else it is parsed again.
+    """
+
+    def __init__(self) -> None:
+        self._size = -1
+        self._encapsulation = self._head = b""
+        self._counts: tuple[tuple[int, int], ...] = ()
+
+    def __call__(self, data: bytes) -> Joint:
+        if not (len(data) == self._size and data[12:self._names_end] == self._head
+                and data[:4] == self._encapsulation
+                and all(self._count.unpack_from(data, at)[0] == n for at, n in self._counts)):
+            self._learn(data)
+        sec, nanosec = self._stamp.unpack_from(data, 4)
+        items = np.frombuffer(data, self._dtype, self._items, self._first).astype(float)
+        (a, b), (c, d), (e, f) = self._slices
+        return Joint(sec, nanosec, items[a:b], items[c:d], items[e:f])
+
+    def _learn(self, data: bytes) -> None:
+        e = "<" if data[1] == 1 else ">"
+        self._stamp, self._count = struct.Struct(e + "iI"), struct.Struct(e + "I")
+        self._dtype = np.dtype(e + "f8")
+        unpack = self._count.unpack_from
+        o = 8 + unpack(data, 12)[0] + 4                  # data offset after frame_id
+        o += _pad(o, 4)
+        n_names = unpack(data, 4 + o)[0]
+        o += 4
+        for _ in range(n_names):
+            o += _pad(o, 4)
+            o += 4 + unpack(data, 4 + o)[0]
+        self._size, self._names_end = len(data), 4 + o
+        self._encapsulation, self._head = data[:4], data[12:4 + o]
+        counts, vectors = [], []
+        for _ in range(3):
+            o += _pad(o, 4)
+            n = unpack(data, 4 + o)[0]
+            counts.append((4 + o, n))
+            o += 4
+            if n:
+                o += _pad(o, 8)
+            vectors.append((4 + o, n))
             o += 8 * n
-        else:
-            vectors.append(np.empty(0))
-    return Joint(sec, nanosec, *vectors)
+        self._counts = tuple(counts)
+        # Every item is 8-aligned: the vectors are slices of one run of float64 slots from the
+        # first item to the last (the counts between them fill whole slots).
+        full = [(start, n) for start, n in vectors if n] or [(4 + o, 0)]
+        self._first = full[0][0]
+        self._items = (full[-1][0] + 8 * full[-1][1] - self._first) // 8
+        self._slices = tuple(((start - self._first) // 8, (start - self._first) // 8 + n)
+                             if n else (0, 0) for start, n in vectors)

@@ -26,6 +26,7 @@ import os
 import sys
 import time
 from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
 from typing import Any, Callable
 
@@ -39,10 +40,11 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
-from .cdr import Joint, decode_joint, stamp_of_cdr
+from .cdr import Joint, JointReader, stamp_of_cdr
 from .faults import LinkFaults
 from .holdover import Rejoin, TickClock, held_inputs
 from .lockstep import StepInputs
@@ -196,6 +198,7 @@ class IasbrrNode(Node):
                              "(a lockstep run waits for every message)")
         self.finished = False
         self.exit_code = 0
+        self.on_finish: Callable[[IasbrrNode], None] = lambda node: None   # set by run_nodes
         self.cpu = CpuMeter()
         self._waiting: tuple[float, Callable[[], str]] | None = None
         self.wall_clock = RosClock(clock_type=ClockType.STEADY_TIME)
@@ -339,12 +342,12 @@ class IasbrrNode(Node):
         """
         Subscribe to every input ``{name: topic}`` (JointState), raw: each arrives as a `Joint`.
 
-        `cdr.decode_joint` reads the stamp and vectors straight from the bytes.
+        A `cdr.JointReader` per input reads the stamp and vectors straight from the bytes.
         """
         for name, topic in inputs.items():
             self.create_subscription(
                 JointState, topic,
-                lambda data, name=name: self.input_callback(name, decode_joint(data)),
+                lambda data, name=name, read=JointReader(): self.input_callback(name, read(data)),
                 self.qos, raw=True)
 
     def input_callback(self, name: str, msg: Joint) -> None:
@@ -508,6 +511,7 @@ class IasbrrNode(Node):
                 seconds=max(0.0, deadline - time.monotonic())))
         self.exit_code = code
         self.finished = True
+        self.on_finish(self)
 
 
 def _held_copy(msg: Joint) -> Joint:
@@ -569,17 +573,18 @@ def run_nodes(factories: list[Callable[[], IasbrrNode]], args=None,
                 where = f"node {labels[i]}: " if labels and len(factories) > 1 else ""
                 raise ValueError(f"{where}{exc}") from None
         executor = make_executor()
+        done = Future()
         for node in nodes:
+            node.on_finish = partial(_finished, nodes, done)
             executor.add_node(node)
-        while rclpy.ok() and not all(node.finished for node in nodes):
-            executor.spin_once(timeout_sec=0.1)
-            failed = [n for n in nodes if n.finished and n.exit_code]
-            if failed and len(nodes) > 1:
-                for node in failed:
-                    print(f"node {node.get_fully_qualified_name()} finished with exit code "
-                          f"{node.exit_code}", file=sys.stderr, flush=True)
-                break
+        # The executor's own loop (C++ for the EventsExecutor) runs every callback until the
+        # nodes are done (`_finished`) or the context shuts down (SIGINT, SIGTERM). Given no
+        # timeout, the EventsExecutor of these wheels dispatches nothing.
+        while rclpy.ok() and not done.done():
+            executor.spin_until_future_complete(done, timeout_sec=1.0)
         code = max((node.exit_code for node in nodes if node.finished), default=0)
+        if not done.done() and not rclpy.ok():
+            code = 130
     except (KeyboardInterrupt, ExternalShutdownException):
         code = 130
     except ValueError as exc:               # bad parameters: one clear line
@@ -596,6 +601,15 @@ def run_nodes(factories: list[Callable[[], IasbrrNode]], args=None,
             node.destroy_node()
         rclpy.try_shutdown()
     sys.exit(code)
+
+
+def _finished(nodes: list[IasbrrNode], done: Future, node: IasbrrNode) -> None:
+    """A node finished: the process is done once all are, or at once when one failed."""
+    if node.exit_code and len(nodes) > 1:
+        print(f"node {node.get_fully_qualified_name()} finished with exit code "
+              f"{node.exit_code}", file=sys.stderr, flush=True)
+    if (node.exit_code or all(n.finished for n in nodes)) and not done.done():
+        done.set_result(node.exit_code)
 
 
 def dataclass_params(cls: type, prefix: str, what: str, docs: dict[str, str] | None = None,

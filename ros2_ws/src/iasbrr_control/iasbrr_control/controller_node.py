@@ -47,7 +47,8 @@ from .bls import BlsConfig
 from .bsmc import BsmcGains
 from .bundles import Command, Neighbourhood
 from .ihsmc import DIAG_NAMES, N_DIAG, IhsmcGains
-from .laws import CONTROLLERS, lyapunov, nb_accel_options, robot_controller, robot_law
+from .laws import (CONTROLLERS, compiled_robot_law, lyapunov, nb_accel_options,
+                   robot_controller)
 from .lean import neighbour_accel_update
 from .orfbls import OrfblsConfig
 from .predictor import StatePredictor, extrapolate_rows, extrapolate_state
@@ -181,10 +182,11 @@ class ControllerNode(IasbrrNode):
         self.nb_v_prev = np.zeros((k, 2))
         self.nb_k_prev = np.full(k, -1)     # step of the last state used; -1: none yet
         self.cmd = Command(np.zeros(2), np.zeros(3), np.zeros((2, N_DIAG)))
+        self.own, self.own_offset = np.zeros((2, 4)), np.zeros((3, 2))
         self.diag_labels = diag_names(DIAG_NAMES)
-        # Compile (or load) the kernel now, on copies, not in the first control period.
-        robot_law(_copy(self.law), _copy(self.est), np.zeros((2, 4)), np.zeros((3, 2)),
-                  _copy(self.nbh), _copy(self.cmd))
+        # Compile (or load) the kernel now, not in the first control period.
+        self.robot_law = compiled_robot_law(self.law, self.est, self.own, self.own_offset,
+                                            self.nbh, self.cmd)
         robot = p["robot"]
         required = controller_inputs(robot, self.nb_names, pinned=self.pin > 0)
         self.subscribe_inputs(required)
@@ -201,10 +203,11 @@ class ControllerNode(IasbrrNode):
         self.step_inputs(required, self.compute)
 
     def compute(self, k: int, msgs: dict) -> None:
+        # The law's arguments are the same arrays every period (`compiled_robot_law`).
+        own, own_offset, nbh = self.own, self.own_offset, self.nbh
         state = msgs["state"]
-        own = state_from_message(state.position, state.velocity)
-        own_offset = self._offset(self.offset, msgs["correction"])
-        nbh = self.nbh
+        own[:] = state_from_message(state.position, state.velocity)
+        _fill_offset(own_offset, self.offset, msgs["correction"])
         for j, name in enumerate(self.nb_names):
             msg = msgs[f"state:{name}"]
             nbh.state[j] = state_from_message(msg.position, msg.velocity)
@@ -217,15 +220,14 @@ class ControllerNode(IasbrrNode):
                 self.nb_k_prev[j] = k_j
             if f"state:{name}" in self.held_now:    # realtime, link lost: held, at rest
                 nbh.accel[j] = 0.0
-            nbh.offset[j] = self._offset(self.nb_f[j], msgs[f"correction:{name}"])
-        leader = np.zeros((3, 2))
+            _fill_offset(nbh.offset[j], self.nb_f[j], msgs[f"correction:{name}"])
         if self.pin > 0:
-            leader[:] = _rows(msgs["reference"]) + _rows(msgs["leader_shift"])
+            nbh.leader[:] = _rows(msgs["reference"]) + _rows(msgs["leader_shift"])
         if self._pred is not None:              # realtime delay compensation (never lockstep)
-            own, own_offset, leader = self._compensate(k, msgs, own, own_offset, leader)
-        nbh.leader[:] = leader
+            own[:], own_offset[:], nbh.leader[:] = self._compensate(
+                k, msgs, own.copy(), own_offset.copy(), nbh.leader.copy())
         start = time.perf_counter_ns()
-        robot_law(self.law, self.est, own, own_offset, nbh, self.cmd)
+        self.robot_law(self.law, self.est, own, own_offset, nbh, self.cmd)
         self.log_compute_ns[k] = time.perf_counter_ns() - start
         u, motors, diag = self.cmd
         self.log_u[k], self.log_motors[k], self.log_diag[k] = u, motors, diag
@@ -284,22 +286,16 @@ class ControllerNode(IasbrrNode):
                       + extrapolate_rows(_rows(msgs["leader_shift"]), tau(msgs["leader_shift"])))
         return own, own_offset, leader
 
-    @staticmethod
-    def _offset(f: np.ndarray, correction: Joint) -> np.ndarray:
-        """Return the rows ``[f + c, c', c'']`` of a robot's formation offset and field shift."""
-        return np.stack([f + correction.position, 0.0 + correction.velocity,
-                         0.0 + correction.effort])
+def _fill_offset(out: np.ndarray, f: np.ndarray, correction: Joint) -> None:
+    """Fill ``out`` (3, 2) with the rows ``[f + c, c', c'']`` of an offset and field shift."""
+    out[0] = f + correction.position
+    out[1] = 0.0 + correction.velocity
+    out[2] = 0.0 + correction.effort
 
 
 def _rows(msg: Joint) -> np.ndarray:
     """Return the rows ``[p, p', p'']`` (3, 2) of a reference or shift."""
     return np.stack([msg.position, msg.velocity, msg.effort])
-
-
-def _copy(bundle):
-    """Return a copy of a bundle whose arrays are copies (for the warm-up call)."""
-    return type(bundle)(*(_copy(v) if isinstance(v, tuple) else
-                          v.copy() if isinstance(v, np.ndarray) else v for v in bundle))
 
 
 def main(args=None) -> None:

@@ -151,6 +151,26 @@ def robot_law(law, est, own, own_offset, nbh, out):
         bsmc_robot(law, est, own, own_offset, nbh, out)
 
 
+def compiled_robot_law(*args):
+    """
+    Return `robot_law` compiled (or loaded) for the types of ``args``, called with copies.
+
+    The compiled entry point takes arguments of exactly those types and skips numba's typing of
+    every argument in every call: half the cost of a controller node's law call (5 of 11 us,
+    ORFBLs-IHSMC, two neighbours).
+    """
+    robot_law(*(_copy(a) for a in args))
+    signature = tuple(robot_law.typeof_pyval(a) for a in args)
+    return robot_law.overloads[signature].entry_point
+
+
+def _copy(value):
+    """A copy of a bundle (named tuples of arrays and scalars, nested) with arrays of its own."""
+    if isinstance(value, tuple):
+        return type(value)(*(_copy(v) for v in value))
+    return value.copy() if isinstance(value, np.ndarray) else value
+
+
 def lyapunov(diag: np.ndarray) -> float:
     """
     Return ``V = 1/2 S3^T S3`` of one robot (both planes) from its diagnostics (2, N_DIAG).
