@@ -161,6 +161,14 @@ def _barrier_main(spec_paths: list[str]) -> None:
                 # the real nodes' one-second watchdog timer
                 self.create_timer(1.0, lambda: None, clock=RosClock(clock_type=ClockType.STEADY_TIME))
 
+            def create_publisher(self, *args, **kwargs):
+                """Bytes go straight to the C++ publisher, as `IasbrrNode.create_publisher`."""
+                pub = super().create_publisher(*args, **kwargs)
+                publish, publish_raw = pub.publish, pub.handle.publish_raw
+                pub.publish = lambda msg: (publish_raw(msg) if type(msg) is bytes
+                                           else publish(msg))
+                return pub
+
             def finish(self, publishers) -> None:
                 deadline = time.monotonic() + 2.0
                 for pub in publishers:

@@ -233,15 +233,24 @@ class IasbrrNode(Node):
         return values
 
     def create_publisher(self, msg_type, topic, qos_profile, **kwargs):
-        """Return a publisher that also counts what it sends (saved as ``<node>.sent.json``)."""
+        """
+        Return a publisher that also counts what it sends (saved as ``<node>.sent.json``).
+
+        Serialised messages (bytes, every per-period message) go straight to rclpy's C++
+        publisher, without ``Publisher.publish``'s type checks and handle guard: a node
+        publishes only from its executor's thread, and destroys its publishers after spinning.
+        """
         pub = super().create_publisher(msg_type, topic, qos_profile, **kwargs)
         self.sent.setdefault(pub.topic_name, 0)
         self.publishers_made.append(pub)
-        publish = pub.publish
+        publish, publish_raw, sent = pub.publish, pub.handle.publish_raw, self.sent
 
-        def counted(msg, _publish=publish, _topic=pub.topic_name):
-            _publish(msg)
-            self.sent[_topic] += 1
+        def counted(msg, _topic=pub.topic_name):
+            if type(msg) is bytes:
+                publish_raw(msg)
+            else:
+                publish(msg)
+            sent[_topic] += 1
 
         pub.publish = counted
         return pub
