@@ -13,11 +13,16 @@ one process per node, one per robot, one container), real and barrier back to ba
   (without the recorder unless ``--record``);
 * barrier: the same processes, of this very script (``--role``, hidden), with the same node
   names, topics, message types and sizes (``sensor_msgs/JointState`` serialised by
-  `iasbrr_common.cdr` and taken raw, as the nodes do; ``/clock``, ``/scene`` markers), QoS
-  (``STEP_QOS``), executor (EventsExecutor spun by ``spin_once(timeout_sec=0.1)``, or
-  SingleThreadedExecutor with ``IASBRR_EXECUTOR=single``), the leader's start gate, and the same waits (each process waits
-  for exactly the inputs the real node waits for and publishes the same outputs), but no
-  computation at all: the limit of rclpy + Fast DDS for this dataflow on this machine.
+  `iasbrr_common.cdr` and taken raw, as the nodes do; ``/clock``, ``/scene`` markers, the
+  analysis topic ``uncertainty`` every period, the viewer topics ``/tf``, odometry and the
+  leader's pose at their rate, built as the nodes build them), QoS (``STEP_QOS``,
+  ``VIEW_QOS``), executor (the EventsExecutor in its own loop, ``spin_until_future_complete``
+  as `ros_io.run_nodes`, or the SingleThreadedExecutor with ``IASBRR_EXECUTOR=single``),
+  bytes published straight to the C++ publisher as the nodes do, the start gates, and the
+  same waits (each process waits for exactly the inputs the real node waits for and publishes
+  the same outputs), but no computation at all: the limit of rclpy + Fast DDS for this
+  dataflow on this machine. A run that stalls or fails is said and run once more
+  (``failed_attempts`` in the JSON).
 
 Both are measured the same way, excluding startup: a small subscriber in this process, in the
 run's domain, stamps every ``/clock`` message on arrival and reads the CPU time (utime + stime,
@@ -84,18 +89,26 @@ def _barrier_main(spec_paths: list[str]) -> None:
     from rclpy.experimental import EventsExecutor
     from rclpy.node import Node
     from rclpy.task import Future
+    from geometry_msgs.msg import PoseStamped
+    from nav_msgs.msg import Odometry
     from rosgraph_msgs.msg import Clock
     from sensor_msgs.msg import JointState
     from visualization_msgs.msg import Marker, MarkerArray
 
+    from formation_leader.leader_node import PARAMS as LEADER_PARAMS
     from iasbrr_common.lockstep import StepInputs
     from iasbrr_common.cdr import JointCdr, clock_cdr, stamp_of_cdr
+    from iasbrr_common.frames import WORLD_FRAME, base_frame, body_frame
     from iasbrr_common.ros_io import qos_profile
-    from iasbrr_common.topics import (CLOCK_TOPIC, CMD_NAMES, LEADER_SHIFT_TOPIC,
-                                      REFERENCE_TOPIC, SCENE_TOPIC, STATE_NAMES, STEP_QOS,
-                                      XY_NAMES, QosSpec, correction_topic, diag_names,
-                                      diag_topic, stamp_of, state_topic, step_of, cmd_topic)
+    from iasbrr_common.ros_tf import TFMessage, tf_cdr
+    from iasbrr_common.topics import (CLOCK_TOPIC, CMD_NAMES, LEADER_POSE_TOPIC,
+                                      LEADER_SHIFT_TOPIC, REFERENCE_TOPIC, SCENE_TOPIC,
+                                      STATE_NAMES, STEP_QOS, TF_TOPIC, UNCERTAINTY_NAMES,
+                                      VIEW_QOS, XY_NAMES, QosSpec, correction_topic, diag_names,
+                                      diag_topic, odom_topic, stamp_of, state_topic, step_of,
+                                      cmd_topic, uncertainty_topic, viz_every)
     from iasbrr_control.ihsmc import DIAG_NAMES
+    from iasbrr_sim.plant_node import PARAMS as PLANT_PARAMS
 
     specs = [json.loads(Path(path).read_text()) for path in spec_paths]
     opts = specs[0]["options"]
@@ -148,9 +161,13 @@ def _barrier_main(spec_paths: list[str]) -> None:
                     return time.time() >= start_at
 
             def check() -> None:
-                if ready():
+                # Once only, as the real nodes' gate: an executor may still dispatch a tick
+                # that was due before the timer was destroyed.
+                if not started and ready():
+                    started.append(True)
                     node.destroy_timer(timer)
                     action()
+            started: list = []
             timer = node.create_timer(0.01, check, clock=RosClock(clock_type=ClockType.STEADY_TIME))
 
         class Barrier(Node):
@@ -183,14 +200,31 @@ def _barrier_main(spec_paths: list[str]) -> None:
                 super().__init__("plant", spec["namespace"])
                 robot = p["robot"]
                 self.pub_state = self.create_publisher(JointState, state_topic(robot), qos)
-                self.cdr_state = cdr(STATE_NAMES)
+                self.pub_xi = self.create_publisher(JointState, uncertainty_topic(robot), qos)
+                self.cdr_state, self.cdr_xi = cdr(STATE_NAMES), cdr(UNCERTAINTY_NAMES)
+                # the viewer topics, at the plant node's rate and built as it builds them
+                self.viz_every = viz_every(p["control_rate"], p.get(
+                    "viz_rate", PLANT_PARAMS["viz_rate"].default))
+                self.frames = (base_frame(robot), body_frame(robot))
+                self.pub_tf = self.create_publisher(TFMessage, TF_TOPIC, qos_profile(VIEW_QOS))
+                self.pub_odom = self.create_publisher(Odometry, odom_topic(robot),
+                                                      qos_profile(VIEW_QOS))
                 self.create_subscription(JointState, cmd_topic(robot), self.cmd_callback, qos,
                                          raw=True)
                 at_start(self, self.publish_state)
 
             def publish_state(self) -> None:
-                self.pub_state.publish(self.cdr_state.encode(*stamp_of(self.k, dt_ns), zeros(4),
-                                                             zeros(4)))
+                sec, nanosec = stamp_of(self.k, dt_ns)
+                self.pub_state.publish(self.cdr_state.encode(sec, nanosec, zeros(4), zeros(4)))
+                if self.viz_every and self.k % self.viz_every == 0:
+                    base, body = self.frames
+                    self.pub_tf.publish(tf_cdr(sec, nanosec, [
+                        (WORLD_FRAME, base, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0)),
+                        (base, body, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0))]))
+                    odom = Odometry()
+                    odom.header.stamp.sec, odom.header.stamp.nanosec = sec, nanosec
+                    odom.header.frame_id, odom.child_frame_id = WORLD_FRAME, base
+                    self.pub_odom.publish(odom)
                 if self.k == steps:
                     self.finish([self.pub_state])
 
@@ -198,6 +232,7 @@ def _barrier_main(spec_paths: list[str]) -> None:
                 k = step_of_raw(data)
                 if k != self.k or self.finished:
                     return
+                self.pub_xi.publish(self.cdr_xi.encode(*stamp_of(k, dt_ns), zeros(6)))
                 self.k = k + 1
                 self.publish_state()
 
@@ -254,6 +289,10 @@ def _barrier_main(spec_paths: list[str]) -> None:
                 self.pub_ref = self.create_publisher(JointState, REFERENCE_TOPIC, qos)
                 self.cdr_ref = cdr(XY_NAMES)
                 self.pub_clock = self.create_publisher(Clock, CLOCK_TOPIC, qos)
+                self.pub_pose = self.create_publisher(PoseStamped, LEADER_POSE_TOPIC,
+                                                      qos_profile(VIEW_QOS))
+                self.viz_every = viz_every(p["control_rate"], p.get(
+                    "viz_rate", LEADER_PARAMS["viz_rate"].default))
                 self.inputs = StepInputs(robots)
                 for robot in robots:
                     self.create_subscription(JointState, state_topic(robot),
@@ -264,13 +303,22 @@ def _barrier_main(spec_paths: list[str]) -> None:
                                               clock=RosClock(clock_type=ClockType.STEADY_TIME))
 
             def open_gate(self) -> None:
-                if self.pub_ref.get_subscription_count() >= p.get("start_after", 0):
+                if (self.gate is not None
+                        and self.pub_ref.get_subscription_count() >= p.get("start_after", 0)):
                     self.destroy_timer(self.gate)
+                    self.gate = None            # once only (a tick due before the destroy)
                     at_start(self, lambda: self.publish_reference(0))
 
             def publish_reference(self, k: int) -> None:
-                self.pub_ref.publish(self.cdr_ref.encode(*stamp_of(k, dt_ns), zeros(2), zeros(2),
+                sec, nanosec = stamp_of(k, dt_ns)
+                self.pub_ref.publish(self.cdr_ref.encode(sec, nanosec, zeros(2), zeros(2),
                                                          zeros(2)))
+                if self.viz_every and k % self.viz_every == 0:
+                    pose = PoseStamped()
+                    pose.header.stamp.sec, pose.header.stamp.nanosec = sec, nanosec
+                    pose.header.frame_id = WORLD_FRAME
+                    pose.pose.orientation.w = 1.0
+                    self.pub_pose.publish(pose)
 
             def state_callback(self, robot, data) -> None:
                 k = step_of_raw(data)
@@ -662,6 +710,7 @@ def main() -> None:
         f"{os.getloadavg()[0]:.1f} at start")
     workdir = Path(tempfile.mkdtemp(prefix="iasbrr_bench_dist_"))
     results: dict[tuple[str, int, str], list[dict]] = {}
+    failures: dict[tuple[str, int, str], int] = {}
     try:
         for n in args.robots:
             sc = parse_scenario(team_scenario(n, args.duration, args.rate, args.controller))
@@ -671,14 +720,20 @@ def main() -> None:
                     options = {"qos": args.barrier_qos, "names": args.barrier_names,
                                "compose": compose}
                     for kind in kinds:
-                        try:
-                            if kind == "real":
-                                res = run_real(sc, skip, workdir, args.record, compose)
-                            else:
-                                res = run_barrier(sc, skip, workdir, options)
-                        except RuntimeError as exc:      # a stalled or failed run: say so
-                            say(f"  n={n:<3} {compose:<5} {kind:<7} run {rep + 1}: "
-                                f"failed: {exc}")
+                        res = None
+                        for attempt in (1, 2):       # a stalled or failed run: say so, once more
+                            try:
+                                if kind == "real":
+                                    res = run_real(sc, skip, workdir, args.record, compose)
+                                else:
+                                    res = run_barrier(sc, skip, workdir, options)
+                                break
+                            except RuntimeError as exc:
+                                say(f"  n={n:<3} {compose:<5} {kind:<7} run {rep + 1}: "
+                                    f"failed: {exc}" + ("; once more" if attempt == 1 else ""))
+                                failures[(compose, n, kind)] = (
+                                    failures.get((compose, n, kind), 0) + 1)
+                        if res is None:
                             continue
                         results.setdefault((compose, n, kind), []).append(res)
                         per = " ".join(f"{kd} {us:.0f}" for kd, us in
@@ -692,7 +747,7 @@ def main() -> None:
     finally:
         shutil.rmtree(workdir, ignore_errors=True)
 
-    runs = _table(results, args, kinds)
+    runs = _table(results, failures, args, kinds)
     say()
     say(f"{'placement':>9} {'robots':>6} {'real steps/s':>14} {'real RTF':>9} "
         f"{'barrier steps/s':>16} {'real/barrier':>13} {'us/node-period':>15} "
@@ -721,8 +776,12 @@ def main() -> None:
         print(json.dumps({"runs": runs}, indent=1))
 
 
-def _table(results: dict, args, kinds) -> list[dict]:
-    """The ``--json`` runs: per placement and team size, medians over the repetitions."""
+def _table(results: dict, failures: dict, args, kinds) -> list[dict]:
+    """
+    The ``--json`` runs: per placement and team size, medians over the repetitions.
+
+    With the failed (stalled) attempts of each kind, which were run once more.
+    """
     def median(values):
         return statistics.median(values) if values else None
 
@@ -744,7 +803,9 @@ def _table(results: dict, args, kinds) -> list[dict]:
                 "barrier_cpu_us_per_node_period": median([b["cpu_total_per_step_us"]
                                                           / b["nodes"] for b in bar]),
                 "cores_busy": median([r["cores_busy"] for r in real]),
-                "barrier_cores_busy": median([b["cores_busy"] for b in bar])})
+                "barrier_cores_busy": median([b["cores_busy"] for b in bar]),
+                "failed_attempts": {kind: failures.get((compose, n, kind), 0)
+                                    for kind in kinds}})
     none = {run["robots"]: run["steps_per_s"] for run in runs if run["placement"] == "none"}
     for run in runs:        # steps/s over those of one process per node, same run
         base = none.get(run["robots"])
