@@ -512,8 +512,14 @@ class IasbrrNode(Node):
         """
         End the run: wait until the last messages are acknowledged, then stop.
 
-        Acknowledged by the recorder too; the wait lasts at most `ACK_TIMEOUT_S`.
+        Acknowledged by the recorder too; the wait lasts at most `ACK_TIMEOUT_S`. A realtime
+        node first leaves SCHED_FIFO (the whole process: its run is over): waiting for the acks
+        of a normally scheduled reader at a realtime priority can starve that very reader
+        (seen once after a fall at 1 kHz, `--compose robot`: a Fast DDS thread of the container
+        spun at FIFO priority for minutes while the recorder never ran).
         """
+        if self.params["rt_priority"]:
+            use_normal()
         deadline = time.monotonic() + ACK_TIMEOUT_S
         for pub in publishers:
             pub.wait_for_all_acked(rclpy.duration.Duration(
@@ -613,7 +619,7 @@ def run_nodes(factories: list[Callable[[], IasbrrNode]], args=None,
 
 
 def _finished(nodes: list[IasbrrNode], done: Future, node: IasbrrNode) -> None:
-    """A node finished: the process is done once all are, or at once when one failed."""
+    """Note that a node finished: the process is done once all are, or at once on a failure."""
     if node.exit_code and len(nodes) > 1:
         print(f"node {node.get_fully_qualified_name()} finished with exit code "
               f"{node.exit_code}", file=sys.stderr, flush=True)

@@ -286,6 +286,7 @@ class ControllerNode(IasbrrNode):
                       + extrapolate_rows(_rows(msgs["leader_shift"]), tau(msgs["leader_shift"])))
         return own, own_offset, leader
 
+
 def _fill_offset(out: np.ndarray, f: np.ndarray, correction: Joint) -> None:
     """Fill ``out`` (3, 2) with the rows ``[f + c, c', c'']`` of an offset and field shift."""
     out[0] = f + correction.position

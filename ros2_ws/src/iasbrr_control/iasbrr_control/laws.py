@@ -165,7 +165,7 @@ def compiled_robot_law(*args):
 
 
 def _copy(value):
-    """A copy of a bundle (named tuples of arrays and scalars, nested) with arrays of its own."""
+    """Return a copy of a bundle (nested named tuples of arrays and scalars), arrays copied."""
     if isinstance(value, tuple):
         return type(value)(*(_copy(v) for v in value))
     return value.copy() if isinstance(value, np.ndarray) else value
