@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import json
 import os
+import signal
 import sys
 import time
 from dataclasses import dataclass
@@ -40,6 +41,7 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -575,7 +577,8 @@ def run_nodes(factories: list[Callable[[], IasbrrNode]], args=None,
     lockstep team would wait for it. ``labels`` name the nodes before they exist (errors while
     one is made: exit 2, one line naming it); one node alone prints its errors unlabelled.
     """
-    rclpy.init(args=args)
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = _note_signals()
     nodes: list[IasbrrNode] = []
     executor = None
     code = 0
@@ -593,14 +596,14 @@ def run_nodes(factories: list[Callable[[], IasbrrNode]], args=None,
             node.on_finish = partial(_finished, nodes, done)
             executor.add_node(node)
         # The executor's own loop (C++ for the EventsExecutor) runs every callback until the
-        # nodes are done (`_finished`) or the context shuts down (SIGINT, SIGTERM). Given no
-        # timeout, the EventsExecutor of these wheels dispatches nothing.
-        while rclpy.ok() and not done.done():
-            executor.spin_until_future_complete(done, timeout_sec=1.0)
+        # nodes are done (`_finished`), a signal came (checked every 0.1 s) or the context
+        # shuts down. Given no timeout, the EventsExecutor of these wheels dispatches nothing.
+        while not stop and rclpy.ok() and not done.done():
+            executor.spin_until_future_complete(done, timeout_sec=0.1)
         code = max((node.exit_code for node in nodes if node.finished), default=0)
-        if not done.done() and not rclpy.ok():
+        if stop or (not done.done() and not rclpy.ok()):
             code = 130
-    except (KeyboardInterrupt, ExternalShutdownException):
+    except ExternalShutdownException:
         code = 130
     except ValueError as exc:               # bad parameters: one clear line
         print(f"error: {exc}", file=sys.stderr)
@@ -616,6 +619,21 @@ def run_nodes(factories: list[Callable[[], IasbrrNode]], args=None,
             node.destroy_node()
         rclpy.try_shutdown()
     sys.exit(code)
+
+
+def _note_signals() -> list[int]:
+    """
+    Make SIGINT and SIGTERM end `run_nodes`' spin between two callbacks; return those received.
+
+    The handlers only note the signal. Python runs a handler between two bytecodes of whatever
+    callback is running: one that raised there (KeyboardInterrupt, as rclpy's handlers lead to)
+    could stop a node between a publication and its count, or between two of its
+    publications of one period.
+    """
+    received: list[int] = []
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda signum, frame: received.append(signum))
+    return received
 
 
 def _finished(nodes: list[IasbrrNode], done: Future, node: IasbrrNode) -> None:
