@@ -101,36 +101,6 @@ def stamp_of_cdr(data: bytes) -> tuple[int, int]:
     return struct.unpack_from("<iI" if data[1] == 1 else ">iI", data, 4)
 
 
-def _layout(data: bytes) -> tuple[str, int, tuple[tuple[int, int, int], ...]]:
-    """
-    Return a serialised JointState's byte order, where its names end, and its vectors.
-
-    Each vector as (offset of its count, offset of its first item, count), offsets into
-    ``data``.
-    """
-    e = "<" if data[1] == 1 else ">"
-    unpack = struct.unpack_from
-    o = 8 + unpack(e + "I", data, 12)[0] + 4                    # data offset after frame_id
-    o += _pad(o, 4)
-    n_names = unpack(e + "I", data, 4 + o)[0]
-    o += 4
-    for _ in range(n_names):
-        o += _pad(o, 4)
-        o += 4 + unpack(e + "I", data, 4 + o)[0]
-    names_end = 4 + o
-    vectors = []
-    for _ in range(3):
-        o += _pad(o, 4)
-        n = unpack(e + "I", data, 4 + o)[0]
-        at = 4 + o
-        o += 4
-        if n:
-            o += _pad(o, 8)
-        vectors.append((at, 4 + o, n))
-        o += 8 * n
-    return e, names_end, tuple(vectors)
-
-
 class JointReader:
     """
     The decoder of one topic's JointStates (either byte order, any layout).
