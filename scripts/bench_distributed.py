@@ -395,7 +395,7 @@ def _barrier_main(spec_paths: list[str]) -> None:
         for node in nodes:
             executor.add_node(node)
         while rclpy.ok() and not done.done():                               # as run_nodes
-            executor.spin_until_future_complete(done, timeout_sec=1.0)
+            executor.spin_until_future_complete(done, timeout_sec=0.1)
     except KeyboardInterrupt:
         pass
     finally:
