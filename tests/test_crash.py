@@ -20,6 +20,7 @@ from iasbrr_common.topics import step_of
 from _infra import ROOT, ClockWatch, alive
 
 DT_NS = 5_000_000                               # 200 Hz
+CRASH_SIGNALS = {signal.SIGSEGV, signal.SIGBUS, signal.SIGABRT}
 OVERRIDES = {"control_rate": 200.0, "duration": 60.0}
 # (placement, the node whose process is killed): a node alone, a robot's container, the
 # container of every node but the recorder
@@ -91,9 +92,13 @@ def test_a_killed_node_stops_the_run_and_the_bag_holds_everything_before(tmp_pat
         watch.close()
     for c in launch.children:
         assert c.proc.poll() is not None and not alive(c.proc.pid)
-    # The killed node's Fast DDS shared memory does not outlive it. User data travels through
-    # shared memory, so the survivors' Fast DDS may remove the dead owner's segments before the
-    # launcher's cleaner (`iasbrr_bringup.shm`, tests/test_shm.py) gets to them: either counts.
+    # No survivor crashed on its way out (Fast DDS 2.14 did, with user data in shared memory:
+    # config/fastdds_localhost.xml).
+    crashed = {c.label: c.proc.returncode for c in launch.children
+               if c is not child and -c.proc.returncode in CRASH_SIGNALS}
+    assert not crashed
+    # The killed node's Fast DDS shared memory does not outlive it: the launcher's cleaner
+    # (`iasbrr_bringup.shm`, tests/test_shm.py) removes it.
     assert segments and not [p for p in segments if os.path.exists(p)]
     assert (launch.bag_dir / "metadata.yaml").exists()    # finalised by the recorder
     steps = _bag_steps(launch.bag_dir)

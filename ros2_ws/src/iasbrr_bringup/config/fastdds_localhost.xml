@@ -11,11 +11,14 @@
   * Discovery is unicast only: metatraffic unicast locator 127.0.0.1, no
     metatraffic multicast locators, initial peers 127.0.0.1 (participant ids
     0..31 are probed, maxInitialPeersRange=32, same value rmw_fastrtps uses).
-  * No defaultUnicastLocatorList: the participant announces the default
-    locators of its transports, SHM and UDPv4 on 127.0.0.1, so user data between
-    processes of this host goes through shared memory. (A list with only
-    udpv4 127.0.0.1 sent every sample through the loopback socket; measured on
-    the 9 processes of a 3-robot lockstep run: about 8 % more CPU per period.)
+  * User data goes through the loopback socket too (defaultUnicastLocatorList:
+    udpv4 127.0.0.1), not through shared memory, although SHM would cost about
+    8 % less CPU per period (the 9 processes of a 3-robot lockstep run). With
+    user data in shared memory, a node killed by SIGKILL made a survivor's Fast
+    DDS 2.14 crash when it closed its participant: the recorder (SIGSEGV in
+    SharedMemChannelResource::release, on a port segment already unmapped) and
+    a test's probe node (in destroy_node), seen in the crash tests. The SHM
+    transport stays declared (it maps the participant's segment, nothing more).
   * Fast DDS 2.14 reads FASTRTPS_DEFAULT_PROFILES_FILE; FASTDDS_DEFAULT_PROFILES_FILE
     is the 3.x name. iasbrr_bringup.dds.localhost_env() sets both.
 
@@ -94,6 +97,13 @@
             </locator>
           </initialPeersList>
         </builtin>
+        <defaultUnicastLocatorList>
+          <locator>
+            <udpv4>
+              <address>127.0.0.1</address>
+            </udpv4>
+          </locator>
+        </defaultUnicastLocatorList>
       </rtps>
     </participant>
     <!-- Lockstep runs wait on every sample: a sample that needs repair must not wait for the
