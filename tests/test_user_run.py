@@ -195,6 +195,7 @@ def test_the_watch_line_joins_the_run_from_a_stock_environment(env, tmp_path, co
         except subprocess.TimeoutExpired:
             intruder.kill()
             intruder.wait()
+        intruder.stdout.close()
         if proc is not None:
             proc.send_signal(signal.SIGTERM)
             try:
