@@ -99,7 +99,7 @@ def _barrier_main(spec_paths: list[str]) -> None:
     from iasbrr_common.lockstep import StepInputs
     from iasbrr_common.cdr import JointCdr, clock_cdr, stamp_of_cdr
     from iasbrr_common.frames import WORLD_FRAME, base_frame, body_frame
-    from iasbrr_common.ros_io import qos_profile
+    from iasbrr_common.ros_io import direct_publish, qos_profile
     from iasbrr_common.ros_tf import TFMessage, tf_cdr
     from iasbrr_common.topics import (CLOCK_TOPIC, CMD_NAMES, LEADER_POSE_TOPIC,
                                       LEADER_SHIFT_TOPIC, REFERENCE_TOPIC, SCENE_TOPIC,
@@ -179,11 +179,9 @@ def _barrier_main(spec_paths: list[str]) -> None:
                 self.create_timer(1.0, lambda: None, clock=RosClock(clock_type=ClockType.STEADY_TIME))
 
             def create_publisher(self, *args, **kwargs):
-                """Bytes go straight to the C++ publisher, as `IasbrrNode.create_publisher`."""
+                """Bytes go straight to the C++ publisher, as the nodes' (`direct_publish`)."""
                 pub = super().create_publisher(*args, **kwargs)
-                publish, publish_raw = pub.publish, pub.handle.publish_raw
-                pub.publish = lambda msg: (publish_raw(msg) if type(msg) is bytes
-                                           else publish(msg))
+                pub.publish = direct_publish(pub)
                 return pub
 
             def finish(self, publishers) -> None:

@@ -56,8 +56,8 @@ from .topics import (CLOCK_TOPIC, LATEST_QOS, REALTIME_CLOCK_QOS, STEP_QOS, QosS
                      step_of)
 from .validate import at_most, count, positive
 
-__all__ = ["Param", "IasbrrNode", "CpuMeter", "dataclass_params", "qos_profile",
-           "make_executor", "run_node", "run_nodes"]
+__all__ = ["Param", "IasbrrNode", "CpuMeter", "dataclass_params", "direct_publish",
+           "qos_profile", "make_executor", "run_node", "run_nodes"]
 
 _TYPES = {
     bool: ParameterType.PARAMETER_BOOL, int: ParameterType.PARAMETER_INTEGER,
@@ -238,20 +238,15 @@ class IasbrrNode(Node):
         """
         Return a publisher that also counts what it sends (saved as ``<node>.sent.json``).
 
-        Serialised messages (bytes, every per-period message) go straight to rclpy's C++
-        publisher, without ``Publisher.publish``'s type checks and handle guard: a node
-        publishes only from its executor's thread, and destroys its publishers after spinning.
+        Serialised messages go straight to the C++ publisher (`direct_publish`).
         """
         pub = super().create_publisher(msg_type, topic, qos_profile, **kwargs)
         self.sent.setdefault(pub.topic_name, 0)
         self.publishers_made.append(pub)
-        publish, publish_raw, sent = pub.publish, pub.handle.publish_raw, self.sent
+        send, sent = direct_publish(pub), self.sent
 
         def counted(msg, _topic=pub.topic_name):
-            if type(msg) is bytes:
-                publish_raw(msg)
-            else:
-                publish(msg)
+            send(msg)
             sent[_topic] += 1
 
         pub.publish = counted
@@ -529,6 +524,24 @@ class IasbrrNode(Node):
         self.exit_code = code
         self.finished = True
         self.on_finish(self)
+
+
+def direct_publish(pub) -> Callable[[Any], None]:
+    """
+    Return the publish function of ``pub`` that hands bytes straight to rclpy's C++ publisher.
+
+    Serialised messages (bytes: every per-period message) skip ``Publisher.publish``'s type
+    checks and handle guard; message objects take the usual path. Only for a publisher used
+    from its executor's thread and destroyed after spinning, as every node's are.
+    """
+    publish, publish_raw = pub.publish, pub.handle.publish_raw
+
+    def send(msg) -> None:
+        if type(msg) is bytes:
+            publish_raw(msg)
+        else:
+            publish(msg)
+    return send
 
 
 def _held_copy(msg: Joint) -> Joint:
