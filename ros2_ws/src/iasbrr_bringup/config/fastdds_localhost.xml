@@ -12,8 +12,8 @@
     metatraffic multicast locators, initial peers 127.0.0.1 (participant ids
     0..31 are probed, maxInitialPeersRange=32, same value rmw_fastrtps uses).
   * User data goes through the loopback socket too (defaultUnicastLocatorList:
-    udpv4 127.0.0.1), not through shared memory, although SHM would cost about
-    8 % less CPU per period (the 9 processes of a 3-robot lockstep run). With
+    udpv4 127.0.0.1), not through shared memory, although SHM costs a few per
+    cent less CPU per period (README "Speed", alternated in one session). With
     user data in shared memory, a node killed by SIGKILL made a survivor's Fast
     DDS 2.14 crash when it closed its participant: the recorder (SIGSEGV in
     SharedMemChannelResource::release, on a port segment already unmapped) and
