@@ -40,9 +40,14 @@ Nothing here asserts: the machine may be shared, so use ``--repeat`` and read th
 (median [min-max]; the ratio is taken per repetition, real and barrier back to back).
 ``--json`` prints, on stdout (the rest goes to stderr), ``{"runs": [{"placement", "robots",
 "rate_hz", "steps_per_s", "barrier_steps_per_s", "ratio", "real_time_factor",
-"cpu_us_per_node_period", ...}, ...]}``: medians over the repetitions; ``cpu_us_per_node_period``
-is the real run's child CPU per step over its number of nodes (also: the barrier's, the cores
-each kept busy, and ``vs_none``, steps/s over those of ``--compose none``).
+"cpu_us_per_node_period", "node_us_per_period", ...}, ...]}``: medians over the repetitions;
+``cpu_us_per_node_period`` is the real run's child CPU per step over its number of nodes (also:
+the barrier's, the cores each kept busy, and ``vs_none``, steps/s over those of ``--compose
+none``). ``node_us_per_period`` is the nodes' own work per period: per process kind (a node
+kind, ``plant``, ``controller``, ``leader``, ``obstacle``, or the kinds a container holds, such
+as ``controller+plant``), its CPU per step over its number of nodes, less the same figure of
+the barrier in the same placement, per repetition (real and barrier back to back), in µs; the
+recorder, which the barrier has not, is left out; null without both kinds of run.
 """
 
 from __future__ import annotations
@@ -483,7 +488,8 @@ class ClockObserver:
 
 
 def _kind(key: str) -> str:
-    return key.split("/")[-1] if "/" in key else key
+    from iasbrr_common.topics import node_kind
+    return node_kind(key)
 
 
 def _children_cpu_s() -> float:
@@ -522,6 +528,37 @@ def _process_kind(keys) -> str:
     return "+".join(sorted({_kind(key) for key in keys}))
 
 
+def _kind_nodes(processes) -> dict[str, int]:
+    """The number of nodes of each process kind, from (process, its node keys) pairs."""
+    out: dict[str, int] = {}
+    for keys in processes:
+        keys = list(keys)
+        kind = _process_kind(keys)
+        out[kind] = out.get(kind, 0) + len(keys)
+    return out
+
+
+def node_us_per_period(real: list[dict], barrier: list[dict]) -> dict[str, float] | None:
+    """
+    Return the nodes' own CPU per node-period [µs] per process kind, real less barrier.
+
+    ``real`` and ``barrier`` are the repetitions of one placement and team size, paired in
+    order (back to back): per kind, the median over the pairs of its child CPU per step over
+    its number of nodes (``cpu_per_step_us`` / ``kind_nodes``), less the barrier's. Kinds the
+    barrier has not (the recorder) are left out; None without a pair.
+    """
+    diffs: dict[str, list[float]] = {}
+    for r, b in zip(real, barrier):
+        for kind, us in r["cpu_per_step_us"].items():
+            if kind in b["cpu_per_step_us"]:
+                own = us / r["kind_nodes"][kind]
+                bare = b["cpu_per_step_us"][kind] / b["kind_nodes"][kind]
+                diffs.setdefault(kind, []).append(own - bare)
+    if not diffs:
+        return None
+    return {kind: round(statistics.median(v), 1) for kind, v in sorted(diffs.items())}
+
+
 def run_real(scenario, skip: int, workdir: Path, record: bool = False,
              compose: str = "none") -> dict:
     from iasbrr_bringup.launcher import Launch
@@ -535,6 +572,7 @@ def run_real(scenario, skip: int, workdir: Path, record: bool = False,
     try:
         launch.start()
         observer.pids = {c.proc.pid: _process_kind(c.keys) for c in launch.children}
+        kind_nodes = _kind_nodes(c.keys for c in launch.children)
         _watch(observer, launch.poll, started)
     finally:
         try:
@@ -546,6 +584,7 @@ def run_real(scenario, skip: int, workdir: Path, record: bool = False,
     res["rusage_cpu_s"] = _children_cpu_s() - cpu0
     res["total_wall"] = time.perf_counter() - started
     res["nodes"] = len(launch.specs)
+    res["kind_nodes"] = kind_nodes
     return res
 
 
@@ -610,6 +649,7 @@ def run_barrier(scenario, skip: int, workdir: Path, options: dict) -> dict:
     res["rusage_cpu_s"] = _children_cpu_s() - cpu0
     res["total_wall"] = time.perf_counter() - started
     res["nodes"] = sum(len(members) for _, members in placed)
+    res["kind_nodes"] = _kind_nodes([s.key for s in members] for _, members in placed)
     return res
 
 
@@ -770,6 +810,12 @@ def main() -> None:
                 f"{k} {statistics.median(r['cpu_per_step_us'].get(k, 0) for r in res):.0f}"
                 for k in labels) + f"  | cores busy "
                 f"{statistics.median(r['cores_busy'] for r in res):.2f}")
+    if any(run["node_us_per_period"] for run in runs):
+        say("nodes' own CPU per node-period by process kind (real less barrier, median, us):")
+        for run in runs:
+            if run["node_us_per_period"]:
+                say(f"  {run['placement']:<5} n={run['robots']:<3} " + "  ".join(
+                    f"{kind} {us:.0f}" for kind, us in run["node_us_per_period"].items()))
     if args.json:
         print(json.dumps({"runs": runs}, indent=1))
 
@@ -797,6 +843,7 @@ def _table(results: dict, failures: dict, args, kinds) -> list[dict]:
                 "real_time_factor": median([r["rtf"] for r in real]),
                 "cpu_us_per_node_period": median([r["cpu_total_per_step_us"] / r["nodes"]
                                                   for r in real]),
+                "node_us_per_period": node_us_per_period(real, bar),
                 # beyond the contract: the barrier's CPU per node-period, the cores kept busy
                 "barrier_cpu_us_per_node_period": median([b["cpu_total_per_step_us"]
                                                           / b["nodes"] for b in bar]),

@@ -5,7 +5,7 @@
         [--duration S] [--out DIR] [--json] [--domain-id N] [--only NODE ...]
         [--compose none|robot|all]
         [--wide-discovery | --interface ADDR [--peers ADDR,...]] [--drop P] [--delay S]
-        [--rt-priority P]
+        [--rt-priority P] [--max-missed FRACTION]
 
 Starts a plant and a controller per robot, the virtual leader and the obstacle node, with
 DDS kept on the loopback interface (``--wide-discovery`` opts into other hosts), shows
@@ -19,6 +19,16 @@ prints the line that lets another shell watch the run, and warns (while the node
 other nodes are in the domain. Ctrl-C stops every node (exit 130), SIGTERM too (exit 143),
 with one line saying the sim time reached and the bag. In realtime mode the loop's nodes run
 under SCHED_FIFO (``--rt-priority``, 50) when the user may.
+
+Realtime mode says whether the machine kept time: the progress line shows the missed share of
+node-periods so far, and the end of the run one line with the share, the count, the share per
+node kind and, above the limit, what to try; the JSON's ``realtime`` object carries
+``missed_by_kind``, ``max_missed_fraction`` and the flag ``missed_over_limit``. The limit is
+1 % of the node-periods (``--max-missed``; `iasbrr_bringup.timekeeping`).
+
+Exit status: 0 a complete run; 1 a node failed, a robot fell, or a lockstep bag lost messages;
+2 bad input (scenario, option, --out); 4 a realtime run that missed more than ``--max-missed``
+of its node-periods (1 wins over 4); 130 Ctrl-C; 143 SIGTERM.
 """
 
 import time
@@ -39,6 +49,7 @@ from iasbrr_bringup.dds import watch_command
 from iasbrr_bringup.launcher import PLACEMENTS, SHUTDOWN_GRACE_S, Launch, NodeFailed
 from iasbrr_bringup.inprocess import summary
 from iasbrr_bringup.scenario import ScenarioError
+from iasbrr_bringup.timekeeping import EXIT_MISSED, MAX_MISSED_FRACTION
 
 
 def _terminate(signum, frame):
@@ -95,8 +106,22 @@ def main() -> int:
     parser.add_argument("--rt-priority", type=int, default=None, metavar="P",
                         help="realtime: SCHED_FIFO priority of every node but the recorder "
                              "(default 50 where permitted; 0: the normal scheduler)")
+    parser.add_argument("--max-missed", type=float, default=None, metavar="FRACTION",
+                        help=f"realtime: the share of node-periods the nodes may miss (be too "
+                             f"late for) before the run counts as not keeping time: then exit "
+                             f"status {EXIT_MISSED} (default {MAX_MISSED_FRACTION:g})")
+    parser.epilog += (f" exit status: 0 a complete run; 1 a node failed, a robot fell or a "
+                      f"lockstep bag lost messages; 2 bad input; {EXIT_MISSED} realtime: "
+                      f"more node-periods missed than --max-missed; 130 Ctrl-C; 143 SIGTERM.")
     args = parser.parse_args()
     scenario = scenario_from_args(args)
+    if args.max_missed is not None and args.mode != "realtime":
+        raise ScenarioError("--max-missed: missed periods are a realtime measure "
+                            "(--mode realtime)")
+    max_missed = MAX_MISSED_FRACTION if args.max_missed is None else args.max_missed
+    if not 0.0 <= max_missed <= 1.0:
+        raise ScenarioError(f"--max-missed: a fraction of the node-periods, 0 to 1, got "
+                            f"{args.max_missed:g}")
     out = Path(args.out) if args.out else Path(tempfile.mkdtemp(prefix="iasbrr_run_"))
     try:
         out.mkdir(parents=True, exist_ok=True)
@@ -117,7 +142,8 @@ def main() -> int:
         raise ScenarioError(str(exc)) from None
     os.environ.update(launch.env)              # the progress node joins the run's domain
     from iasbrr_bringup.ros_progress import ProgressNode
-    progress = ProgressNode(scenario.duration, quiet=args.quiet)
+    progress = ProgressNode(scenario.duration, quiet=args.quiet,
+                            missed_in=launch.log_dir if args.mode == "realtime" else None)
     signal.signal(signal.SIGTERM, _terminate)
     print(f"run folder {out}, ROS_DOMAIN_ID={launch.domain_id}, "
           f"{len(launch.specs)} nodes in {len(launch.processes)} processes "
@@ -167,6 +193,7 @@ def main() -> int:
         return 0
     from iasbrr_bringup.run_logs import (cpu_per_node_period, result_from_logs, tick_latency,
                                          timing_counts)
+    from iasbrr_bringup.timekeeping import judge
     result = result_from_logs(scenario, launch.log_dir, wall)
     report = summary(result, mode=args.mode)
     report["compose"] = args.compose
@@ -177,12 +204,14 @@ def main() -> int:
     first = progress.first_step_wall
     report["start_to_first_step_s"] = None if first is None else round(first - STARTED, 3)
     report["cpu_us_per_node_period"] = cpu_per_node_period(scenario, launch.log_dir)
+    timekeeping = None
     if args.mode == "realtime":
         counts = timing_counts(scenario, launch.log_dir)
+        timekeeping = judge(scenario, launch.log_dir, result.steps_done, max_missed,
+                            args.compose, launch.scheduling)
         report["realtime"] = {key: {"total": sum(v.values()), **v} for key, v in counts.items()}
-        periods = len(counts["missed_ticks"]) * result.steps_done
         report["realtime"].update(
-            missed_fraction=report["realtime"]["missed_ticks"]["total"] / max(1, periods),
+            missed_fraction=timekeeping.fraction, **timekeeping.as_json(),
             scheduling=launch.scheduling, latency_ms=tick_latency(scenario, launch.log_dir))
     lost = {}
     if launch.record:
@@ -194,7 +223,12 @@ def main() -> int:
     for topic, c in lost.items():
         print(f"error: the bag holds {c['recorded']} messages of {topic}, its publisher sent "
               f"{c['published']} (a lockstep bag must hold every message)", file=sys.stderr)
-    return 1 if result.fell or lost else 0
+    if timekeeping is not None:
+        print(("warning: " if timekeeping.over_limit else "") + timekeeping.line(),
+              file=sys.stderr)
+    if result.fell or lost:
+        return 1
+    return 0 if timekeeping is None else timekeeping.exit_code
 
 
 if __name__ == "__main__":

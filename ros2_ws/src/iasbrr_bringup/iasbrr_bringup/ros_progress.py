@@ -19,6 +19,7 @@ from __future__ import annotations
 import sys
 import time
 from collections import Counter
+from pathlib import Path
 
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
@@ -26,6 +27,7 @@ from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 
 from iasbrr_common.console import LIVE_PERIOD_S, LOG_PERIOD_S
+from iasbrr_common.live_missed import missed_fraction
 from iasbrr_common.ros_io import qos_profile
 from iasbrr_common.topics import CLOCK_TOPIC, LATEST_QOS
 
@@ -37,12 +39,15 @@ class ProgressNode:
     The launcher's progress display; call it regularly.
 
     It spins without blocking and prints sim time and real-time factor (on a terminal one live
-    line; otherwise a line every `LOG_PERIOD_S` wall seconds). It keeps the first and the last
+    line; otherwise a line every `LOG_PERIOD_S` wall seconds); with ``missed_in`` (realtime:
+    the run's node log folder) also the missed share of node-periods so far, from the nodes'
+    live counts (`iasbrr_common.live_missed`). It keeps the first and the last
     ``/clock`` it took with their publisher's wall time (the DDS source timestamp), for the
     stepping window's real-time factor and the time of the first step.
     """
 
-    def __init__(self, duration: float, quiet: bool = False) -> None:
+    def __init__(self, duration: float, quiet: bool = False,
+                 missed_in: Path | None = None) -> None:
         # No rclpy signal handlers: Ctrl-C must reach the launcher as KeyboardInterrupt.
         rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
         self.node = rclpy.create_node("launcher")
@@ -50,7 +55,7 @@ class ProgressNode:
         self.executor.add_node(self.node)
         # Best effort matches the leader's /clock in either mode (reliable or best effort).
         self.node.create_subscription(Clock, CLOCK_TOPIC, self._clock, qos_profile(LATEST_QOS))
-        self.duration, self.quiet = duration, quiet
+        self.duration, self.quiet, self.missed_in = duration, quiet, missed_in
         self.sim_time = 0.0
         self.first: tuple[float, float] | None = None     # (sim time, source wall time) [s]
         self.last: tuple[float, float] | None = None
@@ -100,8 +105,11 @@ class ProgressNode:
         wall = now - self.start
         rtf = self.sim_time / wall if wall > 0 else 0.0
         end = "\r" if self.live else "\n"
-        print(f"t = {self.sim_time:7.2f} / {self.duration:.2f} s   real-time factor "
-              f"{rtf:6.2f}x", end=end, file=sys.stderr, flush=True)
+        line = f"t = {self.sim_time:7.2f} / {self.duration:.2f} s   real-time factor {rtf:6.2f}x"
+        missed = None if self.missed_in is None else missed_fraction(self.missed_in)
+        if missed is not None:
+            line += f"   missed {100 * missed:5.1f} % of node-periods"
+        print(line, end=end, file=sys.stderr, flush=True)
 
     def others(self, ours: list[str], wait_s: float = 2.0,
                ours_s: float = 10.0) -> list[str] | None:

@@ -27,10 +27,14 @@ from pathlib import Path
 import numpy as np
 
 from iasbrr_bringup.inprocess import RunResult, lumped_uncertainty
+from iasbrr_common.topics import node_kind, node_names
 from .scenario import Scenario
 
 __all__ = ["result_from_logs", "tick_latency", "timing_counts", "cpu_per_node_period",
-           "published_counts", "bag_topics", "lost_messages"]
+           "missed_periods", "nodes_by_kind", "published_counts", "bag_topics",
+           "lost_messages"]
+
+KINDS = ("plant", "controller", "leader", "obstacle", "recorder")
 
 
 def _load(folder: Path, fqn: str) -> dict[str, np.ndarray]:
@@ -68,6 +72,12 @@ def result_from_logs(sc: Scenario, folder: str | Path, wall_time_s: float) -> Ru
         obstacles=field["obstacles"][:steps], steps_done=steps, wall_time_s=wall_time_s,
         fell=fell, model_residual=residual,
         xi_true=None if residual is None else lumped_uncertainty(sc, diag, residual))
+
+
+def nodes_by_kind(sc: Scenario) -> dict[str, list[str]]:
+    """Return the fully qualified names of a run's nodes per kind (`topics.node_kind`)."""
+    fqns = [*node_names(sc.robot_names).values(), "/recorder"]
+    return {kind: [f for f in fqns if node_kind(f) == kind] for kind in KINDS}
 
 
 def _timed_nodes(sc: Scenario) -> list[str]:
@@ -120,11 +130,8 @@ def cpu_per_node_period(sc: Scenario, folder: str | Path) -> dict[str, float]:
     without a run log here (``--only``, another host) are left out, and so are kinds with
     none.
     """
-    kinds = {"plant": [f"/{r}/plant" for r in sc.robot_names],
-             "controller": [f"/{r}/controller" for r in sc.robot_names],
-             "leader": ["/leader"], "obstacle": ["/obstacle_field"], "recorder": ["/recorder"]}
     out = {}
-    for kind, nodes in kinds.items():
+    for kind, nodes in nodes_by_kind(sc).items():
         per_period = []
         for fqn in nodes:
             try:
@@ -138,6 +145,28 @@ def cpu_per_node_period(sc: Scenario, folder: str | Path) -> dict[str, float]:
                 per_period.append(float(data["cpu_s"]) / periods)
         if per_period:
             out[kind] = round(1e6 * float(np.mean(per_period)), 1)
+    return out
+
+
+def missed_periods(sc: Scenario, folder: str | Path, steps: int) -> dict[str, tuple[int, int]]:
+    """
+    Realtime: per node kind, the node-periods missed and the node-periods, over ``steps``.
+
+    Plant, controller, obstacle: the ticks their nodes skipped because they were late
+    (``missed_ticks``, `timing_counts`), out of ``steps`` per node. Leader: the periods it
+    skipped, never sending their ``/clock`` (its timer more than ``MAX_LAG`` periods late;
+    the NaN of its ``clock_wall``), out of ``steps``: the other nodes missed those too.
+    """
+    folder = Path(folder)
+    missed = timing_counts(sc, folder)["missed_ticks"]
+    out = {}
+    for kind, nodes in nodes_by_kind(sc).items():
+        timed = [f for f in nodes if f in missed]
+        if timed:
+            out[kind] = (sum(missed[f] for f in timed), len(timed) * steps)
+    sent = _load(folder, "/leader").get("clock_wall")
+    skipped = 0 if sent is None else int(np.isnan(sent[:steps]).sum())
+    out["leader"] = (skipped, steps)
     return out
 
 

@@ -49,6 +49,8 @@ from sensor_msgs.msg import JointState
 from .cdr import Joint, JointReader, stamp_of_cdr
 from .faults import LinkFaults
 from .holdover import Rejoin, TickClock, held_inputs
+from .live_missed import SUFFIX as MISSED_SUFFIX
+from .live_missed import WRITE_PERIOD_S, write_missed
 from .lockstep import StepInputs
 from .params import dataclass_kinds
 from .sched import use_fifo, use_normal
@@ -267,7 +269,8 @@ class IasbrrNode(Node):
         every input stamped k has arrived, for k = 0, 1, ...
         Realtime: it runs on every ``/clock`` tick with the latest input of each kind (zero-order
         hold); ticks skipped because the node was late count as missed deadlines, inputs older
-        than the previous period as stale.
+        than the previous period as stale; the count so far goes to the launcher's progress
+        line (`live_missed`) every `live_missed.WRITE_PERIOD_S`.
         """
         self.inputs = StepInputs(required)
         self.input_topics = required
@@ -288,6 +291,7 @@ class IasbrrNode(Node):
                                      qos_profile(REALTIME_CLOCK_QOS), raw=True)
             self.tick_clock = TickClock(self.dt, self.params["clock_timeout"])
             self.create_timer(self.dt, self._holdover_timer, clock=self.wall_clock)
+            self.create_timer(WRITE_PERIOD_S, self._write_missed, clock=self.wall_clock)
         self.first = first
         self.ready = self.params["mode"] == "realtime"
         if self.ready:
@@ -408,6 +412,12 @@ class IasbrrNode(Node):
             k = min(k, self.steps - 1)
             self.log_local[k] = True
             self._tick(k)
+
+    def _write_missed(self) -> None:
+        """Realtime: the periods so far and those missed, for the launcher (`live_missed`)."""
+        path = self._log_path(MISSED_SUFFIX)
+        if path is not None and self._last_tick >= 0 and not self.finished:
+            write_missed(path, self.missed_ticks, self._last_tick + 1)
 
     def _tick(self, k: int) -> None:
         if k <= self._last_tick or self.finished:

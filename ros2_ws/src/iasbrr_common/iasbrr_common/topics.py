@@ -59,7 +59,8 @@ __all__ = ["STATE_NAMES", "CMD_NAMES", "UNCERTAINTY_NAMES", "uncertainty_topic",
            "REFERENCE_TOPIC", "LEADER_SHIFT_TOPIC", "CLOCK_TOPIC", "SCENE_TOPIC", "QosSpec",
            "STEP_QOS", "LATEST_QOS", "REALTIME_CLOCK_QOS", "PROGRESS_QOS", "RECORDER_WINDOW",
            "PROGRESS_TOPIC", "lockstep_topics", "TF_TOPIC", "LEADER_POSE_TOPIC", "odom_topic",
-           "VIEW_QOS", "viz_every", "is_hidden", "step_of", "stamp_of", "node_names"]
+           "VIEW_QOS", "viz_every", "is_hidden", "step_of", "stamp_of", "node_names",
+           "node_kind"]
 
 STATE_NAMES = ("x", "y", "tilt_x", "tilt_y")
 CMD_NAMES = ("u_x", "u_y", "motor_1", "motor_2", "motor_3")
@@ -149,6 +150,16 @@ def node_names(robots: tuple[str, ...]) -> dict[str, str]:
         names[f"{robot}/plant"] = f"/{robot}/plant"
         names[f"{robot}/controller"] = f"/{robot}/controller"
     return names
+
+
+def node_kind(name: str) -> str:
+    """
+    Return the kind of a node from its id or name (``robot_1/plant``, ``/obstacle_field``).
+
+    One of plant, controller, leader, obstacle, recorder: how per-kind figures are labelled.
+    """
+    last = name.rstrip("/").rsplit("/", 1)[-1]
+    return "obstacle" if last == "obstacle_field" else last
 
 
 @dataclass(frozen=True)
