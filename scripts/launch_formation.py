@@ -24,7 +24,9 @@ Realtime mode says whether the machine kept time: the progress line shows the mi
 node-periods so far, and the end of the run one line with the share, the count, the share per
 node kind and, above the limit, what to try; the JSON's ``realtime`` object carries
 ``missed_by_kind``, ``max_missed_fraction`` and the flag ``missed_over_limit``. The limit is
-1 % of the node-periods (``--max-missed``; `iasbrr_bringup.timekeeping`).
+1 % of the node-periods (``--max-missed``; `iasbrr_bringup.timekeeping`). A realtime run that
+stops on a failure (a robot that fell) prints that line too, from the nodes' counts so far,
+when they were over the limit: a likely cause.
 
 Exit status: 0 a complete run; 1 a node failed, a robot fell, or a lockstep bag lost messages;
 2 bad input (scenario, option, --out); 4 a realtime run that missed more than ``--max-missed``
@@ -49,7 +51,8 @@ from iasbrr_bringup.dds import watch_command
 from iasbrr_bringup.launcher import PLACEMENTS, SHUTDOWN_GRACE_S, Launch, NodeFailed
 from iasbrr_bringup.inprocess import summary
 from iasbrr_bringup.scenario import ScenarioError
-from iasbrr_bringup.timekeeping import EXIT_MISSED, MAX_MISSED_FRACTION
+from iasbrr_bringup.timekeeping import (EXIT_MISSED, MAX_MISSED_FRACTION, judge, judge_live,
+                                        what_to_try)
 
 
 def _terminate(signum, frame):
@@ -173,6 +176,10 @@ def main() -> int:
         progress.drain()
     except NodeFailed as exc:
         print(f"\nerror: {exc}", file=sys.stderr)
+        live = judge_live(launch.log_dir, max_missed,
+                          what_to_try(scenario, args.compose, launch.scheduling))
+        if args.mode == "realtime" and live is not None and live.over_limit:
+            print("warning: " + live.line(), file=sys.stderr)   # a likely cause
         return 1
     except (KeyboardInterrupt, SystemExit) as exc:    # every node is stopped by now
         signame = "SIGTERM" if isinstance(exc, SystemExit) else "SIGINT"
@@ -193,7 +200,6 @@ def main() -> int:
         return 0
     from iasbrr_bringup.run_logs import (cpu_per_node_period, result_from_logs, tick_latency,
                                          timing_counts)
-    from iasbrr_bringup.timekeeping import judge
     result = result_from_logs(scenario, launch.log_dir, wall)
     report = summary(result, mode=args.mode)
     report["compose"] = args.compose

@@ -28,10 +28,14 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+from iasbrr_common.live_missed import read_missed
+from iasbrr_common.topics import node_kind
+
 from .run_logs import missed_periods
 from .scenario import Scenario
 
-__all__ = ["MAX_MISSED_FRACTION", "EXIT_MISSED", "Timekeeping", "judge"]
+__all__ = ["MAX_MISSED_FRACTION", "EXIT_MISSED", "Timekeeping", "what_to_try", "judge",
+           "judge_live"]
 
 MAX_MISSED_FRACTION = 0.01      # default limit of the missed share of node-periods
 EXIT_MISSED = 4                 # the launcher's exit status for a run above the limit
@@ -82,7 +86,7 @@ class Timekeeping:
         return EXIT_MISSED if self.over_limit else 0
 
     def line(self) -> str:
-        """The verdict in one line: the share, the count, per kind (worst first), what to try."""
+        """Return the verdict in one line: share, count, per kind (worst first), what to try."""
         kinds = sorted(self.missed, key=lambda k: -self.share(k))
         per_kind = ", ".join(f"{k} {_percent(self.share(k))}" for k in kinds)
         missed, periods = self.loop
@@ -101,18 +105,42 @@ class Timekeeping:
                 "max_missed_fraction": self.limit, "missed_over_limit": self.over_limit}
 
 
-def judge(sc: Scenario, folder: str | Path, steps: int, limit: float = MAX_MISSED_FRACTION,
-          compose: str = "none", scheduling: str = "SCHED_FIFO") -> Timekeeping:
+def what_to_try(sc: Scenario, compose: str, scheduling: str) -> tuple[str, ...]:
     """
-    Return the `Timekeeping` of a realtime run from its run logs (``<out>/nodes``).
+    Return what to try when a run did not keep time.
 
-    ``steps``: the periods the run computed; ``compose`` and ``scheduling`` (the launcher's
-    placement and its description of the loop's scheduling) choose what to try.
+    ``compose`` and ``scheduling`` are the launcher's placement and its description of the
+    loop's scheduling.
     """
-    advice = []
-    if compose != "all":
-        advice.append("--compose all")
-    advice.append(f"a lower control_rate (the scenario's is {sc.control_rate:g} Hz)")
+    out = [] if compose == "all" else ["--compose all"]
+    out.append(f"a lower control_rate (the scenario's is {sc.control_rate:g} Hz)")
     if not scheduling.startswith("SCHED_FIFO"):
-        advice.append(f"SCHED_FIFO scheduling (this run's: {scheduling})")
-    return Timekeeping(missed_periods(sc, folder, steps), limit, tuple(advice))
+        out.append(f"SCHED_FIFO scheduling (this run's: {scheduling})")
+    return tuple(out)
+
+
+def judge(sc: Scenario, folder: str | Path, steps: int, limit: float, compose: str,
+          scheduling: str) -> Timekeeping:
+    """
+    Return the `Timekeeping` of a complete realtime run from its run logs (``<out>/nodes``).
+
+    ``steps``: the periods the run computed; ``compose``, ``scheduling``: see `what_to_try`.
+    """
+    return Timekeeping(missed_periods(sc, folder, steps), limit,
+                       what_to_try(sc, compose, scheduling))
+
+
+def judge_live(folder: str | Path, limit: float = MAX_MISSED_FRACTION,
+               advice: tuple[str, ...] = ()) -> Timekeeping | None:
+    """
+    Return the `Timekeeping` of the nodes' live counts (`live_missed`); None without any.
+
+    For a run that stopped before its end (a node failed), when the run logs are incomplete:
+    the plants, controllers and obstacle node as far as each got, no leader.
+    """
+    missed: dict[str, tuple[int, int]] = {}
+    for stem, (m, p) in read_missed(folder).items():
+        kind = node_kind(stem.replace("__", "/"))
+        before = missed.get(kind, (0, 0))
+        missed[kind] = (before[0] + m, before[1] + p)
+    return Timekeeping(missed, limit, advice) if missed else None

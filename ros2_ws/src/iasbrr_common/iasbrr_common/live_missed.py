@@ -18,10 +18,10 @@ A realtime node's missed periods so far, in a small file the launcher reads live
 While a realtime run goes, each node that computes on ``/clock`` ticks (plants, controllers,
 the obstacle node) rewrites ``<node>.missed.json`` in its log folder every `WRITE_PERIOD_S`
 wall seconds: ``{"missed": m, "periods": p}``, ``p`` the periods from the run's start to the
-newest it computed, ``m`` those of them it skipped because it was late. The launcher's
-progress line shows their sum as the missed share of node-periods; the run log
-(``<node>.npz``, ``missed_ticks``) holds the final count. A file on the node's own host costs
-the loop no DDS traffic and nothing per period.
+newest it computed, ``m`` those of them it skipped because it was late, and once more when
+its run ends (then ``m`` is its run log's ``missed_ticks``). The launcher's progress line
+shows their sum as the missed share of node-periods. A file on the node's own host costs the
+loop no DDS traffic and nothing per period.
 """
 
 from __future__ import annotations
@@ -30,7 +30,7 @@ import json
 import os
 from pathlib import Path
 
-__all__ = ["SUFFIX", "WRITE_PERIOD_S", "write_missed", "missed_fraction"]
+__all__ = ["SUFFIX", "WRITE_PERIOD_S", "write_missed", "read_missed", "missed_fraction"]
 
 SUFFIX = ".missed.json"
 WRITE_PERIOD_S = 0.5
@@ -44,18 +44,24 @@ def write_missed(path: str | Path, missed: int, periods: int) -> None:
     os.replace(tmp, path)
 
 
-def missed_fraction(folder: str | Path) -> float | None:
+def read_missed(folder: str | Path) -> dict[str, tuple[int, int]]:
     """
-    Return the missed share of the node-periods so far in ``folder``; None while there is none.
+    Return the counts in ``folder``: node file stem (``robot_1__plant``) -> (missed, periods).
 
-    The sum over every node's file in it (one that cannot be read is left out).
+    A file that cannot be read is left out.
     """
-    missed = periods = 0
-    for path in Path(folder).glob("*" + SUFFIX):
+    out = {}
+    for path in sorted(Path(folder).glob("*" + SUFFIX)):
         try:
             count = json.loads(path.read_text())
         except (OSError, ValueError):
             continue
-        missed += int(count["missed"])
-        periods += int(count["periods"])
-    return missed / periods if periods > 0 else None
+        out[path.name[:-len(SUFFIX)]] = (int(count["missed"]), int(count["periods"]))
+    return out
+
+
+def missed_fraction(folder: str | Path) -> float | None:
+    """Return the missed share of the node-periods so far in ``folder``; None while none."""
+    counts = read_missed(folder).values()
+    periods = sum(p for _, p in counts)
+    return sum(m for m, _ in counts) / periods if periods > 0 else None

@@ -202,6 +202,7 @@ class IasbrrNode(Node):
                              "(a lockstep run waits for every message)")
         self.finished = False
         self.exit_code = 0
+        self._last_tick = -1        # realtime: the newest period computed on a tick (`_tick`)
         self.on_finish: Callable[[IasbrrNode], None] = lambda node: None   # set by run_nodes
         self.cpu = CpuMeter()
         self._waiting: tuple[float, Callable[[], str]] | None = None
@@ -270,7 +271,7 @@ class IasbrrNode(Node):
         Realtime: it runs on every ``/clock`` tick with the latest input of each kind (zero-order
         hold); ticks skipped because the node was late count as missed deadlines, inputs older
         than the previous period as stale; the count so far goes to the launcher's progress
-        line (`live_missed`) every `live_missed.WRITE_PERIOD_S`.
+        line (`live_missed`) every `live_missed.WRITE_PERIOD_S` and at the end (`finish`).
         """
         self.inputs = StepInputs(required)
         self.input_topics = required
@@ -279,7 +280,6 @@ class IasbrrNode(Node):
         self.k = 0
         self.missed_ticks = 0
         self.stale_inputs = 0
-        self._last_tick = -1
         self.held_now: set[str] = set()     # realtime: inputs held in the current period
         self._delivered: dict[str, Any] = {}  # realtime: what on_step got last, per input
         self._rejoin: dict[str, Rejoin] = {}  # realtime: inputs back after a cut, blending
@@ -527,6 +527,7 @@ class IasbrrNode(Node):
         """
         if self.params["rt_priority"]:
             use_normal()
+        self._write_missed()            # the final count, as the run log's
         deadline = time.monotonic() + ACK_TIMEOUT_S
         for pub in publishers:
             pub.wait_for_all_acked(rclpy.duration.Duration(
