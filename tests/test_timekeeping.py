@@ -108,7 +108,7 @@ def test_the_progress_line_shows_the_missed_share(tmp_path, capsys):
         progress()
     finally:
         progress.close()
-    assert "missed  25.0 % of node-periods" in capsys.readouterr().err
+    assert "missed 25.00 % of node-periods" in capsys.readouterr().err
 
 
 def test_node_kinds():

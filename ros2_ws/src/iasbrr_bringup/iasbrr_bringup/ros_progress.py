@@ -108,7 +108,7 @@ class ProgressNode:
         line = f"t = {self.sim_time:7.2f} / {self.duration:.2f} s   real-time factor {rtf:6.2f}x"
         missed = None if self.missed_in is None else missed_fraction(self.missed_in)
         if missed is not None:
-            line += f"   missed {100 * missed:5.1f} % of node-periods"
+            line += f"   missed {100 * missed:5.2f} % of node-periods"
         print(line, end=end, file=sys.stderr, flush=True)
 
     def others(self, ours: list[str], wait_s: float = 2.0,
