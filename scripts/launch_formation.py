@@ -113,7 +113,7 @@ def main() -> int:
                         help=f"realtime: the share of node-periods the nodes may miss (be too "
                              f"late for) before the run counts as not keeping time: then exit "
                              f"status {EXIT_MISSED} (default {MAX_MISSED_FRACTION:g})")
-    parser.epilog += (f" exit status: 0 a complete run; 1 a node failed, a robot fell or a "
+    parser.epilog += (f" Exit status: 0 a complete run; 1 a node failed, a robot fell or a "
                       f"lockstep bag lost messages; 2 bad input; {EXIT_MISSED} realtime: "
                       f"more node-periods missed than --max-missed; 130 Ctrl-C; 143 SIGTERM.")
     args = parser.parse_args()
@@ -176,10 +176,11 @@ def main() -> int:
         progress.drain()
     except NodeFailed as exc:
         print(f"\nerror: {exc}", file=sys.stderr)
-        live = judge_live(launch.log_dir, max_missed,
-                          what_to_try(scenario, args.compose, launch.scheduling))
-        if args.mode == "realtime" and live is not None and live.over_limit:
-            print("warning: " + live.line(), file=sys.stderr)   # a likely cause
+        if args.mode == "realtime":     # the nodes' counts so far: a likely cause
+            live = judge_live(launch.log_dir, max_missed,
+                              what_to_try(scenario, args.compose, launch.scheduling))
+            if live is not None and live.over_limit:
+                print("warning: " + live.line(), file=sys.stderr)
         return 1
     except (KeyboardInterrupt, SystemExit) as exc:    # every node is stopped by now
         signame = "SIGTERM" if isinstance(exc, SystemExit) else "SIGINT"
