@@ -2,6 +2,7 @@
 """Analyse a recorded run: the metrics of the live run, from its bag alone.
 
     scripts/analyze.py BAG [--out DIR] [--json] [--scenario SCENARIO]
+                       [--video FILE.mp4] [--still FILE.png] [video options]
 
 BAG is a bag directory (metadata.yaml + .mcap), an .mcap file, or a launcher run folder that
 contains ``bag/``; scenario facts the bag does not carry (formation offsets, obstacles,
@@ -12,11 +13,15 @@ launch_formation.py --json; ``mode`` from the bag's metadata, ``wall_time_s`` th
 publish-time span of the bag; ``scenario_time_s`` the scenario's duration and ``cut_short``
 true when the bag covers less, e.g. a run stopped with Ctrl-C). ``--out DIR`` also writes
 metrics.json, the figures (PNG) and report.md there. A missing or unreadable bag gives one
-line on stderr and exit code 2.
+line on stderr and exit code 2. ``--video`` / ``--still`` render the recorded states in 3D
+(iasbrr_studies.video; a planar or a MuJoCo run alike: the tilts pose the same 3D robot).
 """
 
 import argparse
 import sys
+
+# First: it picks MuJoCo's headless GL backend (MUJOCO_GL=egl) before anything imports mujoco.
+from iasbrr_studies import video
 
 from iasbrr_bringup.cli import print_report
 from iasbrr_common.console import run_main
@@ -30,8 +35,10 @@ def main() -> int:
     parser.add_argument("--scenario", help="the scenario the run was started from (a shipped "
                                            "name or a YAML path), for a bag without the run "
                                            "folder's scenario.yaml")
+    parser.add_argument("--quiet", action="store_true", help="no rendering progress on stderr")
+    video.add_video_arguments(parser)
     args = parser.parse_args()
-    from iasbrr_studies.analysis import bag_summary, load_bag, write_report
+    from iasbrr_studies.analysis import bag_summary, load_bag, run_result, write_report
     data = load_bag(args.bag, scenario=args.scenario)
     report = bag_summary(data)
     for note in data.warnings:
@@ -52,6 +59,10 @@ def main() -> int:
               f"{report['sim_time_s']:.2f} s of {report['scenario_time_s']:.2f} s"
               + (" (cut short)" if report["cut_short"] else ""))
     print_report(report, as_json=args.json)
+    if args.video or args.still:
+        result = run_result(data)
+        video.render_from_args(args, result, video.renderer_from_args(args, result.scenario),
+                               quiet=args.quiet)
     return 0
 
 

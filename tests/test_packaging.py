@@ -15,11 +15,12 @@ import pytest
 from _infra import PACKAGES, SRC
 
 
-# rosdep keys of the Python libraries the packages import (mcap, rosbags and numba install from
-# requirements.txt here); ROS packages keep their own names.
+# rosdep keys of the Python libraries the packages import (mcap, rosbags, numba, mujoco and av
+# install from requirements.txt here); ROS packages keep their own names.
 ROSDEP_KEYS = {'numpy': 'python3-numpy', 'scipy': 'python3-scipy', 'yaml': 'python3-yaml',
                'matplotlib': 'python3-matplotlib', 'numba': 'python3-numba',
-               'mcap': 'python3-mcap', 'rosbags': 'python3-rosbags'}
+               'mcap': 'python3-mcap', 'rosbags': 'python3-rosbags', 'av': 'python3-av',
+               'mujoco': 'python3-mujoco'}
 
 
 def imported_dependencies(pkg: str) -> set[str]:

@@ -13,7 +13,9 @@
   <exec_depend>formation_leader</exec_depend>
   <exec_depend>iasbrr_recording</exec_depend>
   <exec_depend>iasbrr_bringup</exec_depend>
+  <exec_depend>python3-av</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-mujoco</exec_depend>
   <exec_depend>python3-numba</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-rosbags</exec_depend>

@@ -633,10 +633,6 @@ def plot_paths(result: RunResult, n_snapshots: int = 6):
     colors = _colors(sc.n)
     pos = result.state[:, :, :, 0]                      # (N, n, 2)
     field = sc.field
-    if field is not None:
-        extra = field.robot_radius + field.rho0_oa
-    else:
-        extra = None
     for j, o in enumerate(sc.obstacles):
         centre = result.obstacles[:, j]
         moving = np.ptp(centre, axis=0).max() > 1e-9
@@ -646,9 +642,9 @@ def plot_paths(result: RunResult, n_snapshots: int = 6):
             alpha = 0.25 + 0.6 * (s_i + 1) / len(snaps) if moving else 0.8
             ax.add_patch(Circle(centre[k], o.radius, color="firebrick", alpha=alpha, lw=0,
                                 label="obstacle" if (j == 0 and s_i == 0) else None))
-            if extra is not None:
-                ax.add_patch(Circle(centre[k], o.radius + extra, fill=False, ls="--",
-                                    color="firebrick", alpha=alpha, lw=0.8,
+            if field is not None:
+                ax.add_patch(Circle(centre[k], field.obstacle_safe_radius(o.radius),
+                                    fill=False, ls="--", color="firebrick", alpha=alpha, lw=0.8,
                                     label="safe radius r + R + ρ₀" if (j == 0 and s_i == 0)
                                     else None))
         ax.annotate(o.name, centre[-1], ha="center", va="center", fontsize=8,

@@ -150,7 +150,7 @@ class ObstacleNode(IasbrrNode):
         markers.append(marker("leader", 0, Marker.SPHERE, (0.12, 0.12, 0.12),
                               (0.9, 0.6, 0.1, 1.0)))
         for j, o in enumerate(self.obstacles):
-            safe = 2 * (o.radius + self.field.robot_radius + self.field.rho0_oa)
+            safe = 2 * self.field.obstacle_safe_radius(o.radius)
             markers += [marker("obstacles", j, Marker.CYLINDER, (2 * o.radius,) * 2 + (1.0,),
                                (0.8, 0.2, 0.2, 1.0), 0.5),
                         marker("safe_radius", j, Marker.CYLINDER, (safe, safe, 0.01),

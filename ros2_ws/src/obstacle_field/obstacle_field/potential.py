@@ -640,6 +640,14 @@ class FieldConfig:
         """
         return 2.0 * self.robot_radius + self.rho0_ca
 
+    def obstacle_safe_radius(self, radius: float) -> float:
+        """
+        Distance [m] from an obstacle's centre within which a robot's centre feels its field.
+
+        It is ``radius + robot_radius + rho0_oa`` for an obstacle of ``radius``.
+        """
+        return radius + self.robot_radius + self.rho0_oa
+
     def as_array(self) -> np.ndarray:
         """Parameter vector (float64, shape (N_PARAMS,)) in the ``P_*`` layout."""
         params = np.empty(N_PARAMS)
