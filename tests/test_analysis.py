@@ -148,6 +148,22 @@ def test_command_line_json_equals_the_live_json(run):
         assert got[key] == live[key], key
 
 
+def test_command_line_video_of_the_bag(run, bag, tmp_path):
+    """analyze.py --video renders the recorded states: one frame per 1/fps of the bag's run."""
+    av = pytest.importorskip("av")
+    target = tmp_path / "bag.mp4"
+    proc = _analyze(run[1], "--video", target, "--video-size", "160x96", "--video-fps", "10",
+                    "--quiet")
+    if proc.returncode == 2 and "no OpenGL context" in proc.stderr:
+        pytest.skip(proc.stderr.strip())
+    assert proc.returncode == 0, proc.stderr
+    with av.open(str(target)) as container:
+        frames = [f.to_ndarray(format="rgb24") for f in container.decode(video=0)]
+    assert len(frames) == int(np.floor(run_result(bag).t[-1] * 10 + 1e-9)) + 1
+    assert frames[0].shape == (96, 160, 3)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bag.mp4"]
+
+
 def test_command_line_errors_are_one_line(tmp_path):
     garbage = tmp_path / "broken.mcap"
     garbage.write_bytes(b"\x89MCAP0\r\n" + b"\0" * 100)

@@ -6,8 +6,10 @@ small size) and skip, with the reason, only when no offscreen GL context can be 
 
 import math
 import os
+import signal
 import subprocess
 import sys
+import time
 
 import numpy as np
 import pytest
@@ -111,7 +113,8 @@ def test_the_ball_rolls_with_its_travel():
 
 
 @pytest.mark.parametrize("bad, match", [
-    (dict(width=321), "video width: must be an even number"),
+    (dict(width=321), "video width: must be an even number in 16..7680"),
+    (dict(height=100_000), "video height: must be an even number in 16..4320"),
     (dict(fps=0.0), "video fps: must be a positive number"),
     (dict(camera="drone"), "video camera: must be one of follow, overview"),
 ])
@@ -201,4 +204,28 @@ def test_no_gl_is_one_line_and_exit_2(tmp_path, env):
     assert proc.stderr.startswith("error: no OpenGL context for offscreen rendering"), \
         proc.stderr
     assert proc.stderr.count("\n") == 1 and "Traceback" not in proc.stderr
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_render_ended_by_sigterm_leaves_nothing(tmp_path):
+    """The temporary file exists while frames are written; SIGTERM then removes it."""
+    with subprocess.Popen([sys.executable, str(SIMULATE), "p2p", "--duration", "2", "--quiet",
+                           "--video", "run.mp4", "--video-size", "160x96"],
+                          cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                          text=True) as proc:
+        try:
+            for _ in range(6000):                           # up to 10 min on a loaded machine
+                if proc.poll() is not None or list(tmp_path.glob(".run.mp4.*")):
+                    break
+                time.sleep(0.1)
+            if proc.poll() is not None:
+                err = proc.stderr.read()
+                if "no OpenGL context" in err:
+                    pytest.skip(err.strip())
+                pytest.fail(f"the render ended before it could be stopped: {err}")
+            proc.send_signal(signal.SIGTERM)
+            assert proc.wait(timeout=60) == 128 + signal.SIGTERM
+        finally:
+            if proc.poll() is None:
+                proc.kill()
     assert list(tmp_path.iterdir()) == []

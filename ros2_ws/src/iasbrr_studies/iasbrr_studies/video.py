@@ -49,8 +49,10 @@ from __future__ import annotations
 import argparse
 import math
 import os
+import signal
 import sys
 import tempfile
+import threading
 import xml.etree.ElementTree as ET
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -73,11 +75,15 @@ __all__ = ["VideoError", "VideoOptions", "CAMERAS", "scene_xml", "roll_ball", "r
            "render_from_args"]
 
 CAMERAS = ("follow", "overview")
-TRAIL_PERIOD_S = 0.1            # one trail segment per this much sim time
+MAX_SIZE = (7680, 4320)         # the largest frame [px]
+MAX_FRAMES = 100_000            # the most frames a video may have
+TRAIL_PERIOD_S = 0.1            # one trail segment per this much sim time, at most
+MAX_GEOM = 20_000               # geoms the renderer's scene holds, trails included
+TRAIL_GEOMS = 15_000            # of which the trails take at most (coarser on long runs)
 ROLL_PERIOD_S = 0.005           # the ball's rolling is integrated over steps of this length
 CAMERA_TAU_S = 1.0              # time constant of the camera's smoothing [s of sim time]
 FLOOR_HALF_SIZE = 200.0         # [m]
-LAMP_DIR = (0.25, 0.45, -1.0)   # the lamp's direction; it hangs LAMP_HEIGHT x distance up
+LAMP_DIR = (0.15, 0.3, -1.0)    # the lamp's direction; it hangs LAMP_HEIGHT x distance up
 LAMP_HEIGHT = 2.0
 LOOK_HEIGHT = 0.3               # the camera looks at this height above the floor [m]
 MIN_DISTANCE = 2.5              # the camera comes no closer [m]
@@ -110,9 +116,12 @@ class VideoOptions:
     def __post_init__(self) -> None:
         checks = [("fps", self.fps > 0 and math.isfinite(self.fps), "a positive number"),
                   ("speed", self.speed > 0 and math.isfinite(self.speed), "a positive number"),
-                  ("width", self.width >= 16 and self.width % 2 == 0, "an even number >= 16"),
-                  ("height", self.height >= 16 and self.height % 2 == 0, "an even number >= 16"),
+                  ("width", 16 <= self.width <= MAX_SIZE[0] and self.width % 2 == 0,
+                   f"an even number in 16..{MAX_SIZE[0]}"),
+                  ("height", 16 <= self.height <= MAX_SIZE[1] and self.height % 2 == 0,
+                   f"an even number in 16..{MAX_SIZE[1]}"),
                   ("camera", self.camera in CAMERAS, f"one of {', '.join(CAMERAS)}"),
+                  ("azimuth", math.isfinite(self.azimuth), "a finite number of degrees"),
                   ("elevation", -90.0 < self.elevation < 0.0, "between -90 and 0 degrees"),
                   ("crf", 0 <= self.crf <= 51, "an integer 0-51")]
         for name, ok, what in checks:
@@ -431,7 +440,7 @@ class TeamRenderer:
         self.options, self.safe_radii, self.r_k = options, self.scene.safe_radii, self.scene.r_k
         try:
             self.renderer = mujoco.Renderer(self.scene.model, options.height, options.width,
-                                            max_geom=20000)
+                                            max_geom=MAX_GEOM)
         except Exception as exc:            # no GL: the backend's own words say which part
             backend = os.environ.get("MUJOCO_GL", "")
             raise VideoError(f"no OpenGL context for offscreen rendering "
@@ -457,17 +466,18 @@ class TeamRenderer:
         scn.ngeom += 1
 
     def _trails(self, result, k: int) -> None:
-        every = max(1, int(round(TRAIL_PERIOD_S / result.scenario.dt)))
+        n = result.state.shape[1]
+        every = max(1, int(round(TRAIL_PERIOD_S / result.scenario.dt)),
+                    int(math.ceil(k * (n + 1) / TRAIL_GEOMS)))
         ks = np.append(np.arange(0, k, every), k)
         z = 0.006
-        tracks = [(result.state[ks, i, :, STATE_X], COLORS[i % len(COLORS)])
-                  for i in range(result.state.shape[1])]
+        tracks = [(result.state[ks, i, :, STATE_X], COLORS[i % len(COLORS)]) for i in range(n)]
         tracks.append((result.leader[ks, 0], LEADER_RGBA[:3]))
         for xy, rgb in tracks:
             for a, b in zip(xy[:-1], xy[1:]):
                 if np.hypot(*(b - a)) > 1e-4:
                     self._segment((a[0], a[1], z), (b[0], b[1], z), 0.012, (*rgb, 1.0))
-        for i in range(result.state.shape[1]):     # the formation: leader to each target
+        for i in range(n):                          # the formation: leader to each target
             a, b = result.leader[k, 0], result.reference[k, i]
             self._segment((a[0], a[1], 0.008), (b[0], b[1], 0.008), 0.007,
                           (*COLORS[i % len(COLORS)], 1.0))
@@ -487,6 +497,9 @@ def _frames(result, options: VideoOptions) -> np.ndarray:
     """Step indexes of the video's frames: real time times ``speed``, from 0 to the last step."""
     dt, last = result.scenario.dt, len(result.t) - 1
     count = int(math.floor(last * dt * options.fps / options.speed + 1e-9)) + 1
+    if count > MAX_FRAMES:
+        raise VideoError(f"video: {count} frames is more than the limit of {MAX_FRAMES}; "
+                         f"raise the speed or lower the frame rate")
     return np.minimum(np.round(np.arange(count) * options.speed / (options.fps * dt)),
                       last).astype(int)
 
@@ -514,9 +527,17 @@ def check_target(path: str | os.PathLike) -> Path:
     return target
 
 
+def _terminate(signum, frame):
+    raise SystemExit(128 + signum)
+
+
 @contextmanager
 def _atomic(path: str | os.PathLike) -> Iterator[Path]:
-    """Yield a temporary file beside ``path``; rename it to ``path`` on success, else remove."""
+    """
+    Yield a temporary file beside ``path``; rename it to ``path`` on success, else remove it.
+
+    A SIGTERM meanwhile (in the main thread) ends the program as usual, after the removal.
+    """
     target = check_target(path)
     try:
         fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=target.suffix,
@@ -526,6 +547,8 @@ def _atomic(path: str | os.PathLike) -> Iterator[Path]:
     os.close(fd)
     umask = os.umask(0)
     os.umask(umask)
+    main = threading.current_thread() is threading.main_thread()
+    before = signal.signal(signal.SIGTERM, _terminate) if main else None
     try:
         yield Path(tmp)
         os.chmod(tmp, 0o666 & ~umask)           # as a plain open() would have made it
@@ -535,6 +558,8 @@ def _atomic(path: str | os.PathLike) -> Iterator[Path]:
     finally:
         if os.path.exists(tmp):
             os.unlink(tmp)
+        if main:
+            signal.signal(signal.SIGTERM, before)
 
 
 def write_video(result, path: str | os.PathLike, options: VideoOptions = VideoOptions(),
@@ -622,6 +647,11 @@ def add_video_arguments(parser: argparse.ArgumentParser) -> None:
                    help="sim seconds per video second (default 1: real time)")
     g.add_argument("--camera", choices=CAMERAS, default=d.camera,
                    help="follow the team (default) or show the whole run at once")
+    g.add_argument("--camera-azimuth", type=float, default=d.azimuth, metavar="DEG",
+                   help=f"direction the camera looks in, from +x toward +y (default "
+                        f"{d.azimuth:g}: along +y, x to the right)")
+    g.add_argument("--camera-elevation", type=float, default=d.elevation, metavar="DEG",
+                   help=f"how far the camera looks down, -90..0 (default {d.elevation:g})")
 
 
 def options_from_args(args: argparse.Namespace) -> VideoOptions:
@@ -632,7 +662,8 @@ def options_from_args(args: argparse.Namespace) -> VideoOptions:
         raise VideoError(f"--video-size: expected WxH, e.g. 1280x720, got "
                          f"{args.video_size!r}") from None
     return VideoOptions(fps=args.video_fps, width=width, height=height, speed=args.video_speed,
-                        camera=args.camera)
+                        camera=args.camera, azimuth=args.camera_azimuth,
+                        elevation=args.camera_elevation)
 
 
 def renderer_from_args(args: argparse.Namespace, scenario) -> TeamRenderer | None:
