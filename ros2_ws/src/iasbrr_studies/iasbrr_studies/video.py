@@ -174,16 +174,15 @@ def scene_xml(robot: RobotParams, n: int, obstacles: tuple[tuple[float, float], 
     Return the MJCF of the scene: ``n`` robots of model ``robot``, the leader, the obstacles.
 
     ``obstacles`` are ``(radius, safe_radius)`` pairs [m]. Every moving thing is a mocap body
-    (`TeamRenderer` places them): ``ball<i>``, ``body<i>``, ``target<i>`` (i from 0),
-    ``leader``, ``obstacle<j>``. Nothing collides; the model is for rendering only. ``width``
-    and ``height`` size the offscreen framebuffer.
+    (`TeamScene.pose` places them): ``ball<i>``, ``body<i>``, ``target<i>`` (i from 0),
+    ``leader``, ``obstacle<j>`` and the ``lamp``. The model is for rendering only (nothing is
+    simulated). ``width`` and ``height`` size the offscreen framebuffer.
     """
     if n < 1:
         raise VideoError(f"the scene needs at least one robot, got {n}")
     r_k = robot.planes[0].r_k
     root = ET.Element("mujoco", model="iasbrr_team")
     ET.SubElement(root, "compiler", angle="radian")
-    ET.SubElement(root, "option", gravity="0 0 0")
     visual = ET.SubElement(root, "visual")
     ET.SubElement(visual, "global", offwidth=str(width), offheight=str(height),
                   fovy=f"{FOVY_DEG:g}")
@@ -243,10 +242,6 @@ def scene_xml(robot: RobotParams, n: int, obstacles: tuple[tuple[float, float], 
                       pos=_vec(0, 0, 0.5), rgba="0.45 0.45 0.50 1")
         ET.SubElement(ob, "geom", type="cylinder", size=_vec(safe, 0.001),
                       pos=_vec(0, 0, -0.0005), rgba="0.85 0.15 0.15 0.25")
-    for g in root.iter("geom"):         # a picture: nothing collides
-        if g.get("name") != "floor":
-            g.set("contype", "0")
-            g.set("conaffinity", "0")
     return ET.tostring(root, encoding="unicode")
 
 
