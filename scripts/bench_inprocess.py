@@ -5,7 +5,7 @@
 
 Each team is the shipped p2p scenario widened to n robots (grid formation from
 `formation_leader.trajectory.triangle_offsets`, tree graph). Compilation and cache loading are
-excluded by a short warm-up run. Target (issue 2): >= 50x real time for 3 robots at 1 kHz, and a
+excluded by a short warm-up run. Target: >= 50x real time for 3 robots at 1 kHz, and a
 cost per robot-step that stays flat or falls as robots are added.
 """
 

@@ -37,7 +37,7 @@ def main() -> int:
     parser.add_argument("--workers", type=int, default=2, help="processes (default 2)")
     parser.add_argument("--update-doc", metavar="MD",
                         help="also put table.md between '<!-- BEGIN learning -->' and "
-                             "'<!-- END learning -->' in MD (docs/results.md)")
+                             "'<!-- END learning -->' in MD (docs/results-learning.md)")
     parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
     args = parser.parse_args()
     tasks = parse_list(args.tasks, TASKS, "tasks")

@@ -13,7 +13,7 @@
     0..31 are probed, maxInitialPeersRange=32, same value rmw_fastrtps uses).
   * User data goes through the loopback socket too (defaultUnicastLocatorList:
     udpv4 127.0.0.1), not through shared memory, although SHM costs a few per
-    cent less CPU per period (README "Speed", alternated in one session). With
+    cent less CPU per period (docs/speed.md, alternated in one session). With
     user data in shared memory, a node killed by SIGKILL made a survivor's Fast
     DDS 2.14 crash when it closed its participant: the recorder (SIGSEGV in
     SharedMemChannelResource::release, on a port segment already unmapped) and

@@ -31,7 +31,7 @@ is noticed at the next poll (every ``poll_s``, 50 ms) and stops the whole run: `
 names the node (a container: the container and its nodes), the reason (exit code, fall, or the
 signal) and shows the last lines of its log; the recorder is stopped first, while the
 surviving nodes still run, then the others, so the bag holds everything they published and is
-finalised. There is no "keep going" policy: see docs/design.md.
+finalised. There is no "keep going" policy: see docs/design-distributed.md.
 """
 
 from __future__ import annotations

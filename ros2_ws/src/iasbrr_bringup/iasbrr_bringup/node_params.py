@@ -166,7 +166,7 @@ def node_specs(sc: Scenario, mode: str, log_dir: str | Path,
     # node waits for its own subscribers, `_start_barrier`).
     listeners = 2 * sc.n + 1 + (bag_dir is not None) if mode == "realtime" else 0
     # Lockstep with a recorder: the team never runs more than RECORDER_WINDOW periods ahead of
-    # what the recorder holds (loss-free recording, docs/design.md).
+    # what the recorder holds (loss-free recording, docs/design-distributed.md).
     paced = mode == "lockstep" and bag_dir is not None
     specs.append(NodeSpec("leader", names["leader"], "", _module("leader"), {
         **common, "robots": list(sc.robot_names), **_trajectory_params(sc),

@@ -179,5 +179,5 @@ def check_security_env(env: Mapping[str, str], support: SecuritySupport | None =
     if not support.supported:
         raise SecurityUnavailable(
             "ROS_SECURITY_ENABLE=true, but this ROS 2 installation cannot secure DDS: "
-            f"{support.reason()}. Use a full ROS 2 Jazzy install (see README, 'Who may join'), "
+            f"{support.reason()}. Use a full ROS 2 Jazzy install (see docs/network.md), "
             "or unset ROS_SECURITY_ENABLE")

@@ -35,7 +35,7 @@ comparison and stalls the position loop (docs/design.md "IHSMC", gain signs;
 `tests/test_ihsmc.py` pins that).
 ``sgn(S3)`` in eq. (30) is smoothed to ``tanh(S3 / width)``.
 
-Lean reference (ours, issue 13; ``lean_reference: filtered``, default ``none`` = the paper's
+Lean reference (ours; ``lean_reference: filtered``, default ``none`` = the paper's
 ``theta* = 0``): the acceleration robot i must have for ``e4' = 0``, ``a = acc / s_ii``, asks for
 the lean that sustains it (`lean.lean_reference`, limited to ``tilt_max``), a command filter of
 bandwidth ``filter_omega`` gives ``theta*, theta*', theta*''``; then ``e1 = theta - theta*``,

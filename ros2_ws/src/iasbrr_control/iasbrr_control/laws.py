@@ -25,7 +25,7 @@ name               law                                     estimator of xi
 ``bsmc``           backstepping SMC                        none
 =================  ======================================  =========================
 
-Variants (ours, issue 13): the same laws and estimators with the options of `VARIANT_SETTINGS`
+Variants (ours): the same laws and estimators with the options of `VARIANT_SETTINGS`
 applied over the scenario's controller section (`Controller.settings`):
 ``ihsmc_ff`` (lean reference and lean-based neighbour accelerations, no estimator),
 ``orfbls_ihsmc_learn`` (the learner options and k5 sized to the residual, lean-based neighbour

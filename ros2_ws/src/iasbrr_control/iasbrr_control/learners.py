@@ -21,7 +21,7 @@ and adapts it with its own sliding variable, so the estimators are compared on e
 `bundles.Estimator` holds the arrays one robot's estimator needs (both planes).
 
 Signal conditioning (``Estimator.conditioning``): the four input scales, then the bound
-``adapt_limit`` on the adaptation signal (issue 13, ours; 0 = none, the paper's law): the
+``adapt_limit`` on the adaptation signal (ours; 0 = none, the paper's law): the
 estimator adapts with ``clip(s, -L, L)`` instead of ``s``. The tracking errors at the start of
 a run (metres of formation error) make ``s`` large for reasons no uncertainty estimate can
 explain; unbounded, a fast learner swings with them, which shows as chattering (a bounded

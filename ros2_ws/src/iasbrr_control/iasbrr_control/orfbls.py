@@ -93,7 +93,7 @@ Choices made where the paper is silent or ambiguous
   zero at t = 0, and dy/dW_o,def = y_def = 0 too, so only the enhancement
   part of W_o moves in the first step; the other groups join once W_o != 0.
   This is normal for a gradient-adapted network with zero output layer.
-  Issue 13 option (ours): ``init_output_weight`` w0 > 0 sets every W_o entry to w0 and
+  Option (ours): ``init_output_weight`` w0 > 0 sets every W_o entry to w0 and
   ``init_alpha_scale`` a > 0 draws alpha ~ U(-a, a) (after the draws above, so the defaults
   0, 0 keep today's parameters bit for bit). Then every group has a gradient from the first
   step (alpha through W_o,def; c and sigma through alpha; beta, W_out and W_sub through

@@ -45,7 +45,7 @@ lockstep_topics (string[], []) lockstep: the topics with one stamped message per
                                (`iasbrr_common.topics.lockstep_topics`); the recorder
                                publishes on /_recorder/progress the newest stamp it holds on
                                every one of them, which the leader waits for (loss-free
-                               recording, see docs/design.md).
+                               recording, see docs/design-distributed.md).
 progress_period (double, 0.0)  sim seconds between progress messages (0: every change).
 log_dir (string, '')           folder of the run log ``recorder.npz``: the recorder's CPU time
                                (``cpu_s``, `iasbrr_common.ros_io.CpuMeter`) from the first

@@ -13,7 +13,7 @@
 # limitations under the License.
 
 """
-The learning study of issue 13: when does the ORFBLs term help, and why (ROS-free).
+The learning study: when does the ORFBLs term help, and why (ROS-free).
 
 Grid (`GRID`): learning-rate scale x switching-gain scale x uncertainty x task, for the ORFBLs
 law (``orfbls_ihsmc``) against the same gains without estimator (``ihsmc``, which does not

@@ -1,4 +1,4 @@
-# p2p with the learner settings of issue 13 (scripts/learning_study.py, docs/results.md):
+# p2p with the learner settings (scripts/learning_study.py, docs/results-learning.md):
 # normalised inputs, an initialisation that gives every group a gradient, a bounded adaptation
 # signal, rates x1000 with leakage, a switching gain sized to the residual, and the lean
 # reference with lean-based neighbour accelerations. Everything else is the shipped p2p.yaml.
@@ -40,7 +40,7 @@ plant:
     gyro_momentum: 0.3  # flywheel h = J_f Omega [N m s]
   sensor_noise: {x: 0.0, theta: 0.0, v: 0.0, omega: 0.0}
 
-controller:             # issue 13: the settings scripts/learning_study.py recommends (ours)
+controller:             # the settings scripts/learning_study.py recommends (ours)
   name: orfbls_ihsmc
   solve: distributed
   gains:
