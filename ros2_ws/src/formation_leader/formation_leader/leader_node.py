@@ -38,6 +38,7 @@ from sensor_msgs.msg import JointState
 
 from iasbrr_common.cdr import JointCdr, clock_cdr
 from iasbrr_common.frames import WORLD_FRAME, yaw_quaternion
+from iasbrr_common.params import describe
 from iasbrr_common.ros_io import IasbrrNode, Param, qos_profile, run_node
 from iasbrr_common.topics import (CLOCK_TOPIC, LEADER_POSE_TOPIC, PROGRESS_QOS,
                                   PROGRESS_TOPIC, REALTIME_CLOCK_QOS, REFERENCE_TOPIC, VIEW_QOS,
@@ -58,14 +59,6 @@ PARAMS = {
     "recorder_window": Param(int, 0, "lockstep: periods the team may run ahead of what the "
                                      "recorder holds (its /_recorder/progress); 0: no "
                                      "recorder to wait for"),
-}
-# The fields of each trajectory type (`trajectory.TRAJECTORY_TYPES`), with their units.
-TRAJECTORY_DOCS = {
-    "start": "start position [m]", "goal": "goal position [m]", "t0": "start time [s]",
-    "T": "duration of the move [s]", "velocity": "cruise velocity [m/s]",
-    "ramp": "duration of the speed ramp [s]", "center": "centre [m]", "radius": "radius [m]",
-    "angular_speed": "angular speed (> 0: counter-clockwise) [rad/s]",
-    "phase0": "angle at t0 [rad]", "position": "position [m]",
 }
 SETTLE_S = 1.0
 MAX_LAG = 10        # realtime: periods sim time may fall behind wall time (< TickClock.RESYNC)
@@ -122,8 +115,7 @@ class LeaderNode(IasbrrNode):
             default = None if f.default is dataclasses.MISSING else (
                 list(f.default) if vector else float(f.default))
             spec[f"trajectory.{f.name}"] = Param("floats" if vector else float, default,
-                                                 f"{kind} trajectory: "
-                                                 f"{TRAJECTORY_DOCS.get(f.name, f.name)}")
+                                                 f"{kind} trajectory: {describe(f)}")
         values = self._declare(spec)
         self.params.update(values)
         return trajectory_from_dict({"type": kind, **{k.split(".", 1)[1]: v

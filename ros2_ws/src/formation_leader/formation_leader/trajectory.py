@@ -41,6 +41,7 @@ from dataclasses import MISSING, dataclass, fields
 
 import numpy as np
 
+from iasbrr_common.params import setting
 from iasbrr_common.validate import checked_keys, non_negative, number, positive, vec2
 
 #: Default duration of a point-to-point move [s] (paper does not specify).
@@ -151,10 +152,10 @@ class PointToPoint(Trajectory):
 
     """
 
-    start: tuple[float, float]
-    goal: tuple[float, float]
-    t0: float = 0.0
-    T: float = DEFAULT_P2P_DURATION
+    start: tuple[float, float] = setting("start position", "m")
+    goal: tuple[float, float] = setting("goal position", "m")
+    t0: float = setting("start time", "s", 0.0)
+    T: float = setting("duration of the move", "s", DEFAULT_P2P_DURATION)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "start", vec2(self.start, "start"))
@@ -201,10 +202,10 @@ class Line(Trajectory):
 
     """
 
-    start: tuple[float, float]
-    velocity: tuple[float, float]
-    t0: float = 0.0
-    ramp: float = DEFAULT_RAMP
+    start: tuple[float, float] = setting("start position", "m")
+    velocity: tuple[float, float] = setting("cruise velocity", "m/s")
+    t0: float = setting("start time", "s", 0.0)
+    ramp: float = setting("duration of the speed ramp", "s", DEFAULT_RAMP)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "start", vec2(self.start, "start"))
@@ -250,12 +251,12 @@ class Circle(Trajectory):
 
     """
 
-    center: tuple[float, float]
-    radius: float
-    angular_speed: float
-    phase0: float = 0.0
-    t0: float = 0.0
-    ramp: float = DEFAULT_RAMP
+    center: tuple[float, float] = setting("centre", "m")
+    radius: float = setting("radius", "m")
+    angular_speed: float = setting("angular speed (> 0: counter-clockwise)", "rad/s")
+    phase0: float = setting("angle at t0", "rad", 0.0)
+    t0: float = setting("start time", "s", 0.0)
+    ramp: float = setting("duration of the speed ramp", "s", DEFAULT_RAMP)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "center", vec2(self.center, "center"))
@@ -291,7 +292,7 @@ class Circle(Trajectory):
 class Stationary(Trajectory):
     """Constant reference ``position`` [m] (zero velocity and acceleration)."""
 
-    position: tuple[float, float]
+    position: tuple[float, float] = setting("position", "m")
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "position", vec2(self.position, "position"))

@@ -22,6 +22,9 @@ field (``in_neighbours.names``, ``.weights``, ``.offsets`` flattened), left out 
 is empty: ROS parameter files cannot hold empty arrays. Lists of records with optional or
 nested fields (obstacles with their motion, disturbance pulses) travel as one JSON string:
 parameters cannot hold arrays of mappings.
+
+A setting's meaning and unit are written once, beside it, as field metadata (`setting`); the
+ROS parameter descriptions, ``--help`` and the scenario reference read them with `describe`.
 """
 
 from __future__ import annotations
@@ -30,7 +33,49 @@ import dataclasses
 import json
 from typing import Any
 
-__all__ = ["flatten", "build", "dataclass_kinds", "to_json", "from_json"]
+__all__ = ["setting", "meaning", "unit", "describe", "field_docs", "flatten", "build",
+           "dataclass_kinds", "to_json", "from_json"]
+
+
+def setting(meaning: str, unit: str = "", default: Any = dataclasses.MISSING) -> Any:
+    """
+    Return a dataclass field with its meaning and SI unit (``""``: a name or a choice; ``"-"``).
+
+    The one place a configuration setting is described: ``k1: float = setting("k1 in S1 =
+    k1 e1 + e2, eq. (24)", "1/s", 2.0)``. Without ``default`` the field is required.
+    """
+    return dataclasses.field(default=default, metadata={"meaning": meaning, "unit": unit})
+
+
+def meaning(f: dataclasses.Field) -> str:
+    """Return what a field made by `setting` is (its name for any other field)."""
+    return f.metadata.get("meaning", f.name)
+
+
+def unit(f: dataclasses.Field) -> str:
+    """Return the unit of a field made by `setting` (``""`` when it has none)."""
+    return f.metadata.get("unit", "")
+
+
+def describe(f: dataclasses.Field) -> str:
+    """Return ``"meaning [unit]"`` of a field (``"meaning"`` when it has no unit)."""
+    return f"{meaning(f)} [{unit(f)}]" if unit(f) else meaning(f)
+
+
+def field_docs(cls: type, prefix: str = "") -> dict[str, str]:
+    """Return ``{"field.path": describe(field)}`` of a dataclass type, nested ones flattened."""
+    out: dict[str, str] = {}
+    instance = None
+    for f in dataclasses.fields(cls):
+        key = f"{prefix}{f.name}"
+        if f.default_factory is not dataclasses.MISSING:
+            instance = instance or cls()
+            value = getattr(instance, f.name)
+            if dataclasses.is_dataclass(value):
+                out.update(field_docs(type(value), f"{key}."))
+                continue
+        out[key] = describe(f)
+    return out
 
 
 def flatten(obj: Any, prefix: str, skip: tuple[str, ...] = ()) -> dict[str, Any]:

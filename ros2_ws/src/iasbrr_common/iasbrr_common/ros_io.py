@@ -50,7 +50,7 @@ from .cdr import Joint, JointReader, stamp_of_cdr
 from .faults import LinkFaults
 from .holdover import Rejoin, TickClock, held_inputs
 from .lockstep import StepInputs
-from .params import dataclass_kinds
+from .params import dataclass_kinds, field_docs
 from .sched import use_fifo, use_normal
 from .topics import (CLOCK_TOPIC, LATEST_QOS, REALTIME_CLOCK_QOS, STEP_QOS, QosSpec, is_hidden,
                      step_of)
@@ -658,14 +658,15 @@ def _finished(nodes: list[IasbrrNode], done: Future, node: IasbrrNode) -> None:
         done.set_result(node.exit_code)
 
 
-def dataclass_params(cls: type, prefix: str, what: str, docs: dict[str, str] | None = None,
+def dataclass_params(cls: type, prefix: str, what: str,
                      skip: tuple[str, ...] = ()) -> dict[str, Param]:
     """
     Return parameters for every field of a config dataclass but ``skip`` (see `params.flatten`).
 
-    ``docs`` (keyed by the field path below ``prefix``) says what each is, with its unit.
+    Each description is ``what: meaning [unit]``, read from the field's metadata
+    (`params.setting`).
     """
-    docs = docs or {}
+    docs = field_docs(cls)
     out = {}
     for key, (kind, default) in dataclass_kinds(cls, prefix, skip).items():
         name = key[len(prefix) + 1:]

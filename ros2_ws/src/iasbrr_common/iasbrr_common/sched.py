@@ -98,7 +98,8 @@ def use_normal() -> None:
     """
     Put every thread of this process back under the normal scheduler (always permitted).
 
-    Nodes do this once their run is over: DDS shutdown can busy-wait (see docs/design-distributed.md), and at a
-    realtime priority that would take a core from everything else.
+    Nodes do this once their run is over: DDS shutdown can busy-wait (see
+    docs/design-distributed.md), and at a realtime priority that would take a core from
+    everything else.
     """
     _set_all_threads(os.SCHED_OTHER, 0)

@@ -167,11 +167,11 @@ class QosSpec:
 # relies on late-joiner history; the depth bounds how far behind a reader may fall
 # (RECORDER_WINDOW keeps the recorder well inside it).
 STEP_QOS = QosSpec("reliable", "volatile", 1000)
-# Loss-free recording in lockstep (docs/design-distributed.md, "Recording"): the leader lets the team run
-# at most RECORDER_WINDOW periods ahead of what the recorder holds, so no publisher is ever
-# more than RECORDER_WINDOW + 2 samples ahead of the recorder on any lockstep topic, well
-# inside the writers' and the recorder's history depth: no sample is overwritten before the
-# recorder has taken it, however slow the recorder is.
+# Loss-free recording in lockstep (docs/design-distributed.md, "Recording"): the leader lets
+# the team run at most RECORDER_WINDOW periods ahead of what the recorder holds, so no
+# publisher is ever more than RECORDER_WINDOW + 2 samples ahead of the recorder on any
+# lockstep topic, well inside the writers' and the recorder's history depth: no sample is
+# overwritten before the recorder has taken it, however slow the recorder is.
 RECORDER_WINDOW = 64
 # The recorder's progress: only the newest value matters, and a leader that subscribes late
 # must still get it (latched).

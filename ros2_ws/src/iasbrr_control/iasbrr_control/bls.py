@@ -50,9 +50,10 @@ from typing import Mapping, Optional, Union
 import numba
 import numpy as np
 
+from iasbrr_common.params import setting
 from iasbrr_common.validate import at_most, count
 
-from .orfbls import ACTIVATIONS, FAST, adapt, is_real
+from .orfbls import ACTIVATIONS, FAST, RATE_UNIT, adapt, is_real
 
 __all__ = ["BlsRates", "BlsConfig", "bls_layout", "bls_dims", "bls_rates_vector",
            "bls_init_params", "bls_output_and_grad", "bls_step"]
@@ -67,12 +68,12 @@ class BlsRates:
     ``c``/``sigma``.
     """
 
-    W_o: float = 0.05
-    W_sub: float = 0.05
-    W_out: float = 0.05
-    beta: float = 0.05
-    W_f: float = 0.05
-    b_f: float = 0.05
+    W_o: float = setting("learning rate of W_o", RATE_UNIT, 0.05)
+    W_sub: float = setting("learning rate of W_sub", RATE_UNIT, 0.05)
+    W_out: float = setting("learning rate of W_out", RATE_UNIT, 0.05)
+    beta: float = setting("learning rate of beta", RATE_UNIT, 0.05)
+    W_f: float = setting("learning rate of W_f", RATE_UNIT, 0.05)
+    b_f: float = setting("learning rate of b_f", RATE_UNIT, 0.05)
 
 
 _RATE_NAMES = tuple(f.name for f in fields(BlsRates))
@@ -82,17 +83,25 @@ _RATE_NAMES = tuple(f.name for f in fields(BlsRates))
 class BlsConfig:
     """One BLS/ORBLS instance. ``recurrent`` is set by the controller (ORBLS or BLS), not here."""
 
-    n_inputs: int = 4
-    n_groups: int = 5
-    n_nodes: int = 3
-    n_enhancement: int = 5
-    activation: str = "tanh"
+    n_inputs: int = setting("inputs of the network (e1..e4)", "-", 4)
+    n_groups: int = setting("feature-node groups", "-", 5)
+    n_nodes: int = setting("feature nodes per group", "-", 3)
+    n_enhancement: int = setting("enhancement nodes", "-", 5)
+    activation: str = setting("activation of the enhancement nodes (tanh or sigmoid)", "", "tanh")
     learning_rates: Union[BlsRates, Mapping[str, float]] = field(default_factory=BlsRates)
-    leakage: float = 0.0
-    input_scale: Optional[tuple] = None
-    init_feature_scale: float = 1.0      # W_f, b_f ~ U(-s, s): BLS's random feature windows
-    init_weight_scale: float = 0.1       # W_sub, beta, W_out ~ U(-s, s); W_o = 0
-    adapt_limit: float = 0.0             # |s| bound of the adaptation signal (0: none)
+    leakage: float = setting(
+        "sigma-modification l in p' = r (S3 dxi/dp - l p); 0: eq. (35) exactly",
+        "rad^2/(s^3 [p]^2)", 0.0)
+    input_scale: Optional[tuple] = setting(
+        "divisors of the inputs [e1, e2, e3, e4]", "rad, rad/s, m, m/s", None)
+    init_feature_scale: float = setting(
+        "random feature windows W_f, b_f ~ U(-s, s)", "scaled input units, -", 1.0)
+    init_weight_scale: float = setting(
+        "initial W_sub, beta, W_out ~ U(-s, s)",
+        "the weights' units; the output xi_hat is in rad/s^2", 0.1)
+    adapt_limit: float = setting(
+        "bound L of the adaptation signal: the learner adapts with clip(S3, -L, L); 0: "
+        "unbounded, eq. (35)", "rad/s", 0.0)
 
     def __post_init__(self) -> None:
         for name in ("n_inputs", "n_groups", "n_nodes", "n_enhancement"):

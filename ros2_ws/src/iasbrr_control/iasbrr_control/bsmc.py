@@ -58,6 +58,8 @@ import numpy as np
 from iasbrr_sim.model import STATE_OMEGA, STATE_THETA, STATE_V, planar_bg
 from iasbrr_sim.omniwheel import saturate_planar
 
+from iasbrr_common.params import setting
+
 from .ihsmc import (D_E1, D_E2, D_E3, D_E4, D_GAMMA, D_S1, D_S2, D_S3, D_U, D_UEQ, D_USW, D_UXI,
                     D_XI, formation_errors, own_weight, reaching_law)
 from .lean import NB_ACCEL, check_nb_accel, command_filter, lean_map, lean_reference
@@ -77,16 +79,20 @@ class BsmcGains:
     ``k4, k5`` and ``sgn_width`` are the reaching law's, as in `ihsmc.IhsmcGains`.
     """
 
-    c1: float = 0.5           # formation position  [1/s]
-    c2: float = 1.0           # formation velocity  [1/s]
-    c3: float = 15.0          # lean tracking       [1/s]
-    k4: float = 10.5
-    k5: float = 5.5
-    sgn_width: float = 0.05
-    tilt_max: float = 0.1     # lean limit of the formation loop [rad]
-    filter_omega: float = 10.0  # command-filter bandwidth [rad/s]
-    nb_accel: str = "difference"   # in-neighbours' accelerations (`lean.neighbour_accel`)
-    nb_accel_tau: float = 0.0      # low-pass time constant of ``filtered`` [s]
+    c1: float = setting("formation position gain c1, z2 = e4 + c1 e3", "1/s", 0.5)
+    c2: float = setting("formation velocity gain c2", "1/s", 1.0)
+    c3: float = setting(
+        "lean tracking gain c3, s = (theta' - theta_f') + c3 (theta - theta_f)", "1/s", 15.0)
+    k4: float = setting("reaching-law gain k4 on s", "1/s", 10.5)
+    k5: float = setting("reaching-law gain k5", "rad/s^2", 5.5)
+    sgn_width: float = setting("width w of tanh(s / w)", "rad/s", 0.05)
+    tilt_max: float = setting("lean limit of the formation loop", "rad", 0.1)
+    filter_omega: float = setting("bandwidth of the lean command filter", "rad/s", 10.0)
+    nb_accel: str = setting(
+        "neighbour accelerations: difference (of velocities), filtered (that difference "
+        "low-passed) or lean (from the neighbour's measured lean)", "", "difference")
+    nb_accel_tau: float = setting(
+        "time constant of the filtered difference; 0: the difference", "s", 0.0)
 
     def __post_init__(self) -> None:
         for name in ("c1", "c2", "c3", "k4", "k5", "sgn_width", "tilt_max", "filter_omega"):

@@ -53,72 +53,6 @@ from .lean import neighbour_accel_update
 from .orfbls import OrfblsConfig
 from .predictor import StatePredictor, extrapolate_rows, extrapolate_state
 
-# What each gain and setting is, with its unit (e1 [rad], e2 [rad/s], e3 [m], e4 [m/s],
-# S1..S3 [rad/s], xi_hat [rad/s^2]; ORFBLs/BLS inputs are divided by input_scale).
-_RATE = "[p]^2 s^2/rad^2, [p] the unit of the group's parameters"
-IHSMC_DOCS = {
-    "k1": "k1 in S1 = k1 e1 + e2, eq. (24) [1/s]",
-    "k2": "k2 in S2 = k2 e3 + S1, eq. (25) [rad/(m s)]",
-    "k3": "k3 in S3 = k3 e4 + S2, eq. (26) [rad/m]",
-    "k4": "k4 of the reaching law -(k4 S3 + k5 sgn S3), eq. (30) [1/s]",
-    "k5": "k5 of the reaching law, eq. (30) [rad/s^2]",
-    "sign_policy": "signs of k2, k3: fixed (default) or switching (the paper's literal rule)",
-    "sgn_width": "width w of tanh(S3 / w) replacing sgn(S3) in eq. (30) [rad/s]",
-    "lean_reference": "theta*: none (the paper's theta* = 0) or filtered (ours: the lean the "
-                      "reference acceleration needs, command-filtered, docs/design.md)",
-    "tilt_max": "lean limit of the filtered lean reference [rad]",
-    "filter_omega": "bandwidth of the lean reference's command filter [rad/s]",
-    "nb_accel": "neighbour accelerations: difference (of velocities), filtered (that "
-                "difference low-passed) or lean (from the neighbour's measured lean)",
-    "nb_accel_tau": "time constant of the filtered difference; 0: the difference [s]",
-}
-BSMC_DOCS = {
-    "c1": "formation position gain c1, z2 = e4 + c1 e3 [1/s]",
-    "c2": "formation velocity gain c2 [1/s]",
-    "c3": "lean tracking gain c3, s = (theta' - theta_f') + c3 (theta - theta_f) [1/s]",
-    "k4": "reaching-law gain k4 on s [1/s]", "k5": "reaching-law gain k5 [rad/s^2]",
-    "sgn_width": "width w of tanh(s / w) [rad/s]",
-    "tilt_max": "lean limit of the formation loop [rad]",
-    "filter_omega": "bandwidth of the lean command filter [rad/s]",
-    "nb_accel": "neighbour accelerations: difference (of velocities), filtered (that "
-                "difference low-passed) or lean (from the neighbour's measured lean)",
-    "nb_accel_tau": "time constant of the filtered difference; 0: the difference [s]",
-}
-_LEARNER_DOCS = {
-    "n_inputs": "inputs of the network (e1..e4) [-]",
-    "activation": "activation of the enhancement nodes (tanh or sigmoid)",
-    "leakage": "sigma-modification l in p' = r (S3 dxi/dp - l p); 0: eq. (35) exactly "
-               "[rad^2/(s^3 [p]^2)]",
-    "input_scale": "divisors of the inputs [e1, e2, e3, e4] [rad, rad/s, m, m/s]",
-    "init_weight_scale": "initial W_sub, beta, W_out ~ U(-s, s) [the weights' units; the "
-                         "output xi_hat is in rad/s^2]",
-    "adapt_limit": "bound L of the adaptation signal: the learner adapts with clip(S3, -L, L); "
-                   "0: unbounded, eq. (35) [rad/s]",
-}
-ORFBLS_DOCS = {
-    **_LEARNER_DOCS,
-    "n_subsystems": "fuzzy subsystems N1 [-]", "n_rules": "rules per subsystem [-]",
-    "n_enhancement": "enhancement nodes [-]",
-    "consequent_order": "TSK consequent order (0: constant, 1: linear) [-]",
-    "sigma_min": "floor of the Gaussian widths sigma [scaled input units, -]",
-    "init_center_spread": "initial centres c ~ U(-s, s) [scaled input units, -]",
-    "init_sigma": "initial widths sigma [scaled input units, -]",
-    "init_output_weight": "initial value w0 of every W_o entry (0: the paper's zero start) "
-                          "[rad/s^2]",
-    "init_alpha_scale": "initial recurrent weights alpha ~ U(-a, a) (0: zero) [-]",
-    **{f"learning_rates.{g}": f"learning rate r of {g} in eq. (35) [{_RATE}]"
-       for g in ("W_o", "W_sub", "W_out", "beta", "alpha", "c", "sigma")},
-}
-BLS_DOCS = {
-    **_LEARNER_DOCS,
-    "n_groups": "feature-node groups [-]", "n_nodes": "feature nodes per group [-]",
-    "n_enhancement": "enhancement nodes [-]",
-    "init_feature_scale": "random feature windows W_f, b_f ~ U(-s, s) [scaled input "
-                          "units, -]",
-    **{f"learning_rates.{g}": f"learning rate of {g} [{_RATE}]"
-       for g in ("W_o", "W_sub", "W_out", "beta", "W_f", "b_f")},
-}
-
 PARAMS = {
     "robot": Param(str, None, "robot name (also the namespace)"),
     "robot_index": Param(int, None, "index of the robot in the scenario (seeds its ORFBLs)"),
@@ -134,10 +68,10 @@ PARAMS = {
                                                  "[-]"),
     "in_neighbours.offsets": Param("floats", (), "formation offset f_j of each in-neighbour, "
                                                  "flattened [x1, y1, x2, ...] [m]"),
-    **dataclass_params(IhsmcGains, "gains", "IHSMC", IHSMC_DOCS),
-    **dataclass_params(OrfblsConfig, "orfbls", "ORFBLs", ORFBLS_DOCS),
-    **dataclass_params(BsmcGains, "bsmc", "BSMC", BSMC_DOCS),
-    **dataclass_params(BlsConfig, "bls", "BLS/ORBLS", BLS_DOCS),
+    **dataclass_params(IhsmcGains, "gains", "IHSMC"),
+    **dataclass_params(OrfblsConfig, "orfbls", "ORFBLs"),
+    **dataclass_params(BsmcGains, "bsmc", "BSMC"),
+    **dataclass_params(BlsConfig, "bls", "BLS/ORBLS"),
 }
 # Delay compensation (realtime only; see `predictor`). In lockstep every input is of the
 # period computed and the predictor is never built: lockstep stays bit-identical.

@@ -66,6 +66,8 @@ import numpy as np
 from iasbrr_sim.model import STATE_OMEGA, STATE_THETA, STATE_V, STATE_X, planar_bg
 from iasbrr_sim.omniwheel import saturate_planar
 
+from iasbrr_common.params import setting
+
 from .lean import NB_ACCEL, check_nb_accel, command_filter, lean_reference
 from .learners import robot_estimator, xi_hat
 from .orfbls import is_real
@@ -95,18 +97,26 @@ G_K1, G_K2, G_K3, G_K4, G_K5, G_WIDTH, G_POLICY, G_LEAN, G_TILT_MAX, G_OMEGA_F, 
 class IhsmcGains:
     """Gains of eqs. (24)-(30); defaults are the paper's (Sec. IV)."""
 
-    k1: float = 2.0
-    k2: float = 0.3467
-    k3: float = 0.8667
-    k4: float = 10.5
-    k5: float = 5.5
-    sign_policy: str = "fixed"
-    sgn_width: float = 0.05      # tanh width w replacing sgn(S3) (`reaching_law`)
-    lean_reference: str = "none"   # theta*: "none" (paper, 0) or "filtered" (ours)
-    tilt_max: float = 0.1          # lean limit of the lean reference [rad]
-    filter_omega: float = 10.0     # its command-filter bandwidth [rad/s]
-    nb_accel: str = "difference"   # in-neighbours' accelerations (`lean.neighbour_accel`)
-    nb_accel_tau: float = 0.0      # low-pass time constant of ``filtered`` [s]
+    k1: float = setting("k1 in S1 = k1 e1 + e2, eq. (24)", "1/s", 2.0)
+    k2: float = setting("k2 in S2 = k2 e3 + S1, eq. (25)", "rad/(m s)", 0.3467)
+    k3: float = setting("k3 in S3 = k3 e4 + S2, eq. (26)", "rad/m", 0.8667)
+    k4: float = setting("k4 of the reaching law -(k4 S3 + k5 sgn S3), eq. (30)", "1/s", 10.5)
+    k5: float = setting("k5 of the reaching law, eq. (30)", "rad/s^2", 5.5)
+    sign_policy: str = setting(
+        "signs of k2, k3: fixed (default) or switching (the paper's literal rule)", "", "fixed")
+    sgn_width: float = setting(
+        "width w of tanh(S3 / w) replacing sgn(S3) in eq. (30)", "rad/s", 0.05)
+    lean_reference: str = setting(
+        "theta*: none (the paper's theta* = 0) or filtered (ours: the lean the reference "
+        "acceleration needs, command-filtered, docs/design.md)", "", "none")
+    tilt_max: float = setting("lean limit of the filtered lean reference", "rad", 0.1)
+    filter_omega: float = setting(
+        "bandwidth of the lean reference's command filter", "rad/s", 10.0)
+    nb_accel: str = setting(
+        "neighbour accelerations: difference (of velocities), filtered (that difference "
+        "low-passed) or lean (from the neighbour's measured lean)", "", "difference")
+    nb_accel_tau: float = setting(
+        "time constant of the filtered difference; 0: the difference", "s", 0.0)
 
     def __post_init__(self) -> None:
         for name in ("k1", "k2", "k3", "k4", "k5", "sgn_width", "tilt_max", "filter_omega"):

@@ -113,6 +113,7 @@ from typing import Mapping, Optional, Union
 import numba
 import numpy as np
 
+from iasbrr_common.params import setting
 from iasbrr_common.validate import at_most, count
 
 __all__ = [
@@ -252,6 +253,9 @@ class OrfblsLayout:
 # ---------------------------------------------------------------------------
 # Configuration
 # ---------------------------------------------------------------------------
+RATE_UNIT = "[p]^2 s^2/rad^2, [p] the unit of the group's parameters"   # of every rate
+
+
 @dataclass(frozen=True)
 class LearningRates:
     """
@@ -261,13 +265,13 @@ class LearningRates:
     omits r_sigma and r_Wsub; we default all of them to 0.05.
     """
 
-    W_o: float = 0.05
-    W_sub: float = 0.05
-    W_out: float = 0.05
-    beta: float = 0.05
-    alpha: float = 0.05
-    c: float = 0.05
-    sigma: float = 0.05
+    W_o: float = setting("learning rate r of W_o in eq. (35)", RATE_UNIT, 0.05)
+    W_sub: float = setting("learning rate r of W_sub in eq. (35)", RATE_UNIT, 0.05)
+    W_out: float = setting("learning rate r of W_out in eq. (35)", RATE_UNIT, 0.05)
+    beta: float = setting("learning rate r of beta in eq. (35)", RATE_UNIT, 0.05)
+    alpha: float = setting("learning rate r of alpha in eq. (35)", RATE_UNIT, 0.05)
+    c: float = setting("learning rate r of c in eq. (35)", RATE_UNIT, 0.05)
+    sigma: float = setting("learning rate r of sigma in eq. (35)", RATE_UNIT, 0.05)
 
 
 _RATE_NAMES = tuple(f.name for f in fields(LearningRates))
@@ -299,23 +303,33 @@ class OrfblsConfig:
     its inputs by it before calling the ORFBLs.
     """
 
-    n_inputs: int = 4
-    n_subsystems: int = 5
-    n_rules: int = 3
-    n_enhancement: int = 5
-    consequent_order: int = 0
-    activation: str = "tanh"
+    n_inputs: int = setting("inputs of the network (e1..e4)", "-", 4)
+    n_subsystems: int = setting("fuzzy subsystems N1", "-", 5)
+    n_rules: int = setting("rules per subsystem", "-", 3)
+    n_enhancement: int = setting("enhancement nodes", "-", 5)
+    consequent_order: int = setting("TSK consequent order (0: constant, 1: linear)", "-", 0)
+    activation: str = setting("activation of the enhancement nodes (tanh or sigmoid)", "", "tanh")
     learning_rates: Union[LearningRates, Mapping[str, float]] = field(
         default_factory=LearningRates)
-    sigma_min: float = 0.05
-    leakage: float = 0.0
-    input_scale: Optional[tuple] = None
-    init_center_spread: float = 1.0
-    init_sigma: float = 1.0
-    init_weight_scale: float = 0.1
-    init_output_weight: float = 0.0      # W_o = w0 at the start (0: the output starts at 0)
-    init_alpha_scale: float = 0.0        # alpha ~ U(-a, a) at the start (0: alpha = 0)
-    adapt_limit: float = 0.0             # |S3| bound of the adaptation signal (0: none)
+    sigma_min: float = setting("floor of the Gaussian widths sigma", "scaled input units, -", 0.05)
+    leakage: float = setting(
+        "sigma-modification l in p' = r (S3 dxi/dp - l p); 0: eq. (35) exactly",
+        "rad^2/(s^3 [p]^2)", 0.0)
+    input_scale: Optional[tuple] = setting(
+        "divisors of the inputs [e1, e2, e3, e4]", "rad, rad/s, m, m/s", None)
+    init_center_spread: float = setting(
+        "initial centres c ~ U(-s, s)", "scaled input units, -", 1.0)
+    init_sigma: float = setting("initial widths sigma", "scaled input units, -", 1.0)
+    init_weight_scale: float = setting(
+        "initial W_sub, beta, W_out ~ U(-s, s)",
+        "the weights' units; the output xi_hat is in rad/s^2", 0.1)
+    init_output_weight: float = setting(
+        "initial value w0 of every W_o entry (0: the paper's zero start)", "rad/s^2", 0.0)
+    init_alpha_scale: float = setting(
+        "initial recurrent weights alpha ~ U(-a, a) (0: zero)", "-", 0.0)
+    adapt_limit: float = setting(
+        "bound L of the adaptation signal: the learner adapts with clip(S3, -L, L); 0: "
+        "unbounded, eq. (35)", "rad/s", 0.0)
 
     def __post_init__(self):
         for name in ("n_inputs", "n_subsystems", "n_rules", "n_enhancement"):

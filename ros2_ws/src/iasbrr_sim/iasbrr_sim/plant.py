@@ -39,6 +39,8 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
+from iasbrr_common.params import setting
+
 from .model import (N_STATE, PLANE_X, STATE_OMEGA, STATE_THETA, STATE_V, RobotParams,
                     planar_accel, planar_bg)
 
@@ -55,12 +57,12 @@ TARGET_BODY = 1
 class Friction:
     """Friction of the true plant (the nominal model has none)."""
 
-    b_m: float = 0.0    # motor viscous [N m s/rad]
-    b_k: float = 0.0    # ball-ground viscous [N m s/rad]
-    b_b: float = 0.0    # body viscous [N m s/rad]
-    c_m: float = 0.0    # motor Coulomb [N m]
-    c_k: float = 0.0    # ball-ground Coulomb [N m]
-    coulomb_eps: float = 1e-2   # smoothing rate [rad/s]
+    b_m: float = setting("motor viscous friction", "N m s/rad", 0.0)
+    b_k: float = setting("ball-ground viscous friction", "N m s/rad", 0.0)
+    b_b: float = setting("body viscous friction", "N m s/rad", 0.0)
+    c_m: float = setting("motor Coulomb friction", "N m", 0.0)
+    c_k: float = setting("ball-ground Coulomb friction", "N m", 0.0)
+    coulomb_eps: float = setting("rate that smooths the Coulomb sign", "rad/s", 1e-2)
 
 
 @dataclass(frozen=True)
@@ -84,12 +86,12 @@ class Uncertainty:
     ``UNCERTAINTY_JSON``, which travels as one JSON string per robot.
     """
 
-    body_mass: float = 0.0
-    ball_mass: float = 0.0
-    com_height: float = 0.0
-    body_inertia: float = 0.0
+    body_mass: float = setting("relative body-mass variation (0.15: +15 %)", "-", 0.0)
+    ball_mass: float = setting("relative ball-mass variation", "-", 0.0)
+    com_height: float = setting("relative COM-height variation", "-", 0.0)
+    body_inertia: float = setting("relative body-inertia variation", "-", 0.0)
     friction: Friction = field(default_factory=Friction)
-    gyro_momentum: float = 0.0      # h = J_f Omega [N m s]
+    gyro_momentum: float = setting("gyro flywheel momentum h = J_f Omega", "N m s", 0.0)
     disturbances: tuple[Disturbance, ...] = ()
 
 

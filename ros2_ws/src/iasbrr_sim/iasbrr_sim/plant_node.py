@@ -74,19 +74,7 @@ PARAMS = {
     "xi_weight": Param(float, 0.0, "weight w of the x row in the published lumped "
                                    "uncertainty xi = d_theta + w d_x (k3 s_ii for the IHSMC, "
                                    "0 for the BSMC) [rad/m]"),
-    **dataclass_params(Uncertainty, "uncertainty", "true plant", {
-        "body_mass": "relative body-mass variation (0.15: +15 %) [-]",
-        "ball_mass": "relative ball-mass variation [-]",
-        "com_height": "relative COM-height variation [-]",
-        "body_inertia": "relative body-inertia variation [-]",
-        "gyro_momentum": "gyro flywheel momentum h [N m s]",
-        "friction.b_m": "motor viscous friction [N m s/rad]",
-        "friction.b_k": "ball-ground viscous friction [N m s/rad]",
-        "friction.b_b": "body viscous friction [N m s/rad]",
-        "friction.c_m": "motor Coulomb friction [N m]",
-        "friction.c_k": "ball-ground Coulomb friction [N m]",
-        "friction.coulomb_eps": "rate that smooths the Coulomb sign [rad/s]"},
-        skip=UNCERTAINTY_JSON),
+    **dataclass_params(Uncertainty, "uncertainty", "true plant", skip=UNCERTAINTY_JSON),
 }
 
 

@@ -46,16 +46,7 @@ PARAMS = {
     "obstacles": Param(str, "[]", "JSON list of obstacles (fields of potential.Obstacle)"),
     "body_radius": Param(float, 0.25, "robot body radius drawn in the scene [m]"),
     "marker_period": Param(float, 0.05, "sim time between scene marker updates [s]"),
-    **dataclass_params(FieldConfig, "field", "potential field", {
-        "K_oa": "obstacle gain, eq. (39) [m^4]", "K_ca": "inter-robot gain, eq. (40) [m^4]",
-        "rho0_oa": "obstacle safe radius [m]", "rho0_ca": "inter-robot safe radius [m]",
-        "rho_min": "clearance floor [m]", "max_shift": "bound on each raw shift [m]",
-        "robot_radius": "robot body radius [m]",
-        "filter_omega": "natural frequency of the shift filter [rad/s]",
-        "max_rate": "bound on the filtered shift rate [m/s]",
-        "max_accel": "bound on the filtered shift acceleration [m/s^2]",
-        "strategy": "formation (shift the whole formation) or independent (each robot)",
-        "leader_margin": "added to the obstacle radii seen by the virtual leader [m]"}),
+    **dataclass_params(FieldConfig, "field", "potential field"),
 }
 
 

@@ -70,6 +70,7 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
+from iasbrr_common.params import setting
 from iasbrr_common.validate import at_most, checked_keys, non_negative, number, positive, vec2
 
 
@@ -588,18 +589,20 @@ class FieldConfig:
 
     """
 
-    K_oa: float = _gain_for(0.3, 0.3, 0.6)
-    K_ca: float = _gain_for(0.3, 0.15, 0.3)
-    rho0_oa: float = 0.6
-    rho0_ca: float = 0.3
-    rho_min: float = 0.05
-    max_shift: float = 1.5
-    robot_radius: float = 0.25
-    filter_omega: float = 1.5
-    max_rate: float = 0.4
-    max_accel: float = 0.3
-    strategy: str = "formation"
-    leader_margin: float = 0.0
+    K_oa: float = setting("obstacle gain, eq. (39)", "m^4", _gain_for(0.3, 0.3, 0.6))
+    K_ca: float = setting("inter-robot gain, eq. (40)", "m^4", _gain_for(0.3, 0.15, 0.3))
+    rho0_oa: float = setting("obstacle safe radius", "m", 0.6)
+    rho0_ca: float = setting("inter-robot safe radius", "m", 0.3)
+    rho_min: float = setting("clearance floor", "m", 0.05)
+    max_shift: float = setting("bound on each raw shift", "m", 1.5)
+    robot_radius: float = setting("robot body radius", "m", 0.25)
+    filter_omega: float = setting("natural frequency of the shift filter", "rad/s", 1.5)
+    max_rate: float = setting("bound on the filtered shift rate", "m/s", 0.4)
+    max_accel: float = setting("bound on the filtered shift acceleration", "m/s^2", 0.3)
+    strategy: str = setting(
+        "formation (shift the whole formation) or independent (each robot)", "", "formation")
+    leader_margin: float = setting(
+        "added to the obstacle radii seen by the virtual leader", "m", 0.0)
 
     def __post_init__(self) -> None:
         for key in ("K_oa", "K_ca", "rho0_oa", "rho0_ca", "rho_min", "max_shift", "robot_radius",
