@@ -53,7 +53,9 @@ def add_scenario_arguments(parser: argparse.ArgumentParser, out_help: str) -> No
                         help="print one JSON object (the metrics) on stdout and nothing else")
     parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
     parser.epilog = (f"shipped scenarios: {shipped} (in {scenario_dir()}; copy one to start "
-                     f"your own). controllers: {', '.join(CONTROLLERS)}.")
+                     f"your own). controllers: {', '.join(CONTROLLERS)}. Every scenario key "
+                     f"with its unit, default and limit: docs/scenario-reference.md, or "
+                     f"scripts/scenario_reference.py --grep KEY.")
 
 
 def scenario_from_args(args: argparse.Namespace) -> Scenario:

@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import math
 import re
-from dataclasses import dataclass, field as dataclass_field, fields
+from dataclasses import MISSING, dataclass, field as dataclass_field, fields
 from pathlib import Path
 from typing import Any
 
@@ -45,6 +45,7 @@ from iasbrr_control.laws import CONTROLLERS
 from iasbrr_control.learners import check_inputs
 from iasbrr_control.orfbls import LearningRates, OrfblsConfig
 from iasbrr_common.console import InputError
+from iasbrr_common.params import meaning, unit
 from iasbrr_common.validate import LIMITS, at_most, count
 from iasbrr_sim.model import PLANE_X, PLANE_Y, RobotParams, planar_bg, preset
 from iasbrr_sim.plant import TARGET_BALL, TARGET_BODY, Disturbance, Friction, Uncertainty
@@ -136,8 +137,28 @@ def shipped_scenarios() -> list[str]:
 
 # --------------------------------------------------------------------------- strict reading
 
+@dataclass(frozen=True)
+class KeyDoc:
+    """One scenario key as the loader reads it: what the scenario reference lists."""
+
+    key: str                      # dotted path; list entries as ``[]``, robot names as ``<robot>``
+    kind: str                     # number, integer, string, "list of 2 numbers", mapping, list
+    default: Any                  # ... (Ellipsis): required
+    meaning: str
+    unit: str = ""
+    limit: str = ""               # the `iasbrr_common.validate.LIMITS` entry that bounds it
+    choices: tuple[str, ...] = ()
+
+
 class _Node:
-    """A mapping being read, remembering its dotted path and which keys were used."""
+    """
+    A mapping being read, remembering its dotted path and which keys were used.
+
+    Each read says what the key means (``doc``: meaning, unit and optionally the LIMITS entry);
+    while ``trace`` is a list, every read is appended to it as a `KeyDoc` (`reference_keys`).
+    """
+
+    trace: list | None = None
 
     def __init__(self, data: Any, path: str) -> None:
         if not isinstance(data, dict):
@@ -148,8 +169,12 @@ class _Node:
     def key(self, name: str) -> str:
         return f"{self.path}.{name}" if self.path else name
 
-    def raw(self, name: str, default: Any = ..., required: bool = False) -> Any:
+    def raw(self, name: str, default: Any = ..., required: bool = False, doc: tuple = (),
+            kind: str = "any", choices: tuple[str, ...] = ()) -> Any:
         self.used.add(name)
+        if _Node.trace is not None and doc:
+            _Node.trace.append(KeyDoc(self.key(name), kind, ... if required else default, *doc,
+                                      choices=choices))
         if name in self.data:
             return self.data[name]
         if required or default is ...:
@@ -157,13 +182,14 @@ class _Node:
         return default
 
     def number(self, name: str, default: Any = ..., *, positive: bool = False,
-               nonneg: bool = False, integer: bool = False) -> float:
-        value = self.raw(name, default)
+               nonneg: bool = False, integer: bool = False, doc: tuple = ()) -> float:
+        value = self.raw(name, default, doc=doc, kind="integer" if integer else "number")
         return _number(value, self.key(name), positive=positive, nonneg=nonneg,
                        integer=integer)
 
-    def string(self, name: str, default: Any = ..., choices: tuple[str, ...] | None = None) -> str:
-        value = self.raw(name, default)
+    def string(self, name: str, default: Any = ..., choices: tuple[str, ...] | None = None,
+               doc: tuple = ()) -> str:
+        value = self.raw(name, default, doc=doc, kind="string", choices=choices or ())
         if not isinstance(value, str):
             raise ScenarioError(f"{self.key(name)}: expected a string, got {value!r}")
         if choices is not None and value not in choices:
@@ -171,17 +197,33 @@ class _Node:
                                 f"{', '.join(choices)}")
         return value
 
-    def child(self, name: str, default: Any = ...) -> "_Node":
-        return _Node(self.raw(name, default), self.key(name))
+    def child(self, name: str, default: Any = ..., doc: tuple = ()) -> "_Node":
+        return _Node(self.raw(name, default, doc=doc, kind="mapping"), self.key(name))
 
-    def vector(self, name: str, length: int, default: Any = ...) -> np.ndarray:
-        value = self.raw(name, default)
+    def vector(self, name: str, length: int, default: Any = ..., doc: tuple = ()) -> np.ndarray:
+        value = self.raw(name, default, doc=doc, kind=f"list of {length} numbers")
         return _vector(value, self.key(name), length)
 
     def finish(self) -> None:
         unknown = sorted(set(self.data) - self.used, key=str)
         if unknown:
             raise ScenarioError(f"{self.key(_key_text(unknown[0]))}: unknown key")
+
+
+def field_key(key: str, f: Any, default: Any = MISSING) -> KeyDoc:
+    """
+    Return the `KeyDoc` of a config dataclass field read at ``key`` (`params.setting`).
+
+    ``default`` is the loader's default when it is not the field's own.
+    """
+    kind = str(f.type)
+    kind = ("list of 2 numbers" if "tuple[float, float]" in kind else
+            "list of numbers" if "tuple" in kind else "integer" if kind == "int" else
+            "number" if "float" in kind else "string" if kind == "str" else kind)
+    default = f.default if default is MISSING else default
+    default = ... if default is MISSING else default
+    return KeyDoc(key, kind, list(default) if isinstance(default, tuple) else default,
+                  meaning(f), unit(f), f.metadata.get("limit", ""))
 
 
 def _key_text(key: Any) -> str:
@@ -238,6 +280,8 @@ def _dataclass_from(node: _Node, cls: type, skip: tuple[str, ...] = (), **extra:
     """Build a flat numeric/string dataclass from a node, keys named after its fields."""
     kwargs = dict(extra)
     for f in fields(cls):
+        if _Node.trace is not None and f.name not in skip:
+            _Node.trace.append(field_key(node.key(f.name), f, extra.get(f.name, f.default)))
         if f.name in skip or f.name not in node.data:
             continue
         value = node.raw(f.name)
@@ -269,20 +313,24 @@ def _prefixed(path: str, exc: Exception, names: list[str] = ()) -> str:
 
 def _plant(node: _Node,
            names: tuple[str, ...]) -> tuple[str, RobotParams, Uncertainty, np.ndarray]:
-    preset_name = node.string("preset", "kugle")
+    preset_name = node.string("preset", "kugle", doc=(
+        "nominal robot model (kugle or cmu): the plant's and the controller's", ""))
     try:
         nominal = preset(preset_name)
     except ValueError as exc:
         raise ScenarioError(str(exc)) from None
-    unc = node.child("uncertainty", {})
+    unc = node.child("uncertainty", {}, doc=("what the true plant has and the controller's "
+                                             "nominal model does not", ""))
     # Friction is a plain dataclass (the plant checks it only when building the true robot):
     # validate every coefficient here so a bad value names its key instead of failing later.
-    fnode = unc.child("friction", {})
+    fnode = unc.child("friction", {}, doc=("friction of the true plant", ""))
     friction = Friction(**{f.name: fnode.number(f.name, f.default, nonneg=True,
-                                                positive=f.name == "coulomb_eps")
+                                                positive=f.name == "coulomb_eps",
+                                                doc=(meaning(f), unit(f)))
                            for f in fields(Friction)})
     fnode.finish()
-    entries = unc.raw("disturbances", [])
+    entries = unc.raw("disturbances", [], kind="list",
+                      doc=("torque pulses on the true plant", "", "disturbances"))
     if not isinstance(entries, list):
         raise ScenarioError(f"{unc.key('disturbances')}: expected a list of disturbances, "
                             f"got {entries!r}")
@@ -291,27 +339,38 @@ def _plant(node: _Node,
     disturbances = []
     for k, d in enumerate(entries):
         dn = _Node(d, f"{unc.key('disturbances')}[{k}]")
-        robot = dn.string("robot")
+        robot = dn.string("robot", doc=("the robot it acts on", ""))
         if robot not in names:
             raise ScenarioError(f"{dn.key('robot')}: unknown robot {robot!r}")
         disturbances.append(Disturbance(
-            robot=names.index(robot), plane=PLANES[dn.string("plane", choices=tuple(PLANES))],
-            target=TARGETS[dn.string("target", "body", choices=tuple(TARGETS))],
-            start=dn.number("start", nonneg=True), duration=dn.number("duration", positive=True),
-            torque=dn.number("torque")))
+            robot=names.index(robot),
+            plane=PLANES[dn.string("plane", choices=tuple(PLANES), doc=("plane", ""))],
+            target=TARGETS[dn.string("target", "body", choices=tuple(TARGETS),
+                                     doc=("on the ball or the body", ""))],
+            start=dn.number("start", nonneg=True, doc=("start time", "s")),
+            duration=dn.number("duration", positive=True, doc=("duration", "s")),
+            torque=dn.number("torque", doc=("torque", "N m"))))
         dn.finish()
-    variations = {name: unc.number(name, 0.0) for name in
-                  ("body_mass", "ball_mass", "com_height", "body_inertia")}
+    described = {f.name: f for f in fields(Uncertainty)}
+    variations = {name: unc.number(name, 0.0, doc=(meaning(described[name]),
+                                                   unit(described[name])))
+                  for name in ("body_mass", "ball_mass", "com_height", "body_inertia")}
     for name, value in variations.items():
         if value <= -1.0:
             raise ScenarioError(f"{unc.key(name)}: a relative variation must be > -1 "
                                 f"(the quantity would vanish), got {value!r}")
-    uncertainty = Uncertainty(friction=friction, gyro_momentum=unc.number("gyro_momentum", 0.0),
+    gyro = unc.number("gyro_momentum", 0.0, doc=(meaning(described["gyro_momentum"]),
+                                                 unit(described["gyro_momentum"])))
+    uncertainty = Uncertainty(friction=friction, gyro_momentum=gyro,
                               disturbances=tuple(disturbances), **variations)
     unc.finish()
-    noise = node.child("sensor_noise", {})
-    sensor_noise = np.array([noise.number(k, 0.0, nonneg=True)
-                             for k in ("x", "theta", "v", "omega")])
+    noise = node.child("sensor_noise", {}, doc=("standard deviations of the seeded Gaussian "
+                                                "noise on every measured state", ""))
+    sensor_noise = np.array([noise.number(k, 0.0, nonneg=True, doc=(f"std of {what}", u))
+                             for k, what, u in (("x", "the position", "m"),
+                                                ("theta", "the tilt", "rad"),
+                                                ("v", "the velocity", "m/s"),
+                                                ("omega", "the tilt rate", "rad/s"))])
     noise.finish()
     node.finish()
     return preset_name, nominal, uncertainty, sensor_noise
@@ -324,16 +383,18 @@ def _robots(entries: Any) -> tuple[tuple[str, ...], np.ndarray]:
     names, states = [], []
     for k, entry in enumerate(entries):
         node = _Node(entry, f"robots[{k}]")
-        name = _name(node.raw("name"), node.key("name"))
+        name = _name(node.raw("name", doc=("robot name: a ROS name, also its namespace", "",
+                                           "name_chars"), kind="string"), node.key("name"))
         if name in names:
             raise ScenarioError(f"{node.key('name')}: duplicate robot name {name!r}")
         names.append(name)
-        init = node.child("initial", {})
+        init = node.child("initial", {}, doc=("initial state at t = 0", ""))
         state = np.zeros((2, 4))
-        state[:, 0] = init.vector("position", 2)
-        state[:, 1] = init.vector("tilt", 2, [0.0, 0.0])
-        state[:, 2] = init.vector("velocity", 2, [0.0, 0.0])
-        state[:, 3] = init.vector("tilt_rate", 2, [0.0, 0.0])
+        state[:, 0] = init.vector("position", 2, doc=("ball position [x, y]", "m"))
+        state[:, 1] = init.vector("tilt", 2, [0.0, 0.0],
+                                  doc=("tilt [theta_x, theta_y], > 0 toward +x / +y", "rad"))
+        state[:, 2] = init.vector("velocity", 2, [0.0, 0.0], doc=("ball velocity", "m/s"))
+        state[:, 3] = init.vector("tilt_rate", 2, [0.0, 0.0], doc=("tilt rate", "rad/s"))
         init.finish()
         node.finish()
         states.append(state)
@@ -341,25 +402,37 @@ def _robots(entries: Any) -> tuple[tuple[str, ...], np.ndarray]:
 
 
 def _formation(node: _Node, names: tuple[str, ...]) -> np.ndarray:
-    kind = node.string("shape", "triangle", choices=("triangle", "offsets"))
+    kind = node.string("shape", "triangle", choices=("triangle", "offsets"),
+                       doc=("triangle: the triangular lattice of `side`; offsets: the table "
+                            "`offsets`", ""))
     if kind == "triangle":
-        offsets = triangle_offsets(len(names), side=node.number("side", 1.0, positive=True),
-                                   heading=node.number("heading", 0.0))
+        side = node.number("side", 1.0, positive=True, doc=("lattice spacing (shape "
+                                                            "triangle)", "m"))
+        heading = node.number("heading", 0.0, doc=("rotation of the pattern, counter-clockwise "
+                                                   "from +x (shape triangle)", "rad"))
+        offsets = triangle_offsets(len(names), side=side, heading=heading)
     else:
-        table = node.child("offsets")
-        offsets = np.array([table.vector(name, 2) for name in names])
+        table = node.child("offsets", doc=("offset f_i of every robot by name (shape "
+                                           "offsets)", ""))
+        offsets = np.array([table.vector(name, 2, doc=("formation offset f_i of that robot "
+                                                       "from the leader", "m"))
+                            for name in names])
         table.finish()
     node.finish()
     return np.asarray(offsets, dtype=float)
 
 
 def _graph(node: _Node, names: tuple[str, ...]) -> CommunicationGraph:
-    edges = node.raw("edges", [])
+    edges = node.raw("edges", [], doc=("communication edges [source, target] or [source, "
+                                       "target, weight]: target receives from source "
+                                       "(a_ij > 0), weight 1 if left out", "-"), kind="list")
     if not isinstance(edges, list) or not all(isinstance(e, list) and len(e) in (2, 3)
                                               for e in edges):
         raise ScenarioError("graph.edges: expected a list of [source, target] or "
                             "[source, target, weight]")
-    pinned = node.raw("pinned")
+    pinned = node.raw("pinned", doc=("robots that receive the leader's reference: a list of "
+                                     "names (b_i = 1) or a mapping name: b_i", "-"),
+                      kind="list or mapping")
     if not isinstance(pinned, (list, dict)):
         raise ScenarioError("graph.pinned: expected a list of robot names or a mapping "
                             "name: weight")
@@ -400,24 +473,33 @@ def _with_settings(node: _Node, name: str) -> None:
 
 
 def _controller(node: _Node) -> ControllerConfig:
-    name = node.string("name", "orfbls_ihsmc", choices=tuple(CONTROLLERS))
+    name = node.string("name", "orfbls_ihsmc", choices=tuple(CONTROLLERS),
+                       doc=("control law and estimator (a variant imposes its settings over "
+                            "the sections below)", ""))
     _with_settings(node, name)
-    solve = node.string("solve", "distributed", choices=SOLVE_FORMS)
+    solve = node.string("solve", "distributed", choices=SOLVE_FORMS,
+                        doc=("distributed (each robot from its neighbours) or centralised "
+                             "(the stacked solve of eqs. (29)-(31), in process, IHSMC laws)",
+                             ""))
     if solve == "centralised" and CONTROLLERS[name].law != "ihsmc":
         raise ScenarioError(f"controller.solve: the centralised solve exists for the IHSMC laws "
                             f"only; {name} is distributed")
-    gains = _dataclass_from(node.child("gains", {}), IhsmcGains)
+    gains = _dataclass_from(node.child("gains", {}, doc=("gains of the IHSMC laws", "")),
+                            IhsmcGains)
     if solve == "centralised" and (gains.lean_reference != "none"
                                    or gains.nb_accel != "difference"):
         raise ScenarioError("controller.gains.lean_reference: the centralised solve has no lean "
                             "reference or neighbour-acceleration options (distributed only)")
-    onode = node.child("orfbls", {})
-    rates = _dataclass_from(onode.child("learning_rates", {}), LearningRates)
+    onode = node.child("orfbls", {}, doc=("the ORFBLs estimator", ""))
+    rates = _dataclass_from(onode.child("learning_rates", {},
+                                        doc=("learning rates r of eq. (35)", "")), LearningRates)
     orfbls = _dataclass_from(onode, OrfblsConfig, skip=("learning_rates",),
                              learning_rates=rates)
-    bsmc = _dataclass_from(node.child("bsmc", {}), BsmcGains)
-    bnode = node.child("bls", {})
-    bls_rates = _dataclass_from(bnode.child("learning_rates", {}), BlsRates)
+    bsmc = _dataclass_from(node.child("bsmc", {}, doc=("gains of the backstepping SMC laws", "")),
+                           BsmcGains)
+    bnode = node.child("bls", {}, doc=("the BLS and ORBLS estimators", ""))
+    bls_rates = _dataclass_from(bnode.child("learning_rates", {},
+                                            doc=("learning rates of the BLS", "")), BlsRates)
     bls = _dataclass_from(bnode, BlsConfig, skip=("learning_rates",), learning_rates=bls_rates)
     try:
         check_inputs(orfbls, bls)
@@ -430,12 +512,13 @@ def _controller(node: _Node) -> ControllerConfig:
 
 def _obstacles(node: _Node, formation_radius: float,
                robot_radius: float) -> tuple[FieldConfig | None, tuple]:
-    entries = node.raw("list", [])
+    entries = node.raw("list", [], doc=("the obstacles, each a mapping of the obstacles.list[] "
+                                        "keys", "", "obstacles"), kind="list")
     try:
         obstacles = tuple(obstacles_from_list(entries, where="obstacles.list"))
     except (ValueError, TypeError) as exc:
         raise ScenarioError(str(exc)) from None
-    field_node = node.child("field", {})
+    field_node = node.child("field", {}, doc=("the potential field, eqs. (39)-(42)", ""))
     field_cfg = _dataclass_from(field_node, FieldConfig, skip=("leader_margin",),
                                 leader_margin=formation_radius, robot_radius=robot_radius)
     node.finish()
@@ -509,40 +592,61 @@ def parse_scenario(data: Any, name: str = "scenario") -> Scenario:
     """Validate a scenario given as plain data (what ``yaml.safe_load`` returns)."""
     _check_size(data)
     root = _Node(data, "")
-    version = root.number("fileversion", integer=True)
+    version = root.number("fileversion", integer=True,
+                          doc=(f"version of the scenario format: {FILEVERSION}", "-"))
     if version != FILEVERSION:
         raise ScenarioError(f"fileversion: this version reads fileversion {FILEVERSION}, "
                             f"got {version}")
-    names, initial = _robots(root.raw("robots"))
-    nominal_name, nominal, uncertainty, noise = _plant(root.child("plant", {}), names)
-    offsets = _formation(root.child("formation", {}), names)
-    graph = _graph(root.child("graph"), names)
+    names, initial = _robots(root.raw("robots", doc=("the team, in index order", "",
+                                                     "robots"), kind="list"))
+    nominal_name, nominal, uncertainty, noise = _plant(
+        root.child("plant", {}, doc=("the robots' model and what the controller does not know",
+                                     "")), names)
+    offsets = _formation(
+        root.child("formation", {}, doc=("the formation offsets f_i", "")), names)
+    graph = _graph(root.child("graph", doc=("the directed communication graph", "")), names)
     try:
-        trajectory = trajectory_from_dict(root.raw("trajectory"))
+        trajectory = trajectory_from_dict(root.raw("trajectory", doc=(
+            "the virtual leader's trajectory: `type` and that type's keys", ""), kind="mapping"))
     except (ValueError, TypeError) as exc:
         raise ScenarioError(_prefixed("trajectory", exc)) from None
-    controller = _controller(root.child("controller", {}))
+    controller = _controller(root.child("controller", {}, doc=(
+        "the control law, its gains and estimators", "")))
     radius = float(np.max(np.linalg.norm(offsets, axis=1)))
     if "obstacles" in root.data:
-        field_cfg, obstacles = _obstacles(root.child("obstacles"), radius, nominal.body_radius)
+        section = root.child("obstacles", None, doc=(
+            "obstacles and the potential field; no section: no field", ""))
+        field_cfg, obstacles = _obstacles(section, radius, nominal.body_radius)
     else:
         field_cfg, obstacles = None, ()
-    control_rate = root.number("control_rate", 1000.0, positive=True)
-    duration = root.number("duration", positive=True)
+    control_rate = root.number("control_rate", 1000.0, positive=True,
+                               doc=("control rate", "Hz", "control_rate"))
+    duration = root.number("duration", positive=True,
+                           doc=("simulated time; at most LIMITS steps control periods", "s",
+                                "duration"))
     _checked(at_most, control_rate, "control_rate", "control_rate", f"{control_rate:g} Hz")
     _checked(at_most, duration, "duration", "duration", f"{duration:g} s")
     if duration * control_rate < 1:
         raise ScenarioError("duration: shorter than one control period")
     _checked(at_most, round(duration * control_rate), "duration", "steps",
              f"{duration:g} s at {control_rate:g} Hz, {round(duration * control_rate)} periods,")
-    substeps = root.number("plant_substeps", 2, positive=True, integer=True)
+    substeps = root.number("plant_substeps", 2, positive=True, integer=True,
+                           doc=("RK4 sub-steps of the plant per control period", "-",
+                                "substeps"))
     _checked(count, substeps, "plant_substeps", "substeps")
-    seed = root.number("seed", 0, nonneg=True, integer=True)
+    seed = root.number("seed", 0, nonneg=True, integer=True,
+                       doc=("seed of the sensor noise, message loss and learner weights", "-",
+                            "seed"))
     _checked(count, seed, "seed", "seed", minimum=0)
     scenario = Scenario(
-        name=root.string("name", name), seed=seed, duration=duration,
+        name=root.string("name", name, doc=(
+            "name of the run (default: the file's name)", "")),
+        seed=seed, duration=duration,
         control_rate=control_rate, plant_substeps=substeps,
-        fall_limit=root.number("fall_limit", 0.5, positive=True), robot_names=names,
+        fall_limit=root.number("fall_limit", 0.5, positive=True,
+                               doc=("|tilt| that counts as a fall and stops the run, < pi/2",
+                                    "rad")),
+        robot_names=names,
         initial_states=initial, offsets=offsets, graph=graph, trajectory=trajectory,
         nominal_name=nominal_name, nominal=nominal, uncertainty=uncertainty, sensor_noise=noise,
         controller=controller, field=field_cfg, obstacles=obstacles,

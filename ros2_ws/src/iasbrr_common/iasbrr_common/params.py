@@ -37,14 +37,17 @@ __all__ = ["setting", "meaning", "unit", "describe", "field_docs", "flatten", "b
            "dataclass_kinds", "to_json", "from_json"]
 
 
-def setting(meaning: str, unit: str = "", default: Any = dataclasses.MISSING) -> Any:
+def setting(meaning: str, unit: str = "", default: Any = dataclasses.MISSING, *,
+            limit: str = "") -> Any:
     """
     Return a dataclass field with its meaning and SI unit (``""``: a name or a choice; ``"-"``).
 
     The one place a configuration setting is described: ``k1: float = setting("k1 in S1 =
-    k1 e1 + e2, eq. (24)", "1/s", 2.0)``. Without ``default`` the field is required.
+    k1 e1 + e2, eq. (24)", "1/s", 2.0)``. Without ``default`` the field is required; ``limit``
+    names the `validate.LIMITS` entry the value is checked against.
     """
-    return dataclasses.field(default=default, metadata={"meaning": meaning, "unit": unit})
+    return dataclasses.field(default=default, metadata={"meaning": meaning, "unit": unit,
+                                                        "limit": limit})
 
 
 def meaning(f: dataclasses.Field) -> str:

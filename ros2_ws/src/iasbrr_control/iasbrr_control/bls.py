@@ -83,10 +83,10 @@ _RATE_NAMES = tuple(f.name for f in fields(BlsRates))
 class BlsConfig:
     """One BLS/ORBLS instance. ``recurrent`` is set by the controller (ORBLS or BLS), not here."""
 
-    n_inputs: int = setting("inputs of the network (e1..e4)", "-", 4)
-    n_groups: int = setting("feature-node groups", "-", 5)
-    n_nodes: int = setting("feature nodes per group", "-", 3)
-    n_enhancement: int = setting("enhancement nodes", "-", 5)
+    n_inputs: int = setting("inputs of the network (e1..e4)", "-", 4, limit="learner_dim")
+    n_groups: int = setting("feature-node groups", "-", 5, limit="learner_dim")
+    n_nodes: int = setting("feature nodes per group", "-", 3, limit="learner_dim")
+    n_enhancement: int = setting("enhancement nodes", "-", 5, limit="learner_dim")
     activation: str = setting("activation of the enhancement nodes (tanh or sigmoid)", "", "tanh")
     learning_rates: Union[BlsRates, Mapping[str, float]] = field(default_factory=BlsRates)
     leakage: float = setting(

@@ -303,10 +303,10 @@ class OrfblsConfig:
     its inputs by it before calling the ORFBLs.
     """
 
-    n_inputs: int = setting("inputs of the network (e1..e4)", "-", 4)
-    n_subsystems: int = setting("fuzzy subsystems N1", "-", 5)
-    n_rules: int = setting("rules per subsystem", "-", 3)
-    n_enhancement: int = setting("enhancement nodes", "-", 5)
+    n_inputs: int = setting("inputs of the network (e1..e4)", "-", 4, limit="learner_dim")
+    n_subsystems: int = setting("fuzzy subsystems N1", "-", 5, limit="learner_dim")
+    n_rules: int = setting("rules per subsystem", "-", 3, limit="learner_dim")
+    n_enhancement: int = setting("enhancement nodes", "-", 5, limit="learner_dim")
     consequent_order: int = setting("TSK consequent order (0: constant, 1: linear)", "-", 0)
     activation: str = setting("activation of the enhancement nodes (tanh or sigmoid)", "", "tanh")
     learning_rates: Union[LearningRates, Mapping[str, float]] = field(

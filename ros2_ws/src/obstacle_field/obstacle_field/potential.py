@@ -433,14 +433,19 @@ class Obstacle:
 
     """
 
-    name: str
-    position: tuple[float, float]
-    radius: float
-    velocity: tuple[float, float] = (0.0, 0.0)
-    motion: str = "static"
-    circle_center: tuple[float, float] | None = None
-    circle_radius: float | None = None
-    angular_speed: float | None = None
+    name: str = setting("unique name (default obstacle_<k>)", "")
+    position: tuple[float, float] = setting("centre at t = 0", "m")
+    radius: float = setting("radius (0: a point)", "m")
+    velocity: tuple[float, float] = setting("constant velocity of a linear motion", "m/s",
+                                            (0.0, 0.0))
+    motion: str = setting("motion model: static, linear or circle", "", "static")
+    circle_center: tuple[float, float] | None = setting(
+        "centre of the circular path (required for circle)", "m", None)
+    circle_radius: float | None = setting(
+        "radius of the circular path; unset: |position - circle_center|", "m", None)
+    angular_speed: float | None = setting(
+        "angular speed of the circular path, > 0 counter-clockwise (required for circle)",
+        "rad/s", None)
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name:
