@@ -633,15 +633,8 @@ def _stop(procs) -> None:
             proc.wait()
 
 
-def _terminate(signum, frame):
+def _terminate(signum, _frame):
     raise SystemExit(143)
-
-
-def _spread(values: list[float], fmt: str) -> str:
-    med = statistics.median(values)
-    if len(values) == 1:
-        return format(med, fmt)
-    return f"{format(med, fmt)} [{format(min(values), fmt)}-{format(max(values), fmt)}]"
 
 
 def main() -> None:

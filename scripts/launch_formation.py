@@ -41,7 +41,7 @@ from iasbrr_bringup.inprocess import summary
 from iasbrr_bringup.scenario import ScenarioError
 
 
-def _terminate(signum, frame):
+def _terminate(signum, _frame):
     raise SystemExit(143)
 
 

@@ -48,7 +48,7 @@ def _resolve_bag(path: str) -> str:
     return path
 
 
-def _on_sigterm(signum, frame):
+def _on_sigterm(signum, _frame):
     raise SystemExit(143)
 
 

@@ -703,7 +703,7 @@ def test_bsmc_and_bls_sections_are_read():
                 "input_scale": [0.1, 0.5, 1.0, 1.0], "learning_rates": {"W_o": 2.0}},
     }
     c = parse_scenario(data).controller
-    assert c.law == "bsmc" and c.learns
+    assert c.law == "bsmc" and CONTROLLERS[c.name].learner != "none"
     assert c.bsmc == BsmcGains(c1=0.4, c3=12.0, tilt_max=0.08, filter_omega=12.0)
     assert c.bls == BlsConfig(n_groups=4, n_nodes=2, activation="sigmoid", leakage=0.01,
                               input_scale=(0.1, 0.5, 1.0, 1.0),

@@ -230,7 +230,8 @@ def test_friction_gyro_noise_pulses_and_switching_cases():
     assert len(pulses) == 3 and {d.robot for d in pulses} == {0, 1, 2}
     assert all(d.start + d.duration < base.duration for d in pulses)
     sw = cases.build_case("sign_switching", "p2p", "orfbls_ihsmc")
-    assert sw.controller.gains.sign_policy == "switching" and sw.controller.learns
+    assert sw.controller.gains.sign_policy == "switching"
+    assert CONTROLLERS[sw.controller.name].learner != "none"
     for name in cases.controllers():
         case = cases.build_case("sign_switching", "p2p", name)
         assert (case is None) == (not cases.uses_ihsmc_gains(name))

@@ -22,7 +22,6 @@ def test_ticks_follow_clock_while_it_arrives():
     assert c.on_clock(1, 10.005) == 1
     assert c.on_clock(1, 10.006) is None            # duplicate
     assert c.on_clock(4, 10.02) == 4                # skipped ticks are skipped, not replayed
-    assert c.holdover_ticks == 0
 
 
 def test_holdover_keeps_time_and_never_goes_back():
@@ -33,7 +32,6 @@ def test_holdover_keeps_time_and_never_goes_back():
     assert c.on_timer(1.052) is None                # same period
     assert c.on_timer(1.0551) == 111
     assert c.on_timer(4.0) == 700                   # 3 s later, on the local clock
-    assert c.holdover_ticks == 3
     # The link returns with a leader far behind: ignored, the local count goes on.
     assert c.on_clock(600, 4.001) is None
     assert c.on_timer(4.0052) == 701                # still extrapolating from the old anchor
@@ -42,7 +40,6 @@ def test_holdover_keeps_time_and_never_goes_back():
     assert c.on_timer(4.03) is None                 # fresh anchor: no local ticks
     assert c.on_clock(701, 4.011) is None           # not ahead yet
     assert c.on_clock(702, 4.016) == 702            # /clock drives again
-    assert c.holdover_ticks == 4
 
 
 def test_tick_clock_rejects_bad_settings():

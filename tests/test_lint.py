@@ -117,3 +117,15 @@ def header_failure(path: str) -> str | None:
 def test_copyright(pkg):
     failures = [f for f in map(header_failure, package_files(pkg)) if f]
     check(pkg, 'copyright', failures)
+
+
+def test_no_dead_code():
+    """vulture finds no definition the packages and scripts do not use, but the reviewed ones.
+
+    The whitelist says why each entry stays; everything else that only tests use belongs in
+    tests/, and what nobody uses goes.
+    """
+    proc = subprocess.run([sys.executable, '-m', 'vulture', 'ros2_ws/src', 'scripts',
+                           'tests/vulture_whitelist.py'],
+                          cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, f'unused code (vulture):\n{proc.stdout}{proc.stderr}'

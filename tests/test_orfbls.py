@@ -10,6 +10,7 @@ from _infra import assert_gradient_matches_central_differences
 from _orfbls_ref import Orfbls, adaptation, orfbls_output
 from iasbrr_control.bundles import Adaptation
 from iasbrr_control.orfbls import (
+    ACTIVATIONS,
     LearningRates,
     OrfblsConfig,
     OrfblsLayout,
@@ -439,4 +440,4 @@ def test_config_defaults():
     assert cfg.input_scale == (1.0, 1.0, 1.0, 1.0)
     assert OrfblsConfig(n_inputs=2, input_scale=[2, 3]).input_scale == (2.0, 3.0)
     assert cfg.learning_rates == LearningRates()
-    assert cfg.activation_code == 0 and cfg.sigma_min == 0.05 and cfg.leakage == 0.0
+    assert ACTIVATIONS[cfg.activation] == 0 and cfg.sigma_min == 0.05 and cfg.leakage == 0.0

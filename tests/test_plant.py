@@ -163,14 +163,14 @@ def _drive():
 
 def test_pure_T_y_moves_the_ball_along_plus_x():
     drive, robot = _drive()
-    T = drive.ball_torque([1.0, 0.0])
+    T = drive.ball_from_planar @ np.asarray([1.0, 0.0])
     assert T[1] > 0 and abs(T[0]) < 1e-12 and abs(T[2]) < 1e-12
     # a ball spinning about +y with no slip rolls toward +x: v = omega x (r z)
     omega = np.array([0.0, 1.0, 0.0])
     v = np.cross(omega, [0.0, 0.0, robot.planes[0].r_k])
     assert v[0] > 0 and abs(v[1]) < 1e-12
     # and a positive planar u_y moves the ball toward +y
-    T = drive.ball_torque([0.0, 1.0])
+    T = drive.ball_from_planar @ np.asarray([0.0, 1.0])
     assert np.cross(T, [0.0, 0.0, 1.0])[1] > 0
 
 
@@ -179,11 +179,11 @@ def test_motor_map_inverts_and_balances_power():
     rng = np.random.default_rng(3)
     for _ in range(10):
         u = rng.normal(size=2)
-        tau = drive.motor_torques(u)
-        assert_allclose(drive.W @ tau, drive.ball_torque(u), atol=1e-12)
+        tau = drive.planar_to_motor @ np.asarray(u)
+        assert_allclose(drive.W @ tau, drive.ball_from_planar @ np.asarray(u), atol=1e-12)
         omega = rng.normal(size=3)
-        assert tau @ drive.wheel_speeds(omega) == pytest.approx(drive.W @ tau @ omega)
-    assert abs(drive.motor_torques([1.0, 0.0]).sum()) < 1e-12       # no yaw torque
+        assert tau @ (drive.W.T @ omega) == pytest.approx(drive.W @ tau @ omega)
+    assert abs((drive.planar_to_motor @ np.asarray([1.0, 0.0])).sum()) < 1e-12       # no yaw torque
 
 
 def test_saturation_keeps_direction_and_limits_every_motor():
@@ -194,7 +194,7 @@ def test_saturation_keeps_direction_and_limits_every_motor():
     assert scale < 1.0
     assert np.abs(motors).max() == pytest.approx(robot.tau_max)
     assert_allclose(u, scale * np.array([3.0, -2.0]))
-    assert_allclose(motors, drive.motor_torques(u))
+    assert_allclose(motors, drive.planar_to_motor @ np.asarray(u))
     small = np.array([0.1, 0.05])
     assert saturate_planar(small, drive.planar_to_motor, robot.tau_max, motors) == 1.0
     assert_allclose(small, [0.1, 0.05])

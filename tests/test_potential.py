@@ -16,7 +16,6 @@ from obstacle_field.potential import (
     field_step,
     filter_step,
     obstacles_from_list,
-    pack_obstacles,
     repulsive_shift,
     robot_robot_shift,
 )
@@ -271,7 +270,7 @@ def test_default_gains_give_design_shift():
     cfg = FieldConfig()
     shift, _ = shift_at([0.3, 0.0], np.zeros((1, 2)), np.array([0.0]), cfg.K_oa, cfg.rho0_oa, cfg.rho_min)
     assert shift[0] == pytest.approx(0.3, rel=1e-12)
-    assert cfg.ca_free_spacing == pytest.approx(0.8)
+    assert 2.0 * cfg.robot_radius + cfg.rho0_ca == pytest.approx(0.8)   # no repulsion beyond
 
 
 def test_formation_passes_obstacle_with_clearance():
@@ -317,9 +316,8 @@ def test_obstacle_motion():
         vec = obstacle.positions(t)
         for k, tk in enumerate(t):
             np.testing.assert_array_equal(obstacle.positions(float(tk)), vec[k])
-    centres, radii = pack_obstacles((static, linear), 1.0)
+    centres = np.array([o.positions(1.0) for o in (static, linear)])
     np.testing.assert_allclose(centres, [[1.0, 2.0], [1.5, 1.0]])
-    np.testing.assert_array_equal(radii, [0.3, 0.3])
 
 
 def test_obstacles_from_list():

@@ -269,7 +269,7 @@ def test_file_scenario_takes_its_name_from_the_file(tmp_path):
 def test_overrides_merge_into_sections():
     base = load_scenario("p2p")
     sc = load_scenario("p2p", {"controller": {"name": "ihsmc"}, "duration": 2.5})
-    assert sc.controller.name == "ihsmc" and not sc.controller.learns
+    assert sc.controller.name == "ihsmc" and CONTROLLERS["ihsmc"].learner == "none"
     assert sc.controller.gains == base.controller.gains          # merged, not replaced
     assert sc.controller.solve == base.controller.solve
     assert sc.controller.orfbls == base.controller.orfbls

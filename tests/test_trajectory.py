@@ -11,7 +11,6 @@ from formation_leader.trajectory import (
     PointToPoint,
     Stationary,
     formation_radius,
-    offsets_from_dict,
     triangle_offsets,
     trajectory_from_dict,
 )
@@ -88,7 +87,6 @@ def test_p2p_starts_and_ends_at_rest_exactly():
         x, v, a = traj.sample(t)
         assert tuple(x) == where
         assert np.all(v == 0.0) and np.all(a == 0.0)
-    assert traj.duration_hint == 5.0
 
 
 def test_line_cruise():
@@ -194,30 +192,3 @@ def test_lattice_offsets_many(n):
     if n > 1:
         d = np.linalg.norm(f[:, None] - f[None], axis=2)[~np.eye(n, dtype=bool)]
         assert d.min() >= 0.9 * 0.8
-
-
-def test_offsets_from_dict():
-    names = ["a", "b", "c"]
-    np.testing.assert_array_equal(offsets_from_dict({"type": "triangle", "side": 2.0}, names), triangle_offsets(3, 2.0))
-    f = offsets_from_dict({"type": "explicit", "offsets": {"a": [0, 1], "b": [1, 0], "c": [-1, 0]}}, names)
-    np.testing.assert_array_equal(f, [[0, 1], [1, 0], [-1, 0]])
-
-
-@pytest.mark.parametrize(
-    "d, match",
-    [
-        ({"side": 1.0}, r"^formation\.type: missing"),
-        ({"type": "hexagon"}, r"^formation\.type: unknown"),
-        ({"type": "triangle", "side": 0.0}, r"^formation\.side: must be > 0"),
-        ({"type": "triangle", "size": 1.0}, r"^formation\.size: unknown key"),
-        ({"type": "explicit"}, r"^formation\.offsets: missing"),
-        ({"type": "explicit", "offsets": {"a": [0, 1], "b": [1, 0]}}, r"^formation\.offsets\.c: missing"),
-        ({"type": "explicit", "offsets": {"a": [0, 1], "b": [1, 0], "c": [0, 0], "d": [1, 1]}},
-         r"^formation\.offsets\.d: unknown key"),
-        ({"type": "explicit", "offsets": {"a": [0, 1], "b": [1, 0], "c": [0, None]}},
-         r"^formation\.offsets\.c\[1\]: expected a number"),
-    ],
-)
-def test_offsets_from_dict_refusals(d, match):
-    with pytest.raises(ValueError, match=match):
-        offsets_from_dict(d, ["a", "b", "c"])

@@ -18,8 +18,8 @@ Directed communication graph of the follower robots (paper Sec. II-B).
 This module is THE place where the graph convention of the project is
 defined; every other module must obtain A, L, B and S from here.
 
-Convention (see :data:`CONVENTION`)
------------------------------------
+Convention
+----------
 * Robots (followers) are indexed ``0 .. n-1`` and have unique names.
 * ``a_ij > 0`` iff follower ``i`` RECEIVES from follower ``j``: robot i's
   controller subscribes to robot j's state.  Row ``i`` of ``A`` therefore
@@ -63,11 +63,6 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 
 import numpy as np
-
-CONVENTION = (
-    "a_ij > 0 iff follower i receives from follower j; d_i = sum_j a_ij (row sums); "
-    "L = D - A; b_i > 0 iff follower i receives the virtual leader; S = L + B"
-)
 
 #: Condition number of ``S`` above which it is treated as singular.
 MAX_CONDITION = 1.0e12

@@ -36,7 +36,7 @@ from __future__ import annotations
 
 import math
 from abc import ABC, abstractmethod
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import MISSING, dataclass, fields
 
 import numpy as np
@@ -121,17 +121,6 @@ class Trajectory(ABC):
 
         """
 
-    @property
-    @abstractmethod
-    def duration_hint(self) -> float:
-        """
-        Time [s] at which the reference reaches its steady regime.
-
-        A suggested minimum simulation length: end of the move (p2p), end of
-        the ramp (line), end of the ramp plus one revolution (circle), 0 for
-        a stationary reference.
-        """
-
 
 @dataclass(frozen=True)
 class PointToPoint(Trajectory):
@@ -172,10 +161,6 @@ class PointToPoint(Trajectory):
         v = _outer(ds / self.T, delta)
         a = _outer(dds / self.T**2, delta)
         return _finish(scalar, x, v, a)
-
-    @property
-    def duration_hint(self) -> float:
-        return self.t0 + self.T
 
 
 @dataclass(frozen=True)
@@ -218,10 +203,6 @@ class Line(Trajectory):
         integral, sigma, sigma_dot = _ramp(t, self.t0, self.ramp)
         x = np.asarray(self.start)[None, :] + _outer(integral, self.velocity)
         return _finish(scalar, x, _outer(sigma, self.velocity), _outer(sigma_dot, self.velocity))
-
-    @property
-    def duration_hint(self) -> float:
-        return self.t0 + self.ramp
 
 
 @dataclass(frozen=True)
@@ -283,10 +264,6 @@ class Circle(Trajectory):
         a = (r * phi_ddot)[:, None] * tangent - (r * phi_dot**2)[:, None] * radial
         return _finish(scalar, x, v, a)
 
-    @property
-    def duration_hint(self) -> float:
-        return self.t0 + self.ramp + 2.0 * math.pi / abs(self.angular_speed)
-
 
 @dataclass(frozen=True)
 class Stationary(Trajectory):
@@ -301,10 +278,6 @@ class Stationary(Trajectory):
         t, scalar = _times(t)
         x = np.broadcast_to(np.asarray(self.position), (t.size, 2)).copy()
         return _finish(scalar, x, np.zeros((t.size, 2)), np.zeros((t.size, 2)))
-
-    @property
-    def duration_hint(self) -> float:
-        return 0.0
 
 
 TRAJECTORY_TYPES: dict[str, type[Trajectory]] = {
@@ -414,50 +387,3 @@ def formation_radius(offsets: np.ndarray) -> float:
     """Largest offset norm ``max_i |f_i|`` [m] (the leader margin of the formation)."""
     offsets = np.asarray(offsets, dtype=np.float64)
     return float(np.max(np.hypot(offsets[:, 0], offsets[:, 1])))
-
-
-def offsets_from_dict(d: Mapping, names: Sequence[str], where: str = "formation") -> np.ndarray:
-    """
-    Return the formation offsets of a configuration mapping.
-
-    Parameters
-    ----------
-    d : mapping
-        ``{"type": "triangle", "side": 1.0, "heading": 0.0}`` (see
-        :func:`triangle_offsets`; ``side``/``heading`` optional) or
-        ``{"type": "explicit", "offsets": {name: [x, y], ...}}`` with exactly
-        one entry per robot.
-    names : sequence of str
-        Robot names in index order.
-    where : str
-        Prefix of the key names in error messages.
-
-    Returns
-    -------
-    numpy.ndarray, shape (n, 2)
-        Offsets ``f_i`` [m], row ``i`` for ``names[i]``.
-
-    Raises
-    ------
-    ValueError
-        Naming the offending key, e.g. ``"formation.offsets.robot_4: missing"``.
-
-    """
-    names = tuple(names)
-    if not isinstance(d, Mapping):
-        raise ValueError(f"{where}: expected a mapping, got {type(d).__name__}")
-    if "type" not in d:
-        raise ValueError(f"{where}.type: missing")
-    kind = d["type"]
-    if kind == "triangle":
-        checked_keys(d, ["type", "side", "heading"], [], where)
-        try:
-            return triangle_offsets(names, side=d.get("side", 1.0), heading=d.get("heading", 0.0))
-        except ValueError as exc:
-            raise ValueError(f"{where}.{exc}") from None
-    if kind == "explicit":
-        checked_keys(d, ["type", "offsets"], ["offsets"], where)
-        table = d["offsets"]
-        checked_keys(table, names, names, f"{where}.offsets")
-        return np.array([vec2(table[name], f"{where}.offsets.{name}") for name in names])
-    raise ValueError(f"{where}.type: unknown {kind!r} (allowed: triangle, explicit)")

@@ -43,9 +43,6 @@ from .scenario import Scenario
 
 __all__ = ["COMPOSABLE", "NodeSpec", "node_specs", "write_params_file"]
 
-PLANE_NAMES = ("x", "y")
-TARGET_NAMES = ("ball", "body")
-
 
 # Node name -> "module:class" (as rclcpp component plugins): the module is also the node's
 # own executable (``python -m``, ``ros2 run``), the class what a container makes.

@@ -80,10 +80,6 @@ class ControllerConfig:
     def law(self) -> str:
         return CONTROLLERS[self.name].law
 
-    @property
-    def learns(self) -> bool:
-        return CONTROLLERS[self.name].learner != "none"
-
 
 @dataclass(frozen=True)
 class Scenario:

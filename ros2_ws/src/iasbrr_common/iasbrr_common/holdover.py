@@ -50,7 +50,6 @@ class TickClock:
         self.dt, self.timeout = dt, timeout
         self.anchor: tuple[int, float] | None = None   # (period, wall time) of the last /clock
         self.last = -1                                 # last period ticked
-        self.holdover_ticks = 0
 
     def on_clock(self, k: int, now: float) -> int | None:
         """
@@ -79,7 +78,6 @@ class TickClock:
         if k <= self.last:
             return None
         self.last = k
-        self.holdover_ticks += 1
         return k
 
 

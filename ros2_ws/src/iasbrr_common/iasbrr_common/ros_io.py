@@ -645,7 +645,7 @@ def _note_signals() -> list[int]:
     """
     received: list[int] = []
     for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda signum, frame: received.append(signum))
+        signal.signal(sig, lambda signum, _frame: received.append(signum))
     return received
 
 

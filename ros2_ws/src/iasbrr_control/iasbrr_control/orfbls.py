@@ -386,10 +386,6 @@ class OrfblsConfig:
             raise ValueError(f"input_scale entries must be finite and > 0, got {scale!r}")
         object.__setattr__(self, "input_scale", scale)
 
-    @property
-    def activation_code(self) -> int:
-        return ACTIVATIONS[self.activation]
-
     def layout(self) -> OrfblsLayout:
         return OrfblsLayout(self.n_inputs, self.n_subsystems, self.n_rules,
                             self.n_enhancement, self.consequent_order)

@@ -617,12 +617,6 @@ class BagWriter:
             tmp.write_text(dump_metadata_yaml(meta))
             os.replace(tmp, self.folder / 'metadata.yaml')
 
-    def abort(self) -> None:
-        """Close the file without finalising (as if the process died); for tests/failures."""
-        with self._lock:
-            self.closed = True
-            self._sink.close()
-
     def _check_open(self) -> None:
         if self.failed is not None:
             raise BagWriteError(getattr(self.failed, 'errno', None) or errno.EIO,

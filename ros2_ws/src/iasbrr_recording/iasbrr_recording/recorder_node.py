@@ -442,7 +442,7 @@ def main(args=None) -> int:
     try:
         node = Recorder()
 
-        def on_signal(signum, frame):
+        def on_signal(signum, _frame):
             node.stop_requested.set()
 
         signal.signal(signal.SIGINT, on_signal)

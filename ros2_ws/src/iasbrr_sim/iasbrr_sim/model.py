@@ -50,7 +50,7 @@ The controller's nominal model is paper eq. (1), ``theta'' = b_theta u + g_theta
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, fields
 
 import numba
 import numpy as np
@@ -110,9 +110,6 @@ class PlanarParams:
     def as_array(self) -> np.ndarray:
         """Return the parameters in the ``P_*`` index layout used by the numba kernels."""
         return np.array([getattr(self, f.name) for f in fields(self)], dtype=np.float64)
-
-    def frictionless(self) -> "PlanarParams":
-        return replace(self, b_m=0.0, b_k=0.0, b_b=0.0, c_m=0.0, c_k=0.0)
 
 
 @dataclass(frozen=True)

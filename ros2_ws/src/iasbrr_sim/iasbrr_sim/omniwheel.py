@@ -65,18 +65,6 @@ class Omniwheels:
         plane = robot.planes[0]
         return cls(plane.r_k, plane.r_w, robot.alpha)
 
-    def ball_torque(self, u: np.ndarray) -> np.ndarray:
-        """Torque on the ball [N m] (body frame) for planar torques ``u = [u_x, u_y]``."""
-        return self.ball_from_planar @ np.asarray(u, dtype=float)
-
-    def motor_torques(self, u: np.ndarray) -> np.ndarray:
-        """Return the three motor torques [N m] that produce the planar torques ``u``."""
-        return self.planar_to_motor @ np.asarray(u, dtype=float)
-
-    def wheel_speeds(self, omega_ball: np.ndarray) -> np.ndarray:
-        """Wheel speeds [rad/s] for a ball angular velocity relative to the body [rad/s]."""
-        return self.W.T @ np.asarray(omega_ball, dtype=float)
-
 
 @numba.njit(cache=True)
 def saturate_planar(u, planar_to_motor, tau_max, motor_out):

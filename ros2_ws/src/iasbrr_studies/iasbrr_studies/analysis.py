@@ -89,7 +89,6 @@ __all__ = ["AnalysisError", "BagData", "load_bag", "find_bag", "run_result",
            "plot_errors", "plot_estimation", "write_report", "PLOTS"]
 
 JOINT_STATE = "sensor_msgs/msg/JointState"
-CLOCK_TYPE = "rosgraph_msgs/msg/Clock"
 _YAML_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)   # libyaml when available
 
 
@@ -183,21 +182,6 @@ class BagData:
     def motors(self) -> np.ndarray:
         """(K, n, 3) motor torques [N m]."""
         return self.cmd[:, :, 2:5]
-
-    def diag_series(self, name: str) -> np.ndarray:
-        """
-        Return a controller internal (``"S3"``, ``"xi_hat"``, ...) per plane x, y: (K, n, 2).
-
-        ``"V"`` gives (K, n).
-        """
-        if name == "V":
-            return self.diag[:, :, self.diag_labels.index("V")]
-        try:
-            idx = [self.diag_labels.index(f"{p}.{name}") for p in XY_NAMES]
-        except ValueError:
-            raise KeyError(f"no controller_state entry {name!r}; have {self.diag_labels}") \
-                from None
-        return self.diag[:, :, idx]
 
 
 def find_bag(path: str | os.PathLike) -> Path:

@@ -530,14 +530,6 @@ def obstacles_from_list(items, where: str = "obstacles") -> tuple[Obstacle, ...]
     return tuple(result)
 
 
-def pack_obstacles(obstacles: Sequence[Obstacle], t: float) -> tuple[np.ndarray, np.ndarray]:
-    """Centres (k, 2) [m] at scalar time ``t`` [s] and radii (k,) [m] for :func:`field_step`."""
-    centres = np.empty((len(obstacles), 2))
-    for k, obstacle in enumerate(obstacles):
-        centres[k] = obstacle.positions(float(t))
-    return centres, np.array([o.radius for o in obstacles], dtype=np.float64)
-
-
 # ----------------------------------------------------------------- config
 def _gain_for(shift: float, rho: float, rho0: float) -> float:
     """Gain K [m^4] giving a shift of ``shift`` [m] at clearance ``rho``."""
@@ -555,7 +547,8 @@ class FieldConfig:
     ``rho = rho0_oa/2``; inter-robot safe radius ``rho0_ca = 0.3`` m (with
     0.3 m shift at ``rho0_ca/2``) so that formations with spacing above
     ``2 robot_radius + rho0_ca = 0.8`` m (e.g. the 1 m triangle) do not push
-    themselves apart permanently (see :attr:`ca_free_spacing`).
+    themselves apart permanently (two robots do not repel beyond
+    ``2 robot_radius + rho0_ca``).
     ``max_shift = 1.5`` m: in the "formation" strategy the leader-level shift
     must reach about obstacle radius + robot radius + formation radius; with
     1.0 m a 1 m triangle driving at 0.3 m/s past a 0.3 m obstacle 0.15 m off
@@ -638,15 +631,6 @@ class FieldConfig:
     def strategy_code(self) -> int:
         """:data:`STRATEGY_FORMATION` or :data:`STRATEGY_INDEPENDENT`."""
         return STRATEGIES[self.strategy]
-
-    @property
-    def ca_free_spacing(self) -> float:
-        """
-        Centre distance [m] above which two robots do not repel.
-
-        It is ``2 robot_radius + rho0_ca``.
-        """
-        return 2.0 * self.robot_radius + self.rho0_ca
 
     def as_array(self) -> np.ndarray:
         """Parameter vector (float64, shape (N_PARAMS,)) in the ``P_*`` layout."""
