@@ -74,3 +74,74 @@ def test_comparison_error_panels_have_short_labels_that_do_not_collide(runs):
     fig = plot_task([run, run], "test")
     labels = [ax.yaxis.label for ax in fig.axes]
     assert not _overlaps(_boxes(fig, labels))
+
+
+def _saved_size_and_clipping(fig, dpi):
+    """(width, height) in px at ``dpi`` and the artists outside the canvas (legends, labels)."""
+    import io
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    fig.set_dpi(dpi)
+    canvas = FigureCanvasAgg(fig)
+    canvas.draw()
+    renderer = canvas.get_renderer()
+    width, height = canvas.get_width_height()
+    outside = []
+    legends = list(fig.legends) + [ax.get_legend() for ax in fig.axes if ax.get_legend()]
+    tight = fig.get_tightbbox(renderer).transformed(fig.dpi_scale_trans)   # to pixels
+    for name, box in [("tight bbox", tight)] + [(f"legend {i}", leg.get_window_extent(renderer))
+                                                 for i, leg in enumerate(legends)]:
+        if box.x0 < -1 or box.y0 < -1 or box.x1 > width + 1 or box.y1 > height + 1:
+            outside.append((name, box.bounds))
+    fig.savefig(io.BytesIO(), dpi=dpi)
+    return (width, height), outside, len(legends)
+
+
+def test_comparison_figure_is_a_readable_grid_with_one_legend(runs):
+    """Figs. 5/6 of eleven controllers: at most four panels a row, fits 2400 px, no clipping."""
+    from iasbrr_studies.cases import FIGURE_DPI
+    from iasbrr_studies.compare import PANELS_PER_ROW, Run, plot_task
+    res = runs["p2p_obstacles"]
+    many = [Run(task="p2p_obstacles", controller=f"controller_{i}", scenario=res.scenario,
+                result=res, report={"fell": False}, compute_us=0.0) for i in range(11)]
+    fig = plot_task(many, "Fig. 6: p2p_obstacles")
+    xy = [ax for ax in fig.axes if ax.get_xlabel() == "x [m]" or ax.get_title().startswith(
+        "controller_")]
+    lefts = sorted({round(ax.get_position().x0, 3) for ax in xy})
+    assert len(lefts) <= PANELS_PER_ROW
+    (width, _), outside, n_legends = _saved_size_and_clipping(fig, FIGURE_DPI)
+    assert 1200 <= width <= 2400
+    assert not outside, outside
+    assert n_legends == 2                           # the paths' and the controllers'
+    legends = [leg.get_window_extent() for leg in fig.legends]
+    panels = [ax.get_window_extent() for ax in fig.axes]
+    assert not any(leg.overlaps(panel) for leg in legends for panel in panels)
+    assert not _overlaps(_boxes(fig, [ax.title for ax in xy]))
+
+
+@pytest.mark.parametrize("name", ["plot_paths", "plot_tilt", "plot_commands", "plot_sliding",
+                                  "plot_errors", "plot_estimation"])
+def test_report_figures_fit_and_keep_their_legends(runs, name):
+    from iasbrr_studies import analysis
+    fig = getattr(analysis, name)(runs["p2p_obstacles"])
+    (width, _), outside, _ = _saved_size_and_clipping(fig, 150)
+    assert width <= 2400
+    assert not outside, outside
+
+
+def test_learning_heatmaps_fit(tmp_path):
+    """The learning study's heatmaps from a small synthetic grid: sizes at the saved dpi."""
+    import matplotlib.image as mpimg
+    from iasbrr_studies.learning_study import plot_heatmaps
+    rows = []
+    for task in ("p2p", "line"):
+        for unc in ("shipped", "all"):
+            for rate in (1.0, 1000.0):
+                for k5 in (1.0, 0.001):
+                    for setup, ctrl in (("learning", "orfbls_ihsmc"), ("learning", "ihsmc")):
+                        rows.append({"task": task, "controller": ctrl, "setup": setup,
+                                     "rate_scale": rate, "k5_scale": k5, "uncertainty": unc,
+                                     "ITAE": 1.0 + rate / 1000, "chattering": 2.0, "r2": 0.5,
+                                     "nrmse": 0.1, "fell": False})
+    for path in plot_heatmaps(rows, tmp_path):
+        height, width = mpimg.imread(path).shape[:2]
+        assert width <= 2400 and height <= 2400

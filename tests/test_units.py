@@ -34,7 +34,7 @@ def test_numeric_parameters_state_their_unit(key, param):
 def test_every_controller_state_entry_has_a_unit_in_the_docs():
     from iasbrr_control.ihsmc import DIAG_NAMES, DIAG_UNITS
     assert len(DIAG_UNITS) == len(DIAG_NAMES) and all(DIAG_UNITS)
-    row = next(line for line in (ROOT / "README.md").read_text().splitlines()
+    row = next(line for line in (ROOT / "docs" / "topics.md").read_text().splitlines()
                if line.startswith("| `/<robot>/controller_state`"))
     for name, unit in zip(DIAG_NAMES, DIAG_UNITS):
         assert name in row, name

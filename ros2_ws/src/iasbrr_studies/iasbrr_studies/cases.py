@@ -54,6 +54,7 @@ __all__ = ["TASKS", "controllers", "parse_list", "duration_overrides", "TUNABLE"
 
 
 TASKS = ("p2p", "line", "circle")
+FIGURE_DPI = 150       # of every saved study figure: 1200-2400 px wide
 
 
 def controllers() -> tuple[str, ...]:

@@ -57,7 +57,8 @@ from iasbrr_bringup.metrics import (ESTIMATION_DEFINITION, METRICS_DEFINITION, N
 from iasbrr_bringup.inprocess import RunResult, build_setup, simulate, summary
 from iasbrr_bringup.scenario import CONTROLLERS, Scenario, ScenarioError, load_scenario
 
-from .cases import GAIN_SETS, TASKS, controller_overrides, controllers, parse_list
+from .cases import (FIGURE_DPI, GAIN_SETS, TASKS, controller_overrides, controllers,
+                    parse_list)
 
 __all__ = ["add_study_arguments", "MODES", "COMPUTE_DEFINITION", "ROW_KEYS",
            "Run", "run_scenario", "control_cost_us", "lockstep_compute_us", "compare",
@@ -324,71 +325,94 @@ def formation_errors(result: RunResult) -> tuple[np.ndarray, np.ndarray]:
     return track, np.linalg.norm(rel, axis=2).max(axis=1)
 
 
+PANELS_PER_ROW = 4     # XY panels per row of Figs. 5/6: readable at 1200 px
+
+
 def plot_task(runs: list[Run], title: str):
-    """One figure per task: XY paths per controller (top), formation errors vs time (bottom)."""
+    """
+    Plot one task for every controller: XY paths in a grid (top), formation errors (bottom).
+
+    At most `PANELS_PER_ROW` XY panels a row; one legend for the paths (top) and one for the
+    controllers' error curves (bottom), outside the panels.
+    """
     from matplotlib.figure import Figure
     from matplotlib.patches import Circle, Polygon
     import matplotlib
     k = len(runs)
-    fig = Figure(figsize=(4.2 * max(k, 2), 8.4), layout="constrained")
-    grid = fig.add_gridspec(3, k, height_ratios=[2.2, 1.0, 1.0])
+    cols = min(max(k, 1), PANELS_PER_ROW)
+    rows = -(-k // cols)
+    fig = Figure(figsize=(3.1 * cols + 0.4, 3.0 * rows + 5.2), layout="constrained")
+    grid = fig.add_gridspec(rows + 2, cols, height_ratios=[3.0] * rows + [1.7, 1.7])
     robot_colors = matplotlib.colormaps["tab10"]
-    ctrl_colors = matplotlib.colormaps["Dark2"]
-    ax_track = fig.add_subplot(grid[1, :])
-    ax_shape = fig.add_subplot(grid[2, :], sharex=ax_track)
+    ctrl_colors = matplotlib.colormaps["tab20"]
+    ax_track = fig.add_subplot(grid[rows, :])
+    ax_shape = fig.add_subplot(grid[rows + 1, :], sharex=ax_track)
     for c, run in enumerate(runs):
         res, sc = run.result, run.scenario
-        ax = fig.add_subplot(grid[0, c])
+        ax = fig.add_subplot(grid[c // cols, c % cols])
         pos = res.state[:, :, :, STATE_X]
         for j, o in enumerate(sc.obstacles):
             centre = res.obstacles[:, j]
             ax.plot(centre[:, 0], centre[:, 1], ":", color="firebrick", lw=0.8)
-            ax.add_patch(Circle(centre[-1], o.radius, color="firebrick", alpha=0.7, lw=0))
+            ax.add_patch(Circle(centre[-1], o.radius, color="firebrick", alpha=0.7, lw=0,
+                                label="obstacle" if j == 0 else None))
             if sc.field is not None:
                 ax.add_patch(Circle(centre[-1], o.radius + sc.field.robot_radius
                                     + sc.field.rho0_oa, fill=False, ls="--",
-                                    color="firebrick", lw=0.7))
+                                    color="firebrick", lw=0.7,
+                                    label="safe radius" if j == 0 else None))
         target0 = res.target[:, 0] - np.asarray(sc.offsets, dtype=float)[0]
-        ax.plot(target0[:, 0], target0[:, 1], color="gray", lw=1.0, ls="--", label="x_d")
+        ax.plot(target0[:, 0], target0[:, 1], color="gray", lw=1.0, ls="--",
+                label="leader x_d")
         ax.plot(res.leader[:, 0, 0], res.leader[:, 0, 1], color="black", lw=1.0,
-                label="leader (shifted)" if sc.obstacles else "leader")
+                label="leader with the field shift" if sc.obstacles else "leader")
         for i, name in enumerate(sc.robot_names):
             ax.plot(pos[:, i, 0], pos[:, i, 1], color=robot_colors(i % 10), lw=1.1, label=name)
         N = len(res.t)
         if N:
             for s, kk in enumerate(np.unique(np.linspace(0, N - 1, 6).round().astype(int))):
                 ax.add_patch(Polygon(pos[kk], closed=True, fill=False, lw=0.8,
-                                     color=(0, 0, 0, 0.25 + 0.15 * s)))
+                                     color=(0, 0, 0, 0.25 + 0.15 * s),
+                                     label="robots at 6 instants" if s == 0 else None))
                 ax.add_patch(Polygon(res.target[kk], closed=True, fill=False, lw=0.6, ls=":",
-                                     color="green"))
+                                     color="green",
+                                     label="formation target then" if s == 0 else None))
         ax.set_aspect("equal", adjustable="datalim")
         ax.grid(True, alpha=0.3)
-        ax.set_xlabel("x [m]")
-        ax.set_ylabel("y [m]")
+        ax.tick_params(labelsize=7)
+        if c % cols == 0:
+            ax.set_ylabel("y [m]", fontsize=8)
+        if c + cols >= k:
+            ax.set_xlabel("x [m]", fontsize=8)
         fell = " (fell)" if run.report["fell"] else ""
-        ax.set_title(f"{run.controller}{fell}", fontsize=10)
+        ax.set_title(f"{run.controller}{fell}", fontsize=9)
         if c == 0:
-            ax.legend(fontsize=7, loc="best")
+            handles, labels = ax.get_legend_handles_labels()
+            # The figure's title heads this legend (a suptitle would collide with it).
+            fig.legend(handles, labels, loc="outside upper center", ncols=min(len(labels), 5),
+                       fontsize=8, frameon=False, title=title, title_fontsize=11)
         track, shape = formation_errors(res)
-        style = dict(color=ctrl_colors(c % 8), lw=1.2, ls=("-", "--", "-.", ":")[c % 4],
+        style = dict(color=ctrl_colors(c % 20), lw=1.1, ls=("-", "--", "-.", ":")[c % 4],
                      label=run.controller)
         ax_track.plot(res.t, track, **style)
         ax_shape.plot(res.t, shape, **style)
     # Short axis labels (the panels are low); the definitions go into the panel titles.
-    ax_track.set_ylabel("tracking error [m]")
+    ax_track.set_ylabel("tracking error [m]", fontsize=8)
     ax_track.set_title("tracking error max_i |x_i − x_i*| (x_i*: the reference robot i "
                        "tracks, with the field shifts)", fontsize=8, loc="left")
     ax_track.set_yscale("log")
     ax_track.grid(True, alpha=0.3, which="both")
-    ax_track.legend(fontsize=8, ncols=min(k, 5))
-    ax_shape.set_ylabel("shape error [m]")
+    ax_shape.set_ylabel("shape error [m]", fontsize=8)
     ax_shape.set_title("shape error max_i |(x_i − x̄) − (f_i − f̄)| (x̄, f̄: team means)",
                        fontsize=8, loc="left")
     ax_shape.set_yscale("log")
     ax_shape.grid(True, alpha=0.3, which="both")
-    ax_shape.set_xlabel("time t [s]")
-    fig.suptitle(title + "\nblack triangles: the robots at 6 instants; green dotted: the "
-                 "formation target x_d + f_i then", fontsize=10)
+    ax_shape.set_xlabel("time t [s]", fontsize=8)
+    for ax in (ax_track, ax_shape):
+        ax.tick_params(labelsize=7)
+    handles, labels = ax_track.get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside lower center", ncols=min(len(labels), 6),
+               fontsize=8, frameon=False)
     return fig
 
 
@@ -458,7 +482,7 @@ def compare(names: Iterable[str] | None = None, tasks: Iterable[str] | None = No
                     "obstacle avoidance"
                 fig = plot_task(runs, f"Fig. {fig_no}: {scen}, {what}")
                 path = out / f"fig{fig_no}_{task}.png"
-                fig.savefig(path, dpi=110)
+                fig.savefig(path, dpi=FIGURE_DPI)
                 files.append(path)
     if out is not None:
         (out / "table.md").write_text(table_markdown(rows, extras, mode))

@@ -46,7 +46,7 @@ from typing import Callable
 import numpy as np
 
 from iasbrr_bringup.inprocess import simulate, summary
-from .cases import FRICTION_KEYS, TASKS, merge, scenario_data
+from .cases import FIGURE_DPI, FRICTION_KEYS, TASKS, merge, scenario_data
 from iasbrr_bringup.scenario import parse_scenario
 
 __all__ = ["GRID", "UNCERTAINTIES", "CASE_KEYS", "study_cases", "run_case", "run_study",
@@ -234,7 +234,7 @@ def plot_heatmaps(rows: list[dict], out_dir) -> list:
         fig.colorbar(im, ax=axes, shrink=0.6)
         fig.suptitle(f"learning study: {title}")
         path = Path(out_dir) / f"learning_{key}.png"
-        fig.savefig(path, dpi=90)
+        fig.savefig(path, dpi=FIGURE_DPI)
         files.append(path)
     return files
 
