@@ -1,4 +1,4 @@
-"""The analysis and comparison figures read well (issue 14): no overlapping labels, no
+"""The analysis and comparison figures read well: no overlapping labels, no
 redundant panels, y-limits that show the run rather than its start-up spike."""
 
 import numpy as np

@@ -1,5 +1,5 @@
 """Every option of every script has help text, and --help lists the shipped scenarios and the
-controllers (issue 14)."""
+controllers."""
 
 import argparse
 import runpy
