@@ -168,9 +168,10 @@ class _Node:
     def raw(self, name: str, default: Any = ..., required: bool = False, doc: tuple = (),
             kind: str = "any", choices: tuple[str, ...] = ()) -> Any:
         self.used.add(name)
-        if _Node.trace is not None and doc:
-            _Node.trace.append(KeyDoc(self.key(name), kind, ... if required else default, *doc,
-                                      choices=choices))
+        if _Node.trace is not None:        # every read, so an undocumented one is noticed
+            meaning, unit, limit = (tuple(doc) + ("", "", ""))[:3]
+            _Node.trace.append(KeyDoc(self.key(name), kind, ... if required else default,
+                                      meaning, unit, limit, choices))
         if name in self.data:
             return self.data[name]
         if required or default is ...:

@@ -163,7 +163,16 @@ def _meaning(doc: KeyDoc) -> str:
 
 
 def reference_markdown() -> str:
-    """Return the scenario reference page (Markdown)."""
+    """
+    Return the scenario reference page (Markdown).
+
+    Raises ValueError naming every key the loader reads without saying what it means.
+    """
+    keys = reference_keys()
+    undocumented = [doc.key for doc in keys if not doc.meaning]
+    if undocumented:
+        raise ValueError(f"scenario keys without a meaning (give the loader's read a doc, or "
+                         f"the field a params.setting): {', '.join(undocumented)}")
     lines = [
         "# Scenario reference",
         "",
@@ -182,7 +191,7 @@ def reference_markdown() -> str:
         "| key | type | unit | default | limit | meaning |",
         "|---|---|---|---|---|---|",
     ]
-    for doc in reference_keys():
+    for doc in keys:
         lines.append(f"| `{doc.key}` | {doc.kind} | {doc.unit} | {_default(doc)} | "
                      f"{_limit(doc)} | {_meaning(doc)} |")
     return "\n".join(lines) + "\n"
