@@ -36,7 +36,8 @@ def main() -> int:
                         help="final formation error that counts as in formation [m]")
     parser.add_argument("--update-doc", metavar="MD",
                         help="also put robustness.md between the '<!-- BEGIN robustness -->' "
-                             "and '<!-- END robustness -->' lines of MD (docs/results.md)")
+                             "and '<!-- END robustness -->' lines of MD (the shipped tables: "
+                             "--out docs/results)")
     args = parser.parse_args()
     names = parse_list(args.controllers, controllers(), "controllers")
     tasks = parse_list(args.tasks, TASKS, "tasks")
