@@ -55,7 +55,7 @@ from iasbrr_bringup.timekeeping import (EXIT_MISSED, MAX_MISSED_FRACTION, judge,
                                         what_to_try)
 
 
-def _terminate(signum, frame):
+def _terminate(signum, _frame):
     raise SystemExit(143)
 
 

@@ -43,9 +43,6 @@ from .scenario import Scenario
 
 __all__ = ["COMPOSABLE", "NodeSpec", "node_specs", "write_params_file"]
 
-PLANE_NAMES = ("x", "y")
-TARGET_NAMES = ("ball", "body")
-
 
 # Node name -> "module:class" (as rclcpp component plugins): the module is also the node's
 # own executable (``python -m``, ``ros2 run``), the class what a container makes.
@@ -166,7 +163,7 @@ def node_specs(sc: Scenario, mode: str, log_dir: str | Path,
     # node waits for its own subscribers, `_start_barrier`).
     listeners = 2 * sc.n + 1 + (bag_dir is not None) if mode == "realtime" else 0
     # Lockstep with a recorder: the team never runs more than RECORDER_WINDOW periods ahead of
-    # what the recorder holds (loss-free recording, docs/design.md).
+    # what the recorder holds (loss-free recording, docs/design-distributed.md).
     paced = mode == "lockstep" and bag_dir is not None
     specs.append(NodeSpec("leader", names["leader"], "", _module("leader"), {
         **common, "robots": list(sc.robot_names), **_trajectory_params(sc),

@@ -52,7 +52,7 @@ from .holdover import Rejoin, TickClock, held_inputs
 from .live_missed import SUFFIX as MISSED_SUFFIX
 from .live_missed import WRITE_PERIOD_S, write_missed
 from .lockstep import StepInputs
-from .params import dataclass_kinds
+from .params import dataclass_kinds, field_docs
 from .sched import use_fifo, use_normal
 from .topics import (CLOCK_TOPIC, LATEST_QOS, REALTIME_CLOCK_QOS, STEP_QOS, QosSpec, is_hidden,
                      step_of)
@@ -656,7 +656,7 @@ def _note_signals() -> list[int]:
     """
     received: list[int] = []
     for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda signum, frame: received.append(signum))
+        signal.signal(sig, lambda signum, _frame: received.append(signum))
     return received
 
 
@@ -669,14 +669,15 @@ def _finished(nodes: list[IasbrrNode], done: Future, node: IasbrrNode) -> None:
         done.set_result(node.exit_code)
 
 
-def dataclass_params(cls: type, prefix: str, what: str, docs: dict[str, str] | None = None,
+def dataclass_params(cls: type, prefix: str, what: str,
                      skip: tuple[str, ...] = ()) -> dict[str, Param]:
     """
     Return parameters for every field of a config dataclass but ``skip`` (see `params.flatten`).
 
-    ``docs`` (keyed by the field path below ``prefix``) says what each is, with its unit.
+    Each description is ``what: meaning [unit]``, read from the field's metadata
+    (`params.setting`).
     """
-    docs = docs or {}
+    docs = field_docs(cls)
     out = {}
     for key, (kind, default) in dataclass_kinds(cls, prefix, skip).items():
         name = key[len(prefix) + 1:]

@@ -70,6 +70,7 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
+from iasbrr_common.params import setting
 from iasbrr_common.validate import at_most, checked_keys, non_negative, number, positive, vec2
 
 
@@ -432,14 +433,19 @@ class Obstacle:
 
     """
 
-    name: str
-    position: tuple[float, float]
-    radius: float
-    velocity: tuple[float, float] = (0.0, 0.0)
-    motion: str = "static"
-    circle_center: tuple[float, float] | None = None
-    circle_radius: float | None = None
-    angular_speed: float | None = None
+    name: str = setting("unique name (default obstacle_<k>)", "")
+    position: tuple[float, float] = setting("centre at t = 0", "m")
+    radius: float = setting("radius (0: a point)", "m")
+    velocity: tuple[float, float] = setting("constant velocity of a linear motion", "m/s",
+                                            (0.0, 0.0))
+    motion: str = setting("motion model: static, linear or circle", "", "static")
+    circle_center: tuple[float, float] | None = setting(
+        "centre of the circular path (required for circle)", "m", None)
+    circle_radius: float | None = setting(
+        "radius of the circular path; unset: |position - circle_center|", "m", None)
+    angular_speed: float | None = setting(
+        "angular speed of the circular path, > 0 counter-clockwise (required for circle)",
+        "rad/s", None)
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name:
@@ -524,14 +530,6 @@ def obstacles_from_list(items, where: str = "obstacles") -> tuple[Obstacle, ...]
     return tuple(result)
 
 
-def pack_obstacles(obstacles: Sequence[Obstacle], t: float) -> tuple[np.ndarray, np.ndarray]:
-    """Centres (k, 2) [m] at scalar time ``t`` [s] and radii (k,) [m] for :func:`field_step`."""
-    centres = np.empty((len(obstacles), 2))
-    for k, obstacle in enumerate(obstacles):
-        centres[k] = obstacle.positions(float(t))
-    return centres, np.array([o.radius for o in obstacles], dtype=np.float64)
-
-
 # ----------------------------------------------------------------- config
 def _gain_for(shift: float, rho: float, rho0: float) -> float:
     """Gain K [m^4] giving a shift of ``shift`` [m] at clearance ``rho``."""
@@ -549,7 +547,8 @@ class FieldConfig:
     ``rho = rho0_oa/2``; inter-robot safe radius ``rho0_ca = 0.3`` m (with
     0.3 m shift at ``rho0_ca/2``) so that formations with spacing above
     ``2 robot_radius + rho0_ca = 0.8`` m (e.g. the 1 m triangle) do not push
-    themselves apart permanently (see :attr:`ca_free_spacing`).
+    themselves apart permanently (two robots do not repel beyond
+    ``2 robot_radius + rho0_ca``).
     ``max_shift = 1.5`` m: in the "formation" strategy the leader-level shift
     must reach about obstacle radius + robot radius + formation radius; with
     1.0 m a 1 m triangle driving at 0.3 m/s past a 0.3 m obstacle 0.15 m off
@@ -588,18 +587,20 @@ class FieldConfig:
 
     """
 
-    K_oa: float = _gain_for(0.3, 0.3, 0.6)
-    K_ca: float = _gain_for(0.3, 0.15, 0.3)
-    rho0_oa: float = 0.6
-    rho0_ca: float = 0.3
-    rho_min: float = 0.05
-    max_shift: float = 1.5
-    robot_radius: float = 0.25
-    filter_omega: float = 1.5
-    max_rate: float = 0.4
-    max_accel: float = 0.3
-    strategy: str = "formation"
-    leader_margin: float = 0.0
+    K_oa: float = setting("obstacle gain, eq. (39)", "m^4", _gain_for(0.3, 0.3, 0.6))
+    K_ca: float = setting("inter-robot gain, eq. (40)", "m^4", _gain_for(0.3, 0.15, 0.3))
+    rho0_oa: float = setting("obstacle safe radius", "m", 0.6)
+    rho0_ca: float = setting("inter-robot safe radius", "m", 0.3)
+    rho_min: float = setting("clearance floor", "m", 0.05)
+    max_shift: float = setting("bound on each raw shift", "m", 1.5)
+    robot_radius: float = setting("robot body radius", "m", 0.25)
+    filter_omega: float = setting("natural frequency of the shift filter", "rad/s", 1.5)
+    max_rate: float = setting("bound on the filtered shift rate", "m/s", 0.4)
+    max_accel: float = setting("bound on the filtered shift acceleration", "m/s^2", 0.3)
+    strategy: str = setting(
+        "formation (shift the whole formation) or independent (each robot)", "", "formation")
+    leader_margin: float = setting(
+        "added to the obstacle radii seen by the virtual leader", "m", 0.0)
 
     def __post_init__(self) -> None:
         for key in ("K_oa", "K_ca", "rho0_oa", "rho0_ca", "rho_min", "max_shift", "robot_radius",
@@ -630,15 +631,6 @@ class FieldConfig:
     def strategy_code(self) -> int:
         """:data:`STRATEGY_FORMATION` or :data:`STRATEGY_INDEPENDENT`."""
         return STRATEGIES[self.strategy]
-
-    @property
-    def ca_free_spacing(self) -> float:
-        """
-        Centre distance [m] above which two robots do not repel.
-
-        It is ``2 robot_radius + rho0_ca``.
-        """
-        return 2.0 * self.robot_radius + self.rho0_ca
 
     def obstacle_safe_radius(self, radius: float) -> float:
         """
