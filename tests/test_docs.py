@@ -18,11 +18,11 @@ DOCS = ROOT / "docs"
 GENERATED = {"scenario-reference.md"}
 # The guide(s) that document each script's options.
 GUIDES = {
-    "simulate.py": ["running.md"],
+    "simulate.py": ["running.md", "video.md"],
     "launch_formation.py": ["running.md", "distributed.md", "network.md"],
     "compare.py": ["studies.md"], "robustness.py": ["studies.md"], "tune.py": ["studies.md"],
     "learning_study.py": ["studies.md"], "validate_gains.py": ["studies.md"],
-    "analyze.py": ["bags.md"], "replay.py": ["bags.md"], "bag_recover.py": ["bags.md"],
+    "analyze.py": ["bags.md", "video.md"], "replay.py": ["bags.md"], "bag_recover.py": ["bags.md"],
     "bench_inprocess.py": ["speed.md"], "bench_distributed.py": ["speed.md"],
     "bench_faults.py": ["speed.md"], "bench_crash.py": ["speed.md"],
     "shm_clean.py": ["development.md"], "fuzz.py": ["development.md"],

@@ -45,3 +45,7 @@ _.W_o_enh  # iasbrr_control.orfbls.OrfblsLayout
 # The units of /<robot>/controller_state's entries, the source of docs/topics.md's row
 # (tests/test_units.py checks them against the law's equations).
 DIAG_UNITS  # iasbrr_control.ihsmc
+
+# Attributes of MuJoCo and PyAV objects, written for the library to read.
+_.category  # mujoco.MjvGeom: a trail segment is decoration (iasbrr_studies.video)
+_.pix_fmt  # av.VideoStream: the encoder's pixel format (iasbrr_studies.video)
