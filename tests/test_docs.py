@@ -27,7 +27,7 @@ GUIDES = {
     "bench_faults.py": ["speed.md"], "bench_crash.py": ["speed.md"],
     "shm_clean.py": ["development.md"], "fuzz.py": ["development.md"],
     "busy_load.py": ["development.md"], "run_digests.py": ["development.md"],
-    "scenario_reference.py": ["development.md"], "readme_figure.py": ["development.md"],
+    "scenario_reference.py": ["development.md"],
 }
 
 
