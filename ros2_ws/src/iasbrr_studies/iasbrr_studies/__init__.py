@@ -16,6 +16,7 @@
 Studies across many runs: analysis, comparison, tuning, robustness, learning study.
 
 Bag analysis and reports (`analysis`), the controller comparison of Table I (`compare`), gain
-tuning (`tuning`), the robustness gate (`robustness`) and the learning study
-(`learning_study`); `cases` holds the tasks and gain sets they share.
+tuning (`tuning`), the robustness gate (`robustness`), the learning study (`learning_study`)
+and the held-out validation of the gains on generated scenarios (`heldout`); `cases` holds the
+tasks and gain sets they share, `engine` maps a study's runs over its cases.
 """

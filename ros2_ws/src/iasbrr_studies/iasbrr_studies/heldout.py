@@ -27,9 +27,9 @@ through every combination (``TASKS[k % 3]``, ``GRAPHS[(k // 3) % 3]``,
 
 * team: 4 to 12 robots (`N_ROBOTS`) named ``robot_1..robot_n``, ``robot_1`` pinned, the
   longest path from the leader at most `MAX_DEPTH` robots (so chains and rings have 4 or 5:
-  from rest, with the leader setting off, every controller of the project topples chains of 8
-  robots and the paper's IHSMC already chains of 6, so a deeper graph tests the graph's string
-  stability, not the gains);
+  from rest, with the leader setting off, the IHSMC controllers topple chains of 6 to 8 robots,
+  the paper's gains already 6, so a deeper graph tests the graph's string stability, not the
+  gains);
 * graph: ``chain`` (leader -> robot_1 -> robot_2 -> ...), ``tree`` (robot k > 1 receives from
   one earlier robot less than `MAX_DEPTH` deep, drawn uniformly: stars, binary trees and short
   chains alike) or ``ring`` (the directed ring robot_k -> robot_k+1, robot_n -> robot_1, with
@@ -96,6 +96,7 @@ __all__ = ["SEED", "GATE_SEED", "N_CASES", "GRAPHS", "FORMATIONS", "N_ROBOTS", "
 SEED = 4127                 # the held-out family
 GATE_SEED = 9311            # gate cases drawn from the same generator (never the family's seed)
 N_CASES = 60
+PREFIXES = {SEED: "heldout", GATE_SEED: "gate"}    # case names: <prefix>_<k>_<what was drawn>
 GRAPHS = ("chain", "tree", "ring")
 FORMATIONS = ("line", "v", "wedge", "offsets")
 N_ROBOTS = (4, 12)                      # inclusive
@@ -256,7 +257,7 @@ def draw_case(seed: int, k: int) -> HeldoutCase:
         robots.append({"name": name, "initial": {"position": pos.tolist(),
                                                  "tilt": tilt.tolist()}})
     plant, noise = _plant(base, rng)
-    name = f"heldout_{k:02d}_{task}_{graph}_{formation}_{n}"
+    name = f"{PREFIXES.get(seed, f'seed{seed}')}_{k:02d}_{task}_{graph}_{formation}_{n}"
     data = {"fileversion": base["fileversion"], "name": name, "seed": k,
             "duration": duration, "control_rate": base["control_rate"],
             "plant_substeps": base["plant_substeps"], "fall_limit": base["fall_limit"],
@@ -426,4 +427,3 @@ def _defects(tuned: list[dict], shipped: list[dict], name: str) -> list[str]:
     up = {r["case"] for r in shipped if r["controller"] == name and not r["fell"]}
     return [r["case"].split("_")[1] for r in tuned
             if r["controller"] == name and r["fell"] and r["case"] in up]
-

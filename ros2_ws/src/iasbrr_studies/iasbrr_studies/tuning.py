@@ -30,7 +30,12 @@ stay the controller's):
   `robustness.FORMATION_THRESHOLD_M`), else ``inf``: the 12-robot team on p2p (without it the
   search found gains that win the 3-robot tasks and topple deeper trees within 2 s) and sensor
   noise on every task (`cases.NOISE`: without it, gains that live on noise-free differences of
-  neighbour velocities);
+  neighbour velocities); and nobody may fall on the generated cases `DRAWN_GATE`, drawn by the
+  held-out generator (`heldout.draw_case`) from its gate seed ``heldout.GATE_SEED``, never the
+  held-out family's: p2p on four-robot chains from mild starts, with drawn plants (without
+  them, tuned gains kept the 3-robot tasks and the 12-robot binary tree but toppled such
+  chains that the shipped gains keep up; docs/design.md, "Held-out validation and the tuning
+  gate");
 * search: evaluation 0 is the shipped gains; evaluation i > 0 draws every gain log-normally
   around the best set so far with a spread that shrinks geometrically from a factor
   ``SPREAD_START`` to ``SPREAD_END`` over the budget (a (1+1) evolution strategy in log-space);
@@ -59,13 +64,16 @@ from iasbrr_bringup.scenario import ScenarioError, load_scenario
 from iasbrr_control.laws import CONTROLLERS
 
 from .cases import TASKS, build_case, tuned_space
+from .heldout import GATE_SEED, case_scenario, draw_case
 from .robustness import passes
 
-__all__ = ["DEFAULT_BUDGET", "GATE", "Evaluation", "objective", "tune", "load_record",
+__all__ = ["DEFAULT_BUDGET", "GATE", "DRAWN_GATE", "Evaluation", "objective", "tune", "load_record",
            "save_tuned", "pooled_starts", "records_markdown"]
 
 DEFAULT_BUDGET = 40
 GATE = (("team_12", "p2p"), ("noise", "p2p"), ("noise", "line"), ("noise", "circle"))
+# gate_09_p2p_chain_v_4 and gate_54_p2p_chain_wedge_4 (start severity 0.05 and 0.24)
+DRAWN_GATE = tuple(draw_case(GATE_SEED, k) for k in (9, 54))
 SPREAD_START = 3.0
 SPREAD_END = 1.1
 MAX_REDRAWS = 100
@@ -109,6 +117,12 @@ def objective(controller: str, gains: dict[str, float], tasks=TASKS) -> Evaluati
         verdict = passes(summary(simulate(gate)))
         if verdict:
             return Evaluation(dict(gains), math.inf, metrics, f"{case} on {task}: {verdict}")
+    for drawn in DRAWN_GATE:
+        result = simulate(case_scenario(drawn, controller, "shipped",
+                                        {"controller": {section: dict(gains)}}))
+        if result.fell:
+            return Evaluation(dict(gains), math.inf, metrics,
+                              f"{drawn.name}: fell at {result.t[-1]:.2f} s")
     return Evaluation(dict(gains), float(np.mean(logs)), metrics)
 
 
@@ -227,7 +241,8 @@ def save_tuned(controller: str, history: list[Evaluation], folder: Path, *, seed
                    "budget": len(history) + (0 if resumed is None else resumed["budget"]),
                    "seed": seed,
                    "tasks": list(tasks), "objective": "mean log(ISE, IAE, ITAE, ITSE) over tasks",
-                   "gate": [f"{case} on {task} passes" for case, task in GATE],
+                   "gate": [f"{case} on {task} passes" for case, task in GATE]
+                   + [f"{drawn.name}: nobody falls" for drawn in DRAWN_GATE],
                    "best_score": float(best.score),
                    "shipped_score": float(history[0].score if resumed is None
                                           else resumed["shipped_score"]),
@@ -260,5 +275,6 @@ def records_markdown(folder: Path, names) -> str:
                      f"{gains} |")
     lines += ["", "Score: the tuning objective, mean log(ISE, IAE, ITAE, ITSE) over "
               f"{', '.join(TASKS)} (lower is better; inf: the gains fail a task or the gate: "
-              + "; ".join(f"{c} on {t}" for c, t in GATE) + ")."]
+              + "; ".join([f"{c} on {t}" for c, t in GATE] + [d.name for d in DRAWN_GATE])
+              + ")."]
     return "\n".join(lines) + "\n"
