@@ -67,8 +67,8 @@ from .cases import TASKS, build_case, tuned_space
 from .heldout import GATE_SEED, case_scenario, draw_case
 from .robustness import passes
 
-__all__ = ["DEFAULT_BUDGET", "GATE", "DRAWN_GATE", "Evaluation", "objective", "tune", "load_record",
-           "save_tuned", "pooled_starts", "records_markdown"]
+__all__ = ["DEFAULT_BUDGET", "GATE", "DRAWN_GATE", "Evaluation", "objective", "tune",
+           "load_record", "save_tuned", "pooled_starts", "records_markdown"]
 
 DEFAULT_BUDGET = 40
 GATE = (("team_12", "p2p"), ("noise", "p2p"), ("noise", "line"), ("noise", "circle"))
