@@ -297,9 +297,9 @@ def _rosbags_decode_all(folder: Path, typestore=TYPESTORE):
     out = {}
     kwargs = {'default_typestore': typestore} if typestore is not None else {}
     with AnyReader([folder], **kwargs) as reader:
-        assert {c.topic for c in reader.connections} >= set()
         for con, ts, raw in reader.messages():
             msg = reader.deserialize(raw, con.msgtype)
+            assert msg.__msgtype__ == con.msgtype, (con.topic, msg.__msgtype__)
             out.setdefault(con.topic, []).append((ts, msg))
     return out
 

@@ -344,7 +344,7 @@ def test_realtime_mode_stays_close_to_lockstep(tmp_path):
             assert realtime["metrics"][key] == pytest.approx(lockstep["metrics"][key], rel=0.05)
         counts = timing_counts(sc, launch.log_dir)
         assert set(counts) == {"missed_ticks", "stale_inputs", "dropped_inputs"}
-        assert all(v >= 0 for v in counts["stale_inputs"].values())
+        assert set(counts["dropped_inputs"].values()) == {0}     # no faults were asked for
         # Every thread of the loop's nodes under SCHED_FIFO 50 (where permitted), the recorder's
         # normally scheduled; and how late each node started its periods.
         loop = {key: seen for key, seen in policies.items() if key != "recorder"}

@@ -16,6 +16,7 @@ its own configuration file, ament_pep257 its own list of checks; these settings 
 columns, and ament_pep257's default convention).
 """
 import configparser
+import functools
 import re
 import subprocess
 import sys
@@ -52,12 +53,28 @@ def package_files(pkg: str) -> list[str]:
                   and not any(part.endswith('.egg-info') for part in p.parts))
 
 
+@functools.cache
+def tool_version(module: str) -> str:
+    """The version line of ``python -m module --version``; fails the test unless the tool ran:
+    exit 0, a version on stdout, nothing on stderr. Without this, a tool that is not installed
+    (``python -m`` exits 1, stdout empty) would read as a clean run."""
+    proc = subprocess.run([sys.executable, '-m', module, '--version'], cwd=ROOT,
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0 and proc.stdout.strip() and not proc.stderr, (
+        f'{module} does not run here (exit {proc.returncode}): '
+        f'{(proc.stderr or proc.stdout).strip()}')
+    return proc.stdout.strip().splitlines()[0]
+
+
 def run_tool(module: str, *args: str) -> str:
     """Stdout of ``python -m module --config setup.cfg args`` run from the repository root; fails
-    the test on an exit code other than 0 (clean) or 1 (violations found)."""
+    the test if the tool does not run (`tool_version`), on an exit code other than 0 (clean) or
+    1 (violations found), and on anything written to stderr."""
+    tool_version(module)
     proc = subprocess.run([sys.executable, '-m', module, f'--config={CONFIG}', *args],
                           cwd=ROOT, capture_output=True, text=True, timeout=120)
-    assert proc.returncode in (0, 1), f'{module} failed ({proc.returncode}):\n{proc.stderr}'
+    assert proc.returncode in (0, 1) and not proc.stderr, \
+        f'{module} failed ({proc.returncode}):\n{proc.stderr}'
     return proc.stdout
 
 

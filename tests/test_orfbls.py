@@ -122,13 +122,19 @@ def test_forward_matches_numpy_reference(order, act):
         np.testing.assert_allclose(grad[cfg.layout().W_o], xo_ref, rtol=1e-12, atol=1e-13)
 
 
-def test_output_ws_equals_output():
+def test_output_ws_matches_the_reference_whatever_the_work_array_holds():
+    """The work array is scratch: garbage in it (NaN, or a previous call's values) changes
+    nothing, and the output is the numpy reference's."""
     cfg = cfg_for(1, "tanh")
     rng = np.random.default_rng(5)
-    p = random_params(cfg, rng)
-    x = rng.uniform(-1, 1, 4)
-    ws = np.empty_like(p)
-    assert orfbls_output_ws(p, x, 0.2, cfg.dims(), ws) == orfbls_output(p, x, 0.2, cfg.dims())
+    ws = np.full(cfg.layout().size, np.nan)
+    for _ in range(5):
+        p = random_params(cfg, rng)
+        x = rng.uniform(-1, 1, cfg.n_inputs)
+        y_ref = reference_forward(p, x, 0.2, cfg)[0]
+        assert orfbls_output_ws(p, x, 0.2, cfg.dims(), ws) == pytest.approx(
+            y_ref, rel=1e-12, abs=1e-13)
+        ws[:] = rng.uniform(-1e3, 1e3, ws.shape)
 
 
 # ---------------------------------------------------------------------------

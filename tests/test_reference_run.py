@@ -11,18 +11,18 @@ FINAL_ERROR_LIMIT = {"p2p": 0.02, "line": 0.02, "circle": 0.05}     # [m], issue
 
 @pytest.fixture(scope="module")
 def runs():
-    """Each obstacle-free shipped scenario with both controllers (run once per module)."""
+    """Each obstacle-free shipped scenario with the shipped controller (run once per module)."""
     out = {}
     for name in FINAL_ERROR_LIMIT:
-        for controller in ("orfbls_ihsmc", "ihsmc"):
-            result = simulate(load_scenario(name, {"controller": {"name": controller}}))
-            out[name, controller] = (result, summary(result))
+        result = simulate(load_scenario(name))
+        out[name] = (result, summary(result))
     return out
 
 
 @pytest.mark.parametrize("name", sorted(FINAL_ERROR_LIMIT))
 def test_team_stays_upright_apart_and_in_formation(runs, name):
-    result, report = runs[name, "orfbls_ihsmc"]
+    result, report = runs[name]
+    assert result.scenario.controller.name == "orfbls_ihsmc"
     assert not report["fell"] and result.steps_done == result.scenario.steps
     assert report["max_abs_tilt_rad"] < 0.2
     assert report["min_robot_distance_m"] > 2 * result.scenario.nominal.body_radius
@@ -30,12 +30,37 @@ def test_team_stays_upright_apart_and_in_formation(runs, name):
     assert np.isfinite(result.state).all()
 
 
+# The negative control of the learning claim: the same ``*_learning`` scenario with every
+# learning rate at 0. The estimator still runs (the same initial weights, the same output in
+# the same slot of the law) but cannot adapt, so only the learning differs between the two.
+FROZEN = {"controller": {"orfbls": {"learning_rates": {
+    group: 0.0 for group in ("W_o", "W_sub", "W_out", "beta", "alpha", "c", "sigma")}}}}
+
+
+def _nrmse(report: dict) -> float:
+    est = report["estimation"]
+    return float(np.mean([r[p]["nrmse"] for r in est["robots"] for p in ("x", "y")]))
+
+
+@pytest.fixture(scope="module")
+def learning_runs():
+    """Each ``*_learning`` scenario as shipped and frozen (`FROZEN`), full length."""
+    return {(name, label): summary(simulate(load_scenario(f"{name}_learning", patch)))
+            for name in FINAL_ERROR_LIMIT for label, patch in (("learned", {}),
+                                                                ("frozen", FROZEN))}
+
+
 @pytest.mark.parametrize("name", sorted(FINAL_ERROR_LIMIT))
-def test_learning_term_lowers_every_index(runs, name):
-    learned = runs[name, "orfbls_ihsmc"][1]["metrics"]
-    plain = runs[name, "ihsmc"][1]["metrics"]
-    for index in ("ISE", "IAE", "ITAE", "ITSE"):
-        assert learned[index] <= plain[index], index
+def test_learning_lowers_the_error_and_estimates_the_uncertainty(learning_runs, name):
+    learned, frozen = learning_runs[name, "learned"], learning_runs[name, "frozen"]
+    assert not learned["fell"] and not frozen["fell"]
+    for index, most in (("ITAE", 0.5), ("ISE", 0.8)):
+        ratio = learned["metrics"][index] / frozen["metrics"][index]
+        assert ratio <= most, (index, ratio)
+    fit, frozen_fit = learned["estimation"], frozen["estimation"]
+    assert fit["r2_mean"] >= 0.8 or _nrmse(learned) <= 0.2, (fit["r2_mean"], _nrmse(learned))
+    # the frozen estimate explains nothing of the uncertainty
+    assert frozen_fit["r2_mean"] <= 0.05, frozen_fit["r2_mean"]
 
 
 def test_same_scenario_twice_gives_identical_arrays():
