@@ -23,6 +23,11 @@ def main() -> int:
     scenario = scenario_from_args(args)
     result = simulate(scenario, progress=Progress(scenario.duration, scenario.dt,
                                                   enabled=not args.quiet))
+    if result.diverged is not None:
+        robot, t = result.diverged
+        print(f"error: {robot}: the state or the command is not a finite number at "
+              f"t = {t:.6g} s (the run diverged)", file=sys.stderr)
+        return 1
     report = summary(result)
     if args.out:
         path = save(result, args.out)

@@ -4,8 +4,9 @@ Every strategy starts from the shipped, valid ``p2p.yaml`` and damages it: a lea
 value of the wrong kind, an unknown key inserted, a key deleted, the YAML text mangled, the
 communication graph rewired, numbers pushed out of range.  Whatever happens, the loader either
 accepts the document or raises exactly one `ScenarioError` whose one-line message starts with
-the dotted key at fault -- never another exception.  Only `parse_scenario`/`load_scenario` run
-here (no simulation); three runs of ``scripts/simulate.py`` check the command-line contract.
+the dotted key at fault -- never another exception.  Every accepted document is run for
+`RUN_PERIODS` control periods in-process: its state, commands and metrics must be finite, with
+no numpy warning.  Runs of ``scripts/simulate.py`` check the command-line contract.
 
 The examples are fixed (the "suite" profile of tests/conftest.py: derandomised, no shrinking);
 ``scripts/fuzz.py`` draws new ones and saves any failure to tests/regressions/.
@@ -13,18 +14,23 @@ The examples are fixed (the "suite" profile of tests/conftest.py: derandomised, 
 
 import ast
 import copy
+import dataclasses
 import math
 import os
 import re
 import subprocess
 import sys
 import tempfile
+import warnings
 from pathlib import Path
+
+import numpy as np
 
 import yaml
 from hypothesis import HealthCheck, assume, example, given, settings
 from hypothesis import strategies as st
 
+from iasbrr_bringup.inprocess import simulate, summary
 from iasbrr_bringup.scenario import ScenarioError, load_scenario, parse_scenario, scenario_dir
 
 from _infra import PACKAGES, ROOT, SRC, examples
@@ -34,7 +40,24 @@ P2P_TEXT = (scenario_dir() / "p2p.yaml").read_text()
 P2P = yaml.safe_load(P2P_TEXT)
 NAMES = tuple(r["name"] for r in P2P["robots"])
 
-parse_scenario(P2P)         # the first parse loads the kernels: not inside a timed example
+RUN_PERIODS = 3             # control periods every accepted document is run for
+
+
+def _runs_finite(sc) -> None:
+    """A few periods of an accepted scenario: finite state, commands and metrics, no warning."""
+    short = dataclasses.replace(sc, duration=min(sc.duration, RUN_PERIODS * sc.dt))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")              # a numpy overflow warning fails the example
+        result = simulate(short)
+        report = summary(result)
+    assert result.diverged is None, result.diverged
+    assert np.isfinite(result.state).all() and np.isfinite(result.u).all()
+    values = [*report["metrics"].values(), *report["tilt_metrics"].values(),
+              report["final_formation_error_m"], report["max_abs_tilt_rad"]]
+    assert all(math.isfinite(v) for v in values), report["metrics"]
+
+
+_runs_finite(parse_scenario(P2P))   # the first run loads the kernels: not in a timed example
 
 
 def fast(n: int) -> settings:
@@ -119,11 +142,13 @@ def _assert_names_document_key(message: str, data) -> str:
 
 
 def _parse(data):
-    """parse_scenario -> None on success, the message on ScenarioError (anything else fails)."""
+    """parse_scenario -> the message on ScenarioError (anything else fails), or None on success,
+    after a short run of the accepted scenario (`_runs_finite`)."""
     try:
-        parse_scenario(data)
+        sc = parse_scenario(data)
     except ScenarioError as exc:
         return str(exc)
+    _runs_finite(sc)
     return None
 
 
@@ -185,14 +210,16 @@ def test_any_node_replaced_by_a_wrong_value_is_one_named_error(base, value):
         _assert_names_document_key(message, data)
 
 
+NUMERIC_PATHS = [p for p in LEAF_PATHS if isinstance(_get(P2P, p), (int, float))
+                 and not isinstance(_get(P2P, p), bool)]
+
+
 @fast(300)
-@given(path=st.sampled_from(LEAF_PATHS),
+@given(path=st.sampled_from(NUMERIC_PATHS),
        value=st.sampled_from([math.nan, math.inf, -math.inf, HUGE_INT, -HUGE_INT, "1.0", None,
                               [], {}, True]))
 def test_non_finite_or_non_numeric_numbers_name_their_key(path, value):
     """A numeric leaf replaced by NaN/±inf/a too-big int/a non-number: error at that key."""
-    if not isinstance(_get(P2P, path), (int, float)) or isinstance(_get(P2P, path), bool):
-        return
     data = _p2p()
     _get(data, path[:-1])[path[-1]] = value
     message = _parse(data)
@@ -233,7 +260,7 @@ def test_deleted_key_has_a_default_or_is_missing(path):
     data = _p2p()
     del _get(data, path[:-1])[path[-1]]
     message = _parse(data)
-    if message is None:
+    if message is None:                     # a default: `_parse` ran the document
         return
     dotted = _dotted(path)
     if path == ("graph", "edges"):          # default [] leaves robot_2/3 without the leader
@@ -257,9 +284,10 @@ def _load_text(payload):
         else:
             path.write_text(payload, encoding="utf-8")
         try:
-            load_scenario(path)
+            sc = load_scenario(path)
         except ScenarioError as exc:
             return str(exc)
+    _runs_finite(sc)
     return None
 
 
@@ -374,6 +402,7 @@ def test_any_edge_or_pin_weight_is_accepted_or_one_named_error(edges, pinned, ed
 def test_spanning_trees_parse(tree):
     edges, pinned = tree
     sc = parse_scenario(_with_graph(edges, pinned))
+    _runs_finite(sc)
     assert sc.graph.names == NAMES
     assert sc.graph.reachable_from_leader().all()
 
@@ -526,3 +555,74 @@ def test_cli_refuses_bad_files_with_one_error_line(bad):
     lines = proc.stderr.splitlines()
     assert len(lines) == 1 and lines[0].startswith("error: "), proc.stderr
     assert proc.stdout == ""
+
+
+# --------------------------------------------------------------------------- 8. magnitudes
+
+BEYOND = [   # (path, value, key the message names): past LIMITS distance / speed / magnitude
+    (("formation", "side"), 1e308, "formation.side"),
+    (("formation", "side"), 2e4, "formation.side"),
+    (("robots", 1, "initial", "position"), [1e308, 0.0], "robots[1].initial.position"),
+    (("robots", 0, "initial", "velocity"), [0.0, 101.0], "robots[0].initial.velocity"),
+    (("robots", 2, "initial", "tilt_rate"), [1e5, 0.0], "robots[2].initial.tilt_rate"),
+    (("trajectory", "goal"), [1e4, 1.0], "trajectory.goal"),
+    (("trajectory", "T"), 1e-6, "trajectory.T"),
+    (("trajectory", "T"), 1e-308, "trajectory.T"),
+    (("trajectory", "t0"), -1e308, "trajectory.t0"),
+    (("trajectory",), {"type": "line", "start": [0.0, 0.0], "velocity": [101.0, 0.0]},
+     "trajectory.velocity"),
+    (("trajectory",), {"type": "circle", "center": [0.0, 0.0], "radius": 1.0,
+                       "angular_speed": 1e3}, "trajectory.angular_speed"),
+    (("controller", "gains", "k2"), 1e308, "controller.gains.k2"),
+    (("plant", "uncertainty", "friction", "b_m"), 1e12, "plant.uncertainty.friction.b_m"),
+    (("plant", "uncertainty", "friction", "coulomb_eps"), 1e-308,
+     "plant.uncertainty.friction.coulomb_eps"),
+    (("plant", "sensor_noise", "theta"), 1e200, "plant.sensor_noise.theta"),
+]
+
+
+def test_values_beyond_the_limits_are_one_named_error():
+    for path, value, key in BEYOND:
+        data = _p2p()
+        _get(data, path[:-1])[path[-1]] = value
+        message = _parse(data)
+        assert message is not None and message.startswith(f"{key}: "), (path, value, message)
+        assert "\n" not in message
+    # the leader's path over the whole run: 50 m/s for 300 s ends 15 km away; for 100 s, 5 km
+    data = _p2p()
+    data["trajectory"] = {"type": "line", "start": [0.0, 0.0], "velocity": [50.0, 0.0]}
+    data["duration"] = 300.0
+    assert _parse(data).startswith("trajectory.velocity: a path that reaches")
+    data["duration"] = 100.0
+    assert parse_scenario(data).trajectory.velocity == (50.0, 0.0)
+
+
+def _cli(doc: dict) -> subprocess.CompletedProcess:
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "run.yaml"
+        path.write_text(yaml.safe_dump(doc))
+        return subprocess.run([sys.executable, str(SIMULATE), str(path), "--json", "--quiet"],
+                              capture_output=True, text=True, env=_env(), cwd=ROOT, timeout=120)
+
+
+def test_cli_refuses_a_formation_beyond_the_distance_limit_without_warnings():
+    data = _p2p()
+    data["formation"]["side"] = 1.0e308
+    proc = _cli(data)
+    assert proc.returncode == 2 and proc.stdout == ""
+    assert proc.stderr.count("\n") == 1 and proc.stderr.startswith("error: formation.side: ")
+
+
+def test_cli_reports_a_diverged_run_as_one_line_naming_the_robot_and_the_time():
+    """k1 = 1e6 is accepted (within LIMITS magnitude) but the loop diverges: one error line,
+    exit 1, no numpy warning and no report."""
+    data = _p2p()
+    data["controller"]["gains"]["k1"] = 1.0e6
+    data["duration"] = 1.0
+    proc = _cli(data)
+    assert proc.returncode == 1 and proc.stdout == "", proc.stderr
+    lines = proc.stderr.splitlines()
+    assert len(lines) == 1, proc.stderr
+    match = re.fullmatch(r"error: (robot_\d): the state or the command is not a finite number "
+                         r"at t = ([0-9.]+) s \(the run diverged\)", lines[0])
+    assert match and match[1] in NAMES and 0.0 < float(match[2]) < 1.0, lines[0]

@@ -8,6 +8,8 @@ import pytest
 import yaml
 
 from iasbrr_bringup.scenario import load_scenario
+from iasbrr_sim.model import planar_bg
+from iasbrr_studies import tuning
 from iasbrr_studies.cases import TUNABLE, controller_overrides, load_tuned, tuned_space
 from iasbrr_studies.tuning import GATE, load_record, objective, pooled_starts, save_tuned, tune
 from iasbrr_control.laws import CONTROLLERS
@@ -62,10 +64,29 @@ def test_search_is_seeded_starts_at_the_shipped_gains_and_keeps_the_best(tmp_pat
     assert path.name == "bsmc_lean.yaml" and load_tuned("bsmc", tmp_path) is None
 
 
-def test_gains_the_loader_refuses_cost_no_evaluation():
-    """k3 large enough that Gamma vanishes is refused by the loader: it is redrawn, so every
-    evaluation in the history ran the plant."""
+def _vanishing_k3(sc) -> float:
+    """The k3 at which Gamma = k3 s_11 b_x + b_theta of the first robot's x plane is 0."""
+    b_th, _, b_x, _ = planar_bg(sc.nominal.planes[0].as_array(), 0.0, 0.0, 0.0)
+    return -b_th / (sc.graph.S[0, 0] * b_x)
+
+
+def test_gains_the_loader_refuses_cost_no_evaluation(monkeypatch):
+    """The first draw is given the k3 at which Gamma vanishes: the loader refuses it, and the
+    search draws again instead of spending an evaluation on it."""
+    k3 = _vanishing_k3(load_scenario("p2p", {"controller": {"name": "ihsmc"}}))
+    calls = []
+
+    def first_draw_refused(controller, gains, tasks):
+        if len(calls) == 1:                 # calls[0] is the shipped gains
+            gains = {**gains, "k3": k3}
+        calls.append(objective(controller, gains, tasks))
+        return calls[-1]
+    monkeypatch.setattr(tuning, "objective", first_draw_refused)
     history = tune("ihsmc", budget=3, seed=1, tasks=("p2p",))
+    refused = calls[1]
+    assert not refused.metrics and refused.score == math.inf
+    assert refused.note.startswith("controller.gains.k3: Gamma"), refused.note
+    assert len(calls) == 4 and refused not in history
     assert len(history) == 3 and all(e.metrics for e in history)
 
 

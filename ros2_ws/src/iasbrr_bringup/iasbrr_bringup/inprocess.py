@@ -56,13 +56,13 @@ from obstacle_field.potential import STRATEGIES, FieldState, field_step
 from .metrics import Tapes, estimation, summarise
 from .scenario import Scenario
 
-__all__ = ["RunResult", "TeamSetup", "lumped_uncertainty", "build_setup", "simulate", "summary",
-           "save"]
+__all__ = ["RunResult", "TeamSetup", "lumped_uncertainty", "build_setup", "divergence", "simulate",
+           "summary", "save"]
 
 
 @dataclass
 class RunResult:
-    """Time series of a run; ``steps_done < steps`` when it stopped early (a fall)."""
+    """Time series of a run; ``steps_done < steps`` when it stopped early (a fall, `diverged`)."""
 
     scenario: Scenario
     t: np.ndarray            # (N,) [s]
@@ -82,6 +82,9 @@ class RunResult:
     model_residual: np.ndarray | None = None
     # (N, n, 2) the lumped uncertainty the estimate should cancel (`lumped_uncertainty`)
     xi_true: np.ndarray | None = None
+    # (robot name, sim time [s]) of the first state or command that is not a finite number: the
+    # run diverged (it stopped there, like a fall); None when every value stayed finite
+    diverged: tuple[str, float] | None = None
 
     @property
     def xi_hat(self) -> np.ndarray:
@@ -240,6 +243,24 @@ def _run_chunk(k0, k1, noise, plant, ctrl, field, course, logs):
     return k1
 
 
+def divergence(sc: Scenario, state: np.ndarray, u: np.ndarray,
+               final: np.ndarray) -> tuple[str, float] | None:
+    """
+    Return the robot and the time of the first non-finite value of a run, or None.
+
+    ``state`` (m, n, 2, 4) and ``u`` (m, n, 2) are the logged periods, ``final`` (n, 2, 4) the
+    state after the last of them (at ``m * dt``).
+    """
+    bad = ~(np.isfinite(state).all(axis=(2, 3)) & np.isfinite(u).all(axis=2))
+    if bad.any():
+        k, i = np.argwhere(bad)[0]
+        return sc.robot_names[i], float(k * sc.dt)
+    after = ~np.isfinite(final).all(axis=(1, 2))
+    if after.any():
+        return sc.robot_names[int(after.argmax())], float(len(state) * sc.dt)
+    return None
+
+
 def simulate(sc: Scenario, *, progress: Callable[[int, int, float], None] | None = None,
              chunk_s: float = 1.0) -> RunResult:
     """Run a scenario in one process; ``progress(k, steps, wall_s)`` is called per chunk."""
@@ -270,11 +291,12 @@ def simulate(sc: Scenario, *, progress: Callable[[int, int, float], None] | None
         k = k_end
     wall = time.perf_counter() - start
     m = done
+    diverged = divergence(sc, logs.state[:m], logs.u[:m], setup.plant.state)
     return RunResult(scenario=sc, t=t[:m], state=logs.state[:m], u=logs.u[:m],
                      motors=logs.motors[:m], diag=logs.diag[:m], reference=logs.reference[:m],
                      target=logs.target[:m], leader=logs.leader[:m], obstacles=obstacles[:m],
                      steps_done=m, wall_time_s=wall, fell=m < N,
-                     model_residual=logs.residual[:m],
+                     model_residual=logs.residual[:m], diverged=diverged,
                      xi_true=lumped_uncertainty(sc, logs.diag[:m], logs.residual[:m]))
 
 

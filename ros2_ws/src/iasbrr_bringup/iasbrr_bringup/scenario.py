@@ -21,7 +21,8 @@ the leader's trajectory, the obstacles and potential field, the duration and the
 Every problem is reported as one `ScenarioError` naming the offending key (``controller.gains.k4:
 must be a positive finite number``); unknown keys are errors, so typos never pass silently. Every
 size and count is checked against `iasbrr_common.validate.LIMITS` before anything is sized by
-it, and no YAML value at any key raises anything but `ScenarioError`.
+it, and so are the places, speeds and rates of the run (`scenario_bounds`); no YAML value at any
+key raises anything but `ScenarioError`.
 Shipped scenarios live in ``iasbrr_bringup/config/scenarios`` and are found by name.
 """
 
@@ -49,6 +50,7 @@ from iasbrr_common.validate import LIMITS, at_most, count
 from iasbrr_sim.model import PLANE_X, PLANE_Y, RobotParams, planar_bg, preset
 from iasbrr_sim.plant import TARGET_BALL, TARGET_BODY, Disturbance, Friction, Uncertainty
 from obstacle_field.potential import FieldConfig, Obstacle, obstacles_from_list
+from .scenario_bounds import check_bounds
 
 __all__ = ["ScenarioError", "Scenario", "ControllerConfig", "load_scenario", "parse_scenario",
            "write_scenario", "shipped_scenarios", "scenario_dir", "FILEVERSION", "SCENARIO_FILE"]
@@ -522,7 +524,7 @@ def parse_scenario(data: Any, name: str = "scenario") -> Scenario:
     except (ValueError, TypeError) as exc:
         raise ScenarioError(_prefixed("trajectory", exc)) from None
     controller = _controller(root.child("controller", {}))
-    radius = float(np.max(np.linalg.norm(offsets, axis=1)))
+    radius = max(math.hypot(*f) for f in offsets)     # no overflow warning: bounded below
     if "obstacles" in root.data:
         field_cfg, obstacles = _obstacles(root.child("obstacles"), radius, nominal.body_radius)
     else:
@@ -548,6 +550,7 @@ def parse_scenario(data: Any, name: str = "scenario") -> Scenario:
         controller=controller, field=field_cfg, obstacles=obstacles,
         data=_plain({**data, "name": root.string("name", name)}))
     root.finish()
+    _checked(check_bounds, scenario)
     _check_gamma(scenario)
     log_bytes = scenario.steps * scenario.n * LOG_BYTES_PER_ROBOT_STEP
     if log_bytes > LIMITS["log_bytes"].maximum:

@@ -16,8 +16,10 @@
 Checks for configuration values that name the offending key, and the limits of every size.
 
 ``LIMITS`` is the one table of the largest size or count a scenario or a node parameter may set
-(anything that sizes an allocation or a loop); `count` checks a value against its entry before
-anything is allocated. docs/design.md prints the table (a test keeps the two equal).
+(anything that sizes an allocation or a loop), and of the places, speeds and rates a scenario
+may set (beyond them the squares and products of the model and the metrics could leave the
+floats); `count` checks a value against its entry before anything is allocated, `at_most` a
+derived one. docs/design.md prints the table (a test keeps the two equal).
 """
 
 from __future__ import annotations
@@ -54,6 +56,16 @@ LIMITS = {
     "learner_dim": Limit(256, "inputs, subsystems, rules, groups, nodes, enhancement nodes "
                               "of an estimator"),
     "learner_params": Limit(10**5, "weights of one estimator, per robot and plane"),
+    "distance": Limit(10**4, "metres from the origin: robots' positions, the formation's size "
+                             "and offsets, the leader's path over the run, obstacles and "
+                             "their paths"),
+    "speed": Limit(100, "m/s: robots' initial velocities, the leader's cruise or mean speed, "
+                        "obstacles' speeds"),
+    "angular_speed": Limit(100, "rad/s: robots' initial tilt rates, the leader's and "
+                                "obstacles' circling"),
+    "magnitude": Limit(10**6, "absolute value of every other number of the plant, the "
+                              "controller, the field and the graph (gains, rates, coefficients, "
+                              "noise levels, torques, weights); 1/coulomb_eps too"),
 }
 
 
