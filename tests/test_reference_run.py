@@ -45,9 +45,9 @@ def _nrmse(report: dict) -> float:
 @pytest.fixture(scope="module")
 def learning_runs():
     """Each ``*_learning`` scenario as shipped and frozen (`FROZEN`), full length."""
+    cases = (("learned", {}), ("frozen", FROZEN))
     return {(name, label): summary(simulate(load_scenario(f"{name}_learning", patch)))
-            for name in FINAL_ERROR_LIMIT for label, patch in (("learned", {}),
-                                                                ("frozen", FROZEN))}
+            for name in FINAL_ERROR_LIMIT for label, patch in cases}
 
 
 @pytest.mark.parametrize("name", sorted(FINAL_ERROR_LIMIT))

@@ -54,7 +54,7 @@ def _rate(value: float, key: str, what: str) -> None:
 
 
 def _time(value: float, key: str, dt: float, *, may_be_zero: bool = False) -> None:
-    """A duration-like trajectory time: at most LIMITS duration, at least one period."""
+    """Check a trajectory time: at most LIMITS duration, at least one control period."""
     at_most(value, key, "duration", f"{value:.6g} s")
     if value < dt and not (may_be_zero and value == 0.0):
         raise ValueError(f"{key}: {value:.6g} s is shorter than one control period ({dt:g} s)"
@@ -167,4 +167,3 @@ def check_bounds(sc) -> None:
     """Raise ValueError naming the first key of scenario ``sc`` beyond its LIMITS bound."""
     for check in (_robots, _formation, _trajectory, _obstacles, _models):
         check(sc)
-
