@@ -15,6 +15,13 @@ A test that fails while the probe measured a machine too slow (loop above `SLOW_
 unable to keep time (p99 lateness above one period, or a wake-up more than four periods late)
 is skipped, and the reason gives the figures; on a machine that kept time at normal speed the
 failure stands, so a slower controller or node is still caught.
+
+What a slow machine cannot excuse is asserted before the skip (`Judge.held`): the failure is an
+assertion, a node that stopped or a timeout (not an error of the test's own code); and for
+every run the test handed to `Judge.watch`, no node log holds a traceback, no node stopped
+other than by a fall, and a recorded bag was finalised and holds every message the nodes
+published. The skip reason starts with `MACHINE_SKIP`, which the suite's closing lines count
+(tests/conftest.py).
 """
 
 import json
@@ -27,7 +34,12 @@ from dataclasses import dataclass
 
 import pytest
 
+from iasbrr_bringup.launcher import Launch, NodeFailed
+from iasbrr_bringup.run_logs import lost_messages
 from iasbrr_common.sched import DEFAULT_PRIORITY, fifo_unavailable
+
+MACHINE_SKIP = "judged by the machine: "    # how every skip of `judged_by_the_machine` starts
+JUDGED: set[str] = set()                    # the tests that ran under it (their pytest ids)
 
 REFERENCE_LOOP_S = 0.68     # 10^7 iterations on the machine of the README's realtime figures
 SLOW_LOOP_S = 1.0           # above this the nodes' CPU per period is too much for 200 Hz
@@ -117,21 +129,66 @@ class LatencyProbe:
         return self.result
 
 
+# Failures a slow machine can cause: an assertion on timing or tracking, a node that stopped
+# (a robot that fell), a run or a process that did not finish in time.
+MACHINE_FAILURES = (AssertionError, NodeFailed, subprocess.TimeoutExpired, TimeoutError)
+
+
+def launch_held(launch: Launch, exc: BaseException) -> None:
+    """Assert what a slow machine cannot excuse in a failed realtime ``launch``: no traceback
+    in any node log, no node stopped other than by a fall, and a recorded bag finalised and
+    complete for what the nodes published."""
+    for child in launch.children:
+        log = child.log_path.read_text(errors="replace") if child.log_path.exists() else ""
+        assert "Traceback" not in log, f"{child.label} raised; its log {child.log_path}"
+    if isinstance(exc, NodeFailed):
+        first = str(exc).splitlines()[0]
+        assert "(the robot fell" in first or first.startswith("run not finished"), first
+    if launch.record and launch.children:
+        assert launch.bag_finalised, f"the bag in {launch.bag_dir} was not finalised"
+        lost = lost_messages(launch.bag_topics())
+        assert not lost, f"the bag lacks messages the nodes published: {lost}"
+
+
+class Judge:
+    """What `judged_by_the_machine` yields: the probe, and the runs whose machine-independent
+    outcome is asserted before a failure may become a skip."""
+
+    def __init__(self, probe: LatencyProbe) -> None:
+        self.probe = probe
+        self.launches: list[Launch] = []
+
+    def watch(self, launch: Launch) -> Launch:
+        """Check ``launch`` with `launch_held` should the test fail; return it."""
+        self.launches.append(launch)
+        return launch
+
+    def held(self, exc: BaseException) -> None:
+        """Raise unless a slow machine can explain ``exc`` (see the module docstring)."""
+        if not isinstance(exc, MACHINE_FAILURES):
+            raise exc
+        for launch in self.launches:
+            launch_held(launch, exc)
+
+
 @contextmanager
 def judged_by_the_machine(period: float, fifo: bool = True):
     """Run a realtime test's body (its run and its assertions) beside a `LatencyProbe`; a
     failure (an assertion, or a node that stopped, e.g. a robot that fell) is a skip when the
-    probe says the machine was too slow or could not keep time, with the figures. ``fifo``:
-    the test's processes run under SCHED_FIFO (realtime nodes); otherwise the probe is
-    normally scheduled too."""
-    probe = LatencyProbe(period, fifo)
+    probe says the machine was too slow or could not keep time, with the figures, and once
+    what the machine cannot excuse held (`Judge.held`). ``fifo``: the test's processes run
+    under SCHED_FIFO (realtime nodes); otherwise the probe is normally scheduled too."""
+    JUDGED.add(os.environ.get("PYTEST_CURRENT_TEST", "").rsplit(" ", 1)[0])
+    judge = Judge(LatencyProbe(period, fifo))
     try:
-        yield probe
+        yield judge
     except Exception as exc:
-        reason = probe.stop().reason()
+        reason = judge.probe.stop().reason()
         if reason is None:
             raise
+        judge.held(exc)
         first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        pytest.skip(f"{reason}; the test then failed: {type(exc).__name__}: {first}")
+        pytest.skip(f"{MACHINE_SKIP}{reason}; the test then failed: {type(exc).__name__}: "
+                    f"{first}")
     finally:
-        print(f"latency probe: {probe.stop()}")
+        print(f"latency probe: {judge.probe.stop()}")

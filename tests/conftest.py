@@ -6,6 +6,7 @@ until it exits, so concurrent sessions never share a domain; IASBRR_ROS_DOMAIN_I
 forces a given domain.
 """
 import os
+import sys
 
 import pytest
 
@@ -113,3 +114,38 @@ def pytest_runtest_makereport(item, call):
                                f'found by scripts/fuzz.py: {type(error).__name__}: {first}')
         report.sections.append(('fuzz', f'saved as regression case {path}'))
     return report
+
+
+# --------------------------------------------------------------------------- closing lines
+# Above pytest's own closing line: how many of the tests run were behavioural (they run the
+# product) and how many static (marked ``static``: lint, layout, units, help, metadata), and how
+# many realtime tests the machine judgement skipped (tests/_latency.py), so that a run where
+# most of them skipped is visible.
+_KINDS = pytest.StashKey[tuple[int, int]]()
+
+
+def pytest_collection_finish(session):
+    static = sum(1 for item in session.items if item.get_closest_marker('static'))
+    session.config.stash[_KINDS] = (len(session.items) - static, static)
+
+
+def _machine_skipped(terminalreporter) -> int:
+    from _latency import MACHINE_SKIP
+    count = 0
+    for report in terminalreporter.stats.get('skipped', []):
+        longrepr = report.longrepr
+        reason = longrepr[2] if isinstance(longrepr, tuple) else str(longrepr)
+        count += MACHINE_SKIP in reason
+    return count
+
+
+def pytest_terminal_summary(terminalreporter, exitstatus, config):
+    behavioural, static = config.stash.get(_KINDS, (0, 0))
+    terminalreporter.write_line(f'{behavioural} behavioural, {static} static tests')
+    judged = sys.modules.get('_latency')
+    if judged is not None and judged.JUDGED:
+        skipped = _machine_skipped(terminalreporter)
+        terminalreporter.write_line(
+            f'{len(judged.JUDGED)} realtime tests judged by the machine, {skipped} of them '
+            f'skipped (too slow or could not keep time; what it cannot excuse was asserted '
+            f'first; reasons with -rs)', yellow=bool(skipped))

@@ -12,6 +12,8 @@ import pytest
 
 from _infra import PACKAGES, SRC
 
+pytestmark = pytest.mark.static     # see pytest.ini
+
 
 def _exempt(path: Path) -> bool:
     n = path.name

@@ -315,8 +315,9 @@ def test_realtime_mode_stays_close_to_lockstep(tmp_path):
     """Wall-clock timers with zero-order hold at 200 Hz: the robots balance and the indexes stay
     within a few per cent of the deterministic run; missed ticks and stale inputs are counted."""
     sc = load_scenario("p2p", {"control_rate": 200.0, "duration": 4.0})
-    with judged_by_the_machine(sc.dt):
-        launch = Launch(sc, tmp_path, mode="realtime", domain_id=int(os.environ["ROS_DOMAIN_ID"]))
+    with judged_by_the_machine(sc.dt) as judge:
+        launch = judge.watch(Launch(sc, tmp_path, mode="realtime",
+                                    domain_id=int(os.environ["ROS_DOMAIN_ID"])))
         policies = {}
 
         def threads_once_running():
@@ -402,9 +403,9 @@ def test_the_bag_holds_every_message_every_node_sent(busy_run):
 def test_realtime_survives_ten_percent_message_loss(tmp_path):
     from iasbrr_bringup.run_logs import timing_counts
     sc = load_scenario("p2p", {"control_rate": 200.0, "duration": 4.0})
-    with judged_by_the_machine(sc.dt):
-        launch = Launch(sc, tmp_path, mode="realtime", drop=0.1, record=False,
-                        domain_id=int(os.environ["ROS_DOMAIN_ID"]))
+    with judged_by_the_machine(sc.dt) as judge:
+        launch = judge.watch(Launch(sc, tmp_path, mode="realtime", drop=0.1, record=False,
+                                    domain_id=int(os.environ["ROS_DOMAIN_ID"])))
         wall = launch.run(timeout_s=180)
         report = summary(result_from_logs(sc, launch.log_dir, wall), mode="realtime")
         assert not report["fell"] and report["max_abs_tilt_rad"] < 0.2

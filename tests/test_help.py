@@ -10,6 +10,8 @@ import pytest
 
 from _infra import ROOT
 
+pytestmark = pytest.mark.static     # see pytest.ini
+
 SCRIPTS = sorted(p for p in (ROOT / "scripts").glob("*.py") if p.name != "numba_cache_env.py")
 
 

@@ -123,6 +123,7 @@ def test_core_configs_check_their_sizes_before_allocating():
                 cfg(**{key: value})
 
 
+@pytest.mark.static
 def test_the_design_doc_prints_the_limits_table():
     text = (ROOT / "docs" / "design.md").read_text()
     rows = dict(re.findall(r"^\| `(\w+)` \| (\d+) \| .* \|$", text, re.M))

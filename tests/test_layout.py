@@ -12,6 +12,8 @@ import pytest
 
 from _infra import PACKAGES, SRC
 
+pytestmark = pytest.mark.static     # see pytest.ini
+
 # Lowest first; a package may import the packages of the layers below its own.
 LAYERS = (
     ("iasbrr_common",),                                           # wire contract, node runtime

@@ -25,6 +25,8 @@ import pytest
 
 from _infra import PACKAGES, ROOT, SRC
 
+pytestmark = pytest.mark.static     # see pytest.ini
+
 CONFIG = ROOT / 'setup.cfg'
 
 # What ament_copyright asks of an Apache-2.0 file, with this project's holder and year.

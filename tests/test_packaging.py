@@ -35,6 +35,7 @@ def imported_dependencies(pkg: str) -> set[str]:
     return {ROSDEP_KEYS.get(n, n) for n in names}
 
 
+@pytest.mark.static
 @pytest.mark.parametrize('pkg', PACKAGES)
 def test_package_layout(pkg):
     d = SRC / pkg

@@ -1,10 +1,13 @@
 """The in-process reference run: the issue's targets, determinism, and the two solve forms."""
 
+import copy
+import dataclasses
+
 import numpy as np
 import pytest
 
 from iasbrr_bringup.inprocess import simulate, summary
-from iasbrr_bringup.scenario import load_scenario
+from iasbrr_bringup.scenario import load_scenario, parse_scenario
 
 FINAL_ERROR_LIMIT = {"p2p": 0.02, "line": 0.02, "circle": 0.05}     # [m], issue 2 targets
 
@@ -31,10 +34,18 @@ def test_team_stays_upright_apart_and_in_formation(runs, name):
 
 
 # The negative control of the learning claim: the same ``*_learning`` scenario with every
-# learning rate at 0. The estimator still runs (the same initial weights, the same output in
+# learning rate at 0. The estimator still runs (the same inputs, initial weights and output in
 # the same slot of the law) but cannot adapt, so only the learning differs between the two.
-FROZEN = {"controller": {"orfbls": {"learning_rates": {
-    group: 0.0 for group in ("W_o", "W_sub", "W_out", "beta", "alpha", "c", "sigma")}}}}
+RATE_GROUPS = ("W_o", "W_sub", "W_out", "beta", "alpha", "c", "sigma")
+
+
+def _frozen(sc):
+    data = copy.deepcopy(sc.data)
+    data["controller"]["orfbls"]["learning_rates"] = {group: 0.0 for group in RATE_GROUPS}
+    frozen = parse_scenario(data)
+    assert dataclasses.replace(frozen.controller.orfbls, learning_rates=sc.controller.orfbls
+                               .learning_rates) == sc.controller.orfbls     # nothing else
+    return frozen
 
 
 def _nrmse(report: dict) -> float:
@@ -44,10 +55,13 @@ def _nrmse(report: dict) -> float:
 
 @pytest.fixture(scope="module")
 def learning_runs():
-    """Each ``*_learning`` scenario as shipped and frozen (`FROZEN`), full length."""
-    cases = (("learned", {}), ("frozen", FROZEN))
-    return {(name, label): summary(simulate(load_scenario(f"{name}_learning", patch)))
-            for name in FINAL_ERROR_LIMIT for label, patch in cases}
+    """Each ``*_learning`` scenario as shipped and frozen (`_frozen`), full length."""
+    out = {}
+    for name in FINAL_ERROR_LIMIT:
+        sc = load_scenario(f"{name}_learning")
+        out[name, "learned"] = summary(simulate(sc))
+        out[name, "frozen"] = summary(simulate(_frozen(sc)))
+    return out
 
 
 @pytest.mark.parametrize("name", sorted(FINAL_ERROR_LIMIT))

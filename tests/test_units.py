@@ -6,6 +6,8 @@ import pytest
 
 from _infra import ROOT
 
+pytestmark = pytest.mark.static     # see pytest.ini
+
 
 def _all_params():
     from formation_leader.leader_node import PARAMS as leader
