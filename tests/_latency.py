@@ -64,6 +64,7 @@ def on_term(signum, frame):
     global stop
     stop = True
 signal.signal(signal.SIGTERM, on_term)
+print("ready", flush=True)
 target = time.monotonic() + period
 while not stop:
     delay = target - time.monotonic()
@@ -119,6 +120,7 @@ class LatencyProbe:
                     if fifo and fifo_unavailable(DEFAULT_PRIORITY + 1) is None else 0)
         self.proc = subprocess.Popen([sys.executable, "-c", _PROBE, repr(period), str(priority)],
                                      stdout=subprocess.PIPE, text=True)
+        assert self.proc.stdout.readline() == "ready\n"     # it can be stopped from here on
         self.result: Lateness | None = None
 
     def stop(self) -> Lateness:
