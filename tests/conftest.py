@@ -144,8 +144,8 @@ def pytest_terminal_summary(terminalreporter, exitstatus, config):
     terminalreporter.write_line(f'{behavioural} behavioural, {static} static tests')
     judged = sys.modules.get('_latency')
     if judged is not None and judged.JUDGED:
-        skipped = _machine_skipped(terminalreporter)
+        n, skipped = len(judged.JUDGED), _machine_skipped(terminalreporter)
         terminalreporter.write_line(
-            f'{len(judged.JUDGED)} realtime tests judged by the machine, {skipped} of them '
-            f'skipped (too slow or could not keep time; what it cannot excuse was asserted '
-            f'first; reasons with -rs)', yellow=bool(skipped))
+            f'{n} realtime test{"s" * (n != 1)} judged by the machine, {skipped} skipped (too '
+            f'slow or could not keep time; what it cannot excuse was asserted first; reasons '
+            f'with -rs)', yellow=bool(skipped))

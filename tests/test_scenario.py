@@ -356,10 +356,11 @@ def test_cli_short_run_prints_one_json_object():
     assert set(report["metrics"]) == {"ISE", "IAE", "ITAE", "ITSE", "effort", "chattering",
                                         "chattering_hf"}
     assert report["estimation"]["robots"][0]["x"].keys() == {"r2", "nrmse", "corr"}
-    assert all(isinstance(v, float) and v >= 0 for v in report["metrics"].values())
+    # the robots start away from their targets: every index of the run is a positive number
+    assert all(isinstance(v, float) and 0 < v < math.inf for v in report["metrics"].values())
     assert report["fell"] is False
     assert 0 < report["max_abs_tilt_rad"] < 0.5
-    assert report["final_formation_error_m"] >= 0
+    assert 0 < report["final_formation_error_m"] < 2.0
     names = [r["name"] for r in report["robots"]]
     assert names == ["robot_1", "robot_2", "robot_3"]
     for r in report["robots"]:
