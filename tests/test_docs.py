@@ -14,6 +14,8 @@ import pytest
 from _infra import ROOT
 from test_help import SCRIPTS, _parser_of
 
+pytestmark = pytest.mark.static     # see pytest.ini
+
 DOCS = ROOT / "docs"
 GENERATED = {"scenario-reference.md"}
 # The guide(s) that document each script's options.
