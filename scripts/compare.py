@@ -3,13 +3,17 @@
 
     scripts/compare.py [--out DIR] [--json] [--mode inprocess|lockstep]
         [--controllers a,b,...] [--tasks p2p,line,circle] [--duration S]
-        [--gains tuned|shipped] [--update-doc MD]
+        [--gains tuned|shipped] [--update-doc MD] [--jobs N] [--scheduler ADDRESS]
+        [--cache DIR | --no-cache]
 
 Writes DIR/table.md (best value per task bold), DIR/table.csv, DIR/fig5_<task>.png (formation
 runs) and DIR/fig6_<task>.png (the *_obstacles runs). --json prints one object
 {"table": [{"task", "controller", "ISE", "IAE", "ITAE", "ITSE", "effort", "chattering",
 "r2_mean", "compute_us_per_step"}, ...],
 ...} on stdout; progress goes to stderr. Unknown controllers or tasks: one error line, exit 2.
+In-process runs go to a local Dask cluster of --jobs workers (default: the cores) or the cluster
+at --scheduler, and are cached in DIR/cache (or --cache DIR); lockstep runs run one after
+another on this machine.
 """
 
 import argparse
@@ -20,6 +24,7 @@ from pathlib import Path
 from iasbrr_common.console import dump_json, run_main
 from iasbrr_studies.cases import TASKS, controllers, duration_overrides, parse_list
 from iasbrr_studies.compare import MODES, add_study_arguments, compare, splice_doc
+from iasbrr_studies.engine import Engine, engine_config
 from iasbrr_bringup.scenario import ScenarioError
 
 
@@ -40,6 +45,9 @@ def main() -> int:
     if args.mode not in MODES:
         raise ScenarioError(f"--mode: unknown mode {args.mode!r}; choose from {', '.join(MODES)}")
     overrides = duration_overrides(args.duration)
+    if args.mode == "lockstep" and args.scheduler:
+        raise ScenarioError("--scheduler: lockstep runs start ROS processes on this machine; "
+                            "use --mode inprocess")
     if args.update_doc:
         splice_doc(args.update_doc, "table1")              # fail before the runs, not after
     out = args.out or tempfile.mkdtemp(prefix="iasbrr_compare_")
@@ -48,8 +56,10 @@ def main() -> int:
         if not args.quiet:
             print(msg, file=sys.stderr, flush=True)
 
-    result = compare(names, tasks, mode=args.mode, out=out, overrides=overrides,
-                     figures=not args.no_figures, gains=args.gains, progress=progress)
+    with Engine(engine_config(args, Path(out), progress=not args.quiet)) as engine:
+        result = compare(names, tasks, mode=args.mode, out=out, overrides=overrides,
+                         figures=not args.no_figures, gains=args.gains, progress=progress,
+                         engine=engine)
     if args.update_doc:
         splice_doc(args.update_doc, "table1", (Path(out) / "table.md").read_text())
     progress(f"written: {out}/table.md, table.csv"

@@ -2,7 +2,7 @@
 """The learning study: learning-rate scale x switching-gain scale x uncertainty x task.
 
     scripts/learning_study.py [--out DIR] [--json] [--tasks p2p,line,circle] [--duration S]
-        [--workers N] [--update-doc MD] [--quiet]
+        [--jobs N] [--scheduler ADDRESS] [--cache DIR | --no-cache] [--update-doc MD] [--quiet]
 
 Runs the ORFBLs law (orfbls_ihsmc) against the same gains without estimator (ihsmc) on the
 *_learning scenarios over the grid of iasbrr_studies.learning_study (rates x1, x100, x1000
@@ -11,6 +11,9 @@ the paper's literal settings once per task and uncertainty. Writes DIR/cases.jso
 DIR/table.md and the heatmaps DIR/learning_{itae_ratio,chattering_ratio,r2,fell}.png.
 --json prints {"cases": [{"task", "controller", "rate_scale", "k5_scale", "uncertainty",
 "ITAE", "chattering", "r2", "fell", ...}, ...]} on stdout; progress goes to stderr.
+The runs go to a local Dask cluster of --jobs workers (default: the cores) or the cluster at
+--scheduler (iasbrr_studies.engine); results are cached in DIR/cache (or --cache DIR), so that
+a study run again, or after an interruption, only computes what is missing.
 """
 
 import argparse
@@ -21,6 +24,7 @@ from pathlib import Path
 
 from iasbrr_common.console import dump_json, run_main
 from iasbrr_studies.compare import parse_list, splice_doc
+from iasbrr_studies.engine import Engine, add_engine_arguments, engine_config
 from iasbrr_studies.learning_study import (GRID, TASKS, plot_heatmaps, run_study, study_cases,
                                            table_markdown)
 from iasbrr_bringup.scenario import ScenarioError
@@ -34,7 +38,7 @@ def main() -> int:
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     parser.add_argument("--tasks", help=f"comma-separated, default all: {','.join(TASKS)}")
     parser.add_argument("--duration", type=float, help="override every run's duration [s]")
-    parser.add_argument("--workers", type=int, default=2, help="processes (default 2)")
+    add_engine_arguments(parser)
     parser.add_argument("--update-doc", metavar="MD",
                         help="also put table.md between '<!-- BEGIN learning -->' and "
                              "'<!-- END learning -->' in MD (docs/results.md)")
@@ -43,8 +47,6 @@ def main() -> int:
     tasks = parse_list(args.tasks, TASKS, "tasks")
     if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
         raise ScenarioError(f"--duration: must be a positive number, got {args.duration}")
-    if args.workers < 1:
-        raise ScenarioError(f"--workers: must be at least 1, got {args.workers}")
     if args.update_doc:
         splice_doc(args.update_doc, "learning")
     out = Path(args.out or tempfile.mkdtemp(prefix="iasbrr_learning_"))
@@ -53,16 +55,8 @@ def main() -> int:
     except OSError as exc:
         raise ScenarioError(f"--out: cannot create {out}: {exc.strerror}") from None
     cases = study_cases(tasks=tasks)
-
-    def progress(k: int, n: int, row: dict) -> None:
-        if not args.quiet:
-            print(f"[{k}/{n}] {row['task']} {row['uncertainty']} {row['setup']} "
-                  f"{row['controller']} rate x{row['rate_scale']:g} k5 x{row['k5_scale']:g}: "
-                  f"ITAE {row['ITAE']:.3f}, chattering {row['chattering']:.1f}, "
-                  f"R2 {row['r2']:.3f}{', FELL' if row['fell'] else ''}",
-                  file=sys.stderr, flush=True)
-
-    rows = run_study(cases, duration=args.duration, workers=args.workers, progress=progress)
+    with Engine(engine_config(args, out, progress=not args.quiet)) as engine:
+        rows = run_study(cases, duration=args.duration, engine=engine)
     (out / "cases.json").write_text(dump_json({"grid": GRID, "cases": rows}))
     table = table_markdown(rows, *RECOMMENDED)
     grid = (f"Grid: tasks {', '.join(tasks)}; learning-rate scale "

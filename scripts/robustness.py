@@ -4,12 +4,14 @@ pulses, sensor noise, the paper's switching gain signs, and teams of 3, 6 and 12
 
     scripts/robustness.py [--out DIR] [--json] [--controllers a,b,...] [--tasks line,...]
         [--cases nominal,mass_+30,...] [--duration S] [--threshold M] [--gains tuned|shipped]
-        [--update-doc MD]
+        [--update-doc MD] [--jobs N] [--scheduler ADDRESS] [--cache DIR | --no-cache]
 
 Writes DIR/robustness.md and DIR/robustness.csv; --json prints one object
 {"threshold_m", "cases", "rows": [...]} on stdout (progress on stderr). A run passes when no
 robot falls and the final formation error is below the threshold (default 5 cm).
-Unknown controllers, tasks or cases: one error line, exit 2.
+Unknown controllers, tasks or cases: one error line, exit 2. The runs go to a local Dask
+cluster of --jobs workers (default: the cores) or the cluster at --scheduler, and are cached in
+DIR/cache (or --cache DIR): run again, only the missing or changed runs are computed.
 """
 
 import argparse
@@ -23,6 +25,7 @@ from iasbrr_bringup.metrics import METRICS_DEFINITION
 from iasbrr_bringup.scenario import ScenarioError
 from iasbrr_studies.cases import CASES, TASKS, case_names, controllers, duration_overrides, parse_list
 from iasbrr_studies.compare import add_study_arguments, splice_doc
+from iasbrr_studies.engine import Engine, engine_config
 from iasbrr_studies.robustness import FORMATION_THRESHOLD_M, rows_csv, rows_markdown, study
 
 
@@ -53,8 +56,9 @@ def main() -> int:
         if not args.quiet:
             print(msg, file=sys.stderr, flush=True)
 
-    rows = study(names, tasks, cases, overrides=overrides, threshold=args.threshold,
-                 gains=args.gains, progress=progress)
+    with Engine(engine_config(args, out, progress=not args.quiet)) as engine:
+        rows = study(names, tasks, cases, overrides=overrides, threshold=args.threshold,
+                     gains=args.gains, engine=engine)
     md = rows_markdown(rows, args.threshold)
     (out / "robustness.md").write_text(md)
     (out / "robustness.csv").write_text(rows_csv(rows))

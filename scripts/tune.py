@@ -2,17 +2,22 @@
 """Tune every controller's gains with the same procedure and budget (`iasbrr_studies.tuning`).
 
     scripts/tune.py [--controllers a,b] [--budget N] [--rounds R] [--seed S] [--jobs J]
-        [--resume DIR [--pool]] [--out DIR] [--update-doc MD]
+        [--scheduler ADDRESS] [--cache DIR | --no-cache] [--resume DIR [--pool]] [--out DIR]
+        [--update-doc MD]
 
 Writes ``DIR/<controller>.yaml`` (default: the package's config/tuned folder, which
 `scripts/compare.py` and `scripts/robustness.py` read) and prints one line per evaluation on
-stderr. ``--jobs`` tunes that many controllers at once (one process each); the results do not
-depend on it. ``--resume DIR`` goes on from the tuned files in DIR with ``--rounds`` more
-rounds (the same search as running all rounds at once, up to the files' 6-digit gains); with
-``--pool`` the round may also start from the tuned gains the other controllers of the same law
-have in DIR (`tuning.pooled_starts`, one evaluation each). ``--update-doc MD`` (alone) writes
-the table of the tuned files (`tuning.records_markdown`) between the ``<!-- BEGIN tuning -->``
-and ``<!-- END tuning -->`` lines of MD, without tuning.
+stderr. The runs of the evaluations go to a local Dask cluster of ``--jobs`` worker processes
+(default: the cores; 1: serially in this process) or to the cluster at ``--scheduler``, every
+controller tuned at once so that the workers have runs to do; the results do not depend on it.
+With ``--out DIR`` the runs are cached in DIR/cache (or ``--cache DIR``): an interrupted tuning
+run again with the same options computes only the evaluations it had not finished.
+``--resume DIR`` goes on from the tuned files in DIR with ``--rounds`` more rounds (the same
+search as running all rounds at once, up to the files' 6-digit gains); with ``--pool`` the
+round may also start from the tuned gains the other controllers of the same law have in DIR
+(`tuning.pooled_starts`, one evaluation each). ``--update-doc MD`` (alone) writes the table of
+the tuned files (`tuning.records_markdown`) between the ``<!-- BEGIN tuning -->`` and
+``<!-- END tuning -->`` lines of MD, without tuning.
 """
 
 from __future__ import annotations
@@ -21,31 +26,32 @@ import argparse
 import math
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 from iasbrr_bringup.scenario import ScenarioError
 from iasbrr_studies.cases import TASKS, controllers, parse_list, tuned_dir
 from iasbrr_studies.compare import splice_doc
+from iasbrr_studies.engine import Engine, add_engine_arguments, engine_config
 from iasbrr_studies.tuning import (DEFAULT_BUDGET, load_record, pooled_starts, records_markdown,
                                    save_tuned, tune)
 
 
 def _tune_one(name: str, budget: int, rounds: int, seed: int, resume: Path | None,
-              pool: bool, out: Path) -> str:
+              pool: bool, out: Path, engine: Engine) -> str:
     start = time.perf_counter()
 
     def report(i, trial, best):
         mark = "*" if trial is best else " "
         score = "fell/refused: " + trial.note if not math.isfinite(trial.score) else \
             f"{trial.score:+.4f}"
-        print(f"{name} {i + 1:3d}/{budget} {mark} {score}  best {best.score:+.4f}  "
-              f"{time.perf_counter() - start:6.1f} s", file=sys.stderr, flush=True)
+        engine.say(f"{name} {i + 1:3d}/{budget} {mark} {score}  best {best.score:+.4f}  "
+                   f"{time.perf_counter() - start:6.1f} s")
 
     record = None if resume is None else load_record(name, resume)
     starts = pooled_starts(name, resume) if pool else ()
     history = tune(name, budget=budget, seed=seed, rounds=rounds, resume=record, pool=starts,
-                   progress=report)
+                   progress=report, engine=engine)
     return str(save_tuned(name, history, out, seed=seed, tasks=TASKS, rounds=rounds,
                           resumed=record))
 
@@ -62,7 +68,7 @@ def main(argv=None) -> int:
                         help="go on from the tuned files in this folder")
     parser.add_argument("--seed", type=int, default=0,
                         help="seed of the random search (recorded in the tuned file)")
-    parser.add_argument("--jobs", type=int, default=1, help="controllers tuned at once")
+    add_engine_arguments(parser, "OUT/cache with --out, else none")
     parser.add_argument("--out", type=Path, default=None, help="folder for the tuned files")
     parser.add_argument("--pool", action="store_true",
                         help="with --resume: the round may also start from the tuned gains of "
@@ -82,14 +88,19 @@ def main(argv=None) -> int:
     if args.pool and args.resume is None:
         print("tune.py: error: --pool needs --resume DIR", file=sys.stderr)
         return 2
-    if args.budget < 2 or args.rounds < 1 or args.jobs < 1:
+    if args.budget < 2 or args.rounds < 1 or (args.jobs is not None and args.jobs < 1):
         print("tune.py: error: --budget must be >= 2, --rounds and --jobs >= 1", file=sys.stderr)
         return 2
-    with ProcessPoolExecutor(max_workers=args.jobs) as pool:
-        futures = {name: pool.submit(_tune_one, name, args.budget, args.rounds, args.seed,
-                                     args.resume, args.pool, out) for name in names}
+    engine = Engine(engine_config(args, args.out))
+    job = (args.budget, args.rounds, args.seed, args.resume, args.pool, out, engine)
+    threads = ThreadPoolExecutor(1 if engine.serial else len(names))
+    try:
+        futures = {name: threads.submit(_tune_one, name, *job) for name in names}
         for name, future in futures.items():
             print(f"{name}: {future.result()}", flush=True)
+    finally:
+        engine.close()                  # first: an interrupted tuning's threads then end too
+        threads.shutdown(cancel_futures=True)
     return 0
 
 

@@ -26,9 +26,12 @@ from __future__ import annotations
 import json
 import math
 import sys
+import threading
+import time
 from typing import Any, Callable
 
-__all__ = ["InputError", "run_main", "Progress", "dump_json", "LIVE_PERIOD_S", "LOG_PERIOD_S"]
+__all__ = ["InputError", "run_main", "Progress", "Tally", "dump_json", "LIVE_PERIOD_S",
+           "LOG_PERIOD_S"]
 
 
 class InputError(ValueError):
@@ -82,6 +85,78 @@ class Progress:
             print("\r" + line, end="" if k < steps else "\n", file=sys.stderr, flush=True)
         else:
             print(line, file=sys.stderr, flush=True)
+
+
+class Tally:
+    """
+    Progress of a batch of independent runs on stderr: ``runs done / submitted``.
+
+    The conventions of `Progress` (a live line on a terminal, otherwise a line every
+    `LOG_PERIOD_S` and at `close`); `say` prints a message line above the live line. Safe to
+    call from several threads.
+    """
+
+    def __init__(self, label: str = "runs", enabled: bool = True) -> None:
+        self.label, self.enabled = label, enabled
+        self.total = self.done = self.cached = 0
+        self.live = sys.stderr.isatty()
+        self.period = LIVE_PERIOD_S if self.live else LOG_PERIOD_S
+        self._start = time.monotonic()
+        self._last = -math.inf
+        self._lock = threading.Lock()
+
+    def add(self, n: int) -> None:
+        """Count ``n`` more runs submitted."""
+        with self._lock:
+            self.total += n
+
+    def tick(self, cached: bool = False) -> None:
+        """Count one run done (``cached``: its result came from a cache)."""
+        with self._lock:
+            self.done += 1
+            self.cached += cached
+            if time.monotonic() - self._last >= self.period:
+                self._draw()
+
+    def say(self, msg: str) -> None:
+        """Print one message line (above the live line on a terminal)."""
+        if not self.enabled:
+            return
+        with self._lock:
+            if self.live:
+                print("\r\033[K" + msg, file=sys.stderr, flush=True)
+                self._draw()
+            else:
+                print(msg, file=sys.stderr, flush=True)
+
+    def close(self) -> None:
+        """Print the final count (and end the live line)."""
+        with self._lock:
+            if self.total:
+                self._draw()
+            if self.enabled and self.live and self.total:
+                print(file=sys.stderr, flush=True)
+
+    def line(self) -> str:
+        """Return the progress text: done / submitted, cached, elapsed, estimated time left."""
+        wall = time.monotonic() - self._start
+        text = f"{self.label}: {self.done}/{self.total} done"
+        if self.cached:
+            text += f" ({self.cached} from the cache)"
+        text += f", {wall:.0f} s"
+        computed = self.done - self.cached
+        if computed and self.done < self.total:
+            text += f", about {wall / computed * (self.total - self.done):.0f} s left"
+        return text
+
+    def _draw(self) -> None:
+        if not self.enabled:
+            return
+        self._last = time.monotonic()
+        if self.live:
+            print("\r\033[K" + self.line(), end="", file=sys.stderr, flush=True)
+        else:
+            print(self.line(), file=sys.stderr, flush=True)
 
 
 def dump_json(obj: dict[str, Any]) -> str:

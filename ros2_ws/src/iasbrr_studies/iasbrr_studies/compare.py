@@ -55,9 +55,11 @@ from iasbrr_sim.model import STATE_X
 from iasbrr_bringup.metrics import (ESTIMATION_DEFINITION, METRICS_DEFINITION, NAMES as INDEXES,
                                     SMOOTHNESS)
 from iasbrr_bringup.inprocess import RunResult, build_setup, simulate, summary
-from iasbrr_bringup.scenario import CONTROLLERS, Scenario, ScenarioError, load_scenario
+from iasbrr_bringup.scenario import (CONTROLLERS, Scenario, ScenarioError, load_scenario,
+                                     parse_scenario)
 
 from .cases import GAIN_SETS, TASKS, controller_overrides, controllers, parse_list
+from .engine import Engine, add_engine_arguments
 
 __all__ = ["add_study_arguments", "MODES", "COMPUTE_DEFINITION", "ROW_KEYS",
            "Run", "run_scenario", "control_cost_us", "lockstep_compute_us", "compare",
@@ -177,6 +179,16 @@ def run_scenario(sc: Scenario, task: str, mode: str = "inprocess",
     else:
         raise ScenarioError(f"--mode: unknown mode {mode!r}; choose from {', '.join(MODES)}")
     return Run(task, sc.controller.name, sc, result, summary(result, mode=mode), cost)
+
+
+def inprocess_run(item: tuple[str, dict]) -> Run:
+    """
+    Run ``(task, resolved scenario data)`` in-process (`run_scenario`).
+
+    The run function `compare` maps over an `Engine`.
+    """
+    task, data = item
+    return run_scenario(parse_scenario(data, name=data["name"]), task)
 
 
 def _row(run: Run) -> dict:
@@ -409,16 +421,24 @@ class CompareResult:
                 "figures": [str(p) for p in self.figures]}
 
 
+def _describe(item: tuple[str, dict], run: Run) -> str:
+    return (f"{item[1]['name']:<18} {run.controller:<14} ISE {run.report['metrics']['ISE']:.6g}"
+            f"  compute {run.compute_us:.2f} us/step  fell {run.report['fell']}")
+
+
 def compare(names: Iterable[str] | None = None, tasks: Iterable[str] | None = None, *,
             mode: str = "inprocess", out: str | Path | None = None,
             overrides: dict | None = None, figures: bool = True, gains: str = "tuned",
-            progress: Callable[[str], None] | None = None) -> CompareResult:
+            progress: Callable[[str], None] | None = None,
+            engine: Engine | None = None) -> CompareResult:
     """
     Run every controller on every task (Table I) and on the task's obstacle scenario (Fig. 6).
 
     Write ``table.md``, ``table.csv`` and the figures to ``out`` when given. ``overrides`` patch
     every scenario (e.g. ``{"duration": 2.0}`` for quick runs); ``gains`` picks each
-    controller's tuned gains or the shipped ones (`cases.controller_overrides`).
+    controller's tuned gains or the shipped ones (`cases.controller_overrides`). In-process
+    runs go to ``engine`` (None: serially in this process); lockstep runs (each a system of ROS
+    processes) run one after another here, with a line per run to ``progress``.
     """
     names = tuple(names) if names is not None else controllers()
     tasks = tuple(tasks) if tasks is not None else TASKS
@@ -433,33 +453,36 @@ def compare(names: Iterable[str] | None = None, tasks: Iterable[str] | None = No
     out = Path(out) if out is not None else None
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
-    rows, extras, files = [], [], []
     say = progress or (lambda _msg: None)
-    for task in tasks:
-        for fig_no, scen in (("5", task), ("6", f"{task}_obstacles")):
-            if not figures and fig_no == "6":
-                continue
-            runs = []
-            for name in names:
-                sc = load_scenario(scen, {**(overrides or {}), "controller": sections[name]})
-                start = time.perf_counter()
-                work = out / "lockstep" / f"{scen}_{name}" if (out and mode == "lockstep") \
-                    else None
-                run = run_scenario(sc, task, mode, work)
-                say(f"{scen:<18} {name:<14} ISE {run.report['metrics']['ISE']:.6g}  "
-                    f"compute {run.compute_us:.2f} us/step  fell {run.report['fell']}  "
-                    f"({time.perf_counter() - start:.1f} s)")
-                runs.append(run)
-                if fig_no == "5":
-                    rows.append(_row(run))
-                    extras.append(_extra(run))
-            if figures and out is not None:
-                what = "formation control" if fig_no == "5" else "formation control and " \
-                    "obstacle avoidance"
-                fig = plot_task(runs, f"Fig. {fig_no}: {scen}, {what}")
-                path = out / f"fig{fig_no}_{task}.png"
-                fig.savefig(path, dpi=110)
-                files.append(path)
+    groups = [(task, fig_no, scen) for task in tasks
+              for fig_no, scen in (("5", task), ("6", f"{task}_obstacles"))
+              if figures or fig_no == "5"]
+    plan = [(task, load_scenario(scen, {**(overrides or {}), "controller": sections[name]}))
+            for task, _, scen in groups for name in names]
+    if mode == "inprocess":
+        done = (engine or Engine()).map(inprocess_run, [(task, sc.data) for task, sc in plan],
+                                        describe=_describe)
+    else:
+        done = []
+        for task, sc in plan:
+            start = time.perf_counter()
+            work = out / "lockstep" / f"{sc.name}_{sc.controller.name}" if out else None
+            done.append(run_scenario(sc, task, mode, work))
+            say(_describe((task, sc.data), done[-1])
+                + f"  ({time.perf_counter() - start:.1f} s)")
+    rows, extras, files = [], [], []
+    for g, (task, fig_no, scen) in enumerate(groups):
+        runs = done[g * len(names):(g + 1) * len(names)]
+        if fig_no == "5":
+            rows += [_row(run) for run in runs]
+            extras += [_extra(run) for run in runs]
+        if figures and out is not None:
+            what = "formation control" if fig_no == "5" else "formation control and " \
+                "obstacle avoidance"
+            fig = plot_task(runs, f"Fig. {fig_no}: {scen}, {what}")
+            path = out / f"fig{fig_no}_{task}.png"
+            fig.savefig(path, dpi=110)
+            files.append(path)
     if out is not None:
         (out / "table.md").write_text(table_markdown(rows, extras, mode))
         (out / "table.csv").write_text(table_csv(rows, extras))
@@ -469,6 +492,8 @@ def compare(names: Iterable[str] | None = None, tasks: Iterable[str] | None = No
 def add_study_arguments(parser, outputs: str) -> None:
     """
     Add the options `scripts/compare.py` and `scripts/robustness.py` share to ``parser``.
+
+    With the engine's (`engine.add_engine_arguments`).
 
     ``outputs``: what ``--out`` receives.
     """
@@ -482,6 +507,7 @@ def add_study_arguments(parser, outputs: str) -> None:
                              "default) "
                              "or the scenarios' shipped gains")
     parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    add_engine_arguments(parser)
 
 
 def splice_doc(path: str | Path, block: str, text: str | None = None) -> None:

@@ -37,9 +37,10 @@ whether a robot fell; `summarise_cases` turns them into ratios against the estim
 
 from __future__ import annotations
 
+import dataclasses
+import functools
 import itertools
 import math
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from typing import Callable
 
@@ -47,6 +48,7 @@ import numpy as np
 
 from iasbrr_bringup.inprocess import simulate, summary
 from .cases import FRICTION_KEYS, TASKS, merge, scenario_data
+from .engine import Engine
 from iasbrr_bringup.scenario import parse_scenario
 
 __all__ = ["GRID", "UNCERTAINTIES", "CASE_KEYS", "study_cases", "run_case", "run_study",
@@ -148,20 +150,25 @@ def run_case(case: Case, duration: float | None = None) -> dict:
             "fell": bool(report["fell"])}
 
 
-def _run(args):
-    return run_case(*args)
+def _describe(case: Case, row: dict) -> str:
+    return (f"{row['task']} {row['uncertainty']} {row['setup']} {row['controller']} "
+            f"rate x{row['rate_scale']:g} k5 x{row['k5_scale']:g}: ITAE {row['ITAE']:.3f}, "
+            f"chattering {row['chattering']:.1f}, R2 {row['r2']:.3f}"
+            + (", FELL" if row["fell"] else ""))
 
 
-def run_study(cases: list[Case], duration: float | None = None, workers: int = 2,
-              progress: Callable[[int, int, dict], None] | None = None) -> list[dict]:
-    """Every case in-process (``workers`` processes), in the order given."""
-    out: list[dict] = []
-    with ProcessPoolExecutor(max_workers=max(1, workers)) as pool:
-        for k, row in enumerate(pool.map(_run, [(c, duration) for c in cases])):
-            out.append(row)
-            if progress is not None:
-                progress(k + 1, len(cases), row)
-    return out
+def run_study(cases: list[Case], duration: float | None = None,
+              engine: Engine | None = None) -> list[dict]:
+    """
+    Every case in-process on ``engine`` (None: serially here), rows in the order given.
+
+    A case's cache key is the case and its resolved scenario data.
+    """
+    engine = engine or Engine()
+    return engine.map(functools.partial(run_case, duration=duration), cases,
+                      key=lambda c: {"case": dataclasses.asdict(c),
+                                     "scenario": case_scenario(c, duration).data},
+                      describe=_describe)
 
 
 def _baseline(rows: list[dict], row: dict) -> dict | None:

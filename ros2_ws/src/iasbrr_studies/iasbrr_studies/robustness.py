@@ -27,15 +27,17 @@ from __future__ import annotations
 
 import csv
 import io
-from typing import Callable, Iterable
+from typing import Iterable
 
 from iasbrr_bringup.inprocess import simulate, summary
 from iasbrr_bringup.metrics import METRICS_DEFINITION, NAMES as INDEXES
-from iasbrr_bringup.scenario import ScenarioError
+from iasbrr_bringup.scenario import ScenarioError, parse_scenario
 
 from .cases import CASES, TASKS, build_case, case_names, controllers, find_case
+from .engine import Engine
 
-__all__ = ["FORMATION_THRESHOLD_M", "passes", "study", "rows_markdown", "rows_csv", "ROW_KEYS"]
+__all__ = ["FORMATION_THRESHOLD_M", "passes", "report_of", "study", "rows_markdown", "rows_csv",
+           "ROW_KEYS"]
 
 FORMATION_THRESHOLD_M = 0.05     # the shipped circle keeps ~3 cm by design (docs/design.md)
 ROW_KEYS = ("case", "task", "controller", "applicable", "fell", "fall_time_s", "upright",
@@ -50,6 +52,15 @@ def passes(report: dict, threshold: float = FORMATION_THRESHOLD_M) -> str:
     if not err < threshold:
         return f"final formation error {100 * err:.1f} cm"
     return ""
+
+
+def report_of(data: dict) -> dict:
+    """
+    Run the scenario given as resolved data (``Scenario.data``) in-process; return its report.
+
+    The `inprocess.summary` report; the run function the studies map over an `Engine`.
+    """
+    return summary(simulate(parse_scenario(data, name=data["name"])))
 
 
 def _row(case: str, task: str, controller: str, report: dict | None,
@@ -68,32 +79,41 @@ def _row(case: str, task: str, controller: str, report: dict | None,
             **{k: float(report["metrics"][k]) for k in INDEXES}}
 
 
+def _state(row: dict) -> str:
+    return ("PASS" if row["passed"] else
+            f"FAIL (fell at {row['fall_time_s']:.2f} s)" if row["fell"] else
+            f"FAIL (final error {100 * row['final_formation_error_m']:.1f} cm)")
+
+
 def study(names: Iterable[str] | None = None, tasks: Iterable[str] = ("line",),
           cases: Iterable[str] | None = None, *, overrides: dict | None = None,
           threshold: float = FORMATION_THRESHOLD_M, gains: str = "tuned",
-          progress: Callable[[str], None] | None = None) -> list[dict]:
-    """One row per case, task and controller (`ROW_KEYS`); metrics None when n/a."""
+          engine: Engine | None = None) -> list[dict]:
+    """
+    One row per case, task and controller (`ROW_KEYS`); metrics None when n/a.
+
+    The runs go to ``engine`` (None: serially in this process).
+    """
     names = tuple(names) if names is not None else controllers()
     cases = tuple(cases) if cases is not None else case_names()
     for c in cases:
         find_case(c)
-    rows = []
+    plan = []
     for task in tasks:
         if task not in TASKS:
             raise ScenarioError(f"--tasks: unknown name {task!r}; choose from {', '.join(TASKS)}")
-        for case in cases:
-            for name in names:
-                sc = build_case(case, task, name, overrides, gains)
-                report = None if sc is None else summary(simulate(sc))
-                row = _row(case, task, name, report, threshold)
-                rows.append(row)
-                if progress:
-                    state = "n/a" if sc is None else (
-                        "PASS" if row["passed"] else
-                        f"FAIL (fell at {row['fall_time_s']:.2f} s)" if row["fell"] else
-                        f"FAIL (final error {100 * row['final_formation_error_m']:.1f} cm)")
-                    progress(f"{task:<7} {case:<15} {name:<14} {state}")
-    return rows
+        plan += [(case, task, name, build_case(case, task, name, overrides, gains))
+                 for case in cases for name in names]
+
+    def describe(data: dict, report: dict) -> str:
+        row = _row("", "", "", report, threshold)
+        return f"{data['name']:<22} {data['controller']['name']:<14} {_state(row)}"
+
+    engine = engine or Engine()
+    reports = iter(engine.map(report_of, [sc.data for *_, sc in plan if sc is not None],
+                              describe=describe))
+    return [_row(case, task, name, None if sc is None else next(reports), threshold)
+            for case, task, name, sc in plan]
 
 
 def _cell(r: dict) -> str:

@@ -52,14 +52,14 @@ from typing import Callable
 import numpy as np
 import yaml
 
-from iasbrr_bringup.inprocess import simulate, summary
 from iasbrr_bringup.metrics import NAMES as INDEXES
 from iasbrr_bringup.scenario import ScenarioError, load_scenario
 
 from iasbrr_control.laws import CONTROLLERS
 
 from .cases import TASKS, build_case, tuned_space
-from .robustness import passes
+from .engine import Engine
+from .robustness import passes, report_of
 
 __all__ = ["DEFAULT_BUDGET", "GATE", "Evaluation", "objective", "tune", "load_record",
            "save_tuned", "pooled_starts", "records_markdown"]
@@ -85,28 +85,50 @@ def _check(controller: str) -> None:
                          f"{', '.join(CONTROLLERS)}")
 
 
-def objective(controller: str, gains: dict[str, float], tasks=TASKS) -> Evaluation:
-    """Run the tasks in-process with these gains; the score is the mean log index."""
+def _reports(engine: Engine, datas: list[dict]):
+    """Yield the reports of ``datas`` in order: as one batch, or one by one when serial."""
+    if engine.serial:                       # no run after the first failure
+        for data in datas:
+            yield from engine.map(report_of, [data])
+    else:
+        yield from engine.map(report_of, datas)
+
+
+def objective(controller: str, gains: dict[str, float], tasks=TASKS,
+              engine: Engine | None = None) -> Evaluation:
+    """
+    Run the tasks in-process with these gains; the score is the mean log index.
+
+    The tasks go to ``engine`` (None: serially in this process) as one batch, then the gate as
+    another; the verdict is the one of running them in order and stopping at the first
+    failure (the runs after it do not count).
+    """
+    engine = engine or Engine()
     section, _ = tuned_space(controller)
-    logs, metrics = [], {}
+    datas, refused = [], ""
     for task in tasks:
         try:
             sc = load_scenario(task, {"controller": {"name": controller, section: dict(gains)}})
         except ScenarioError as exc:
-            return Evaluation(dict(gains), math.inf, {}, str(exc))
-        result = simulate(sc)
-        m = summary(result)["metrics"]
+            refused = str(exc)
+            break
+        datas.append(sc.data)
+    logs, metrics = [], {}
+    for task, report in zip(tasks, _reports(engine, datas)):
+        m = report["metrics"]
         metrics[task] = {k: float(m[k]) for k in INDEXES}
-        if result.fell:
+        if report["fell"]:
             return Evaluation(dict(gains), math.inf, metrics, f"{task}: fell")
         values = [metrics[task][k] for k in INDEXES]
         if not all(math.isfinite(v) and v > 0 for v in values):
             return Evaluation(dict(gains), math.inf, metrics, f"{task}: non-finite index")
         logs.extend(math.log(v) for v in values)
-    for case, task in GATE:
-        gate = build_case(case, task, controller, {"controller": {section: dict(gains)}},
-                          "shipped")
-        verdict = passes(summary(simulate(gate)))
+    if refused:
+        return Evaluation(dict(gains), math.inf, {}, refused)
+    gate = [build_case(case, task, controller, {"controller": {section: dict(gains)}},
+                       "shipped").data for case, task in GATE]
+    for (case, task), report in zip(GATE, _reports(engine, gate)):
+        verdict = passes(report)
         if verdict:
             return Evaluation(dict(gains), math.inf, metrics, f"{case} on {task}: {verdict}")
     return Evaluation(dict(gains), float(np.mean(logs)), metrics)
@@ -120,8 +142,8 @@ def _shipped_gains(controller: str, task: str) -> dict[str, float]:
 
 def tune(controller: str, *, budget: int = DEFAULT_BUDGET, seed: int = 0, tasks=TASKS,
          rounds: int = 1, resume: dict | None = None, pool: tuple[dict, ...] = (),
-         progress: Callable[[int, Evaluation, Evaluation], None] | None = None
-         ) -> list[Evaluation]:
+         progress: Callable[[int, Evaluation, Evaluation], None] | None = None,
+         engine: Engine | None = None) -> list[Evaluation]:
     """
     Run the search of the module docstring for one controller; return its evaluations.
 
@@ -130,7 +152,8 @@ def tune(controller: str, *, budget: int = DEFAULT_BUDGET, seed: int = 0, tasks=
     record of a tuned file, `load_record`) goes on from that file's best gains and rounds
     instead of starting at the shipped gains. ``pool``: more gain sets (`pooled_starts`) the
     next round may start from: each costs one evaluation of the round's budget, and the best
-    of them and the resumed gains is where the round's draws begin.
+    of them and the resumed gains is where the round's draws begin. The runs of every
+    evaluation go to ``engine`` (`objective`); the search does not depend on it.
     """
     _check(controller)
     if budget < 2 or rounds < 1:
@@ -152,9 +175,9 @@ def tune(controller: str, *, budget: int = DEFAULT_BUDGET, seed: int = 0, tasks=
             progress(len(history) - 1, trial, best)
 
     if resume is None:
-        record(objective(controller, _shipped_gains(controller, tasks[0]), tasks))
+        record(objective(controller, _shipped_gains(controller, tasks[0]), tasks, engine))
     for gains in pool[:budget - 1]:
-        record(objective(controller, {n: float(gains[n]) for n in names}, tasks))
+        record(objective(controller, {n: float(gains[n]) for n in names}, tasks, engine))
     for r in range(first, first + rounds):
         rng = np.random.default_rng(seed if r == 0 else (seed, r))
         start = 1 if r == 0 else 0
@@ -165,7 +188,7 @@ def tune(controller: str, *, budget: int = DEFAULT_BUDGET, seed: int = 0, tasks=
             for _ in range(MAX_REDRAWS):       # gains the loader refuses cost no evaluation
                 step = rng.normal(0.0, math.log(spread), len(names))
                 gains = {n: best.gains[n] * math.exp(s) for n, s in zip(names, step)}
-                trial = objective(controller, gains, tasks)
+                trial = objective(controller, gains, tasks, engine)
                 if trial.metrics:
                     break
             record(trial)
