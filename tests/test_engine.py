@@ -86,7 +86,7 @@ def dask_cluster(tmp_path):
         _wait_for_port(port, sched)
         for k in range(2):
             start("worker", address, "--host", "127.0.0.1", "--nthreads", "1", "--no-nanny",
-                  "--no-dashboard", "--name", f"w{k}", name=f"worker{k}")
+                  "--dashboard-address", "127.0.0.1:0", "--name", f"w{k}", name=f"worker{k}")
         with Client(address, timeout=120) as client:
             client.wait_for_workers(2, timeout=300)
         yield address, procs
@@ -117,6 +117,9 @@ def test_a_study_through_a_scheduler_and_two_worker_processes_equals_the_serial_
     rows = json.loads(remote.stdout)["rows"]
     assert len(rows) == 6 and rows == json.loads(serial.stdout)["rows"]
     assert all(p.poll() is None for p in procs)      # the cluster outlives its client
+    listening = {c.laddr.ip for p in procs for c in psutil.Process(p.pid).net_connections("inet")
+                 if c.status == psutil.CONN_LISTEN}
+    assert listening == {"127.0.0.1"}
 
 
 def test_cache_hit_skips_the_run_and_a_changed_key_or_code_recomputes(tmp_path, monkeypatch):
