@@ -38,7 +38,7 @@ def _run(script, *args, timeout=240):
 @pytest.fixture(scope="module")
 def compare_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("compare")
-    proc = _run(COMPARE, "--out", str(out), "--json", "--tasks", "line,p2p",
+    proc = _run(COMPARE, "--out", str(out), "--json", "--tasks", "line,p2p", "--jobs", "1",
                 "--duration", "0.3", "--controllers", ",".join(cases.controllers()[:3]))
     assert proc.returncode == 0, proc.stderr
     return out, proc
@@ -290,7 +290,7 @@ def test_study_rows_flag_falls_and_non_applicable_cases():
 
 
 def test_robustness_script_json_and_files(tmp_path):
-    proc = _run(ROBUST, "--out", str(tmp_path), "--json", "--tasks", "p2p",
+    proc = _run(ROBUST, "--out", str(tmp_path), "--json", "--tasks", "p2p", "--jobs", "1",
                 "--cases", "nominal,team_6", "--controllers", "ihsmc", "--duration", "2",
                 "--threshold", "10")
     assert proc.returncode == 0, proc.stderr
