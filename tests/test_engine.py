@@ -91,11 +91,10 @@ def dask_cluster(tmp_path):
             client.wait_for_workers(2, timeout=300)
         yield address, procs
     finally:
-        for proc in reversed(procs):                 # workers first, by their PIDs
+        for proc in reversed(procs):                 # by their PIDs: workers, then scheduler
             proc.terminate()
-        for proc in reversed(procs):
             try:
-                proc.wait(timeout=30)
+                proc.wait(timeout=60)
             except subprocess.TimeoutExpired:
                 proc.kill()
                 proc.wait(timeout=30)

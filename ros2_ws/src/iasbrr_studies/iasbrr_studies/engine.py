@@ -196,6 +196,8 @@ class Engine:
                 self._store(names[i], out[i])
                 self._done(i, items, out[i], describe)
             return out
+        if not todo:                                # all from the cache: no cluster needed
+            return out
         from distributed import as_completed
         client = self._connect()
         futures = {client.submit(fn, items[i], pure=False): i for i in todo}
