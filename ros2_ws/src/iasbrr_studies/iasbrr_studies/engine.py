@@ -57,13 +57,22 @@ from iasbrr_common.console import Tally
 from iasbrr_bringup.scenario import ScenarioError
 
 __all__ = ["EngineConfig", "Engine", "map_runs", "code_version", "run_key", "default_jobs",
-           "add_engine_arguments", "engine_config", "LOOPBACK", "CODE_PACKAGES"]
+           "add_engine_arguments", "engine_config", "LOOPBACK", "CODE_PACKAGES",
+           "WORKER_CONFIG"]
 
 LOOPBACK = "127.0.0.1"
 # the packages whose sources make the code version (every package an in-process run imports)
 CODE_PACKAGES = ("iasbrr_common", "iasbrr_sim", "formation_leader", "obstacle_field",
                  "iasbrr_control", "iasbrr_recording", "iasbrr_bringup", "iasbrr_studies")
 _VERSIONED = ("numpy", "numba", "llvmlite", "scipy")
+# Dask settings of the local workers: the run thread holds the GIL for a whole run, and the
+# worker's sampling profiler (every 10 ms) and event-loop tick (every 20 ms) take it back many
+# times a second; on a busy machine each hand-over waits for a free core. Without them a
+# worker's runs cost the CPU time of the same runs in one process. (Environment variables
+# DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED=False, DASK_DISTRIBUTED__ADMIN__TICK__INTERVAL=1s
+# do the same for ``dask worker``.)
+WORKER_CONFIG = {"distributed.worker.profile.enabled": False,
+                 "distributed.admin.tick.interval": "1s"}
 
 
 def default_jobs() -> int:
@@ -271,15 +280,17 @@ class Engine:
                 return self._client
             import logging
 
+            import dask
             from distributed import Client, LocalCluster
             if self.config.scheduler is not None:
                 self._client = Client(self.config.scheduler, timeout="60s")
                 where = f"scheduler {self.config.scheduler}"
             else:
-                self._cluster = LocalCluster(
-                    n_workers=self.jobs, threads_per_worker=1, processes=True, host=LOOPBACK,
-                    scheduler_port=0, dashboard_address=f"{LOOPBACK}:0",
-                    worker_dashboard_address=None, silence_logs=logging.ERROR)
+                with dask.config.set(WORKER_CONFIG):      # the workers start in here
+                    self._cluster = LocalCluster(
+                        n_workers=self.jobs, threads_per_worker=1, processes=True,
+                        host=LOOPBACK, scheduler_port=0, dashboard_address=f"{LOOPBACK}:0",
+                        worker_dashboard_address=None, silence_logs=logging.ERROR)
                 self._client = Client(self._cluster)
                 where = f"local cluster of {self.jobs} worker processes"
             # a local scheduler serves the dashboard only with bokeh installed
