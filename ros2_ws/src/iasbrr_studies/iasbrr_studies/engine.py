@@ -290,7 +290,7 @@ class Engine:
                     self._cluster = LocalCluster(
                         n_workers=self.jobs, threads_per_worker=1, processes=True,
                         host=LOOPBACK, scheduler_port=0, dashboard_address=f"{LOOPBACK}:0",
-                        worker_dashboard_address=None, silence_logs=logging.ERROR)
+                        worker_dashboard_address=None, silence_logs=logging.CRITICAL)
                 self._client = Client(self._cluster)
                 where = f"local cluster of {self.jobs} worker processes"
             # a local scheduler serves the dashboard only with bokeh installed
