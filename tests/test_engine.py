@@ -150,3 +150,12 @@ def test_a_study_resumes_from_its_cache_and_a_changed_scenario_recomputes(tmp_pa
         longer = run_study(GRID[:2], duration=0.25, engine=engine)
         assert engine.tally.cached == 2 and engine.tally.done == 4
     assert longer[1]["ITAE"] != rows[1]["ITAE"]
+
+
+def test_progress_counts_runs_and_cache_hits_on_stderr(tmp_path, capsys):
+    config = EngineConfig(jobs=1, cache=tmp_path, progress=True)
+    map_runs(_counted, [5], config=config)
+    map_runs(_counted, [5, 6], config=config, describe=lambda x, r: f"x={x}: {r['square']}")
+    err = capsys.readouterr().err.splitlines()
+    assert "(cached) x=5: 25" in err and "x=6: 36" in err
+    assert err[-1].startswith("runs: 2/2 done (1 from the cache)")
