@@ -15,7 +15,9 @@ DIR/validation_<gains>.json and DIR/table.md. --json prints
 {"gains", "cases": [{"case", "controller", "fell", "fall_time_s", "ITAE",
 "final_formation_error_m", "in_formation"}, ...], "summary": [{"controller", "cases", "falls",
 "in_formation", "ITAE_median", "ITAE_below_ihsmc"}, ...]} on stdout; progress goes to stderr.
---limit N: the first N cases. --jobs N: worker processes (default 1). --table: print the
+--limit N: the first N cases. The runs go through iasbrr_studies.engine: --jobs N local Dask
+workers (default: the cores; 1: serially in this process), --scheduler ADDRESS a running Dask
+cluster, --cache DIR the result cache (default DIR/cache; --no-cache: none). --table: print the
 "Held out" Markdown table of earlier validation_<gains>.json files, running nothing.
 """
 
@@ -28,6 +30,7 @@ from pathlib import Path
 from iasbrr_common.console import dump_json, run_main
 from iasbrr_bringup.scenario import ScenarioError
 from iasbrr_studies.cases import controllers, duration_overrides, parse_list
+from iasbrr_studies.engine import add_engine_arguments, engine_config
 from iasbrr_studies.heldout import (GAIN_SETS, N_CASES, SEED, family, result_json,
                                     table_markdown, validate, write_family)
 
@@ -40,9 +43,7 @@ def main() -> int:
                         help="tuned files (default), the case's shipped gains, or the "
                              "*_learning scenarios' controller section")
     parser.add_argument("--limit", type=int, help=f"only the first N of the {N_CASES} cases")
-    parser.add_argument("--jobs", type=int, default=1, help="worker processes (default 1)")
-    parser.add_argument("--scheduler", metavar="ADDRESS",
-                        help="run on a cluster's scheduler (not available yet)")
+    add_engine_arguments(parser)
     parser.add_argument("--out", help="folder for the case files, validation_<gains>.json and "
                                       "table.md (default: a new temporary folder)")
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
@@ -69,9 +70,8 @@ def main() -> int:
         raise ScenarioError(f"--limit: must be between 1 and {N_CASES}, got {args.limit}")
     if args.seed < 0:
         raise ScenarioError(f"--seed: must be non-negative, got {args.seed}")
-    if args.scheduler is not None:
-        validate(names, (), args.gains, scheduler=args.scheduler)    # refuses before any run
     out = Path(args.out or tempfile.mkdtemp(prefix="iasbrr_heldout_"))
+    config = engine_config(args, out, progress=not args.quiet)
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -79,17 +79,7 @@ def main() -> int:
     cases = family(args.seed, count)
     write_family(cases, out)
 
-    def progress(k: int, n: int, row: dict) -> None:
-        if not args.quiet:
-            state = (f"refused: {row['refused']}" if "refused" in row else
-                     f"FELL at {row['fall_time_s']:.2f} s" if row["fell"] else
-                     f"ITAE {row['ITAE']:.4g}, final error "
-                     f"{100 * row['final_formation_error_m']:.1f} cm")
-            print(f"[{k}/{n}] {row['case']} {row['controller']}: {state}", file=sys.stderr,
-                  flush=True)
-
-    rows = validate(names, cases, args.gains, overrides=overrides or None, jobs=args.jobs,
-                    progress=progress)
+    rows = validate(names, cases, args.gains, overrides=overrides or None, config=config)
     result = result_json(args.gains, rows)
     (out / f"validation_{args.gains}.json").write_text(dump_json(result))
     table = table_markdown([result])

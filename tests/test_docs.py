@@ -26,7 +26,7 @@ GUIDES = {
     "learning_study.py": ["studies.md"], "validate_gains.py": ["studies.md"],
     "analyze.py": ["bags.md", "video.md"], "replay.py": ["bags.md"], "bag_recover.py": ["bags.md"],
     "bench_inprocess.py": ["speed.md"], "bench_distributed.py": ["speed.md"],
-    "bench_faults.py": ["speed.md"], "bench_crash.py": ["speed.md"],
+    "bench_faults.py": ["speed.md"], "bench_crash.py": ["speed.md"], "bench_studies.py": ["speed.md"],
     "shm_clean.py": ["development.md"], "fuzz.py": ["development.md"],
     "busy_load.py": ["development.md"], "run_digests.py": ["development.md"],
     "scenario_reference.py": ["development.md"],
@@ -128,7 +128,8 @@ def test_every_flag_the_docs_show_exists(monkeypatch):
     wrong = []
     for doc in [ROOT / "README.md", *_guides()]:
         for line in _commands(doc.read_text()):
-            if re.search(r"\bros2 |--ros-args|rviz2|sysctl|\bpip\b|pytest|test\.sh", line):
+            if re.search(r"\bros2 |--ros-args|rviz2|sysctl|\bpip\b|pytest|test\.sh"
+                         r"|\bdask (scheduler|worker)\b|\bssh\b", line):
                 continue                                # not our scripts' flags
             named = [n for n in options if re.search(rf"\b{re.escape(n)}\b", line)]
             allowed = options[named[0]] if named else known

@@ -11,7 +11,7 @@ from formation_leader.trajectory import trajectory_from_dict, triangle_offsets
 from iasbrr_bringup.scenario import load_scenario
 from iasbrr_studies import tuning
 from iasbrr_studies.cases import NOISE, TASKS, scenario_data
-from iasbrr_studies.engine import map_runs
+from iasbrr_studies.engine import EngineConfig, map_runs
 from iasbrr_studies.heldout import (FORMATIONS, GATE_SEED, GRAPHS, MAX_DEPTH, N_CASES, SEED,
                                     case_scenario, draw_case, family, run_case, summarise,
                                     table_markdown, write_family)
@@ -106,8 +106,8 @@ def test_gain_sets_reach_the_controller():
 
 def test_parallel_runs_equal_serial_runs_in_order():
     items = [(c, "ihsmc", "shipped", {"duration": 0.2}) for c in FAMILY[:3]]
-    serial = map_runs(run_case, items, jobs=1)
-    assert map_runs(run_case, items, jobs=2) == serial
+    serial = map_runs(run_case, items, config=EngineConfig(jobs=1, progress=False))
+    assert map_runs(run_case, items, config=EngineConfig(jobs=2, progress=False)) == serial
     assert [r["case"] for r in serial] == [c.name for c in FAMILY[:3]]
 
 
@@ -149,8 +149,7 @@ def test_script_prints_the_documented_json_and_writes_the_cases(tmp_path):
 
 
 def test_scheduler_and_bad_limits_are_one_line_and_exit_2(tmp_path):
-    for extra in (["--scheduler", "tcp://127.0.0.1:8786"], ["--limit", "0"],
-                  ["--gains", "best"]):
+    for extra in (["--jobs", "0"], ["--limit", "0"], ["--gains", "best"]):
         proc = subprocess.run([sys.executable, SCRIPT, "--out", str(tmp_path), *extra],
                               capture_output=True, text=True, timeout=120)
         assert proc.returncode == 2 and proc.stdout == ""

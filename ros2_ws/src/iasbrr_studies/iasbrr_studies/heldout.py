@@ -71,7 +71,6 @@ import math
 import statistics
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 import yaml
@@ -83,7 +82,7 @@ from iasbrr_bringup.scenario import Scenario, ScenarioError, parse_scenario
 
 from .cases import (FRICTION_KEYS, GAIN_SETS as SCENARIO_GAIN_SETS, NOISE, TASKS,
                     controller_overrides, merge, scenario_data)
-from .engine import map_runs
+from .engine import EngineConfig, map_runs
 from .robustness import passes
 
 __all__ = ["SEED", "GATE_SEED", "N_CASES", "GRAPHS", "FORMATIONS", "N_ROBOTS", "MAX_DEPTH",
@@ -341,15 +340,30 @@ def run_case(args: tuple) -> dict:
             "in_formation": not passes(report)}
 
 
+def run_key(args: tuple) -> dict:
+    """Return what the run of ``(case, controller, gains, overrides)`` depends on: its key."""
+    case, controller, gains, overrides = args
+    return {"case": case.name, "document": case.data, "controller": controller, "gains": gains,
+            "overrides": overrides}
+
+
+def describe_row(_item, row: dict) -> str:
+    """Return the progress line of one validation run."""
+    state = (f"refused: {row['refused']}" if "refused" in row else
+             f"FELL at {row['fall_time_s']:.2f} s" if row["fell"] else
+             f"ITAE {row['ITAE']:.4g}, final error "
+             f"{100 * row['final_formation_error_m']:.1f} cm")
+    return f"{row['case']} {row['controller']}: {state}"
+
+
 def validate(controllers, cases, gains: str = "tuned", *, overrides: dict | None = None,
-             jobs: int = 1, scheduler: str | None = None,
-             progress: Callable[[int, int, dict], None] | None = None) -> list[dict]:
-    """Run every controller on every case (`engine.map_runs`); rows case-major, in order."""
+             config: EngineConfig | None = None) -> list[dict]:
+    """Run every controller on every case on the engine ``config``; rows case-major, in order."""
     if gains not in GAIN_SETS:
         raise ScenarioError(f"--gains: unknown gain set {gains!r}; choose from "
                             f"{', '.join(GAIN_SETS)}")
     items = [(case, name, gains, overrides) for case in cases for name in controllers]
-    return map_runs(run_case, items, jobs=jobs, scheduler=scheduler, progress=progress)
+    return map_runs(run_case, items, config=config, key=run_key, describe=describe_row)
 
 
 # --------------------------------------------------------------------------- summaries
