@@ -28,6 +28,7 @@ from typing import Any
 from iasbrr_common.console import dump_json
 
 from iasbrr_control.laws import CONTROLLERS
+from iasbrr_sim.backend import PLANT_MODELS
 
 from .scenario import Scenario, ScenarioError, load_scenario, scenario_dir, shipped_scenarios
 
@@ -36,7 +37,7 @@ __all__ = ["add_scenario_arguments", "scenario_from_args", "print_report"]
 
 def add_scenario_arguments(parser: argparse.ArgumentParser, out_help: str) -> None:
     """
-    Add SCENARIO, --controller, --duration, --out, --json and --quiet to ``parser``.
+    Add SCENARIO, --controller, --duration, --plant, --out, --json and --quiet to ``parser``.
 
     ``out_help`` is the help of --out: what this command writes there. The epilog lists the
     shipped scenarios and the controllers.
@@ -48,6 +49,9 @@ def add_scenario_arguments(parser: argparse.ArgumentParser, out_help: str) -> No
                         help="override the scenario's controller (controller.name)")
     parser.add_argument("--duration", type=float, metavar="S",
                         help="override the scenario's duration [s of sim time]")
+    parser.add_argument("--plant", choices=PLANT_MODELS,
+                        help="override the scenario's plant (plant.model): the planar "
+                             "Lagrangian model or the 3D rigid-body robot in MuJoCo")
     parser.add_argument("--out", metavar="DIR", help=out_help)
     parser.add_argument("--json", action="store_true",
                         help="print one JSON object (the metrics) on stdout and nothing else")
@@ -64,6 +68,8 @@ def scenario_from_args(args: argparse.Namespace) -> Scenario:
         if not (math.isfinite(args.duration) and args.duration > 0):
             raise ScenarioError(f"--duration: must be a positive number, got {args.duration}")
         overrides["duration"] = args.duration
+    if args.plant:
+        overrides["plant"] = {"model": args.plant}
     return load_scenario(args.scenario, overrides)
 
 
@@ -74,6 +80,7 @@ def print_report(report: dict[str, Any], as_json: bool = False) -> None:
         return
     m = report["metrics"]
     print(f"scenario {report['scenario']}  controller {report['controller']}  "
+          f"plant {report['plant_model']}  "
           f"{report['sim_time_s']:.2f} s simulated in {report['wall_time_s']:.2f} s "
           f"({report['real_time_factor']:.1f}x real time)")
     print(f"team   ISE {m['ISE']:10.5f}  IAE {m['IAE']:10.5f}  ITAE {m['ITAE']:10.5f}  "

@@ -24,10 +24,13 @@ control period ``k`` does, in this order (the ROS nodes follow the same order):
    reference and obstacle positions of period ``k-1`` (zero at ``k = 0``): the obstacle node
    works one period behind, off the critical path of the distributed lockstep loop;
 3. every controller computes ``u_k`` (`iasbrr_control.team.team_control`), saturated per motor;
-4. the plant integrates ``[t_k, t_k+1)`` with ``u_k`` held (`iasbrr_sim.plant.team_rk4`).
+4. the plant integrates ``[t_k, t_k+1)`` with ``u_k`` held (`iasbrr_sim.plant.team_rk4`, or
+   the step of the scenario's `iasbrr_sim.backend`).
 
-The loop runs in numba (`_run_chunk`, on the named bundles of `TeamSetup`), in chunks of about
-one simulated second so that progress can be shown.
+On the planar plant the loop runs in numba (`_run_chunk`, on the named bundles of `TeamSetup`);
+on another plant (``plant.model: mujoco``) steps 1-3 stay compiled (`_control_period`) and the
+backend steps from Python (`_run_backend`). Both run in chunks of about one simulated second so
+that progress can be shown.
 Logs are indexed (step, robot, ...) with the state logged before ``u_k`` is applied.
 """
 
@@ -48,6 +51,7 @@ from iasbrr_control.team import team_control, team_controller
 from iasbrr_control.uncertainty import xi_true
 from iasbrr_sim.model import STATE_THETA, STATE_X
 from iasbrr_sim.omniwheel import saturate_planar
+from iasbrr_sim.backend import PlantSpec, make_backend
 from iasbrr_sim.plant import (Rk4Work, TeamPlant, disturbance_array, disturbance_torques,
                               measurement_noise, noise_generator, team_model_residual, team_rk4,
                               true_params)
@@ -56,8 +60,8 @@ from obstacle_field.potential import STRATEGIES, FieldState, field_step
 from .metrics import Tapes, estimation, summarise
 from .scenario import Scenario
 
-__all__ = ["RunResult", "TeamSetup", "lumped_uncertainty", "build_setup", "simulate", "summary",
-           "save"]
+__all__ = ["RunResult", "TeamSetup", "lumped_uncertainty", "build_setup", "plant_spec", "simulate",
+           "summary", "save"]
 
 
 @dataclass
@@ -169,81 +173,147 @@ def build_setup(sc: Scenario) -> TeamSetup:
     return TeamSetup(plant, controller, field)
 
 
-@numba.njit(cache=True)
-def _run_chunk(k0, k1, noise, plant, ctrl, field, course, logs):
-    """
-    Advance the team from step k0 to k1; return the first step not done (a fall stops).
+class Period(NamedTuple):
+    """The buffers of one control period, allocated once per run."""
 
-    noise (k1 - k0, n, 2, 4) the measurement noise of these steps; plant a `TeamPlant`, ctrl a
-    `bundles.TeamController`, field a `Field`, course a `Course`, logs `Logs`.
+    inputs: TeamInputs       # measured states, offsets (incl. field shifts), leader
+    out: Command             # u (saturated per motor), motor torques, diagnostics
+    tau_ext: np.ndarray      # (n, 2, 2) external torques of the period (`disturbance_torques`)
+
+    @classmethod
+    def zeros(cls, n: int) -> Period:
+        """Return the buffers of a team of ``n`` robots."""
+        return cls(TeamInputs(np.zeros((n, 2, 4)), np.zeros((n, 3, 2)), np.zeros((3, 2))),
+                   Command(np.zeros((n, 2)), np.zeros((n, 3)), np.zeros((n, 2, N_DIAG))),
+                   np.zeros((n, 2, 2)))
+
+
+@numba.njit(cache=True)
+def _control_period(k, nk, st, ctrl, field, course, logs, period):
     """
-    st = plant.state
+    Do steps 1-3 of period k (module docstring) and its logs; the command is in ``period.out.u``.
+
+    nk (n, 2, 4) the period's measurement noise, st (n, 2, 4) the true state.
+    """
     law = ctrl.law
     dt = law.dt
     p2m, tau_max = law.planar_to_motor, law.tau_max
     f_static, leader_ref, obstacles = course.offsets, course.leader, course.obstacles
     positions, shifts = field.positions, field.state
-    n = st.shape[0]
-    meas = np.empty_like(st)
-    offsets = np.zeros((n, 3, 2))
-    leader = np.empty((3, 2))
-    inputs = TeamInputs(meas, offsets, leader)
-    out = Command(np.zeros((n, 2)), np.zeros((n, 3)), np.zeros((n, 2, N_DIAG)))
+    meas, offsets, leader = period.inputs
+    out = period.out
     u, motors = out.u, out.motors
-    tau_ext = np.zeros((n, 2, 2))
+    n = st.shape[0]
+    for i in range(n):
+        for p in range(2):
+            offsets[i, 0, p] = f_static[i, p]
+            offsets[i, 1, p] = 0.0
+            offsets[i, 2, p] = 0.0
+            for j in range(4):
+                meas[i, p, j] = st[i, p, j] + nk[i, p, j]
+    leader[:] = leader_ref[k]
+    if field.strategy >= 0:
+        if k > 0:       # the field reacts to the previous period's measurements
+            field_step(field.strategy, leader_ref[k - 1, 0], positions, obstacles[k - 1],
+                       field.radii, field.params, dt, shifts)
+        for i in range(n):
+            positions[i, 0] = meas[i, 0, STATE_X]
+            positions[i, 1] = meas[i, 1, STATE_X]
+        leader += shifts.leader_filter        # eq. (42), with the filtered shifts
+        for i in range(n):
+            offsets[i] += shifts.robot_filters[i]
+    team_control(ctrl, period.inputs, k == 0, out)
+    for i in range(n):      # the plant's own limit
+        saturate_planar(u[i], p2m[i], tau_max[i], motors[i])
+    logs.state[k] = st
+    logs.u[k] = u
+    logs.motors[k] = motors
+    logs.diag[k] = out.diag
+    logs.leader[k] = leader
+    log_ref, log_target = logs.reference, logs.target
+    for i in range(n):
+        for p in range(2):
+            log_ref[k, i, p] = leader[0, p] + offsets[i, 0, p]
+            log_target[k, i, p] = leader_ref[k, 0, p] + f_static[i, p]
+
+
+@numba.njit(cache=True)
+def _fell(st, fall_limit):
+    """Return whether a robot's tilt reached ``fall_limit`` (also catches NaN)."""
+    for i in range(st.shape[0]):
+        for p in range(2):
+            if not (abs(st[i, p, STATE_THETA]) < fall_limit):
+                return True
+    return False
+
+
+@numba.njit(cache=True)
+def _run_chunk(k0, k1, noise, plant, ctrl, field, course, logs):
+    """
+    Advance the planar team from step k0 to k1; return the first step not done (a fall stops).
+
+    The fused run of the planar plant: `_control_period` then `plant.team_rk4` in one compiled
+    loop. noise (k1 - k0, n, 2, 4) the measurement noise of these steps; plant a `TeamPlant`,
+    ctrl a `bundles.TeamController`, field a `Field`, course a `Course`, logs `Logs`.
+    """
+    st = plant.state
+    n = st.shape[0]
+    period = Period(TeamInputs(np.empty_like(st), np.zeros((n, 3, 2)), np.empty((3, 2))),
+                    Command(np.zeros((n, 2)), np.zeros((n, 3)), np.zeros((n, 2, N_DIAG))),
+                    np.zeros((n, 2, 2)))
+    u, tau_ext = period.out.u, period.tau_ext
     work = Rk4Work(np.empty_like(st), np.empty_like(st), np.empty_like(st), np.empty_like(st),
                    np.empty_like(st))
     for k in range(k0, k1):
-        t = k * dt
-        nk = noise[k - k0]
-        for i in range(n):
-            for p in range(2):
-                offsets[i, 0, p] = f_static[i, p]
-                offsets[i, 1, p] = 0.0
-                offsets[i, 2, p] = 0.0
-                for j in range(4):
-                    meas[i, p, j] = st[i, p, j] + nk[i, p, j]
-        leader[:] = leader_ref[k]
-        if field.strategy >= 0:
-            if k > 0:       # the field reacts to the previous period's measurements
-                field_step(field.strategy, leader_ref[k - 1, 0], positions, obstacles[k - 1],
-                           field.radii, field.params, dt, shifts)
-            for i in range(n):
-                positions[i, 0] = meas[i, 0, STATE_X]
-                positions[i, 1] = meas[i, 1, STATE_X]
-            leader += shifts.leader_filter        # eq. (42), with the filtered shifts
-            for i in range(n):
-                offsets[i] += shifts.robot_filters[i]
-        team_control(ctrl, inputs, k == 0, out)
-        for i in range(n):      # the plant's own limit
-            saturate_planar(u[i], p2m[i], tau_max[i], motors[i])
-        logs.state[k] = st
-        logs.u[k] = u
-        logs.motors[k] = motors
-        logs.diag[k] = out.diag
-        logs.leader[k] = leader
-        log_ref, log_target = logs.reference, logs.target
-        for i in range(n):
-            for p in range(2):
-                log_ref[k, i, p] = leader[0, p] + offsets[i, 0, p]
-                log_target[k, i, p] = leader_ref[k, 0, p] + f_static[i, p]
-        disturbance_torques(t, plant.pulses, 0, tau_ext)
-        team_model_residual(plant.params, law.P_nom, plant.gyro, st, u, tau_ext,
+        _control_period(k, noise[k - k0], st, ctrl, field, course, logs, period)
+        disturbance_torques(k * ctrl.law.dt, plant.pulses, 0, tau_ext)
+        team_model_residual(plant.params, ctrl.law.P_nom, plant.gyro, st, u, tau_ext,
                             logs.residual[k])
-        team_rk4(plant.params, plant.gyro, st, u, tau_ext, dt, plant.substeps, work)
-        fall_limit = plant.fall_limit
-        for i in range(n):
-            for p in range(2):
-                th = st[i, p, STATE_THETA]
-                if not (abs(th) < fall_limit):        # also catches NaN
-                    return k + 1
+        team_rk4(plant.params, plant.gyro, st, u, tau_ext, ctrl.law.dt, plant.substeps, work)
+        if _fell(st, plant.fall_limit):
+            return k + 1
     return k1
 
 
+def _run_backend(k0, k1, noise, backend, setup: TeamSetup, course, logs, period) -> int:
+    """
+    Advance the team on any `iasbrr_sim.backend` plant from step k0 to k1, as `_run_chunk`.
+
+    The compiled control period, then the backend's step from Python: the same order of
+    operations and the same logs. Returns the first step not done (a fall stops).
+    """
+    plant = setup.plant
+    u = period.out.u
+    dt = setup.controller.law.dt
+    for k in range(k0, k1):
+        _control_period(k, noise[k - k0], backend.state, setup.controller, setup.field, course,
+                        logs, period)
+        disturbance_torques(k * dt, plant.pulses, 0, period.tau_ext)
+        backend.step(u, period.tau_ext, logs.residual[k])
+        logs.u[k] = u           # the command the plant applied
+        if _fell(backend.state, plant.fall_limit):
+            return k + 1
+    return k1
+
+
+def plant_spec(sc: Scenario) -> PlantSpec:
+    """Return the team the plant backend of ``sc`` simulates."""
+    return PlantSpec(true_params(sc.nominal, sc.uncertainty), sc.nominal,
+                     sc.uncertainty.gyro_momentum, sc.dt, sc.plant_substeps,
+                     sc.initial_states.copy())
+
+
 def simulate(sc: Scenario, *, progress: Callable[[int, int, float], None] | None = None,
-             chunk_s: float = 1.0) -> RunResult:
-    """Run a scenario in one process; ``progress(k, steps, wall_s)`` is called per chunk."""
+             chunk_s: float = 1.0, stepwise: bool = False) -> RunResult:
+    """
+    Run a scenario in one process; ``progress(k, steps, wall_s)`` is called per chunk.
+
+    The planar plant runs fused in `_run_chunk`; any other ``plant.model`` (or ``stepwise``)
+    steps its `iasbrr_sim.backend` from Python between the compiled control periods.
+    """
     setup = build_setup(sc)
+    backend = (make_backend(sc.plant_model, plant_spec(sc))
+               if stepwise or sc.plant_model != "planar" else None)
     n, N, dt = sc.n, sc.steps, sc.dt
     t = np.arange(N) * dt
     x_d, v_d, a_d = sc.trajectory.sample(t)
@@ -253,6 +323,7 @@ def simulate(sc: Scenario, *, progress: Callable[[int, int, float], None] | None
     course = Course(sc.offsets, np.ascontiguousarray(np.stack([x_d, v_d, a_d], axis=1)),
                     obstacles)
     logs = Logs.zeros(N, n)
+    period = Period.zeros(n) if backend is not None else None
     noise_rngs = [noise_generator(sc.seed, i) for i in range(n)]
     chunk = max(1, int(round(chunk_s / dt)))
     start = time.perf_counter()
@@ -261,14 +332,19 @@ def simulate(sc: Scenario, *, progress: Callable[[int, int, float], None] | None
         k_end = min(N, k + chunk)
         noise = np.ascontiguousarray(np.stack(
             [measurement_noise(rng, sc.sensor_noise, k_end - k) for rng in noise_rngs], axis=1))
-        done = _run_chunk(k, k_end, noise, setup.plant, setup.controller, setup.field, course,
-                          logs)
+        if backend is None:
+            done = _run_chunk(k, k_end, noise, setup.plant, setup.controller, setup.field,
+                              course, logs)
+        else:
+            done = _run_backend(k, k_end, noise, backend, setup, course, logs, period)
         if progress is not None:
             progress(done, N, time.perf_counter() - start)
         if done < k_end:
             break
         k = k_end
     wall = time.perf_counter() - start
+    if backend is not None:
+        backend.shutdown()
     m = done
     return RunResult(scenario=sc, t=t[:m], state=logs.state[:m], u=logs.u[:m],
                      motors=logs.motors[:m], diag=logs.diag[:m], reference=logs.reference[:m],
@@ -290,6 +366,7 @@ def summary(result: RunResult, mode: str = "inprocess") -> dict:
     report = summarise(tapes, scenario=sc.name, controller=sc.controller.name, mode=mode,
                        names=sc.robot_names, steps=result.steps_done,
                        wall_time_s=result.wall_time_s, fell=result.fell)
+    report["plant_model"] = sc.plant_model
     truth = result.xi_true
     if truth is not None:
         report["estimation"] = estimation(result.t, result.xi_hat, truth, sc.robot_names)

@@ -47,7 +47,9 @@ from iasbrr_control.orfbls import LearningRates, OrfblsConfig
 from iasbrr_common.console import InputError
 from iasbrr_common.validate import LIMITS, at_most, count
 from iasbrr_sim.model import PLANE_X, PLANE_Y, RobotParams, planar_bg, preset
-from iasbrr_sim.plant import TARGET_BALL, TARGET_BODY, Disturbance, Friction, Uncertainty
+from iasbrr_sim.backend import PLANT_MODELS
+from iasbrr_sim.plant import (TARGET_BALL, TARGET_BODY, Disturbance, Friction, Uncertainty,
+                              true_params)
 from obstacle_field.potential import FieldConfig, Obstacle, obstacles_from_list
 
 __all__ = ["ScenarioError", "Scenario", "ControllerConfig", "load_scenario", "parse_scenario",
@@ -104,6 +106,7 @@ class Scenario:
     controller: ControllerConfig
     field: FieldConfig | None
     obstacles: tuple[Obstacle, ...]
+    plant_model: str = "planar"   # the plant backend (`iasbrr_sim.backend.PLANT_MODELS`)
     # The plain data this scenario was parsed from, overrides merged and the name set:
     # `write_scenario` saves it, and `load_scenario` of that file gives this scenario back.
     data: dict[str, Any] = dataclass_field(default_factory=dict, repr=False, compare=False)
@@ -268,7 +271,8 @@ def _prefixed(path: str, exc: Exception, names: list[str] = ()) -> str:
 # --------------------------------------------------------------------------- sections
 
 def _plant(node: _Node,
-           names: tuple[str, ...]) -> tuple[str, RobotParams, Uncertainty, np.ndarray]:
+           names: tuple[str, ...]) -> tuple[str, str, RobotParams, Uncertainty, np.ndarray]:
+    model = node.string("model", "planar", choices=PLANT_MODELS)
     preset_name = node.string("preset", "kugle")
     try:
         nominal = preset(preset_name)
@@ -314,7 +318,7 @@ def _plant(node: _Node,
                              for k in ("x", "theta", "v", "omega")])
     noise.finish()
     node.finish()
-    return preset_name, nominal, uncertainty, sensor_noise
+    return model, preset_name, nominal, uncertainty, sensor_noise
 
 
 def _robots(entries: Any) -> tuple[tuple[str, ...], np.ndarray]:
@@ -514,7 +518,8 @@ def parse_scenario(data: Any, name: str = "scenario") -> Scenario:
         raise ScenarioError(f"fileversion: this version reads fileversion {FILEVERSION}, "
                             f"got {version}")
     names, initial = _robots(root.raw("robots"))
-    nominal_name, nominal, uncertainty, noise = _plant(root.child("plant", {}), names)
+    plant_model, nominal_name, nominal, uncertainty, noise = _plant(root.child("plant", {}),
+                                                                    names)
     offsets = _formation(root.child("formation", {}), names)
     graph = _graph(root.child("graph"), names)
     try:
@@ -545,7 +550,7 @@ def parse_scenario(data: Any, name: str = "scenario") -> Scenario:
         fall_limit=root.number("fall_limit", 0.5, positive=True), robot_names=names,
         initial_states=initial, offsets=offsets, graph=graph, trajectory=trajectory,
         nominal_name=nominal_name, nominal=nominal, uncertainty=uncertainty, sensor_noise=noise,
-        controller=controller, field=field_cfg, obstacles=obstacles,
+        controller=controller, field=field_cfg, obstacles=obstacles, plant_model=plant_model,
         data=_plain({**data, "name": root.string("name", name)}))
     root.finish()
     _check_gamma(scenario)
@@ -558,7 +563,19 @@ def parse_scenario(data: Any, name: str = "scenario") -> Scenario:
         raise ScenarioError("fall_limit: must be below pi/2 rad (the body would lie on the "
                             "ground)")
     _check_upright(scenario)
+    if plant_model == "mujoco":
+        _check_mujoco(scenario)
     return scenario
+
+
+def _check_mujoco(sc: Scenario) -> None:
+    """Compile the scenario's robot for MuJoCo once, so a robot it refuses is a bad scenario."""
+    from iasbrr_sim.mujoco_plant import ModelError, compile_robot    # MuJoCo only when used
+    try:
+        compile_robot(true_params(sc.nominal, sc.uncertainty), sc.uncertainty.gyro_momentum,
+                      sc.dt / sc.plant_substeps)
+    except ModelError as exc:
+        raise ScenarioError(str(exc)) from None
 
 
 def load_scenario(spec: str | Path, overrides: dict[str, Any] | None = None) -> Scenario:

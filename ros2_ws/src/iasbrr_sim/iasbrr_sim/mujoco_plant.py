@@ -1,0 +1,315 @@
+# Copyright 2026 IASBRR developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The 3D rigid-body IASBRR in MuJoCo: a second, independent plant behind `backend`'s contract.
+
+The model is generated from the robot's parameters (`robot_mjcf`; every `model.PRESETS` entry,
+after `plant.true_params`), never kept as a file (docs/plant-3d.md):
+
+* the body is a free rigid body whose frame origin is the ball centre, mass ``M_b`` with its
+  centre of mass ``l`` above it and inertia ``diag(J_xx, J_yy, J_zz)`` about it (``J_yy`` is
+  plane x's ``J_b``, ``J_xx`` plane y's; ``J_zz``, absent from the planar model, is that of a
+  solid cylinder of the footprint radius, ``M_b body_radius^2 / 2``);
+* the ball (mass ``M_k``, inertia ``J_k``) hangs on the body by a ``ball`` joint at its centre:
+  the omniwheels are the no-slip wheel-ball idealisation of Kugle's model, so the wheels are
+  three torques ``T = W tau`` (`omniwheel.Omniwheels`) on the ball about its centre, the
+  reaction on the body. The wheel and rotor inertia ``J_w`` appears as the joint's armature
+  ``J_w (r_k/r_w)^2`` (the planar model's ``c``), motor viscous and Coulomb friction as its
+  damping ``b_m (r_k/r_w)^2`` and friction loss ``c_m r_k/r_w``;
+* the ball touches a floor plane through MuJoCo's soft contact: sliding friction
+  `FLOOR_FRICTION`, torsional `TORSIONAL_FRICTION` and rolling friction ``c_k / (M g)``
+  (the planar ball-ground Coulomb term as a rolling-resistance torque); the ball-ground and body
+  viscous terms ``b_k``, ``b_b`` are torques applied on the ball's and the body's tilt rates;
+* a gyro flywheel (``h != 0``) is a rotor on a hinge about the body z axis at the body's centre
+  of mass, spinning freely at ``h / J_f``: its gyroscopic torque comes from the physics. Its
+  mass and tilt inertia are taken off the body, so the robot's totals are unchanged;
+* yaw is held by the drive's third torque direction: a small PD on the body's yaw
+  (`YAW_HOLD_RATE`, critically damped), part of the motor torques and their limit.
+
+The planar command ``u`` is in world planes; the drive turns it by the body's yaw into the
+body-frame ball torque, adds the yaw hold, maps it to the three motors and scales the whole so
+that no motor exceeds ``tau_max`` (``u`` on return is the command applied). The state shown is
+the planar one of `iasbrr_sim.orientation`. Each robot is its own `mujoco.MjData` of one
+compiled model: robots never touch (collision avoidance is the potential field's job).
+"""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+
+from iasbrr_common.console import InputError
+
+from .backend import PlantSpec
+from .model import (N_STATE, PLANE_X, PLANE_Y, STATE_OMEGA, STATE_THETA, STATE_V,
+                    STATE_X, RobotParams, planar_bg)
+from .omniwheel import Omniwheels
+from .orientation import quat_from_tilts, tilt_rates, tilts_from_quat, up_axis
+
+__all__ = ["FLOOR_FRICTION", "TORSIONAL_FRICTION", "FLYWHEEL_SHARE", "YAW_HOLD_RATE",
+           "ModelError", "robot_mjcf", "compile_robot", "MujocoBackend", "tilt_accels",
+           "set_planar_state", "planar_state"]
+
+FLOOR_FRICTION = 0.8        # ball-floor sliding friction coefficient [-]
+TORSIONAL_FRICTION = 1e-3   # ball-floor torsional friction [m] (resists ball spin about z)
+FLYWHEEL_SHARE = 0.05       # flywheel spin inertia J_f as a share of the body's tilt inertia
+FLYWHEEL_MASS_SHARE = 1e-3  # flywheel mass as a share of the body mass (taken off the body)
+YAW_HOLD_RATE = 2.0         # natural frequency of the yaw hold [rad/s]
+CONTACT_TIMECONST = 0.005   # ball-floor contact time constant [s] (solref)
+SETTLE_S = 0.3              # time the rest height is measured over [s]
+
+_BODY, _BALL = 1, 2         # body ids (world is 0)
+
+
+class ModelError(InputError):
+    """A robot MuJoCo cannot simulate: the message names the problem in one line."""
+
+
+def _inertia(robot: RobotParams, gyro: float) -> tuple[float, float, float, float, float]:
+    """Return the body's ``(M, J_xx, J_yy, J_zz)`` without the flywheel, and the flywheel's J_f."""
+    px, py = robot.planes
+    j_xx, j_yy = py.J_b, px.J_b
+    m_b = px.M_b
+    j_zz = 0.5 * m_b * robot.body_radius ** 2
+    j_f = FLYWHEEL_SHARE * 0.5 * (j_xx + j_yy) if gyro != 0.0 else 0.0
+    m_f = FLYWHEEL_MASS_SHARE * m_b if gyro != 0.0 else 0.0
+    return m_b - m_f, j_xx - 0.5 * j_f, j_yy - 0.5 * j_f, j_zz, j_f
+
+
+def robot_mjcf(robot: RobotParams, gyro: float, timestep: float) -> str:
+    """Return the MJCF of one robot ``robot`` (true parameters) with flywheel momentum ``gyro``."""
+    px, py = robot.planes
+    for name in ("r_k", "M_k", "J_k", "l", "r_w", "J_w", "g", "b_m", "b_k", "b_b", "c_m", "c_k"):
+        if getattr(px, name) != getattr(py, name):
+            raise ModelError(f"plant.model: mujoco needs one {name} for both planes, got "
+                             f"{getattr(px, name)!r} and {getattr(py, name)!r}")
+    if px.M_b != py.M_b:
+        raise ModelError("plant.model: mujoco needs one body mass for both planes")
+    r_k, ratio = px.r_k, px.r_k / px.r_w
+    m_b, j_xx, j_yy, j_zz, j_f = _inertia(robot, gyro)
+    m_total = px.M_b + px.M_k
+    rolling = px.c_k / (m_total * px.g)
+    condim = 6 if rolling > 0.0 else 4
+    friction = f"{FLOOR_FRICTION} {TORSIONAL_FRICTION} {rolling!r}"
+    flywheel = "" if j_f == 0.0 else (
+        f'<body name="flywheel" pos="0 0 {px.l!r}"><joint name="flywheel" type="hinge" '
+        f'axis="0 0 1"/><inertial pos="0 0 0" mass="{FLYWHEEL_MASS_SHARE * px.M_b!r}" '
+        f'diaginertia="{0.5 * j_f!r} {0.5 * j_f!r} {j_f!r}"/></body>')
+    motors = "".join(f'<motor name="drive_{a}" joint="drive" gear="{g}"/>' for a, g in
+                     (("x", "1 0 0 0 0 0"), ("y", "0 1 0 0 0 0"), ("z", "0 0 1 0 0 0")))
+    return f"""<mujoco model="iasbrr">
+  <option timestep="{timestep!r}" integrator="implicitfast" gravity="0 0 {-px.g!r}"/>
+  <worldbody>
+    <geom name="floor" type="plane" size="0 0 1" condim="{condim}" friction="{friction}"
+          solref="{CONTACT_TIMECONST} 1"/>
+    <body name="body" pos="0 0 {r_k!r}">
+      <freejoint name="body"/>
+      <inertial pos="0 0 {px.l!r}" mass="{m_b!r}" diaginertia="{j_xx!r} {j_yy!r} {j_zz!r}"/>
+      <geom name="body" type="capsule" fromto="0 0 {r_k!r} 0 0 {2 * px.l!r}"
+            size="{0.5 * robot.body_radius!r}" contype="0" conaffinity="0" mass="0"/>
+      <body name="ball">
+        <joint name="drive" type="ball" armature="{px.J_w * ratio ** 2!r}"
+               damping="{px.b_m * ratio ** 2!r}" frictionloss="{px.c_m * ratio!r}"/>
+        <inertial pos="0 0 0" mass="{px.M_k!r}" diaginertia="{px.J_k!r} {px.J_k!r} {px.J_k!r}"/>
+        <geom name="ball" type="sphere" size="{r_k!r}" condim="{condim}" friction="{friction}"
+              solref="{CONTACT_TIMECONST} 1" mass="0"/>
+      </body>
+      {flywheel}
+    </body>
+  </worldbody>
+  <actuator>{motors}</actuator>
+</mujoco>
+"""
+
+
+def compile_robot(robot: RobotParams, gyro: float, timestep: float) -> mujoco.MjModel:
+    """Compile `robot_mjcf`; MuJoCo's refusal (e.g. a non-physical inertia) is a `ModelError`."""
+    try:
+        return mujoco.MjModel.from_xml_string(robot_mjcf(robot, gyro, timestep))
+    except ValueError as exc:
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise ModelError(f"plant.model: MuJoCo refused the robot model: {first}") from None
+
+
+def _rotate(q, v):
+    """Return ``v`` rotated by the unit quaternion ``q`` (w, x, y, z)."""
+    w, x, y, z = q
+    tx = 2.0 * (y * v[2] - z * v[1])
+    ty = 2.0 * (z * v[0] - x * v[2])
+    tz = 2.0 * (x * v[1] - y * v[0])
+    return (v[0] + w * tx + y * tz - z * ty, v[1] + w * ty + z * tx - x * tz,
+            v[2] + w * tz + x * ty - y * tx)
+
+
+def _rotate_back(q, v):
+    """Return ``v`` rotated by the inverse of ``q``."""
+    return _rotate((q[0], -q[1], -q[2], -q[3]), v)
+
+
+def _cross(a, b):
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
+def tilt_accels(quat, omega, alpha) -> tuple[float, float]:
+    """Return ``(theta_x'', theta_y'')`` [rad/s^2]; world angular velocity and acceleration in."""
+    z = up_axis(quat)
+    dz = _cross(omega, z)
+    a1, a2 = _cross(alpha, z), _cross(omega, dz)
+    ddz = (a1[0] + a2[0], a1[1] + a2[1], a1[2] + a2[2])
+    out = []
+    for c in (0, 1):        # theta = atan2(z_c, z_z)
+        d = z[c] * z[c] + z[2] * z[2]
+        num = z[2] * dz[c] - z[c] * dz[2]
+        dnum = z[2] * ddz[c] - z[c] * ddz[2]
+        dd = 2.0 * (z[c] * dz[c] + z[2] * dz[2])
+        out.append(dnum / d - num * dd / (d * d))
+    return out[0], out[1]
+
+
+def planar_state(data: mujoco.MjData, out: np.ndarray) -> None:
+    """Write the planar state (2, 4) of the robot in ``data`` (tilts by `orientation`)."""
+    out[:] = _planar_state(data.qpos[:7].tolist(), data.qvel[:6].tolist())[0]
+
+
+def _planar_state(q, v):
+    """Return the planar state rows, the body quaternion and its world angular velocity."""
+    quat = (q[3], q[4], q[5], q[6])
+    omega = _rotate(quat, (v[3], v[4], v[5]))
+    tx, ty = tilts_from_quat(quat)
+    rx, ry = tilt_rates(quat, omega)
+    return ((q[0], tx, v[0], rx), (q[1], ty, v[1], ry)), quat, omega
+
+
+def set_planar_state(model: mujoco.MjModel, data: mujoco.MjData, state: np.ndarray,
+                     height: float, gyro: float) -> None:
+    """
+    Put the robot at the planar state ``state`` (2, 4): upright yaw, ball rolling without slip.
+
+    ``height`` is the ball centre's rest height [m]; the flywheel spins at ``gyro / J_f``.
+    """
+    mujoco.mj_resetData(model, data)
+    quat = quat_from_tilts(state[PLANE_X, STATE_THETA], state[PLANE_Y, STATE_THETA])
+    # tilt_rates is linear in the world angular velocity: solve for it with no yaw rate.
+    a = np.array([tilt_rates(quat, (1.0, 0.0, 0.0)), tilt_rates(quat, (0.0, 1.0, 0.0))]).T
+    wx, wy = np.linalg.solve(a, [state[PLANE_X, STATE_OMEGA], state[PLANE_Y, STATE_OMEGA]])
+    r_k = model.geom_size[model.geom("ball").id, 0]
+    vx, vy = state[PLANE_X, STATE_V], state[PLANE_Y, STATE_V]
+    data.qpos[:7] = state[PLANE_X, STATE_X], state[PLANE_Y, STATE_X], height, *quat
+    data.qpos[7:11] = 1.0, 0.0, 0.0, 0.0
+    data.qvel[:3] = vx, vy, 0.0
+    data.qvel[3:6] = _rotate_back(quat, (wx, wy, 0.0))
+    data.qvel[6:9] = _rotate_back(quat, (-vy / r_k - wx, vx / r_k - wy, 0.0))
+    if model.nv > 9:
+        data.qvel[9] = gyro / model.body_inertia[model.body("flywheel").id, 2]
+    mujoco.mj_forward(model, data)
+
+
+def _rest_height(model: mujoco.MjModel, gyro: float) -> float:
+    """Return the ball centre's height when the upright robot rests on the soft floor [m]."""
+    data = mujoco.MjData(model)
+    set_planar_state(model, data, np.zeros((2, N_STATE)),
+                     model.geom_size[model.geom("ball").id, 0], gyro)
+    for _ in range(int(round(SETTLE_S / model.opt.timestep))):
+        mujoco.mj_step(model, data)
+    return float(data.qpos[2])
+
+
+class MujocoBackend:
+    """The 3D rigid-body team: one `mujoco.MjData` per robot of one compiled robot model."""
+
+    name = "mujoco"
+
+    def __init__(self, spec: PlantSpec) -> None:
+        self.dt, self.substeps = spec.dt, spec.substeps
+        self.model = compile_robot(spec.true, spec.gyro, spec.dt / spec.substeps)
+        plane = spec.true.planes[0]
+        self.height = _rest_height(self.model, spec.gyro)
+        self.nominal = spec.nominal.as_array()
+        self.W_inv = Omniwheels.from_params(spec.true).W_inv
+        self.ratio = plane.r_k / plane.r_w
+        self.tau_max = spec.true.tau_max
+        self.b_k, self.b_b = plane.b_k, plane.b_b
+        j_zz = self.model.body_inertia[_BODY, 2]
+        self.yaw_kp, self.yaw_kd = j_zz * YAW_HOLD_RATE ** 2, 2.0 * j_zz * YAW_HOLD_RATE
+        self.state = np.array(spec.initial, dtype=float)
+        self.datas = []
+        for i in range(self.state.shape[0]):
+            data = mujoco.MjData(self.model)
+            set_planar_state(self.model, data, self.state[i], self.height, spec.gyro)
+            self.datas.append(data)
+        self.poses = [_planar_state(d.qpos[:7].tolist(), d.qvel[:6].tolist())
+                      for d in self.datas]
+        for i, pose in enumerate(self.poses):
+            self.state[i] = pose[0]
+
+    def _drive(self, quat, omega, u: np.ndarray) -> tuple[float, float, float]:
+        """Return the body-frame ball torque for the planar command ``u``; scales ``u``."""
+        w, x, y, z = quat
+        yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+        yaw_rate = omega[2]
+        c, s = math.cos(yaw), math.sin(yaw)
+        u_x, u_y = float(u[PLANE_X]), float(u[PLANE_Y])
+        tw_x, tw_y = -self.ratio * u_y, self.ratio * u_x
+        t = (c * tw_x + s * tw_y, -s * tw_x + c * tw_y,
+             self.yaw_kp * yaw + self.yaw_kd * yaw_rate)     # its reaction turns the body back
+        wi = self.W_inv
+        peak = max(abs(wi[j, 0] * t[0] + wi[j, 1] * t[1] + wi[j, 2] * t[2]) for j in range(3))
+        if peak > self.tau_max:
+            scale = self.tau_max / peak
+            u *= scale
+            t = (t[0] * scale, t[1] * scale, t[2] * scale)
+        return t
+
+    def _residual(self, a, state, quat, omega, u, out) -> None:
+        """Write ``[d_theta, d_x]`` per plane from the accelerations ``a`` (qacc) MuJoCo gave."""
+        ax, ay = tilt_accels(quat, omega, _rotate(quat, (a[3], a[4], a[5])))
+        for p, x_dd, th_dd in ((PLANE_X, a[0], ax), (PLANE_Y, a[1], ay)):
+            s = state[p]
+            b_th, g_th, b_x, g_x = planar_bg(self.nominal[p], s[STATE_THETA], s[STATE_OMEGA],
+                                             s[STATE_V])
+            out[p, 0] = th_dd - (g_th + b_th * u[p])
+            out[p, 1] = x_dd - (g_x + b_x * u[p])
+
+    def step(self, u: np.ndarray, tau_ext: np.ndarray, residual: np.ndarray) -> None:
+        """Integrate one control period with ``u`` held (`backend`'s contract)."""
+        model = self.model
+        b_k, b_b = self.b_k, self.b_b
+        for i, data in enumerate(self.datas):
+            start, quat, omega = self.poses[i]
+            ui = u[i]
+            t_body = self._drive(quat, omega, ui)
+            # external torques as world torques: a plane-x tilt or roll turns about +y,
+            # a plane-y one about -x
+            ext = tau_ext[i].tolist()
+            ball_x, ball_y = -ext[PLANE_Y][0], ext[PLANE_X][0]
+            body_x, body_y = -ext[PLANE_Y][1], ext[PLANE_X][1]
+            xfrc, cvel, qpos = data.xfrc_applied, data.cvel, data.qpos
+            for sub in range(self.substeps):
+                mujoco.mj_step1(model, data)
+                w_ball, w_body = cvel[_BALL, :2].tolist(), cvel[_BODY, :2].tolist()
+                xfrc[_BALL, 3:5] = ball_x - b_k * w_ball[0], ball_y - b_k * w_ball[1]
+                xfrc[_BODY, 3:5] = body_x - b_b * w_body[0], body_y - b_b * w_body[1]
+                data.ctrl[:] = _rotate_back(qpos[7:11].tolist(), t_body)
+                mujoco.mj_step2(model, data)
+                if sub == 0:
+                    self._residual(data.qacc[:6].tolist(), start, quat, omega, ui, residual[i])
+            self.poses[i] = pose = _planar_state(qpos[:7].tolist(), data.qvel[:6].tolist())
+            self.state[i] = pose[0]
+
+    def shutdown(self) -> None:
+        """Release the simulation data."""
+        self.datas.clear()
