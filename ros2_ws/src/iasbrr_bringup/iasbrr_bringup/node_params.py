@@ -139,8 +139,8 @@ def node_specs(sc: Scenario, mode: str, log_dir: str | Path,
         unc = sc.uncertainty
         plant = {
             **common, "robot": robot, "robot_index": i, "seed": sc.seed,
-            "preset": sc.nominal_name, "plant_substeps": sc.plant_substeps,
-            "fall_limit": sc.fall_limit,
+            "preset": sc.nominal_name, "plant_model": sc.plant_model,
+            "plant_substeps": sc.plant_substeps, "fall_limit": sc.fall_limit,
             "initial_state": [float(v) for v in (*position, *velocity)],
             "sensor_noise": [float(v) for v in sc.sensor_noise],
             "disturbances": to_json([

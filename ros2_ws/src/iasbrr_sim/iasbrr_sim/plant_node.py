@@ -20,11 +20,12 @@ Plant simulator node of one robot: integrates the true (uncertain) robot, publis
 Lockstep: publishes the state of period 0, then for every ``/<robot>/cmd`` of period k
 integrates ``[t_k, t_k+1)`` and publishes the state of period k+1, until period ``steps``.
 Realtime: a sim-time timer integrates with the latest command held (zero-order hold).
-Same kernels and order of operations as `iasbrr_bringup.inprocess`.
+Same plant backend (`iasbrr_sim.backend`, parameter ``plant_model``), kernels and order of
+operations as `iasbrr_bringup.inprocess`.
 
 With each command the node also publishes, stamped with period k, the ground truth of the
 learner on ``/<robot>/uncertainty``: what the nominal model misses at the applied command
-(`plant.team_model_residual`) and the lumped uncertainty ``xi = d_theta + xi_weight d_x``
+(`backend`'s residual) and the lumped uncertainty ``xi = d_theta + xi_weight d_x``
 (`iasbrr_control.uncertainty`) in the slot of the controller's law. For analysis only.
 """
 
@@ -49,16 +50,18 @@ from iasbrr_common.wiring import plant_inputs
 
 from .model import STATE_THETA, preset, state_from_message, state_to_message
 from .omniwheel import Omniwheels, saturate_planar
-from .plant import (UNCERTAINTY_JSON, Disturbance, PlantWorkspace, Uncertainty,
-                    disturbance_array,
-                    disturbance_torques, measurement_noise, noise_generator,
-                    lumped, team_model_residual, true_params)
+from .backend import PlantSpec, make_backend
+from .plant import (UNCERTAINTY_JSON, Disturbance, Uncertainty, disturbance_array,
+                    disturbance_torques, lumped, measurement_noise, noise_generator,
+                    true_params)
 
 PARAMS = {
     "robot": Param(str, None, "robot name (also the namespace)"),
     "robot_index": Param(int, None, "index of the robot in the scenario (seeds its noise)"),
     "seed": Param(int, 0, "scenario seed"),
     "preset": Param(str, "kugle", "nominal robot parameters (kugle or cmu)"),
+    "plant_model": Param(str, "planar", "plant backend: planar (the Lagrangian model) or "
+                                        "mujoco (the 3D rigid-body robot)"),
     "plant_substeps": Param(int, 2, "RK4 sub-steps per control period"),
     "fall_limit": Param(float, 0.5, "|tilt| that counts as a fall and stops the robot [rad]"),
     "viz_rate": Param(float, 50.0, "rate of /tf and <robot>/odom (the true state, for RViz "
@@ -101,28 +104,28 @@ class PlantNode(IasbrrNode):
         unc = replace(build(Uncertainty, p, "uncertainty"),
                       disturbances=tuple(Disturbance(robot=0, **d) for d in disturbances))
         nominal = preset(p["preset"])
-        self.params_arr = true_params(nominal, unc).as_array()[None]
-        self.nominal_arr = nominal.as_array()[None]
         self.residual = np.zeros((1, 2, 2))
-        self.gyro = np.array([unc.gyro_momentum])
         self.pulses = disturbance_array(unc.disturbances)
+        self.tau_ext = np.zeros((1, 2, 2))
         self.p2m = Omniwheels.from_params(nominal).planar_to_motor
         self.tau_max = nominal.tau_max
         init = np.asarray(p["initial_state"], dtype=float)
         if init.shape != (8,) or not np.all(np.abs(init[2:4]) < p["fall_limit"]):
             raise ValueError(f"initial_state: expected 8 numbers with |tilt| below fall_limit "
                              f"({p['fall_limit']:g} rad), got {p['initial_state']}")
-        self.state = state_from_message(init[:4], init[4:])[None]
+        spec = PlantSpec(true_params(nominal, unc), nominal, unc.gyro_momentum, self.dt,
+                         p["plant_substeps"], state_from_message(init[:4], init[4:])[None])
+        # Compile (or load) the kernels now, not in the first control period.
+        make_backend(p["plant_model"], spec._replace(initial=spec.initial.copy())).step(
+            np.zeros((1, 2)), self.tau_ext, self.residual)
+        self.plant = make_backend(p["plant_model"], spec)
+        self.state = self.plant.state
         self.noise_std = np.asarray(p["sensor_noise"], dtype=float)
         self.rng = noise_generator(p["seed"], p["robot_index"])
-        self.ws = PlantWorkspace(1)
         self.motors = np.zeros(3)
-        # Compile (or load) the kernels now, not in the first control period.
-        self.ws.step(self.params_arr, self.gyro, self.state.copy(), np.zeros((1, 2)), self.dt, 1)
+        self.u = np.zeros((1, 2))
         saturate_planar(np.zeros(2), self.p2m, self.tau_max, self.motors)
-        disturbance_torques(0.0, self.pulses, 0, self.ws.tau_ext)
-        team_model_residual(self.params_arr, self.nominal_arr, self.gyro, self.state,
-                            np.zeros((1, 2)), self.ws.tau_ext, self.residual)
+        disturbance_torques(0.0, self.pulses, 0, self.tau_ext)
         robot = p["robot"]
         self.pub_state = self.create_publisher(JointState, state_topic(robot), self.qos)
         self.pub_truth = (self.create_publisher(JointState, ground_truth_topic(robot), self.qos)
@@ -176,10 +179,8 @@ class PlantNode(IasbrrNode):
         odom.twist.twist.linear.x, odom.twist.twist.linear.y = float(v_x), float(v_y)
         self.pub_odom.publish(odom)
 
-    def publish_uncertainty(self, k: int, u: np.ndarray) -> None:
+    def publish_uncertainty(self, k: int) -> None:
         """Publish the ground truth of period k (state k, applied command u_k, torques of t_k)."""
-        team_model_residual(self.params_arr, self.nominal_arr, self.gyro, self.state, u[None],
-                            self.ws.tau_ext, self.residual)
         r = self.residual[0]
         self.log_residual[k] = r
         xi = lumped(r, self.params["xi_weight"])
@@ -202,13 +203,13 @@ class PlantNode(IasbrrNode):
 
     def apply(self, k: int, msgs: dict) -> None:
         """Integrate period k, ``[t_k, t_k+1)``, with its command held; publish state k+1."""
-        u = np.zeros(2) if msgs["cmd"] is None else msgs["cmd"].effort[:2].copy()
-        saturate_planar(u, self.p2m, self.tau_max, self.motors)      # the motors' own limit
-        self.log_u[k] = u
-        disturbance_torques(k * self.dt, self.pulses, 0, self.ws.tau_ext)
-        self.publish_uncertainty(k, u)
-        self.ws.step(self.params_arr, self.gyro, self.state, u[None], self.dt,
-                     self.params["plant_substeps"])
+        u = self.u
+        u[0] = 0.0 if msgs["cmd"] is None else msgs["cmd"].effort[:2]
+        saturate_planar(u[0], self.p2m, self.tau_max, self.motors)   # the motors' own limit
+        disturbance_torques(k * self.dt, self.pulses, 0, self.tau_ext)
+        self.plant.step(u, self.tau_ext, self.residual)       # also the residual of period k
+        self.log_u[k] = u[0]                                  # the command the plant applied
+        self.publish_uncertainty(k)
         tilt = self.state[0, :, STATE_THETA]
         if not np.all(np.abs(tilt) < self.params["fall_limit"]):
             self.fell = True
@@ -223,6 +224,7 @@ class PlantNode(IasbrrNode):
                       **self.timing_report())
         pubs = [self.pub_state, self.pub_xi, self.pub_tf, self.pub_odom] + (
             [self.pub_truth] if self.pub_truth else [])
+        self.plant.shutdown()
         self.finish(pubs, code=3 if self.fell else 0)
 
 
