@@ -71,6 +71,7 @@ FLYWHEEL_MASS_SHARE = 1e-3  # flywheel mass as a share of the body mass (taken o
 YAW_HOLD_RATE = 2.0         # natural frequency of the yaw hold [rad/s]
 CONTACT_TIMECONST = 0.005   # ball-floor contact time constant [s] (solref)
 SETTLE_S = 0.3              # time the rest height is measured over [s]
+CONTACT_SOLIMP = "0.99 0.999 0.001"   # ball-floor contact impedance (near-hard rolling)
 
 _BODY, _BALL = 1, 2         # body ids (world is 0)
 
@@ -115,7 +116,7 @@ def robot_mjcf(robot: RobotParams, gyro: float, timestep: float) -> str:
   <option timestep="{timestep!r}" integrator="implicitfast" gravity="0 0 {-px.g!r}"/>
   <worldbody>
     <geom name="floor" type="plane" size="0 0 1" condim="{condim}" friction="{friction}"
-          solref="{CONTACT_TIMECONST} 1"/>
+          solref="{CONTACT_TIMECONST} 1" solimp="{CONTACT_SOLIMP}"/>
     <body name="body" pos="0 0 {r_k!r}">
       <freejoint name="body"/>
       <inertial pos="0 0 {px.l!r}" mass="{m_b!r}" diaginertia="{j_xx!r} {j_yy!r} {j_zz!r}"/>
@@ -126,7 +127,7 @@ def robot_mjcf(robot: RobotParams, gyro: float, timestep: float) -> str:
                damping="{px.b_m * ratio ** 2!r}" frictionloss="{px.c_m * ratio!r}"/>
         <inertial pos="0 0 0" mass="{px.M_k!r}" diaginertia="{px.J_k!r} {px.J_k!r} {px.J_k!r}"/>
         <geom name="ball" type="sphere" size="{r_k!r}" condim="{condim}" friction="{friction}"
-              solref="{CONTACT_TIMECONST} 1" mass="0"/>
+              solref="{CONTACT_TIMECONST} 1" solimp="{CONTACT_SOLIMP}" mass="0"/>
       </body>
       {flywheel}
     </body>
