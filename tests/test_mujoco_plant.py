@@ -19,8 +19,8 @@ from iasbrr_bringup.scenario import ScenarioError, load_scenario, scenario_dir
 from iasbrr_sim.backend import PlantSpec, make_backend
 from iasbrr_sim.model import (PLANE_X, PLANE_Y, PRESETS, STATE_OMEGA, STATE_THETA, STATE_V,
                               planar_bg, preset)
-from iasbrr_sim.mujoco_plant import planar_state, set_planar_state
-from iasbrr_sim.orientation import tilts_from_quat
+from iasbrr_sim.mujoco_plant import planar_state, set_planar_state, yaw_of
+from iasbrr_sim.orientation import quat_from_tilts, tilts_from_quat
 
 from _infra import ROOT
 
@@ -188,3 +188,8 @@ def test_the_mujoco_plant_keeps_every_preset_up_briefly():
             backend.step(np.zeros((1, 2)), np.zeros((1, 2, 2)), residual)
         assert np.all(np.abs(backend.state[0]) < 1e-3)
         assert np.all(np.abs(residual) < 0.05)       # nothing the nominal model misses at rest
+
+
+def test_yaw_is_the_turn_about_the_body_axis_whatever_the_tilts():
+    for tx, ty, yaw in ((0.0, 0.0, 0.4), (0.3, -0.2, 0.0), (0.25, 0.25, -1.1)):
+        assert yaw_of(quat_from_tilts(tx, ty, yaw)) == pytest.approx(yaw, abs=1e-12)

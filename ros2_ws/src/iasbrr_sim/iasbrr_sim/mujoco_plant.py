@@ -61,7 +61,7 @@ from .omniwheel import Omniwheels
 from .orientation import quat_from_tilts, tilt_rates, tilts_from_quat, up_axis
 
 __all__ = ["FLOOR_FRICTION", "TORSIONAL_FRICTION", "FLYWHEEL_SHARE", "YAW_HOLD_RATE",
-           "ModelError", "robot_mjcf", "compile_robot", "MujocoBackend", "tilt_accels",
+           "ModelError", "robot_mjcf", "compile_robot", "MujocoBackend", "tilt_accels", "yaw_of",
            "set_planar_state", "planar_state"]
 
 FLOOR_FRICTION = 0.8        # ball-floor sliding friction coefficient [-]
@@ -144,6 +144,16 @@ def compile_robot(robot: RobotParams, gyro: float, timestep: float) -> mujoco.Mj
     except ValueError as exc:
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         raise ModelError(f"plant.model: MuJoCo refused the robot model: {first}") from None
+
+
+def yaw_of(quat) -> float:
+    """
+    Return the body's yaw [rad]: its turn about its own z axis after the least tilting rotation.
+
+    The twist of the swing-twist split ``quat = swing(tilts) * twist(yaw about body z)``, so
+    `orientation.quat_from_tilts` (tilts, yaw) gives ``yaw`` back, whatever the tilts.
+    """
+    return 2.0 * math.atan2(quat[3], quat[0])
 
 
 def _rotate(q, v):
@@ -259,8 +269,7 @@ class MujocoBackend:
 
     def _drive(self, quat, omega, u: np.ndarray) -> tuple[float, float, float]:
         """Return the body-frame ball torque for the planar command ``u``; scales ``u``."""
-        w, x, y, z = quat
-        yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+        yaw = yaw_of(quat)
         yaw_rate = omega[2]
         c, s = math.cos(yaw), math.sin(yaw)
         u_x, u_y = float(u[PLANE_X]), float(u[PLANE_Y])
