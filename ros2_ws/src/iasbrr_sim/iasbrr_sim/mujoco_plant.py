@@ -50,6 +50,7 @@ from __future__ import annotations
 import math
 
 import mujoco
+import numba
 import numpy as np
 
 from iasbrr_common.console import InputError
@@ -253,7 +254,6 @@ class MujocoBackend:
         self.W_inv = Omniwheels.from_params(spec.true).W_inv
         self.ratio = plane.r_k / plane.r_w
         self.tau_max = spec.true.tau_max
-        self.b_k, self.b_b = plane.b_k, plane.b_b
         j_zz = self.model.body_inertia[_BODY, 2]
         self.yaw_kp, self.yaw_kd = j_zz * YAW_HOLD_RATE ** 2, 2.0 * j_zz * YAW_HOLD_RATE
         self.state = np.array(spec.initial, dtype=float)
@@ -264,6 +264,12 @@ class MujocoBackend:
             self.datas.append(data)
         self.poses = [_planar_state(d.qpos[:7].tolist(), d.qvel[:6].tolist())
                       for d in self.datas]
+        self.views = [(d, d.qpos, d.qvel, d.qacc, d.cvel, d.xfrc_applied, d.ctrl)
+                      for d in self.datas]
+        # drive torque (3), ball and body external torques (2 + 2), b_k, b_b
+        self.inputs = np.zeros(9)
+        self.inputs[7:] = plane.b_k, plane.b_b
+        self.acc = np.zeros((2, 2))          # [x'', theta''] per plane
         for i, pose in enumerate(self.poses):
             self.state[i] = pose[0]
 
@@ -284,42 +290,66 @@ class MujocoBackend:
             t = (t[0] * scale, t[1] * scale, t[2] * scale)
         return t
 
-    def _residual(self, a, state, quat, omega, u, out) -> None:
-        """Write ``[d_theta, d_x]`` per plane from the accelerations ``a`` (qacc) MuJoCo gave."""
-        ax, ay = tilt_accels(quat, omega, _rotate(quat, (a[3], a[4], a[5])))
-        for p, x_dd, th_dd in ((PLANE_X, a[0], ax), (PLANE_Y, a[1], ay)):
-            s = state[p]
-            b_th, g_th, b_x, g_x = planar_bg(self.nominal[p], s[STATE_THETA], s[STATE_OMEGA],
-                                             s[STATE_V])
-            out[p, 0] = th_dd - (g_th + b_th * u[p])
-            out[p, 1] = x_dd - (g_x + b_x * u[p])
-
     def step(self, u: np.ndarray, tau_ext: np.ndarray, residual: np.ndarray) -> None:
         """Integrate one control period with ``u`` held (`backend`'s contract)."""
-        model = self.model
-        b_k, b_b = self.b_k, self.b_b
-        for i, data in enumerate(self.datas):
-            start, quat, omega = self.poses[i]
+        model, inputs, acc = self.model, self.inputs, self.acc
+        for i, (data, qpos, qvel, qacc, cvel, xfrc, ctrl) in enumerate(self.views):
+            _, quat, omega = self.poses[i]
             ui = u[i]
-            t_body = self._drive(quat, omega, ui)
+            inputs[:3] = self._drive(quat, omega, ui)
             # external torques as world torques: a plane-x tilt or roll turns about +y,
             # a plane-y one about -x
-            ext = tau_ext[i].tolist()
-            ball_x, ball_y = -ext[PLANE_Y][0], ext[PLANE_X][0]
-            body_x, body_y = -ext[PLANE_Y][1], ext[PLANE_X][1]
-            xfrc, cvel, qpos = data.xfrc_applied, data.cvel, data.qpos
+            ext = tau_ext[i]
+            inputs[3:7] = -ext[PLANE_Y, 0], ext[PLANE_X, 0], -ext[PLANE_Y, 1], ext[PLANE_X, 1]
             for sub in range(self.substeps):
                 mujoco.mj_step1(model, data)
-                w_ball, w_body = cvel[_BALL, :2].tolist(), cvel[_BODY, :2].tolist()
-                xfrc[_BALL, 3:5] = ball_x - b_k * w_ball[0], ball_y - b_k * w_ball[1]
-                xfrc[_BODY, 3:5] = body_x - b_b * w_body[0], body_y - b_b * w_body[1]
-                data.ctrl[:] = _rotate_back(qpos[7:11].tolist(), t_body)
+                _apply_inputs(qpos, cvel, xfrc, ctrl, inputs)
                 mujoco.mj_step2(model, data)
-                if sub == 0:
-                    self._residual(data.qacc[:6].tolist(), start, quat, omega, ui, residual[i])
-            self.poses[i] = pose = _planar_state(qpos[:7].tolist(), data.qvel[:6].tolist())
+                if sub == 0:        # the accelerations at the period's start state
+                    a = qacc[:6].tolist()
+                    acc[PLANE_X, 1], acc[PLANE_Y, 1] = tilt_accels(
+                        quat, omega, _rotate(quat, (a[3], a[4], a[5])))
+                    acc[PLANE_X, 0], acc[PLANE_Y, 0] = a[0], a[1]
+                    _nominal_residual(self.nominal, self.state[i], ui, acc, residual[i])
+            self.poses[i] = pose = _planar_state(qpos[:7].tolist(), qvel[:6].tolist())
             self.state[i] = pose[0]
 
     def shutdown(self) -> None:
         """Release the simulation data."""
         self.datas.clear()
+        self.views.clear()
+
+
+@numba.njit(cache=True)
+def _apply_inputs(qpos, cvel, xfrc, ctrl, inputs):
+    """
+    Set the torques of the coming sub-step: external and viscous torques, the drive's.
+
+    ``inputs`` holds the body-frame drive torque on the ball (3), the external world torques on
+    the ball and on the body (x, y each) and ``b_k, b_b``; the viscous torques act on the ball's
+    and the body's world angular velocities (``cvel``), the drive turns into the ball's frame
+    (the joint's quaternion ``qpos[7:11]``, its inverse applied).
+    """
+    b_k, b_b = inputs[7], inputs[8]
+    xfrc[_BALL, 3] = inputs[3] - b_k * cvel[_BALL, 0]
+    xfrc[_BALL, 4] = inputs[4] - b_k * cvel[_BALL, 1]
+    xfrc[_BODY, 3] = inputs[5] - b_b * cvel[_BODY, 0]
+    xfrc[_BODY, 4] = inputs[6] - b_b * cvel[_BODY, 1]
+    w, x, y, z = qpos[7], -qpos[8], -qpos[9], -qpos[10]
+    v0, v1, v2 = inputs[0], inputs[1], inputs[2]
+    tx = 2.0 * (y * v2 - z * v1)
+    ty = 2.0 * (z * v0 - x * v2)
+    tz = 2.0 * (x * v1 - y * v0)
+    ctrl[0] = v0 + w * tx + y * tz - z * ty
+    ctrl[1] = v1 + w * ty + z * tx - x * tz
+    ctrl[2] = v2 + w * tz + x * ty - y * tx
+
+
+@numba.njit(cache=True)
+def _nominal_residual(nominal, state, u, acc, out):
+    """Write ``[d_theta, d_x]`` per plane: the accelerations ``acc`` minus the nominal's."""
+    for p in range(2):
+        b_th, g_th, b_x, g_x = planar_bg(nominal[p], state[p, STATE_THETA],
+                                         state[p, STATE_OMEGA], state[p, STATE_V])
+        out[p, 0] = acc[p, 1] - (g_th + b_th * u[p])
+        out[p, 1] = acc[p, 0] - (g_x + b_x * u[p])
