@@ -14,8 +14,9 @@ import sys
 import numpy as np
 
 from iasbrr_common.console import run_main
-from iasbrr_sim.backend import PlantSpec, make_backend
+from iasbrr_sim.backend import make_backend
 from iasbrr_sim.model import PLANE_X, PLANE_Y, STATE_THETA, STATE_V, preset
+from iasbrr_sim.plant import PlantSpec
 from iasbrr_sim.mujoco_plant import yaw_of
 
 DT, SUBSTEPS = 1e-3, 2

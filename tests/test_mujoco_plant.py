@@ -16,11 +16,12 @@ import pytest
 import yaml
 
 from iasbrr_bringup.scenario import ScenarioError, load_scenario, scenario_dir
-from iasbrr_sim.backend import PlantSpec, make_backend
+from iasbrr_sim.backend import make_backend
 from iasbrr_sim.model import (PLANE_X, PLANE_Y, PRESETS, STATE_OMEGA, STATE_THETA, STATE_V,
                               planar_bg, preset)
 from iasbrr_sim.mujoco_plant import planar_state, set_planar_state, yaw_of
 from iasbrr_sim.orientation import quat_from_tilts, tilts_from_quat
+from iasbrr_sim.plant import PlantSpec
 
 from _infra import ROOT
 

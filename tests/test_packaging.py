@@ -19,7 +19,7 @@ from _infra import PACKAGES, SRC
 # requirements.txt here); ROS packages keep their own names.
 ROSDEP_KEYS = {'numpy': 'python3-numpy', 'scipy': 'python3-scipy', 'yaml': 'python3-yaml',
                'matplotlib': 'python3-matplotlib', 'numba': 'python3-numba',
-               'mcap': 'python3-mcap', 'rosbags': 'python3-rosbags'}
+               'mcap': 'python3-mcap', 'rosbags': 'python3-rosbags', 'mujoco': 'python3-mujoco'}
 
 
 def imported_dependencies(pkg: str) -> set[str]:

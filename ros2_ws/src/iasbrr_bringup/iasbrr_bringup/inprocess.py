@@ -49,12 +49,12 @@ from iasbrr_control.ihsmc import D_XI, DIAG_NAMES, N_DIAG
 from iasbrr_control.laws import robot_controller
 from iasbrr_control.team import team_control, team_controller
 from iasbrr_control.uncertainty import xi_true
+from iasbrr_sim.backend import make_backend
 from iasbrr_sim.model import STATE_THETA, STATE_X
 from iasbrr_sim.omniwheel import saturate_planar
-from iasbrr_sim.backend import PlantSpec, make_backend
-from iasbrr_sim.plant import (Rk4Work, TeamPlant, disturbance_array, disturbance_torques,
-                              measurement_noise, noise_generator, team_model_residual, team_rk4,
-                              true_params)
+from iasbrr_sim.plant import (PlantSpec, Rk4Work, TeamPlant, disturbance_array,
+                              disturbance_torques, measurement_noise, noise_generator,
+                              team_model_residual, team_rk4, true_params)
 from obstacle_field.potential import STRATEGIES, FieldState, field_step
 
 from .metrics import Tapes, estimation, summarise

@@ -33,27 +33,14 @@ the applied ``u`` (`plant.team_model_residual`'s definition). Backends are picke
 
 from __future__ import annotations
 
-from typing import NamedTuple
-
 import numpy as np
 
-from .model import N_STATE, RobotParams
-from .plant import Rk4Work, team_model_residual, team_rk4
+from .model import N_STATE
+from .plant import PlantSpec, Rk4Work, team_model_residual, team_rk4
 
-__all__ = ["PLANT_MODELS", "PlantSpec", "PlanarBackend", "make_backend"]
+__all__ = ["PLANT_MODELS", "PlanarBackend", "make_backend"]
 
 PLANT_MODELS = ("planar", "mujoco")
-
-
-class PlantSpec(NamedTuple):
-    """The team a backend simulates, as the scenario (or the plant node's parameters) give it."""
-
-    true: RobotParams           # the robot integrated (`plant.true_params`)
-    nominal: RobotParams        # the controller's model (the residual's reference)
-    gyro: float                 # flywheel momentum h [N m s]
-    dt: float                   # control period [s]
-    substeps: int               # integration sub-steps per period
-    initial: np.ndarray         # (n, 2, 4) initial planar states
 
 
 class PlanarBackend:

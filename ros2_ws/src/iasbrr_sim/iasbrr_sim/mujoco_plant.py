@@ -55,11 +55,11 @@ import numpy as np
 
 from iasbrr_common.console import InputError
 
-from .backend import PlantSpec
 from .model import (N_STATE, PLANE_X, PLANE_Y, STATE_OMEGA, STATE_THETA, STATE_V,
                     STATE_X, RobotParams, planar_bg)
 from .omniwheel import Omniwheels
 from .orientation import quat_from_tilts, tilt_rates, tilts_from_quat, up_axis
+from .plant import PlantSpec
 
 __all__ = ["FLOOR_FRICTION", "TORSIONAL_FRICTION", "FLYWHEEL_SHARE", "YAW_HOLD_RATE",
            "ModelError", "robot_mjcf", "compile_robot", "MujocoBackend", "tilt_accels", "yaw_of",

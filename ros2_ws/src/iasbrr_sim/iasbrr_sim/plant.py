@@ -42,7 +42,8 @@ import numpy as np
 from .model import (N_STATE, PLANE_X, STATE_OMEGA, STATE_THETA, STATE_V, RobotParams,
                     planar_accel, planar_bg)
 
-__all__ = ["Friction", "Disturbance", "Uncertainty", "UNCERTAINTY_JSON", "TeamPlant", "Rk4Work",
+__all__ = ["Friction", "Disturbance", "Uncertainty", "UNCERTAINTY_JSON", "TeamPlant", "PlantSpec",
+           "Rk4Work",
            "true_params", "disturbance_array", "disturbance_torques", "team_derivative",
            "team_rk4", "team_model_residual", "lumped", "noise_generator", "measurement_noise",
            "PlantWorkspace"]
@@ -105,6 +106,17 @@ class TeamPlant(NamedTuple):
     substeps: int           # RK4 sub-steps per control period
     fall_limit: float       # |tilt| that counts as a fall [rad]
     state: np.ndarray       # (n, 2, 4) true state, advanced in place
+
+
+class PlantSpec(NamedTuple):
+    """The team a backend simulates, as the scenario (or the plant node's parameters) give it."""
+
+    true: RobotParams           # the robot integrated (`plant.true_params`)
+    nominal: RobotParams        # the controller's model (the residual's reference)
+    gyro: float                 # flywheel momentum h [N m s]
+    dt: float                   # control period [s]
+    substeps: int               # integration sub-steps per period
+    initial: np.ndarray         # (n, 2, 4) initial planar states
 
 
 class Rk4Work(NamedTuple):

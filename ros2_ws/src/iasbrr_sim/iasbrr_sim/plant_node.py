@@ -50,8 +50,8 @@ from iasbrr_common.wiring import plant_inputs
 
 from .model import STATE_THETA, preset, state_from_message, state_to_message
 from .omniwheel import Omniwheels, saturate_planar
-from .backend import PlantSpec, make_backend
-from .plant import (UNCERTAINTY_JSON, Disturbance, Uncertainty, disturbance_array,
+from .backend import make_backend
+from .plant import (UNCERTAINTY_JSON, Disturbance, PlantSpec, Uncertainty, disturbance_array,
                     disturbance_torques, lumped, measurement_noise, noise_generator,
                     true_params)
 
