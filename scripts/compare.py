@@ -18,7 +18,8 @@ import tempfile
 from pathlib import Path
 
 from iasbrr_common.console import dump_json, run_main
-from iasbrr_studies.cases import TASKS, controllers, duration_overrides, parse_list
+from iasbrr_studies.cases import (TASKS, controllers, duration_overrides, parse_list,
+                                  plant_overrides)
 from iasbrr_studies.compare import MODES, add_study_arguments, compare, splice_doc
 from iasbrr_bringup.scenario import ScenarioError
 
@@ -39,7 +40,7 @@ def main() -> int:
     tasks = parse_list(args.tasks, TASKS, "tasks")
     if args.mode not in MODES:
         raise ScenarioError(f"--mode: unknown mode {args.mode!r}; choose from {', '.join(MODES)}")
-    overrides = duration_overrides(args.duration)
+    overrides = {**duration_overrides(args.duration), **plant_overrides(args.plant)}
     if args.update_doc:
         splice_doc(args.update_doc, "table1")              # fail before the runs, not after
     out = args.out or tempfile.mkdtemp(prefix="iasbrr_compare_")

@@ -21,7 +21,8 @@ from pathlib import Path
 from iasbrr_common.console import dump_json, run_main
 from iasbrr_bringup.metrics import METRICS_DEFINITION
 from iasbrr_bringup.scenario import ScenarioError
-from iasbrr_studies.cases import CASES, TASKS, case_names, controllers, duration_overrides, parse_list
+from iasbrr_studies.cases import (CASES, TASKS, case_names, controllers, duration_overrides,
+                                  parse_list, plant_overrides)
 from iasbrr_studies.compare import add_study_arguments, splice_doc
 from iasbrr_studies.robustness import FORMATION_THRESHOLD_M, rows_csv, rows_markdown, study
 
@@ -41,7 +42,7 @@ def main() -> int:
     names = parse_list(args.controllers, controllers(), "controllers")
     tasks = parse_list(args.tasks, TASKS, "tasks")
     cases = parse_list(args.cases, case_names(), "cases")
-    overrides = duration_overrides(args.duration)
+    overrides = {**duration_overrides(args.duration), **plant_overrides(args.plant)}
     if not (math.isfinite(args.threshold) and args.threshold > 0):
         raise ScenarioError(f"--threshold: must be a positive number, got {args.threshold}")
     if args.update_doc:
@@ -64,6 +65,7 @@ def main() -> int:
     if args.json:
         descr = {c.name: c.description for c in CASES}
         print(dump_json({"threshold_m": args.threshold, "metrics_definition": METRICS_DEFINITION,
+                         "plant_model": args.plant or "planar",
                          "cases": {c: descr[c] for c in cases}, "rows": rows}))
     else:
         print(md)

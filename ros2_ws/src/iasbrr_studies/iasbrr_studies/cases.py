@@ -82,6 +82,11 @@ def parse_list(text: str | None, allowed: Iterable[str], what: str) -> tuple[str
     return names
 
 
+def plant_overrides(plant: str | None) -> dict:
+    """``{"plant": {"model": m}}`` for ``--plant`` (empty when not given)."""
+    return {} if plant is None else {"plant": {"model": plant}}
+
+
 def duration_overrides(duration: float | None) -> dict:
     """``{"duration": s}`` for ``--duration`` (empty when not given); refuses non-positive."""
     if duration is None:

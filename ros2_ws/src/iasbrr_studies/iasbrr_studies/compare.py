@@ -57,6 +57,7 @@ from iasbrr_bringup.metrics import (ESTIMATION_DEFINITION, METRICS_DEFINITION, N
 from iasbrr_bringup.inprocess import RunResult, build_setup, simulate, summary
 from iasbrr_bringup.scenario import CONTROLLERS, Scenario, ScenarioError, load_scenario
 
+from iasbrr_sim.backend import PLANT_MODELS
 from .cases import GAIN_SETS, TASKS, controller_overrides, controllers, parse_list
 
 __all__ = ["add_study_arguments", "MODES", "COMPUTE_DEFINITION", "ROW_KEYS",
@@ -65,7 +66,8 @@ __all__ = ["add_study_arguments", "MODES", "COMPUTE_DEFINITION", "ROW_KEYS",
            "plot_task", "CompareResult", "splice_doc"]
 
 MODES = ("inprocess", "lockstep")
-ROW_KEYS = ("task", "controller", *INDEXES, *SMOOTHNESS, "r2_mean", "compute_us_per_step")
+ROW_KEYS = ("task", "controller", "plant_model", *INDEXES, *SMOOTHNESS, "r2_mean",
+            "compute_us_per_step")
 MARKED = INDEXES + SMOOTHNESS + ("compute_us_per_step",)   # lower is better
 COMPUTE_DEFINITION = (
     "compute_us_per_step: mean wall time of one robot's control-law evaluation per control "
@@ -183,6 +185,7 @@ def _row(run: Run) -> dict:
     m = run.report["metrics"]
     est = run.report.get("estimation")
     return {"task": run.task, "controller": run.controller,
+            "plant_model": run.scenario.plant_model,
             **{k: float(m[k]) for k in INDEXES + SMOOTHNESS},
             "r2_mean": float(est["r2_mean"]) if est else float("nan"),
             "compute_us_per_step": float(run.compute_us)}
@@ -191,7 +194,8 @@ def _row(run: Run) -> dict:
 def _extra(run: Run) -> dict:
     r = run.report
     return {"task": run.task, "controller": run.controller, "scenario": run.scenario.name,
-            "fell": bool(r["fell"]), "sim_time_s": r["sim_time_s"],
+            "plant_model": run.scenario.plant_model, "fell": bool(r["fell"]),
+            "sim_time_s": r["sim_time_s"],
             "max_abs_tilt_rad": r["max_abs_tilt_rad"],
             "final_formation_error_m": r["final_formation_error_m"],
             "min_robot_distance_m": r["min_robot_distance_m"],
@@ -481,6 +485,8 @@ def add_study_arguments(parser, outputs: str) -> None:
                         help="each controller's tuned gains (config/tuned, scripts/tune.py; "
                              "default) "
                              "or the scenarios' shipped gains")
+    parser.add_argument("--plant", choices=PLANT_MODELS,
+                        help="run every scenario on this plant (plant.model): planar or mujoco")
     parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
 
