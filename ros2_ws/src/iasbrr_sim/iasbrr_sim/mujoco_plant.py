@@ -251,7 +251,7 @@ class MujocoBackend:
         plane = spec.true.planes[0]
         self.height = _rest_height(self.model, spec.gyro)
         self.nominal = spec.nominal.as_array()
-        self.W_inv = Omniwheels.from_params(spec.true).W_inv
+        self.W_inv = tuple(map(tuple, Omniwheels.from_params(spec.true).W_inv.tolist()))
         self.ratio = plane.r_k / plane.r_w
         self.tau_max = spec.true.tau_max
         j_zz = self.model.body_inertia[_BODY, 2]
@@ -282,8 +282,7 @@ class MujocoBackend:
         tw_x, tw_y = -self.ratio * u_y, self.ratio * u_x
         t = (c * tw_x + s * tw_y, -s * tw_x + c * tw_y,
              self.yaw_kp * yaw + self.yaw_kd * yaw_rate)     # its reaction turns the body back
-        wi = self.W_inv
-        peak = max(abs(wi[j, 0] * t[0] + wi[j, 1] * t[1] + wi[j, 2] * t[2]) for j in range(3))
+        peak = max(abs(w0 * t[0] + w1 * t[1] + w2 * t[2]) for w0, w1, w2 in self.W_inv)
         if peak > self.tau_max:
             scale = self.tau_max / peak
             u *= scale

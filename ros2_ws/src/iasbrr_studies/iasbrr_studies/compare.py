@@ -66,8 +66,8 @@ __all__ = ["add_study_arguments", "MODES", "COMPUTE_DEFINITION", "ROW_KEYS",
            "plot_task", "CompareResult", "splice_doc"]
 
 MODES = ("inprocess", "lockstep")
-ROW_KEYS = ("task", "controller", "plant_model", *INDEXES, *SMOOTHNESS, "r2_mean",
-            "compute_us_per_step")
+ROW_KEYS = ("task", "controller", *INDEXES, *SMOOTHNESS, "r2_mean", "compute_us_per_step",
+            "plant_model")
 MARKED = INDEXES + SMOOTHNESS + ("compute_us_per_step",)   # lower is better
 COMPUTE_DEFINITION = (
     "compute_us_per_step: mean wall time of one robot's control-law evaluation per control "
