@@ -180,12 +180,13 @@ class Period(NamedTuple):
     out: Command             # u (saturated per motor), motor torques, diagnostics
     tau_ext: np.ndarray      # (n, 2, 2) external torques of the period (`disturbance_torques`)
 
-    @classmethod
-    def zeros(cls, n: int) -> Period:
-        """Return the buffers of a team of ``n`` robots."""
-        return cls(TeamInputs(np.zeros((n, 2, 4)), np.zeros((n, 3, 2)), np.zeros((3, 2))),
-                   Command(np.zeros((n, 2)), np.zeros((n, 3)), np.zeros((n, 2, N_DIAG))),
-                   np.zeros((n, 2, 2)))
+
+@numba.njit(cache=True)
+def _new_period(n):
+    """Return the `Period` buffers of a team of ``n`` robots."""
+    return Period(TeamInputs(np.zeros((n, 2, 4)), np.zeros((n, 3, 2)), np.zeros((3, 2))),
+                  Command(np.zeros((n, 2)), np.zeros((n, 3)), np.zeros((n, 2, N_DIAG))),
+                  np.zeros((n, 2, 2)))
 
 
 @numba.njit(cache=True)
@@ -257,10 +258,7 @@ def _run_chunk(k0, k1, noise, plant, ctrl, field, course, logs):
     ctrl a `bundles.TeamController`, field a `Field`, course a `Course`, logs `Logs`.
     """
     st = plant.state
-    n = st.shape[0]
-    period = Period(TeamInputs(np.empty_like(st), np.zeros((n, 3, 2)), np.empty((3, 2))),
-                    Command(np.zeros((n, 2)), np.zeros((n, 3)), np.zeros((n, 2, N_DIAG))),
-                    np.zeros((n, 2, 2)))
+    period = _new_period(st.shape[0])
     u, tau_ext = period.out.u, period.tau_ext
     work = Rk4Work(np.empty_like(st), np.empty_like(st), np.empty_like(st), np.empty_like(st),
                    np.empty_like(st))
@@ -323,7 +321,7 @@ def simulate(sc: Scenario, *, progress: Callable[[int, int, float], None] | None
     course = Course(sc.offsets, np.ascontiguousarray(np.stack([x_d, v_d, a_d], axis=1)),
                     obstacles)
     logs = Logs.zeros(N, n)
-    period = Period.zeros(n) if backend is not None else None
+    period = _new_period(n) if backend is not None else None
     noise_rngs = [noise_generator(sc.seed, i) for i in range(n)]
     chunk = max(1, int(round(chunk_s / dt)))
     start = time.perf_counter()
