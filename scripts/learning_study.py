@@ -2,7 +2,7 @@
 """The learning study: learning-rate scale x switching-gain scale x uncertainty x task.
 
     scripts/learning_study.py [--out DIR] [--json] [--tasks p2p,line,circle] [--duration S]
-        [--workers N] [--update-doc MD] [--quiet]
+        [--workers N] [--plant planar|mujoco] [--update-doc MD] [--quiet]
 
 Runs the ORFBLs law (orfbls_ihsmc) against the same gains without estimator (ihsmc) on the
 *_learning scenarios over the grid of iasbrr_studies.learning_study (rates x1, x100, x1000
@@ -10,7 +10,8 @@ of the paper's 0.05; k5 x1, x0.1, x0.001 of the paper's 5.5; six uncertainties),
 the paper's literal settings once per task and uncertainty. Writes DIR/cases.json,
 DIR/table.md and the heatmaps DIR/learning_{itae_ratio,chattering_ratio,r2,fell}.png.
 --json prints {"cases": [{"task", "controller", "rate_scale", "k5_scale", "uncertainty",
-"ITAE", "chattering", "r2", "fell", ...}, ...]} on stdout; progress goes to stderr.
+"plant_model", "ITAE", "chattering", "r2", "fell", ...}, ...]} on stdout; progress goes to
+stderr.
 """
 
 import argparse
@@ -20,6 +21,7 @@ import tempfile
 from pathlib import Path
 
 from iasbrr_common.console import dump_json, run_main
+from iasbrr_sim.backend import PLANT_MODELS
 from iasbrr_studies.compare import parse_list, splice_doc
 from iasbrr_studies.learning_study import (GRID, TASKS, plot_heatmaps, run_study, study_cases,
                                            table_markdown)
@@ -35,6 +37,8 @@ def main() -> int:
     parser.add_argument("--tasks", help=f"comma-separated, default all: {','.join(TASKS)}")
     parser.add_argument("--duration", type=float, help="override every run's duration [s]")
     parser.add_argument("--workers", type=int, default=2, help="processes (default 2)")
+    parser.add_argument("--plant", default="planar", choices=PLANT_MODELS,
+                        help="plant of every case (plant.model): planar (default) or mujoco")
     parser.add_argument("--update-doc", metavar="MD",
                         help="also put table.md between '<!-- BEGIN learning -->' and "
                              "'<!-- END learning -->' in MD (docs/results.md)")
@@ -52,7 +56,7 @@ def main() -> int:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise ScenarioError(f"--out: cannot create {out}: {exc.strerror}") from None
-    cases = study_cases(tasks=tasks)
+    cases = study_cases(tasks=tasks, plant=args.plant)
 
     def progress(k: int, n: int, row: dict) -> None:
         if not args.quiet:

@@ -103,6 +103,7 @@ class Case:
     rate_scale: float
     k5_scale: float
     uncertainty: str
+    plant: str = "planar"    # the plant backend (`iasbrr_sim.backend.PLANT_MODELS`)
 
 
 GRID = {"tasks": TASKS, "rate_scale": RATE_SCALES, "k5_scale": K5_SCALES,
@@ -110,13 +111,15 @@ GRID = {"tasks": TASKS, "rate_scale": RATE_SCALES, "k5_scale": K5_SCALES,
 
 
 def study_cases(tasks=TASKS, rate_scales=RATE_SCALES, k5_scales=K5_SCALES,
-                uncertainties=tuple(UNCERTAINTIES)) -> list[Case]:
+                uncertainties=tuple(UNCERTAINTIES), plant: str = "planar") -> list[Case]:
     cases = []
     for task, unc in itertools.product(tasks, uncertainties):
-        cases += [Case(task, c, "paper", 1.0, 1.0, unc) for c in ("orfbls_ihsmc", "ihsmc")]
+        cases += [Case(task, c, "paper", 1.0, 1.0, unc, plant)
+                  for c in ("orfbls_ihsmc", "ihsmc")]
         for k5 in k5_scales:
-            cases.append(Case(task, "ihsmc", "learning", math.nan, k5, unc))
-            cases += [Case(task, "orfbls_ihsmc", "learning", r, k5, unc) for r in rate_scales]
+            cases.append(Case(task, "ihsmc", "learning", math.nan, k5, unc, plant))
+            cases += [Case(task, "orfbls_ihsmc", "learning", r, k5, unc, plant)
+                      for r in rate_scales]
     return cases
 
 
@@ -125,7 +128,7 @@ def case_scenario(case: Case, duration: float | None = None):
     base = case.task if case.setup == "paper" else f"{case.task}_learning"
     data = scenario_data(base)
     data = merge(data, UNCERTAINTIES[case.uncertainty](data))
-    patch: dict = {"controller": {"name": case.controller}}
+    patch: dict = {"controller": {"name": case.controller}, "plant": {"model": case.plant}}
     if case.setup == "learning":
         rate = PAPER_RATE * case.rate_scale if math.isfinite(case.rate_scale) else PAPER_RATE
         patch["controller"]["gains"] = {"k5": PAPER_K5 * case.k5_scale}
@@ -141,7 +144,8 @@ def run_case(case: Case, duration: float | None = None) -> dict:
     est = report["estimation"]
     return {"task": case.task, "controller": case.controller, "setup": case.setup,
             "rate_scale": case.rate_scale, "k5_scale": case.k5_scale,
-            "uncertainty": case.uncertainty, "ITAE": report["metrics"]["ITAE"],
+            "uncertainty": case.uncertainty, "plant_model": case.plant,
+            "ITAE": report["metrics"]["ITAE"],
             "chattering": report["metrics"]["chattering"],
             "r2": est["r2_mean"] if case.controller != "ihsmc" else math.nan,
             "nrmse": float(np.mean([r[p]["nrmse"] for r in est["robots"] for p in "xy"])),
