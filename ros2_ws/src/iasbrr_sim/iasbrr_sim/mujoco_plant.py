@@ -81,35 +81,34 @@ class ModelError(InputError):
     """A robot MuJoCo cannot simulate: the message names the problem in one line."""
 
 
-def _inertia(robot: RobotParams, gyro: float) -> tuple[float, float, float, float, float]:
-    """Return the body's ``(M, J_xx, J_yy, J_zz)`` without the flywheel, and the flywheel's J_f."""
+def _inertia(robot: RobotParams, gyro: float) -> tuple[float, ...]:
+    """Return the body's ``(M, J_xx, J_yy, J_zz)`` without the flywheel, then ``(m_f, J_f)``."""
     px, py = robot.planes
     j_xx, j_yy = py.J_b, px.J_b
     m_b = px.M_b
     j_zz = 0.5 * m_b * robot.body_radius ** 2
     j_f = FLYWHEEL_SHARE * 0.5 * (j_xx + j_yy) if gyro != 0.0 else 0.0
     m_f = FLYWHEEL_MASS_SHARE * m_b if gyro != 0.0 else 0.0
-    return m_b - m_f, j_xx - 0.5 * j_f, j_yy - 0.5 * j_f, j_zz, j_f
+    return m_b - m_f, j_xx - 0.5 * j_f, j_yy - 0.5 * j_f, j_zz, m_f, j_f
 
 
 def robot_mjcf(robot: RobotParams, gyro: float, timestep: float) -> str:
     """Return the MJCF of one robot ``robot`` (true parameters) with flywheel momentum ``gyro``."""
     px, py = robot.planes
-    for name in ("r_k", "M_k", "J_k", "l", "r_w", "J_w", "g", "b_m", "b_k", "b_b", "c_m", "c_k"):
+    for name in ("r_k", "M_k", "J_k", "M_b", "l", "r_w", "J_w", "g", "b_m", "b_k", "b_b", "c_m",
+                 "c_k"):
         if getattr(px, name) != getattr(py, name):
             raise ModelError(f"plant.model: mujoco needs one {name} for both planes, got "
                              f"{getattr(px, name)!r} and {getattr(py, name)!r}")
-    if px.M_b != py.M_b:
-        raise ModelError("plant.model: mujoco needs one body mass for both planes")
     r_k, ratio = px.r_k, px.r_k / px.r_w
-    m_b, j_xx, j_yy, j_zz, j_f = _inertia(robot, gyro)
+    m_b, j_xx, j_yy, j_zz, m_f, j_f = _inertia(robot, gyro)
     m_total = px.M_b + px.M_k
     rolling = px.c_k / (m_total * px.g)
     condim = 6 if rolling > 0.0 else 4
     friction = f"{FLOOR_FRICTION} {TORSIONAL_FRICTION} {rolling!r}"
     flywheel = "" if j_f == 0.0 else (
         f'<body name="flywheel" pos="0 0 {px.l!r}"><joint name="flywheel" type="hinge" '
-        f'axis="0 0 1"/><inertial pos="0 0 0" mass="{FLYWHEEL_MASS_SHARE * px.M_b!r}" '
+        f'axis="0 0 1"/><inertial pos="0 0 0" mass="{m_f!r}" '
         f'diaginertia="{0.5 * j_f!r} {0.5 * j_f!r} {j_f!r}"/></body>')
     motors = "".join(f'<motor name="drive_{a}" joint="drive" gear="{g}"/>' for a, g in
                      (("x", "1 0 0 0 0 0"), ("y", "0 1 0 0 0 0"), ("z", "0 0 1 0 0 0")))
