@@ -22,7 +22,8 @@ import tempfile
 from pathlib import Path
 
 from iasbrr_common.console import dump_json, run_main
-from iasbrr_studies.cases import TASKS, controllers, duration_overrides, parse_list
+from iasbrr_studies.cases import (TASKS, controllers, duration_overrides, parse_list,
+                                  plant_overrides)
 from iasbrr_studies.compare import MODES, add_study_arguments, compare, splice_doc
 from iasbrr_studies.engine import Engine, engine_config
 from iasbrr_bringup.scenario import ScenarioError
@@ -44,7 +45,7 @@ def main() -> int:
     tasks = parse_list(args.tasks, TASKS, "tasks")
     if args.mode not in MODES:
         raise ScenarioError(f"--mode: unknown mode {args.mode!r}; choose from {', '.join(MODES)}")
-    overrides = duration_overrides(args.duration)
+    overrides = {**duration_overrides(args.duration), **plant_overrides(args.plant)}
     if args.mode == "lockstep" and args.scheduler:
         raise ScenarioError("--scheduler: lockstep runs start ROS processes on this machine; "
                             "use --mode inprocess")

@@ -2,8 +2,8 @@
 """Validate every controller's gains on the held-out family of generated scenarios.
 
     scripts/validate_gains.py [--controllers a,b,...] [--gains tuned|shipped|learning]
-        [--limit N] [--jobs N] [--scheduler ADDRESS] [--out DIR] [--json] [--duration S]
-        [--seed N] [--quiet]
+        [--limit N] [--jobs N] [--scheduler ADDRESS] [--cache DIR | --no-cache] [--out DIR]
+        [--json] [--duration S] [--plant planar|mujoco] [--seed N] [--quiet]
     scripts/validate_gains.py --table A.json,B.json
 
 Runs each controller on each case of iasbrr_studies.heldout (60 cases, 4-12 robots, chain,
@@ -29,7 +29,8 @@ from pathlib import Path
 
 from iasbrr_common.console import dump_json, run_main
 from iasbrr_bringup.scenario import ScenarioError
-from iasbrr_studies.cases import controllers, duration_overrides, parse_list
+from iasbrr_sim.backend import PLANT_MODELS
+from iasbrr_studies.cases import controllers, duration_overrides, parse_list, plant_overrides
 from iasbrr_studies.engine import add_engine_arguments, engine_config
 from iasbrr_studies.heldout import (GAIN_SETS, N_CASES, SEED, family, result_json,
                                     table_markdown, validate, write_family)
@@ -48,6 +49,8 @@ def main() -> int:
                                       "table.md (default: a new temporary folder)")
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     parser.add_argument("--duration", type=float, help="override every case's duration [s]")
+    parser.add_argument("--plant", choices=PLANT_MODELS,
+                        help="run every case on this plant (plant.model): planar or mujoco")
     parser.add_argument("--seed", type=int, default=SEED,
                         help=f"draw another family (default {SEED}, the held-out one)")
     parser.add_argument("--table", metavar="JSON,...",
@@ -64,7 +67,7 @@ def main() -> int:
         print(table_markdown(results), end="")
         return 0
     names = parse_list(args.controllers, controllers(), "controllers")
-    overrides = duration_overrides(args.duration)
+    overrides = {**duration_overrides(args.duration), **plant_overrides(args.plant)}
     count = N_CASES if args.limit is None else args.limit
     if not 1 <= count <= N_CASES:
         raise ScenarioError(f"--limit: must be between 1 and {N_CASES}, got {args.limit}")

@@ -27,6 +27,7 @@ GUIDES = {
     "analyze.py": ["bags.md", "video.md"], "replay.py": ["bags.md"], "bag_recover.py": ["bags.md"],
     "bench_inprocess.py": ["speed.md"], "bench_distributed.py": ["speed.md"],
     "bench_faults.py": ["speed.md"], "bench_crash.py": ["speed.md"], "bench_studies.py": ["speed.md"],
+    "plant_3d_figure.py": ["plant-3d.md"],
     "shm_clean.py": ["development.md"], "fuzz.py": ["development.md"],
     "busy_load.py": ["development.md"], "run_digests.py": ["development.md"],
     "scenario_reference.py": ["development.md"],

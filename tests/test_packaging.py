@@ -15,12 +15,13 @@ import pytest
 from _infra import PACKAGES, SRC
 
 
-# rosdep keys of the Python libraries the packages import (mcap, rosbags, numba, mujoco and av
-# install from requirements.txt here); ROS packages keep their own names.
+# rosdep keys of the Python libraries the packages import (mcap, rosbags, numba, mujoco, av,
+# dask and distributed install from requirements.txt here); ROS packages keep their own names.
 ROSDEP_KEYS = {'numpy': 'python3-numpy', 'scipy': 'python3-scipy', 'yaml': 'python3-yaml',
                'matplotlib': 'python3-matplotlib', 'numba': 'python3-numba',
                'mcap': 'python3-mcap', 'rosbags': 'python3-rosbags', 'av': 'python3-av',
-               'mujoco': 'python3-mujoco'}
+               'mujoco': 'python3-mujoco',
+               'dask': 'python3-dask', 'distributed': 'python3-distributed'}
 
 
 def imported_dependencies(pkg: str) -> set[str]:

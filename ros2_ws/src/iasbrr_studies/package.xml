@@ -14,6 +14,8 @@
   <exec_depend>iasbrr_recording</exec_depend>
   <exec_depend>iasbrr_bringup</exec_depend>
   <exec_depend>python3-av</exec_depend>
+  <exec_depend>python3-dask</exec_depend>
+  <exec_depend>python3-distributed</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-mujoco</exec_depend>
   <exec_depend>python3-numba</exec_depend>

@@ -49,7 +49,9 @@ from iasbrr_common.console import InputError
 from iasbrr_common.params import meaning, unit
 from iasbrr_common.validate import LIMITS, at_most, count
 from iasbrr_sim.model import PLANE_X, PLANE_Y, RobotParams, planar_bg, preset
-from iasbrr_sim.plant import TARGET_BALL, TARGET_BODY, Disturbance, Friction, Uncertainty
+from iasbrr_sim.backend import PLANT_MODELS
+from iasbrr_sim.plant import (TARGET_BALL, TARGET_BODY, Disturbance, Friction, Uncertainty,
+                              true_params)
 from obstacle_field.potential import FieldConfig, Obstacle, obstacles_from_list
 from .scenario_bounds import check_bounds
 
@@ -103,6 +105,7 @@ class Scenario:
     controller: ControllerConfig
     field: FieldConfig | None
     obstacles: tuple[Obstacle, ...]
+    plant_model: str = "planar"   # the plant backend (`iasbrr_sim.backend.PLANT_MODELS`)
     # The plain data this scenario was parsed from, overrides merged and the name set:
     # `write_scenario` saves it, and `load_scenario` of that file gives this scenario back.
     data: dict[str, Any] = dataclass_field(default_factory=dict, repr=False, compare=False)
@@ -311,7 +314,10 @@ def _prefixed(path: str, exc: Exception, names: list[str] = ()) -> str:
 # --------------------------------------------------------------------------- sections
 
 def _plant(node: _Node,
-           names: tuple[str, ...]) -> tuple[str, RobotParams, Uncertainty, np.ndarray]:
+           names: tuple[str, ...]) -> tuple[str, str, RobotParams, Uncertainty, np.ndarray]:
+    model = node.string("model", "planar", choices=PLANT_MODELS, doc=(
+        "the plant that simulates the robots: planar (the Lagrangian model the controller's "
+        "nominal model comes from) or mujoco (3D rigid bodies, docs/plant-3d.md)", ""))
     preset_name = node.string("preset", "kugle", doc=(
         "nominal robot model (kugle or cmu): the plant's and the controller's", ""))
     try:
@@ -372,7 +378,7 @@ def _plant(node: _Node,
                                                 ("omega", "the tilt rate", "rad/s"))])
     noise.finish()
     node.finish()
-    return preset_name, nominal, uncertainty, sensor_noise
+    return model, preset_name, nominal, uncertainty, sensor_noise
 
 
 def _robots(entries: Any) -> tuple[tuple[str, ...], np.ndarray]:
@@ -598,7 +604,7 @@ def parse_scenario(data: Any, name: str = "scenario") -> Scenario:
                             f"got {version}")
     names, initial = _robots(root.raw("robots", doc=("the team, in index order", "",
                                                      "robots"), kind="list"))
-    nominal_name, nominal, uncertainty, noise = _plant(
+    plant_model, nominal_name, nominal, uncertainty, noise = _plant(
         root.child("plant", {}, doc=("the robots' model and what the controller does not know",
                                      "")), names)
     offsets = _formation(
@@ -648,7 +654,7 @@ def parse_scenario(data: Any, name: str = "scenario") -> Scenario:
         robot_names=names,
         initial_states=initial, offsets=offsets, graph=graph, trajectory=trajectory,
         nominal_name=nominal_name, nominal=nominal, uncertainty=uncertainty, sensor_noise=noise,
-        controller=controller, field=field_cfg, obstacles=obstacles,
+        controller=controller, field=field_cfg, obstacles=obstacles, plant_model=plant_model,
         data=_plain({**data, "name": root.string("name", name)}))
     root.finish()
     _checked(check_bounds, scenario)
@@ -662,7 +668,19 @@ def parse_scenario(data: Any, name: str = "scenario") -> Scenario:
         raise ScenarioError("fall_limit: must be below pi/2 rad (the body would lie on the "
                             "ground)")
     _check_upright(scenario)
+    if plant_model == "mujoco":
+        _check_mujoco(scenario)
     return scenario
+
+
+def _check_mujoco(sc: Scenario) -> None:
+    """Compile the scenario's robot for MuJoCo once, so a robot it refuses is a bad scenario."""
+    from iasbrr_sim.mujoco_plant import ModelError, compile_robot    # MuJoCo only when used
+    try:
+        compile_robot(true_params(sc.nominal, sc.uncertainty), sc.uncertainty.gyro_momentum,
+                      sc.dt / sc.plant_substeps)
+    except ModelError as exc:
+        raise ScenarioError(str(exc)) from None
 
 
 def load_scenario(spec: str | Path, overrides: dict[str, Any] | None = None) -> Scenario:
