@@ -38,8 +38,10 @@ goes. Targets: real ``--compose none`` >= 70 % of the barrier's steps/s; ``robot
 and ``all`` >= 6x the steps/s of ``none``; 3 robots at 200 Hz >= 3x real time, 12 >= 1x.
 Nothing here asserts: the machine may be shared, so use ``--repeat`` and read the spread
 (median [min-max]; the ratio is taken per repetition, real and barrier back to back).
-``--json`` prints, on stdout (the rest goes to stderr), ``{"runs": [{"placement", "robots",
-"rate_hz", "steps_per_s", "barrier_steps_per_s", "ratio", "real_time_factor",
+``--plant mujoco`` runs the real runs' plant nodes on the 3D plant (``plant_model`` in each
+row). ``--json`` prints, on stdout (the rest goes to stderr), ``{"runs": [{"placement",
+"robots", "rate_hz", "plant_model", "steps_per_s", "barrier_steps_per_s", "ratio",
+"real_time_factor",
 "cpu_us_per_node_period", "node_us_per_period", ...}, ...]}``: medians over the repetitions;
 ``cpu_us_per_node_period`` is the real run's child CPU per step over its number of nodes (also:
 the barrier's, the cores each kept busy, and ``vs_none``, steps/s over those of ``--compose
@@ -688,6 +690,9 @@ def main() -> None:
                         help="team sizes to measure")
     parser.add_argument("--rate", type=float, default=200.0, help="control rate [Hz]")
     parser.add_argument("--duration", type=float, default=5.0, help="simulated seconds")
+    parser.add_argument("--plant", default="planar", choices=("planar", "mujoco"),
+                        help="plant of the real runs' plant nodes (plant.model; the barrier "
+                             "computes nothing either way)")
     parser.add_argument("--controller", default="orfbls_ihsmc", choices=CONTROLLERS,
                         help="control law of the real run")
     parser.add_argument("--repeat", type=int, default=1, help="runs of each kind per team "
@@ -744,7 +749,8 @@ def main() -> None:
     failures: dict[tuple[str, int, str], int] = {}
     try:
         for n in args.robots:
-            sc = parse_scenario(team_scenario(n, args.duration, args.rate, args.controller))
+            sc = parse_scenario(team_scenario(n, args.duration, args.rate, args.controller,
+                                              args.plant))
             skip = args.skip if args.skip is not None else max(20, sc.steps // 10)
             for rep in range(args.repeat):
                 for compose in args.compose:
@@ -830,6 +836,7 @@ def _table(results: dict, failures: dict, args, kinds) -> list[dict]:
             ratios = [r["steps_per_s"] / b["steps_per_s"] for r, b in zip(real, bar)]
             runs.append({
                 "placement": compose, "robots": n, "rate_hz": args.rate,
+                "plant_model": args.plant,
                 "steps_per_s": median([r["steps_per_s"] for r in real]),
                 "barrier_steps_per_s": median([b["steps_per_s"] for b in bar]),
                 "ratio": median(ratios),
