@@ -59,8 +59,7 @@ def main() -> int:
 
     with Engine(engine_config(args, Path(out), progress=not args.quiet)) as engine:
         result = compare(names, tasks, mode=args.mode, out=out, overrides=overrides,
-                         figures=not args.no_figures, gains=args.gains, progress=progress,
-                         engine=engine)
+                         figures=not args.no_figures, gains=args.gains, engine=engine)
     if args.update_doc:
         splice_doc(args.update_doc, "table1", (Path(out) / "table.md").read_text())
     progress(f"written: {out}/table.md, table.csv"

@@ -41,7 +41,7 @@ for a in "$@"; do
 done
 if [ "$BUSY" = 1 ]; then
     rc=0
-    "$VPY" -m pytest -q -rs -c "$ROOT/pytest.ini" ${TARGET[@]+"${TARGET[@]}"} "$@" || rc=$?
+    "$VPY" -m pytest -q -rs --durations=20 -c "$ROOT/pytest.ini" ${TARGET[@]+"${TARGET[@]}"} "$@" || rc=$?
     exit "$rc"
 fi
-exec "$VPY" -m pytest -q -rs -c "$ROOT/pytest.ini" ${TARGET[@]+"${TARGET[@]}"} "$@"
+exec "$VPY" -m pytest -q -rs --durations=20 -c "$ROOT/pytest.ini" ${TARGET[@]+"${TARGET[@]}"} "$@"

@@ -23,9 +23,7 @@ the tuned files (`tuning.records_markdown`) between the ``<!-- BEGIN tuning -->`
 from __future__ import annotations
 
 import argparse
-import math
 import sys
-import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
@@ -39,19 +37,10 @@ from iasbrr_studies.tuning import (DEFAULT_BUDGET, load_record, pooled_starts, r
 
 def _tune_one(name: str, budget: int, rounds: int, seed: int, resume: Path | None,
               pool: bool, out: Path, engine: Engine) -> str:
-    start = time.perf_counter()
-
-    def report(i, trial, best):
-        mark = "*" if trial is best else " "
-        score = "fell/refused: " + trial.note if not math.isfinite(trial.score) else \
-            f"{trial.score:+.4f}"
-        engine.say(f"{name} {i + 1:3d}/{budget} {mark} {score}  best {best.score:+.4f}  "
-                   f"{time.perf_counter() - start:6.1f} s")
-
     record = None if resume is None else load_record(name, resume)
     starts = pooled_starts(name, resume) if pool else ()
     history = tune(name, budget=budget, seed=seed, rounds=rounds, resume=record, pool=starts,
-                   progress=report, engine=engine)
+                   engine=engine)
     return str(save_tuned(name, history, out, seed=seed, tasks=TASKS, rounds=rounds,
                           resumed=record))
 

@@ -14,6 +14,9 @@ from iasbrr_bringup.dds import apply_localhost_env, unique_domain_id
 
 _domain = os.environ.get('IASBRR_ROS_DOMAIN_ID')
 ROS_ENV = apply_localhost_env(int(_domain) if _domain else unique_domain_id())
+# MuJoCo picks its GL backend at its first import, which in the suite may be a plant test's:
+# the renderer's headless default must hold from the start, as the scripts set it.
+os.environ.setdefault('MUJOCO_GL', 'egl')
 
 
 @pytest.fixture(scope='session')

@@ -13,8 +13,8 @@ from iasbrr_studies import tuning
 from iasbrr_studies.cases import NOISE, TASKS, scenario_data
 from iasbrr_studies.engine import EngineConfig, map_runs
 from iasbrr_studies.heldout import (FORMATIONS, GATE_SEED, GRAPHS, MAX_DEPTH, N_CASES, SEED,
-                                    case_scenario, draw_case, family, run_case, summarise,
-                                    table_markdown, write_family)
+                                    case_scenario, draw_case, family, run_case, run_key,
+                                    summarise, table_markdown, write_family)
 
 from _infra import ROOT
 
@@ -104,11 +104,15 @@ def test_gain_sets_reach_the_controller():
     assert learning.k5 == 0.0055 and learning.lean_reference == "filtered"
 
 
-def test_parallel_runs_equal_serial_runs_in_order():
+def test_the_engine_gives_the_runs_in_case_order(tmp_path):
+    """Through the study engine (its cluster equals serial: tests/test_engine.py), cached."""
     items = [(c, "ihsmc", "shipped", {"duration": 0.2}) for c in FAMILY[:3]]
-    serial = map_runs(run_case, items, config=EngineConfig(jobs=1, progress=False))
-    assert map_runs(run_case, items, config=EngineConfig(jobs=2, progress=False)) == serial
-    assert [r["case"] for r in serial] == [c.name for c in FAMILY[:3]]
+    config = EngineConfig(jobs=1, cache=tmp_path, progress=False)
+    rows = map_runs(run_case, items, config=config, key=run_key)
+    assert rows == [run_case(item) for item in items]
+    assert [r["case"] for r in rows] == [c.name for c in FAMILY[:3]]
+    assert len(list(tmp_path.iterdir())) == 3
+    assert map_runs(run_case, items, config=config, key=run_key) == rows
 
 
 def test_summary_counts_falls_formation_and_ihsmc_comparison():
@@ -148,7 +152,7 @@ def test_script_prints_the_documented_json_and_writes_the_cases(tmp_path):
     assert json.loads((tmp_path / "validation_tuned.json").read_text()) == out
 
 
-def test_scheduler_and_bad_limits_are_one_line_and_exit_2(tmp_path):
+def test_bad_options_are_one_line_and_exit_2(tmp_path):
     for extra in (["--jobs", "0"], ["--limit", "0"], ["--gains", "best"]):
         proc = subprocess.run([sys.executable, SCRIPT, "--out", str(tmp_path), *extra],
                               capture_output=True, text=True, timeout=120)

@@ -17,6 +17,13 @@ from iasbrr_control.laws import CONTROLLERS
 from _infra import ROOT
 
 
+@pytest.fixture
+def without_drawn_gate(monkeypatch):
+    """The search's mechanics without the drawn gate cases (two 4-robot runs per evaluation);
+    `test_the_drawn_gate_refuses_gains_that_topple_a_four_robot_chain` tests the cases."""
+    monkeypatch.setattr(tuning, "DRAWN_GATE", ())
+
+
 def test_every_controller_searches_its_laws_gains_but_those_its_design_fixes():
     sc = load_scenario("p2p")
     for name, spec in CONTROLLERS.items():
@@ -30,7 +37,7 @@ def test_every_controller_searches_its_laws_gains_but_those_its_design_fixes():
     assert "k5" in tuned_space("orfbls_ihsmc_ff_k5")[1]
 
 
-def test_objective_is_the_mean_log_index_and_a_fall_is_infinite():
+def test_objective_is_the_mean_log_index_and_a_fall_is_infinite(without_drawn_gate):
     good = objective("bsmc_lean", {}, tasks=("p2p",))
     m = good.metrics["p2p"]
     assert good.score == pytest.approx(
@@ -49,7 +56,22 @@ def test_the_gate_holds_sensor_noise_and_the_large_team():
     assert refused.note.startswith("noise on p2p: final formation error")
 
 
-def test_search_is_seeded_starts_at_the_shipped_gains_and_keeps_the_best(tmp_path):
+def test_the_drawn_gate_refuses_gains_that_topple_a_four_robot_chain(monkeypatch):
+    """The shipped tuned ihsmc gains pass the tasks and the fixed gate but topple the drawn
+    four-robot p2p chain gate_09; the paper's gains keep it up."""
+    monkeypatch.setattr(tuning, "GATE", ())
+    names = [case.name for case in tuning.DRAWN_GATE]
+    assert names[0].startswith("gate_09_p2p_chain")
+    section = controller_overrides("ihsmc", "tuned")
+    tuned = {n: section["gains"][n] for n in tuned_space("ihsmc")[1]}
+    refused = objective("ihsmc", tuned, tasks=("p2p",))
+    assert refused.score == math.inf and refused.note.startswith(f"{names[0]}: fell at ")
+    paper = objective("ihsmc", {}, tasks=("p2p",))
+    assert math.isfinite(paper.score), paper.note
+
+
+def test_search_is_seeded_starts_at_the_shipped_gains_and_keeps_the_best(
+        tmp_path, without_drawn_gate):
     a = tune("bsmc_lean", budget=3, seed=4, tasks=("p2p",))
     b = tune("bsmc_lean", budget=3, seed=4, tasks=("p2p",))
     assert [e.gains for e in a] == [e.gains for e in b]
@@ -70,16 +92,16 @@ def _vanishing_k3(sc) -> float:
     return -b_th / (sc.graph.S[0, 0] * b_x)
 
 
-def test_gains_the_loader_refuses_cost_no_evaluation(monkeypatch):
+def test_gains_the_loader_refuses_cost_no_evaluation(monkeypatch, without_drawn_gate):
     """The first draw is given the k3 at which Gamma vanishes: the loader refuses it, and the
     search draws again instead of spending an evaluation on it."""
     k3 = _vanishing_k3(load_scenario("p2p", {"controller": {"name": "ihsmc"}}))
     calls = []
 
-    def first_draw_refused(controller, gains, tasks):
+    def first_draw_refused(controller, gains, tasks, engine=None):
         if len(calls) == 1:                 # calls[0] is the shipped gains
             gains = {**gains, "k3": k3}
-        calls.append(objective(controller, gains, tasks))
+        calls.append(objective(controller, gains, tasks, engine))
         return calls[-1]
     monkeypatch.setattr(tuning, "objective", first_draw_refused)
     history = tune("ihsmc", budget=3, seed=1, tasks=("p2p",))
@@ -116,7 +138,8 @@ def test_every_controller_ships_its_own_tuned_gains():
         controller_overrides("ihsmc", "best")
 
 
-def test_rounds_restart_around_the_best_and_resuming_gives_the_same_search(tmp_path):
+def test_rounds_restart_around_the_best_and_resuming_gives_the_same_search(
+        tmp_path, without_drawn_gate):
     both = tune("bsmc_lean", budget=2, rounds=2, seed=3, tasks=("p2p",))
     assert len(both) == 4
     first = tune("bsmc_lean", budget=2, seed=3, tasks=("p2p",))

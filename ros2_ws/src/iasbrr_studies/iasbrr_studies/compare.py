@@ -42,7 +42,7 @@ import math
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Iterable
+from typing import Iterable
 
 import numba
 import numpy as np
@@ -458,7 +458,6 @@ def _describe(item: tuple[str, dict], run: Run) -> str:
 def compare(names: Iterable[str] | None = None, tasks: Iterable[str] | None = None, *,
             mode: str = "inprocess", out: str | Path | None = None,
             overrides: dict | None = None, figures: bool = True, gains: str = "tuned",
-            progress: Callable[[str], None] | None = None,
             engine: Engine | None = None) -> CompareResult:
     """
     Run every controller on every task (Table I) and on the task's obstacle scenario (Fig. 6).
@@ -467,7 +466,7 @@ def compare(names: Iterable[str] | None = None, tasks: Iterable[str] | None = No
     every scenario (e.g. ``{"duration": 2.0}`` for quick runs); ``gains`` picks each
     controller's tuned gains or the shipped ones (`cases.controller_overrides`). In-process
     runs go to ``engine`` (None: serially in this process); lockstep runs (each a system of ROS
-    processes) run one after another here, with a line per run to ``progress``.
+    processes) run one after another here, with a progress line per run from ``engine``.
     """
     names = tuple(names) if names is not None else controllers()
     tasks = tuple(tasks) if tasks is not None else TASKS
@@ -482,7 +481,7 @@ def compare(names: Iterable[str] | None = None, tasks: Iterable[str] | None = No
     out = Path(out) if out is not None else None
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
-    say = progress or (lambda _msg: None)
+    say = engine.say if engine is not None else (lambda _msg: None)
     groups = [(task, fig_no, scen) for task in tasks
               for fig_no, scen in (("5", task), ("6", f"{task}_obstacles"))
               if figures or fig_no == "5"]

@@ -50,9 +50,9 @@ scenario loader merges into ``controller``, plus the search record.
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 import yaml
@@ -156,7 +156,6 @@ def _shipped_gains(controller: str, task: str) -> dict[str, float]:
 
 def tune(controller: str, *, budget: int = DEFAULT_BUDGET, seed: int = 0, tasks=TASKS,
          rounds: int = 1, resume: dict | None = None, pool: tuple[dict, ...] = (),
-         progress: Callable[[int, Evaluation, Evaluation], None] | None = None,
          engine: Engine | None = None) -> list[Evaluation]:
     """
     Run the search of the module docstring for one controller; return its evaluations.
@@ -167,7 +166,8 @@ def tune(controller: str, *, budget: int = DEFAULT_BUDGET, seed: int = 0, tasks=
     instead of starting at the shipped gains. ``pool``: more gain sets (`pooled_starts`) the
     next round may start from: each costs one evaluation of the round's budget, and the best
     of them and the resumed gains is where the round's draws begin. The runs of every
-    evaluation go to ``engine`` (`objective`); the search does not depend on it.
+    evaluation go to ``engine`` (`objective`); the search does not depend on it. Each
+    evaluation is one progress line of the engine.
     """
     _check(controller)
     if budget < 2 or rounds < 1:
@@ -180,13 +180,19 @@ def tune(controller: str, *, budget: int = DEFAULT_BUDGET, seed: int = 0, tasks=
         best = Evaluation(dict(resume["gains"]), float(resume["best_score"]), {})
         first = int(resume["rounds"])
 
+    started = time.perf_counter()
+
     def record(trial: Evaluation) -> None:
         nonlocal best
         history.append(trial)
         if best is None or trial.score < best.score:
             best = trial
-        if progress:
-            progress(len(history) - 1, trial, best)
+        if engine is not None:
+            score = (f"{trial.score:+.4f}" if math.isfinite(trial.score)
+                     else f"fell/refused: {trial.note}")
+            engine.say(f"{controller} {len(history):3d}/{budget} {'*' if trial is best else ' '}"
+                       f" {score}  best {best.score:+.4f}  "
+                       f"{time.perf_counter() - started:6.1f} s")
 
     if resume is None:
         record(objective(controller, _shipped_gains(controller, tasks[0]), tasks, engine))
