@@ -56,7 +56,7 @@ def test_node_us_per_period_pairs_repetitions_and_takes_the_median():
 
 def test_the_json_row_carries_node_us_per_period():
     class Args:
-        robots, compose, rate = [3], ["robot"], 200.0
+        robots, compose, rate, plant = [3], ["robot"], 200.0, "planar"
 
     def run(cpu, kinds, nodes):
         return {"steps_per_s": 500.0, "rtf": 2.5, "cpu_total_per_step_us": sum(cpu.values()),
@@ -71,3 +71,4 @@ def test_the_json_row_carries_node_us_per_period():
     assert row["node_us_per_period"] == {"controller+plant": 200.0, "leader": 60.0,
                                          "obstacle": 120.0}
     assert row["cpu_us_per_node_period"] == pytest.approx(2120.0 / 8)      # kept as it was
+    assert row["plant_model"] == "planar"
