@@ -17,7 +17,7 @@ from iasbrr_common.console import run_main
 from iasbrr_sim.backend import make_backend
 from iasbrr_sim.model import PLANE_X, PLANE_Y, STATE_THETA, STATE_V, preset
 from iasbrr_sim.plant import PlantSpec
-from iasbrr_sim.mujoco_plant import yaw_of
+from iasbrr_sim.orientation import yaw_from_quat
 
 DT, SUBSTEPS = 1e-3, 2
 
@@ -33,7 +33,7 @@ def _run(model, initial, u, seconds, gyro=0.0):
         backend.step(np.array([u], dtype=float), tau, residual)
         states.append(backend.state[0].copy())
         if model == "mujoco":
-            yaws.append(yaw_of(backend.datas[0].qpos[3:7]))
+            yaws.append(yaw_from_quat(backend.datas[0].qpos[3:7]))
         if np.abs(backend.state[0, :, STATE_THETA]).max() > 1.0:
             break
     return np.arange(len(states)) * DT, np.array(states), np.array(yaws)

@@ -19,8 +19,8 @@ from iasbrr_bringup.scenario import ScenarioError, load_scenario, scenario_dir
 from iasbrr_sim.backend import make_backend
 from iasbrr_sim.model import (PLANE_X, PLANE_Y, PRESETS, STATE_OMEGA, STATE_THETA, STATE_V,
                               planar_bg, preset)
-from iasbrr_sim.mujoco_plant import planar_state, set_planar_state, yaw_of
-from iasbrr_sim.orientation import quat_from_tilts, tilts_from_quat
+from iasbrr_sim.mujoco_plant import planar_state, set_planar_state
+from iasbrr_sim.orientation import quat_from_tilts, tilts_from_quat, yaw_from_quat
 from iasbrr_sim.plant import PlantSpec
 
 from _infra import ROOT
@@ -193,4 +193,4 @@ def test_the_mujoco_plant_keeps_every_preset_up_briefly():
 
 def test_yaw_is_the_turn_about_the_body_axis_whatever_the_tilts():
     for tx, ty, yaw in ((0.0, 0.0, 0.4), (0.3, -0.2, 0.0), (0.25, 0.25, -1.1)):
-        assert yaw_of(quat_from_tilts(tx, ty, yaw)) == pytest.approx(yaw, abs=1e-12)
+        assert yaw_from_quat(quat_from_tilts(tx, ty, yaw)) == pytest.approx(yaw, abs=1e-12)

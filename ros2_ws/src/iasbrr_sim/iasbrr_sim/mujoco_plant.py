@@ -58,12 +58,13 @@ from iasbrr_common.console import InputError
 from .model import (N_STATE, PLANE_X, PLANE_Y, STATE_OMEGA, STATE_THETA, STATE_V,
                     STATE_X, RobotParams, planar_bg)
 from .omniwheel import Omniwheels
-from .orientation import quat_from_tilts, tilt_rates, tilts_from_quat, up_axis
+from .orientation import (quat_from_tilts, tilt_accels, tilt_rates, tilts_from_quat,
+                          yaw_from_quat)
 from .plant import PlantSpec
 
 __all__ = ["FLOOR_FRICTION", "TORSIONAL_FRICTION", "FLYWHEEL_SHARE", "YAW_HOLD_RATE",
-           "ModelError", "robot_mjcf", "compile_robot", "MujocoBackend", "tilt_accels", "yaw_of",
-           "set_planar_state", "planar_state"]
+           "ModelError", "robot_mjcf", "compile_robot", "MujocoBackend", "set_planar_state",
+           "planar_state"]
 
 FLOOR_FRICTION = 0.8        # ball-floor sliding friction coefficient [-]
 TORSIONAL_FRICTION = 1e-3   # ball-floor torsional friction [m] (resists ball spin about z)
@@ -146,16 +147,6 @@ def compile_robot(robot: RobotParams, gyro: float, timestep: float) -> mujoco.Mj
         raise ModelError(f"plant.model: MuJoCo refused the robot model: {first}") from None
 
 
-def yaw_of(quat) -> float:
-    """
-    Return the body's yaw [rad]: its turn about its own z axis after the least tilting rotation.
-
-    The twist of the swing-twist split ``quat = swing(tilts) * twist(yaw about body z)``, so
-    `orientation.quat_from_tilts` (tilts, yaw) gives ``yaw`` back, whatever the tilts.
-    """
-    return 2.0 * math.atan2(quat[3], quat[0])
-
-
 def _rotate(q, v):
     """Return ``v`` rotated by the unit quaternion ``q`` (w, x, y, z)."""
     w, x, y, z = q
@@ -169,26 +160,6 @@ def _rotate(q, v):
 def _rotate_back(q, v):
     """Return ``v`` rotated by the inverse of ``q``."""
     return _rotate((q[0], -q[1], -q[2], -q[3]), v)
-
-
-def _cross(a, b):
-    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
-
-
-def tilt_accels(quat, omega, alpha) -> tuple[float, float]:
-    """Return ``(theta_x'', theta_y'')`` [rad/s^2]; world angular velocity and acceleration in."""
-    z = up_axis(quat)
-    dz = _cross(omega, z)
-    a1, a2 = _cross(alpha, z), _cross(omega, dz)
-    ddz = (a1[0] + a2[0], a1[1] + a2[1], a1[2] + a2[2])
-    out = []
-    for c in (0, 1):        # theta = atan2(z_c, z_z)
-        d = z[c] * z[c] + z[2] * z[2]
-        num = z[2] * dz[c] - z[c] * dz[2]
-        dnum = z[2] * ddz[c] - z[c] * ddz[2]
-        dd = 2.0 * (z[c] * dz[c] + z[2] * dz[2])
-        out.append(dnum / d - num * dd / (d * d))
-    return out[0], out[1]
 
 
 def planar_state(data: mujoco.MjData, out: np.ndarray) -> None:
@@ -274,7 +245,7 @@ class MujocoBackend:
 
     def _drive(self, quat, omega, u: np.ndarray) -> tuple[float, float, float]:
         """Return the body-frame ball torque for the planar command ``u``; scales ``u``."""
-        yaw = yaw_of(quat)
+        yaw = yaw_from_quat(quat)
         yaw_rate = omega[2]
         c, s = math.cos(yaw), math.sin(yaw)
         u_x, u_y = float(u[PLANE_X]), float(u[PLANE_Y])

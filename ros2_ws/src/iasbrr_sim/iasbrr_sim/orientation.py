@@ -34,7 +34,8 @@ import math
 
 import numpy as np
 
-__all__ = ["up_axis", "tilts_from_quat", "quat_from_tilts", "tilt_rates"]
+__all__ = ["up_axis", "tilts_from_quat", "yaw_from_quat", "quat_from_tilts", "tilt_rates",
+           "tilt_accels"]
 
 
 def up_axis(quat) -> tuple[float, float, float]:
@@ -58,6 +59,36 @@ def tilt_rates(quat, omega_world) -> tuple[float, float]:
     dzz = wx * zy - wy * zx
     return ((zz * dzx - zx * dzz) / (zx * zx + zz * zz),
             (zz * dzy - zy * dzz) / (zy * zy + zz * zz))
+
+
+def yaw_from_quat(quat) -> float:
+    """
+    Return the body's yaw [rad]: its turn about its own z axis after the least tilting rotation.
+
+    The twist of the swing-twist split ``quat = swing(tilts) * twist(yaw about body z)``, so
+    `quat_from_tilts` (tilts, yaw) gives ``yaw`` back, whatever the tilts.
+    """
+    return 2.0 * math.atan2(quat[3], quat[0])
+
+
+def _cross(a, b):
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
+def tilt_accels(quat, omega, alpha) -> tuple[float, float]:
+    """Return ``(theta_x'', theta_y'')`` [rad/s^2]; world angular velocity and acceleration in."""
+    z = up_axis(quat)
+    dz = _cross(omega, z)
+    a1, a2 = _cross(alpha, z), _cross(omega, dz)
+    ddz = (a1[0] + a2[0], a1[1] + a2[1], a1[2] + a2[2])
+    out = []
+    for c in (0, 1):        # theta = atan2(z_c, z_z)
+        d = z[c] * z[c] + z[2] * z[2]
+        num = z[2] * dz[c] - z[c] * dz[2]
+        dnum = z[2] * ddz[c] - z[c] * ddz[2]
+        dd = 2.0 * (z[c] * dz[c] + z[2] * dz[2])
+        out.append(dnum / d - num * dd / (d * d))
+    return out[0], out[1]
 
 
 def quat_from_tilts(theta_x: float, theta_y: float, yaw: float = 0.0) -> np.ndarray:
