@@ -27,8 +27,8 @@ from iasbrr_bringup.scenario import ScenarioError, parse_scenario, scenario_dir
 from iasbrr_control.bls import BlsConfig, BlsRates, bls_layout
 from iasbrr_control.bsmc import BsmcGains, bsmc_robot, lean_map
 from iasbrr_control.ihsmc import DIAG_NAMES, N_DIAG, IhsmcGains, ihsmc_robot
-from iasbrr_control.bundles import (Command, Graph, Law, Neighbourhood, NeighbourMemory,
-                                    TeamController, TeamInputs, TeamLaw)
+from iasbrr_control.bundles import (LAW_MEM, M_CLOCK, Command, Graph, Law, Neighbourhood,
+                                    NeighbourMemory, TeamController, TeamInputs, TeamLaw)
 from iasbrr_control.laws import (CONTROLLERS, LAW_BSMC, LAW_IHSMC, LAWS, robot_controller,
                                  robot_law)
 from iasbrr_control.team import team_distributed
@@ -452,7 +452,7 @@ def test_controllers_table():
         assert rc.learner.code == LEARNERS[spec.learner]
         want = IhsmcGains().as_array() if spec.law == "ihsmc" else GAINS.as_array()
         assert_array_equal(rc.gains, want)
-        assert rc.mem.shape == (2, 2) and np.all(rc.mem == 0.0)
+        assert rc.mem.shape == (2, LAW_MEM) and np.all(rc.mem == 0.0)
     assert CONTROLLERS["orbls_bsmc"].learner == "orbls"
     assert CONTROLLERS["bls_bsmc"].learner == "bls"
     assert CONTROLLERS["bsmc"].learner == "none"
@@ -510,9 +510,10 @@ def test_robot_law_dispatches_to_the_law_kernel(name):
         assert_array_equal(a.mem, b.mem)
         inp["own"] = inp["own"] + 0.01
     if CONTROLLERS[name].law == "ihsmc":
-        assert np.all(a.mem == 0.0)            # IHSMC has no law state
+        assert np.all(a.mem == 0.0)            # IHSMC: no lean filter, no k5 schedule here
     else:
-        assert np.all(a.mem != 0.0)
+        assert np.all(a.mem[:, :M_CLOCK] != 0.0)     # the lean filter moved
+        assert np.all(a.mem[:, M_CLOCK] == 0.0)      # the IHSMC's schedule clock is not used
     if CONTROLLERS[name].learner == "none":
         assert np.all(diag[:, D["xi_hat"]] == 0.0)
 

@@ -6,6 +6,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 
 from formation_leader.trajectory import trajectory_from_dict, triangle_offsets
 from iasbrr_bringup.scenario import load_scenario
@@ -102,6 +103,24 @@ def test_gain_sets_reach_the_controller():
     learning = case_scenario(case, "ihsmc", "learning").controller.gains
     assert shipped.k1 == 2.0 and tuned.k1 != shipped.k1
     assert learning.k5 == 0.0055 and learning.lean_reference == "filtered"
+    assert learning.e3_bound > 0 and learning.e4_bound > 0 and learning.k5_initial > learning.k5
+
+
+# Held-out cases the paper's sliding surfaces topple within half a second: a four-robot chain
+# (p2p, wedge) whose second robot starts 1 m off, and a five-robot chain on a circle.
+TOPPLED = (18, 47)
+PAPER_SURFACES = {"e3_bound": 0.0, "e4_bound": 0.0, "k5_initial": 0.0}
+
+
+@pytest.mark.parametrize("k", TOPPLED)
+def test_the_learning_design_stays_up_where_the_paper_surfaces_fall(k):
+    """The bounded surfaces and the decaying switching gain are what keeps the team up."""
+    case = FAMILY[k]
+    safe = run_case((case, "orfbls_ihsmc", "learning", {"duration": 3.0}))
+    paper = run_case((case, "orfbls_ihsmc", "learning",
+                      {"duration": 3.0, "controller": {"gains": PAPER_SURFACES}}))
+    assert paper["fell"] and paper["fall_time_s"] < 1.0
+    assert not safe["fell"]
 
 
 def test_the_engine_gives_the_runs_in_case_order(tmp_path):

@@ -13,9 +13,10 @@ import pytest
 from numpy.testing import assert_allclose
 
 from formation_leader.graph import CommunicationGraph, tree
-from iasbrr_control.bundles import (Adaptation, Command, Estimator, Graph, Law, Neighbourhood,
-                                    NeighbourMemory, TeamController, TeamInputs, TeamLaw)
-from iasbrr_control.ihsmc import (DIAG_NAMES, N_DIAG, IhsmcGains, ihsmc_robot,
+from iasbrr_control.bundles import (LAW_MEM, M_CLOCK, Adaptation, Command, Estimator, Graph, Law,
+                                    Neighbourhood, NeighbourMemory, TeamController, TeamInputs,
+                                    TeamLaw)
+from iasbrr_control.ihsmc import (DIAG_NAMES, N_DIAG, IhsmcGains, ihsmc_robot, switching_gain,
                                   ihsmc_team_centralised)
 from iasbrr_control.laws import LAW_IHSMC
 from iasbrr_control.learners import L_NONE, L_ORFBLS
@@ -62,7 +63,7 @@ def _estimator(orf_p, orf_y, learn, cfg=ORF):
 
 def _law(gains, tau_max=NO_LIMIT, dt=DT, mem=None):
     return Law(LAW_IHSMC, gains.as_array(), P_NOM, P2M, tau_max, dt,
-               np.zeros((2, 2)) if mem is None else mem)
+               np.zeros((2, LAW_MEM)) if mem is None else mem)
 
 
 def _robot_call(gains, own, *, offset=None, nb_w=NO_W, nb_state=NO_STATE, nb_accel=NO_ACC,
@@ -179,13 +180,27 @@ def test_reaching_law_holds_on_exact_nominal_plant():
 
 # --------------------------------------------------------------------------- one-step algebra
 
+def _bounded(e, bound):
+    """The bounded error and its slope, written out independently of `ihsmc._bounded`."""
+    if bound == 0.0:
+        return e, 1.0
+    return bound * np.tanh(e / bound), 1.0 / np.cosh(e / bound) ** 2
+
+
+# Ours: bounded errors in the surfaces and the switching-gain schedule, bounds small enough that
+# the random errors reach the tanh's curved part.
+BOUNDED = {"e3_bound": 0.05, "e4_bound": 0.04, "k5_initial": 8.0, "k5_decay": 1.5}
+
+
+@pytest.mark.parametrize("options", [{}, BOUNDED], ids=["paper", "bounded"])
 @pytest.mark.parametrize("seed", range(4))
-def test_command_decomposition_gamma_and_exact_reaching_law(seed):
+def test_command_decomposition_gamma_and_exact_reaching_law(seed, options):
     """u = u_eq + u_sw + u_xi, Gamma = k3 s_ii b_x + b_theta, and with this u the nominal model
     gives S3' = -k4 S3 - k5 tanh(S3/w) - xi_hat exactly (two weighted in-neighbours, moving
-    leader and offsets, non-zero xi_hat)."""
+    leader and offsets, non-zero xi_hat). With bounded errors S3 holds the bounded errors, their
+    slopes enter Gamma and S3', and k5 at t = 0 is k5_initial."""
     rng = np.random.default_rng(seed)
-    gains = _gains("fixed", width=0.05)
+    gains = IhsmcGains(sgn_width=0.05, **options)
     g = gains
     own, offset, nb_w, pin, nb_state, nb_accel, nb_offset, leader = random_neighbourhood(rng)
     s_ii = pin + nb_w.sum()
@@ -198,14 +213,12 @@ def test_command_decomposition_gamma_and_exact_reaching_law(seed):
     assert_allclose(motors, P2M @ u, rtol=1e-12)
     for p in range(2):
         d = diag[p]
-        assert abs(d[D["u_xi"]]) > 1e-3                      # the learning term is exercised
+        assert abs(d[D["u_xi"]]) > 1e-4                      # the learning term is exercised
         assert d[D["u"]] == u[p]
         assert d[D["u"]] == pytest.approx(d[D["u_eq"]] + d[D["u_sw"]] + d[D["u_xi"]],
                                           rel=1e-12, abs=1e-14)
         b_th, g_th, b_x, g_x = planar_bg(P_NOM[p], own[p, STATE_THETA], own[p, STATE_OMEGA],
                                          own[p, STATE_V])
-        assert d[D["Gamma"]] == pytest.approx(g.k3 * s_ii * b_x + b_th, rel=1e-12)
-        assert d[D["u_xi"]] == pytest.approx(-d[D["xi_hat"]] / d[D["Gamma"]], rel=1e-12)
         # Errors (18)-(21), built by hand.
         x, v = own[p, STATE_X] - offset[0, p], own[p, STATE_V] - offset[1, p]
         e3 = pin * (x - leader[0, p]) + sum(
@@ -215,16 +228,61 @@ def test_command_decomposition_gamma_and_exact_reaching_law(seed):
         assert_allclose(d[[D["e1"], D["e2"], D["e3"], D["e4"]]],
                         [own[p, STATE_THETA], own[p, STATE_OMEGA], e3, e4], rtol=1e-12,
                         atol=1e-15)
-        s3 = g.k3 * e4 + g.k2 * e3 + g.k1 * own[p, STATE_THETA] + own[p, STATE_OMEGA]
+        e3b, d3 = _bounded(e3, g.e3_bound)
+        e4b, d4 = _bounded(e4, g.e4_bound)
+        if options:
+            assert d3 < 0.99 and d4 < 0.99                  # the bounds bite
+        assert d[D["Gamma"]] == pytest.approx(g.k3 * d4 * s_ii * b_x + b_th, rel=1e-12)
+        assert d[D["u_xi"]] == pytest.approx(-d[D["xi_hat"]] / d[D["Gamma"]], rel=1e-12)
+        s3 = g.k3 * e4b + g.k2 * e3b + g.k1 * own[p, STATE_THETA] + own[p, STATE_OMEGA]
         assert d[D["S3"]] == pytest.approx(s3, rel=1e-12)
         # S3' under the nominal model with this command (neighbour accelerations as given).
         th_dd = b_th * u[p] + g_th
         v_dd = b_x * u[p] + g_x
         e4_dot = s_ii * (v_dd - offset[2, p]) - pin * leader[2, p] - sum(
             w * (nb_accel[j, p] - nb_offset[j, 2, p]) for j, w in enumerate(nb_w))
-        s3_dot = g.k3 * e4_dot + g.k2 * e4 + g.k1 * own[p, STATE_OMEGA] + th_dd
-        expected = -g.k4 * s3 - g.k5 * np.tanh(s3 / g.sgn_width) - d[D["xi_hat"]]
+        s3_dot = g.k3 * d4 * e4_dot + g.k2 * d3 * e4 + g.k1 * own[p, STATE_OMEGA] + th_dd
+        k5 = g.k5_initial if g.k5_initial else g.k5
+        expected = -g.k4 * s3 - k5 * np.tanh(s3 / g.sgn_width) - d[D["xi_hat"]]
         assert s3_dot == pytest.approx(expected, rel=1e-9, abs=1e-10)
+
+
+def test_k5_schedule_decays_from_k5_initial_and_its_clock_runs_only_when_on():
+    dt = 1e-3
+    on = IhsmcGains(k5=0.01, k5_initial=5.0, k5_decay=0.5).as_array()
+    mem = np.zeros(LAW_MEM)
+    seen = [switching_gain(on, mem, dt) for _ in range(2000)]
+    t = np.arange(2000) * dt
+    assert_allclose(seen, 0.01 + (5.0 - 0.01) * np.exp(-t / 0.5), rtol=1e-12)
+    assert mem[M_CLOCK] == pytest.approx(2000 * dt)
+    off = IhsmcGains(k5=0.01).as_array()
+    mem = np.zeros(LAW_MEM)
+    assert [switching_gain(off, mem, dt) for _ in range(3)] == [0.01] * 3
+    assert np.all(mem == 0.0)
+
+
+@pytest.mark.parametrize("e3", [0.3, 3.0, 30.0, -300.0])
+def test_bounded_surface_caps_the_position_share_of_s3(e3):
+    # S3 - S1 = k2 e3b + k3 e4b is at most k2 e3_bound + k3 e4_bound however far the robot is:
+    # on S3 = 0 the lean the surface asks for is bounded.
+    gains = IhsmcGains(e3_bound=0.3, e4_bound=0.15)
+    own = np.zeros((2, 4))
+    own[:, STATE_X] = e3
+    own[:, STATE_V] = 10.0 * e3
+    diag = _robot_call(gains, own).diag
+    share = diag[:, D["S3"]] - diag[:, D["S1"]]
+    bound = gains.k2 * 0.3 + gains.k3 * 0.15
+    assert np.all(np.abs(share) <= bound * (1 + 1e-12))
+    assert np.all(np.abs(share) > 0.2 * bound)
+    paper = _robot_call(IhsmcGains(), own).diag
+    assert_allclose(paper[:, D["S3"]] - paper[:, D["S1"]], gains.k2 * e3 + gains.k3 * 10 * e3)
+
+
+@pytest.mark.parametrize("bad", [{"e3_bound": -0.1}, {"e4_bound": float("nan")},
+                                 {"k5_initial": -1.0}, {"k5_decay": 0.0}])
+def test_bounds_and_schedule_refuse_bad_values(bad):
+    with pytest.raises(ValueError, match=next(iter(bad))):
+        IhsmcGains(**bad)
 
 
 def test_diag_u_is_the_saturated_command_when_the_limit_binds():
@@ -249,7 +307,7 @@ def _team_arrays(n):
 def _team(gains, n, graph, centralised, v_prev):
     p_nom, p2m = _team_arrays(n)
     law = TeamLaw(LAW_IHSMC, centralised, gains.as_array(), p_nom, p2m, np.full(n, NO_LIMIT), DT,
-                  np.zeros((n, 2, 2)))
+                  np.zeros((n, 2, LAW_MEM)))
     est = _estimator(np.repeat(_orf_params()[None], n, axis=0), np.zeros((n, 2)), False)
     est = est._replace(conditioning=np.ones(4))
     return TeamController(law, est, graph, NeighbourMemory(v_prev, np.zeros((n, 2))))

@@ -124,8 +124,8 @@ def test_core_configs_check_their_sizes_before_allocating():
 
 
 @pytest.mark.static
-def test_the_design_doc_prints_the_limits_table():
-    text = (ROOT / "docs" / "design.md").read_text()
+def test_the_running_guide_prints_the_limits_table():
+    text = (ROOT / "docs" / "running.md").read_text()
     rows = dict(re.findall(r"^\| `(\w+)` \| (\d+) \| .* \|$", text, re.M))
     assert rows == {key: str(limit.maximum) for key, limit in LIMITS.items()}
 

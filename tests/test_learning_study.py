@@ -55,14 +55,15 @@ def _r2_mean(result) -> float:
 
 def test_ratios_and_fit_against_the_raw_runs(monkeypatch):
     """The study's ITAE ratio and r2 are those of its runs' time series, and on the p2p
-    learning case the estimator both tracks the uncertainty and lowers the ITAE."""
+    learning case the estimator both tracks the uncertainty and lowers the ITAE (12 s: past
+    the first seconds, where the decaying switching gain carries the estimator-free run too)."""
     raw = []
 
     def keep(sc):
         raw.append(simulate(sc))
         return raw[-1]
     monkeypatch.setattr(learning_study, "simulate", keep)
-    rows = [run_case(Case("p2p", c, "learning", r, 0.001, "shipped"), duration=8.0)
+    rows = [run_case(Case("p2p", c, "learning", r, 0.001, "shipped"), duration=12.0)
             for c, r in (("ihsmc", math.nan), ("orfbls_ihsmc", 1000.0))]
     (r,) = with_ratios(rows)
     baseline, learner = raw

@@ -25,7 +25,11 @@ def _sliding_residual(result, xi):
     gains = sc.controller.gains if sc.controller.law == "ihsmc" else sc.controller.bsmc
     s = d[..., IDX["S3"]]
     u_cmd = d[..., IDX["u_eq"]] + d[..., IDX["u_sw"]] + d[..., IDX["u_xi"]]
-    pred = (-gains.k4 * s - gains.k5 * np.tanh(s / gains.sgn_width) + xi - result.xi_hat
+    k5 = gains.k5
+    if getattr(gains, "k5_initial", 0.0):                     # the schedule of switching_gain
+        k5 = gains.k5 + (gains.k5_initial - gains.k5) * np.exp(-result.t / gains.k5_decay)
+        k5 = k5[:, None, None]
+    pred = (-gains.k4 * s - k5 * np.tanh(s / gains.sgn_width) + xi - result.xi_hat
             + d[..., IDX["Gamma"]] * (result.u - u_cmd))
     if sc.controller.law == "bsmc":
         pred -= d[..., IDX["e1"]] - d[..., IDX["S2"]]          # -z3, z3 = theta - theta_f
@@ -33,9 +37,15 @@ def _sliding_residual(result, xi):
     return (ds - pred[:-1])[WARM:]
 
 
-@pytest.fixture(scope="module", params=["orfbls_ihsmc", "bsmc"])
+# Ours: bounded surfaces and the switching-gain schedule; xi's weight carries the bound's slope.
+BOUNDED = {"name": "orfbls_ihsmc", "gains": {"e3_bound": 0.05, "e4_bound": 0.05,
+                                             "k5_initial": 8.0, "k5_decay": 1.0}}
+
+
+@pytest.fixture(scope="module", params=[{"name": "orfbls_ihsmc"}, {"name": "bsmc"}, BOUNDED],
+                ids=["orfbls_ihsmc", "bsmc", "bounded"])
 def run(request):
-    sc = load_scenario("p2p", {"duration": 4.0, "controller": {"name": request.param}})
+    sc = load_scenario("p2p", {"duration": 4.0, "controller": request.param})
     return simulate(sc)
 
 

@@ -90,6 +90,15 @@ def test_the_learning_scenarios_load_with_the_recommended_settings():
         assert sc.controller.orfbls.input_scale == (0.02, 0.05, 0.2, 0.1)
 
 
+def test_a_bounded_e4_needs_gamma_of_b_thetas_sign():
+    """The bound's slope scales k3 toward 0: a Gamma of the other sign would pass through 0."""
+    load_scenario("p2p", {"controller": {"name": "ihsmc", "gains": {"e4_bound": 0.1}}})
+    load_scenario("p2p", {"controller": {"name": "ihsmc", "gains": {"k3": 3.0}}})
+    with pytest.raises(ScenarioError, match="controller.gains.e4_bound: Gamma"):
+        load_scenario("p2p", {"controller": {"name": "ihsmc",
+                                             "gains": {"k3": 3.0, "e4_bound": 0.1}}})
+
+
 def test_bad_options_name_their_key():
     with pytest.raises(ScenarioError, match="controller.gains.nb_accel"):
         load_scenario("p2p", {"controller": {"gains": {"nb_accel": "guess"}}})

@@ -534,8 +534,9 @@ def _check_gamma(sc: Scenario) -> None:
     """
     Refuse gains and graphs for which the control denominator of eqs. (29)-(31) nearly vanishes.
 
-    At upright: ``Gamma_i = k3 s_ii b_x + b_theta`` (docs/design.md, "IHSMC"). The BSMC laws
-    divide by ``b_theta`` alone, which never vanishes.
+    At upright: ``Gamma_i = k3 s_ii b_x + b_theta`` (docs/design.md, "IHSMC"). With a bounded
+    ``e4`` the slope of the bound scales ``k3`` down toward 0, so ``Gamma`` must then have
+    ``b_theta``'s sign. The BSMC laws divide by ``b_theta`` alone, which never vanishes.
     """
     if sc.controller.law != "ihsmc":
         return
@@ -553,6 +554,12 @@ def _check_gamma(sc: Scenario) -> None:
                         f"{name} (s_ii = {S[i, i]:g}) is nearly zero on the {sc.nominal_name} "
                         f"plant, so the control law divides by ~0; lower k3 or the weights "
                         f"into {name}")
+                if sc.controller.gains.e4_bound > 0.0 and gamma * b_th < 0.0:
+                    # the bound's slope scales k3 down to 0: Gamma would pass through 0
+                    raise ScenarioError(
+                        f"controller.gains.e4_bound: Gamma = k3 s_ii b_x + b_theta = "
+                        f"{gamma:.3f} for {name} has the opposite sign of b_theta, so the "
+                        f"bounded e4 would take it through 0; lower k3 or set e4_bound: 0")
 
 
 def _check_upright(sc: Scenario) -> None:

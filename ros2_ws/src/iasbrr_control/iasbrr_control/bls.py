@@ -53,7 +53,8 @@ import numpy as np
 from iasbrr_common.params import setting
 from iasbrr_common.validate import at_most, count
 
-from .orfbls import ACTIVATIONS, FAST, RATE_UNIT, adapt, is_real
+from .orfbls import (ACTIVATIONS, FAST, RATE_UNIT, adapt, adapt_limit_setting,
+                     input_scale_setting, is_real, leakage_setting)
 
 __all__ = ["BlsRates", "BlsConfig", "bls_layout", "bls_dims", "bls_rates_vector",
            "bls_init_params", "bls_output_and_grad", "bls_step"]
@@ -89,19 +90,14 @@ class BlsConfig:
     n_enhancement: int = setting("enhancement nodes", "-", 5, limit="learner_dim")
     activation: str = setting("activation of the enhancement nodes (tanh or sigmoid)", "", "tanh")
     learning_rates: Union[BlsRates, Mapping[str, float]] = field(default_factory=BlsRates)
-    leakage: float = setting(
-        "sigma-modification l in p' = r (S3 dxi/dp - l p); 0: eq. (35) exactly",
-        "rad^2/(s^3 [p]^2)", 0.0)
-    input_scale: Optional[tuple] = setting(
-        "divisors of the inputs [e1, e2, e3, e4]", "rad, rad/s, m, m/s", None)
+    leakage: float = leakage_setting()
+    input_scale: Optional[tuple] = input_scale_setting()
     init_feature_scale: float = setting(
         "random feature windows W_f, b_f ~ U(-s, s)", "scaled input units, -", 1.0)
     init_weight_scale: float = setting(
         "initial W_sub, beta, W_out ~ U(-s, s)",
         "the weights' units; the output xi_hat is in rad/s^2", 0.1)
-    adapt_limit: float = setting(
-        "bound L of the adaptation signal: the learner adapts with clip(S3, -L, L); 0: "
-        "unbounded, eq. (35)", "rad/s", 0.0)
+    adapt_limit: float = adapt_limit_setting()
 
     def __post_init__(self) -> None:
         for name in ("n_inputs", "n_groups", "n_nodes", "n_enhancement"):

@@ -29,8 +29,14 @@ from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["Adaptation", "Estimator", "Law", "Neighbourhood", "Command", "TeamLaw", "Graph",
-           "TeamInputs", "NeighbourMemory", "TeamController"]
+__all__ = ["LAW_MEM", "M_CLOCK", "Adaptation", "Estimator", "Law", "Neighbourhood", "Command",
+           "TeamLaw", "Graph", "TeamInputs", "NeighbourMemory", "TeamController"]
+
+
+# A law's state per plane (`Law.mem`): slots 0-1 the lean reference's command filter
+# (`lean.command_filter`), slot M_CLOCK the time of the IHSMC's switching-gain schedule.
+LAW_MEM = 3
+M_CLOCK = 2
 
 
 class Adaptation(NamedTuple):
@@ -63,7 +69,7 @@ class Law(NamedTuple):
     planar_to_motor: np.ndarray  # (3, 2) the drive (`Omniwheels.planar_to_motor`)
     tau_max: float          # per-motor torque limit [N m]
     dt: float               # control period [s]
-    mem: np.ndarray         # (2, 2) law state per plane (lean / command filter), in place
+    mem: np.ndarray         # (2, LAW_MEM) law state per plane, in place
 
 
 class Neighbourhood(NamedTuple):
@@ -95,7 +101,7 @@ class TeamLaw(NamedTuple):
     planar_to_motor: np.ndarray  # (n, 3, 2)
     tau_max: np.ndarray     # (n,)
     dt: float
-    mem: np.ndarray         # (n, 2, 2), in place
+    mem: np.ndarray         # (n, 2, LAW_MEM), in place
 
 
 class Graph(NamedTuple):

@@ -68,6 +68,7 @@ from iasbrr_sim.omniwheel import saturate_planar
 
 from iasbrr_common.params import setting
 
+from .bundles import M_CLOCK
 from .lean import NB_ACCEL, check_nb_accel, command_filter, lean_reference
 from .learners import robot_estimator, xi_hat
 from .orfbls import is_real
@@ -90,7 +91,7 @@ DIAG_UNITS = ("rad", "rad/s", "m", "m/s", "rad/s", "rad/s", "rad/s", "N m", "N m
 
 # Layout of the gains array the kernels read.
 G_K1, G_K2, G_K3, G_K4, G_K5, G_WIDTH, G_POLICY, G_LEAN, G_TILT_MAX, G_OMEGA_F, G_NB, \
-    G_NB_TAU = range(12)
+    G_NB_TAU, G_E3_BOUND, G_E4_BOUND, G_K5_INITIAL, G_K5_DECAY = range(16)
 
 
 @dataclass(frozen=True)
@@ -117,13 +118,30 @@ class IhsmcGains:
         "low-passed) or lean (from the neighbour's measured lean)", "", "difference")
     nb_accel_tau: float = setting(
         "time constant of the filtered difference; 0: the difference", "s", 0.0)
+    e3_bound: float = setting(
+        "ours: e3 enters S2 as e3_bound tanh(e3 / e3_bound), which bounds the lean the surface "
+        "asks for (docs/design.md, bounded surfaces); 0: e3 itself (the paper's)", "m", 0.0)
+    e4_bound: float = setting(
+        "ours: e4 enters S3 as e4_bound tanh(e4 / e4_bound); 0: e4 itself (the paper's)",
+        "m/s", 0.0)
+    k5_initial: float = setting(
+        "ours: the switching gain at t = 0, decaying to k5 as k5 + (k5_initial - k5) "
+        "exp(-t / k5_decay) while the estimate converges; 0: k5 throughout (the paper's)",
+        "rad/s^2", 0.0)
+    k5_decay: float = setting("time constant of that decay", "s", 2.0)
 
     def __post_init__(self) -> None:
-        for name in ("k1", "k2", "k3", "k4", "k5", "sgn_width", "tilt_max", "filter_omega"):
+        for name in ("k1", "k2", "k3", "k4", "k5", "sgn_width", "tilt_max", "filter_omega",
+                     "k5_decay"):
             value = getattr(self, name)
             if not (is_real(value) and np.isfinite(value) and value > 0):
                 raise ValueError(f"controller.gains.{name}: must be a positive finite number, "
                                  f"got {value!r}")
+        for name in ("e3_bound", "e4_bound", "k5_initial"):
+            value = getattr(self, name)
+            if not (is_real(value) and np.isfinite(value) and value >= 0):
+                raise ValueError(f"controller.gains.{name}: must be a finite number >= 0 "
+                                 f"(0: off), got {value!r}")
         if self.sign_policy not in SIGN_POLICIES:
             raise ValueError(f"controller.gains.sign_policy: unknown policy "
                              f"{self.sign_policy!r}; choose one of {sorted(SIGN_POLICIES)}")
@@ -139,7 +157,8 @@ class IhsmcGains:
         return np.array([self.k1, self.k2, self.k3, self.k4, self.k5, self.sgn_width,
                          SIGN_POLICIES[self.sign_policy], LEAN_REFERENCES[self.lean_reference],
                          self.tilt_max, self.filter_omega, NB_ACCEL[self.nb_accel],
-                         self.nb_accel_tau], dtype=np.float64)
+                         self.nb_accel_tau, self.e3_bound, self.e4_bound, self.k5_initial,
+                         self.k5_decay], dtype=np.float64)
 
 
 @numba.njit(cache=True)
@@ -148,17 +167,34 @@ def _sgn(x):
 
 
 @numba.njit(cache=True)
+def _bounded(e, bound):
+    """Return ``(bound tanh(e / bound), its slope in e)``; ``(e, 1)`` when ``bound`` is 0."""
+    if bound <= 0.0:
+        return e, 1.0
+    t = np.tanh(e / bound)
+    return bound * t, 1.0 - t * t
+
+
+@numba.njit(cache=True)
 def _surfaces(gains, e1, e2, e3, e4):
-    """Return ``(k2, k3, S1, S2, S3)`` of eqs. (24)-(26), k2 and k3 after the gain-sign policy."""
+    """
+    Return ``(k2, k3, S1, S2, S3)`` of eqs. (24)-(26), k2 and k3 after the gain-sign policy.
+
+    With ``e3_bound``/``e4_bound`` the surfaces take the bounded errors, and the returned k2, k3
+    are multiplied by the bounds' slopes: the factors of ``e3' = e4`` and ``e4'`` in ``S3'``,
+    which is all `ihsmc_robot` and the stacked solve need of them.
+    """
     k2 = gains[G_K2]
     k3 = gains[G_K3]
+    e3b, d3 = _bounded(e3, gains[G_E3_BOUND])
+    e4b, d4 = _bounded(e4, gains[G_E4_BOUND])
     s1 = gains[G_K1] * e1 + e2                                  # eq. (24)
     if gains[G_POLICY] == 1.0:
         k2 = k2 * _sgn(s1 * e3)
-    s2 = k2 * e3 + s1                                           # eq. (25)
+    s2 = k2 * e3b + s1                                          # eq. (25)
     if gains[G_POLICY] == 1.0:
         k3 = k3 * _sgn(s2 * e4)
-    return k2, k3, s1, s2, k3 * e4 + s2                         # eq. (26)
+    return k2 * d3, k3 * d4, s1, s2, k3 * e4b + s2              # eq. (26)
 
 
 @numba.njit(cache=True)
@@ -170,6 +206,23 @@ def reaching_law(k4, k5, width, s):
     same term on their own sliding variable.
     """
     return k4 * s + k5 * np.tanh(s / width)                     # eq. (30)
+
+
+@numba.njit(cache=True)
+def switching_gain(gains, mem, dt):
+    """
+    Return this period's k5 and advance the schedule's clock ``mem[M_CLOCK]`` by ``dt``.
+
+    k5 itself, or (``k5_initial > 0``, ours) ``k5 + (k5_initial - k5) exp(-t / k5_decay)``:
+    a switching gain sized to the whole uncertainty while the estimate has not converged,
+    shrinking to the residual-sized k5. The clock only runs when the schedule is on.
+    """
+    k5 = gains[G_K5]
+    if gains[G_K5_INITIAL] <= 0.0:
+        return k5
+    t = mem[M_CLOCK]
+    mem[M_CLOCK] = t + dt
+    return k5 + (gains[G_K5_INITIAL] - k5) * np.exp(-t / gains[G_K5_DECAY])
 
 
 @numba.njit(cache=True)
@@ -243,7 +296,8 @@ def ihsmc_robot(law, est, own, own_offset, nbh, out):
         # "IHSMC", distributed form):
         u_eq = (k3 * (acc - s_ii * g_x) - k2 * e4 - gains[G_K1] * e2 - g_th
                 + th_ddot_ref) / gamma
-        u_sw = -reaching_law(gains[G_K4], gains[G_K5], gains[G_WIDTH], s3) / gamma
+        k5 = switching_gain(gains, law.mem[p], law.dt)
+        u_sw = -reaching_law(gains[G_K4], k5, gains[G_WIDTH], s3) / gamma
         u_xi = -xi / gamma
         out.u[p] = u_eq + u_sw + u_xi
         d = out.diag[p]
@@ -296,7 +350,8 @@ def ihsmc_team_centralised(law, est, graph, inputs, out):
             xi = xi_hat(robot_estimator(est, i), p, e1, e2, e3v[i], e4v[i], s3, law.dt)
             # K3 S (v*' - g_x) needs the whole row of S: accumulate it below.
             rhs[i, 0] = -k2 * e4v[i] - gains[G_K1] * e2 - g_th
-            rhs[i, 1] = -reaching_law(gains[G_K4], gains[G_K5], gains[G_WIDTH], s3)
+            k5 = switching_gain(gains, law.mem[i, p], law.dt)
+            rhs[i, 1] = -reaching_law(gains[G_K4], k5, gains[G_WIDTH], s3)
             rhs[i, 2] = -xi
             d = out.diag[i, p]
             d[D_E1], d[D_E2], d[D_E3], d[D_E4] = e1, e2, e3v[i], e4v[i]

@@ -50,7 +50,7 @@ from iasbrr_sim.omniwheel import Omniwheels
 
 from .bls import BlsConfig
 from .bsmc import B_NB, BsmcGains, bsmc_robot
-from .bundles import Estimator, Law
+from .bundles import LAW_MEM, Estimator, Law
 from .ihsmc import D_S3, G_NB, IhsmcGains, ihsmc_robot
 from .learners import learner_setup
 from .orfbls import OrfblsConfig
@@ -105,7 +105,7 @@ class RobotController:
     law: int                 # LAWS code
     gains: np.ndarray        # the law's gain array
     learner: Estimator       # its estimator (`learners.learner_setup`), updated in place
-    mem: np.ndarray          # (2, 2) law state (lean / command filter), updated in place
+    mem: np.ndarray          # (2, LAW_MEM) law state (`bundles.LAW_MEM`), updated in place
 
     def bundle(self, nominal: RobotParams, dt: float) -> Law:
         """Return the kernels' `bundles.Law` of this controller on a robot of model ``nominal``."""
@@ -128,7 +128,8 @@ def robot_controller(name: str, ihsmc: IhsmcGains, bsmc: BsmcGains, orfbls: Orfb
     spec = CONTROLLERS[name]
     gains = ihsmc.as_array() if spec.law == "ihsmc" else bsmc.as_array()
     return RobotController(LAWS[spec.law], gains,
-                           learner_setup(spec.learner, orfbls, bls, seed, robot), np.zeros((2, 2)))
+                           learner_setup(spec.learner, orfbls, bls, seed, robot),
+                           np.zeros((2, LAW_MEM)))
 
 
 @numba.njit(cache=True)
@@ -149,26 +150,6 @@ def robot_law(law, est, own, own_offset, nbh, out):
         ihsmc_robot(law, est, own, own_offset, nbh, out)
     else:
         bsmc_robot(law, est, own, own_offset, nbh, out)
-
-
-def compiled_robot_law(*args):
-    """
-    Return `robot_law` compiled (or loaded) for the types of ``args``, called with copies.
-
-    The compiled entry point takes arguments of exactly those types and skips numba's typing of
-    every argument in every call: half the cost of a controller node's law call (5 of 11 us,
-    ORFBLs-IHSMC, two neighbours).
-    """
-    robot_law(*(_copy(a) for a in args))
-    signature = tuple(robot_law.typeof_pyval(a) for a in args)
-    return robot_law.overloads[signature].entry_point
-
-
-def _copy(value):
-    """Return a copy of a bundle (nested named tuples of arrays and scalars), arrays copied."""
-    if isinstance(value, tuple):
-        return type(value)(*(_copy(v) for v in value))
-    return value.copy() if isinstance(value, np.ndarray) else value
 
 
 def lyapunov(diag: np.ndarray) -> float:

@@ -256,6 +256,23 @@ class OrfblsLayout:
 RATE_UNIT = "[p]^2 s^2/rad^2, [p] the unit of the group's parameters"   # of every rate
 
 
+def leakage_setting():
+    """Return the ``leakage`` field of every estimator config (ORFBLs and BLS alike)."""
+    return setting("sigma-modification l in p' = r (S3 dxi/dp - l p); 0: eq. (35) exactly",
+                   "rad^2/(s^3 [p]^2)", 0.0)
+
+
+def input_scale_setting():
+    """Return the ``input_scale`` field of every estimator config."""
+    return setting("divisors of the inputs [e1, e2, e3, e4]", "rad, rad/s, m, m/s", None)
+
+
+def adapt_limit_setting():
+    """Return the ``adapt_limit`` field of every estimator config."""
+    return setting("bound L of the adaptation signal: the learner adapts with clip(S3, -L, L); "
+                   "0: unbounded, eq. (35)", "rad/s", 0.0)
+
+
 @dataclass(frozen=True)
 class LearningRates:
     """
@@ -312,11 +329,8 @@ class OrfblsConfig:
     learning_rates: Union[LearningRates, Mapping[str, float]] = field(
         default_factory=LearningRates)
     sigma_min: float = setting("floor of the Gaussian widths sigma", "scaled input units, -", 0.05)
-    leakage: float = setting(
-        "sigma-modification l in p' = r (S3 dxi/dp - l p); 0: eq. (35) exactly",
-        "rad^2/(s^3 [p]^2)", 0.0)
-    input_scale: Optional[tuple] = setting(
-        "divisors of the inputs [e1, e2, e3, e4]", "rad, rad/s, m, m/s", None)
+    leakage: float = leakage_setting()
+    input_scale: Optional[tuple] = input_scale_setting()
     init_center_spread: float = setting(
         "initial centres c ~ U(-s, s)", "scaled input units, -", 1.0)
     init_sigma: float = setting("initial widths sigma", "scaled input units, -", 1.0)
@@ -327,9 +341,7 @@ class OrfblsConfig:
         "initial value w0 of every W_o entry (0: the paper's zero start)", "rad/s^2", 0.0)
     init_alpha_scale: float = setting(
         "initial recurrent weights alpha ~ U(-a, a) (0: zero)", "-", 0.0)
-    adapt_limit: float = setting(
-        "bound L of the adaptation signal: the learner adapts with clip(S3, -L, L); 0: "
-        "unbounded, eq. (35)", "rad/s", 0.0)
+    adapt_limit: float = adapt_limit_setting()
 
     def __post_init__(self):
         for name in ("n_inputs", "n_subsystems", "n_rules", "n_enhancement"):

@@ -33,7 +33,7 @@ import numpy as np
 from iasbrr_sim.model import N_STATE, RobotParams
 from iasbrr_sim.omniwheel import Omniwheels
 
-from .bundles import (Command, Estimator, Graph, Law, Neighbourhood, NeighbourMemory,
+from .bundles import (LAW_MEM, Command, Estimator, Graph, Law, Neighbourhood, NeighbourMemory,
                       TeamController, TeamLaw)
 from .ihsmc import ihsmc_team_centralised
 from .laws import RobotController, nb_accel_options, robot_law
@@ -56,7 +56,7 @@ def team_controller(robots: Sequence[RobotController], nominal: RobotParams, dt:
     drive = Omniwheels.from_params(nominal)
     law = TeamLaw(first.law, centralised, first.gains, np.repeat(nominal.as_array()[None], n, 0),
                   np.repeat(drive.planar_to_motor[None], n, 0), np.full(n, nominal.tau_max), dt,
-                  np.zeros((n, 2, 2)))
+                  np.zeros((n, 2, LAW_MEM)))
     e = first.learner
     est = Estimator(e.code, np.array([r.learner.p for r in robots]), np.zeros((n, 2)), e.rule,
                     e.dims, e.conditioning, np.empty(N_INPUTS), np.empty(e.p.shape[1]))

@@ -26,7 +26,8 @@ two rows, ``xi = d_theta + w d_x``:
   u + d_theta`` the law (29)-(31) leaves ``S3' = -k4 S3 - k5 tanh(S3/w) + xi - xi_hat`` with
   ``xi = d_theta + k3 s_ii d_x`` (the neighbours' accelerations enter ``acc`` as measured, so
   their model errors have no slot; their estimation lag is not part of xi). ``k3`` carries the
-  gain-sign policy's sign of the step.
+  gain-sign policy's sign of the step and, with ``e4_bound``, the bound's slope at the step's
+  ``e4``.
 * IHSMC, centralised: ``xi = d_theta + k3 (S d_x)_i`` (every robot's ``x''`` enters row i).
 * BSMC (`bsmc.bsmc_robot`): ``s' = theta'' - theta_f'' + c3 (theta' - theta_f')``, and the law
   leaves ``s' = -z3 - k4 s - k5 tanh(s/w) + xi - xi_hat`` with ``xi = d_theta`` (``w = 0``).
@@ -42,7 +43,7 @@ import numpy as np
 
 from iasbrr_sim.plant import lumped
 
-from .ihsmc import D_E4, D_S2, G_K3, G_POLICY
+from .ihsmc import D_E4, D_S2, G_E4_BOUND, G_K3, G_POLICY
 
 __all__ = ["lumped", "slot_weights", "xi_true"]
 
@@ -62,6 +63,8 @@ def slot_weights(law: str, gains: np.ndarray, S: np.ndarray, diag: np.ndarray,
     k3 = np.full((steps, n, 2), gains[G_K3])
     if gains[G_POLICY] == 1.0:             # k3 = k3_bar sgn(S2 e4), sgn(0) = +1 (ihsmc._sgn)
         k3 = np.where(diag[..., D_S2] * diag[..., D_E4] >= 0.0, k3, -k3)
+    if gains[G_E4_BOUND] > 0.0:            # the slope of ihsmc._bounded
+        k3 = k3 * (1.0 - np.tanh(diag[..., D_E4] / gains[G_E4_BOUND]) ** 2)
     if centralised:
         return k3[:, :, None, :] * S[None, :, :, None]
     return k3 * np.diag(S)[None, :, None]

@@ -21,10 +21,11 @@ depend on the learning rate, so it runs once per switching-gain scale).
 
 * base settings: the ``<task>_learning`` scenarios (normalised inputs, an initialisation that
   gives every parameter group a gradient, a bounded adaptation signal, the lean reference with
-  lean-based neighbour accelerations; docs/design.md). ``rate_scale`` multiplies the learning
-  rates of W_o, W_sub, W_out, beta and alpha relative to the paper's 0.05 (the learning
-  scenarios use x1000); the rule centres and widths keep 0.05. ``k5_scale`` multiplies the
-  paper's k5 = 5.5 (the learning scenarios use x0.001).
+  lean-based neighbour accelerations, bounded surfaces and a switching gain that starts at the
+  paper's 5.5; docs/design.md). ``rate_scale`` multiplies the learning rates of W_o, W_sub,
+  W_out, beta and alpha relative to the paper's 0.05 (the learning scenarios use x1000); the
+  rule centres and widths keep 0.05. ``k5_scale`` multiplies the paper's k5 = 5.5 to give the
+  gain the schedule shrinks to (the learning scenarios use x0.001).
 * the paper's literal settings (``setup: paper``: shipped scenario, rates 0.05, k5 = 5.5,
   theta* = 0) run once per task and uncertainty as the reference row.
 * uncertainties (`UNCERTAINTIES`): shipped (body mass +15 %, ball +5 %, COM +8 %, inertia

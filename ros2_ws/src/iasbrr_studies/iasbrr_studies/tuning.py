@@ -34,8 +34,8 @@ stay the controller's):
   held-out generator (`heldout.draw_case`) from its gate seed ``heldout.GATE_SEED``, never the
   held-out family's: p2p on four-robot chains from mild starts, with drawn plants (without
   them, tuned gains kept the 3-robot tasks and the 12-robot binary tree but toppled such
-  chains that the shipped gains keep up; docs/design.md, "Held-out validation and the tuning
-  gate");
+  chains that the shipped gains keep up; docs/studies.md, "The tuning gate and the held-out
+  family");
 * search: evaluation 0 is the shipped gains; evaluation i > 0 draws every gain log-normally
   around the best set so far with a spread that shrinks geometrically from a factor
   ``SPREAD_START`` to ``SPREAD_END`` over the budget (a (1+1) evolution strategy in log-space);

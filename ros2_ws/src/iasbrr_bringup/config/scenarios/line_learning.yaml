@@ -1,7 +1,9 @@
 # line with the learner settings (scripts/learning_study.py, docs/results-learning.md):
 # normalised inputs, an initialisation that gives every group a gradient, a bounded adaptation
-# signal, rates x1000 with leakage, a switching gain sized to the residual, and the lean
-# reference with lean-based neighbour accelerations. Everything else is the shipped line.yaml.
+# signal, rates x1000 with leakage, a switching gain that starts at the paper's and shrinks to
+# one sized to the residual, bounded errors in the sliding surfaces, and the lean reference with
+# lean-based neighbour accelerations (docs/design.md, "A learner that can learn").
+# Everything else is the shipped line.yaml.
 # Straight-line tracking of a triangular formation (paper Sec. IV, first simulation).
 # Values the paper leaves unsaid (robot parameters, topology, offsets, trajectory, uncertainty,
 # sgn smoothing, ORFBLs rules) are this project's choices; docs/design.md says why.
@@ -48,7 +50,9 @@ controller:             # the settings scripts/learning_study.py recommends (our
      k5: 0.0055,                  # the paper's 5.5 x 0.001: sized to the residual, not to xi
      lean_reference: filtered,    # theta* from the needed acceleration, command-filtered
      tilt_max: 0.1, filter_omega: 10.0,
-     nb_accel: lean}              # neighbours' accelerations from their measured lean
+     nb_accel: lean,              # neighbours' accelerations from their measured lean
+     e3_bound: 0.2, e4_bound: 0.1,  # bounded errors in S2, S3: a bounded lean demand
+     k5_initial: 5.5, k5_decay: 2.0}  # k5 starts at the paper's 5.5, decays to the 0.0055
   orfbls:
     n_inputs: 4
     n_subsystems: 5
