@@ -28,9 +28,9 @@ control period ``k`` does, in this order (the ROS nodes follow the same order):
    the step of the scenario's `iasbrr_sim.backend`).
 
 On the planar plant the loop runs in numba (`_run_chunk`, on the named bundles of `TeamSetup`);
-on another plant (``plant.model: mujoco``) steps 1-3 stay compiled (`_control_period`) and the
-backend steps from Python (`_run_backend`). Both run in chunks of about one simulated second so
-that progress can be shown.
+on another plant (``plant.model: mujoco``) the same loop steps the backend's compiled team
+(`_run_backend`, `iasbrr_sim.plant.team_step`). Both run in chunks of about one simulated
+second so that progress can be shown.
 Logs are indexed (step, robot, ...) with the state logged before ``u_k`` is applied.
 """
 
@@ -54,7 +54,7 @@ from iasbrr_sim.model import STATE_THETA, STATE_X
 from iasbrr_sim.omniwheel import saturate_planar
 from iasbrr_sim.plant import (PlantSpec, Rk4Work, TeamPlant, disturbance_array,
                               disturbance_torques, measurement_noise, noise_generator,
-                              team_model_residual, team_rk4, true_params)
+                              team_model_residual, team_rk4, team_step, true_params)
 from obstacle_field.potential import STRATEGIES, FieldState, field_step
 
 from .metrics import Tapes, estimation, summarise
@@ -294,23 +294,32 @@ def divergence(sc: Scenario, state: np.ndarray, u: np.ndarray,
     return None
 
 
-def _run_backend(k0, k1, noise, backend, setup: TeamSetup, course, logs, period) -> int:
+class BackendPlant(NamedTuple):
+    """A backend's team as `_run_backend` steps it, with the run's disturbances and fall limit."""
+
+    team: tuple              # the backend's ``team`` bundle (`iasbrr_sim.plant.team_step`)
+    pulses: np.ndarray       # TeamPlant.pulses
+    fall_limit: float        # TeamPlant.fall_limit
+
+
+@numba.njit(cache=True)
+def _run_backend(k0, k1, noise, plant, ctrl, field, course, logs):
     """
     Advance the team on any `iasbrr_sim.backend` plant from step k0 to k1, as `_run_chunk`.
 
-    The compiled control period, then the backend's step from Python: the same order of
-    operations and the same logs. Returns the first step not done (a fall stops).
+    plant a `BackendPlant`: the compiled control period, then the backend's step
+    (`iasbrr_sim.plant.team_step`); the same order of operations and the same logs. Returns
+    the first step not done (a fall stops).
     """
-    plant = setup.plant
-    u = period.out.u
-    dt = setup.controller.law.dt
+    st = plant.team.state
+    period = _new_period(st.shape[0])
+    u, tau_ext = period.out.u, period.tau_ext
     for k in range(k0, k1):
-        _control_period(k, noise[k - k0], backend.state, setup.controller, setup.field, course,
-                        logs, period)
-        disturbance_torques(k * dt, plant.pulses, 0, period.tau_ext)
-        backend.step(u, period.tau_ext, logs.residual[k])
+        _control_period(k, noise[k - k0], st, ctrl, field, course, logs, period)
+        disturbance_torques(k * ctrl.law.dt, plant.pulses, 0, tau_ext)
+        team_step(plant.team, u, tau_ext, logs.residual[k])
         logs.u[k] = u           # the command the plant applied
-        if _fell(backend.state, plant.fall_limit):
+        if _fell(st, plant.fall_limit):
             return k + 1
     return k1
 
@@ -328,7 +337,7 @@ def simulate(sc: Scenario, *, progress: Callable[[int, int, float], None] | None
     Run a scenario in one process; ``progress(k, steps, wall_s)`` is called per chunk.
 
     The planar plant runs fused in `_run_chunk`; any other ``plant.model`` (or ``stepwise``)
-    steps its `iasbrr_sim.backend` from Python between the compiled control periods.
+    steps its `iasbrr_sim.backend`'s team between the control periods (`_run_backend`).
     """
     setup = build_setup(sc)
     backend = (make_backend(sc.plant_model, plant_spec(sc))
@@ -342,7 +351,8 @@ def simulate(sc: Scenario, *, progress: Callable[[int, int, float], None] | None
     course = Course(sc.offsets, np.ascontiguousarray(np.stack([x_d, v_d, a_d], axis=1)),
                     obstacles)
     logs = Logs.zeros(N, n)
-    period = _new_period(n) if backend is not None else None
+    stepped = (None if backend is None else
+               BackendPlant(backend.team, setup.plant.pulses, setup.plant.fall_limit))
     noise_rngs = [noise_generator(sc.seed, i) for i in range(n)]
     chunk = max(1, int(round(chunk_s / dt)))
     start = time.perf_counter()
@@ -355,7 +365,8 @@ def simulate(sc: Scenario, *, progress: Callable[[int, int, float], None] | None
             done = _run_chunk(k, k_end, noise, setup.plant, setup.controller, setup.field,
                               course, logs)
         else:
-            done = _run_backend(k, k_end, noise, backend, setup, course, logs, period)
+            done = _run_backend(k, k_end, noise, stepped, setup.controller, setup.field,
+                                course, logs)
         if progress is not None:
             progress(done, N, time.perf_counter() - start)
         if done < k_end:

@@ -29,18 +29,58 @@ limit). ``tau_ext`` (n, 2, 2) are the external torques of `plant.disturbance_tor
 the applied ``u`` (`plant.team_model_residual`'s definition). Backends are picked by name
 (`make_backend`, ``plant.model`` in a scenario): ``planar`` integrates `plant.team_rk4`,
 ``mujoco`` the 3D rigid-body robot of `iasbrr_sim.mujoco_plant`.
+
+The same period in compiled code (the in-process run's loop) is::
+
+    plant.team_step(backend.team, u, tau_ext, residual)
+
+``team`` is the backend's bundle (a NamedTuple whose ``state`` is ``backend.state``); each
+backend registers `plant.team_step` for its bundle with `numba.extending.overload`.
 """
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
+import numba
 import numpy as np
+from numba.extending import overload
 
 from .model import N_STATE
-from .plant import PlantSpec, Rk4Work, team_model_residual, team_rk4
+from .plant import PlantSpec, Rk4Work, team_model_residual, team_rk4, team_step
 
-__all__ = ["PLANT_MODELS", "PlanarBackend", "make_backend"]
+__all__ = ["PLANT_MODELS", "PlanarTeam", "PlanarBackend", "make_backend"]
 
 PLANT_MODELS = ("planar", "mujoco")
+
+
+class PlanarTeam(NamedTuple):
+    """The planar team as `team_step` takes it."""
+
+    params: np.ndarray       # (n, N_PARAMS) true parameters
+    nominal: np.ndarray      # (n, N_PARAMS) the controllers' nominal parameters
+    gyro: np.ndarray         # (n,) flywheel momenta [N m s]
+    dt: float                # control period [s]
+    substeps: int
+    state: np.ndarray        # (n, 2, 4)
+    work: Rk4Work
+
+
+@numba.njit(cache=True)
+def _planar_step(team, u, tau_ext, residual):
+    """Integrate the planar ``team`` one control period (`PlanarBackend.step`)."""
+    team_model_residual(team.params, team.nominal, team.gyro, team.state, u, tau_ext, residual)
+    team_rk4(team.params, team.gyro, team.state, u, tau_ext, team.dt, team.substeps, team.work)
+
+
+@overload(team_step)
+def _planar_team_step(team, u, tau_ext, residual):
+    # `plant.team_step` of a `PlanarTeam`
+    if getattr(team, "instance_class", None) is PlanarTeam:
+        def step(team, u, tau_ext, residual):
+            _planar_step(team, u, tau_ext, residual)
+        return step
+    return None
 
 
 class PlanarBackend:
@@ -50,19 +90,16 @@ class PlanarBackend:
 
     def __init__(self, spec: PlantSpec) -> None:
         n = spec.initial.shape[0]
-        self.params = np.repeat(spec.true.as_array()[None], n, axis=0)
-        self.nominal = np.repeat(spec.nominal.as_array()[None], n, axis=0)
-        self.gyro = np.full(n, spec.gyro)
         self.dt, self.substeps = spec.dt, spec.substeps
         self.state = np.array(spec.initial, dtype=float)
-        self.work = Rk4Work(*(np.zeros((n, 2, N_STATE)) for _ in range(5)))
+        self.team = PlanarTeam(np.repeat(spec.true.as_array()[None], n, axis=0),
+                               np.repeat(spec.nominal.as_array()[None], n, axis=0),
+                               np.full(n, spec.gyro), spec.dt, spec.substeps, self.state,
+                               Rk4Work(*(np.zeros((n, 2, N_STATE)) for _ in range(5))))
 
     def step(self, u: np.ndarray, tau_ext: np.ndarray, residual: np.ndarray) -> None:
         """Integrate one control period with ``u`` held (see the module docstring)."""
-        team_model_residual(self.params, self.nominal, self.gyro, self.state, u, tau_ext,
-                            residual)
-        team_rk4(self.params, self.gyro, self.state, u, tau_ext, self.dt, self.substeps,
-                 self.work)
+        _planar_step(self.team, u, tau_ext, residual)
 
     def shutdown(self) -> None:
         """Release what the backend holds (nothing for the planar plant)."""

@@ -47,11 +47,16 @@ compiled model: robots never touch (collision avoidance is the potential field's
 
 from __future__ import annotations
 
+import ctypes
 import math
+from pathlib import Path
+from typing import NamedTuple
 
 import mujoco
 import numba
 import numpy as np
+from numba.core import cgutils, types
+from numba.extending import intrinsic, overload
 
 from iasbrr_common.console import InputError
 
@@ -60,7 +65,7 @@ from .model import (N_STATE, PLANE_X, PLANE_Y, STATE_OMEGA, STATE_THETA, STATE_V
 from .omniwheel import Omniwheels
 from .orientation import (quat_from_tilts, tilt_accels, tilt_rates, tilts_from_quat,
                           yaw_from_quat)
-from .plant import PlantSpec
+from .plant import PlantSpec, team_step
 
 __all__ = ["FLOOR_FRICTION", "TORSIONAL_FRICTION", "FLYWHEEL_SHARE", "YAW_HOLD_RATE",
            "ModelError", "robot_mjcf", "compile_robot", "MujocoBackend", "set_planar_state",
@@ -147,6 +152,7 @@ def compile_robot(robot: RobotParams, gyro: float, timestep: float) -> mujoco.Mj
         raise ModelError(f"plant.model: MuJoCo refused the robot model: {first}") from None
 
 
+@numba.njit(cache=True)
 def _rotate(q, v):
     """Return ``v`` rotated by the unit quaternion ``q`` (w, x, y, z)."""
     w, x, y, z = q
@@ -157,6 +163,7 @@ def _rotate(q, v):
             v[2] + w * tz + x * ty - y * tx)
 
 
+@numba.njit(cache=True)
 def _rotate_back(q, v):
     """Return ``v`` rotated by the inverse of ``q``."""
     return _rotate((q[0], -q[1], -q[2], -q[3]), v)
@@ -164,16 +171,21 @@ def _rotate_back(q, v):
 
 def planar_state(data: mujoco.MjData, out: np.ndarray) -> None:
     """Write the planar state (2, 4) of the robot in ``data`` (tilts by `orientation`)."""
-    out[:] = _planar_state(data.qpos[:7].tolist(), data.qvel[:6].tolist())[0]
+    _planar_state(data.qpos, data.qvel, out)
 
 
-def _planar_state(q, v):
-    """Return the planar state rows, the body quaternion and its world angular velocity."""
-    quat = (q[3], q[4], q[5], q[6])
-    omega = _rotate(quat, (v[3], v[4], v[5]))
+@numba.njit(cache=True)
+def _planar_state(qpos, qvel, out):
+    """Write the planar state rows into ``out``; return the body quaternion and world rate."""
+    quat = (qpos[3], qpos[4], qpos[5], qpos[6])
+    omega = _rotate(quat, (qvel[3], qvel[4], qvel[5]))
     tx, ty = tilts_from_quat(quat)
     rx, ry = tilt_rates(quat, omega)
-    return ((q[0], tx, v[0], rx), (q[1], ty, v[1], ry)), quat, omega
+    out[PLANE_X, STATE_X], out[PLANE_X, STATE_THETA] = qpos[0], tx
+    out[PLANE_X, STATE_V], out[PLANE_X, STATE_OMEGA] = qvel[0], rx
+    out[PLANE_Y, STATE_X], out[PLANE_Y, STATE_THETA] = qpos[1], ty
+    out[PLANE_Y, STATE_V], out[PLANE_Y, STATE_OMEGA] = qvel[1], ry
+    return quat, omega
 
 
 def set_planar_state(model: mujoco.MjModel, data: mujoco.MjData, state: np.ndarray,
@@ -210,6 +222,89 @@ def _rest_height(model: mujoco.MjModel, gyro: float) -> float:
     return float(data.qpos[2])
 
 
+class Robots(NamedTuple):
+    """The team's MuJoCo data as `_team_step` takes it: C addresses, kept alive by the backend."""
+
+    calls: np.ndarray        # int64 addresses of mj_step1, mj_step2 and the mjModel
+    datas: np.ndarray        # (n,) int64 addresses of the robots' mjData
+    arrays: np.ndarray       # (n, 6) int64 addresses of their `_ARRAYS`
+    sizes: np.ndarray        # nq, nv, nbody, nu of the model
+
+
+_ARRAYS = ("qpos", "qvel", "qacc", "cvel", "xfrc_applied", "ctrl")     # mjData arrays used
+
+
+class Drive(NamedTuple):
+    """The drive map, the viscous terms and the nominal model, with the step's work buffers."""
+
+    W_inv: np.ndarray        # (3, 3) body-frame ball torque to motor torques
+    gains: np.ndarray        # ratio r_k/r_w, tau_max, yaw hold kp and kd
+    nominal: np.ndarray      # the nominal model's parameters (`RobotParams.as_array`)
+    substeps: int
+    # drive torque (3), ball and body external torques (2 + 2), b_k, b_b
+    inputs: np.ndarray
+    acc: np.ndarray          # (2, 2) [x'', theta''] per plane
+
+
+class MujocoTeam(NamedTuple):
+    """The MuJoCo team as `plant.team_step` takes it."""
+
+    robots: Robots
+    drive: Drive
+    state: np.ndarray        # (n, 2, 4) the planar state shown
+
+
+_LIBMUJOCO = next(Path(mujoco.__file__).parent.glob("libmujoco.so*"), None)
+
+
+def _c_calls(model: mujoco.MjModel) -> np.ndarray:
+    """
+    Return the `Robots.calls` of ``model``: MuJoCo's own library, the bindings' model.
+
+    Called this way, MuJoCo's warnings still count and print, but a fatal MuJoCo error is not
+    turned into a Python exception as the bindings' calls do.
+    """
+    if _LIBMUJOCO is None:
+        raise ModelError(f"plant.model: no libmujoco.so next to {mujoco.__file__}")
+    lib = ctypes.CDLL(str(_LIBMUJOCO))
+    return np.array([ctypes.cast(lib.mj_step1, ctypes.c_void_p).value,
+                     ctypes.cast(lib.mj_step2, ctypes.c_void_p).value, model._address],
+                    dtype=np.int64)
+
+
+@intrinsic
+def _mj_call(_typingctx, fn, model, data):
+    """Call the MuJoCo function ``void fn(const mjModel*, mjData*)`` at those addresses."""
+    def codegen(context, builder, signature, args):
+        ptr = cgutils.voidptr_t
+        call = cgutils.ir.FunctionType(cgutils.ir.VoidType(), [ptr, ptr])
+        builder.call(builder.inttoptr(args[0], call.as_pointer()),
+                     [builder.inttoptr(args[1], ptr), builder.inttoptr(args[2], ptr)])
+        return context.get_dummy_value()
+    return types.void(fn, model, data), codegen
+
+
+@intrinsic
+def _pointer(_typingctx, address):
+    """Return the integer ``address`` as a ``void*``."""
+    def codegen(context, builder, signature, args):
+        return builder.inttoptr(args[0], cgutils.voidptr_t)
+    return types.voidptr(address), codegen
+
+
+@numba.njit(cache=True)
+def _views(robots, i):
+    """Return robot ``i``'s `_ARRAYS` as arrays on its mjData's memory."""
+    nq, nv, nbody, nu = robots.sizes
+    a = robots.arrays[i]
+    return (numba.carray(_pointer(a[0]), nq, np.float64),
+            numba.carray(_pointer(a[1]), nv, np.float64),
+            numba.carray(_pointer(a[2]), nv, np.float64),
+            numba.carray(_pointer(a[3]), (nbody, 6), np.float64),
+            numba.carray(_pointer(a[4]), (nbody, 6), np.float64),
+            numba.carray(_pointer(a[5]), nu, np.float64))
+
+
 class MujocoBackend:
     """The 3D rigid-body team: one `mujoco.MjData` per robot of one compiled robot model."""
 
@@ -220,73 +315,104 @@ class MujocoBackend:
         self.model = compile_robot(spec.true, spec.gyro, spec.dt / spec.substeps)
         plane = spec.true.planes[0]
         self.height = _rest_height(self.model, spec.gyro)
-        self.nominal = spec.nominal.as_array()
-        self.W_inv = tuple(map(tuple, Omniwheels.from_params(spec.true).W_inv.tolist()))
-        self.ratio = plane.r_k / plane.r_w
-        self.tau_max = spec.true.tau_max
         j_zz = self.model.body_inertia[_BODY, 2]
-        self.yaw_kp, self.yaw_kd = j_zz * YAW_HOLD_RATE ** 2, 2.0 * j_zz * YAW_HOLD_RATE
+        drive = Drive(Omniwheels.from_params(spec.true).W_inv.copy(),
+                      np.array([plane.r_k / plane.r_w, spec.true.tau_max,
+                                j_zz * YAW_HOLD_RATE ** 2, 2.0 * j_zz * YAW_HOLD_RATE]),
+                      spec.nominal.as_array(), spec.substeps,
+                      np.array([0.0] * 7 + [plane.b_k, plane.b_b]), np.zeros((2, 2)))
         self.state = np.array(spec.initial, dtype=float)
         self.datas = []
         for i in range(self.state.shape[0]):
             data = mujoco.MjData(self.model)
             set_planar_state(self.model, data, self.state[i], self.height, spec.gyro)
+            _planar_state(data.qpos, data.qvel, self.state[i])
             self.datas.append(data)
-        self.poses = [_planar_state(d.qpos[:7].tolist(), d.qvel[:6].tolist())
-                      for d in self.datas]
-        self.views = [(d, d.qpos, d.qvel, d.qacc, d.cvel, d.xfrc_applied, d.ctrl)
-                      for d in self.datas]
-        # drive torque (3), ball and body external torques (2 + 2), b_k, b_b
-        self.inputs = np.zeros(9)
-        self.inputs[7:] = plane.b_k, plane.b_b
-        self.acc = np.zeros((2, 2))          # [x'', theta''] per plane
-        for i, pose in enumerate(self.poses):
-            self.state[i] = pose[0]
-
-    def _drive(self, quat, omega, u: np.ndarray) -> tuple[float, float, float]:
-        """Return the body-frame ball torque for the planar command ``u``; scales ``u``."""
-        yaw = yaw_from_quat(quat)
-        yaw_rate = omega[2]
-        c, s = math.cos(yaw), math.sin(yaw)
-        u_x, u_y = float(u[PLANE_X]), float(u[PLANE_Y])
-        tw_x, tw_y = -self.ratio * u_y, self.ratio * u_x
-        t = (c * tw_x + s * tw_y, -s * tw_x + c * tw_y,
-             self.yaw_kp * yaw + self.yaw_kd * yaw_rate)     # its reaction turns the body back
-        peak = max(abs(w0 * t[0] + w1 * t[1] + w2 * t[2]) for w0, w1, w2 in self.W_inv)
-        if peak > self.tau_max:
-            scale = self.tau_max / peak
-            u *= scale
-            t = (t[0] * scale, t[1] * scale, t[2] * scale)
-        return t
+        m = self.model
+        robots = Robots(
+            _c_calls(m), np.array([d._address for d in self.datas], dtype=np.int64),
+            np.array([[getattr(d, name).ctypes.data for name in _ARRAYS] for d in self.datas],
+                     dtype=np.int64).reshape(-1, len(_ARRAYS)),
+            np.array([m.nq, m.nv, m.nbody, m.nu], dtype=np.int64))
+        self.team = MujocoTeam(robots, drive, self.state)
 
     def step(self, u: np.ndarray, tau_ext: np.ndarray, residual: np.ndarray) -> None:
         """Integrate one control period with ``u`` held (`backend`'s contract)."""
-        model, inputs, acc = self.model, self.inputs, self.acc
-        for i, (data, qpos, qvel, qacc, cvel, xfrc, ctrl) in enumerate(self.views):
-            _, quat, omega = self.poses[i]
-            ui = u[i]
-            inputs[:3] = self._drive(quat, omega, ui)
-            # external torques as world torques: a plane-x tilt or roll turns about +y,
-            # a plane-y one about -x
-            ext = tau_ext[i]
-            inputs[3:7] = -ext[PLANE_Y, 0], ext[PLANE_X, 0], -ext[PLANE_Y, 1], ext[PLANE_X, 1]
-            for sub in range(self.substeps):
-                mujoco.mj_step1(model, data)
-                _apply_inputs(qpos, cvel, xfrc, ctrl, inputs)
-                mujoco.mj_step2(model, data)
-                if sub == 0:        # the accelerations at the period's start state
-                    a = qacc[:6].tolist()
-                    acc[PLANE_X, 1], acc[PLANE_Y, 1] = tilt_accels(
-                        quat, omega, _rotate(quat, (a[3], a[4], a[5])))
-                    acc[PLANE_X, 0], acc[PLANE_Y, 0] = a[0], a[1]
-                    _nominal_residual(self.nominal, self.state[i], ui, acc, residual[i])
-            self.poses[i] = pose = _planar_state(qpos[:7].tolist(), qvel[:6].tolist())
-            self.state[i] = pose[0]
+        _team_step(self.team, u, tau_ext, residual)
 
     def shutdown(self) -> None:
         """Release the simulation data."""
+        self.team = None            # its addresses point into the data
         self.datas.clear()
-        self.views.clear()
+
+
+@numba.njit(cache=True)
+def _drive(drive, quat, omega, u):
+    """Return the body-frame ball torque for the planar command ``u`` (2,); scales ``u``."""
+    ratio, tau_max, yaw_kp, yaw_kd = drive.gains
+    yaw = yaw_from_quat(quat)
+    yaw_rate = omega[2]
+    c, s = math.cos(yaw), math.sin(yaw)
+    u_x, u_y = u[PLANE_X], u[PLANE_Y]
+    tw_x, tw_y = -ratio * u_y, ratio * u_x
+    t0, t1 = c * tw_x + s * tw_y, -s * tw_x + c * tw_y
+    t2 = yaw_kp * yaw + yaw_kd * yaw_rate            # its reaction turns the body back
+    w = drive.W_inv
+    peak = abs(w[0, 0] * t0 + w[0, 1] * t1 + w[0, 2] * t2)
+    for m in range(1, 3):
+        motor = abs(w[m, 0] * t0 + w[m, 1] * t1 + w[m, 2] * t2)
+        if motor > peak:
+            peak = motor
+    if peak > tau_max:
+        scale = tau_max / peak
+        u[PLANE_X] *= scale
+        u[PLANE_Y] *= scale
+        t0, t1, t2 = t0 * scale, t1 * scale, t2 * scale
+    return t0, t1, t2
+
+
+@numba.njit(cache=True)
+def _team_step(team, u, tau_ext, residual):
+    """
+    Integrate every robot one control period with ``u`` held (`MujocoBackend.step`).
+
+    Per robot: the drive torque at the period's start pose, then ``drive.substeps`` MuJoCo
+    steps with the torques set between ``mj_step1`` and ``mj_step2`` (`_apply_inputs`); the
+    model residual at the first sub-step's accelerations; ``state`` the planar state after.
+    """
+    robots, drive, state = team
+    step1, step2, model = robots.calls
+    inputs, acc = drive.inputs, drive.acc
+    for i in range(state.shape[0]):
+        qpos, qvel, qacc, cvel, xfrc, ctrl = _views(robots, i)
+        data = robots.datas[i]
+        quat, omega = _planar_state(qpos, qvel, state[i])
+        inputs[0], inputs[1], inputs[2] = _drive(drive, quat, omega, u[i])
+        # external torques as world torques: a plane-x tilt or roll turns about +y,
+        # a plane-y one about -x
+        ext = tau_ext[i]
+        inputs[3], inputs[4] = -ext[PLANE_Y, 0], ext[PLANE_X, 0]
+        inputs[5], inputs[6] = -ext[PLANE_Y, 1], ext[PLANE_X, 1]
+        for sub in range(drive.substeps):
+            _mj_call(step1, model, data)
+            _apply_inputs(qpos, cvel, xfrc, ctrl, inputs)
+            _mj_call(step2, model, data)
+            if sub == 0:        # the accelerations at the period's start state
+                acc[PLANE_X, 1], acc[PLANE_Y, 1] = tilt_accels(
+                    quat, omega, _rotate(quat, (qacc[3], qacc[4], qacc[5])))
+                acc[PLANE_X, 0], acc[PLANE_Y, 0] = qacc[0], qacc[1]
+                _nominal_residual(drive.nominal, state[i], u[i], acc, residual[i])
+        _planar_state(qpos, qvel, state[i])
+
+
+@overload(team_step)
+def _mujoco_team_step(team, u, tau_ext, residual):
+    # `plant.team_step` of a `MujocoTeam`
+    if getattr(team, "instance_class", None) is MujocoTeam:
+        def step(team, u, tau_ext, residual):
+            _team_step(team, u, tau_ext, residual)
+        return step
+    return None
 
 
 @numba.njit(cache=True)

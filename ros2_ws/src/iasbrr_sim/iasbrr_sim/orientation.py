@@ -26,30 +26,35 @@ They do not depend on the body's yaw, agree with the planar convention to first 
 toward +x is a rotation about +y) and are exact for any tilt below 90 degrees in each plane.
 `quat_from_tilts` is the inverse: the least rotation that takes world z to that axis, turned
 by ``yaw`` about it. Quaternions are ``(w, x, y, z)``, as MuJoCo stores them.
+All but `quat_from_tilts` are compiled (numba): the MuJoCo plant's step kernel calls them.
 """
 
 from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 
 __all__ = ["up_axis", "tilts_from_quat", "yaw_from_quat", "quat_from_tilts", "tilt_rates",
            "tilt_accels"]
 
 
+@numba.njit(cache=True)
 def up_axis(quat) -> tuple[float, float, float]:
     """Return the body's z axis in world coordinates for the unit quaternion ``(w, x, y, z)``."""
     w, x, y, z = quat[0], quat[1], quat[2], quat[3]
     return (2.0 * (x * z + w * y), 2.0 * (y * z - w * x), 1.0 - 2.0 * (x * x + y * y))
 
 
+@numba.njit(cache=True)
 def tilts_from_quat(quat) -> tuple[float, float]:
     """Return ``(theta_x, theta_y)`` [rad] of the orientation ``quat`` (w, x, y, z)."""
     zx, zy, zz = up_axis(quat)
     return math.atan2(zx, zz), math.atan2(zy, zz)
 
 
+@numba.njit(cache=True)
 def tilt_rates(quat, omega_world) -> tuple[float, float]:
     """Return ``(theta_x', theta_y')`` [rad/s] for the angular velocity ``omega_world`` [rad/s]."""
     zx, zy, zz = up_axis(quat)
@@ -61,6 +66,7 @@ def tilt_rates(quat, omega_world) -> tuple[float, float]:
             (zz * dzy - zy * dzz) / (zy * zy + zz * zz))
 
 
+@numba.njit(cache=True)
 def yaw_from_quat(quat) -> float:
     """
     Return the body's yaw [rad]: its turn about its own z axis after the least tilting rotation.
@@ -71,10 +77,12 @@ def yaw_from_quat(quat) -> float:
     return 2.0 * math.atan2(quat[3], quat[0])
 
 
+@numba.njit(cache=True)
 def _cross(a, b):
     return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
 
 
+@numba.njit(cache=True)
 def tilt_accels(quat, omega, alpha) -> tuple[float, float]:
     """Return ``(theta_x'', theta_y'')`` [rad/s^2]; world angular velocity and acceleration in."""
     z = up_axis(quat)

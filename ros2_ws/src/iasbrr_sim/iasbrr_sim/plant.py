@@ -47,8 +47,8 @@ from .model import (N_STATE, PLANE_X, STATE_OMEGA, STATE_THETA, STATE_V, RobotPa
 __all__ = ["Friction", "Disturbance", "Uncertainty", "UNCERTAINTY_JSON", "TeamPlant", "PlantSpec",
            "Rk4Work",
            "true_params", "disturbance_array", "disturbance_torques", "team_derivative",
-           "team_rk4", "team_model_residual", "lumped", "noise_generator", "measurement_noise",
-           "PlantWorkspace"]
+           "team_rk4", "team_model_residual", "team_step", "lumped", "noise_generator",
+           "measurement_noise", "PlantWorkspace"]
 
 TARGET_BALL = 0
 TARGET_BODY = 1
@@ -119,6 +119,16 @@ class PlantSpec(NamedTuple):
     dt: float                   # control period [s]
     substeps: int               # integration sub-steps per period
     initial: np.ndarray         # (n, 2, 4) initial planar states
+
+
+def team_step(team, u, tau_ext, residual):
+    """
+    Integrate one control period of a backend's ``team`` in compiled code (`iasbrr_sim.backend`).
+
+    Each backend registers its bundle's implementation with `numba.extending.overload`; from
+    Python, call the backend's ``step``.
+    """
+    raise TypeError("team_step is for compiled code: call the backend's step")
 
 
 class Rk4Work(NamedTuple):
