@@ -49,3 +49,7 @@ DIAG_UNITS  # iasbrr_control.ihsmc
 # Attributes of MuJoCo and PyAV objects, written for the library to read.
 _.category  # mujoco.MjvGeom: a trail segment is decoration (iasbrr_studies.video)
 _.pix_fmt  # av.VideoStream: the encoder's pixel format (iasbrr_studies.video)
+
+# Numba registers these by decorator and calls them while compiling.
+_planar_team_step  # iasbrr_sim.backend: plant.team_step of a PlanarTeam (numba overload)
+_mujoco_team_step  # iasbrr_sim.mujoco_plant: plant.team_step of a MujocoTeam (numba overload)

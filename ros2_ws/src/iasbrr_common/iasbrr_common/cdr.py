@@ -72,9 +72,26 @@ class JointCdr:
 
     def encode(self, sec: int, nanosec: int, position=(), velocity=(), effort=()) -> bytes:
         """Return the message's bytes (encapsulation header included)."""
+        return b"".join(self._parts(sec, nanosec, (position, velocity, effort))[0])
+
+    def template(self, sizes: tuple[int, int, int]) -> tuple[np.ndarray, tuple[int, ...]]:
+        """
+        Return a message with vectors of ``sizes`` items as a writable array, for in-place use.
+
+        The array holds the bytes (uint8, zeros as the vectors); with it, the index of each
+        vector's first item in 8-byte slots from byte 4 (slot 0 is the stamp: int32 sec,
+        uint32 nanosec), so that ``array[4:].view("<f8")`` (the length allowing) reaches them.
+        """
+        parts, starts = self._parts(0, 0, tuple(np.zeros(n) for n in sizes))
+        data = np.frombuffer(b"".join(parts), np.uint8).copy()
+        return data, tuple(start // 8 for start in starts)
+
+    def _parts(self, sec: int, nanosec: int, vectors) -> tuple[list[bytes], list[int]]:
+        """Return the message's byte strings and each vector's first item (data offset)."""
         parts = [_LE, _STAMP.pack(sec, nanosec), self._head]
         offset = self._end
-        for values in (position, velocity, effort):
+        starts = []
+        for values in vectors:
             n = len(values)
             pad = _pad(offset, 4)
             parts.append(b"\x00" * pad + _COUNT.pack(n))
@@ -83,8 +100,11 @@ class JointCdr:
                 pad = _pad(offset, 8)
                 data = np.asarray(values, dtype="<f8").tobytes()
                 parts.append(b"\x00" * pad + data)
-                offset += pad + len(data)
-        return b"".join(parts)
+                offset += pad
+            starts.append(offset)
+            if n:
+                offset += len(data)
+        return parts, starts
 
 
 def clock_cdr(sec: int, nanosec: int) -> bytes:

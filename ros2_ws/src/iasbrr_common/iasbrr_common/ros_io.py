@@ -348,20 +348,27 @@ class IasbrrNode(Node):
         return f"step {self.k}: " + ", ".join(self.input_topics[m]
                                               for m in self.inputs.missing(self.k))
 
-    def subscribe_inputs(self, inputs: dict[str, str]) -> None:
+    def subscribe_inputs(self, inputs: dict[str, str], raw: bool = False) -> None:
         """
-        Subscribe to every input ``{name: topic}`` (JointState), raw: each arrives as a `Joint`.
+        Subscribe to every input ``{name: topic}`` (JointState, taken as bytes): each a `Joint`.
 
-        A `cdr.JointReader` per input reads the stamp and vectors straight from the bytes.
+        A `cdr.JointReader` per input reads the stamp and vectors straight from the bytes. With
+        ``raw``, a lockstep node is handed the message's bytes instead, which it decodes itself
+        (in realtime, whose held and blended inputs are rewritten values, it still gets Joints).
         """
         for name, topic in inputs.items():
-            self.create_subscription(
-                JointState, topic,
-                lambda data, name=name, read=JointReader(): self.input_callback(name, read(data)),
-                self.qos, raw=True)
+            if raw and self.params["mode"] == "lockstep":
+                def take(data, name=name):
+                    self.input_callback(name, *stamp_of_cdr(data), data)
+            else:
+                def take(data, name=name, read=JointReader()):
+                    msg = read(data)
+                    self.input_callback(name, msg.sec, msg.nanosec, msg)
+            self.create_subscription(JointState, topic, take, self.qos, raw=True)
 
-    def input_callback(self, name: str, msg: Joint) -> None:
-        k = step_of(msg.sec, msg.nanosec, self.dt_ns)
+    def input_callback(self, name: str, sec: int, nanosec: int, msg) -> None:
+        """Take input ``name`` stamped ``(sec, nanosec)``: a `Joint`, or its bytes (``raw``)."""
+        k = step_of(sec, nanosec, self.dt_ns)
         if self.finished:
             return
         if self.params["mode"] == "realtime":

@@ -23,9 +23,12 @@ Subscribes to its own state, the states and field corrections of exactly its in-
 (a_ij > 0 in `formation_leader.graph`), and to the leader's reference and formation shift only
 when pinned (b_i > 0). Lockstep: computes period k once every input stamped k is there.
 Publishes the command and the controller's internals (S1-S3, xi_hat, u_eq/u_sw/u_xi, V); logs
-the wall time of each law evaluation (``compute_ns``). Wiring only: the law, the neighbours'
-acceleration estimate and V are `laws.robot_law`, `lean.neighbour_accel_update` and
-`laws.lyapunov`, the same code the in-process run calls.
+the wall time of each law evaluation with the writing of its log rows and messages
+(``compute_ns``). Wiring only: a period is two compiled calls (`node_period`: the inputs' bytes
+into the arrays with the neighbours' acceleration estimates, then the law and the outgoing
+messages), the realtime delay compensation between them; the law, the neighbours' acceleration
+estimate and V are `laws.robot_law`, `lean.neighbour_accel_update` and `laws.lyapunov`, the
+same code the in-process run calls.
 """
 
 from __future__ import annotations
@@ -36,20 +39,20 @@ import numpy as np
 from sensor_msgs.msg import JointState
 
 from iasbrr_common.cdr import Joint, JointCdr
+from iasbrr_common.kernels import compiled, decoder, template_views
 from iasbrr_common.params import build
 from iasbrr_common.ros_io import IasbrrNode, Param, dataclass_params, run_node
-from iasbrr_common.topics import CMD_NAMES, cmd_topic, diag_names, diag_topic, stamp_of, step_of
+from iasbrr_common.topics import CMD_NAMES, cmd_topic, diag_names, diag_topic, step_of
 from iasbrr_common.wiring import controller_inputs
 from iasbrr_common.validate import at_most, non_negative
-from iasbrr_sim.model import preset, state_from_message
+from iasbrr_sim.model import preset
 
 from .bls import BlsConfig
 from .bsmc import BsmcGains
 from .bundles import Command, Neighbourhood
 from .ihsmc import DIAG_NAMES, N_DIAG, IhsmcGains
-from .laws import (CONTROLLERS, compiled_robot_law, lyapunov, nb_accel_options,
-                   robot_controller)
-from .lean import neighbour_accel_update
+from .laws import CONTROLLERS, lyapunov, nb_accel_options, robot_controller
+from .node_period import NodeInputs, NodeOutputs, read_inputs, write_outputs
 from .orfbls import OrfblsConfig
 from .predictor import StatePredictor, extrapolate_rows, extrapolate_state
 
@@ -98,79 +101,82 @@ class ControllerNode(IasbrrNode):
                               build(BlsConfig, p, "bls"), p["seed"], p["robot_index"])
         self.law, self.est = rc.bundle(preset(p["preset"]), self.dt), rc.learner
         self.P_nom = self.law.P_nom
-        self.nb_options = nb_accel_options(self.law.code, self.law.gains)
-        self.offset = np.asarray(p["offset"], dtype=float)
         self.pin = p["pin"]
         self.nb_names = list(p["in_neighbours.names"])
         k = len(self.nb_names)
         at_most(k, "in_neighbours.names", "robots", f"{k} neighbours")
         nb_w = np.array(p["in_neighbours.weights"], dtype=float)
-        self.nb_f = np.array(p["in_neighbours.offsets"], dtype=float)
-        if nb_w.size != k or self.nb_f.size != 2 * k:
+        nb_f = np.array(p["in_neighbours.offsets"], dtype=float)
+        if nb_w.size != k or nb_f.size != 2 * k:
             raise ValueError(f"in_neighbours: {k} names need {k} weights and {2 * k} offset "
-                             f"values, got {nb_w.size} and {self.nb_f.size}")
-        self.nb_f = self.nb_f.reshape(k, 2)
-        # The neighbourhood's arrays are filled in place every period.
+                             f"values, got {nb_w.size} and {nb_f.size}")
+        # Every array the period's kernels read or write is made here, filled in place.
         self.nbh = Neighbourhood(self.pin, np.zeros((3, 2)), nb_w, np.zeros((k, 2, 4)),
                                  np.zeros((k, 2)), np.zeros((k, 3, 2)))
-        self.nb_v_prev = np.zeros((k, 2))
-        self.nb_k_prev = np.full(k, -1)     # step of the last state used; -1: none yet
-        self.cmd = Command(np.zeros(2), np.zeros(3), np.zeros((2, N_DIAG)))
-        self.own, self.own_offset = np.zeros((2, 4)), np.zeros((3, 2))
+        self.io = NodeInputs(np.zeros((2, 4)), np.zeros((3, 2)),
+                             np.asarray(p["offset"], dtype=float), self.nbh, nb_f.reshape(k, 2),
+                             np.zeros((k, 2)), np.full(k, -1, dtype=np.int64),
+                             *nb_accel_options(self.law.code, self.law.gains), self.P_nom,
+                             self.dt, decoder(self.dt_ns))
+        self.own, self.own_offset = self.io.own, self.io.own_offset
         self.diag_labels = diag_names(DIAG_NAMES)
-        # Compile (or load) the kernel now, not in the first control period.
-        self.robot_law = compiled_robot_law(self.law, self.est, self.own, self.own_offset,
-                                            self.nbh, self.cmd)
+        self.cdr_cmd, self.cdr_diag = JointCdr(CMD_NAMES), JointCdr(self.diag_labels)
+        self.msg_cmd, cmd_at = self.cdr_cmd.template((0, 0, len(CMD_NAMES)))
+        self.msg_diag, diag_at = self.cdr_diag.template((len(self.diag_labels), 0, 0))
+        self.v_slot = diag_at[0] + 2 * N_DIAG           # V, after the diagnostics
+        self.out = NodeOutputs(
+            Command(np.zeros(2), np.zeros(3), np.zeros((2, N_DIAG))),
+            np.zeros((self.steps, 2)), np.zeros((self.steps, 3)),
+            np.zeros((self.steps, 2, N_DIAG)), *template_views(self.msg_cmd),
+            *template_views(self.msg_diag),
+            np.array([cmd_at[2], diag_at[0]]), self.dt_ns)
+        self.log_compute_ns = np.zeros(self.steps, dtype=np.int64)
         robot = p["robot"]
         required = controller_inputs(robot, self.nb_names, pinned=self.pin > 0)
-        self.subscribe_inputs(required)
-        self.cdr_cmd, self.cdr_diag = JointCdr(CMD_NAMES), JointCdr(self.diag_labels)
+        self.input_names = list(required)
+        # Realtime hands on Joints: they go back to bytes for the same kernel.
+        self.cdr_input = JointCdr(())
+        # Compile (or load) the kernels now, not in the first control period.
+        self.read_inputs = compiled(read_inputs, self.io, tuple(
+            self.cdr_input.encode(0, 0, *(np.zeros(n) for n in _sizes(name)))
+            for name in self.input_names))
+        self.write_outputs = compiled(write_outputs, self.law, self.est, self.io, self.out, 0)
+        self.subscribe_inputs(required, raw=True)
         self.pub_cmd = self.create_publisher(JointState, cmd_topic(robot), self.qos)
         self.pub_diag = self.create_publisher(JointState, diag_topic(robot), self.qos)
-        self.log_u = np.zeros((self.steps, 2))
-        self.log_motors = np.zeros((self.steps, 3))
-        self.log_diag = np.zeros((self.steps, 2, N_DIAG))
-        self.log_compute_ns = np.zeros(self.steps, dtype=np.int64)
         # Delay compensation, built (and its kernel loaded) before period 0; None in lockstep.
         self._pred = self._build_predictor()
         self._pred_last_k = -1
         self.step_inputs(required, self.compute)
 
     def compute(self, k: int, msgs: dict) -> None:
-        # The law's arguments are the same arrays every period (`compiled_robot_law`).
-        own, own_offset, nbh = self.own, self.own_offset, self.nbh
-        state = msgs["state"]
-        own[:] = state_from_message(state.position, state.velocity)
-        _fill_offset(own_offset, self.offset, msgs["correction"])
+        if self.params["mode"] == "lockstep":          # the bytes as received
+            data = tuple(msgs[name] for name in self.input_names)
+        else:
+            data = tuple(self.cdr_input.encode(m.sec, m.nanosec, m.position, m.velocity,
+                                               m.effort)
+                         for m in (msgs[name] for name in self.input_names))
+        bad = self.read_inputs(self.io, data)
+        if bad >= 0:
+            raise ValueError(f"input {self.input_names[bad]}: not a JointState of the "
+                             f"expected sizes")
+        nbh = self.nbh
         for j, name in enumerate(self.nb_names):
-            msg = msgs[f"state:{name}"]
-            nbh.state[j] = state_from_message(msg.position, msg.velocity)
-            # A repeated message (realtime, zero-order hold) keeps the estimate.
-            k_j = step_of(msg.sec, msg.nanosec, self.dt_ns)
-            if k_j != self.nb_k_prev[j]:
-                periods = k_j - self.nb_k_prev[j] if self.nb_k_prev[j] >= 0 else 0
-                neighbour_accel_update(self.nb_options, periods, self.dt, nbh.state[j],
-                                       self.nb_v_prev[j], nbh.accel[j], self.P_nom)
-                self.nb_k_prev[j] = k_j
             if f"state:{name}" in self.held_now:    # realtime, link lost: held, at rest
                 nbh.accel[j] = 0.0
-            _fill_offset(nbh.offset[j], self.nb_f[j], msgs[f"correction:{name}"])
-        if self.pin > 0:
-            nbh.leader[:] = _rows(msgs["reference"]) + _rows(msgs["leader_shift"])
         if self._pred is not None:              # realtime delay compensation (never lockstep)
+            own, own_offset = self.own, self.own_offset
             own[:], own_offset[:], nbh.leader[:] = self._compensate(
                 k, msgs, own.copy(), own_offset.copy(), nbh.leader.copy())
         start = time.perf_counter_ns()
-        self.robot_law(self.law, self.est, own, own_offset, nbh, self.cmd)
+        self.write_outputs(self.law, self.est, self.io, self.out, k)
         self.log_compute_ns[k] = time.perf_counter_ns() - start
-        u, motors, diag = self.cmd
-        self.log_u[k], self.log_motors[k], self.log_diag[k] = u, motors, diag
-        stamp = stamp_of(k, self.dt_ns)
-        self.pub_cmd.publish(self.cdr_cmd.encode(*stamp, effort=np.concatenate([u, motors])))
-        self.pub_diag.publish(self.cdr_diag.encode(
-            *stamp, position=np.append(diag.ravel(), lyapunov(diag))))
+        self.out.diag_items[self.v_slot] = lyapunov(self.out.cmd.diag)
+        self.pub_cmd.publish(self.msg_cmd.tobytes())
+        self.pub_diag.publish(self.msg_diag.tobytes())
         if k + 1 == self.steps:
-            self.save_log(u=self.log_u, motors=self.log_motors, diag=self.log_diag,
+            out = self.out
+            self.save_log(u=out.log_u, motors=out.log_motors, diag=out.log_diag,
                           compute_ns=self.log_compute_ns, **self.timing_report())
             self.finish([self.pub_cmd, self.pub_diag])
 
@@ -195,7 +201,7 @@ class ControllerNode(IasbrrNode):
         """
         pred = self._pred
         if self._pred_last_k >= 0:              # the command issued at the previous tick
-            pred.record(self._pred_last_k, self.log_u[self._pred_last_k])
+            pred.record(self._pred_last_k, self.out.log_u[self._pred_last_k])
         self._pred_last_k = k
         k_s = step_of(msgs["state"].sec, msgs["state"].nanosec, self.dt_ns)
         pred.observe_age(k - k_s)
@@ -221,16 +227,14 @@ class ControllerNode(IasbrrNode):
         return own, own_offset, leader
 
 
-def _fill_offset(out: np.ndarray, f: np.ndarray, correction: Joint) -> None:
-    """Fill ``out`` (3, 2) with the rows ``[f + c, c', c'']`` of an offset and field shift."""
-    out[0] = f + correction.position
-    out[1] = 0.0 + correction.velocity
-    out[2] = 0.0 + correction.effort
-
-
 def _rows(msg: Joint) -> np.ndarray:
     """Return the rows ``[p, p', p'']`` (3, 2) of a reference or shift."""
     return np.stack([msg.position, msg.velocity, msg.effort])
+
+
+def _sizes(name: str) -> tuple[int, int, int]:
+    """Return the vector lengths of input ``name``: a state, or an xy value with its rates."""
+    return (4, 4, 0) if name.startswith("state") else (2, 2, 2)
 
 
 def main(args=None) -> None:

@@ -21,7 +21,8 @@ Lockstep: publishes the state of period 0, then for every ``/<robot>/cmd`` of pe
 integrates ``[t_k, t_k+1)`` and publishes the state of period k+1, until period ``steps``.
 Realtime: a sim-time timer integrates with the latest command held (zero-order hold).
 Same plant backend (`iasbrr_sim.backend`, parameter ``plant_model``), kernels and order of
-operations as `iasbrr_bringup.inprocess`.
+operations as `iasbrr_bringup.inprocess`; a period is one compiled call from the command's
+bytes to the outgoing messages' (`plant_period`), and the state's message is written in place.
 
 With each command the node also publishes, stamped with period k, the ground truth of the
 learner on ``/<robot>/uncertainty``: what the nominal model misses at the applied command
@@ -38,6 +39,7 @@ from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
 
 from iasbrr_common.cdr import JointCdr
+from iasbrr_common.kernels import compiled, decoder, template_views
 from iasbrr_common.params import build, from_json
 from iasbrr_common.frames import WORLD_FRAME, base_frame, body_frame, body_quaternion
 from iasbrr_common.ros_io import IasbrrNode, Param, dataclass_params, qos_profile, run_node
@@ -49,11 +51,11 @@ from iasbrr_common.validate import at_most, count
 from iasbrr_common.wiring import plant_inputs
 
 from .model import STATE_THETA, preset, state_from_message, state_to_message
-from .omniwheel import Omniwheels, saturate_planar
+from .omniwheel import Omniwheels
 from .backend import make_backend
 from .plant import (UNCERTAINTY_JSON, Disturbance, PlantSpec, Uncertainty, disturbance_array,
-                    disturbance_torques, lumped, measurement_noise, noise_generator,
-                    true_params)
+                    measurement_noise, noise_generator, true_params)
+from .plant_period import PlantIo, plant_period, write_state
 
 PARAMS = {
     "robot": Param(str, None, "robot name (also the namespace)"),
@@ -92,56 +94,59 @@ class PlantNode(IasbrrNode):
         unc = replace(build(Uncertainty, p, "uncertainty"),
                       disturbances=tuple(Disturbance(robot=0, **d) for d in disturbances))
         nominal = preset(p["preset"])
-        self.residual = np.zeros((1, 2, 2))
-        self.pulses = disturbance_array(unc.disturbances)
-        self.tau_ext = np.zeros((1, 2, 2))
-        self.p2m = Omniwheels.from_params(nominal).planar_to_motor
-        self.tau_max = nominal.tau_max
         init = np.asarray(p["initial_state"], dtype=float)
         if init.shape != (8,) or not np.all(np.abs(init[2:4]) < p["fall_limit"]):
             raise ValueError(f"initial_state: expected 8 numbers with |tilt| below fall_limit "
                              f"({p['fall_limit']:g} rad), got {p['initial_state']}")
         spec = PlantSpec(true_params(nominal, unc), nominal, unc.gyro_momentum, self.dt,
                          p["plant_substeps"], state_from_message(init[:4], init[4:])[None])
-        # Compile (or load) the kernels now, not in the first control period.
-        make_backend(p["plant_model"], spec._replace(initial=spec.initial.copy())).step(
-            np.zeros((1, 2)), self.tau_ext, self.residual)
         self.plant = make_backend(p["plant_model"], spec)
         self.state = self.plant.state
         self.noise_std = np.asarray(p["sensor_noise"], dtype=float)
         self.rng = noise_generator(p["seed"], p["robot_index"])
-        self.motors = np.zeros(3)
-        self.u = np.zeros((1, 2))
-        saturate_planar(np.zeros(2), self.p2m, self.tau_max, self.motors)
-        disturbance_torques(0.0, self.pulses, 0, self.tau_ext)
+        self.cdr_state, self.cdr_xi = JointCdr(STATE_NAMES), JointCdr(UNCERTAINTY_NAMES)
+        self.msg_state, state_at = self.cdr_state.template((4, 4, 0))
+        self.msg_xi, xi_at = self.cdr_xi.template((len(UNCERTAINTY_NAMES), 0, 0))
+        # Every array the period's kernels read or write is made here, filled in place.
+        self.io = PlantIo(decoder(self.dt_ns), np.zeros((1, 2)), np.zeros(3),
+                          Omniwheels.from_params(nominal).planar_to_motor, nominal.tau_max,
+                          disturbance_array(unc.disturbances), np.zeros((1, 2, 2)),
+                          np.zeros((1, 2, 2)), self.dt, p["xi_weight"], p["fall_limit"],
+                          np.zeros((self.steps, 2)), np.zeros((self.steps, 2, 2)),
+                          np.zeros((self.steps + 1, 2, 4)), *template_views(self.msg_state),
+                          *template_views(self.msg_xi),
+                          np.array([state_at[0], state_at[1], xi_at[0]]))
+        # Realtime hands on a Joint (or nothing yet): it goes back to bytes for the kernel.
+        self.cdr_input = JointCdr(())
+        # Compile (or load) the kernels now, not in the first control period: on a team of
+        # its own, since a MuJoCo team's copy would still step this robot's data.
+        warm = make_backend(p["plant_model"], spec._replace(initial=spec.initial.copy()))
+        self.period = compiled(plant_period, self.io, warm.team, b"", 0)
+        self.write_state = compiled(write_state, self.io, self.state[0], 0)
+        warm.shutdown()
         robot = p["robot"]
         self.pub_state = self.create_publisher(JointState, state_topic(robot), self.qos)
         self.pub_truth = (self.create_publisher(JointState, ground_truth_topic(robot), self.qos)
                           if np.any(self.noise_std > 0) else None)
         self.pub_xi = self.create_publisher(JointState, uncertainty_topic(robot), self.qos)
-        self.cdr_state, self.cdr_xi = JointCdr(STATE_NAMES), JointCdr(UNCERTAINTY_NAMES)
         inputs = plant_inputs(robot)
-        self.subscribe_inputs(inputs)
+        self.subscribe_inputs(inputs, raw=True)
         # Viewer topics (REP-105 frames, `iasbrr_common.frames`), every `viz_every` periods.
         self.viz_every = viz_every(self.params["control_rate"], self.params["viz_rate"])
         self.ball_radius = nominal.planes[0].r_k
         self.frames = (base_frame(robot), body_frame(robot))
         self.pub_tf = self.create_publisher(TFMessage, TF_TOPIC, qos_profile(VIEW_QOS))
         self.pub_odom = self.create_publisher(Odometry, odom_topic(robot), qos_profile(VIEW_QOS))
-        self.log_state = np.zeros((self.steps + 1, 2, 4))
-        self.log_u = np.zeros((self.steps, 2))
-        self.log_residual = np.zeros((self.steps, 2, 2))
         self.fell = False
         self.next_period = 0            # realtime: the next period to integrate
         self.step_inputs(inputs, self.apply, first=lambda: self.publish_state(0))
 
     def publish_state(self, k: int) -> None:
         """Publish the (measured) state of period k."""
-        self.log_state[k] = self.state[0]
+        self.write_state(self.io, self.state[0], k)
         stamp = stamp_of(k, self.dt_ns)
         if self.pub_truth is None:          # no sensor noise (+ 0.0 as in the in-process run)
-            self.pub_state.publish(self.cdr_state.encode(
-                *stamp, *state_to_message(self.state[0] + 0.0)))
+            self.pub_state.publish(self.msg_state.tobytes())
         else:
             measured = self.state[0] + measurement_noise(self.rng, self.noise_std, 1)[0]
             self.pub_state.publish(self.cdr_state.encode(*stamp, *state_to_message(measured)))
@@ -167,14 +172,6 @@ class PlantNode(IasbrrNode):
         odom.twist.twist.linear.x, odom.twist.twist.linear.y = float(v_x), float(v_y)
         self.pub_odom.publish(odom)
 
-    def publish_uncertainty(self, k: int) -> None:
-        """Publish the ground truth of period k (state k, applied command u_k, torques of t_k)."""
-        r = self.residual[0]
-        self.log_residual[k] = r
-        xi = lumped(r, self.params["xi_weight"])
-        self.pub_xi.publish(self.cdr_xi.encode(*stamp_of(k, self.dt_ns),
-                                               np.concatenate([xi, r[:, 0], r[:, 1]])))
-
     def on_tick(self, k: int) -> None:
         """
         Integrate in realtime: the robot moves whether or not a command came.
@@ -190,25 +187,33 @@ class PlantNode(IasbrrNode):
             self.next_period += 1
 
     def apply(self, k: int, msgs: dict) -> None:
-        """Integrate period k, ``[t_k, t_k+1)``, with its command held; publish state k+1."""
-        u = self.u
-        u[0] = 0.0 if msgs["cmd"] is None else msgs["cmd"].effort[:2]
-        saturate_planar(u[0], self.p2m, self.tau_max, self.motors)   # the motors' own limit
-        disturbance_torques(k * self.dt, self.pulses, 0, self.tau_ext)
-        self.plant.step(u, self.tau_ext, self.residual)       # also the residual of period k
-        self.log_u[k] = u[0]                                  # the command the plant applied
-        self.publish_uncertainty(k)
-        tilt = self.state[0, :, STATE_THETA]
-        if not np.all(np.abs(tilt) < self.params["fall_limit"]):
+        """
+        Integrate period k, ``[t_k, t_k+1)``, with its command held; publish state k+1.
+
+        With the ground truth of period k (state k, applied command u_k, torques of t_k).
+        """
+        cmd = msgs["cmd"]
+        if self.params["mode"] == "lockstep":          # the bytes as received
+            data = cmd
+        else:
+            data = b"" if cmd is None else self.cdr_input.encode(
+                cmd.sec, cmd.nanosec, cmd.position, cmd.velocity, cmd.effort)
+        result = self.period(self.io, self.plant.team, data, k)
+        if result < 0:
+            raise ValueError("input cmd: not a JointState with two efforts or more")
+        self.pub_xi.publish(self.msg_xi.tobytes())
+        if result:
             self.fell = True
-            self.get_logger().error(f"fell at t = {(k + 1) * self.dt:.3f} s: tilt {tilt} rad")
+            self.get_logger().error(f"fell at t = {(k + 1) * self.dt:.3f} s: tilt "
+                                    f"{self.state[0, :, STATE_THETA]} rad")
         self.publish_state(k + 1)
         if k + 1 == self.steps or self.fell:
             self.end(k + 1)
 
     def end(self, k: int) -> None:
-        self.save_log(state=self.log_state[:k + 1], u=self.log_u[:k],
-                      model_residual=self.log_residual[:k], fell=np.array(self.fell),
+        io = self.io
+        self.save_log(state=io.log_state[:k + 1], u=io.log_u[:k],
+                      model_residual=io.log_residual[:k], fell=np.array(self.fell),
                       **self.timing_report())
         pubs = [self.pub_state, self.pub_xi, self.pub_tf, self.pub_odom] + (
             [self.pub_truth] if self.pub_truth else [])
