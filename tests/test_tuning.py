@@ -11,7 +11,8 @@ from iasbrr_bringup.scenario import load_scenario
 from iasbrr_sim.model import planar_bg
 from iasbrr_studies import tuning
 from iasbrr_studies.cases import TUNABLE, controller_overrides, load_tuned, tuned_space
-from iasbrr_studies.tuning import GATE, load_record, objective, pooled_starts, save_tuned, tune
+from iasbrr_studies.tuning import (GATE, gate_names, load_record, objective, pooled_starts,
+                                   regated, save_tuned, tune)
 from iasbrr_control.laws import CONTROLLERS
 
 from _infra import ROOT
@@ -153,6 +154,30 @@ def test_rounds_restart_around_the_best_and_resuming_gives_the_same_search(
     doc = load_record("bsmc_lean", tmp_path / "2")
     assert doc["rounds"] == 2 and doc["budget"] == 4 and path.exists()
     assert doc["best_score"] == pytest.approx(min(e.score for e in both), rel=1e-4)
+
+
+def test_a_round_resumed_under_another_gate_rescores_the_shipped_and_resumed_gains(
+        tmp_path, without_drawn_gate):
+    first = tune("bsmc_lean", budget=2, seed=3, tasks=("p2p",))
+    save_tuned("bsmc_lean", first, tmp_path, seed=3, tasks=("p2p",))
+    path = tmp_path / "bsmc_lean.yaml"
+    doc = yaml.safe_load(path.read_text())
+    doc["tuning"]["gate"] = ["an older gate"]
+    doc["tuning"]["best_score"] = -100.0          # a score no gate of today gave
+    path.write_text(yaml.safe_dump(doc, sort_keys=False))
+    record = load_record("bsmc_lean", tmp_path)
+    assert regated(record) and not regated(load_record("bsmc_lean", tmp_path)
+                                           | {"gate": gate_names()})
+    rest = tune("bsmc_lean", budget=3, seed=3, tasks=("p2p",), resume=record)
+    assert len(rest) == 3
+    assert rest[0].gains == first[0].gains                     # the shipped gains, re-scored
+    assert rest[1].gains == pytest.approx(record["gains"])    # the resumed gains, re-scored
+    assert rest[0].score == pytest.approx(first[0].score)
+    save_tuned("bsmc_lean", rest, tmp_path / "2", seed=3, tasks=("p2p",), resumed=record)
+    out = load_record("bsmc_lean", tmp_path / "2")
+    assert out["gate"] == gate_names() and out["budget"] == 5 and out["rounds"] == 2
+    assert out["best_score"] == pytest.approx(min(e.score for e in rest), rel=1e-4)
+    assert out["shipped_score"] == pytest.approx(rest[0].score)
 
 
 def test_pooled_starts_are_the_other_tuned_optima_of_the_same_law(tmp_path):

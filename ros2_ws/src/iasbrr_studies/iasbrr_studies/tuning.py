@@ -41,7 +41,10 @@ stay the controller's):
   ``SPREAD_START`` to ``SPREAD_END`` over the budget (a (1+1) evolution strategy in log-space);
 * budget: the same number of evaluations for every controller: ``rounds`` rounds of
   ``DEFAULT_BUDGET``, each round restarting the spread schedule around the best so far (a
-  restart strategy: one round from the shipped gains stalls in a local optimum).
+  restart strategy: one round from the shipped gains stalls in a local optimum);
+* a changed gate: a round resumed from tuned files whose recorded gate is not today's first
+  scores the shipped gains and the resumed gains under today's gate (two evaluations of the
+  round's budget) and draws around the better, so that no score of an older gate survives.
 
 The result is a YAML file per controller (``tuned/<controller>.yaml``): the gains section the
 scenario loader merges into ``controller``, plus the search record.
@@ -68,7 +71,8 @@ from .heldout import GATE_SEED, case_scenario, draw_case
 from .robustness import passes, report_of
 
 __all__ = ["DEFAULT_BUDGET", "GATE", "DRAWN_GATE", "Evaluation", "objective", "tune",
-           "load_record", "save_tuned", "pooled_starts", "records_markdown"]
+           "gate_names", "regated", "load_record", "save_tuned", "pooled_starts",
+           "records_markdown"]
 
 DEFAULT_BUDGET = 40
 GATE = (("team_12", "p2p"), ("noise", "p2p"), ("noise", "line"), ("noise", "circle"))
@@ -85,6 +89,17 @@ class Evaluation:
     score: float
     metrics: dict[str, dict[str, float]]      # task -> index -> value (empty when refused)
     note: str = ""
+
+
+def gate_names() -> list[str]:
+    """Return today's gate as the tuned files record it (``tuning.gate``)."""
+    return ([f"{case} on {task} passes" for case, task in GATE]
+            + [f"{drawn.name}: nobody falls" for drawn in DRAWN_GATE])
+
+
+def regated(record: dict | None) -> bool:
+    """Return whether ``record`` (`load_record`) was tuned under a gate other than today's."""
+    return record is not None and record["gate"] != gate_names()
 
 
 def _check(controller: str) -> None:
@@ -174,11 +189,11 @@ def tune(controller: str, *, budget: int = DEFAULT_BUDGET, seed: int = 0, tasks=
         raise ValueError("budget: at least two evaluations per round, rounds: at least one")
     _, names = tuned_space(controller)
     history: list[Evaluation] = []
-    if resume is None:
-        best, first = None, 0
+    if resume is None or regated(resume):
+        best = None
     else:
         best = Evaluation(dict(resume["gains"]), float(resume["best_score"]), {})
-        first = int(resume["rounds"])
+    first = 0 if resume is None else int(resume["rounds"])
 
     started = time.perf_counter()
 
@@ -194,14 +209,17 @@ def tune(controller: str, *, budget: int = DEFAULT_BUDGET, seed: int = 0, tasks=
                        f" {score}  best {best.score:+.4f}  "
                        f"{time.perf_counter() - started:6.1f} s")
 
-    if resume is None:
+    if resume is None or regated(resume):
         record(objective(controller, _shipped_gains(controller, tasks[0]), tasks, engine))
+    if regated(resume):
+        record(objective(controller, {n: float(resume["gains"][n]) for n in names}, tasks,
+                         engine))
     for gains in pool[:budget - 1]:
         record(objective(controller, {n: float(gains[n]) for n in names}, tasks, engine))
     for r in range(first, first + rounds):
         rng = np.random.default_rng(seed if r == 0 else (seed, r))
         start = 1 if r == 0 else 0
-        if r == first:                     # the pooled starts were this round's first draws
+        if r == first:              # the re-scored and pooled starts were its first draws
             start = max(start, len(history))
         for j in range(start, budget):
             spread = SPREAD_START * (SPREAD_END / SPREAD_START) ** (j / (budget - 1))
@@ -222,7 +240,8 @@ def load_record(controller: str, folder: Path) -> dict:
     rec = doc["tuning"]
     return {"gains": doc[section], "best_score": rec["best_score"],
             "rounds": rec.get("rounds", 1), "budget": rec["budget"],
-            "shipped_score": rec["shipped_score"], "fell": rec["fell"]}
+            "shipped_score": rec["shipped_score"], "fell": rec["fell"],
+            "gate": list(rec.get("gate", []))}
 
 
 def pooled_starts(controller: str, folder: Path) -> tuple[dict, ...]:
@@ -255,10 +274,13 @@ def save_tuned(controller: str, history: list[Evaluation], folder: Path, *, seed
     """
     Write ``folder/<controller>.yaml``: the best gains as its gains section, plus the record.
 
-    ``resumed``: the record `tune` went on from (its best gains compete, its counts add up).
+    ``resumed``: the record `tune` went on from (its counts add up; its best gains compete
+    with their recorded score unless the gate changed, `regated`, and ``history`` re-scored
+    them and the shipped gains).
     """
     _check(controller)
-    prior = [] if resumed is None else [
+    fresh = resumed is None or regated(resumed)
+    prior = [] if fresh else [
         Evaluation(dict(resumed["gains"]), float(resumed["best_score"]), {})]
     best = min(prior + history, key=lambda e: e.score)
     section, _ = tuned_space(controller)
@@ -270,10 +292,9 @@ def save_tuned(controller: str, history: list[Evaluation], folder: Path, *, seed
                    "budget": len(history) + (0 if resumed is None else resumed["budget"]),
                    "seed": seed,
                    "tasks": list(tasks), "objective": "mean log(ISE, IAE, ITAE, ITSE) over tasks",
-                   "gate": [f"{case} on {task} passes" for case, task in GATE]
-                   + [f"{drawn.name}: nobody falls" for drawn in DRAWN_GATE],
+                   "gate": gate_names(),
                    "best_score": float(best.score),
-                   "shipped_score": float(history[0].score if resumed is None
+                   "shipped_score": float(history[0].score if fresh
                                           else resumed["shipped_score"]),
                    "fell": sum(1 for e in history if not math.isfinite(e.score))
                    + (0 if resumed is None else resumed["fell"])},
