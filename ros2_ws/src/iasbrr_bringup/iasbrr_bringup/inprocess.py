@@ -55,7 +55,7 @@ from iasbrr_sim.omniwheel import saturate_planar
 from iasbrr_sim.plant import (PlantSpec, Rk4Work, TeamPlant, disturbance_array,
                               disturbance_torques, measurement_noise, noise_generator,
                               team_model_residual, team_rk4, team_step, true_params)
-from obstacle_field.potential import STRATEGIES, FieldState, field_step
+from obstacle_field.potential import STRATEGIES, FieldState, centres, field_step
 
 from .metrics import Tapes, estimation, summarise
 from .scenario import Scenario
@@ -345,9 +345,7 @@ def simulate(sc: Scenario, *, progress: Callable[[int, int, float], None] | None
     n, N, dt = sc.n, sc.steps, sc.dt
     t = np.arange(N) * dt
     x_d, v_d, a_d = sc.trajectory.sample(t)
-    obstacles = np.zeros((N, len(sc.obstacles), 2))
-    for j, obstacle in enumerate(sc.obstacles):
-        obstacles[:, j] = obstacle.positions(t)
+    obstacles = centres(sc.obstacles, t)
     course = Course(sc.offsets, np.ascontiguousarray(np.stack([x_d, v_d, a_d], axis=1)),
                     obstacles)
     logs = Logs.zeros(N, n)

@@ -52,8 +52,13 @@ def decoder(dt_ns: int) -> Decoder:
 
 
 def template_views(msg: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Return the stamp (uint32 sec, nanosec) and the float64 slots of a message template."""
-    return msg[4:12].view("<u4"), msg[4:4 + 8 * ((msg.size - 4) // 8)].view("<f8")
+    """
+    Return the stamp (uint32 sec, nanosec) and the float64 slots of a message template.
+
+    ``msg`` may be a stack of templates of one layout (one per row): the views are then per row.
+    """
+    size = msg.shape[-1]
+    return msg[..., 4:12].view("<u4"), msg[..., 4:4 + 8 * ((size - 4) // 8)].view("<f8")
 
 
 @numba.njit(cache=True)
@@ -126,19 +131,10 @@ def compiled(kernel, *args):
     """
     Return the entry point of ``kernel`` for the types of ``args``: compiled or loaded now.
 
-    The compiled entry point takes arguments of exactly those types and skips numba's typing of
-    every argument in every call (half the cost of a law call from a node). ``kernel`` runs
-    once, on copies of ``args``.
+    The compiled entry point takes arguments of exactly those types (array layouts included:
+    a strided view is not a contiguous array) and skips numba's typing of every argument in
+    every call (half the cost of a law call from a node). ``kernel`` does not run.
     """
-    kernel(*(_copy(a) for a in args))
     signature = tuple(kernel.typeof_pyval(a) for a in args)
+    kernel.compile(signature)
     return kernel.overloads[signature].entry_point
-
-
-def _copy(value):
-    """Return a copy of nested (named) tuples of arrays and scalars, arrays copied."""
-    if type(value) is tuple:
-        return tuple(_copy(v) for v in value)
-    if isinstance(value, tuple):
-        return type(value)(*(_copy(v) for v in value))
-    return value.copy() if isinstance(value, np.ndarray) else value

@@ -118,12 +118,9 @@ class PlantNode(IasbrrNode):
                           np.array([state_at[0], state_at[1], xi_at[0]]))
         # Realtime hands on a Joint (or nothing yet): it goes back to bytes for the kernel.
         self.cdr_input = JointCdr(())
-        # Compile (or load) the kernels now, not in the first control period: on a team of
-        # its own, since a MuJoCo team's copy would still step this robot's data.
-        warm = make_backend(p["plant_model"], spec._replace(initial=spec.initial.copy()))
-        self.period = compiled(plant_period, self.io, warm.team, b"", 0)
+        # Compile (or load) the kernels now, not in the first control period.
+        self.period = compiled(plant_period, self.io, self.plant.team, b"", 0)
         self.write_state = compiled(write_state, self.io, self.state[0], 0)
-        warm.shutdown()
         robot = p["robot"]
         self.pub_state = self.create_publisher(JointState, state_topic(robot), self.qos)
         self.pub_truth = (self.create_publisher(JointState, ground_truth_topic(robot), self.qos)

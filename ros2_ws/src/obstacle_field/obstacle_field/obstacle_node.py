@@ -21,7 +21,9 @@ Subscribes to every robot's state and to the leader's reference; from period k i
 filtered shifts of period k+1 (`potential.field_step`, one period behind, as in the reference
 run) and publishes each robot's ``/<robot>/field_correction`` and the formation's
 ``/leader/field_shift`` (zero without obstacles). Publishes ``/scene`` markers: robots, their
-formation targets, obstacles and safe radii, for RViz or Foxglove.
+formation targets, obstacles and safe radii, for RViz or Foxglove. A period is two compiled
+calls (`node_period`: the inputs' bytes into the positions; the field, the run logs and the
+messages' bytes); the scene markers are Python, every ``marker_period``.
 """
 
 from __future__ import annotations
@@ -31,13 +33,15 @@ from sensor_msgs.msg import JointState
 from visualization_msgs.msg import Marker, MarkerArray
 
 from iasbrr_common.cdr import JointCdr
+from iasbrr_common.kernels import compiled, decoder, template_views
 from iasbrr_common.params import build, from_json
 from iasbrr_common.ros_io import IasbrrNode, Param, dataclass_params, run_node
 from iasbrr_common.topics import (LEADER_SHIFT_TOPIC, SCENE_TOPIC, XY_NAMES, correction_topic,
                                   stamp_of)
 from iasbrr_common.wiring import obstacle_inputs
 
-from .potential import FieldConfig, FieldState, field_step, obstacles_from_list
+from .node_period import FieldInputs, FieldOutputs, advance, read_inputs, write_period
+from .potential import FieldConfig, FieldState, centres, obstacles_from_list
 
 PARAMS = {
     "robots": Param("strings", None, "robot names, in scenario order"),
@@ -57,61 +61,66 @@ class ObstacleNode(IasbrrNode):
         self.robots = p["robots"]
         n = len(self.robots)
         self.offsets = np.asarray(p["offsets"], dtype=float).reshape(n, 2)
-        self.enabled = p["field_enabled"]
         self.obstacles = obstacles_from_list(from_json(p["obstacles"], "obstacles"))
         self.field = build(FieldConfig, p, "field")
-        self.field_params = self.field.as_array()
-        self.radii = np.array([o.radius for o in self.obstacles], dtype=float)
-        self.state = FieldState.zeros(n)
-        self.robot_filters, self.leader_filter = self.state.robot_filters, self.state.leader_filter
-        self.positions = np.zeros((n, 2))
-        if self.enabled:            # compile (or load) the kernel now, on copies
-            field_step(self.field.strategy_code, np.zeros(2), self.positions,
-                       self._obstacle_centres(0), self.radii, self.field_params, self.dt,
-                       FieldState(*(a.copy() for a in self.state)))
+        # Every array the period's kernels read or write is made here, filled in place.
+        t = np.arange(self.steps) * self.dt
+        self.io = FieldInputs(
+            np.zeros((n, 2)), np.zeros(2), centres(self.obstacles, t),
+            np.array([o.radius for o in self.obstacles], dtype=float), self.field.as_array(),
+            self.field.strategy_code if p["field_enabled"] else -1, self.dt, decoder(self.dt_ns))
+        msg, at = JointCdr(XY_NAMES).template((2, 2, 2))
+        self.msgs = np.stack([msg] * (n + 1))          # the corrections, then the shift
+        self.out = FieldOutputs(FieldState.zeros(n), np.zeros((self.steps, n, 3, 2)),
+                                np.zeros((self.steps, 3, 2)), *template_views(self.msgs),
+                                np.array(at, dtype=np.int64), self.dt_ns)
+        self.robot_filters = self.out.state.robot_filters
+        self.leader_filter = self.out.state.leader_filter
         self.pub_corr = [self.create_publisher(JointState, correction_topic(r), self.qos)
                          for r in self.robots]
         self.pub_shift = self.create_publisher(JointState, LEADER_SHIFT_TOPIC, self.qos)
         self.pub_scene = self.create_publisher(MarkerArray, SCENE_TOPIC, self.qos)
-        self.cdr_xy = JointCdr(XY_NAMES)
         required = obstacle_inputs(self.robots)
-        self.subscribe_inputs(required)
-        self.log_corr = np.zeros((self.steps, n, 3, 2))
-        self.log_shift = np.zeros((self.steps, 3, 2))
-        self.log_obstacles = np.zeros((self.steps, len(self.obstacles), 2))
+        self.input_names = list(required)
+        self.cdr_input = JointCdr(())       # realtime hands on Joints: back to bytes
+        # Compile (or load) the kernels now, not in the first control period.
+        self.read_inputs = compiled(read_inputs, self.io, tuple(
+            self.cdr_input.encode(0, 0, *(np.zeros(m) for m in sizes))
+            for sizes in [(4, 4, 0)] * n + [(2, 2, 2)]))
+        self.advance_field = compiled(advance, self.io, self.out, 0)
+        self.write_period = compiled(write_period, self.out, 0)
+        self.subscribe_inputs(required, raw=True)
         self.marker_every = max(1, int(round(p["marker_period"] / self.dt)))
         self.scene = self._scene()
         self.step_inputs(required, self.advance, first=lambda: self.publish(0))
 
-    def _obstacle_centres(self, k: int) -> np.ndarray:
-        t = k * self.dt
-        return np.array([o.positions(t) for o in self.obstacles], dtype=float).reshape(-1, 2)
-
     def publish(self, k: int) -> None:
         """Publish the shifts of period k (the filters' current state)."""
-        self.log_corr[k], self.log_shift[k] = self.robot_filters, self.leader_filter
-        self.log_obstacles[k] = self._obstacle_centres(k)
-        stamp = stamp_of(k, self.dt_ns)
-        for pub, rows in zip(self.pub_corr, self.robot_filters):
-            pub.publish(self.cdr_xy.encode(*stamp, *rows))
-        self.pub_shift.publish(self.cdr_xy.encode(*stamp, *self.leader_filter))
+        if k == 0:
+            self.write_period(self.out, 0)
+        for pub, msg in zip(self.pub_corr + [self.pub_shift], self.msgs):
+            pub.publish(msg.tobytes())
 
     def advance(self, k: int, msgs: dict) -> None:
         """From period k's states and reference: the shifts of period k+1."""
-        for i, robot in enumerate(self.robots):
-            self.positions[i] = msgs[robot].position[:2]
-        reference = msgs["reference"]
+        if self.params["mode"] == "lockstep":          # the bytes as received
+            data = tuple(msgs[name] for name in self.input_names)
+        else:
+            data = tuple(self.cdr_input.encode(m.sec, m.nanosec, m.position, m.velocity,
+                                               m.effort)
+                         for m in (msgs[name] for name in self.input_names))
+        bad = self.read_inputs(self.io, data)
+        if bad >= 0:
+            raise ValueError(f"input {self.input_names[bad]}: not a JointState of the "
+                             f"expected sizes")
         if k % self.marker_every == 0:
-            self.publish_scene(k, reference.position)
-        if self.enabled and k + 1 < self.steps:
-            field_step(self.field.strategy_code, reference.position, self.positions,
-                       self._obstacle_centres(k), self.radii, self.field_params, self.dt,
-                       self.state)
+            self.publish_scene(k, self.io.reference)
         if k + 1 < self.steps:
+            self.advance_field(self.io, self.out, k)
             self.publish(k + 1)
         else:
-            self.save_log(corrections=self.log_corr, leader_shift=self.log_shift,
-                          obstacles=self.log_obstacles, **self.timing_report())
+            self.save_log(corrections=self.out.log_corr, leader_shift=self.out.log_shift,
+                          obstacles=self.io.centres, **self.timing_report())
             self.finish(self.pub_corr + [self.pub_shift])
 
     def _scene(self) -> MarkerArray:
@@ -151,10 +160,10 @@ class ObstacleNode(IasbrrNode):
     def publish_scene(self, k: int, leader_x: np.ndarray) -> None:
         leader = leader_x + self.leader_filter[0]
         places = []
-        for i, xy in enumerate(self.positions):
+        for i, xy in enumerate(self.io.positions):
             places += [xy, leader + self.offsets[i] + self.robot_filters[i, 0]]
         places.append(leader)
-        for c in self._obstacle_centres(k):
+        for c in self.io.centres[k]:
             places += [c, c]
         sec, nanosec = stamp_of(k, self.dt_ns)
         for m, xy in zip(self.scene.markers, places):

@@ -498,6 +498,14 @@ class Obstacle:
         return out[0] if arr.ndim == 0 else out
 
 
+def centres(obstacles: Sequence[Obstacle], t: np.ndarray) -> np.ndarray:
+    """Return the centres of ``obstacles`` at the times ``t`` (1-D), shape (len(t), k, 2) [m]."""
+    out = np.zeros((len(t), len(obstacles), 2))
+    for j, obstacle in enumerate(obstacles):
+        out[:, j] = obstacle.positions(t)
+    return out
+
+
 def obstacles_from_list(items, where: str = "obstacles") -> tuple[Obstacle, ...]:
     """
     Build obstacles from a list of mappings with the :class:`Obstacle` fields.
