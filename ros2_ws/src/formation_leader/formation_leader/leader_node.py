@@ -38,6 +38,7 @@ from sensor_msgs.msg import JointState
 
 from iasbrr_common.cdr import JointCdr, clock_cdr
 from iasbrr_common.frames import WORLD_FRAME, yaw_quaternion
+from iasbrr_common.kernels import template_views
 from iasbrr_common.params import describe
 from iasbrr_common.ros_io import IasbrrNode, Param, qos_profile, run_node
 from iasbrr_common.topics import (CLOCK_TOPIC, LEADER_POSE_TOPIC, PROGRESS_QOS,
@@ -76,9 +77,14 @@ class LeaderNode(IasbrrNode):
         self.pub_pose = self.create_publisher(PoseStamped, LEADER_POSE_TOPIC,
                                               qos_profile(VIEW_QOS))
         self.viz_every = viz_every(self.params["control_rate"], self.params["viz_rate"])
-        self.cdr_ref = JointCdr(XY_NAMES)
         self.heading = 0.0              # of the pose: along v_d, kept while v_d = 0
-        self.log_ref = np.zeros((self.steps, 3, 2))
+        # The whole run's reference at once, as the in-process run samples it; each period
+        # writes its row into one preallocated message.
+        x, v, a = self.trajectory.sample(np.arange(self.steps) * self.dt)
+        self.log_ref = np.ascontiguousarray(np.stack([x, v, a], axis=1))
+        self.msg_ref, at = JointCdr(XY_NAMES).template((2, 2, 2))
+        self.ref_stamp, items = template_views(self.msg_ref)
+        self.ref_rows = [items[start:start + 2] for start in at]
         self.log_clock_wall = np.full(self.steps, np.nan)   # realtime: wall time of each /clock
         if self.params["mode"] == "realtime":
             self.tick_k = 0
@@ -89,7 +95,7 @@ class LeaderNode(IasbrrNode):
             self.create_timer(self.dt, self.wall_tick, clock=self.wall_clock)
             return
         required = leader_inputs(robots)
-        self.subscribe_inputs(required)
+        self.subscribe_inputs(required, raw=True)       # only their stamps count
         self.reached: deque[int] = deque()      # periods the team reached, not yet released
         self.recorded = -1                      # newest period the recorder holds everywhere
         if self.params["recorder_window"] > 0:
@@ -147,10 +153,13 @@ class LeaderNode(IasbrrNode):
         return count
 
     def publish_reference(self, k: int) -> None:
-        x, v, a = self.trajectory.sample(k * self.dt)
-        self.log_ref[k] = (x, v, a)
-        self.pub_ref.publish(self.cdr_ref.encode(*stamp_of(k, self.dt_ns), x, v, a))
+        row = self.log_ref[k]
+        self.ref_stamp[:] = stamp_of(k, self.dt_ns)
+        for slot, values in zip(self.ref_rows, row):
+            slot[:] = values
+        self.pub_ref.publish(self.msg_ref.tobytes())
         if self.viz_every and k % self.viz_every == 0:
+            x, v = row[0], row[1]
             if math.hypot(v[0], v[1]) > 1e-9:
                 self.heading = math.atan2(v[1], v[0])
             pose = PoseStamped()
@@ -216,8 +225,6 @@ class LeaderNode(IasbrrNode):
         k = max(self.tick_k, int((now - self.started) / self.dt + 1e-9) - MAX_LAG)
         if k // self.listen_every != (self.tick_k - 1) // self.listen_every:
             self.listeners_now()            # twice a second: log lost / rediscovered nodes
-        for skipped in range(self.tick_k, min(k, self.steps)):
-            self.log_ref[skipped] = self.trajectory.sample(skipped * self.dt)
         self.cpu.mark(min(k, self.steps))
         if k < self.steps:
             self.log_clock_wall[k] = now
