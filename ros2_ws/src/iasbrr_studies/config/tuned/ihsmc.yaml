@@ -1,14 +1,14 @@
 gains:
-  k1: 2.67076
-  k2: 0.641587
-  k3: 0.76217
-  k4: 4.44278
-  k5: 9.90344
+  k1: 2.0
+  k2: 0.3467
+  k3: 0.8667
+  k4: 10.5
+  k5: 5.5
 tuning:
   procedure: iasbrr_studies.tuning
   tuned_on: ihsmc
-  rounds: 3
-  budget: 120
+  rounds: 4
+  budget: 160
   seed: 0
   tasks:
   - p2p
@@ -20,6 +20,8 @@ tuning:
   - noise on p2p passes
   - noise on line passes
   - noise on circle passes
-  best_score: 1.0824358151861733
+  - 'gate_09_p2p_chain_v_4: nobody falls'
+  - 'gate_54_p2p_chain_wedge_4: nobody falls'
+  best_score: 1.34112439269649
   shipped_score: 1.34112439269649
-  fell: 101
+  fell: 135

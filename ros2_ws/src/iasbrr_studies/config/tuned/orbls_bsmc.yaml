@@ -9,8 +9,8 @@ bsmc:
 tuning:
   procedure: iasbrr_studies.tuning
   tuned_on: orbls_bsmc
-  rounds: 3
-  budget: 120
+  rounds: 4
+  budget: 160
   seed: 0
   tasks:
   - p2p
@@ -22,6 +22,8 @@ tuning:
   - noise on p2p passes
   - noise on line passes
   - noise on circle passes
+  - 'gate_09_p2p_chain_v_4: nobody falls'
+  - 'gate_54_p2p_chain_wedge_4: nobody falls'
   best_score: .inf
   shipped_score: .inf
-  fell: 120
+  fell: 160

@@ -1,13 +1,13 @@
 gains:
-  k1: 2.78865
-  k2: 0.667095
-  k3: 0.777473
-  k4: 5.15994
+  k1: 1.65216
+  k2: 0.174497
+  k3: 0.287559
+  k4: 149.491
 tuning:
   procedure: iasbrr_studies.tuning
   tuned_on: orfbls_ihsmc_ff
-  rounds: 3
-  budget: 120
+  rounds: 4
+  budget: 160
   seed: 0
   tasks:
   - p2p
@@ -19,6 +19,8 @@ tuning:
   - noise on p2p passes
   - noise on line passes
   - noise on circle passes
-  best_score: -0.25021861294743464
+  - 'gate_09_p2p_chain_v_4: nobody falls'
+  - 'gate_54_p2p_chain_wedge_4: nobody falls'
+  best_score: 0.4828219692684905
   shipped_score: .inf
-  fell: 65
+  fell: 82

@@ -1,13 +1,13 @@
 gains:
-  k1: 1.80046
-  k2: 0.309602
-  k3: 0.546905
-  k4: 8.66082
+  k1: 2.70285
+  k2: 0.405696
+  k3: 0.906603
+  k4: 12.1845
 tuning:
   procedure: iasbrr_studies.tuning
   tuned_on: orfbls_ihsmc_learn
-  rounds: 3
-  budget: 120
+  rounds: 4
+  budget: 160
   seed: 0
   tasks:
   - p2p
@@ -19,6 +19,8 @@ tuning:
   - noise on p2p passes
   - noise on line passes
   - noise on circle passes
-  best_score: 1.4963767522473612
+  - 'gate_09_p2p_chain_v_4: nobody falls'
+  - 'gate_54_p2p_chain_wedge_4: nobody falls'
+  best_score: 1.5398461395346275
   shipped_score: .inf
-  fell: 114
+  fell: 149
