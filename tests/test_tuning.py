@@ -20,7 +20,7 @@ from _infra import ROOT
 
 @pytest.fixture
 def without_drawn_gate(monkeypatch):
-    """The search's mechanics without the drawn gate cases (two 4-robot runs per evaluation);
+    """The search's mechanics without the drawn gate cases (seven 4-7 robot runs per evaluation);
     `test_the_drawn_gate_refuses_gains_that_topple_a_four_robot_chain` tests the cases."""
     monkeypatch.setattr(tuning, "DRAWN_GATE", ())
 
@@ -58,15 +58,15 @@ def test_the_gate_holds_sensor_noise_and_the_large_team():
 
 
 def test_the_drawn_gate_refuses_gains_that_topple_a_four_robot_chain(monkeypatch):
-    """The shipped tuned ihsmc gains pass the tasks and the fixed gate but topple the drawn
-    four-robot p2p chain gate_09; the paper's gains keep it up."""
+    """Gains an earlier gate let through (they pass the tasks and the fixed gate) topple the
+    drawn four-robot p2p chain gate_09; the paper's gains keep it up."""
     monkeypatch.setattr(tuning, "GATE", ())
-    names = [case.name for case in tuning.DRAWN_GATE]
-    assert names[0].startswith("gate_09_p2p_chain")
-    section = controller_overrides("ihsmc", "tuned")
-    tuned = {n: section["gains"][n] for n in tuned_space("ihsmc")[1]}
-    refused = objective("ihsmc", tuned, tasks=("p2p",))
-    assert refused.score == math.inf and refused.note.startswith(f"{names[0]}: fell at ")
+    monkeypatch.setattr(tuning, "DRAWN_GATE", tuning.DRAWN_GATE[:1])
+    name = tuning.DRAWN_GATE[0].name
+    assert name.startswith("gate_09_p2p_chain")
+    toppling = {"k1": 2.67076, "k2": 0.641587, "k3": 0.76217, "k4": 4.44278, "k5": 9.90344}
+    refused = objective("ihsmc", toppling, tasks=("p2p",))
+    assert refused.score == math.inf and refused.note.startswith(f"{name}: fell at ")
     paper = objective("ihsmc", {}, tasks=("p2p",))
     assert math.isfinite(paper.score), paper.note
 

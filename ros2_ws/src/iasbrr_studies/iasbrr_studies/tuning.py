@@ -32,10 +32,10 @@ stay the controller's):
   noise on every task (`cases.NOISE`: without it, gains that live on noise-free differences of
   neighbour velocities); and nobody may fall on the generated cases `DRAWN_GATE`, drawn by the
   held-out generator (`heldout.draw_case`) from its gate seed ``heldout.GATE_SEED``, never the
-  held-out family's: p2p on four-robot chains from mild starts, with drawn plants (without
-  them, tuned gains kept the 3-robot tasks and the 12-robot binary tree but toppled such
-  chains that the shipped gains keep up; docs/studies.md, "The tuning gate and the held-out
-  family");
+  held-out family's: the three tasks on chains and trees of 4-7 robots with drawn
+  plants and starts (without them, tuned gains kept the 3-robot tasks and the 12-robot binary
+  tree but toppled such teams that the shipped gains keep up; docs/studies.md, "The tuning
+  gate and the held-out family");
 * search: evaluation 0 is the shipped gains; evaluation i > 0 draws every gain log-normally
   around the best set so far with a spread that shrinks geometrically from a factor
   ``SPREAD_START`` to ``SPREAD_END`` over the budget (a (1+1) evolution strategy in log-space);
@@ -76,8 +76,9 @@ __all__ = ["DEFAULT_BUDGET", "GATE", "DRAWN_GATE", "Evaluation", "objective", "t
 
 DEFAULT_BUDGET = 40
 GATE = (("team_12", "p2p"), ("noise", "p2p"), ("noise", "line"), ("noise", "circle"))
-# gate_09_p2p_chain_v_4 and gate_54_p2p_chain_wedge_4 (start severity 0.05 and 0.24)
-DRAWN_GATE = tuple(draw_case(GATE_SEED, k) for k in (9, 54))
+# the gate seed's draws (of the first 90) on which a tuned file fell where its shipped gains
+# stay up: p2p, line and circle on chains and trees of 4-7 robots (docs/studies.md)
+DRAWN_GATE = tuple(draw_case(GATE_SEED, k) for k in (9, 30, 38, 39, 41, 46, 54))
 SPREAD_START = 3.0
 SPREAD_END = 1.1
 MAX_REDRAWS = 100

@@ -9,8 +9,8 @@ bsmc:
 tuning:
   procedure: iasbrr_studies.tuning
   tuned_on: bsmc
-  rounds: 4
-  budget: 160
+  rounds: 5
+  budget: 200
   seed: 0
   tasks:
   - p2p
@@ -23,7 +23,12 @@ tuning:
   - noise on line passes
   - noise on circle passes
   - 'gate_09_p2p_chain_v_4: nobody falls'
+  - 'gate_30_p2p_tree_offsets_6: nobody falls'
+  - 'gate_38_circle_chain_line_4: nobody falls'
+  - 'gate_39_p2p_tree_line_4: nobody falls'
+  - 'gate_41_circle_tree_line_7: nobody falls'
+  - 'gate_46_line_chain_v_4: nobody falls'
   - 'gate_54_p2p_chain_wedge_4: nobody falls'
   best_score: .inf
   shipped_score: .inf
-  fell: 160
+  fell: 200

@@ -1,16 +1,16 @@
 bsmc:
-  c1: 0.846952
-  c2: 1.0906
-  c3: 20.5144
-  k4: 7.53627
-  k5: 5.52384
-  tilt_max: 0.109528
-  filter_omega: 9.72151
+  c1: 0.980779
+  c2: 1.03089
+  c3: 25.5764
+  k4: 5.65215
+  k5: 5.31329
+  tilt_max: 0.1234
+  filter_omega: 9.56562
 tuning:
   procedure: iasbrr_studies.tuning
   tuned_on: bsmc_lean
-  rounds: 4
-  budget: 160
+  rounds: 5
+  budget: 200
   seed: 0
   tasks:
   - p2p
@@ -23,7 +23,12 @@ tuning:
   - noise on line passes
   - noise on circle passes
   - 'gate_09_p2p_chain_v_4: nobody falls'
+  - 'gate_30_p2p_tree_offsets_6: nobody falls'
+  - 'gate_38_circle_chain_line_4: nobody falls'
+  - 'gate_39_p2p_tree_line_4: nobody falls'
+  - 'gate_41_circle_tree_line_7: nobody falls'
+  - 'gate_46_line_chain_v_4: nobody falls'
   - 'gate_54_p2p_chain_wedge_4: nobody falls'
-  best_score: -0.42577821388751796
+  best_score: -0.4278963598813192
   shipped_score: -0.2855646063773869
-  fell: 91
+  fell: 115

@@ -1,13 +1,13 @@
 gains:
-  k1: 1.65216
-  k2: 0.174497
-  k3: 0.287559
-  k4: 149.491
+  k1: 1.826
+  k2: 0.39987
+  k3: 0.607292
+  k4: 390.595
 tuning:
   procedure: iasbrr_studies.tuning
   tuned_on: orfbls_ihsmc_ff
-  rounds: 4
-  budget: 160
+  rounds: 5
+  budget: 200
   seed: 0
   tasks:
   - p2p
@@ -20,7 +20,12 @@ tuning:
   - noise on line passes
   - noise on circle passes
   - 'gate_09_p2p_chain_v_4: nobody falls'
+  - 'gate_30_p2p_tree_offsets_6: nobody falls'
+  - 'gate_38_circle_chain_line_4: nobody falls'
+  - 'gate_39_p2p_tree_line_4: nobody falls'
+  - 'gate_41_circle_tree_line_7: nobody falls'
+  - 'gate_46_line_chain_v_4: nobody falls'
   - 'gate_54_p2p_chain_wedge_4: nobody falls'
-  best_score: 0.4828219692684905
+  best_score: -0.0697082777803135
   shipped_score: .inf
-  fell: 82
+  fell: 104

@@ -1,13 +1,13 @@
 gains:
-  k1: 2.70285
-  k2: 0.405696
-  k3: 0.906603
-  k4: 12.1845
+  k1: 2.90327
+  k2: 0.416335
+  k3: 0.859462
+  k4: 17.8857
 tuning:
   procedure: iasbrr_studies.tuning
   tuned_on: orfbls_ihsmc_learn
-  rounds: 4
-  budget: 160
+  rounds: 5
+  budget: 200
   seed: 0
   tasks:
   - p2p
@@ -20,7 +20,12 @@ tuning:
   - noise on line passes
   - noise on circle passes
   - 'gate_09_p2p_chain_v_4: nobody falls'
+  - 'gate_30_p2p_tree_offsets_6: nobody falls'
+  - 'gate_38_circle_chain_line_4: nobody falls'
+  - 'gate_39_p2p_tree_line_4: nobody falls'
+  - 'gate_41_circle_tree_line_7: nobody falls'
+  - 'gate_46_line_chain_v_4: nobody falls'
   - 'gate_54_p2p_chain_wedge_4: nobody falls'
-  best_score: 1.5398461395346275
+  best_score: 1.6051834590702239
   shipped_score: .inf
-  fell: 149
+  fell: 185
