@@ -46,7 +46,7 @@ from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
-from .cdr import Joint, JointReader, stamp_of_cdr
+from .cdr import Joint, JointCdr, JointReader, stamp_of_cdr
 from .faults import LinkFaults
 from .holdover import Rejoin, TickClock, held_inputs
 from .live_missed import SUFFIX as MISSED_SUFFIX
@@ -365,6 +365,20 @@ class IasbrrNode(Node):
                     msg = read(data)
                     self.input_callback(name, msg.sec, msg.nanosec, msg)
             self.create_subscription(JointState, topic, take, self.qos, raw=True)
+        self._input_cdr = JointCdr(())
+
+    def raw_inputs(self, msgs: dict, names) -> tuple[bytes, ...]:
+        """
+        Return the bytes of a period's inputs ``names`` (`subscribe_inputs` with ``raw``).
+
+        In lockstep they are the bytes as received; in realtime the held or blended `Joint`s
+        are encoded again, so that one compiled decoder serves both modes.
+        """
+        if self.params["mode"] == "lockstep":
+            return tuple(msgs[name] for name in names)
+        encode = self._input_cdr.encode
+        return tuple(encode(m.sec, m.nanosec, m.position, m.velocity, m.effort)
+                     for m in (msgs[name] for name in names))
 
     def input_callback(self, name: str, sec: int, nanosec: int, msg) -> None:
         """Take input ``name`` stamped ``(sec, nanosec)``: a `Joint`, or its bytes (``raw``)."""

@@ -134,11 +134,9 @@ class ControllerNode(IasbrrNode):
         robot = p["robot"]
         required = controller_inputs(robot, self.nb_names, pinned=self.pin > 0)
         self.input_names = list(required)
-        # Realtime hands on Joints: they go back to bytes for the same kernel.
-        self.cdr_input = JointCdr(())
         # Compile (or load) the kernels now, not in the first control period.
         self.read_inputs = compiled(read_inputs, self.io, tuple(
-            self.cdr_input.encode(0, 0, *(np.zeros(n) for n in _sizes(name)))
+            JointCdr(()).encode(0, 0, *(np.zeros(n) for n in _sizes(name)))
             for name in self.input_names))
         self.write_outputs = compiled(write_outputs, self.law, self.est, self.io, self.out, 0)
         self.subscribe_inputs(required, raw=True)
@@ -150,13 +148,7 @@ class ControllerNode(IasbrrNode):
         self.step_inputs(required, self.compute)
 
     def compute(self, k: int, msgs: dict) -> None:
-        if self.params["mode"] == "lockstep":          # the bytes as received
-            data = tuple(msgs[name] for name in self.input_names)
-        else:
-            data = tuple(self.cdr_input.encode(m.sec, m.nanosec, m.position, m.velocity,
-                                               m.effort)
-                         for m in (msgs[name] for name in self.input_names))
-        bad = self.read_inputs(self.io, data)
+        bad = self.read_inputs(self.io, self.raw_inputs(msgs, self.input_names))
         if bad >= 0:
             raise ValueError(f"input {self.input_names[bad]}: not a JointState of the "
                              f"expected sizes")

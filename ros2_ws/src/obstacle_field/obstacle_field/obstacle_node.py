@@ -82,10 +82,9 @@ class ObstacleNode(IasbrrNode):
         self.pub_scene = self.create_publisher(MarkerArray, SCENE_TOPIC, self.qos)
         required = obstacle_inputs(self.robots)
         self.input_names = list(required)
-        self.cdr_input = JointCdr(())       # realtime hands on Joints: back to bytes
         # Compile (or load) the kernels now, not in the first control period.
         self.read_inputs = compiled(read_inputs, self.io, tuple(
-            self.cdr_input.encode(0, 0, *(np.zeros(m) for m in sizes))
+            JointCdr(()).encode(0, 0, *(np.zeros(m) for m in sizes))
             for sizes in [(4, 4, 0)] * n + [(2, 2, 2)]))
         self.advance_field = compiled(advance, self.io, self.out, 0)
         self.write_period = compiled(write_period, self.out, 0)
@@ -103,13 +102,7 @@ class ObstacleNode(IasbrrNode):
 
     def advance(self, k: int, msgs: dict) -> None:
         """From period k's states and reference: the shifts of period k+1."""
-        if self.params["mode"] == "lockstep":          # the bytes as received
-            data = tuple(msgs[name] for name in self.input_names)
-        else:
-            data = tuple(self.cdr_input.encode(m.sec, m.nanosec, m.position, m.velocity,
-                                               m.effort)
-                         for m in (msgs[name] for name in self.input_names))
-        bad = self.read_inputs(self.io, data)
+        bad = self.read_inputs(self.io, self.raw_inputs(msgs, self.input_names))
         if bad >= 0:
             raise ValueError(f"input {self.input_names[bad]}: not a JointState of the "
                              f"expected sizes")
