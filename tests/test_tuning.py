@@ -10,6 +10,7 @@ import yaml
 from iasbrr_bringup.scenario import load_scenario
 from iasbrr_sim.model import planar_bg
 from iasbrr_studies import tuning
+from iasbrr_studies.engine import Engine
 from iasbrr_studies.cases import TUNABLE, controller_overrides, load_tuned, tuned_space
 from iasbrr_studies.tuning import (GATE, gate_names, load_record, objective, pooled_starts,
                                    regated, save_tuned, tune)
@@ -20,8 +21,9 @@ from _infra import ROOT
 
 @pytest.fixture
 def without_drawn_gate(monkeypatch):
-    """The search's mechanics without the drawn gate cases (seven 4-7 robot runs per evaluation);
-    `test_the_drawn_gate_refuses_gains_that_topple_a_four_robot_chain` tests the cases."""
+    """The search's mechanics without the drawn gate cases (up to 36 runs of 4-12 robots per
+    evaluation); `test_the_drawn_gate_refuses_gains_that_topple_a_team_the_shipped_gains_keep_up`
+    tests the cases."""
     monkeypatch.setattr(tuning, "DRAWN_GATE", ())
 
 
@@ -57,16 +59,20 @@ def test_the_gate_holds_sensor_noise_and_the_large_team():
     assert refused.note.startswith("noise on p2p: final formation error")
 
 
-def test_the_drawn_gate_refuses_gains_that_topple_a_four_robot_chain(monkeypatch):
+def test_the_drawn_gate_refuses_gains_that_topple_a_team_the_shipped_gains_keep_up(
+        monkeypatch):
     """Gains an earlier gate let through (they pass the tasks and the fixed gate) topple the
-    drawn four-robot p2p chain gate_09; the paper's gains keep it up."""
+    drawn four-robot p2p chain gate_09, which the paper's gains keep up; the paper's gains
+    topple the six-robot tree gate_30, so that case asks nothing of ihsmc."""
     monkeypatch.setattr(tuning, "GATE", ())
-    monkeypatch.setattr(tuning, "DRAWN_GATE", tuning.DRAWN_GATE[:1])
-    name = tuning.DRAWN_GATE[0].name
-    assert name.startswith("gate_09_p2p_chain")
+    chain, tree = (case for case in tuning.DRAWN_GATE if case.name.startswith(("gate_09_",
+                                                                               "gate_30_")))
+    monkeypatch.setattr(tuning, "DRAWN_GATE", (chain, tree))
+    assert chain.name.startswith("gate_09_p2p_chain") and tree.name.startswith("gate_30_p2p_tree")
+    assert tuning.shipped_survivors("ihsmc", Engine()) == (chain,)
     toppling = {"k1": 2.67076, "k2": 0.641587, "k3": 0.76217, "k4": 4.44278, "k5": 9.90344}
     refused = objective("ihsmc", toppling, tasks=("p2p",))
-    assert refused.score == math.inf and refused.note.startswith(f"{name}: fell at ")
+    assert refused.score == math.inf and refused.note.startswith(f"{chain.name}: fell at ")
     paper = objective("ihsmc", {}, tasks=("p2p",))
     assert math.isfinite(paper.score), paper.note
 

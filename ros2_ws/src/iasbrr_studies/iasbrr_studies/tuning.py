@@ -30,12 +30,13 @@ stay the controller's):
   `robustness.FORMATION_THRESHOLD_M`), else ``inf``: the 12-robot team on p2p (without it the
   search found gains that win the 3-robot tasks and topple deeper trees within 2 s) and sensor
   noise on every task (`cases.NOISE`: without it, gains that live on noise-free differences of
-  neighbour velocities); and nobody may fall on the generated cases `DRAWN_GATE`, drawn by the
-  held-out generator (`heldout.draw_case`) from its gate seed ``heldout.GATE_SEED``, never the
-  held-out family's: the three tasks on chains and trees of 4-7 robots with drawn
-  plants and starts (without them, tuned gains kept the 3-robot tasks and the 12-robot binary
-  tree but toppled such teams that the shipped gains keep up; docs/studies.md, "The tuning
-  gate and the held-out family");
+  neighbour velocities); and on the generated cases `DRAWN_GATE`, drawn by the held-out
+  generator (`heldout.draw_case`) from its gate seed ``heldout.GATE_SEED``, never the held-out
+  family's, nobody may fall where the same controller with the case's shipped gains keeps
+  every robot up (`shipped_survivors`): tuned gains no worse than the shipped ones on teams of
+  every kind (without it, tuned gains kept the 3-robot tasks and the 12-robot binary tree but
+  toppled chains, trees and rings that the shipped gains keep up; docs/studies.md, "The
+  tuning gate and the held-out family");
 * search: evaluation 0 is the shipped gains; evaluation i > 0 draws every gain log-normally
   around the best set so far with a spread that shrinks geometrically from a factor
   ``SPREAD_START`` to ``SPREAD_END`` over the budget (a (1+1) evolution strategy in log-space);
@@ -70,15 +71,16 @@ from .engine import Engine
 from .heldout import GATE_SEED, case_scenario, draw_case
 from .robustness import passes, report_of
 
-__all__ = ["DEFAULT_BUDGET", "GATE", "DRAWN_GATE", "Evaluation", "objective", "tune",
-           "gate_names", "regated", "load_record", "save_tuned", "pooled_starts",
-           "records_markdown"]
+__all__ = ["DEFAULT_BUDGET", "GATE", "DRAWN_DRAWS", "DRAWN_GATE", "Evaluation", "objective",
+           "tune", "shipped_survivors", "gate_names", "regated", "load_record", "save_tuned",
+           "pooled_starts", "records_markdown"]
 
 DEFAULT_BUDGET = 40
 GATE = (("team_12", "p2p"), ("noise", "p2p"), ("noise", "line"), ("noise", "circle"))
-# the gate seed's draws (of the first 90) on which a tuned file fell where its shipped gains
-# stay up: p2p, line and circle on chains and trees of 4-7 robots (docs/studies.md)
-DRAWN_GATE = tuple(draw_case(GATE_SEED, k) for k in (9, 30, 38, 39, 41, 46, 54))
+# the gate seed's first 30 draws and the later ones on which earlier tuned files fell where
+# their shipped gains stay up (docs/studies.md, "The tuning gate and the held-out family")
+DRAWN_DRAWS = (*range(30), 30, 38, 39, 41, 46, 54)
+DRAWN_GATE = tuple(draw_case(GATE_SEED, k) for k in DRAWN_DRAWS)
 SPREAD_START = 3.0
 SPREAD_END = 1.1
 MAX_REDRAWS = 100
@@ -92,10 +94,34 @@ class Evaluation:
     note: str = ""
 
 
+def _drawn_description() -> str:
+    return (f"{len(DRAWN_GATE)} drawn cases (heldout.draw_case seed {GATE_SEED}, draws "
+            f"{', '.join(map(str, DRAWN_DRAWS))}): nobody falls where the shipped gains stay up")
+
+
 def gate_names() -> list[str]:
     """Return today's gate as the tuned files record it (``tuning.gate``)."""
     return ([f"{case} on {task} passes" for case, task in GATE]
-            + [f"{drawn.name}: nobody falls" for drawn in DRAWN_GATE])
+            + ([_drawn_description()] if DRAWN_GATE else []))
+
+
+_SURVIVORS: dict[tuple[str, tuple[str, ...]], tuple] = {}
+
+
+def shipped_survivors(controller: str, engine: Engine) -> tuple:
+    """
+    Return the cases of `DRAWN_GATE` that ``controller`` with the case's shipped gains keeps up.
+
+    They are the drawn cases its tuned gains are held to; each controller's runs happen once
+    per process.
+    """
+    key = (controller, tuple(case.name for case in DRAWN_GATE))
+    if key not in _SURVIVORS:
+        datas = [case_scenario(case, controller, "shipped").data for case in DRAWN_GATE]
+        reports = engine.map(report_of, datas)
+        _SURVIVORS[key] = tuple(case for case, report in zip(DRAWN_GATE, reports)
+                                if not report["fell"])
+    return _SURVIVORS[key]
 
 
 def regated(record: dict | None) -> bool:
@@ -155,9 +181,10 @@ def objective(controller: str, gains: dict[str, float], tasks=TASKS,
         verdict = passes(report)
         if verdict:
             return Evaluation(dict(gains), math.inf, metrics, f"{case} on {task}: {verdict}")
+    held = shipped_survivors(controller, engine)
     drawn = [case_scenario(case, controller, "shipped",
-                           {"controller": {section: dict(gains)}}).data for case in DRAWN_GATE]
-    for case, report in zip(DRAWN_GATE, _reports(engine, drawn)):
+                           {"controller": {section: dict(gains)}}).data for case in held]
+    for case, report in zip(held, _reports(engine, drawn)):
         if report["fell"]:
             return Evaluation(dict(gains), math.inf, metrics,
                               f"{case.name}: fell at {report['sim_time_s']:.2f} s")
@@ -326,6 +353,6 @@ def records_markdown(folder: Path, names) -> str:
                      f"{gains} |")
     lines += ["", "Score: the tuning objective, mean log(ISE, IAE, ITAE, ITSE) over "
               f"{', '.join(TASKS)} (lower is better; inf: the gains fail a task or the gate: "
-              + "; ".join([f"{c} on {t}" for c, t in GATE] + [d.name for d in DRAWN_GATE])
+              + "; ".join([f"{c} on {t}" for c, t in GATE] + [_drawn_description()])
               + ")."]
     return "\n".join(lines) + "\n"

@@ -1,14 +1,14 @@
 gains:
-  k1: 3.21763
-  k2: 0.500315
-  k3: 0.628144
-  k4: 14.8725
-  k5: 8.85253
+  k1: 1.92317
+  k2: 0.384416
+  k3: 0.598977
+  k4: 23.8131
+  k5: 0.909788
 tuning:
   procedure: iasbrr_studies.tuning
   tuned_on: orfbls_ihsmc_ff_k5
-  rounds: 5
-  budget: 200
+  rounds: 6
+  budget: 240
   seed: 0
   tasks:
   - p2p
@@ -20,13 +20,9 @@ tuning:
   - noise on p2p passes
   - noise on line passes
   - noise on circle passes
-  - 'gate_09_p2p_chain_v_4: nobody falls'
-  - 'gate_30_p2p_tree_offsets_6: nobody falls'
-  - 'gate_38_circle_chain_line_4: nobody falls'
-  - 'gate_39_p2p_tree_line_4: nobody falls'
-  - 'gate_41_circle_tree_line_7: nobody falls'
-  - 'gate_46_line_chain_v_4: nobody falls'
-  - 'gate_54_p2p_chain_wedge_4: nobody falls'
-  best_score: -0.021472185588674992
+  - '36 drawn cases (heldout.draw_case seed 9311, draws 0, 1, 2, 3, 4, 5, 6, 7, 8,
+    9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 23, 24, 25, 26, 27, 28,
+    29, 30, 38, 39, 41, 46, 54): nobody falls where the shipped gains stay up'
+  best_score: -0.027745623661264707
   shipped_score: 0.3560699130056176
-  fell: 118
+  fell: 137
