@@ -51,5 +51,4 @@ _.category  # mujoco.MjvGeom: a trail segment is decoration (iasbrr_studies.vide
 _.pix_fmt  # av.VideoStream: the encoder's pixel format (iasbrr_studies.video)
 
 # Numba registers these by decorator and calls them while compiling.
-_planar_team_step  # iasbrr_sim.backend: plant.team_step of a PlanarTeam (numba overload)
-_mujoco_team_step  # iasbrr_sim.mujoco_plant: plant.team_step of a MujocoTeam (numba overload)
+_team_step_of  # iasbrr_sim.plant.register_team_step: plant.team_step of a backend's bundle

@@ -35,7 +35,7 @@ The same period in compiled code (the in-process run's loop) is::
     plant.team_step(backend.team, u, tau_ext, residual)
 
 ``team`` is the backend's bundle (a NamedTuple whose ``state`` is ``backend.state``); each
-backend registers `plant.team_step` for its bundle with `numba.extending.overload`.
+backend registers its bundle's step with `plant.register_team_step`.
 """
 
 from __future__ import annotations
@@ -44,10 +44,9 @@ from typing import NamedTuple
 
 import numba
 import numpy as np
-from numba.extending import overload
 
 from .model import N_STATE
-from .plant import PlantSpec, Rk4Work, team_model_residual, team_rk4, team_step
+from .plant import PlantSpec, Rk4Work, register_team_step, team_model_residual, team_rk4
 
 __all__ = ["PLANT_MODELS", "PlanarTeam", "PlanarBackend", "make_backend"]
 
@@ -73,14 +72,7 @@ def _planar_step(team, u, tau_ext, residual):
     team_rk4(team.params, team.gyro, team.state, u, tau_ext, team.dt, team.substeps, team.work)
 
 
-@overload(team_step)
-def _planar_team_step(team, u, tau_ext, residual):
-    # `plant.team_step` of a `PlanarTeam`
-    if getattr(team, "instance_class", None) is PlanarTeam:
-        def step(team, u, tau_ext, residual):
-            _planar_step(team, u, tau_ext, residual)
-        return step
-    return None
+register_team_step(PlanarTeam, _planar_step)
 
 
 class PlanarBackend:

@@ -56,7 +56,7 @@ import mujoco
 import numba
 import numpy as np
 from numba.core import cgutils, types
-from numba.extending import intrinsic, overload
+from numba.extending import intrinsic
 
 from iasbrr_common.console import InputError
 
@@ -65,7 +65,7 @@ from .model import (N_STATE, PLANE_X, PLANE_Y, STATE_OMEGA, STATE_THETA, STATE_V
 from .omniwheel import Omniwheels
 from .orientation import (quat_from_tilts, tilt_accels, tilt_rates, tilts_from_quat,
                           yaw_from_quat)
-from .plant import PlantSpec, team_step
+from .plant import PlantSpec, register_team_step
 
 __all__ = ["FLOOR_FRICTION", "TORSIONAL_FRICTION", "FLYWHEEL_SHARE", "YAW_HOLD_RATE",
            "ModelError", "robot_mjcf", "compile_robot", "MujocoBackend", "set_planar_state",
@@ -405,14 +405,7 @@ def _team_step(team, u, tau_ext, residual):
         _planar_state(qpos, qvel, state[i])
 
 
-@overload(team_step)
-def _mujoco_team_step(team, u, tau_ext, residual):
-    # `plant.team_step` of a `MujocoTeam`
-    if getattr(team, "instance_class", None) is MujocoTeam:
-        def step(team, u, tau_ext, residual):
-            _team_step(team, u, tau_ext, residual)
-        return step
-    return None
+register_team_step(MujocoTeam, _team_step)
 
 
 @numba.njit(cache=True)

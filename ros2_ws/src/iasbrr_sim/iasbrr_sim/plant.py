@@ -38,6 +38,7 @@ from typing import NamedTuple
 
 import numba
 import numpy as np
+from numba.extending import overload
 
 from iasbrr_common.params import setting
 
@@ -47,8 +48,8 @@ from .model import (N_STATE, PLANE_X, STATE_OMEGA, STATE_THETA, STATE_V, RobotPa
 __all__ = ["Friction", "Disturbance", "Uncertainty", "UNCERTAINTY_JSON", "TeamPlant", "PlantSpec",
            "Rk4Work",
            "true_params", "disturbance_array", "disturbance_torques", "team_derivative",
-           "team_rk4", "team_model_residual", "team_step", "lumped", "noise_generator",
-           "measurement_noise", "PlantWorkspace"]
+           "team_rk4", "team_model_residual", "team_step", "register_team_step", "lumped",
+           "noise_generator", "measurement_noise", "PlantWorkspace"]
 
 TARGET_BALL = 0
 TARGET_BODY = 1
@@ -125,10 +126,21 @@ def team_step(team, u, tau_ext, residual):
     """
     Integrate one control period of a backend's ``team`` in compiled code (`iasbrr_sim.backend`).
 
-    Each backend registers its bundle's implementation with `numba.extending.overload`; from
+    Each backend registers its bundle's implementation with `register_team_step`; from
     Python, call the backend's ``step``.
     """
     raise TypeError("team_step is for compiled code: call the backend's step")
+
+
+def register_team_step(bundle: type, step) -> None:
+    """Make `team_step` of a ``bundle`` (a backend's NamedTuple class) call compiled ``step``."""
+    @overload(team_step)
+    def _team_step_of(team, u, tau_ext, residual):
+        if getattr(team, "instance_class", None) is bundle:
+            def call(team, u, tau_ext, residual):
+                step(team, u, tau_ext, residual)
+            return call
+        return None
 
 
 class Rk4Work(NamedTuple):
