@@ -353,6 +353,6 @@ def records_markdown(folder: Path, names) -> str:
                      f"{gains} |")
     lines += ["", "Score: the tuning objective, mean log(ISE, IAE, ITAE, ITSE) over "
               f"{', '.join(TASKS)} (lower is better; inf: the gains fail a task or the gate: "
-              + "; ".join([f"{c} on {t}" for c, t in GATE] + [_drawn_description()])
+              + "; ".join(gate_names())
               + ")."]
     return "\n".join(lines) + "\n"
