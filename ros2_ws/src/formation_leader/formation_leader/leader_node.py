@@ -43,7 +43,7 @@ from iasbrr_common.params import describe
 from iasbrr_common.ros_io import IasbrrNode, Param, qos_profile, run_node
 from iasbrr_common.topics import (CLOCK_TOPIC, LEADER_POSE_TOPIC, PROGRESS_QOS,
                                   PROGRESS_TOPIC, REALTIME_CLOCK_QOS, REFERENCE_TOPIC, VIEW_QOS,
-                                  XY_NAMES, stamp_of, step_of, viz_every)
+                                  XY_NAMES, XY_SIZES, stamp_of, step_of, viz_every)
 from iasbrr_common.wiring import leader_inputs
 
 from .trajectory import TRAJECTORY_TYPES, trajectory_from_dict
@@ -82,7 +82,7 @@ class LeaderNode(IasbrrNode):
         # writes its row into one preallocated message.
         x, v, a = self.trajectory.sample(np.arange(self.steps) * self.dt)
         self.log_ref = np.ascontiguousarray(np.stack([x, v, a], axis=1))
-        self.msg_ref, at = JointCdr(XY_NAMES).template((2, 2, 2))
+        self.msg_ref, at = JointCdr(XY_NAMES).template(XY_SIZES)
         self.ref_stamp, items = template_views(self.msg_ref)
         self.ref_rows = [items[start:start + 2] for start in at]
         self.log_clock_wall = np.full(self.steps, np.nan)   # realtime: wall time of each /clock

@@ -372,12 +372,14 @@ class IasbrrNode(Node):
         Return the bytes of a period's inputs ``names`` (`subscribe_inputs` with ``raw``).
 
         In lockstep they are the bytes as received; in realtime the held or blended `Joint`s
-        are encoded again, so that one compiled decoder serves both modes.
+        are encoded again, so that one compiled decoder serves both modes, and an input not
+        received yet (None) is empty bytes.
         """
         if self.params["mode"] == "lockstep":
             return tuple(msgs[name] for name in names)
         encode = self._input_cdr.encode
-        return tuple(encode(m.sec, m.nanosec, m.position, m.velocity, m.effort)
+        return tuple(b"" if m is None else encode(m.sec, m.nanosec, m.position, m.velocity,
+                                                  m.effort)
                      for m in (msgs[name] for name in names))
 
     def input_callback(self, name: str, sec: int, nanosec: int, msg) -> None:

@@ -53,7 +53,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-__all__ = ["STATE_NAMES", "CMD_NAMES", "UNCERTAINTY_NAMES", "uncertainty_topic", "XY_NAMES",
+__all__ = ["STATE_NAMES", "STATE_SIZES", "STATE_READ_SIZES", "XY_SIZES", "CMD_NAMES",
+           "UNCERTAINTY_NAMES", "uncertainty_topic", "XY_NAMES",
            "LEADER", "diag_names", "state_topic",
            "ground_truth_topic", "cmd_topic", "diag_topic", "correction_topic",
            "REFERENCE_TOPIC", "LEADER_SHIFT_TOPIC", "CLOCK_TOPIC", "SCENE_TOPIC", "QosSpec",
@@ -66,6 +67,9 @@ STATE_NAMES = ("x", "y", "tilt_x", "tilt_y")
 CMD_NAMES = ("u_x", "u_y", "motor_1", "motor_2", "motor_3")
 XY_NAMES = ("x", "y")
 UNCERTAINTY_NAMES = ("x.xi", "y.xi", "x.d_theta", "y.d_theta", "x.d_x", "y.d_x")
+STATE_SIZES = (4, 4, 0)         # lengths of a state message's position, velocity, effort
+STATE_READ_SIZES = (4, 4, -1)   # what a state's reader asks (`kernels.decode`: -1, any effort)
+XY_SIZES = (2, 2, 2)            # of a reference, shift or field correction
 LEADER = "leader"
 
 REFERENCE_TOPIC = "/leader/reference"

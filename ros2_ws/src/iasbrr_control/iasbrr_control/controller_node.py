@@ -42,7 +42,8 @@ from iasbrr_common.cdr import Joint, JointCdr
 from iasbrr_common.kernels import compiled, decoder, template_views
 from iasbrr_common.params import build
 from iasbrr_common.ros_io import IasbrrNode, Param, dataclass_params, run_node
-from iasbrr_common.topics import CMD_NAMES, cmd_topic, diag_names, diag_topic, step_of
+from iasbrr_common.topics import (CMD_NAMES, STATE_SIZES, XY_SIZES, cmd_topic, diag_names,
+                                  diag_topic, step_of)
 from iasbrr_common.wiring import controller_inputs
 from iasbrr_common.validate import at_most, non_negative
 from iasbrr_sim.model import preset
@@ -120,9 +121,9 @@ class ControllerNode(IasbrrNode):
                              self.dt, decoder(self.dt_ns))
         self.own, self.own_offset = self.io.own, self.io.own_offset
         self.diag_labels = diag_names(DIAG_NAMES)
-        self.cdr_cmd, self.cdr_diag = JointCdr(CMD_NAMES), JointCdr(self.diag_labels)
-        self.msg_cmd, cmd_at = self.cdr_cmd.template((0, 0, len(CMD_NAMES)))
-        self.msg_diag, diag_at = self.cdr_diag.template((len(self.diag_labels), 0, 0))
+        self.msg_cmd, cmd_at = JointCdr(CMD_NAMES).template((0, 0, len(CMD_NAMES)))
+        self.msg_diag, diag_at = JointCdr(self.diag_labels).template(
+            (len(self.diag_labels), 0, 0))
         self.v_slot = diag_at[0] + 2 * N_DIAG           # V, after the diagnostics
         self.out = NodeOutputs(
             Command(np.zeros(2), np.zeros(3), np.zeros((2, N_DIAG))),
@@ -226,7 +227,7 @@ def _rows(msg: Joint) -> np.ndarray:
 
 def _sizes(name: str) -> tuple[int, int, int]:
     """Return the vector lengths of input ``name``: a state, or an xy value with its rates."""
-    return (4, 4, 0) if name.startswith("state") else (2, 2, 2)
+    return STATE_SIZES if name.startswith("state") else XY_SIZES
 
 
 def main(args=None) -> None:

@@ -33,6 +33,7 @@ import numba
 import numpy as np
 
 from iasbrr_common.kernels import Decoder, decode, write_stamp
+from iasbrr_common.topics import STATE_READ_SIZES, XY_SIZES
 from iasbrr_sim.model import STATE_OMEGA, STATE_THETA, STATE_V, STATE_X
 
 from .bundles import Command, Neighbourhood
@@ -101,7 +102,7 @@ def read_inputs(io, msgs):
     Returns the index of the first malformed message, or -1. An in-neighbour's acceleration
     estimate moves on when its state is of a new period (a repeated one, realtime, keeps it).
     """
-    state, xy = (4, 4, -1), (2, 2, 2)
+    state, xy = STATE_READ_SIZES, XY_SIZES
     if decode(msgs[0], io.decoder, state) < 0:
         return 0
     _state(io.decoder.vectors, io.own)

@@ -44,9 +44,9 @@ from iasbrr_common.params import build, from_json
 from iasbrr_common.frames import WORLD_FRAME, base_frame, body_frame, body_quaternion
 from iasbrr_common.ros_io import IasbrrNode, Param, dataclass_params, qos_profile, run_node
 from iasbrr_common.ros_tf import TFMessage, tf_cdr
-from iasbrr_common.topics import (STATE_NAMES, TF_TOPIC, UNCERTAINTY_NAMES, VIEW_QOS,
-                                  ground_truth_topic, odom_topic, stamp_of, state_topic,
-                                  uncertainty_topic, viz_every)
+from iasbrr_common.topics import (STATE_NAMES, STATE_SIZES, TF_TOPIC, UNCERTAINTY_NAMES,
+                                  VIEW_QOS, ground_truth_topic, odom_topic, stamp_of,
+                                  state_topic, uncertainty_topic, viz_every)
 from iasbrr_common.validate import at_most, count
 from iasbrr_common.wiring import plant_inputs
 
@@ -104,9 +104,9 @@ class PlantNode(IasbrrNode):
         self.state = self.plant.state
         self.noise_std = np.asarray(p["sensor_noise"], dtype=float)
         self.rng = noise_generator(p["seed"], p["robot_index"])
-        self.cdr_state, self.cdr_xi = JointCdr(STATE_NAMES), JointCdr(UNCERTAINTY_NAMES)
-        self.msg_state, state_at = self.cdr_state.template((4, 4, 0))
-        self.msg_xi, xi_at = self.cdr_xi.template((len(UNCERTAINTY_NAMES), 0, 0))
+        self.cdr_state = JointCdr(STATE_NAMES)
+        self.msg_state, state_at = self.cdr_state.template(STATE_SIZES)
+        self.msg_xi, xi_at = JointCdr(UNCERTAINTY_NAMES).template((len(UNCERTAINTY_NAMES), 0, 0))
         # Every array the period's kernels read or write is made here, filled in place.
         self.io = PlantIo(decoder(self.dt_ns), np.zeros((1, 2)), np.zeros(3),
                           Omniwheels.from_params(nominal).planar_to_motor, nominal.tau_max,
@@ -116,8 +116,6 @@ class PlantNode(IasbrrNode):
                           np.zeros((self.steps + 1, 2, 4)), *template_views(self.msg_state),
                           *template_views(self.msg_xi),
                           np.array([state_at[0], state_at[1], xi_at[0]]))
-        # Realtime hands on a Joint (or nothing yet): it goes back to bytes for the kernel.
-        self.cdr_input = JointCdr(())
         # Compile (or load) the kernels now, not in the first control period.
         self.period = compiled(plant_period, self.io, self.plant.team, b"", 0)
         self.write_state = compiled(write_state, self.io, self.state[0], 0)
@@ -189,12 +187,7 @@ class PlantNode(IasbrrNode):
 
         With the ground truth of period k (state k, applied command u_k, torques of t_k).
         """
-        cmd = msgs["cmd"]
-        if self.params["mode"] == "lockstep":          # the bytes as received
-            data = cmd
-        else:
-            data = b"" if cmd is None else self.cdr_input.encode(
-                cmd.sec, cmd.nanosec, cmd.position, cmd.velocity, cmd.effort)
+        (data,) = self.raw_inputs(msgs, ("cmd",))
         result = self.period(self.io, self.plant.team, data, k)
         if result < 0:
             raise ValueError("input cmd: not a JointState with two efforts or more")

@@ -30,6 +30,7 @@ import numba
 import numpy as np
 
 from iasbrr_common.kernels import Decoder, decode, write_stamp
+from iasbrr_common.topics import STATE_READ_SIZES, XY_SIZES
 
 from .potential import FieldState, field_step
 
@@ -64,7 +65,7 @@ class FieldOutputs(NamedTuple):
 @numba.njit(cache=True)
 def read_inputs(io, msgs):
     """Fill the positions and the reference from the period's messages; -1, or the bad one."""
-    state, xy = (4, 4, -1), (2, 2, 2)
+    state, xy = STATE_READ_SIZES, XY_SIZES
     n = io.positions.shape[0]
     for i in range(n):
         if decode(msgs[i], io.decoder, state) < 0:

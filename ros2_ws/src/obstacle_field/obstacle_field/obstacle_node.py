@@ -36,8 +36,8 @@ from iasbrr_common.cdr import JointCdr
 from iasbrr_common.kernels import compiled, decoder, template_views
 from iasbrr_common.params import build, from_json
 from iasbrr_common.ros_io import IasbrrNode, Param, dataclass_params, run_node
-from iasbrr_common.topics import (LEADER_SHIFT_TOPIC, SCENE_TOPIC, XY_NAMES, correction_topic,
-                                  stamp_of)
+from iasbrr_common.topics import (LEADER_SHIFT_TOPIC, SCENE_TOPIC, STATE_SIZES, XY_NAMES,
+                                  XY_SIZES, correction_topic, stamp_of)
 from iasbrr_common.wiring import obstacle_inputs
 
 from .node_period import FieldInputs, FieldOutputs, advance, read_inputs, write_period
@@ -69,7 +69,7 @@ class ObstacleNode(IasbrrNode):
             np.zeros((n, 2)), np.zeros(2), centres(self.obstacles, t),
             np.array([o.radius for o in self.obstacles], dtype=float), self.field.as_array(),
             self.field.strategy_code if p["field_enabled"] else -1, self.dt, decoder(self.dt_ns))
-        msg, at = JointCdr(XY_NAMES).template((2, 2, 2))
+        msg, at = JointCdr(XY_NAMES).template(XY_SIZES)
         self.msgs = np.stack([msg] * (n + 1))          # the corrections, then the shift
         self.out = FieldOutputs(FieldState.zeros(n), np.zeros((self.steps, n, 3, 2)),
                                 np.zeros((self.steps, 3, 2)), *template_views(self.msgs),
@@ -85,7 +85,7 @@ class ObstacleNode(IasbrrNode):
         # Compile (or load) the kernels now, not in the first control period.
         self.read_inputs = compiled(read_inputs, self.io, tuple(
             JointCdr(()).encode(0, 0, *(np.zeros(m) for m in sizes))
-            for sizes in [(4, 4, 0)] * n + [(2, 2, 2)]))
+            for sizes in [STATE_SIZES] * n + [XY_SIZES]))
         self.advance_field = compiled(advance, self.io, self.out, 0)
         self.write_period = compiled(write_period, self.out, 0)
         self.subscribe_inputs(required, raw=True)
