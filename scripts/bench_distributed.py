@@ -2,7 +2,8 @@
 """Speed of the distributed lockstep run against a bare rclpy barrier loop (prints figures).
 
     scripts/bench_distributed.py [--robots 3 6 12] [--compose none robot all] [--rate HZ]
-        [--duration S] [--repeat N] [--only real|barrier] [--record] [--fastdds-profile XML]
+        [--duration S] [--repeat N] [--only real|barrier] [--record [--record-via tap|topics]]
+        [--fastdds-profile XML]
         [--barrier-qos step|volatile] [--barrier-names full|none] [--json]
 
 For every team size (the p2p scenario widened to n robots by `bench_inprocess.team_scenario`)
@@ -34,8 +35,8 @@ startup (RUSAGE_CHILDREN delta). Every process, this one included, gets
 `iasbrr_bringup.dds.localhost_env` with a fresh domain id per run.
 
 The ``--barrier-*`` and ``--fastdds-profile`` options are variants for finding where the time
-goes. Targets: real ``--compose none`` >= 70 % of the barrier's steps/s; ``robot`` >= 2.5x
-and ``all`` >= 6x the steps/s of ``none``; 3 robots at 200 Hz >= 3x real time, 12 >= 1x.
+goes. Targets: real >= 70 % of the barrier's steps/s in every placement; at 1 kHz with
+``--compose all --record``, >= 1x real time.
 Nothing here asserts: the machine may be shared, so use ``--repeat`` and read the spread
 (median [min-max]; the ratio is taken per repetition, real and barrier back to back).
 ``--plant mujoco`` runs the real runs' plant nodes on the 3D plant (``plant_model`` in each
@@ -562,10 +563,10 @@ def node_us_per_period(real: list[dict], barrier: list[dict]) -> dict[str, float
 
 
 def run_real(scenario, skip: int, workdir: Path, record: bool = False,
-             compose: str = "none") -> dict:
+             compose: str = "none", record_via: str = "tap") -> dict:
     from iasbrr_bringup.launcher import Launch
     out = Path(tempfile.mkdtemp(prefix="real_", dir=workdir))
-    launch = Launch(scenario, out, record=record, compose=compose)
+    launch = Launch(scenario, out, record=record, compose=compose, record_via=record_via)
     launch.env.update(_profile_env())
     observer = ClockObserver(launch.domain_id, skip, int(round(1e9 / scenario.control_rate)),
                              _sample_every(scenario))
@@ -683,7 +684,7 @@ def main() -> None:
     if len(sys.argv) >= 3 and sys.argv[1] == "--role":
         _barrier_main(sys.argv[2:])
         return
-    from iasbrr_bringup.launcher import PLACEMENTS
+    from iasbrr_bringup.launcher import PLACEMENTS, RECORD_VIA
     from iasbrr_control.laws import CONTROLLERS
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--robots", type=int, nargs="+", default=[3, 6, 12],
@@ -712,6 +713,9 @@ def main() -> None:
     parser.add_argument("--record", action="store_true",
                         help="real runs with the launcher's recorder (bag) node too; default "
                              "off: the 2n + 2 nodes only, like the barrier")
+    parser.add_argument("--record-via", choices=RECORD_VIA, default="tap",
+                        help="with --record: how the recorder gets the per-period topics "
+                             "(the launcher's --record-via)")
     parser.add_argument("--fastdds-profile", metavar="XML",
                         help="Fast DDS profile for every process of both kinds of run "
                              "(default: the project's, from localhost_env)")
@@ -761,7 +765,8 @@ def main() -> None:
                         for attempt in (1, 2):       # a stalled or failed run: say so, once more
                             try:
                                 if kind == "real":
-                                    res = run_real(sc, skip, workdir, args.record, compose)
+                                    res = run_real(sc, skip, workdir, args.record, compose,
+                                                   args.record_via)
                                 else:
                                     res = run_barrier(sc, skip, workdir, options)
                                 break
@@ -796,8 +801,8 @@ def main() -> None:
             f"{cell('real_time_factor', '.2f'):>9} {cell('barrier_steps_per_s', '.0f'):>16} "
             f"{cell('ratio', '.0%'):>13} {cell('cpu_us_per_node_period', '.0f'):>15} "
             f"{cell('vs_none', '.2f'):>7}")
-    say("targets: none real/barrier >= 70 %; robot >= 2.5x and all >= 6x the steps/s of none; "
-        "3 robots at 200 Hz >= 3x real time, 12 robots >= 1x")
+    say("targets: real/barrier >= 70 % in every placement; 1 kHz --compose all --record >= 1x "
+        "real time")
     for kind in kinds:
         say(f"child CPU per step by process kind ({kind}, median over runs, us; summed over "
             "the processes of a kind):")

@@ -3,7 +3,7 @@
 
     scripts/launch_formation.py SCENARIO [--mode lockstep|realtime] [--controller NAME]
         [--duration S] [--out DIR] [--json] [--domain-id N] [--only NODE ...]
-        [--compose none|robot|all]
+        [--compose none|robot|all] [--record-via tap|topics]
         [--wide-discovery | --interface ADDR [--peers ADDR,...]] [--drop P] [--delay S]
         [--rt-priority P] [--max-missed FRACTION]
 
@@ -13,7 +13,9 @@ progress, and prints the same metrics as scripts/simulate.py (``--json``: one ob
 ``mode`` and ``compose`` set, ``real_time_factor`` over the window from the first step to the
 last, ``start_to_first_step_s``, and in realtime ``realtime.missed_fraction``). ``--compose``
 places the nodes in processes: one per node (``none``, the default), one per robot's pair
-(``robot``), or one container for all (``all``); the recorder always runs alone. The run's
+(``robot``), or one container for all (``all``); the recorder always runs alone, and in
+lockstep gets the per-period topics through each process's tap (``--record-via``,
+`iasbrr_common.tap`). The run's
 domain is ``--domain-id``, else the environment's ROS_DOMAIN_ID, else a free one; at start it
 prints the line that lets another shell watch the run, and warns (while the nodes start) if
 other nodes are in the domain. Ctrl-C stops every node (exit 130), SIGTERM too (exit 143),
@@ -48,7 +50,7 @@ from iasbrr_bringup.cli import add_scenario_arguments, print_report, scenario_fr
 
 from iasbrr_common.console import run_main
 from iasbrr_bringup.dds import watch_command
-from iasbrr_bringup.launcher import PLACEMENTS, SHUTDOWN_GRACE_S, Launch, NodeFailed
+from iasbrr_bringup.launcher import PLACEMENTS, RECORD_VIA, SHUTDOWN_GRACE_S, Launch, NodeFailed
 from iasbrr_bringup.inprocess import summary
 from iasbrr_bringup.scenario import ScenarioError
 from iasbrr_bringup.timekeeping import (EXIT_MISSED, MAX_MISSED_FRACTION, judge, judge_live,
@@ -95,6 +97,10 @@ def main() -> int:
                              "(its plant and controller) beside the leader, obstacle and "
                              "recorder processes; all, one container with every node but the "
                              "recorder. Results are the same in every placement")
+    parser.add_argument("--record-via", choices=RECORD_VIA, default="tap",
+                        help="lockstep: how the recorder gets the per-period topics: tap "
+                             "(default), one message per process and period; topics, a "
+                             "subscription to each. The bag is the same")
     parser.add_argument("--wide-discovery", action="store_true",
                         help="discover over every interface (several hosts in one domain)")
     parser.add_argument("--interface", metavar="ADDR",
@@ -140,7 +146,8 @@ def main() -> int:
                         wide_discovery=args.wide_discovery, only=args.only, drop=args.drop,
                         delay=args.delay, interface=args.interface,
                         peers=tuple(p for p in args.peers.split(",") if p.strip()),
-                        rt_priority=args.rt_priority, compose=args.compose)
+                        rt_priority=args.rt_priority, compose=args.compose,
+                        record_via=args.record_via)
     except ValueError as exc:
         raise ScenarioError(str(exc)) from None
     os.environ.update(launch.env)              # the progress node joins the run's domain

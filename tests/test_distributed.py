@@ -16,7 +16,7 @@ from iasbrr_bringup.inprocess import simulate, summary
 from iasbrr_bringup.run_logs import cpu_per_node_period, result_from_logs
 from iasbrr_bringup.scenario import load_scenario
 from iasbrr_common.topics import (LEADER_SHIFT_TOPIC, REFERENCE_TOPIC, correction_topic,
-                                      state_topic, uncertainty_topic)
+                                      state_topic, tap_topics, uncertainty_topic)
 
 from _infra import BUSY, ROOT, ClockWatch, alive
 from _latency import judged_by_the_machine
@@ -127,6 +127,37 @@ def test_every_placement_reproduces_the_in_process_run(tmp_path, compose, proces
     # Period 0 once: a gate timer tick dispatched after the gate opened once published the
     # first state again, with the next noise draw (every later period then differed).
     assert all(sent[f"/{r}/state"] == sc.steps + 1 for r in sc.robot_names)
+
+
+@pytest.mark.parametrize("compose, per_period", [("all", 1), ("robot", 5)])
+def test_the_tap_records_the_bag_the_subscriptions_record(tmp_path, compose, per_period):
+    """The recorder gets the per-period topics through the processes' taps (the default), one
+    message per process and period, and writes the bag it writes when it subscribes to every
+    topic: the same messages, types and offered QoS on every tapped topic."""
+    from iasbrr_recording.bag import BagReader
+    sc = load_scenario("p2p", {**BUSY, "duration": 0.3})
+    bags, taps = {}, {}
+    for via in ("tap", "topics"):
+        launch = Launch(sc, tmp_path / via, domain_id=int(os.environ["ROS_DOMAIN_ID"]),
+                        compose=compose, record_via=via)
+        launch.run(timeout_s=120)
+        _no_child_left(launch)
+        topics = launch.bag_topics()
+        assert all(c["recorded"] == c["published"] for c in topics.values()
+                   if c["published"] is not None)
+        bags[via] = BagReader(launch.bag_dir)
+        taps[via] = int(np.load(launch.log_dir / "recorder.npz")["tap_messages"])
+    tapped = tap_topics(sc.robot_names, ground_truth=True)
+    assert set(tapped) <= set(bags["tap"].topics())
+    for topic in tapped:
+        got, want = ([m.data for m in bags[via].messages([topic])] for via in ("tap", "topics"))
+        assert got == want and len(got) >= sc.steps, topic
+        assert bags["tap"].topics()[topic] == bags["topics"].topics()[topic]
+        assert bags["tap"].channel_metadata(topic) == bags["topics"].channel_metadata(topic)
+    assert taps["topics"] == 0
+    # One per process and period (a container per robot and the leader's and field's
+    # processes: 5) and the first outputs, and each node may send one as it finishes.
+    assert per_period * sc.steps <= taps["tap"] <= per_period * (sc.steps + 1) + 2 * sc.n + 2
 
 
 def test_a_bad_placement_is_refused_in_one_line(tmp_path):

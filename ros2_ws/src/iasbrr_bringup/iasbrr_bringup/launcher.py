@@ -56,9 +56,12 @@ from .scenario import SCENARIO_FILE, Scenario, write_scenario
 from .security import check_security_env
 from .shm import Cleaned, clean_dead_segments
 
-__all__ = ["Launch", "NodeFailed", "PLACEMENTS", "place", "select_nodes"]
+__all__ = ["Launch", "NodeFailed", "PLACEMENTS", "RECORD_VIA", "place", "select_nodes"]
 
 PLACEMENTS = ("none", "robot", "all")
+# How a lockstep recorder gets the per-period topics: through each process's tap (one message
+# per process and period, `iasbrr_common.tap`) or by subscribing to every topic.
+RECORD_VIA = ("tap", "topics")
 
 STOP_GRACE_S = 5.0
 SHUTDOWN_GRACE_S = 10.0     # a node that wrote its run log and is still alive this long is hung
@@ -158,6 +161,7 @@ class Launch:
     wide_discovery: bool = False
     only: list[str] | None = None
     record: bool = True
+    record_via: str = "tap"         # a lockstep recorder's input (`RECORD_VIA`)
     drop: float = 0.0               # realtime: message loss probability at every node's inputs
     delay: float = 0.0              # realtime: added latency [s]
     interface: str | None = None    # several hosts: this host's address (UDP only, see dds.py)
@@ -174,8 +178,12 @@ class Launch:
             raise ValueError("--drop/--delay: message faults need --mode realtime")
         self.scheduling = self._scheduling()
         bag = self.bag_dir if self.record else None
+        if self.record_via not in RECORD_VIA:
+            raise ValueError(f"--record-via: unknown {self.record_via!r}; choose from "
+                             f"{', '.join(RECORD_VIA)}")
         self.specs = select_nodes(node_specs(self.scenario, self.mode, self.log_dir, bag,
-                                             self.drop, self.delay, self.rt_priority),
+                                             self.drop, self.delay, self.rt_priority,
+                                             tap=self.record_via == "tap"),
                                   self.only)
         place(self.specs, self.compose)     # a bad placement is refused here
         # The user's domain: domain_id (--domain-id) over ROS_DOMAIN_ID, else a free one.

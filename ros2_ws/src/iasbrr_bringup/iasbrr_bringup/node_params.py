@@ -33,7 +33,7 @@ from formation_leader.trajectory import TRAJECTORY_TYPES
 from iasbrr_control.ihsmc import N_DIAG
 from iasbrr_control.uncertainty import slot_weights
 from iasbrr_common.params import flatten, to_json
-from iasbrr_common.topics import RECORDER_WINDOW, lockstep_topics, node_names
+from iasbrr_common.topics import RECORDER_WINDOW, lockstep_topics, node_names, tap_topics
 from iasbrr_common.wiring import (controller_inputs, leader_inputs, obstacle_inputs,
                                   plant_inputs, subscriber_counts)
 from iasbrr_sim.model import state_to_message
@@ -114,13 +114,16 @@ def _xi_weight(sc: Scenario, i: int) -> float:
 
 def node_specs(sc: Scenario, mode: str, log_dir: str | Path,
                bag_dir: str | Path | None = None, drop: float = 0.0,
-               delay: float = 0.0, rt_priority: int = 0) -> list[NodeSpec]:
+               delay: float = 0.0, rt_priority: int = 0,
+               tap: bool = True) -> list[NodeSpec]:
     """
     Return every node of a scenario: a plant and a controller per robot, leader, field, recorder.
 
-    The recorder only with ``bag_dir``. ``drop``/``delay``: message loss and latency injected
-    at every node's inputs (realtime mode only). ``rt_priority``: SCHED_FIFO priority of the
-    loop's nodes (not the recorder; 0: normal scheduling, see `iasbrr_common.sched`).
+    The recorder only with ``bag_dir``; in lockstep it gets the per-period topics through the
+    nodes' taps (`iasbrr_common.tap`) unless ``tap`` is false. ``drop``/``delay``: message loss
+    and latency injected at every node's inputs (realtime mode only). ``rt_priority``:
+    SCHED_FIFO priority of the loop's nodes (not the recorder; 0: normal scheduling, see
+    `iasbrr_common.sched`).
     """
     if sc.controller.solve != "distributed":
         raise ValueError("controller.solve: the distributed system runs the distributed form; "
@@ -178,27 +181,31 @@ def node_specs(sc: Scenario, mode: str, log_dir: str | Path,
                           _module("obstacle_field"), field))
     for seed, spec in enumerate(specs):         # a different loss pattern for every node
         spec.params["fault.seed"] = sc.seed * 1000 + seed
+    truth = any(v > 0 for v in sc.sensor_noise)
+    tapped = list(tap_topics(sc.robot_names, truth)) if paced and tap else []
     if mode == "lockstep":
-        _start_barrier(sc, specs, recorded=bag_dir is not None)
+        _start_barrier(sc, specs, recorded=bag_dir is not None, tapped=tapped)
     if bag_dir is not None:
         recorder = {"output": str(bag_dir), "use_sim_time": True, "log_dir": str(log_dir),
                     "custom_data": to_json({"scenario": sc.name, "mode": mode})}
         if paced:
-            recorder["lockstep_topics"] = list(lockstep_topics(
-                sc.robot_names, ground_truth=any(v > 0 for v in sc.sensor_noise)))
+            recorder["lockstep_topics"] = list(lockstep_topics(sc.robot_names, truth))
             recorder["progress_period"] = RECORDER_WINDOW // 4 * sc.dt
+        if tapped:      # its sim time from the tapped /clock: no /clock subscription
+            recorder.update(tap_topics=list(tapped), use_sim_time=False)
         specs.append(NodeSpec("recorder", "/recorder", "", "iasbrr_recording.recorder_node",
                               recorder, service=True))
     return specs
 
 
-def _start_barrier(sc: Scenario, specs: list[NodeSpec], recorded: bool) -> None:
+def _start_barrier(sc: Scenario, specs: list[NodeSpec], recorded: bool,
+                   tapped: list[str]) -> None:
     """
     Lockstep: tell every node how many subscribers each of its topics has among the others.
 
     The counts follow `iasbrr_common.wiring`; the node also learns whether the recorder is one
-    more. A node publishes nothing before they are all matched (the per-period topics are
-    volatile).
+    more, and which topics it sends the recorder through its tap. A node publishes nothing
+    before they are all matched (the per-period topics are volatile).
     """
     graph = sc.graph
     inputs = [plant_inputs(r) for r in sc.robot_names]
@@ -212,6 +219,8 @@ def _start_barrier(sc: Scenario, specs: list[NodeSpec], recorded: bool) -> None:
             spec.params["subscribers.topics"] = list(counts)
             spec.params["subscribers.counts"] = list(counts.values())
             spec.params["recorded"] = recorded
+            if tapped:
+                spec.params["record_tap"] = list(tapped)
 
 
 def write_params_file(specs: list[NodeSpec], path: str | Path) -> Path:

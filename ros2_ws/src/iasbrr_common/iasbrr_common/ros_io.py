@@ -41,10 +41,12 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import serialize_message
 from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
+from std_msgs.msg import UInt8MultiArray
 
 from .cdr import Joint, JointCdr, JointReader, stamp_of_cdr
 from .faults import LinkFaults
@@ -54,8 +56,9 @@ from .live_missed import WRITE_PERIOD_S, write_missed
 from .lockstep import StepInputs
 from .params import dataclass_kinds, field_docs
 from .sched import use_fifo, use_normal
-from .topics import (CLOCK_TOPIC, LATEST_QOS, REALTIME_CLOCK_QOS, STEP_QOS, QosSpec, is_hidden,
-                     step_of)
+from .tap import Tap
+from .topics import (CLOCK_TOPIC, LATEST_QOS, REALTIME_CLOCK_QOS, STEP_QOS, TAP_TOPIC, QosSpec,
+                     is_hidden, step_of)
 from .validate import at_most, count, positive
 
 __all__ = ["Param", "IasbrrNode", "CpuMeter", "dataclass_params", "direct_publish",
@@ -156,7 +159,13 @@ COMMON_PARAMS = {
     "recorded": Param(bool, False, "lockstep: a recorder records the run: every topic of this "
                                    "node has it as one more subscriber (two on /clock) before "
                                    "the node publishes"),
+    "record_tap": Param("strings", (), "lockstep with a recorder: the topics the recorder gets "
+                                       "through the process's tap (iasbrr_common.tap, one "
+                                       "message per period) instead of subscribing to them"),
 }
+
+# The tap of each process's nodes, and its publisher, per rclpy context (`IasbrrNode.tap`).
+_TAPS: dict[Any, tuple[Tap, Any]] = {}
 
 
 ACK_TIMEOUT_S = 10.0    # a finishing node waits this long at most for its readers' acks
@@ -183,6 +192,8 @@ class IasbrrNode(Node):
                  cli_args: list[str] | None = None) -> None:
         self.sent: dict[str, int] = {}
         self.publishers_made: list = []
+        self.tapped: frozenset[str] = frozenset()   # set from record_tap once declared
+        self.tap: Tap | None = None
         super().__init__(name, namespace=namespace, cli_args=cli_args)
         self.params = self._declare({**COMMON_PARAMS, **params})
         if self.params["mode"] not in ("lockstep", "realtime"):
@@ -200,6 +211,7 @@ class IasbrrNode(Node):
         if self.faults.active and self.params["mode"] != "realtime":
             raise ValueError("fault.drop / fault.delay: fault injection needs mode realtime "
                              "(a lockstep run waits for every message)")
+        self.tapped = frozenset(self.params["record_tap"])
         self.finished = False
         self.exit_code = 0
         self._last_tick = -1        # realtime: the newest period computed on a tick (`_tick`)
@@ -241,19 +253,48 @@ class IasbrrNode(Node):
         """
         Return a publisher that also counts what it sends (saved as ``<node>.sent.json``).
 
-        Serialised messages go straight to the C++ publisher (`direct_publish`).
+        Serialised messages go straight to the C++ publisher (`direct_publish`). What goes out
+        on a topic of ``record_tap`` goes to the process's tap too (`join_tap`).
         """
         pub = super().create_publisher(msg_type, topic, qos_profile, **kwargs)
         self.sent.setdefault(pub.topic_name, 0)
         self.publishers_made.append(pub)
         send, sent = direct_publish(pub), self.sent
+        if pub.topic_name in self.tapped:
+            add = self.join_tap().add
 
-        def counted(msg, _topic=pub.topic_name):
-            send(msg)
-            sent[_topic] += 1
+            def counted(msg, _topic=pub.topic_name, _name=pub.topic_name.encode()):
+                data = msg if type(msg) is bytes else serialize_message(msg)
+                send(data)
+                sent[_topic] += 1
+                add(_name, data)
+        else:
+            def counted(msg, _topic=pub.topic_name):
+                send(msg)
+                sent[_topic] += 1
 
         pub.publish = counted
         return pub
+
+    def join_tap(self) -> Tap:
+        """
+        Return the tap of this node's process (made, with its publisher, by the first node).
+
+        The node is one of its members from then on (`tap.Tap`).
+        """
+        if self.tap is None:
+            if self.context not in _TAPS:
+                pub = Node.create_publisher(self, UInt8MultiArray, TAP_TOPIC,
+                                            qos_profile(STEP_QOS))
+                _TAPS[self.context] = (Tap(pub.handle.publish_raw), pub)
+            self.tap, self.tap_publisher = _TAPS[self.context]
+            self.tap.join(id(self))
+        return self.tap
+
+    def _period_done(self) -> None:
+        """Tell the process's tap that this node finished a period (`tap.Tap.period_done`)."""
+        if self.tap is not None and not self.finished:
+            self.tap.period_done(id(self))
 
     # ------------------------------------------------------------------ inputs and steps
     def step_inputs(self, required: dict[str, str], on_step: Callable[[int, dict], None],
@@ -306,8 +347,9 @@ class IasbrrNode(Node):
         """
         Lockstep: the subscribers each of this node's publishers needs before the node publishes.
 
-        The other nodes' inputs the launcher counted, plus the recorder (one subscription per
-        topic, two on /clock: its recording and its sim-time clock).
+        The other nodes' inputs the launcher counted, plus the recorder: one subscription per
+        topic it records and one more on /clock (its sim-time clock); none on a tapped topic,
+        one on the tap.
         """
         counts = dict(zip(self.params["subscribers.topics"], self.params["subscribers.counts"]))
         barrier = {}
@@ -317,8 +359,10 @@ class IasbrrNode(Node):
                 continue
             recorder = 0
             if self.params["recorded"] and not is_hidden(topic):
-                recorder = 2 if topic == CLOCK_TOPIC else 1
+                recorder = 0 if topic in self.tapped else 1 + (topic == CLOCK_TOPIC)
             barrier[pub] = counts.get(topic, 0) + recorder
+        if self.tap is not None and self.params["recorded"]:
+            barrier[self.tap_publisher] = 1
         return barrier
 
     def _describe_barrier(self) -> str:
@@ -342,6 +386,7 @@ class IasbrrNode(Node):
         self.waiting_for(self._describe_missing)
         if self.first is not None:
             self.first()
+        self._period_done()
         self._run_complete_steps()
 
     def _describe_missing(self) -> str:
@@ -405,6 +450,7 @@ class IasbrrNode(Node):
             self.k += 1
             self.cpu.mark(k_now)
             self.on_step(k_now, self.inputs.pop(k_now))
+            self._period_done()
             self.waiting_for(self._describe_missing)
 
     def _keep_newest(self, name: str, k: int, msg) -> None:
@@ -484,6 +530,7 @@ class IasbrrNode(Node):
         self.log_held[k] = len(held)
         self.k = k + 1
         self.on_step(k, msgs)
+        self._period_done()
 
     def timing_report(self) -> dict[str, np.ndarray]:
         report = {"missed_ticks": np.array(self.missed_ticks),
@@ -551,6 +598,9 @@ class IasbrrNode(Node):
         if self.params["rt_priority"]:
             use_normal()
         self._write_missed()            # the final count, as the run log's
+        if self.tap is not None:        # what this node published last goes out now
+            self.tap.leave(id(self))
+            publishers = [*publishers, self.tap_publisher]
         deadline = time.monotonic() + ACK_TIMEOUT_S
         for pub in publishers:
             pub.wait_for_all_acked(rclpy.duration.Duration(
@@ -656,6 +706,9 @@ def run_nodes(factories: list[Callable[[], IasbrrNode]], args=None,
         print(f"error: {exc}", file=sys.stderr)
         code = 2
     finally:
+        tap = _TAPS.pop(nodes[0].context, None) if nodes else None
+        if tap is not None and rclpy.ok():
+            tap[0].flush()                  # an interrupted run: what its nodes published last
         for node in nodes:
             node.save_sent()
         if any(node.params["rt_priority"] for node in nodes):

@@ -59,7 +59,8 @@ __all__ = ["STATE_NAMES", "STATE_SIZES", "STATE_READ_SIZES", "XY_SIZES", "CMD_NA
            "ground_truth_topic", "cmd_topic", "diag_topic", "correction_topic",
            "REFERENCE_TOPIC", "LEADER_SHIFT_TOPIC", "CLOCK_TOPIC", "SCENE_TOPIC", "QosSpec",
            "STEP_QOS", "LATEST_QOS", "REALTIME_CLOCK_QOS", "PROGRESS_QOS", "RECORDER_WINDOW",
-           "PROGRESS_TOPIC", "lockstep_topics", "TF_TOPIC", "LEADER_POSE_TOPIC", "odom_topic",
+           "PROGRESS_TOPIC", "TAP_TOPIC", "lockstep_topics", "tap_topics", "TF_TOPIC",
+           "LEADER_POSE_TOPIC", "odom_topic",
            "VIEW_QOS", "viz_every", "is_hidden", "step_of", "stamp_of", "node_names",
            "node_kind"]
 
@@ -77,6 +78,7 @@ LEADER_SHIFT_TOPIC = "/leader/field_shift"
 CLOCK_TOPIC = "/clock"
 SCENE_TOPIC = "/scene"
 PROGRESS_TOPIC = "/_recorder/progress"
+TAP_TOPIC = "/_recorder/tap"
 TF_TOPIC = "/tf"
 LEADER_POSE_TOPIC = "/leader/pose"
 
@@ -131,6 +133,15 @@ def lockstep_topics(robots: tuple[str, ...], ground_truth: bool) -> tuple[str, .
         ("ground_truth",) if ground_truth else ())
     return tuple(f"/{r}/{kind}" for r in robots for kind in per_robot) + (
         REFERENCE_TOPIC, LEADER_SHIFT_TOPIC, CLOCK_TOPIC)
+
+
+def tap_topics(robots: tuple[str, ...], ground_truth: bool) -> tuple[str, ...]:
+    """
+    Return the topics a lockstep recorder receives through the tap (`iasbrr_common.tap`).
+
+    Every per-period topic: the `lockstep_topics` and the plants' uncertainty.
+    """
+    return lockstep_topics(robots, ground_truth) + tuple(uncertainty_topic(r) for r in robots)
 
 
 def odom_topic(robot: str) -> str:

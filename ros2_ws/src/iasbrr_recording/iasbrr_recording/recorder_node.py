@@ -20,11 +20,12 @@
 
 The file format is documented in iasbrr_recording.bag. Timestamps: log_time = when the
 recorder's callback took the message, on this node's clock (sim time with use_sim_time, else
-system time); publish_time = the system (wall) time of that same moment: the DDS source
-timestamp plus the delivery latency (tens of microseconds on one host, more while the recorder
-is behind). The recorder runs on rclpy's EventsExecutor (``IASBRR_EXECUTOR=single``: the
-SingleThreadedExecutor), whose subscriptions cannot hand message info (the DDS source and
-reception timestamps) to a callback in these wheels (``SystemError``).
+system time; when /clock comes through the tap, the newest /clock taken); publish_time = the
+system (wall) time of that same moment: the DDS source timestamp plus the delivery latency
+(tens of microseconds on one host, more while the recorder is behind). The recorder runs on
+rclpy's EventsExecutor (``IASBRR_EXECUTOR=single``: the SingleThreadedExecutor), whose
+subscriptions cannot hand message info (the DDS source and reception timestamps) to a callback
+in these wheels (``SystemError``).
 
 Parameters
 ----------
@@ -46,12 +47,19 @@ lockstep_topics (string[], []) lockstep: the topics with one stamped message per
                                publishes on /_recorder/progress the newest stamp it holds on
                                every one of them, which the leader waits for (loss-free
                                recording, see docs/design-distributed.md).
+tap_topics (string[], [])      lockstep: the topics that arrive through the nodes' taps on
+                               /_recorder/tap (`iasbrr_common.tap`: one message per process
+                               and period) and are not subscribed to; each is written to its
+                               own channel once its publishers are discovered. With /clock
+                               among them, log_time is the newest /clock taken (sim time
+                               without a /clock subscription; use_sim_time can stay false).
 progress_period (double, 0.0)  sim seconds between progress messages (0: every change).
 log_dir (string, '')           folder of the run log ``recorder.npz``: the recorder's CPU time
                                (``cpu_s``, `iasbrr_common.ros_io.CpuMeter`) from the first
                                /clock it recorded to the last, the /clock messages
-                               (``cpu_periods``) and the sim time between them
-                               (``clock_span_s``); '': none.
+                               (``cpu_periods``), the sim time between them
+                               (``clock_span_s``) and the tap messages taken
+                               (``tap_messages``); '': none.
 
 Behaviour
 ---------
@@ -76,6 +84,9 @@ Behaviour
 * Lockstep progress: the header stamp of every message on a ``lockstep_topics`` topic is
   read from its CDR bytes (a std_msgs/Header or a Clock comes first in every such message);
   the minimum over the topics of the newest stamp is what the recorder holds everywhere.
+* Tapped topics: their channels, offered QoS and type hash come from discovery, as for any
+  topic; records that arrive before their topic is discovered wait for it. Their log_time is
+  when the tap message was taken.
 * SIGINT/SIGTERM: stop subscriptions, take what was already delivered (until no message came
   for ``QUIET_S``), finalise the bag (summary, indexes,
   metadata.yaml with per-topic message counts), log the counts, exit 0.
@@ -107,11 +118,14 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock as ClockMsg
+from std_msgs.msg import UInt8MultiArray
 
 from iasbrr_common.cdr import clock_cdr, stamp_of_cdr
 from iasbrr_common.params import from_json
 from iasbrr_common.ros_io import CpuMeter, make_executor, qos_profile
-from iasbrr_common.topics import CLOCK_TOPIC, PROGRESS_QOS, PROGRESS_TOPIC, is_hidden
+from iasbrr_common.tap import decode_records
+from iasbrr_common.topics import (CLOCK_TOPIC, PROGRESS_QOS, PROGRESS_TOPIC, STEP_QOS, TAP_TOPIC,
+                                  is_hidden)
 
 from iasbrr_recording.bag import BagWriteError, BagWriter, QosDescription
 from iasbrr_recording.ros_msgdefs import (DefinitionNotFound, full_definition_text, message_class,
@@ -155,6 +169,8 @@ class Recorder(Node):
                 ('chunk_size', 768 * 1024, 'uncompressed MCAP chunk size [bytes]'),
                 ('lockstep_topics', Parameter.Type.STRING_ARRAY,
                  'lockstep: the per-period topics the progress is measured on'),
+                ('tap_topics', Parameter.Type.STRING_ARRAY,
+                 'lockstep: the topics that arrive through the tap, not subscribed to'),
                 ('progress_period', 0.0, 'sim time between progress messages; 0: every '
                                          'change [s]'),
                 ('custom_data', '{}', 'JSON object of text entries added to the custom_data '
@@ -179,16 +195,20 @@ class Recorder(Node):
         self._clock = self.get_clock().handle
         self._held = collections.deque(maxlen=max(1, int(p('pre_clock_buffer').value)))
         self._held_dropped = 0
-        self._clock_started = not self.use_sim_time
+        paced, tapped = (self._strings(name) for name in ('lockstep_topics', 'tap_topics'))
+        self._tapped = set(tapped)
+        # Sim time from the /clock records of the tap (no /clock subscription), or the node's.
+        self._tap_clock = CLOCK_TOPIC in self._tapped
+        self._sim_time = self.use_sim_time or self._tap_clock
+        self._clock_started = not self._sim_time
         self.writer: BagWriter | None = None
         self._custom = _custom_data(p('custom_data').value)
         self._compression = p('compression').value
         self._chunk_size = int(p('chunk_size').value)
         self._subs: dict[str, object] = {}
-        try:
-            paced = p('lockstep_topics').value or []
-        except ParameterUninitializedException:
-            paced = []
+        self._handlers: dict[str, object] = {}      # every topic recorded: its message handler
+        self._pending: dict[str, list[bytes]] = {}  # tapped records of a topic not yet known
+        self._tap_messages = 0
         # Lockstep progress: newest stamp per paced topic (-1: nothing yet), last published.
         self._newest = {t: -1 for t in paced}
         self._progress_step = int(round(1e9 * float(p('progress_period').value)))
@@ -207,6 +227,12 @@ class Recorder(Node):
         self._clock_periods = 0
         self._clock_span = [-1, -1]     # first and last /clock recorded [ns]
 
+    def _strings(self, name: str) -> list[str]:
+        try:
+            return list(self.get_parameter(name).value or [])
+        except ParameterUninitializedException:
+            return []
+
     # -- setup -----------------------------------------------------------------------------
     def open_bag(self) -> None:
         if not self.output:
@@ -214,20 +240,23 @@ class Recorder(Node):
         self.writer = BagWriter(
             self.output, compression=self._compression, chunk_size=self._chunk_size,
             custom_data={**self._custom, 'recorded_by': 'iasbrr_recording/recorder_node',
-                         'log_time_clock': 'ros (sim time)' if self.use_sim_time else 'system'})
+                         'log_time_clock': 'ros (sim time)' if self._sim_time else 'system'})
 
     def start(self) -> None:
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._timers.append(self.create_timer(self.discovery_period, self._discover, clock=steady))
         if self.flush_period > 0:
             self._timers.append(self.create_timer(self.flush_period, self._flush, clock=steady))
+        if self._tapped:
+            self._subs[TAP_TOPIC] = self.create_subscription(
+                UInt8MultiArray, TAP_TOPIC, self._on_tap, qos_profile(STEP_QOS), raw=True)
         self._discover()
 
     # -- discovery -------------------------------------------------------------------------
     def _wanted(self, topic: str) -> bool:
         if self.only is not None and topic not in self.only:
             return False
-        if not self.include_hidden and is_hidden(topic):
+        if topic == TAP_TOPIC or not self.include_hidden and is_hidden(topic):
             return False
         if self.exclude is not None and self.exclude.search(topic):
             return False
@@ -238,7 +267,7 @@ class Recorder(Node):
             return
         self._check_clock()
         for topic, types in self.get_topic_names_and_types():
-            if topic in self._subs or topic in self._skipped or not self._wanted(topic):
+            if topic in self._handlers or topic in self._skipped or not self._wanted(topic):
                 continue
             if len(types) != 1:
                 self.get_logger().warning(
@@ -286,14 +315,31 @@ class Recorder(Node):
         else:
             def callback(data, cid=cid):
                 self._on_message(cid, data, paced)
+        self._handlers[topic] = callback
+        if topic in self._tapped:
+            self.get_logger().info(f'recording {topic} [{type_name}] (through the tap)')
+            for data in self._pending.pop(topic, ()):
+                callback(data)
+            return
         self._subs[topic] = self.create_subscription(cls, topic, callback, qos, raw=True)
         self.get_logger().info(
             f'recording {topic} [{type_name}] ({qos.reliability.name.lower()}, '
             f'{qos.durability.name.lower()}, depth {depth})')
 
+    def _on_tap(self, message: bytes) -> None:
+        """Take a tap message: each record as if it came on its own topic."""
+        self._tap_messages += 1
+        for topic, data in decode_records(message):
+            handler = self._handlers.get(topic)
+            if handler is not None:
+                handler(data)
+            elif topic not in self._skipped and self._wanted(topic):
+                self._pending.setdefault(topic, []).append(data)
+
     # -- messages --------------------------------------------------------------------------
     def _check_clock(self) -> int:
-        now = self._clock.get_now().nanoseconds     # the node clock's time, as Clock.now()
+        # The newest /clock taken through the tap, or the node clock's time, as Clock.now().
+        now = self._clock_span[1] if self._tap_clock else self._clock.get_now().nanoseconds
         if not self._clock_started and now > 0:
             self._clock_started = True
             if self._held:
@@ -320,7 +366,7 @@ class Recorder(Node):
             sec, nanosec = stamp_of_cdr(data)
             self._advance(paced, sec * 1_000_000_000 + nanosec)
         pub = time.time_ns()
-        if self.use_sim_time:
+        if self._sim_time:
             now = self._check_clock()
             if not self._clock_started:
                 if len(self._held) == self._held.maxlen:
@@ -397,6 +443,9 @@ class Recorder(Node):
             self.destroy_subscription(sub)
         if self.writer is None:
             return EXIT_OK
+        for topic, records in self._pending.items():
+            self.get_logger().warning(f'{len(records)} messages of {topic} came through the tap '
+                                      f'but the topic was never discovered: not recorded')
         if self._held and self.write_error is None:
             self.get_logger().warning(
                 f'sim time never started: {len(self._held)} messages written with log_time 0')
@@ -427,7 +476,8 @@ class Recorder(Node):
             Path(self.log_dir).mkdir(parents=True, exist_ok=True)
             first, last = self._clock_span
             np.savez(Path(self.log_dir) / 'recorder.npz', **self.cpu.report(),
-                     clock_span_s=np.array((last - first) * 1e-9))
+                     clock_span_s=np.array((last - first) * 1e-9),
+                     tap_messages=np.array(self._tap_messages))
 
     def _log_counts(self, counts: dict[str, int], what: str) -> None:
         total = sum(counts.values())
