@@ -75,6 +75,11 @@ def test_bag_reproduces_the_live_run(run, bag):
     assert not bag.gaps and not bag.duplicates and not bag.warnings
     assert bag.state_position.shape == (sc.steps + 1, sc.n, 4)
     assert bag.diag.shape == (sc.steps + 1, sc.n, 27) and bag.diag_labels[-1] == "V"
+    s3 = bag.diag[..., [bag.diag_labels.index("x.S3"), bag.diag_labels.index("y.S3")]]
+    sent = ~np.isnan(s3[..., 0])
+    assert sent.sum() >= sc.steps * sc.n and np.abs(s3[sent]).max() > 1e-6
+    np.testing.assert_allclose(bag.diag[..., -1][sent], 0.5 * (s3[sent] ** 2).sum(-1),
+                               rtol=1e-15, atol=0)                         # V, eq. (33)
     # the measured state differs from the truth, and the truth is what the metrics use
     assert np.nanmax(np.abs(bag.state_position - bag.truth_position)) > 1e-5
     rebuilt = run_result(bag, sc)

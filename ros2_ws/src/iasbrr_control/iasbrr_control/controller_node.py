@@ -52,7 +52,7 @@ from .bls import BlsConfig
 from .bsmc import BsmcGains
 from .bundles import Command, Neighbourhood
 from .ihsmc import DIAG_NAMES, N_DIAG, IhsmcGains
-from .laws import CONTROLLERS, lyapunov, nb_accel_options, robot_controller
+from .laws import CONTROLLERS, nb_accel_options, robot_controller
 from .node_period import NodeInputs, NodeOutputs, read_inputs, write_outputs
 from .orfbls import OrfblsConfig
 from .predictor import StatePredictor, extrapolate_rows, extrapolate_state
@@ -124,7 +124,6 @@ class ControllerNode(IasbrrNode):
         self.msg_cmd, cmd_at = JointCdr(CMD_NAMES).template((0, 0, len(CMD_NAMES)))
         self.msg_diag, diag_at = JointCdr(self.diag_labels).template(
             (len(self.diag_labels), 0, 0))
-        self.v_slot = diag_at[0] + 2 * N_DIAG           # V, after the diagnostics
         self.out = NodeOutputs(
             Command(np.zeros(2), np.zeros(3), np.zeros((2, N_DIAG))),
             np.zeros((self.steps, 2)), np.zeros((self.steps, 3)),
@@ -153,10 +152,10 @@ class ControllerNode(IasbrrNode):
         if bad >= 0:
             raise ValueError(f"input {self.input_names[bad]}: not a JointState of the "
                              f"expected sizes")
-        nbh = self.nbh
-        for j, name in enumerate(self.nb_names):
-            if f"state:{name}" in self.held_now:    # realtime, link lost: held, at rest
-                nbh.accel[j] = 0.0
+        if self.held_now:                       # realtime, a link lost: held, at rest
+            for j, name in enumerate(self.nb_names):
+                if f"state:{name}" in self.held_now:
+                    self.nbh.accel[j] = 0.0
         if self._pred is not None:              # realtime delay compensation (never lockstep)
             own, own_offset = self.own, self.own_offset
             own[:], own_offset[:], nbh.leader[:] = self._compensate(
@@ -164,7 +163,6 @@ class ControllerNode(IasbrrNode):
         start = time.perf_counter_ns()
         self.write_outputs(self.law, self.est, self.io, self.out, k)
         self.log_compute_ns[k] = time.perf_counter_ns() - start
-        self.out.diag_items[self.v_slot] = lyapunov(self.out.cmd.diag)
         self.pub_cmd.publish(self.msg_cmd.tobytes())
         self.pub_diag.publish(self.msg_diag.tobytes())
         if k + 1 == self.steps:

@@ -152,6 +152,7 @@ def robot_law(law, est, own, own_offset, nbh, out):
         bsmc_robot(law, est, own, own_offset, nbh, out)
 
 
+@numba.njit(cache=True)
 def lyapunov(diag: np.ndarray) -> float:
     """
     Return ``V = 1/2 S3^T S3`` of one robot (both planes) from its diagnostics (2, N_DIAG).

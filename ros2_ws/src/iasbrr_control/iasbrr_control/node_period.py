@@ -37,7 +37,7 @@ from iasbrr_common.topics import STATE_READ_SIZES, XY_SIZES
 from iasbrr_sim.model import STATE_OMEGA, STATE_THETA, STATE_V, STATE_X
 
 from .bundles import Command, Neighbourhood
-from .laws import robot_law
+from .laws import lyapunov, robot_law
 from .lean import neighbour_accel_update
 
 __all__ = ["NodeInputs", "NodeOutputs", "read_inputs", "write_outputs"]
@@ -142,7 +142,7 @@ def write_outputs(law, est, io, out, k):
     Evaluate the law of period k, log its rows and write the command and diagnostics messages.
 
     The command's effort is ``[u, motors]``; the diagnostics' position is ``diag`` row by row,
-    its last item (V, `laws.lyapunov`) is left to the caller.
+    then V (`laws.lyapunov`).
     """
     robot_law(law, est, io.own, io.own_offset, io.nbh, out.cmd)
     u, motors, diag = out.cmd
@@ -160,3 +160,4 @@ def write_outputs(law, est, io, out, k):
     for p in range(2):
         for i in range(n):
             out.diag_items[d + p * n + i] = diag[p, i]
+    out.diag_items[d + 2 * n] = lyapunov(diag)
