@@ -6,11 +6,11 @@
 
 For every victim and repetition: a lockstep run of the scenario (default p2p at 200 Hz, with
 the recorder) is started with `iasbrr_bringup.launcher.Launch`, the victim is SIGKILLed by PID
-once /clock has reached 2 s of sim time, and the launcher's own loop (``Launch.poll`` every ``--poll``
-seconds, 50 ms as in ``Launch.run``) runs until it raises `NodeFailed`. Reported: the time from
-the kill to the failure (notice), from the failure until every process is gone and the bag is
-finalised (stop), and the number of the dead node's last messages the bag lacks. Nothing here
-asserts; timings depend on the machine's load (printed).
+once /clock has reached 2 s of sim time, and the launcher's own loop (``Launch.poll`` every
+``--poll`` seconds, 50 ms as in ``Launch.run``) runs until it raises `NodeFailed`. Reported:
+the time from the kill to the failure (notice), from the failure until every process is gone
+and the bag is finalised (stop), and the number of the dead node's last messages the bag
+lacks. Nothing here asserts; timings depend on the machine's load (printed).
 """
 
 from __future__ import annotations

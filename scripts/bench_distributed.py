@@ -176,7 +176,8 @@ def _barrier_main(spec_paths: list[str]) -> None:
                     node.destroy_timer(timer)
                     action()
             started: list = []
-            timer = node.create_timer(0.01, check, clock=RosClock(clock_type=ClockType.STEADY_TIME))
+            timer = node.create_timer(0.01, check,
+                                      clock=RosClock(clock_type=ClockType.STEADY_TIME))
 
         class Barrier(Node):
             def __init__(self, name: str, namespace: str) -> None:
@@ -184,7 +185,8 @@ def _barrier_main(spec_paths: list[str]) -> None:
                 self.finished = False
                 self.k = 0
                 # the real nodes' one-second watchdog timer
-                self.create_timer(1.0, lambda: None, clock=RosClock(clock_type=ClockType.STEADY_TIME))
+                self.create_timer(1.0, lambda: None,
+                                  clock=RosClock(clock_type=ClockType.STEADY_TIME))
 
             def create_publisher(self, *args, **kwargs):
                 """Bytes go straight to the C++ publisher, as the nodes' (`direct_publish`)."""
@@ -360,8 +362,8 @@ def _barrier_main(spec_paths: list[str]) -> None:
                 self.marker_every = max(1, int(round(p.get("marker_period", 0.05) * 1e9 / dt_ns)))
                 n_obstacles = len(json.loads(p["obstacles"]))
                 # the real node's markers: robot + target per robot, the leader, 2 per obstacle
-                self.scene = MarkerArray(markers=[Marker() for _ in
-                                                  range(2 * len(self.robots) + 1 + 2 * n_obstacles)])
+                n_markers = 2 * len(self.robots) + 1 + 2 * n_obstacles
+                self.scene = MarkerArray(markers=[Marker() for _ in range(n_markers)])
                 at_start(self, lambda: self.publish(0))
 
             def publish(self, k: int) -> None:

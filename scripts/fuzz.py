@@ -8,8 +8,8 @@ This command runs the same tests one at a time, round after round, under the "fu
 tests/conftest.py (a new random seed for every run, three times as many examples, no shrinking)
 until M minutes have passed. Every failing example is saved as a regression case in
 tests/regressions/ (one YAML file per case), which tests/test_regressions.py replays in every
-suite run: commit it with the fix. PATTERN selects tests as pytest's ``-k`` does. Exit 0 when nothing
-failed, 1 when a test failed (the cases saved are listed), 2 for bad arguments.
+suite run: commit it with the fix. PATTERN selects tests as pytest's ``-k`` does. Exit 0 when
+nothing failed, 1 when a test failed (the cases saved are listed), 2 for bad arguments.
 """
 
 from __future__ import annotations

@@ -104,6 +104,22 @@ def test_flake8(pkg):
     check(pkg, 'flake8', failures)
 
 
+def test_flake8_scripts():
+    """The scripts under scripts/ pass flake8 with the packages' settings."""
+    scripts = sorted(str(p.relative_to(ROOT)) for p in (ROOT / 'scripts').glob('*.py'))
+    assert len(scripts) > 10
+    out = run_tool('flake8', '--format=%(path)s:%(row)d: %(code)s %(text)s', *scripts)
+    check('scripts', 'flake8', out.splitlines())
+
+
+def test_flake8_reports_what_it_is_given(tmp_path):
+    """The lint run reports violations (an unused import, a long line) in what it is given."""
+    bad = tmp_path / 'bad.py'
+    bad.write_text('import os\nx = "' + 'a' * 100 + '"\n')
+    out = run_tool('flake8', '--format=%(code)s', str(bad))
+    assert out.split() == ['F401', 'E501']
+
+
 # pydocstyle prints two lines per violation: "path:line in <where>:" then "    Dxxx: message".
 PYDOCSTYLE_LINE = re.compile(r'^(?P<at>\S+:\d+) (?P<where>.*):\n\s+(?P<msg>D\d+: .*)$',
                              re.MULTILINE)

@@ -157,9 +157,9 @@ class ControllerNode(IasbrrNode):
                 if f"state:{name}" in self.held_now:
                     self.nbh.accel[j] = 0.0
         if self._pred is not None:              # realtime delay compensation (never lockstep)
-            own, own_offset = self.own, self.own_offset
-            own[:], own_offset[:], nbh.leader[:] = self._compensate(
-                k, msgs, own.copy(), own_offset.copy(), nbh.leader.copy())
+            own, own_offset, leader = self.own, self.own_offset, self.nbh.leader
+            own[:], own_offset[:], leader[:] = self._compensate(
+                k, msgs, own.copy(), own_offset.copy(), leader.copy())
         start = time.perf_counter_ns()
         self.write_outputs(self.law, self.est, self.io, self.out, k)
         self.log_compute_ns[k] = time.perf_counter_ns() - start
