@@ -157,8 +157,9 @@ COMMON_PARAMS = {
                                             "to each of subscribers.topics; a node publishes "
                                             "nothing before its topics have them matched"),
     "recorded": Param(bool, False, "lockstep: a recorder records the run: every topic of this "
-                                   "node has it as one more subscriber (two on /clock) before "
-                                   "the node publishes"),
+                                   "node has it as one more subscriber (two on /clock; none on "
+                                   "a topic of record_tap, one on the tap) before the node "
+                                   "publishes"),
     "record_tap": Param("strings", (), "lockstep with a recorder: the topics the recorder gets "
                                        "through the process's tap (iasbrr_common.tap, one "
                                        "message per period) instead of subscribing to them"),
@@ -193,7 +194,8 @@ class IasbrrNode(Node):
         self.sent: dict[str, int] = {}
         self.publishers_made: list = []
         self.tapped: frozenset[str] = frozenset()   # set from record_tap once declared
-        self.tap: Tap | None = None
+        self.tap: Tap | None = None                 # and its publisher (`join_tap`)
+        self.tap_publisher = None
         super().__init__(name, namespace=namespace, cli_args=cli_args)
         self.params = self._declare({**COMMON_PARAMS, **params})
         if self.params["mode"] not in ("lockstep", "realtime"):
