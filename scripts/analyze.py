@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
-"""Analyse a recorded run: the metrics of the live run, from its bag alone.
+"""
+Analyse a recorded run: the metrics of the live run, from its bag alone.
 
     scripts/analyze.py BAG [--out DIR] [--json] [--scenario SCENARIO]
                        [--video FILE.mp4] [--still FILE.png] [video options]
@@ -28,7 +29,7 @@ from iasbrr_common.console import run_main
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     parser.add_argument("bag", help="bag directory, .mcap file, or run folder with bag/")
     parser.add_argument("--out", help="write metrics.json, the PNG figures and report.md here")
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")

@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
-"""Recover a truncated or unfinalised bag (e.g. the recorder was killed) into a new valid bag.
+"""
+Recover a truncated or unfinalised bag (e.g. the recorder was killed) into a new valid bag.
 
     scripts/bag_recover.py SRC DST
 
@@ -17,7 +18,7 @@ from iasbrr_recording.bag import recover
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    ap = argparse.ArgumentParser(description=__doc__.strip().split('\n\n')[0])
     ap.add_argument('src', help='bag directory or .mcap file to recover')
     ap.add_argument('dst', help='new bag directory to write')
     ap.add_argument('--compression', default='zstd', choices=('zstd', 'lz4', 'none'),

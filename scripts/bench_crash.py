@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
-"""How fast the launcher notices a killed node, and how long stopping the rest takes.
+"""
+How fast the launcher notices a killed node, and how long stopping the rest takes.
 
     scripts/bench_crash.py [SCENARIO] [--repeat N] [--poll S] [--rate HZ]
         [--victims robot_2/controller robot_1/plant leader obstacle_field]
@@ -96,7 +97,7 @@ def one(sc, victim: str, poll_s: float, root: Path, domain: int, watch: ClockWat
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     parser.add_argument("scenario", nargs="?", default="p2p",
                         help="shipped scenario or YAML path (default p2p; run for 60 s)")
     parser.add_argument("--repeat", type=int, default=3, help="kills per node type")

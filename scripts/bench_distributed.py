@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
-"""Speed of the distributed lockstep run against a bare rclpy barrier loop (prints figures).
+"""
+Speed of the distributed lockstep run against a bare rclpy barrier loop (prints figures).
 
     scripts/bench_distributed.py [--robots 3 6 12] [--compose none robot all] [--rate HZ]
         [--duration S] [--repeat N] [--only real|barrier] [--record [--record-via tap|topics]]
@@ -132,7 +133,7 @@ def _barrier_main(spec_paths: list[str]) -> None:
         steps = p["steps"]
 
         def cdr(labels):
-            """The JointState serialiser of a topic (as the real nodes, `iasbrr_common.cdr`)."""
+            """Return a topic's JointState serialiser (as the real nodes, `iasbrr_common.cdr`)."""
             return JointCdr(labels if opts["names"] == "full" else ())
 
         def step_of_raw(data: bytes) -> int:
@@ -142,13 +143,15 @@ def _barrier_main(spec_paths: list[str]) -> None:
             return np.zeros(n)
 
         def at_start(node, action) -> None:
-            """The first publication of a node, once nothing it publishes can be lost.
+            """
+            Start the first publication of a node, once nothing it publishes can be lost.
 
             STEP_QOS is volatile: as the real nodes (`IasbrrNode.start_barrier`), a node waits
             until each of its publishers has the run's subscribers matched (the launcher's
             ``subscribers.*`` parameters; no recorder here). The ``--barrier-qos volatile``
             variant instead holds it back until a common wall-clock start time (after
-            discovery) given by the benchmark."""
+            discovery) given by the benchmark.
+            """
             start_at = opts.get("start_at")
             if opts["qos"] == "step" or start_at is None:
                 counts = dict(zip(p.get("subscribers.topics", []),
@@ -417,7 +420,7 @@ def _barrier_main(spec_paths: list[str]) -> None:
 # --------------------------------------------------------------------------------------------
 
 def _cpu_ticks(pid: int) -> int:
-    """utime + stime of a process in clock ticks (0 when it is gone)."""
+    """Return utime + stime of a process in clock ticks (0 when it is gone)."""
     try:
         fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
     except OSError:
@@ -426,8 +429,11 @@ def _cpu_ticks(pid: int) -> int:
 
 
 class ClockObserver:
-    """Stamps every /clock message of one domain on arrival (own context, own thread) and
-    samples the children's CPU time when the window opens and when the last step arrives."""
+    """
+    Stamps every /clock message of one domain on arrival (own context, own thread).
+
+    It also samples the children's CPU time when the window opens and when the last step arrives.
+    """
 
     def __init__(self, domain_id: int, skip: int, dt_ns: int, sample_every: int) -> None:
         import rclpy
@@ -529,12 +535,12 @@ def _sample_every(scenario) -> int:
 
 
 def _process_kind(keys) -> str:
-    """A process's label in the CPU figures: its node kinds (``controller+plant``)."""
+    """Return a process's label in the CPU figures: its node kinds (``controller+plant``)."""
     return "+".join(sorted({_kind(key) for key in keys}))
 
 
 def _kind_nodes(processes) -> dict[str, int]:
-    """The number of nodes of each process kind, from (process, its node keys) pairs."""
+    """Return the number of nodes of each process kind, from (process, its node keys) pairs."""
     out: dict[str, int] = {}
     for keys in processes:
         keys = list(keys)
@@ -688,7 +694,7 @@ def main() -> None:
         return
     from iasbrr_bringup.launcher import PLACEMENTS, RECORD_VIA
     from iasbrr_control.laws import CONTROLLERS
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     parser.add_argument("--robots", type=int, nargs="+", default=[3, 6, 12],
                         help="team sizes to measure")
     parser.add_argument("--rate", type=float, default=200.0, help="control rate [Hz]")
@@ -828,7 +834,7 @@ def main() -> None:
 
 def _table(results: dict, failures: dict, args, kinds) -> list[dict]:
     """
-    The ``--json`` runs: per placement and team size, medians over the repetitions.
+    Return the ``--json`` runs: per placement and team size, medians over the repetitions.
 
     With the failed (stalled) attempts of each kind, which were run once more.
     """

@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
-"""Degradation under message loss and latency: a sweep of short realtime runs (prints a table).
+"""
+Degradation under message loss and latency: a sweep of short realtime runs (prints a table).
 
     scripts/bench_faults.py [SCENARIO] [--drops 0 0.1 0.2 0.3 0.5] [--delays 0 0.01 0.02 0.03 0.05]
         [--grid] [--duration S] [--rate HZ] [--compensation on|off|both] [--repeat N]
@@ -82,8 +83,11 @@ def _run_point(sc, drop: float, delay: float, compensation: bool, root: Path,
 
 
 def aggregate(rows: list[dict]) -> list[dict]:
-    """One row per (compensation, loss, delay) over the repetitions: falls counted, the
-    medians of the runs that stayed up."""
+    """
+    One row per (compensation, loss, delay) over the repetitions.
+
+    Falls counted, the medians of the runs that stayed up.
+    """
     groups: dict[tuple, list[dict]] = {}
     for r in rows:
         groups.setdefault((r["compensation"], r["drop"], r["delay_s"]), []).append(r)
@@ -150,7 +154,7 @@ def plot(rows: list[dict], path: str) -> None:
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     parser.add_argument("scenario", nargs="?", default="p2p",
                         help="shipped scenario or YAML path (default p2p)")
     parser.add_argument("--drops", type=float, nargs="+", default=[0.0, 0.1, 0.2, 0.3, 0.5],

@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
-"""Speed of the in-process reference run for teams of several sizes (prints figures).
+"""
+Speed of the in-process reference run for teams of several sizes (prints figures).
 
     scripts/bench_inprocess.py [--robots 3 10 30] [--duration S] [--rate HZ] [--controller NAME]
                                [--plant planar mujoco]
@@ -42,7 +43,7 @@ def team_scenario(n: int, duration: float, rate: float, controller: str,
 
 def main() -> None:
     from iasbrr_bringup.inprocess import simulate
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     parser.add_argument("--robots", type=int, nargs="+", default=[3, 10, 30],
                         help="team sizes to measure")
     parser.add_argument("--duration", type=float, default=10.0, help="simulated seconds")

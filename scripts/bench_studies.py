@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
-"""Wall time of the learning study with one worker and with two, in one run of this script.
+"""
+Wall time of the learning study with one worker and with two, in one run of this script.
 
     scripts/bench_studies.py [--tasks p2p,line,circle] [--uncertainties shipped,all]
         [--duration S] [--repeat N] [--json]
@@ -39,7 +40,7 @@ def _timed(cases, duration: float, jobs: int) -> tuple[float, float, list[dict]]
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     parser.add_argument("--tasks", help=f"comma-separated, default all: {','.join(TASKS)}")
     parser.add_argument("--uncertainties", default="shipped,all",
                         help=f"comma-separated, from {','.join(UNCERTAINTIES)}")

@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
-"""Keep this machine busy the way a package build beside the suite does, until stopped.
+"""
+Keep this machine busy the way a package build beside the suite does, until stopped.
 
     scripts/busy_load.py [--cpu N] [--no-disk] [--no-spawn] [--seconds S]
 
@@ -44,7 +45,7 @@ while True:
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     parser.add_argument("--cpu", type=int, default=2, help="CPU-bound processes (default 2)")
     parser.add_argument("--no-disk", action="store_true", help="no disk writer")
     parser.add_argument("--no-spawn", action="store_true", help="no process spawner")

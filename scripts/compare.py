@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
-"""Compare every controller on p2p, line and circle: this project's Table I and Figs. 5-6.
+"""
+Compare every controller on p2p, line and circle: this project's Table I and Figs. 5-6.
 
     scripts/compare.py [--out DIR] [--json] [--mode inprocess|lockstep]
         [--controllers a,b,...] [--tasks p2p,line,circle] [--duration S]
@@ -30,7 +31,7 @@ from iasbrr_bringup.scenario import ScenarioError
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     add_study_arguments(parser, "table.md, table.csv and the figures")
     parser.add_argument("--mode", default="inprocess",
                         help=f"{' or '.join(MODES)} (default inprocess)")

@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
-"""Explore new random cases of the property tests for as long as asked.
+"""
+Explore new random cases of the property tests for as long as asked.
 
     scripts/fuzz.py [--minutes M] [--test PATTERN]
 
@@ -68,7 +69,7 @@ def run_one(python: str, env: dict, test: str, seed: int, timeout: float) -> int
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     parser.add_argument("--minutes", type=float, default=10.0,
                         help="wall minutes to explore (default 10); the test still running "
                              "then is stopped")

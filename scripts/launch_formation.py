@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
-"""Run a formation scenario as the distributed ROS 2 system: by default one process per node.
+"""
+Run a formation scenario as the distributed ROS 2 system: by default one process per node.
 
     scripts/launch_formation.py SCENARIO [--mode lockstep|realtime] [--controller NAME]
         [--duration S] [--out DIR] [--json] [--domain-id N] [--only NODE ...]
@@ -62,7 +63,7 @@ def _terminate(signum, _frame):
 
 
 def _stop_line(signame: str, launch: Launch, sim_time: float, duration: float) -> str:
-    """What a stop by signal leaves behind, in one line."""
+    """Describe what a stop by signal leaves behind, in one line."""
     if not launch.record or not any(s.service for s in launch.specs):
         bag = "no bag recorded by this launcher"
     elif launch.bag_finalised:
@@ -77,7 +78,7 @@ def main() -> int:
     # Ctrl-C works even when the launcher was started with SIGINT ignored (``&`` in a
     # script); the nodes then inherit the default disposition, not the ignored one.
     signal.signal(signal.SIGINT, signal.default_int_handler)
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     add_scenario_arguments(parser, out_help="run folder: scenario.yaml, params.yaml, bag/, "
                                             "nodes/ (each node's log and run log); default "
                                             "a new temporary folder")

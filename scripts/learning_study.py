@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
-"""The learning study: learning-rate scale x switching-gain scale x uncertainty x task.
+"""
+The learning study: learning-rate scale x switching-gain scale x uncertainty x task.
 
     scripts/learning_study.py [--out DIR] [--json] [--tasks p2p,line,circle] [--duration S]
         [--jobs N] [--scheduler ADDRESS] [--cache DIR | --no-cache] [--plant planar|mujoco]
@@ -35,7 +36,7 @@ RECOMMENDED = (1000.0, 0.001)       # (rate scale, k5 scale) of the *_learning s
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     parser.add_argument("--out", help="folder for cases.json, table.md and the heatmaps")
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     parser.add_argument("--tasks", help=f"comma-separated, default all: {','.join(TASKS)}")

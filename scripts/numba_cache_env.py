@@ -1,4 +1,5 @@
-"""Keep numba's on-disk cache of the core kernels consistent with the sources.
+"""
+Keep numba's on-disk cache of the core kernels consistent with the sources.
 
 numba's ``cache=True`` invalidates a cached kernel only when the kernel's own file changes, not
 when a kernel it calls (in another module) changes, so after editing, say, the potential field a

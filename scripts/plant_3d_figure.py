@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
-"""Draw where the 3D MuJoCo plant and the planar model part (docs/plant-3d.md's figure).
+"""
+Draw where the 3D MuJoCo plant and the planar model part (docs/plant-3d.md's figure).
 
     scripts/plant_3d_figure.py [--out docs/plant_3d_models.png]
 
@@ -46,7 +47,7 @@ def _lean(tx, ty):
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     parser.add_argument("--out", default="docs/plant_3d_models.png", help="image to write")
     args = parser.parse_args()
     import matplotlib

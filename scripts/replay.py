@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
-"""Replay a recorded run: republish a bag onto its original topics with the original timing.
+"""
+Replay a recorded run: republish a bag onto its original topics with the original timing.
 
     scripts/replay.py BAG [--rate R] [--start S] [--topics T ...] [--loop] [--domain-id N]
                           [--clock-hz HZ] [--delay SEC] [--wait-for-subscribers] [--quiet]
@@ -53,7 +54,7 @@ def _on_sigterm(signum, _frame):
 
 
 def main() -> int:
-    parser = _Parser(prog='replay.py', description=__doc__.split('\n\n')[0])
+    parser = _Parser(prog='replay.py', description=__doc__.strip().split('\n\n')[0])
     parser.add_argument('bag', help='bag directory, .mcap file, or run folder with bag/')
     parser.add_argument('--rate', type=float, default=1.0,
                         help='playback speed factor (default 1: as recorded)')

@@ -1,6 +1,9 @@
 #!/usr/bin/env python3
-"""Robustness study of every controller: mass +-30 %, friction x3, gyro coupling off/x3, torque
-pulses, sensor noise, the paper's switching gain signs, and teams of 3, 6 and 12 robots.
+"""
+Robustness study of every controller against model, disturbance, noise, sign and team changes.
+
+The cases: mass +-30 %, friction x3, gyro coupling off/x3, torque pulses, sensor noise, the
+paper's switching gain signs, and teams of 3, 6 and 12 robots.
 
     scripts/robustness.py [--out DIR] [--json] [--controllers a,b,...] [--tasks line,...]
         [--cases nominal,mass_+30,...] [--duration S] [--threshold M] [--gains tuned|shipped]
@@ -31,7 +34,7 @@ from iasbrr_studies.robustness import FORMATION_THRESHOLD_M, rows_csv, rows_mark
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     add_study_arguments(parser, "robustness.md and robustness.csv")
     parser.add_argument("--tasks", default="p2p,line,circle",
                         help=f"comma-separated shipped tasks, default all: {','.join(TASKS)}")

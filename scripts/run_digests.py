@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
-"""Digests of every array of the shipped runs, to prove a refactor changed no number.
+"""
+Digests of every array of the shipped runs, to prove a refactor changed no number.
 
     scripts/run_digests.py [--scenarios a,b,...] [--modes inprocess,lockstep] [--compare]
         [--out FILE]
@@ -62,7 +63,7 @@ def lockstep(sc, tmp: Path):
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     parser.add_argument("--scenarios", default=",".join(shipped_scenarios()),
                         help="comma-separated shipped scenarios (default: all)")
     parser.add_argument("--modes", default="inprocess,lockstep",

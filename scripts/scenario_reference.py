@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
-"""Print or write the scenario reference: every scenario key with type, unit, default, limit.
+"""
+Print or write the scenario reference: every scenario key with type, unit, default, limit.
 
     scripts/scenario_reference.py [--out docs/scenario-reference.md] [--grep PATTERN]
 
@@ -17,7 +18,7 @@ from iasbrr_common.console import run_main
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     parser.add_argument("--out", metavar="MD", help="write the page here (default: stdout)")
     parser.add_argument("--grep", metavar="PATTERN",
                         help="print only the rows whose key matches this regular expression")

@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
-"""Remove the Fast DDS shared-memory segments of dead processes (``/dev/shm/fastrtps_*``).
+"""
+Remove the Fast DDS shared-memory segments of dead processes (``/dev/shm/fastrtps_*``).
 
     scripts/shm_clean.py [--dry-run] [--dir DIR]
 
@@ -16,7 +17,7 @@ from iasbrr_bringup.shm import SHM_DIR, clean_dead_segments, dead_segments, segm
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     parser.add_argument("--dry-run", action="store_true", help="list, remove nothing")
     parser.add_argument("--dir", type=Path, default=SHM_DIR, help="shared-memory folder")
     args = parser.parse_args()

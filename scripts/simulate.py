@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
-"""Run a formation scenario for the whole team in one process (the reference run).
+"""
+Run a formation scenario for the whole team in one process (the reference run).
 
     scripts/simulate.py SCENARIO [--controller NAME] [--duration S] [--out DIR] [--json]
                         [--video FILE.mp4] [--still FILE.png] [video options]
@@ -22,7 +23,7 @@ from iasbrr_bringup.inprocess import save, simulate, summary
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     add_scenario_arguments(parser, out_help="write the time series (timeseries.npz) to this "
                                             "folder")
     video.add_video_arguments(parser)

@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
-"""Tune every controller's gains with the same procedure and budget (`iasbrr_studies.tuning`).
+"""
+Tune every controller's gains with the same procedure and budget (`iasbrr_studies.tuning`).
 
     scripts/tune.py [--controllers a,b] [--budget N] [--rounds R] [--seed S] [--jobs J]
         [--scheduler ADDRESS] [--cache DIR | --no-cache] [--resume DIR [--pool]] [--out DIR]
@@ -46,7 +47,7 @@ def _tune_one(name: str, budget: int, rounds: int, seed: int, resume: Path | Non
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     parser.add_argument("--controllers", default=None,
                         help="comma-separated controllers (default: all)")
     parser.add_argument("--budget", type=int, default=DEFAULT_BUDGET,

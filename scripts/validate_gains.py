@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
-"""Validate every controller's gains on the held-out family of generated scenarios.
+"""
+Validate every controller's gains on the held-out family of generated scenarios.
 
     scripts/validate_gains.py [--controllers a,b,...] [--gains tuned|shipped|learning]
         [--limit N] [--jobs N] [--scheduler ADDRESS] [--cache DIR | --no-cache] [--out DIR]
@@ -37,7 +38,7 @@ from iasbrr_studies.heldout import (GAIN_SETS, N_CASES, SEED, family, result_jso
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     parser.add_argument("--controllers", help=f"comma-separated, default all: "
                                               f"{','.join(controllers())}")
     parser.add_argument("--gains", default="tuned", choices=GAIN_SETS,

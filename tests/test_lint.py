@@ -1,5 +1,6 @@
 """The linter tests a ROS 2 package carries (ament_flake8, ament_pep257, ament_copyright), for
-every package, over every ``.py`` file in its folder (modules, setup.py, any test/ files).
+every package, over every ``.py`` file in its folder (modules, setup.py, any test/ files); the
+same flake8 over scripts/ and tests/, and pydocstyle over scripts/.
 
 The ament linters are not part of this venv, so the checks run the pip-installable tools they
 wrap: flake8 (pycodestyle, pyflakes, mccabe; no plugins) and pydocstyle. The copyright check is
@@ -104,12 +105,20 @@ def test_flake8(pkg):
     check(pkg, 'flake8', failures)
 
 
-def test_flake8_scripts():
-    """The scripts under scripts/ pass flake8 with the packages' settings."""
+def script_files() -> list[str]:
+    """Every ``.py`` file under scripts/, relative to the repository root, sorted."""
     scripts = sorted(str(p.relative_to(ROOT)) for p in (ROOT / 'scripts').glob('*.py'))
     assert len(scripts) > 10
-    out = run_tool('flake8', '--format=%(path)s:%(row)d: %(code)s %(text)s', *scripts)
-    check('scripts', 'flake8', out.splitlines())
+    return scripts
+
+
+@pytest.mark.parametrize('folder', ['scripts', 'tests'])
+def test_flake8_scripts_and_tests(folder):
+    """The scripts and the tests pass flake8 with the packages' settings."""
+    files = script_files() if folder == 'scripts' else sorted(
+        str(p.relative_to(ROOT)) for p in (ROOT / 'tests').rglob('*.py'))
+    out = run_tool('flake8', '--format=%(path)s:%(row)d: %(code)s %(text)s', *files)
+    check(folder, 'flake8', out.splitlines())
 
 
 def test_flake8_reports_what_it_is_given(tmp_path):
@@ -131,6 +140,14 @@ def test_pep257(pkg):
     failures = [f"{m['at']}: {m['msg']} ({m['where']})" for m in PYDOCSTYLE_LINE.finditer(out)]
     assert out.strip() == '' or failures, f'unparsed pydocstyle output:\n{out}'
     check(pkg, 'pydocstyle', failures)
+
+
+def test_pep257_scripts():
+    """The scripts under scripts/ pass pydocstyle with the packages' settings."""
+    out = run_tool('pydocstyle', *script_files())
+    failures = [f"{m['at']}: {m['msg']} ({m['where']})" for m in PYDOCSTYLE_LINE.finditer(out)]
+    assert out.strip() == '' or failures, f'unparsed pydocstyle output:\n{out}'
+    check('scripts', 'pydocstyle', failures)
 
 
 def header_failure(path: str) -> str | None:
