@@ -55,7 +55,8 @@ def alive(pid: int) -> bool:
 
 
 def random_own_state(rng, scale=1.0):
-    """A robot's measured state (2 planes x [x, theta, v, omega]) near upright, for algebra tests."""
+    """A robot's measured state (2 planes x [x, theta, v, omega]) near upright, for algebra
+    tests."""
     import numpy as np
     from iasbrr_sim.model import STATE_OMEGA, STATE_THETA, STATE_V, STATE_X
     own = np.zeros((2, 4))
@@ -145,7 +146,8 @@ def _yaml():
 
     tag = 'tag:yaml.org,2002:python/tuple'
     Dumper.add_representer(tuple, lambda d, v: d.represent_sequence(tag, v))
-    Loader.add_constructor(tag, lambda loader, node: tuple(loader.construct_sequence(node, deep=True)))
+    Loader.add_constructor(
+        tag, lambda loader, node: tuple(loader.construct_sequence(node, deep=True)))
     return yaml, Dumper, Loader
 
 

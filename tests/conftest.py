@@ -41,12 +41,12 @@ def env(ros_env, tmp_path) -> dict[str, str]:
 # deadline per example. "fuzz" (scripts/fuzz.py sets IASBRR_HYPOTHESIS_PROFILE=fuzz): new random
 # examples on every run, FUZZ_FACTOR times as many, and every failure saved as a regression case
 # in tests/regressions/ that tests/test_regressions.py replays in the suite.
-import resource
-from pathlib import Path
+import resource  # noqa: E402
+from pathlib import Path  # noqa: E402
 
-from hypothesis import HealthCheck, Phase, settings
+from hypothesis import HealthCheck, Phase, settings  # noqa: E402
 
-from _infra import PROFILE_ENV, save_regression
+from _infra import PROFILE_ENV, save_regression  # noqa: E402
 
 _COMMON = dict(database=None, phases=(Phase.explicit, Phase.generate),
                suppress_health_check=[HealthCheck.too_slow], print_blob=False)

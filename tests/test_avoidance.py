@@ -112,7 +112,8 @@ def test_independent_strategy_shifts_only_the_robot_near_the_obstacle():
     np.testing.assert_array_equal(leader_shift(sc, result), 0.0)   # leader untouched
     shift = np.linalg.norm(robot_shifts(sc, result), axis=2).max(axis=0)  # (n,)
     assert shift[1] > 0.1                        # robot_2 is steered around the post ...
-    assert shift[0] < 1e-9 and shift[2] < 1e-9   # ... the others keep their references (rounding only)
+    # ... the others keep their references (rounding only)
+    assert shift[0] < 1e-9 and shift[2] < 1e-9
     dist = np.linalg.norm(result.state[:, :, :, 0] - result.obstacles[:, :1], axis=2)
     clearance = dist - sc.obstacles[0].radius - BODY_RADIUS      # (N, n)
     assert clearance[:, 1].min() > 0.05

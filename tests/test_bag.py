@@ -27,8 +27,8 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from iasbrr_recording import bag as bagmod
 from iasbrr_recording import ros_msgdefs
-from iasbrr_recording.bag import (BagReader, BagWriteError, BagWriter, QosDescription, qos_from_yaml,
-                                qos_to_yaml, read_metadata, recover)
+from iasbrr_recording.bag import (BagReader, BagWriteError, BagWriter, QosDescription,
+                                  qos_from_yaml, qos_to_yaml, read_metadata, recover)
 
 QOS_KEYS = {'history', 'depth', 'reliability', 'durability', 'deadline', 'lifespan', 'liveliness',
             'liveliness_lease_duration', 'avoid_ros_namespace_conventions'}

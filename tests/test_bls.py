@@ -498,7 +498,7 @@ def test_xi_hat_scales_inputs_steps_one_plane_and_stores_output(kind):
     recurrent = kind == "orbls"
     lay = bls_layout(bls)
     ls.p[:, lay["W_o"]] = np.random.default_rng(2).uniform(-1, 1, lay["W_o"].stop
-                                                             - lay["W_o"].start)
+                                                           - lay["W_o"].start)
     e = (0.02, -0.1, 0.3, 0.5)
     ly = np.array([0.4, -0.6])
     p_before = ls.p.copy()

@@ -101,7 +101,8 @@ def _pinned_loop(x0, theta0, duration, *, gains=GAINS, learner="none", bls=BLS, 
     params = np.asarray(true_params)[None]
     pulses = np.zeros((0, 6)) if pulses is None else pulses
     n = int(round(duration / dt))
-    log_state, log_diag, log_motor = np.empty((n, 2, 4)), np.empty((n, 2, N_DIAG)), np.empty((n, 3))
+    log_state, log_diag, log_motor = (np.empty((n, 2, 4)), np.empty((n, 2, N_DIAG)),
+                                      np.empty((n, 3)))
     for k in range(n):
         bsmc_robot(law, ls, st[0], zero, nbh, out)
         log_state[k], log_diag[k], log_motor[k] = st[0], diag, motors

@@ -17,7 +17,8 @@ pytestmark = pytest.mark.static     # see pytest.ini
 
 def _exempt(path: Path) -> bool:
     n = path.name
-    return n.endswith('_node.py') or n in ('launcher.py', 'container.py', 'recorder.py') or n.startswith('ros_')
+    return (n.endswith('_node.py') or n in ('launcher.py', 'container.py', 'recorder.py')
+            or n.startswith('ros_'))
 
 
 def _forbidden(name: str) -> bool:
@@ -53,9 +54,11 @@ def test_ast_has_no_ros_imports(path, modname):
         elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
             if _forbidden(node.module):
                 bad.append(node.module)
-        elif isinstance(node, ast.Call) and getattr(node.func, 'attr', getattr(node.func, 'id', '')) in (
-                'import_module', '__import__'):
-            if node.args and isinstance(node.args[0], ast.Constant) and isinstance(node.args[0].value, str):
+        elif (isinstance(node, ast.Call)
+              and getattr(node.func, 'attr', getattr(node.func, 'id', ''))
+              in ('import_module', '__import__')):
+            if (node.args and isinstance(node.args[0], ast.Constant)
+                    and isinstance(node.args[0].value, str)):
                 if _forbidden(node.args[0].value):
                     bad.append(node.args[0].value)
     assert not bad, f'{path.name} imports ROS: {bad}'
@@ -85,4 +88,5 @@ def test_import_with_ros_blocked(path, modname):
     proc = subprocess.run([sys.executable, '-c', _GUARD, modname],
                           capture_output=True, text=True, timeout=300)
     assert proc.returncode != 3, f'{modname} imports ROS at import time: {proc.stdout.strip()}'
-    assert proc.returncode == 0, f'{modname} failed to import (not ROS-related):\n{proc.stderr[-3000:]}'
+    assert proc.returncode == 0, (f'{modname} failed to import (not ROS-related):\n'
+                                  f'{proc.stderr[-3000:]}')

@@ -66,7 +66,7 @@ VICTIM_TOPICS = {"robot_2/controller": ["/robot_2/cmd", "/robot_2/controller_sta
 
 @pytest.mark.parametrize("compose, victim", VICTIMS)
 def test_a_killed_node_stops_the_run_and_the_bag_holds_everything_before(tmp_path, compose,
-                                                                           victim):
+                                                                         victim):
     sc = load_scenario("p2p", OVERRIDES)
     launch = Launch(sc, tmp_path, domain_id=int(os.environ["ROS_DOMAIN_ID"]), compose=compose)
     watch = ClockWatch(DT_NS)
@@ -151,7 +151,8 @@ def test_cli_exits_non_zero_naming_the_killed_node(tmp_path):
         ps = subprocess.run(["ps", "-o", "pid=,args=", "--ppid", str(proc.pid)],
                             capture_output=True, text=True).stdout.splitlines()
         children = [int(line.split()[0]) for line in ps]
-        victim = next(int(line.split()[0]) for line in ps if "obstacle_field.obstacle_node" in line)
+        victim = next(int(line.split()[0]) for line in ps
+                      if "obstacle_field.obstacle_node" in line)
         os.kill(victim, signal.SIGKILL)
         _, err = proc.communicate(timeout=60)
         assert proc.returncode == 1, err

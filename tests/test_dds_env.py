@@ -30,9 +30,11 @@ def test_localhost_env_contents():
 
     wide = dds.localhost_env(7, base=base, wide_discovery=True)
     assert wide['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'SUBNET'
-    assert 'FASTRTPS_DEFAULT_PROFILES_FILE' not in wide and 'FASTDDS_DEFAULT_PROFILES_FILE' not in wide
+    assert ('FASTRTPS_DEFAULT_PROFILES_FILE' not in wide
+            and 'FASTDDS_DEFAULT_PROFILES_FILE' not in wide)
 
-    assert dds.DOMAIN_ID_MIN <= int(dds.localhost_env(base={})['ROS_DOMAIN_ID']) <= dds.DOMAIN_ID_MAX
+    assert (dds.DOMAIN_ID_MIN <= int(dds.localhost_env(base={})['ROS_DOMAIN_ID'])
+            <= dds.DOMAIN_ID_MAX)
 
 
 def test_session_env_applied(ros_env):
@@ -67,12 +69,14 @@ def test_profile_xml():
     assert rtps.findtext(f'{NS}useBuiltinTransports') == 'false'
     ids = [e.text for e in rtps.findall(f'{NS}userTransports/{NS}transport_id')]
     descs = {d.findtext(f'{NS}transport_id'): d
-             for d in root.findall(f'{NS}profiles/{NS}transport_descriptors/{NS}transport_descriptor')}
+             for d in root.findall(f'{NS}profiles/{NS}transport_descriptors/'
+                                   f'{NS}transport_descriptor')}
     assert sorted(ids) == sorted(descs)
     kinds = {descs[i].findtext(f'{NS}type') for i in ids}
     assert kinds == {'SHM', 'UDPv4'}
     udp = next(d for d in descs.values() if d.findtext(f'{NS}type') == 'UDPv4')
-    assert [i.get('name') for i in udp.findall(f'{NS}interfaces/{NS}allowlist/{NS}interface')] == ['127.0.0.1']
+    assert [i.get('name')
+            for i in udp.findall(f'{NS}interfaces/{NS}allowlist/{NS}interface')] == ['127.0.0.1']
     builtin = rtps.find(f'{NS}builtin')
     assert builtin.find(f'{NS}metatrafficMulticastLocatorList') is None
     for lst in ('metatrafficUnicastLocatorList', 'initialPeersList'):
@@ -174,14 +178,17 @@ def test_pubsub_across_processes_stays_on_loopback(ros_env):
 
         time.sleep(0.5)  # let both participants finish opening their channels
         table = _udp_table()
-        bound = {p.pid: sorted(table[i] for i in _socket_inodes(p.pid) if i in table) for p in procs}
+        bound = {p.pid: sorted(table[i] for i in _socket_inodes(p.pid) if i in table)
+                 for p in procs}
         for pid, socks in bound.items():
             assert socks, f'pid {pid} has no UDP sockets?'
             bad = [s for s in socks if s[0] not in ('127.0.0.1', '::1')]
-            assert not bad, f'pid {pid} has UDP sockets not bound to loopback: {bad} (all: {socks})'
+            assert not bad, (f'pid {pid} has UDP sockets not bound to loopback: {bad} '
+                             f'(all: {socks})')
     finally:
         errs = ''.join(_stop(p) for p in reversed(procs))
-    assert 'XMLPARSER' not in errs, errs[-2000:]  # a broken profile silently falls back to defaults
+    # a broken profile silently falls back to defaults
+    assert 'XMLPARSER' not in errs, errs[-2000:]
     for p in procs:
         assert p.returncode is not None
         assert not os.path.exists(f'/proc/{p.pid}') or _is_zombie_or_reused(p.pid)

@@ -157,7 +157,8 @@ def _secured_profile(tmp_path: Path, enclave: Path) -> Path:
         'dds.sec.auth.builtin.PKI-DH.private_key': files['key.pem'],
         'dds.sec.crypto.plugin': 'builtin.AES-GCM-GMAC',
         'dds.sec.access.plugin': 'builtin.Access-Permissions',
-        'dds.sec.access.builtin.Access-Permissions.permissions_ca': files['permissions_ca.cert.pem'],
+        'dds.sec.access.builtin.Access-Permissions.permissions_ca':
+            files['permissions_ca.cert.pem'],
         'dds.sec.access.builtin.Access-Permissions.governance': files['governance.p7s'],
         'dds.sec.access.builtin.Access-Permissions.permissions': files['permissions.p7s'],
     }

@@ -16,7 +16,7 @@ from iasbrr_bringup.inprocess import simulate, summary
 from iasbrr_bringup.run_logs import cpu_per_node_period, result_from_logs
 from iasbrr_bringup.scenario import load_scenario
 from iasbrr_common.topics import (LEADER_SHIFT_TOPIC, REFERENCE_TOPIC, correction_topic,
-                                      state_topic, tap_topics, uncertainty_topic)
+                                  state_topic, tap_topics, uncertainty_topic)
 
 from _infra import BUSY, ROOT, ClockWatch, alive
 from _latency import judged_by_the_machine
@@ -82,7 +82,8 @@ def test_lockstep_reproduces_a_baseline_controller(tmp_path):
 
 
 @pytest.mark.parametrize("name, overrides", [
-    ("p2p_learning", {}),            # lean reference, lean neighbour accelerations, learner options
+    # lean reference, lean neighbour accelerations, learner options
+    ("p2p_learning", {}),
     ("p2p", {"controller": {"name": "orbls_bsmc",
                             "bsmc": {"nb_accel": "filtered", "nb_accel_tau": 0.02}}}),
 ])

@@ -89,7 +89,7 @@ def _saved_size_and_clipping(fig, dpi):
     legends = list(fig.legends) + [ax.get_legend() for ax in fig.axes if ax.get_legend()]
     tight = fig.get_tightbbox(renderer).transformed(fig.dpi_scale_trans)   # to pixels
     for name, box in [("tight bbox", tight)] + [(f"legend {i}", leg.get_window_extent(renderer))
-                                                 for i, leg in enumerate(legends)]:
+                                                for i, leg in enumerate(legends)]:
         if box.x0 < -1 or box.y0 < -1 or box.x1 > width + 1 or box.y1 > height + 1:
             outside.append((name, box.bounds))
     fig.savefig(io.BytesIO(), dpi=dpi)

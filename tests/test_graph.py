@@ -30,7 +30,8 @@ ALL_GRAPHS = {
 
 
 def test_convention_receiver_row():
-    g = CommunicationGraph.from_edges(["robot_1", "robot_2"], [("robot_1", "robot_2")], ["robot_1"])
+    g = CommunicationGraph.from_edges(["robot_1", "robot_2"], [("robot_1", "robot_2")],
+                                      ["robot_1"])
     # robot_2 (index 1) receives from robot_1 (index 0)
     assert g.A[1, 0] == 1.0 and g.A[0, 1] == 0.0
     assert g.in_neighbours(1) == (0,)
@@ -108,13 +109,15 @@ def test_graph_is_immutable_and_comparable():
 @pytest.mark.parametrize(
     "names, edges, pinned, match",
     [
-        (NAMES3, [("robot_1", "robot_2")], ["robot_1"], "without a directed path from the leader: robot_3"),
+        (NAMES3, [("robot_1", "robot_2")], ["robot_1"],
+         "without a directed path from the leader: robot_3"),
         (NAMES3, [("robot_1", "robot_1")], ["robot_1"], "self-loop on robot_1"),
         (("robot_1", "robot_1"), [], ["robot_1"], "duplicate robot names: robot_1"),
         (NAMES3, [("robot_1", "robot_9")], ["robot_1"], "unknown robot 'robot_9'"),
         (NAMES3, [], ["robot_9"], "pinned: unknown robot 'robot_9'"),
         (NAMES3, [], "robot_1", "pinned: expected a mapping or a list"),
-        (NAMES3, [("robot_1", "robot_2", -1.0)], ["robot_1"], "robot_1 -> robot_2: weight must be finite and > 0"),
+        (NAMES3, [("robot_1", "robot_2", -1.0)], ["robot_1"],
+         "robot_1 -> robot_2: weight must be finite and > 0"),
         (NAMES3, [("robot_1", "robot_2", 0.0)], ["robot_1"], "robot_1 -> robot_2: weight"),
         (NAMES3, [("robot_1", "robot_2"), ("robot_1", "robot_2")], ["robot_1"], "duplicate edge"),
         (NAMES3, [("robot_1", "robot_2"), ("robot_1", "robot_3")], [], "no robot is pinned"),

@@ -116,7 +116,10 @@ def test_rejoin_blends_from_held_at_rest_to_live():
     from iasbrr_common.holdover import Rejoin
     held = np.array([1.0, 2.0])
     r = Rejoin(held, t0=10.0, duration=4.0)
-    live = lambda t: (np.array([3.0 + 0.5 * t, 2.0]), np.array([0.5, 0.0]), np.array([0.0, 0.0]))
+
+    def live(t):
+        return np.array([3.0 + 0.5 * t, 2.0]), np.array([0.5, 0.0]), np.array([0.0, 0.0])
+
     x, v, a = r.blend(10.0, *live(10.0))
     np.testing.assert_allclose(x, held)                       # no jump in position,
     np.testing.assert_allclose(v, 0.0, atol=1e-12)            # rate
@@ -142,8 +145,11 @@ def test_rejoin_blends_from_held_at_rest_to_live():
 def test_rejoin_sized_to_the_gap():
     from iasbrr_common.holdover import Rejoin
     r = Rejoin.sized([0.0, 0.0], [0.9, 0.0], [0.5, 0.0], t0=0.0, accel=0.3)
+
     # peak acceleration of the blend ~ accel when the live input keeps its speed
-    live = lambda t: (np.array([0.9 + 0.5 * t, 0.0]), np.array([0.5, 0.0]), np.zeros(2))
+    def live(t):
+        return np.array([0.9 + 0.5 * t, 0.0]), np.array([0.5, 0.0]), np.zeros(2)
+
     peak = max(abs(r.blend(t, *live(t))[2][0]) for t in np.linspace(0, r.T, 400))
     assert 0.2 < peak < 0.45 and 8.0 < r.T < 20.0
     assert Rejoin.sized([1.0], [1.0], [0.0], 0.0, 0.3).T == 0.5     # nothing to catch up

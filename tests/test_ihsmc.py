@@ -99,7 +99,8 @@ def _pinned_loop(gains, x0, theta0, duration, *, true_params=P_NOM, pulses=None,
     params = np.asarray(true_params)[None]
     pulses = np.zeros((0, 6)) if pulses is None else pulses
     n = int(round(duration / dt))
-    log_state, log_diag, log_motor = np.empty((n, 2, 4)), np.empty((n, 2, N_DIAG)), np.empty((n, 3))
+    log_state, log_diag, log_motor = (np.empty((n, 2, 4)), np.empty((n, 2, N_DIAG)),
+                                      np.empty((n, 3)))
     for k in range(n):
         ihsmc_robot(law, est, st[0], offset, nbh, out)
         log_state[k], log_diag[k], log_motor[k] = st[0], diag, motors

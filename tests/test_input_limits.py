@@ -181,7 +181,8 @@ def test_a_node_given_an_oversized_value_is_one_named_error(tmp_path, env, key, 
 
 def _alias_bomb(levels: int = 8) -> str:
     lines = ["x_0: &a0 [1, 1, 1, 1, 1, 1, 1, 1, 1, 1]"]
-    lines += [f"x_{i}: &a{i} [" + ", ".join([f"*a{i - 1}"] * 10) + "]" for i in range(1, levels + 1)]
+    lines += [f"x_{i}: &a{i} [" + ", ".join([f"*a{i - 1}"] * 10) + "]"
+              for i in range(1, levels + 1)]
     return "\n".join(lines) + "\n"
 
 

@@ -119,7 +119,7 @@ def test_read_inputs_takes_big_endian_and_framed_messages_and_names_a_bad_one():
 
 def test_message_templates_written_in_place_are_the_encoded_messages():
     for names, sizes in ((CMD_NAMES, (0, 0, 5)), (diag_names(DIAG_NAMES),
-                                                   (2 * len(DIAG_NAMES) + 1, 0, 0))):
+                                                  (2 * len(DIAG_NAMES) + 1, 0, 0))):
         cdr = JointCdr(names)
         data, slots = cdr.template(sizes)
         words = data[4:12].view("<u4")

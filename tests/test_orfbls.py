@@ -253,7 +253,8 @@ def test_all_underflow_case_is_exact_and_finite():
 # ---------------------------------------------------------------------------
 @pytest.mark.parametrize("order,act", COMBOS, ids=COMBO_IDS)
 def test_learns_a_constant(order, act):
-    rates = LearningRates(**{k: 50.0 for k in ("W_o", "W_sub", "W_out", "beta", "alpha", "c", "sigma")})
+    rates = LearningRates(**{k: 50.0
+                             for k in ("W_o", "W_sub", "W_out", "beta", "alpha", "c", "sigma")})
     cfg = cfg_for(order, act, learning_rates=rates)
     net = Orfbls(cfg, np.random.default_rng(1))
     x = np.array([0.4, -0.3, 0.2, 0.6])

@@ -80,7 +80,8 @@ def test_colcon_build(tmp_path):
     assert time.monotonic() - t0 < 120
     for pkg in PACKAGES:
         assert (install / pkg / 'share' / pkg / 'package.xml').is_file(), pkg
-        assert (install / pkg / 'share' / 'ament_index' / 'resource_index' / 'packages' / pkg).is_file(), pkg
+        assert (install / pkg / 'share' / 'ament_index' / 'resource_index' / 'packages'
+                / pkg).is_file(), pkg
         assert list((install / pkg / 'lib').glob(f'python3*/site-packages/{pkg}/__init__.py')), pkg
     cfg = install / 'iasbrr_bringup' / 'share' / 'iasbrr_bringup' / 'config'
     assert (cfg / 'fastdds_localhost.xml').is_file()

@@ -183,7 +183,7 @@ def test_motor_map_inverts_and_balances_power():
         assert_allclose(drive.W @ tau, drive.ball_from_planar @ np.asarray(u), atol=1e-12)
         omega = rng.normal(size=3)
         assert tau @ (drive.W.T @ omega) == pytest.approx(drive.W @ tau @ omega)
-    assert abs((drive.planar_to_motor @ np.asarray([1.0, 0.0])).sum()) < 1e-12       # no yaw torque
+    assert abs((drive.planar_to_motor @ np.asarray([1.0, 0.0])).sum()) < 1e-12   # no yaw torque
 
 
 def test_saturation_keeps_direction_and_limits_every_motor():

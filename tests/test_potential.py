@@ -57,7 +57,8 @@ def test_zero_beyond_rho0():
 
 
 def test_continuous_at_rho0():
-    norms = [np.linalg.norm(shift_at(point_at_clearance(RHO0 - d, 1.0))[0]) for d in 10.0 ** -np.arange(1, 10)]
+    norms = [np.linalg.norm(shift_at(point_at_clearance(RHO0 - d, 1.0))[0])
+             for d in 10.0 ** -np.arange(1, 10)]
     assert all(a > b for a, b in zip(norms, norms[1:]))
     # |shift| ~ K d / rho0^4 as d -> 0
     assert norms[-1] == pytest.approx(K * 1e-9 / RHO0**4, rel=1e-6)
@@ -84,7 +85,8 @@ def test_shift_is_minus_gradient_of_u():
             continue  # only the un-floored region with some field
         shift, _ = shift_at(q, centres, radii)
         grad = np.array([
-            (shift_at(q + h * e, centres, radii)[1] - shift_at(q - h * e, centres, radii)[1]) / (2 * h)
+            (shift_at(q + h * e, centres, radii)[1] - shift_at(q - h * e, centres, radii)[1])
+            / (2 * h)
             for e in np.eye(2)
         ])
         np.testing.assert_allclose(shift, -grad, rtol=1e-6, atol=1e-9)
@@ -163,7 +165,8 @@ def test_filter_matches_analytic_step_response():
     decay = np.exp(-omega * t)
     np.testing.assert_allclose(hist[:, 0], u * (1 - (1 + omega * t) * decay), rtol=0, atol=1e-14)
     np.testing.assert_allclose(hist[:, 1], u * omega**2 * t * decay, rtol=0, atol=1e-14)
-    np.testing.assert_allclose(hist[:, 2], u * omega**2 * (1 - omega * t) * decay, rtol=0, atol=1e-13)
+    np.testing.assert_allclose(hist[:, 2], u * omega**2 * (1 - omega * t) * decay, rtol=0,
+                               atol=1e-13)
 
 
 def test_filter_converges_without_overshoot():
@@ -193,7 +196,8 @@ def test_filter_acceleration_row_is_ode_and_continuous():
     u_seq = np.cumsum(rng.normal(scale=1e-3, size=(3000, 2)), axis=0)  # continuous input
     hist = run_filter(u_seq, omega, dt)
     np.testing.assert_allclose(
-        hist[:, 2], omega**2 * (u_seq - hist[:, 0]) - 2 * omega * hist[:, 1], rtol=1e-12, atol=1e-15
+        hist[:, 2], omega**2 * (u_seq - hist[:, 0]) - 2 * omega * hist[:, 1], rtol=1e-12,
+        atol=1e-15
     )
     assert np.max(np.abs(np.diff(hist[:, 0], axis=0))) < 1e-4
     assert np.max(np.abs(np.diff(hist[:, 1], axis=0))) < 1e-3
@@ -201,7 +205,8 @@ def test_filter_acceleration_row_is_ode_and_continuous():
 
 def test_filter_clamps_respected():
     rng = np.random.default_rng(7)
-    u_seq = np.repeat(rng.choice([-3.0, 3.0], size=(10, 2)), 500, axis=0)  # large steps every 0.5 s
+    # large steps every 0.5 s
+    u_seq = np.repeat(rng.choice([-3.0, 3.0], size=(10, 2)), 500, axis=0)
     hist = run_filter(u_seq, 4.0, 0.001, max_rate=0.5, max_accel=1.5)
     speed = np.hypot(*hist[:, 1].T)
     accel = np.hypot(*hist[:, 2].T)
@@ -235,7 +240,8 @@ def test_formation_strategy_shifts_leader_only():
     rf, lf, rr, lr = team(cfg, STRATEGY_FORMATION, [0.0, 0.0], TRIANGLE, *obstacle, steps=10)
     assert np.linalg.norm(lr) > 0.0 and lr[0] < 0.0  # pushed away (-x)
     assert np.linalg.norm(lf[0]) > 0.0
-    np.testing.assert_array_equal(rr, 0.0)  # robots 1 m apart: no inter-robot shift, no obstacle shift
+    # robots 1 m apart: no inter-robot shift, no obstacle shift
+    np.testing.assert_array_equal(rr, 0.0)
     np.testing.assert_array_equal(rf, 0.0)
 
 
@@ -250,7 +256,8 @@ def test_formation_strategy_margin_sets_range():
 def test_independent_strategy_per_robot():
     cfg = FieldConfig(strategy="independent")
     robots = np.array([[0.0, 0.0], [3.0, 0.0], [0.0, 3.0]])
-    rf, lf, rr, lr = team(cfg, STRATEGY_INDEPENDENT, [0.0, 0.0], robots, [[0.0, 0.8]], [0.2], steps=10)
+    rf, lf, rr, lr = team(cfg, STRATEGY_INDEPENDENT, [0.0, 0.0], robots, [[0.0, 0.8]], [0.2],
+                          steps=10)
     assert rr[0, 1] < 0.0 and rr[0, 0] == 0.0  # robot 0 pushed away from the obstacle above it
     np.testing.assert_array_equal(rr[1:], 0.0)
     np.testing.assert_array_equal(lr, 0.0)
@@ -259,8 +266,10 @@ def test_independent_strategy_per_robot():
 
 
 def test_inter_robot_in_both_strategies_and_clipping():
-    robots = np.array([[0.0, 0.0], [0.52, 0.0]])  # clearance 0.02 < rho_min: floored, huge, clipped
-    for strategy, code in (("formation", STRATEGY_FORMATION), ("independent", STRATEGY_INDEPENDENT)):
+    # clearance 0.02 < rho_min: floored, huge, clipped
+    robots = np.array([[0.0, 0.0], [0.52, 0.0]])
+    for strategy, code in (("formation", STRATEGY_FORMATION),
+                           ("independent", STRATEGY_INDEPENDENT)):
         cfg = FieldConfig(strategy=strategy, max_shift=0.4)
         _, _, rr, _ = team(cfg, code, [10.0, 10.0], robots, np.zeros((0, 2)), np.zeros(0))
         np.testing.assert_allclose(rr, [[-0.4, 0.0], [0.4, 0.0]], rtol=1e-15)
@@ -268,7 +277,8 @@ def test_inter_robot_in_both_strategies_and_clipping():
 
 def test_default_gains_give_design_shift():
     cfg = FieldConfig()
-    shift, _ = shift_at([0.3, 0.0], np.zeros((1, 2)), np.array([0.0]), cfg.K_oa, cfg.rho0_oa, cfg.rho_min)
+    shift, _ = shift_at([0.3, 0.0], np.zeros((1, 2)), np.array([0.0]), cfg.K_oa, cfg.rho0_oa,
+                        cfg.rho_min)
     assert shift[0] == pytest.approx(0.3, rel=1e-12)
     assert 2.0 * cfg.robot_radius + cfg.rho0_ca == pytest.approx(0.8)   # no repulsion beyond
 
@@ -293,8 +303,10 @@ def test_formation_passes_obstacle_with_clearance():
         field_step(STRATEGY_FORMATION, x_leader, robots, centres, radii, params, dt,
                    FieldState(rf, lf, rr, lr))
         robots = x_leader + lf[0] + TRIANGLE + rf[:, 0]
-        worst = min(worst, np.min(np.hypot(*(robots - centres[0]).T) - radii[0] - cfg.robot_radius))
-        assert np.hypot(*lf[1]) <= cfg.max_rate + 1e-12 and np.hypot(*lf[2]) <= cfg.max_accel + 1e-12
+        worst = min(worst,
+                    np.min(np.hypot(*(robots - centres[0]).T) - radii[0] - cfg.robot_radius))
+        assert (np.hypot(*lf[1]) <= cfg.max_rate + 1e-12
+                and np.hypot(*lf[2]) <= cfg.max_accel + 1e-12)
     assert worst > 0.2
     assert robots[0, 0] > 6.0  # the team got past the obstacle
 
@@ -305,13 +317,17 @@ def test_obstacle_motion():
     static = Obstacle("s", (1.0, 2.0), 0.3)
     np.testing.assert_array_equal(static.positions(t), [[1.0, 2.0]] * 3)
     linear = Obstacle("l", (1.0, 2.0), 0.3, velocity=(0.5, -1.0), motion="linear")
-    np.testing.assert_allclose(linear.positions(t), [[1.0, 2.0], [1.5, 1.0], [2.25, -0.5]], rtol=1e-15)
-    circle = Obstacle("c", (2.0, 0.0), 0.3, motion="circle", circle_center=(1.0, 0.0), angular_speed=math.pi / 2)
-    np.testing.assert_allclose(circle.positions(t), [[2.0, 0.0], [1.0, 1.0], [1.0 - math.sqrt(0.5), -math.sqrt(0.5)]],
+    np.testing.assert_allclose(linear.positions(t), [[1.0, 2.0], [1.5, 1.0], [2.25, -0.5]],
+                               rtol=1e-15)
+    circle = Obstacle("c", (2.0, 0.0), 0.3, motion="circle", circle_center=(1.0, 0.0),
+                      angular_speed=math.pi / 2)
+    np.testing.assert_allclose(circle.positions(t),
+                               [[2.0, 0.0], [1.0, 1.0], [1.0 - math.sqrt(0.5), -math.sqrt(0.5)]],
                                atol=1e-15)
-    bigger = Obstacle("c2", (1.0, 1.0), 0.3, motion="circle", circle_center=(1.0, 0.0), circle_radius=2.0,
-                      angular_speed=1.0)
-    np.testing.assert_allclose(bigger.positions(0.0), [1.0, 2.0], atol=1e-15)  # phase from position
+    bigger = Obstacle("c2", (1.0, 1.0), 0.3, motion="circle", circle_center=(1.0, 0.0),
+                      circle_radius=2.0, angular_speed=1.0)
+    # phase from position
+    np.testing.assert_allclose(bigger.positions(0.0), [1.0, 2.0], atol=1e-15)
     for obstacle in (static, linear, circle):
         vec = obstacle.positions(t)
         for k, tk in enumerate(t):
@@ -323,7 +339,8 @@ def test_obstacle_motion():
 def test_obstacles_from_list():
     obstacles = obstacles_from_list([
         {"position": [1, 2], "radius": 0.5},
-        {"name": "mover", "position": [0, 0], "radius": 0.2, "motion": "linear", "velocity": [0.1, 0]},
+        {"name": "mover", "position": [0, 0], "radius": 0.2, "motion": "linear",
+         "velocity": [0.1, 0]},
     ])
     assert [o.name for o in obstacles] == ["obstacle_0", "mover"]
     assert obstacles[0] == Obstacle("obstacle_0", (1.0, 2.0), 0.5)
@@ -336,22 +353,30 @@ def test_obstacles_from_list():
         ([{"position": [0, 0]}], r"^obstacles\[0\]\.radius: missing"),
         ([{"radius": 1.0}], r"^obstacles\[0\]\.position: missing"),
         ([{"position": [0, 0], "radius": -1.0}], r"^obstacles\[0\]\.radius: must be >= 0"),
-        ([{"position": [0, 0], "radius": 1.0, "colour": "red"}], r"^obstacles\[0\]\.colour: unknown key"),
-        ([{"position": [0, 0], "radius": 1.0, "motion": "orbit"}], r"^obstacles\[0\]\.motion: unknown 'orbit'"),
-        ([{"position": [0, 0], "radius": 1.0, "velocity": [1, 0]}], r"^obstacles\[0\]\.velocity: only allowed"),
+        ([{"position": [0, 0], "radius": 1.0, "colour": "red"}],
+         r"^obstacles\[0\]\.colour: unknown key"),
+        ([{"position": [0, 0], "radius": 1.0, "motion": "orbit"}],
+         r"^obstacles\[0\]\.motion: unknown 'orbit'"),
+        ([{"position": [0, 0], "radius": 1.0, "velocity": [1, 0]}],
+         r"^obstacles\[0\]\.velocity: only allowed"),
         ([{"position": [0, 0], "radius": 1.0, "motion": "circle", "angular_speed": 1.0}],
          r"^obstacles\[0\]\.circle_center: missing"),
         ([{"position": [1, 0], "radius": 1.0, "motion": "circle", "circle_center": [0, 0]}],
          r"^obstacles\[0\]\.angular_speed: missing"),
-        ([{"position": [0, 0], "radius": 1.0, "motion": "circle", "circle_center": [0, 0], "angular_speed": 1.0}],
+        ([{"position": [0, 0], "radius": 1.0, "motion": "circle", "circle_center": [0, 0],
+           "angular_speed": 1.0}],
          r"^obstacles\[0\]\.position: must differ from circle_center"),
-        ([{"position": [1, 0], "radius": 1.0, "motion": "circle", "circle_center": [0, 0], "angular_speed": 1.0,
-           "circle_radius": 0.0}], r"^obstacles\[0\]\.circle_radius: must be > 0"),
-        ([{"position": [0, 0], "radius": 1.0, "circle_radius": 1.0}], r"^obstacles\[0\]\.circle_radius: only allowed"),
+        ([{"position": [1, 0], "radius": 1.0, "motion": "circle", "circle_center": [0, 0],
+           "angular_speed": 1.0, "circle_radius": 0.0}],
+         r"^obstacles\[0\]\.circle_radius: must be > 0"),
+        ([{"position": [0, 0], "radius": 1.0, "circle_radius": 1.0}],
+         r"^obstacles\[0\]\.circle_radius: only allowed"),
         ([{"position": [0, float("nan")], "radius": 1.0}], r"^obstacles\[0\]\.position\[1\]"),
-        ([{"position": [0, 0], "radius": 1.0}, {"name": "obstacle_0", "position": [1, 1], "radius": 1.0}],
+        ([{"position": [0, 0], "radius": 1.0},
+          {"name": "obstacle_0", "position": [1, 1], "radius": 1.0}],
          r"^obstacles\[1\]\.name: duplicate"),
-        ([{"name": "", "position": [0, 0], "radius": 1.0}], r"^obstacles\[0\]\.name: expected a non-empty"),
+        ([{"name": "", "position": [0, 0], "radius": 1.0}],
+         r"^obstacles\[0\]\.name: expected a non-empty"),
     ],
 )
 def test_obstacles_refusals(items, match):
@@ -379,7 +404,8 @@ def test_field_config_refusals(d, match):
 
 
 def test_field_config_roundtrip():
-    cfg = FieldConfig.from_dict({"strategy": "independent", "max_rate": float("inf"), "leader_margin": 0.5})
+    cfg = FieldConfig.from_dict({"strategy": "independent", "max_rate": float("inf"),
+                                 "leader_margin": 0.5})
     assert cfg.strategy_code == STRATEGY_INDEPENDENT and cfg.max_rate == INF
     params = cfg.as_array()
     assert params.dtype == np.float64 and params[-1] == 0.5

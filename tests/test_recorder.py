@@ -42,7 +42,8 @@ from std_msgs.msg import Float64MultiArray
 from visualization_msgs.msg import Marker, MarkerArray
 from geometry_msgs.msg import Point
 
-ns, n, period, late_delay, big = sys.argv[1], int(sys.argv[2]), float(sys.argv[3]), float(sys.argv[4]), int(sys.argv[5])
+ns, n, period, late_delay, big = (sys.argv[1], int(sys.argv[2]), float(sys.argv[3]),
+                                  float(sys.argv[4]), int(sys.argv[5]))
 CLOCK0 = int(sys.argv[6])
 rclpy.init()
 node = rclpy.create_node('test_publisher')
@@ -57,7 +58,8 @@ def wait_for(pubs, count, what):
     t0 = time.monotonic()
     while any(p.get_subscription_count() < count for p in pubs):
         if time.monotonic() - t0 > 20:
-            print('TIMEOUT waiting for', what, [p.get_subscription_count() for p in pubs], flush=True)
+            print('TIMEOUT waiting for', what, [p.get_subscription_count() for p in pubs],
+                  flush=True)
             sys.exit(3)
         rclpy.spin_once(node, timeout_sec=0.02)
 
@@ -107,8 +109,10 @@ class Proc:
         self.lines: queue.Queue = queue.Queue()
         self.out: list[str] = []
         self.err: list[str] = []
-        threading.Thread(target=self._pump, args=(self.p.stdout, self.out, True), daemon=True).start()
-        threading.Thread(target=self._pump, args=(self.p.stderr, self.err, False), daemon=True).start()
+        threading.Thread(target=self._pump, args=(self.p.stdout, self.out, True),
+                         daemon=True).start()
+        threading.Thread(target=self._pump, args=(self.p.stderr, self.err, False),
+                         daemon=True).start()
 
     def _pump(self, stream, sink, to_queue):
         for line in stream:
@@ -121,7 +125,8 @@ class Proc:
         while True:
             left = deadline - time.monotonic()
             if left <= 0:
-                raise AssertionError(f'no {prefix!r} line; stdout={self.out} stderr={self.err[-20:]}')
+                raise AssertionError(f'no {prefix!r} line; stdout={self.out} '
+                                     f'stderr={self.err[-20:]}')
             try:
                 line = self.lines.get(timeout=min(left, 0.2))
             except queue.Empty:

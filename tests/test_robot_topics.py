@@ -62,7 +62,8 @@ def test_tfmessage_definition_and_hash_match_rosidl():
     assert TF_TYPE_HASH == STORE.hash_rihs01("tf2_msgs/msg/TFMessage")
     assert type_hash("tf2_msgs/msg/TFMessage") == TF_TYPE_HASH
     text = full_definition_text("tf2_msgs/msg/TFMessage")
-    assert text.startswith(TF_MSG_TEXT + "\n" + "=" * 80 + "\nMSG: geometry_msgs/TransformStamped\n")
+    assert text.startswith(TF_MSG_TEXT + "\n" + "=" * 80
+                           + "\nMSG: geometry_msgs/TransformStamped\n")
     for dep in ("std_msgs/Header", "geometry_msgs/Transform", "geometry_msgs/Vector3",
                 "geometry_msgs/Quaternion", "builtin_interfaces/Time"):
         assert f"\nMSG: {dep}\n" in text
@@ -114,7 +115,7 @@ def test_the_bag_holds_tf_odometry_and_the_leader_pose(viz_run):
             assert np.allclose((q.x, q.y, q.z, q.w), body_quaternion(log[k, 0, 1], log[k, 1, 1]))
             assert o.child_frame_id == base_frame(robot) and o.header.frame_id == "world"
             assert (o.pose.pose.position.x, o.twist.twist.linear.y) == (log[k, 0, 0],
-                                                                         log[k, 1, 2])
+                                                                        log[k, 1, 2])
     ref = np.load(launch.log_dir / "leader.npz")["reference"]        # (steps, 3, 2)
     assert len(pose) == len([k for k in ks if k < sc.steps])
     for k, p in zip(ks, pose):

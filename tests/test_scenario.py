@@ -129,7 +129,8 @@ DIST = {"robot": "robot_1", "plane": "x", "start": 1.0, "duration": 0.5, "torque
 BAD = [
     # (id, mutation, match)
     ("unknown_top_level_key", _set("colour", "red"), r"^colour: unknown key"),
-    ("unknown_nested_key", _set("controller.gains.kk", 1.0), r"^controller\.gains\.kk: unknown key"),
+    ("unknown_nested_key", _set("controller.gains.kk", 1.0),
+     r"^controller\.gains\.kk: unknown key"),
     ("missing_duration", _del("duration"), r"^duration: missing"),
     ("duration_as_string", _set("duration", "20"), r"^duration: expected a number"),
     ("nan_gain", _set("controller.gains.k4", YAML_NAN), r"^controller\.gains\.k4: must be finite"),
@@ -143,12 +144,15 @@ BAD = [
      r"^plant\.uncertainty\.body_mass: .*> -1"),
     ("ball_mass_variation_below_minus_one", _set("plant.uncertainty.ball_mass", -1.5),
      r"^plant\.uncertainty\.ball_mass: "),
-    ("negative_gain", _set("controller.gains.k2", -0.3), r"^controller\.gains\.k2: must be a positive"),
-    ("zero_gain_width", _set("controller.gains.sgn_width", 0.0), r"^controller\.gains\.sgn_width: "),
+    ("negative_gain", _set("controller.gains.k2", -0.3),
+     r"^controller\.gains\.k2: must be a positive"),
+    ("zero_gain_width", _set("controller.gains.sgn_width", 0.0),
+     r"^controller\.gains\.sgn_width: "),
     ("zero_control_rate", _set("control_rate", 0), r"^control_rate: must be positive"),
     ("non_integer_substeps", _set("plant_substeps", 1.5), r"^plant_substeps: expected an integer"),
     ("zero_substeps", _set("plant_substeps", 0), r"^plant_substeps: must be positive"),
-    ("unknown_controller", _set("controller.name", "pid"), r"^controller\.name: unknown value 'pid'"),
+    ("unknown_controller", _set("controller.name", "pid"),
+     r"^controller\.name: unknown value 'pid'"),
     ("unknown_solve_form", _set("controller.solve", "both"), r"^controller\.solve: unknown value"),
     ("unknown_sign_policy", _set("controller.gains.sign_policy", "flip"),
      r"^controller\.gains\.sign_policy: unknown policy 'flip'"),
@@ -158,18 +162,23 @@ BAD = [
     ("robot_name_not_identifier", _set("robots.1.name", "robot-2"),
      r"^robots\[1\]\.name: 'robot-2' is not a valid"),
     ("robot_name_not_string", _set("robots.0.name", 7), r"^robots\[0\]\.name: expected a string"),
-    ("robot_without_position", _set("robots.0.initial", {}), r"^robots\[0\]\.initial\.position: missing"),
+    ("robot_without_position", _set("robots.0.initial", {}),
+     r"^robots\[0\]\.initial\.position: missing"),
     ("robot_unreachable_from_leader", _set("graph.edges", [["robot_1", "robot_2"]]),
      r"^graph: .*robot_3"),
     ("self_loop", _set("graph.edges", [["robot_1", "robot_2"], ["robot_1", "robot_3"],
-                                       ["robot_3", "robot_3"]]), r"^graph: .*self-loop on robot_3"),
-    ("edge_to_unknown_robot", _set("graph.edges", [["robot_1", "robot_2"], ["robot_1", "robot_9"]]),
+                                       ["robot_3", "robot_3"]]),
+     r"^graph: .*self-loop on robot_3"),
+    ("edge_to_unknown_robot",
+     _set("graph.edges", [["robot_1", "robot_2"], ["robot_1", "robot_9"]]),
      r"^graph: .*unknown robot 'robot_9'"),
     ("edge_not_a_pair", _set("graph.edges", [["robot_1"]]), r"^graph\.edges: expected a list"),
     ("no_pinned_robot", _set("graph.pinned", []), r"^graph: .*no robot is pinned"),
-    ("pinned_unknown_robot", _set("graph.pinned", ["robot_7"]), r"^graph: .*unknown robot 'robot_7'"),
+    ("pinned_unknown_robot", _set("graph.pinned", ["robot_7"]),
+     r"^graph: .*unknown robot 'robot_7'"),
     ("missing_graph", _del("graph"), r"^graph: missing"),
-    ("bad_trajectory_type", _set("trajectory.type", "spiral"), r"^trajectory\.type: unknown 'spiral'"),
+    ("bad_trajectory_type", _set("trajectory.type", "spiral"),
+     r"^trajectory\.type: unknown 'spiral'"),
     ("circle_without_radius", _set("trajectory", {"type": "circle", "center": [0.0, 0.0],
                                                   "angular_speed": 0.1}),
      r"^trajectory\.radius: missing"),
@@ -203,12 +212,14 @@ BAD = [
      r"^controller\.orfbls\.learning_rates\.W_o"),
     ("unknown_orfbls_key", _set("controller.orfbls.n_layers", 2),
      r"^controller\.orfbls\.n_layers: unknown key"),
-    ("gains_not_a_mapping", _set("controller.gains", "fast"), r"^controller\.gains: expected a mapping"),
-    ("boolean_as_number", _set("controller.gains.k1", True), r"^controller\.gains\.k1: expected a number"),
+    ("gains_not_a_mapping", _set("controller.gains", "fast"),
+     r"^controller\.gains: expected a mapping"),
+    ("boolean_as_number", _set("controller.gains.k1", True),
+     r"^controller\.gains\.k1: expected a number"),
     ("negative_seed", _set("seed", -1), r"^seed: must be non-negative"),
     ("duration_below_one_period", _set("duration", 1e-5), r"^duration: shorter than one"),
-    ("offsets_missing_a_robot", _set("formation", {"shape": "offsets",
-                                                   "offsets": {"robot_1": [0, 0], "robot_2": [1, 0]}}),
+    ("offsets_missing_a_robot",
+     _set("formation", {"shape": "offsets", "offsets": {"robot_1": [0, 0], "robot_2": [1, 0]}}),
      r"^formation\.offsets\.robot_3: missing"),
 ]
 
@@ -252,7 +263,8 @@ def test_nonexistent_path(tmp_path):
 def test_invalid_yaml_is_one_line(tmp_path):
     path = tmp_path / "broken.yaml"
     path.write_text("fileversion: 1\nrobots: [\n  - name: a\n")
-    with pytest.raises(ScenarioError, match=r"^scenario: .*broken\.yaml is not valid YAML") as info:
+    with pytest.raises(ScenarioError,
+                       match=r"^scenario: .*broken\.yaml is not valid YAML") as info:
         load_scenario(path)
     assert "\n" not in str(info.value)
 
@@ -354,7 +366,7 @@ def test_cli_short_run_prints_one_json_object():
     assert report["steps"] == 500
     assert report["wall_time_s"] > 0 and report["real_time_factor"] > 0
     assert set(report["metrics"]) == {"ISE", "IAE", "ITAE", "ITSE", "effort", "chattering",
-                                        "chattering_hf"}
+                                      "chattering_hf"}
     assert report["estimation"]["robots"][0]["x"].keys() == {"r2", "nrmse", "corr"}
     # the robots start away from their targets: every index of the run is a positive number
     assert all(isinstance(v, float) and 0 < v < math.inf for v in report["metrics"].values())

@@ -481,7 +481,8 @@ def test_out_of_range_numbers_name_their_key(case):
 
 fall_limits = st.floats(0.05, 1.5)
 tilt_pairs = st.tuples(st.integers(0, len(NAMES) - 1), st.integers(0, 1),
-                       st.floats(allow_nan=False, allow_infinity=False) | st.integers(-10**6, 10**6))
+                       st.floats(allow_nan=False, allow_infinity=False)
+                       | st.integers(-10**6, 10**6))
 
 
 @fast(200)

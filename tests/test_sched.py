@@ -64,7 +64,8 @@ PROBE = textwrap.dedent("""
         print("refused"); stop.set(); sys.exit(0)
     late = threading.Thread(target=stop.wait); late.start()
     for tid in sorted(int(t) for t in os.listdir("/proc/self/task")):
-        print(tid, os.sched_getscheduler(tid) == os.SCHED_FIFO, os.sched_getparam(tid).sched_priority)
+        print(tid, os.sched_getscheduler(tid) == os.SCHED_FIFO,
+              os.sched_getparam(tid).sched_priority)
     stop.set()
 """)
 

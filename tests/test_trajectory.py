@@ -19,7 +19,8 @@ TRAJECTORIES = {
     "p2p": PointToPoint(start=(0.5, -1.0), goal=(3.0, 2.0), t0=1.0, T=4.0),
     "line": Line(start=(0.0, 1.0), velocity=(0.4, -0.3), t0=0.5, ramp=2.0),
     "line_no_ramp": Line(start=(0.0, 1.0), velocity=(0.4, -0.3), t0=0.5, ramp=0.0),
-    "circle": Circle(center=(1.0, -2.0), radius=1.5, angular_speed=0.6, phase0=0.3, t0=1.0, ramp=3.0),
+    "circle": Circle(center=(1.0, -2.0), radius=1.5, angular_speed=0.6, phase0=0.3, t0=1.0,
+                     ramp=3.0),
     "circle_cw": Circle(center=(0.0, 0.0), radius=2.0, angular_speed=-0.5, t0=0.0, ramp=1.0),
     "stationary": Stationary(position=(2.0, -1.0)),
 }
@@ -95,7 +96,9 @@ def test_line_cruise():
     np.testing.assert_allclose(v, [[0.4, -0.3]] * 2, rtol=1e-15)
     np.testing.assert_array_equal(a, 0.0)
     # x = start + velocity (t - t0 - ramp/2)
-    np.testing.assert_allclose(x[1], np.array([0.0, 1.0]) + np.array([0.4, -0.3]) * (6.0 - 0.5 - 1.0), rtol=1e-14)
+    np.testing.assert_allclose(x[1],
+                               np.array([0.0, 1.0]) + np.array([0.4, -0.3]) * (6.0 - 0.5 - 1.0),
+                               rtol=1e-14)
     x0, v0, a0 = traj.sample(0.5)
     assert tuple(x0) == (0.0, 1.0) and np.all(v0 == 0.0) and np.all(a0 == 0.0)
 
@@ -125,7 +128,8 @@ def test_circle_after_ramp(name):
 def test_circle_rest_before_start():
     traj = TRAJECTORIES["circle"]
     x, v, a = traj.sample(0.0)
-    np.testing.assert_allclose(x, np.asarray(traj.center) + 1.5 * np.array([math.cos(0.3), math.sin(0.3)]))
+    np.testing.assert_allclose(x, np.asarray(traj.center)
+                               + 1.5 * np.array([math.cos(0.3), math.sin(0.3)]))
     assert np.all(v == 0.0) and np.all(a == 0.0)
 
 
@@ -137,13 +141,16 @@ def test_stationary():
 
 
 def test_from_dict_builds_each_type():
-    assert trajectory_from_dict({"type": "p2p", "start": [0, 0], "goal": [1, 2], "T": 5}) == PointToPoint(
-        (0.0, 0.0), (1.0, 2.0), T=5.0
+    assert trajectory_from_dict({"type": "p2p", "start": [0, 0], "goal": [1, 2], "T": 5}) == (
+        PointToPoint((0.0, 0.0), (1.0, 2.0), T=5.0)
     )
-    assert trajectory_from_dict({"type": "line", "start": [0, 0], "velocity": [1, 0]}) == Line((0, 0), (1, 0))
-    circle = trajectory_from_dict({"type": "circle", "center": [0, 0], "radius": 2, "angular_speed": 0.2})
+    assert trajectory_from_dict({"type": "line", "start": [0, 0], "velocity": [1, 0]}) == Line(
+        (0, 0), (1, 0))
+    circle = trajectory_from_dict({"type": "circle", "center": [0, 0], "radius": 2,
+                                   "angular_speed": 0.2})
     assert circle == Circle((0.0, 0.0), 2.0, 0.2)
-    assert trajectory_from_dict({"type": "stationary", "position": [1, 1]}) == Stationary((1.0, 1.0))
+    assert trajectory_from_dict({"type": "stationary", "position": [1, 1]}) == Stationary(
+        (1.0, 1.0))
 
 
 @pytest.mark.parametrize(
@@ -151,18 +158,29 @@ def test_from_dict_builds_each_type():
     [
         ({"start": [0, 0]}, r"^trajectory\.type: missing"),
         ({"type": "spiral"}, r"^trajectory\.type: unknown 'spiral'"),
-        ({"type": "circle", "center": [0, 0], "angular_speed": 1.0}, r"^trajectory\.radius: missing"),
-        ({"type": "circle", "center": [0, 0], "radius": -1.0, "angular_speed": 1.0}, r"^trajectory\.radius: must be > 0"),
-        ({"type": "circle", "center": [0, 0], "radius": 1.0, "angular_speed": 0.0}, r"^trajectory\.angular_speed"),
-        ({"type": "circle", "center": [0, 0], "radius": float("nan"), "angular_speed": 1.0}, r"^trajectory\.radius: must be finite"),
-        ({"type": "p2p", "start": [0, 0], "goal": [1, 1], "T": 0.0}, r"^trajectory\.T: must be > 0"),
-        ({"type": "p2p", "start": [0, 0], "goal": [1, 1], "T": float("inf")}, r"^trajectory\.T: must be finite"),
+        ({"type": "circle", "center": [0, 0], "angular_speed": 1.0},
+         r"^trajectory\.radius: missing"),
+        ({"type": "circle", "center": [0, 0], "radius": -1.0, "angular_speed": 1.0},
+         r"^trajectory\.radius: must be > 0"),
+        ({"type": "circle", "center": [0, 0], "radius": 1.0, "angular_speed": 0.0},
+         r"^trajectory\.angular_speed"),
+        ({"type": "circle", "center": [0, 0], "radius": float("nan"), "angular_speed": 1.0},
+         r"^trajectory\.radius: must be finite"),
+        ({"type": "p2p", "start": [0, 0], "goal": [1, 1], "T": 0.0},
+         r"^trajectory\.T: must be > 0"),
+        ({"type": "p2p", "start": [0, 0], "goal": [1, 1], "T": float("inf")},
+         r"^trajectory\.T: must be finite"),
         ({"type": "p2p", "start": [0, 0]}, r"^trajectory\.goal: missing"),
-        ({"type": "p2p", "start": [0, 0], "goal": [1, 1], "speed": 2}, r"^trajectory\.speed: unknown key"),
-        ({"type": "p2p", "start": [0], "goal": [1, 1]}, r"^trajectory\.start: expected 2 numbers"),
-        ({"type": "p2p", "start": [0, "a"], "goal": [1, 1]}, r"^trajectory\.start\[1\]: expected a number"),
-        ({"type": "line", "start": [0, 0], "velocity": [1, 0], "ramp": -1}, r"^trajectory\.ramp: must be >= 0"),
-        ({"type": "line", "start": [0, 0], "velocity": [1, 0], "t0": True}, r"^trajectory\.t0: expected a number"),
+        ({"type": "p2p", "start": [0, 0], "goal": [1, 1], "speed": 2},
+         r"^trajectory\.speed: unknown key"),
+        ({"type": "p2p", "start": [0], "goal": [1, 1]},
+         r"^trajectory\.start: expected 2 numbers"),
+        ({"type": "p2p", "start": [0, "a"], "goal": [1, 1]},
+         r"^trajectory\.start\[1\]: expected a number"),
+        ({"type": "line", "start": [0, 0], "velocity": [1, 0], "ramp": -1},
+         r"^trajectory\.ramp: must be >= 0"),
+        ({"type": "line", "start": [0, 0], "velocity": [1, 0], "t0": True},
+         r"^trajectory\.t0: expected a number"),
         ("circle", r"^trajectory: expected a mapping"),
     ],
 )
@@ -178,7 +196,8 @@ def test_triangle_offsets_three():
     sides = [np.linalg.norm(f[i] - f[(i + 1) % 3]) for i in range(3)]
     np.testing.assert_allclose(sides, 1.2, rtol=1e-14)
     # robot 0 at the front, counter-clockwise order
-    np.testing.assert_allclose(f[0], 1.2 / math.sqrt(3) * np.array([math.cos(0.4), math.sin(0.4)]), rtol=1e-14)
+    np.testing.assert_allclose(f[0], 1.2 / math.sqrt(3) * np.array([math.cos(0.4), math.sin(0.4)]),
+                               rtol=1e-14)
     e1, e2 = f[1] - f[0], f[2] - f[0]
     assert e1[0] * e2[1] - e1[1] * e2[0] > 0
     assert formation_radius(f) == pytest.approx(1.2 / math.sqrt(3), rel=1e-14)

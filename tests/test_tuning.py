@@ -202,4 +202,4 @@ def test_pooled_starts_are_the_other_tuned_optima_of_the_same_law(tmp_path):
     # a controller whose design fixes k5 takes the others' gains without it (and, without k5,
     # orfbls_ihsmc_ff_k5's and ihsmc's are its own)
     assert pooled_starts("orfbls_ihsmc_ff", tmp_path) == ({"k1": 3.0, "k2": 0.3, "k3": 0.8,
-                                                            "k4": 10.0},)
+                                                           "k4": 10.0},)
