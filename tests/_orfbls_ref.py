@@ -1,6 +1,6 @@
 """A convenience wrapper of one ORFBLs instance, for the tests only (not a test module).
 
-Moved out of `iasbrr_control.orfbls` (issue 12 §5): the controllers call the kernels on the
+Not part of `iasbrr_control.orfbls`: the controllers call the kernels on the
 bundles of `iasbrr_control.learners`; the tests of the network itself are easier to read with one
 object holding ``p``, ``y_prev`` and a gradient buffer. No math here.
 """

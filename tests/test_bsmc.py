@@ -442,7 +442,7 @@ def _controllers(name, robot=0, seed=1):
 
 def test_controllers_table():
     assert set(CONTROLLERS) == {"orfbls_ihsmc", "ihsmc", "orbls_bsmc", "bls_bsmc", "bsmc",
-                                # issue 13's variants (tests/test_variants.py)
+                                # the variants (tests/test_variants.py)
                                 "ihsmc_ff", "orfbls_ihsmc_learn", "orfbls_ihsmc_ff",
                                 "orfbls_ihsmc_ff_k5", "bsmc_lean", "orbls_bsmc_learn"}
     assert LAWS == {"ihsmc": LAW_IHSMC, "bsmc": LAW_BSMC}

@@ -87,8 +87,8 @@ def test_lockstep_reproduces_a_baseline_controller(tmp_path):
     ("p2p", {"controller": {"name": "orbls_bsmc",
                             "bsmc": {"nb_accel": "filtered", "nb_accel_tau": 0.02}}}),
 ])
-def test_lockstep_reproduces_the_issue_13_options(tmp_path, name, overrides):
-    """Every new option of issue 13 runs in the nodes exactly as in-process."""
+def test_lockstep_reproduces_the_variant_options(tmp_path, name, overrides):
+    """The variants' options (tests/test_variants.py) run in the nodes exactly as in-process."""
     sc = load_scenario(name, {**BUSY, "duration": 0.4, **overrides})
     launch = Launch(sc, tmp_path, domain_id=int(os.environ["ROS_DOMAIN_ID"]), record=False)
     wall = launch.run(timeout_s=120)

@@ -3,7 +3,7 @@
 The scenario reference is generated from the code and must list every key the loader reads and
 nothing it refuses; every option of every script is documented in its guide and every
 ``--flag`` the docs show exists; every relative link and image resolves; the README and the
-guides stay short; no document or package speaks of issue numbers.
+guides stay short; no document, package, script or test speaks of issue numbers.
 """
 
 import copy
@@ -60,7 +60,7 @@ def test_guides_are_at_most_400_lines(guide):
 def test_no_internal_references():
     pattern = re.compile(r"\bissues?[ -]?#?\d+", re.I)
     files = [ROOT / "README.md", *DOCS.rglob("*.md")]
-    for folder in (ROOT / "ros2_ws" / "src", ROOT / "scripts"):
+    for folder in (ROOT / "ros2_ws" / "src", ROOT / "scripts", ROOT / "tests"):
         files += [p for p in folder.rglob("*") if p.is_file()
                   and p.suffix in (".py", ".md", ".yaml", ".xml", ".cfg", ".sh", ".txt")]
     hits = [f"{p.relative_to(ROOT)}:{i}: {line.strip()}" for p in files

@@ -132,7 +132,7 @@ def test_the_running_guide_prints_the_limits_table():
 
 # --------------------------------------------------------------------------- command line
 
-ISSUE_CASES = [
+REFUSED_CASES = [
     ("n_inputs_beyond_int64", "controller.orfbls.n_inputs", INT64_PLUS_ONE,
      "controller.orfbls.n_inputs: "),
     ("n_inputs_hundred_million", "controller.orfbls.n_inputs", 10**8,
@@ -142,9 +142,9 @@ ISSUE_CASES = [
 ]
 
 
-@pytest.mark.parametrize("path, value, key", [c[1:] for c in ISSUE_CASES],
-                         ids=[c[0] for c in ISSUE_CASES])
-def test_cli_refuses_the_issue_cases_with_exit_2(tmp_path, path, value, key):
+@pytest.mark.parametrize("path, value, key", [c[1:] for c in REFUSED_CASES],
+                         ids=[c[0] for c in REFUSED_CASES])
+def test_cli_refuses_out_of_range_values_with_exit_2(tmp_path, path, value, key):
     scenario = tmp_path / "bad.yaml"
     scenario.write_text(yaml.safe_dump(_with(path, value)))
     proc = subprocess.run([sys.executable, str(SIMULATE), str(scenario), "--json"],

@@ -1,4 +1,4 @@
-"""No function of the packages takes more than 8 parameters (issue 12 §2).
+"""No function of the packages takes more than 8 parameters.
 
 The numba kernels take a few named bundles (`iasbrr_control.bundles`, `iasbrr_sim.plant`,
 `obstacle_field.potential.FieldState`, `iasbrr_bringup.inprocess`) instead of walls of positional

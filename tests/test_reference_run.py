@@ -1,4 +1,4 @@
-"""The in-process reference run: the issue's targets, determinism, and the two solve forms."""
+"""The in-process reference run: its accuracy targets, determinism, and the two solve forms."""
 
 import copy
 import dataclasses
@@ -9,7 +9,7 @@ import pytest
 from iasbrr_bringup.inprocess import simulate, summary
 from iasbrr_bringup.scenario import load_scenario, parse_scenario
 
-FINAL_ERROR_LIMIT = {"p2p": 0.02, "line": 0.02, "circle": 0.05}     # [m], issue 2 targets
+FINAL_ERROR_LIMIT = {"p2p": 0.02, "line": 0.02, "circle": 0.05}     # [m], final formation error
 
 
 @pytest.fixture(scope="module")

@@ -1,4 +1,4 @@
-"""Standard robot topics for viewers (issue 14): /tf, per-robot nav_msgs/Odometry and the
+"""Standard robot topics for viewers: /tf, per-robot nav_msgs/Odometry and the
 leader's PoseStamped, recorded in the bag with full definitions; checked with independent
 readers (rosbags' CDR codec and type hashes, the mcap library)."""
 

@@ -1,4 +1,4 @@
-"""Every numeric node parameter and every controller_state entry states its unit (issue 14)."""
+"""Every numeric node parameter and every controller_state entry states its unit."""
 
 import re
 

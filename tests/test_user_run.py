@@ -1,4 +1,4 @@
-"""A ROS 2 user's run (issue 14): the user's domain, a watch line that joins the run, stops that
+"""A ROS 2 user's run: the user's domain, a watch line that joins the run, stops that
 say where they stopped, quiet progress in log files, and the analysis of a cut-short run."""
 
 import json

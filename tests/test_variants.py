@@ -1,5 +1,5 @@
-"""Issue 13's options: the lean reference, the neighbour-acceleration sources and the named
-variants that bundle them (`iasbrr_control.laws.CONTROLLERS`)."""
+"""The controller options of ours: the lean reference, the neighbour-acceleration sources and
+the named variants that bundle them (`iasbrr_control.laws.CONTROLLERS`)."""
 
 import numpy as np
 import pytest

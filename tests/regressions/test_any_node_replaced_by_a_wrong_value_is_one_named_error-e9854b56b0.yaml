@@ -1,4 +1,4 @@
-# issue 11: controller.orfbls.n_inputs: 9223372036854775808 raised OverflowError / allocated (1.0,) * n_inputs
+# controller.orfbls.n_inputs: 9223372036854775808 raised OverflowError / allocated (1.0,) * n_inputs
 test: test_scenario_properties::test_any_node_replaced_by_a_wrong_value_is_one_named_error
 kwargs:
   base: !!python/tuple

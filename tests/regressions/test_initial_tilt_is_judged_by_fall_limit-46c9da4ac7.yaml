@@ -1,4 +1,4 @@
-# issue 11: robots[2].initial.tilt: [0, -1000] was accepted and the run fell at t = 0
+# robots[2].initial.tilt: [0, -1000] was accepted and the run fell at t = 0
 test: test_scenario_properties::test_initial_tilt_is_judged_by_fall_limit
 kwargs:
   fall_limit: 0.5
