@@ -60,6 +60,7 @@ class ProgressNode:
         self.first: tuple[float, float] | None = None     # (sim time, source wall time) [s]
         self.last: tuple[float, float] | None = None
         self.created = time.monotonic()
+        self.first_taken: float | None = None             # when the first /clock came [s]
         self.start = time.perf_counter()
         self._last_print = 0.0
         self.live = sys.stderr.isatty()
@@ -70,6 +71,7 @@ class ProgressNode:
         self.last = (self.sim_time, 1e-9 * info["source_timestamp"])
         if self.first is None:
             self.first = self.last
+            self.first_taken = time.monotonic()
 
     def drain(self) -> None:
         """Take the last ``/clock`` still queued (call once the nodes have finished)."""
@@ -111,19 +113,21 @@ class ProgressNode:
             line += f"   missed {100 * missed:5.2f} % of node-periods"
         print(line, end=end, file=sys.stderr, flush=True)
 
-    def others(self, ours: list[str], wait_s: float = 2.0,
-               ours_s: float = 10.0) -> list[str] | None:
+    def others(self, ours: list[str], wait_s: float = 2.0, ours_s: float = 10.0,
+               settle_s: float = 1.0) -> list[str] | None:
         """
         Return the nodes in this domain that are not this run's ``ours``; None until it can tell.
 
         Called while the run's nodes start (they do not wait for the check). It tells once this
-        node has discovered for ``wait_s`` wall seconds and has seen every one of ``ours``
-        (for at most ``ours_s`` more): a node of another run with the same name as one of
-        ours then shows as a second one of that name. Hidden nodes, such as the ros2 CLI
-        daemon, are left out. Discovery of a participant takes a few of its announcements; on
-        a loaded 2-core machine 1 s was seen to miss one.
+        node has discovered for ``wait_s`` wall seconds, the run has stepped for ``settle_s``
+        (its first ``/clock`` comes once every one of its nodes exists) and every one of
+        ``ours`` is seen, or after ``ours_s`` more at the latest: a node of another run with
+        the same name as one of ours then shows as a second one of that name, not as ours.
+        Hidden nodes, such as the ros2 CLI daemon, are left out. Discovery of a participant
+        takes a few of its announcements; on a loaded 2-core machine 1 s was seen to miss one.
         """
-        waited = time.monotonic() - self.created
+        now = time.monotonic()
+        waited = now - self.created
         if waited < wait_s:
             return None
         seen = Counter(f"{ns.rstrip('/')}/{name}"
@@ -131,7 +135,8 @@ class ProgressNode:
                        if not name.startswith("_"))
         seen[self.node.get_fully_qualified_name()] -= 1                  # this one
         mine = Counter(ours)
-        if any(seen[fqn] < 1 for fqn in mine) and waited < wait_s + ours_s:
+        stepping = self.first_taken is not None and now - self.first_taken >= settle_s
+        if (not stepping or any(seen[fqn] < 1 for fqn in mine)) and waited < wait_s + ours_s:
             return None
         return sorted((seen - mine).elements())
 
