@@ -180,10 +180,7 @@ class Recorder(Node):
             self.declare_parameter(name, default, ParameterDescriptor(description=text))
         p = self.get_parameter
         self.output = p('output').value
-        try:
-            topics = p('topics').value
-        except ParameterUninitializedException:
-            topics = None
+        topics = self._strings('topics')
         self.only = {t if t.startswith('/') else '/' + t for t in topics} if topics else None
         excl = p('exclude').value
         self.exclude = re.compile(excl) if excl else None
@@ -228,6 +225,7 @@ class Recorder(Node):
         self._clock_span = [-1, -1]     # first and last /clock recorded [ns]
 
     def _strings(self, name: str) -> list[str]:
+        """Return a string-array parameter's value; [] when it is not set."""
         try:
             return list(self.get_parameter(name).value or [])
         except ParameterUninitializedException:
